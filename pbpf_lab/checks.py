@@ -1,0 +1,62 @@
+"""Small validators shared by the settings dataclasses and the stage functions.
+
+Each raises the typed error it is given (a :class:`~pbpf_lab.errors.InputError` subclass)
+with a message that names the offending parameter and its value, so the command line can
+print it as is.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Type
+
+from .errors import InputError, SettingsError
+
+
+def finite(name: str, value: float, error: Type[InputError] = SettingsError) -> float:
+    """Return ``value`` as a float, or raise ``error`` if it is not a finite number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise error(f"{name} must be finite, got {x}")
+    return x
+
+
+def positive(name: str, value: float, error: Type[InputError] = SettingsError) -> float:
+    """Return ``value`` as a float, or raise ``error`` unless it is finite and > 0."""
+    x = finite(name, value, error)
+    if x <= 0:
+        raise error(f"{name} must be > 0, got {x:g}")
+    return x
+
+
+def non_negative(name: str, value: float, error: Type[InputError] = SettingsError) -> float:
+    """Return ``value`` as a float, or raise ``error`` unless it is finite and >= 0."""
+    x = finite(name, value, error)
+    if x < 0:
+        raise error(f"{name} must be >= 0, got {x:g}")
+    return x
+
+
+def in_range(name: str, value: float, lo: float, hi: float,
+             error: Type[InputError] = SettingsError) -> float:
+    """Return ``value`` as a float, or raise ``error`` unless ``lo <= value <= hi``."""
+    x = finite(name, value, error)
+    if not lo <= x <= hi:
+        raise error(f"{name} must be in [{lo:g}, {hi:g}], got {x:g}")
+    return x
+
+
+def integer(name: str, value: int, lo: int = 0, hi: int | None = None,
+            error: Type[InputError] = SettingsError) -> int:
+    """Return ``value`` as an int, or raise ``error`` unless it is an integer in ``[lo, hi]``."""
+    if isinstance(value, bool) or not isinstance(value, (int,)) and not (
+            hasattr(value, "__index__")):
+        raise error(f"{name} must be an integer, got {value!r}")
+    n = int(value)
+    if n < lo or (hi is not None and n > hi):
+        bound = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise error(f"{name} must be an integer {bound}, got {n}")
+    return n

@@ -1,0 +1,194 @@
+"""The robot's workspace in metres: its bounds, the circular obstacles and the mission.
+
+Units cross the boundary between the vision stage (pixels) and the planning stage (metres)
+here, once. The frame is the image's (paper §4): origin at the upper-left corner, x to the
+right, y down, one scale for both axes (square pixels), by default 1.74 m / 640 px.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from . import checks
+from .errors import MissionError, WorkspaceError
+
+#: Default scale of the paper's camera: 1.74 m across 640 px (paper §4), in m/px.
+METRES_PER_PX = 1.74 / 640
+#: Default image size of the paper's camera, (width, height) in px.
+IMAGE_SIZE_PX = (640, 480)
+
+
+def _obstacle_array(obstacles: Iterable[Sequence[float]], what: str) -> np.ndarray:
+    try:
+        arr = np.asarray(list(obstacles), dtype=float)
+    except (TypeError, ValueError):
+        raise WorkspaceError(f"{what} must be a list of [x, y, r] numbers") from None
+    if arr.size == 0:
+        return np.zeros((0, 3))
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise WorkspaceError(f"{what} must be a list of [x, y, r] triples, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise WorkspaceError(f"{what} contain NaN or infinite values")
+    if np.any(arr[:, 2] <= 0):
+        raise WorkspaceError(f"{what}: every radius must be > 0")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Workspace:
+    """A rectangle ``[0, width_m] x [0, height_m]`` with circular obstacles, in metres.
+
+    Parameters
+    ----------
+    obstacles_m : array_like, shape (n, 3)
+        Obstacles as rows ``(x_m, y_m, r_m)``; may be empty.
+    width_m, height_m : float
+        Size of the workspace, m. Defaults: the paper's 640 x 480 px at 1.74 m / 640 px,
+        that is 1.74 x 1.305 m.
+
+    Examples
+    --------
+    >>> ws = Workspace([(0.5, 0.5, 0.05)])
+    >>> ws.n_obstacles
+    1
+    >>> round(ws.clearance_m((0.5, 0.6)), 3)
+    0.05
+    """
+
+    obstacles_m: np.ndarray
+    width_m: float = IMAGE_SIZE_PX[0] * METRES_PER_PX
+    height_m: float = IMAGE_SIZE_PX[1] * METRES_PER_PX
+
+    def __post_init__(self) -> None:
+        arr = _obstacle_array(self.obstacles_m, "obstacles")
+        arr.setflags(write=False)
+        object.__setattr__(self, "obstacles_m", arr)
+        object.__setattr__(self, "width_m", checks.positive("width_m", self.width_m, WorkspaceError))
+        object.__setattr__(self, "height_m", checks.positive("height_m", self.height_m, WorkspaceError))
+
+    @property
+    def n_obstacles(self) -> int:
+        """Number of obstacles."""
+        return len(self.obstacles_m)
+
+    @classmethod
+    def from_px(cls, obstacles_px: Iterable[Sequence[float]],
+                metres_per_px: float = METRES_PER_PX,
+                image_size_px: tuple[int, int] = IMAGE_SIZE_PX) -> "Workspace":
+        """Build a workspace from obstacles ``(x_px, y_px, r_px)`` seen in an image.
+
+        ``image_size_px`` is ``(width, height)``; the workspace is the image's footprint.
+        """
+        s = checks.positive("metres_per_px", metres_per_px, WorkspaceError)
+        arr = _obstacle_array(obstacles_px, "obstacles") * s
+        return cls(arr, image_size_px[0] * s, image_size_px[1] * s)
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> "Workspace":
+        """Read obstacles from a JSON file.
+
+        Accepts what ``pbpf-lab detect --json`` prints (obstacles in metres, with the
+        image size and scale), or ``{"obstacles_m": [[x, y, r], ...]}`` optionally with
+        ``"width_m"`` and ``"height_m"``, or a bare list of ``[x, y, r]`` in metres.
+        """
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise WorkspaceError(f"obstacles file not found: {path}") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise WorkspaceError(f"cannot read obstacles file {path}: {exc}") from None
+        return cls.from_mapping(data, source=str(path))
+
+    @classmethod
+    def from_mapping(cls, data: object, source: str = "obstacles") -> "Workspace":
+        """Build a workspace from decoded JSON (see :meth:`from_json` for the shapes)."""
+        if isinstance(data, list):
+            return cls(_obstacle_array(data, f"{source}: obstacles"))
+        if not isinstance(data, dict):
+            raise WorkspaceError(f"{source}: expected a JSON object or list")
+        try:
+            if "obstacles_m" in data:
+                obs = _obstacle_array(data["obstacles_m"], f"{source}: obstacles_m")
+                kw = {k: data[k] for k in ("width_m", "height_m") if k in data}
+                return cls(obs, **kw)
+            if "obstacles" in data:  # the shape `pbpf-lab detect --json` prints
+                rows = [(o["x_m"], o["y_m"], o["r_m"]) for o in data["obstacles"]]
+                obs = _obstacle_array(rows, f"{source}: obstacles")
+                kw = {}
+                if "image" in data and "metres_per_px" in data:
+                    s = float(data["metres_per_px"])
+                    kw = {"width_m": data["image"]["width"] * s,
+                          "height_m": data["image"]["height"] * s}
+                return cls(obs, **kw)
+        except (KeyError, TypeError) as exc:
+            raise WorkspaceError(f"{source}: malformed obstacle entry ({exc})") from None
+        raise WorkspaceError(f"{source}: no 'obstacles' or 'obstacles_m' key")
+
+    def to_dict(self) -> dict:
+        """JSON-ready form, readable back by :meth:`from_mapping`."""
+        return {"obstacles_m": self.obstacles_m.tolist(),
+                "width_m": self.width_m, "height_m": self.height_m}
+
+    def contains(self, point_m: Sequence[float], margin_m: float = 0.0) -> bool:
+        """Whether ``point_m`` lies inside the bounds, at least ``margin_m`` from every edge."""
+        x, y = point_m
+        return (margin_m <= x <= self.width_m - margin_m
+                and margin_m <= y <= self.height_m - margin_m)
+
+    def clearance_m(self, point_m: Sequence[float], robot_radius_m: float = 0.0) -> float:
+        """Distance from a disk robot at ``point_m`` to the nearest obstacle's boundary.
+
+        Negative inside an obstacle inflated by ``robot_radius_m``; ``inf`` with no obstacles.
+        """
+        if self.n_obstacles == 0:
+            return float("inf")
+        o = self.obstacles_m
+        d = np.hypot(o[:, 0] - point_m[0], o[:, 1] - point_m[1]) - o[:, 2] - robot_radius_m
+        return float(d.min())
+
+
+def parse_point(text: str, what: str = "point") -> tuple[float, float]:
+    """Parse ``"X,Y"`` (metres) into a pair of finite floats, or raise :class:`MissionError`."""
+    parts = str(text).split(",")
+    if len(parts) != 2:
+        raise MissionError(f"{what} must be X,Y in metres, got {text!r}")
+    x = checks.finite(f"{what} x", parts[0], MissionError)
+    y = checks.finite(f"{what} y", parts[1], MissionError)
+    return (x, y)
+
+
+def check_mission(workspace: Workspace, start_m: Sequence[float], goal_m: Sequence[float],
+                  robot_radius_m: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Validate a mission; return ``(start_m, goal_m)`` as float pairs.
+
+    Raises
+    ------
+    MissionError
+        If either point is not finite, lies outside the workspace, or lies inside an
+        obstacle inflated by the robot's radius.
+    """
+    out = []
+    for what, p in (("start", start_m), ("goal", goal_m)):
+        try:
+            x, y = p
+        except (TypeError, ValueError):
+            raise MissionError(f"{what} must be a pair (x, y) in metres, got {p!r}") from None
+        x = checks.finite(f"{what} x", x, MissionError)
+        y = checks.finite(f"{what} y", y, MissionError)
+        if not workspace.contains((x, y)):
+            raise MissionError(
+                f"{what} ({x:.3f}, {y:.3f}) m is outside the workspace "
+                f"[0, {workspace.width_m:.3f}] x [0, {workspace.height_m:.3f}] m")
+        c = workspace.clearance_m((x, y), robot_radius_m)
+        if c <= 0:
+            raise MissionError(
+                f"{what} ({x:.3f}, {y:.3f}) m lies inside an obstacle inflated by the "
+                f"robot radius {robot_radius_m:.3f} m (clearance {c:.3f} m)")
+        out.append((x, y))
+    return out[0], out[1]

@@ -1,0 +1,24 @@
+"""The README's Quick start is what CI runs: the two must not drift apart."""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def quick_start_commands():
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Quick start", 1)[1]
+    block = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
+    return [line for line in block.splitlines() if line.strip()]
+
+
+def test_quick_start_is_exactly_two_commands():
+    assert len(quick_start_commands()) == 2
+
+
+def test_ci_runs_the_readme_test_command_as_written():
+    test_command = quick_start_commands()[1]
+    assert "pytest" in test_command
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert test_command in ci
