@@ -18,6 +18,10 @@ from .errors import UnknownMapError
 from .workspace import IMAGE_SIZE_PX, METRES_PER_PX, Workspace
 
 MAP_NAMES = ("map0", "map1", "map2", "map3", "map4", "map5")
+#: Seeds of the bundled renderings ``data/<name>.png`` (``scripts/make_images.py``): each map's
+#: frame (its markings' rotations and sensor noise), the empty floor and the template's photo.
+#: The floor texture itself is fixed by ``SceneSettings.floor_seed``, shared by all of them.
+BUNDLED_SEEDS = {**{n: 100 + k for k, n in enumerate(MAP_NAMES)}, "floor": 200, "template": 300}
 
 
 def data_path(name: str) -> Path:
@@ -59,6 +63,28 @@ class PaperMap:
     def image_path(self) -> Path:
         """The bundled rendering of this map (``data/<name>.png``)."""
         return data_path(f"{self.name}.png")
+
+    @property
+    def truth_px(self) -> np.ndarray:
+        """The true obstacles of the bundled rendering, ``(x_px, y_px, r_px)``: the table's."""
+        return self.obstacles_px
+
+    def render(self, rng=None, settings=None):
+        """Render this map with the synthetic camera (:func:`pbpf_lab.scene.synthesize_scene`).
+
+        ``render(rng=BUNDLED_SEEDS[name])`` with default settings is the bundled image.
+        """
+        from .scene import SceneSettings, synthesize_scene
+        w, h = self.image_size_px
+        return synthesize_scene(self.obstacles_px, (h, w), settings=settings or SceneSettings(),
+                                rng=rng, metres_per_px=self.metres_per_px)
+
+    def scene(self):
+        """The bundled image (``data/<name>.png``) as a :class:`~pbpf_lab.scene.Scene` with its
+        true obstacles."""
+        from .scene import Scene, load_image
+        return Scene(load_image(self.image_path), self.metres_per_px, self.obstacles_px,
+                     seed=BUNDLED_SEEDS[self.name])
 
 
 @lru_cache(maxsize=1)
