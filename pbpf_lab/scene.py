@@ -1,0 +1,459 @@
+"""Scenes: what the overhead camera sees (paper eq. 1-2).
+
+The scene model of the paper (eq. 2) is a *disjoint* (non-overlapping) background model::
+
+    f(x, y) = sum_j t_j(x - x_j, y - y_j) + b(x, y) [1 - sum_j w_j(x - x_j, y - y_j)] + n(x, y)
+
+obstacle images ``t_j`` with supports ``w_j`` hide the floor ``b``; ``n`` is sensor noise.
+This module renders such scenes (:func:`synthesize_scene`), reads real ones from files or
+arrays (:func:`load_image`) or a camera (:func:`capture_frame`), and keeps an image together
+with its scale and, when known, its true obstacles (:class:`Scene`).
+
+Conventions: images are float gray, intensities in [0, 1]; the frame is the image's, origin at
+the upper-left corner, x to the right, y down, **pixel centres at integer coordinates** (the
+table's obstacle at x = 262 px is centred on column 262); square pixels.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import cv2
+import numpy as np
+
+from . import checks
+from .errors import CameraError, ImageError, SettingsError
+from .workspace import METRES_PER_PX, Workspace
+
+#: Largest image accepted by :func:`load_image`, in pixels (width x height): 40 MP, about
+#: 8 k x 5 k. A camera frame is 0.3 MP; anything near this is a mistake or a decompression bomb.
+MAX_IMAGE_PIXELS = 40_000_000
+
+
+# --------------------------------------------------------------------------------------------
+# Scene
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A gray image of the workspace with its scale and, when known, its true obstacles.
+
+    Parameters
+    ----------
+    image : ndarray, shape (height, width)
+        Float gray intensities (nominally in [0, 1]); stored read-only as float32.
+    metres_per_px : float
+        Scale, m per pixel (square pixels). Default: the paper's 1.74 m / 640 px.
+    obstacles_px : ndarray, shape (n, 3), optional
+        True obstacles as rows ``(x_px, y_px, r_px)``, when known (synthetic scenes).
+    settings : SceneSettings, optional
+        The generator settings of a synthetic scene.
+    seed : int, optional
+        The seed a synthetic scene was rendered with.
+
+    Examples
+    --------
+    >>> s = synthesize_scene([(50, 40, 10)], shape=(80, 100), rng=1)
+    >>> s.shape, s.truth_px.tolist()
+    ((80, 100), [[50.0, 40.0, 10.0]])
+    """
+
+    image: np.ndarray
+    metres_per_px: float = METRES_PER_PX
+    obstacles_px: np.ndarray | None = None
+    settings: "SceneSettings | None" = None
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        img = as_gray(self.image)
+        img.setflags(write=False)
+        object.__setattr__(self, "image", img)
+        object.__setattr__(self, "metres_per_px",
+                           checks.positive("metres_per_px", self.metres_per_px))
+        if self.obstacles_px is not None:
+            obs = np.array(self.obstacles_px, dtype=float).reshape(-1, 3)
+            obs.setflags(write=False)
+            object.__setattr__(self, "obstacles_px", obs)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(height, width)`` in px."""
+        return self.image.shape
+
+    @property
+    def truth_px(self) -> np.ndarray | None:
+        """The true obstacles ``(x_px, y_px, r_px)``, or None when unknown."""
+        return self.obstacles_px
+
+    def workspace(self) -> Workspace:
+        """The true obstacles as a :class:`~pbpf_lab.workspace.Workspace` in metres."""
+        if self.obstacles_px is None:
+            raise ImageError("this scene has no known obstacles; detect them first")
+        h, w = self.shape
+        return Workspace.from_px(self.obstacles_px, self.metres_per_px, (w, h))
+
+    def to_uint8(self) -> np.ndarray:
+        """The image as 8-bit gray (clipped to [0, 1], rounded), as a camera would store it."""
+        return to_uint8(self.image)
+
+    def plot(self, ax=None, **kwargs):
+        """Draw the scene with its true obstacles; returns the matplotlib Figure."""
+        from .figures import vision
+        return vision.plot_scene(self, ax=ax, **kwargs)
+
+
+def to_uint8(image: np.ndarray) -> np.ndarray:
+    """Float gray in [0, 1] to 8-bit (clipped, rounded half to even)."""
+    return np.rint(np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0) * 255).astype(np.uint8)
+
+
+# --------------------------------------------------------------------------------------------
+# Synthesis (eq. 2)
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SceneSettings:
+    """Knobs of the synthetic camera (:func:`synthesize_scene`). Intensities are fractions of
+    the full range [0, 1]; lengths in px.
+
+    Attributes
+    ----------
+    floor_level : float
+        Mean reflectance of the floor ``b``. Default 0.62 (a light carpet).
+    texture_amplitude : float
+        Standard deviation of the floor texture. Default 0.04.
+    texture_length_px : float
+        Correlation length of the texture: the sigma of the Gaussian that band-limits white
+        noise into it, px. Default 2.5.
+    floor_seed : int
+        Seed of the floor texture. The floor is the workspace's carpet, not a per-frame random
+        draw: scenes with the same ``floor_seed`` and shape share it exactly, so an empty-floor
+        frame serves as ``background`` for them. Default 20240.
+    gradient : float
+        Illumination gradient: the light runs from ``1 - gradient`` to ``1 + gradient`` times
+        its mean across the image (linearly along ``gradient_angle_deg``); it multiplies floor
+        and obstacles alike (illumination times reflectance). Default 0.10 (+-10 %).
+    gradient_angle_deg : float
+        Direction in which the light grows, degrees from the x axis (y down). Default 30.
+    obstacle_level : float
+        Reflectance of the obstacles' top. Default 0.25 (dark obstacles on a light floor).
+    marking_level : float
+        Reflectance of the off-centre marking on each obstacle. Default 0.85.
+    marking_radius_frac : float
+        Radius of the marking disk as a fraction of the obstacle's radius. Default 0.30.
+    marking_offset_frac : float
+        Distance of the marking's centre from the obstacle's centre, as a fraction of the
+        obstacle's radius; with the radius fraction it must stay below 0.9 so the marking does
+        not touch the edge. Default 0.45.
+    noise_sigma : float
+        Standard deviation of the additive white sensor noise ``n``, fraction of the range.
+        Default 0.02.
+    blur_sigma_px : float
+        Optical blur (Gaussian sigma, px) applied before the noise; 0 for none. Default 0.7.
+    supersample : int
+        Sub-pixels per pixel side used to render obstacle edges, so edge pixels carry their
+        partial coverage (anti-aliasing). Default 4.
+    """
+
+    floor_level: float = 0.62
+    texture_amplitude: float = 0.04
+    texture_length_px: float = 2.5
+    floor_seed: int = 20240
+    gradient: float = 0.10
+    gradient_angle_deg: float = 30.0
+    obstacle_level: float = 0.25
+    marking_level: float = 0.85
+    marking_radius_frac: float = 0.30
+    marking_offset_frac: float = 0.45
+    noise_sigma: float = 0.02
+    blur_sigma_px: float = 0.7
+    supersample: int = 4
+
+    def __post_init__(self) -> None:
+        checks.in_range("floor_level", self.floor_level, 0, 1)
+        checks.non_negative("texture_amplitude", self.texture_amplitude)
+        checks.positive("texture_length_px", self.texture_length_px)
+        checks.integer("floor_seed", self.floor_seed, lo=0)
+        checks.in_range("gradient", self.gradient, 0, 0.95)
+        checks.finite("gradient_angle_deg", self.gradient_angle_deg)
+        checks.in_range("obstacle_level", self.obstacle_level, 0, 1)
+        checks.in_range("marking_level", self.marking_level, 0, 1)
+        checks.in_range("marking_radius_frac", self.marking_radius_frac, 0, 0.9)
+        checks.in_range("marking_offset_frac", self.marking_offset_frac, 0, 0.9)
+        if self.marking_radius_frac + self.marking_offset_frac > 0.9:
+            raise SettingsError(
+                "marking_radius_frac + marking_offset_frac must be <= 0.9 so the marking "
+                f"stays inside the obstacle, got {self.marking_radius_frac + self.marking_offset_frac:g}")
+        checks.non_negative("noise_sigma", self.noise_sigma)
+        checks.non_negative("blur_sigma_px", self.blur_sigma_px)
+        checks.integer("supersample", self.supersample, lo=1, hi=16)
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (``SceneSettings(**d)`` reads it back)."""
+        return asdict(self)
+
+
+def floor_texture(shape: tuple[int, int], settings: SceneSettings = SceneSettings()) -> np.ndarray:
+    """The floor's reflectance ``b`` before lighting: band-limited Gaussian noise around
+    ``floor_level`` (white noise from ``floor_seed`` smoothed by a Gaussian of
+    ``texture_length_px``, rescaled to ``texture_amplitude`` standard deviation)."""
+    rng = np.random.default_rng(settings.floor_seed)
+    white = rng.standard_normal(shape).astype(np.float32)
+    if settings.texture_amplitude == 0:
+        return np.full(shape, settings.floor_level, dtype=np.float64)
+    smooth = cv2.GaussianBlur(white, (0, 0), settings.texture_length_px,
+                              borderType=cv2.BORDER_REFLECT).astype(np.float64)
+    smooth /= smooth.std() or 1.0
+    return settings.floor_level + settings.texture_amplitude * smooth
+
+
+def illumination(shape: tuple[int, int], settings: SceneSettings = SceneSettings()) -> np.ndarray:
+    """The light falling on the workspace: a linear ramp from ``1 - gradient`` to
+    ``1 + gradient`` across the image along ``gradient_angle_deg``."""
+    h, w = shape
+    a = np.deg2rad(settings.gradient_angle_deg)
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    s = x * np.cos(a) + y * np.sin(a)
+    span = s.max() - s.min()
+    ramp = (s - s.min()) / span * 2 - 1 if span > 0 else np.zeros(shape)
+    return 1.0 + settings.gradient * ramp
+
+
+def _paint_obstacle(refl: np.ndarray, x: float, y: float, r: float, angle: float,
+                    st: SceneSettings) -> None:
+    """Composite one obstacle (top and marking) over ``refl`` in place, with partial
+    coverage at its edge from ``st.supersample``-fold supersampling."""
+    h, w = refl.shape
+    x0, x1 = max(int(np.floor(x - r - 1)), 0), min(int(np.ceil(x + r + 1)) + 1, w)
+    y0, y1 = max(int(np.floor(y - r - 1)), 0), min(int(np.ceil(y + r + 1)) + 1, h)
+    if x0 >= x1 or y0 >= y1:
+        return
+    k = st.supersample
+    sub = (np.arange(k) + 0.5) / k - 0.5  # sub-pixel centres inside a pixel centred at 0
+    xs = (np.arange(x0, x1)[:, None] + sub[None, :]).ravel()
+    ys = (np.arange(y0, y1)[:, None] + sub[None, :]).ravel()
+    dx = xs[None, :] - x
+    dy = ys[:, None] - y
+    inside = dx * dx + dy * dy <= r * r
+    mx, my = st.marking_offset_frac * r * np.cos(angle), st.marking_offset_frac * r * np.sin(angle)
+    mr = st.marking_radius_frac * r
+    mark = (dx - mx) ** 2 + (dy - my) ** 2 <= mr * mr
+    value = np.where(mark, st.marking_level, st.obstacle_level) * inside
+    shp = (y1 - y0, k, x1 - x0, k)
+    cov = inside.reshape(shp).mean(axis=(1, 3))
+    val = value.reshape(shp).mean(axis=(1, 3))
+    patch = refl[y0:y1, x0:x1]
+    patch *= 1.0 - cov
+    patch += val
+
+
+def synthesize_scene(obstacles_px: Sequence[Sequence[float]] | np.ndarray,
+                     shape: tuple[int, int] = (480, 640), *,
+                     settings: SceneSettings = SceneSettings(),
+                     rng: int | np.random.Generator | None = None,
+                     metres_per_px: float = METRES_PER_PX) -> Scene:
+    """Render a synthetic overhead view of circular obstacles on a textured floor (eq. 2).
+
+    The floor ``b`` (:func:`floor_texture`, fixed by ``settings.floor_seed``) is hidden by
+    each obstacle ``t_j``: a disk of ``obstacle_level`` with an off-centre disk marking of
+    ``marking_level`` at a random rotation, so the obstacles are not rotation invariant.
+    Edges carry partial coverage (supersampling). The reflectance is then lit by the
+    illumination ramp, blurred by the optics and corrupted by additive white noise ``n``;
+    the result is clipped to [0, 1] like a sensor.
+
+    Parameters
+    ----------
+    obstacles_px : array_like, shape (n, 3)
+        Rows ``(x_px, y_px, r_px)``; may be empty (the empty floor). Later obstacles are
+        drawn over earlier ones where they overlap.
+    shape : (int, int)
+        ``(height, width)`` in px. Default (480, 640), the paper's camera.
+    settings : SceneSettings
+        Every knob of the generator.
+    rng : int or numpy.random.Generator, optional
+        Randomness of this frame: the markings' rotations, then the sensor noise.
+    metres_per_px : float
+        Scale recorded in the returned scene.
+
+    Returns
+    -------
+    Scene
+        The image with its true obstacles, settings and (when ``rng`` is an int) seed.
+
+    Examples
+    --------
+    >>> s = synthesize_scene([(32, 32, 12)], shape=(64, 64), rng=0)
+    >>> bool(s.image[32, 32] < s.image[2, 2])  # a dark obstacle on a light floor
+    True
+    """
+    try:
+        h, w = (int(shape[0]), int(shape[1]))
+    except (TypeError, ValueError, IndexError):
+        raise SettingsError(f"shape must be (height, width), got {shape!r}") from None
+    if h < 1 or w < 1 or h * w > MAX_IMAGE_PIXELS:
+        raise SettingsError(f"shape must be positive and at most {MAX_IMAGE_PIXELS} px, got {shape}")
+    obs = np.asarray(obstacles_px, dtype=float).reshape(-1, 3) if len(obstacles_px) else np.zeros((0, 3))
+    if not np.all(np.isfinite(obs)) or np.any(obs[:, 2] <= 0):
+        raise SettingsError("obstacles must be finite (x, y, r) rows with r > 0")
+    seed = int(rng) if isinstance(rng, (int, np.integer)) else None
+    gen = np.random.default_rng(rng)
+    angles = gen.uniform(0, 2 * np.pi, len(obs))
+    refl = floor_texture((h, w), settings)
+    for (x, y, r), a in zip(obs, angles):
+        _paint_obstacle(refl, x, y, r, a, settings)
+    img = (refl * illumination((h, w), settings)).astype(np.float32)
+    if settings.blur_sigma_px > 0:
+        img = cv2.GaussianBlur(img, (0, 0), settings.blur_sigma_px, borderType=cv2.BORDER_REFLECT)
+    if settings.noise_sigma > 0:
+        img = img + (settings.noise_sigma * gen.standard_normal((h, w))).astype(np.float32)
+    np.clip(img, 0.0, 1.0, out=img)
+    return Scene(img, metres_per_px=metres_per_px, obstacles_px=obs, settings=settings, seed=seed)
+
+
+# --------------------------------------------------------------------------------------------
+# Reading images and frames
+# --------------------------------------------------------------------------------------------
+
+def _check_pixels(width: int, height: int, what: str) -> None:
+    if width * height > MAX_IMAGE_PIXELS:
+        raise ImageError(f"{what} is too large: {width} x {height} px is over the limit of "
+                         f"{MAX_IMAGE_PIXELS} px (pbpf_lab.scene.MAX_IMAGE_PIXELS)")
+
+
+def _header_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a PNG or BMP header, without decoding; None for other formats."""
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) >= 24 and data[12:16] == b"IHDR":
+        return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if data[:2] == b"BM" and len(data) >= 26:
+        return (abs(int.from_bytes(data[18:22], "little", signed=True)),
+                abs(int.from_bytes(data[22:26], "little", signed=True)))
+    return None
+
+
+def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -> np.ndarray:
+    """Validate an image array and return it as float32 gray.
+
+    Integer arrays are scaled by their type's maximum (``uint8`` by 255, ``uint16`` by
+    65535); float arrays are taken as intensities already and must be finite. Colour
+    arrays ``(h, w, 3)`` or ``(h, w, 4)`` are converted with the ITU-R 601 weights of
+    :func:`cv2.cvtColor` (alpha is dropped); ``colour_order`` is ``"RGB"`` for arrays,
+    ``"BGR"`` for what OpenCV decodes.
+
+    Raises
+    ------
+    ImageError
+        Zero-size, 1-D, 4-D or wrongly-shaped arrays, non-numeric or non-finite values,
+        images over :data:`MAX_IMAGE_PIXELS`.
+    """
+    try:
+        arr = np.asarray(image)
+    except (TypeError, ValueError) as exc:
+        raise ImageError(f"{what} is not an array: {exc}") from None
+    if arr.dtype == bool:
+        arr = arr.astype(np.float32)
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise ImageError(f"{what} must hold numbers, got dtype {arr.dtype}")
+    if arr.size == 0:
+        raise ImageError(f"{what} is empty (shape {arr.shape})")
+    if arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[:, :, 0]
+    if arr.ndim == 3 and arr.shape[2] not in (3, 4) or arr.ndim not in (2, 3):
+        raise ImageError(f"{what} must be 2-D gray or (h, w, 3|4) colour, got shape {arr.shape}")
+    _check_pixels(arr.shape[1], arr.shape[0], what)
+    if np.issubdtype(arr.dtype, np.integer):
+        info = np.iinfo(arr.dtype)
+        scale = float(info.max) if info.max <= 65535 else float(arr.max() or 1)
+        if arr.min() < 0:
+            raise ImageError(f"{what} has negative integer intensities")
+        out = arr.astype(np.float32) / np.float32(scale)
+    else:
+        out = arr.astype(np.float32)
+        if not np.all(np.isfinite(out)):
+            raise ImageError(f"{what} contains NaN or infinite values")
+    if out.ndim == 3:
+        code = {("RGB", 3): cv2.COLOR_RGB2GRAY, ("RGB", 4): cv2.COLOR_RGBA2GRAY,
+                ("BGR", 3): cv2.COLOR_BGR2GRAY, ("BGR", 4): cv2.COLOR_BGRA2GRAY}
+        out = cv2.cvtColor(np.ascontiguousarray(out), code[(colour_order, out.shape[2])])
+    return np.ascontiguousarray(out)
+
+
+def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
+    """Read an image (file or array) as float32 gray with intensities in [0, 1].
+
+    Files: PNG, JPEG, TIFF, BMP (whatever OpenCV decodes), gray, RGB or RGBA, 8- or 16-bit.
+    Arrays: see :func:`as_gray` (RGB channel order).
+
+    Raises
+    ------
+    ImageError
+        The file is missing, not a file, empty, unreadable (corrupt, truncated, not an
+        image), or the image is zero-size, non-finite or larger than
+        :data:`MAX_IMAGE_PIXELS` (checked from the PNG/BMP header before decoding).
+
+    Examples
+    --------
+    >>> load_image(np.array([[0, 255]], dtype=np.uint8)).tolist()
+    [[0.0, 1.0]]
+    """
+    if not isinstance(image, (str, os.PathLike)):
+        return as_gray(image)
+    path = Path(image)
+    if not path.exists():
+        raise ImageError(f"image file not found: {path}")
+    if not path.is_file():
+        raise ImageError(f"not a file: {path}")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ImageError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if not data:
+        raise ImageError(f"image file is empty: {path}")
+    size = _header_size(data)
+    if size is not None:
+        _check_pixels(*size, f"image {path}")
+    with quiet_opencv():
+        arr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    if arr is None or arr.size == 0:
+        raise ImageError(f"cannot decode {path}: not an image, or corrupt or truncated")
+    return as_gray(arr, what=f"image {path}", colour_order="BGR")
+
+
+@contextlib.contextmanager
+def quiet_opencv() -> Iterator[None]:
+    """Silence OpenCV's own log lines (WARN on stderr) inside the block; restore the level."""
+    logging = cv2.utils.logging
+    level = logging.getLogLevel()
+    logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        logging.setLogLevel(level)
+
+
+def capture_frame(device: int | str = 0) -> np.ndarray:
+    """Grab one frame from a camera through :class:`cv2.VideoCapture`, as float32 gray.
+
+    ``device`` is a camera index or a video file/stream URL. OpenCV neither raises nor
+    returns anything useful without a camera (it prints warnings, which are silenced here):
+    both cases become a :class:`~pbpf_lab.errors.CameraError`.
+
+    Raises
+    ------
+    CameraError
+        No camera could be opened, or it delivered no frame.
+    """
+    with quiet_opencv():
+        cap = cv2.VideoCapture(device)
+        try:
+            if not cap.isOpened():
+                raise CameraError(f"no camera at {device!r}: OpenCV could not open it")
+            ok, frame = cap.read()
+        finally:
+            cap.release()
+    if not ok or frame is None or frame.size == 0:
+        raise CameraError(f"camera {device!r} opened but delivered no frame")
+    return as_gray(frame, what="camera frame", colour_order="BGR")
