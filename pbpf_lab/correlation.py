@@ -1,0 +1,185 @@
+"""Correlation with the GMF and location of its peaks (paper eq. 7-8).
+
+``c = f ⊗ h`` with ``h = IDFT{H}`` (eq. 7), computed in the frequency domain with OpenCV's
+real DFT on float32 and the filter's cached packed spectrum: one forward and one inverse DFT
+per frame. Each obstacle gives a peak (eq. 8): the peaks are the 3x3 local maxima of ``c``
+above a threshold, thinned by greedy non-maximum suppression (strongest first, a minimum
+separation of about one radius), then refined to sub-pixel by a parabola through the peak and
+its two neighbours along each axis.
+
+With a bank of filters (one per template scale) the plane is the maximum of their planes,
+each normalised by the peak a clean obstacle of its size gives.
+
+Peaks are taken on ``c`` itself, not on ``|c|²``: the filter's numerator is the obstacle's
+signed contrast, so a true obstacle gives a *positive* peak, and an object of opposite
+polarity (a bright patch where obstacles are dark) a negative one, which is no obstacle. For
+positive values the two orderings agree.
+
+The DFT is circular: the image's opposite borders meet. The jump between them (an
+illumination gradient makes one) would ring through a whitening filter, so the image is first
+tapered to its mean over a band of :attr:`taper_px` pixels along its border (a raised cosine).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .gmf import GMF
+
+#: Default width of the border taper, px.
+TAPER_PX = 8
+
+
+def border_taper(shape: tuple[int, int], width_px: int = TAPER_PX) -> np.ndarray:
+    """A window that is 1 inside and falls to 0 at the border as a raised cosine over
+    ``width_px`` pixels (float32)."""
+    h, w = shape
+
+    def ramp(n: int) -> np.ndarray:
+        r = np.ones(n, np.float32)
+        k = min(int(width_px), n // 2)
+        if k > 0:
+            edge = 0.5 - 0.5 * np.cos(np.pi * (np.arange(k) + 0.5) / k)
+            r[:k] = edge
+            r[n - k:] = edge[::-1]
+        return r
+
+    return np.outer(ramp(h), ramp(w)).astype(np.float32)
+
+
+def correlate(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) -> np.ndarray:
+    """The correlation plane ``c = f ⊗ h`` (eq. 7), float32, the shape of ``image``.
+
+    ``c`` is normalised so that a clean obstacle (the template itself on the mean floor)
+    answers 1 at its centre. With a bank of scales (:attr:`GMFSettings.scales`) the plane is
+    the maximum over the bank's normalised planes.
+
+    Examples
+    --------
+    >>> from pbpf_lab.gmf import FloorStatistics, design_gmf
+    >>> from pbpf_lab.template import disk_template
+    >>> g = design_gmf(disk_template(4.0), FloorStatistics.white(0.6, 0.05, 0.01, (32, 32)))
+    >>> img = np.full((32, 32), 0.6, np.float32); img[10:14, 20:24] = 0.25
+    >>> np.unravel_index(int(np.argmax(correlate(img, g, taper_px=0))), (32, 32))
+    (np.int64(11), np.int64(21))
+    """
+    return correlate_bank(image, gmf, taper_px=taper_px)[0]
+
+
+def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
+                   ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The correlation plane and the bank's plane for each scale (see :func:`correlate`).
+
+    One forward DFT of the frame, then per filter one spectrum product and one inverse DFT.
+    """
+    f = np.ascontiguousarray(image, dtype=np.float32)
+    bank = gmf.bank(f.shape)
+    if taper_px > 0:
+        win = _taper_cached(gmf, f.shape, taper_px)
+        f = f - np.float32(cv2.mean(f)[0])  # a fresh array: the caller's image is untouched
+        cv2.multiply(f, win, dst=f)
+    spectrum = cv2.dft(f)
+    planes = []
+    for sp in bank:
+        prod = cv2.mulSpectrums(spectrum, sp.packed, 0)
+        planes.append(cv2.idft(prod, flags=cv2.DFT_REAL_OUTPUT))  # 1/P is in the filter
+    plane = planes[0]
+    if len(planes) > 1:
+        plane = planes[0].copy()
+        for p in planes[1:]:
+            cv2.max(plane, p, dst=plane)
+    return plane, planes
+
+
+def _taper_cached(gmf: GMF, shape, width: int) -> np.ndarray:
+    key = ("taper", tuple(shape), int(width))
+    win = gmf._cache.get(key)
+    if win is None:
+        win = gmf._cache[key] = border_taper(shape, width)
+    return win
+
+
+@dataclass(frozen=True, eq=False)
+class Peaks:
+    """Correlation peaks, strongest first.
+
+    Attributes
+    ----------
+    xy_px : ndarray, shape (n, 2)
+        Sub-pixel positions ``(x, y)``.
+    ij : ndarray, shape (n, 2)
+        Integer pixel ``(row, col)`` of each peak.
+    values : ndarray, shape (n,)
+        ``c`` at each integer peak pixel.
+    threshold : float
+        The value a peak had to exceed.
+    """
+
+    xy_px: np.ndarray
+    ij: np.ndarray
+    values: np.ndarray
+    threshold: float
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+
+def _parabolic(m1: np.ndarray, c0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """Offset of a parabola's vertex through (-1, m1), (0, c0), (1, p1), clipped to ±0.5."""
+    den = m1 - 2 * c0 + p1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(den < 0, 0.5 * (m1 - p1) / den, 0.0)
+    return np.clip(off, -0.5, 0.5)
+
+
+def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
+               subpixel: bool = True, max_peaks: int = 1000) -> Peaks:
+    """Peaks of the correlation plane (eq. 8).
+
+    Parameters
+    ----------
+    plane : ndarray
+        The correlation plane ``c``.
+    threshold : float
+        A peak must have ``c > threshold``.
+    min_distance_px : float
+        Greedy non-maximum suppression: a peak closer than this to a stronger kept one is
+        dropped.
+    subpixel : bool
+        Refine each position by separable parabolic interpolation.
+    max_peaks : int
+        At most this many candidates (the strongest) enter the suppression.
+
+    Examples
+    --------
+    >>> c = np.zeros((20, 20), np.float32); c[5, 5] = 1; c[5, 7] = 0.9; c[15, 12] = 0.8
+    >>> find_peaks(c, 0.5, 4.0, subpixel=False).ij.tolist()
+    [[5, 5], [15, 12]]
+    """
+    c = np.ascontiguousarray(plane, dtype=np.float32)
+    local_max = cv2.dilate(c, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
+    cand = np.flatnonzero(((c >= local_max) & (c > threshold)).ravel())
+    if len(cand) == 0:
+        empty = np.zeros((0, 2))
+        return Peaks(empty, empty.astype(int), np.zeros(0), float(threshold))
+    vals = c.ravel()[cand]
+    order = np.argsort(-vals, kind="stable")[:max_peaks]
+    cand, vals = cand[order], vals[order]
+    rows, cols = np.divmod(cand, c.shape[1])
+    keep: list[int] = []
+    d2 = float(min_distance_px) ** 2
+    for k in range(len(cand)):
+        if all((rows[k] - rows[j]) ** 2 + (cols[k] - cols[j]) ** 2 >= d2 for j in keep):
+            keep.append(k)
+    rows, cols, vals = rows[keep], cols[keep], vals[keep].astype(np.float64)
+    x, y = cols.astype(np.float64), rows.astype(np.float64)
+    if subpixel:
+        h, w = c.shape
+        inner = (rows > 0) & (rows < h - 1) & (cols > 0) & (cols < w - 1)
+        r, q = rows[inner], cols[inner]
+        x[inner] += _parabolic(c[r, q - 1], c[r, q], c[r, q + 1])
+        y[inner] += _parabolic(c[r - 1, q], c[r, q], c[r + 1, q])
+    return Peaks(np.column_stack([x, y]), np.column_stack([rows, cols]), vals, float(threshold))

@@ -1,0 +1,408 @@
+"""The generalized matched filter (GMF) for a target on a disjoint background (paper eq. 3).
+
+For the scene model of eq. (2) the optimal filter in the sense of signal-to-noise ratio
+(Javidi & Wang, JOSA A 1994; Kober & Campos, JOSA A 1996; METHOD.md §2) is::
+
+    H(u, v) = conj( T + m_b · W̄ ) / ( D_b + N )
+
+- ``T``: the DFT of the (rotation-averaged) template ``t̄``; ``W̄``: the DFT of ``1 - w̄``.
+  Off the DC bin ``W̄ = -W``, so the numerator is the DFT of the obstacle's contrast against
+  the mean floor, ``t̄ - m_b · w̄``.
+- ``D_b = E|DFT((b - m_b) · (1 - w̄))|²``, the expected periodogram of the floor seen through
+  the window ``1 - w̄``. For a stationary floor this is exact on the DFT grid and costs two FFTs:
+  ``D_b = DFT(C_b · R)``, with ``C_b`` the floor's autocovariance (circular lags) and
+  ``R = IDFT(|DFT(1 - w̄)|²)`` the window's autocorrelation.
+- ``N = P · σ_n²`` (``P`` pixels): white sensor noise in the same (unnormalised DFT) units.
+
+Choices this module makes (the paper publishes none):
+
+- **Regulariser.** ``ε · mean(D_b)`` is added to the denominator (``ε`` =
+  :attr:`GMFSettings.regularisation`, default 1e-3) so a noiseless, texture-free floor does not
+  divide by zero; on a white floor it is a constant and the GMF stays a matched filter.
+- **DC bin zeroed.** The DC bin carries only the image's mean; zeroing it makes the correlation
+  independent of overall brightness (:attr:`GMFSettings.zero_dc`).
+- **Floor statistics** (:func:`floor_statistics`): ``m_b`` and ``C_b`` from an image of the
+  empty workspace when one is given, else from the scene itself: pixels farther than half the
+  template's contrast from the scene's median are masked (dilated by
+  :attr:`GMFSettings.mask_dilation_px`), filled with ``m_b``, and the periodogram is divided by
+  the fraction kept. The sensor noise ``σ_n`` is estimated robustly from the same image (median
+  absolute response of the 3x3 Laplacian-difference kernel of Immerkær, 1996) and removed from
+  ``C_b(0)``, so the noise is counted once, in ``N``.
+
+The filter's spectrum is cached per image size inside the :class:`GMF` object, in OpenCV's
+packed (CCS) layout, so a stream of frames costs one forward and one inverse real DFT each
+(:func:`pbpf_lab.correlation.correlate`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy import fft as sfft
+
+from . import checks
+from .errors import ImageError, SettingsError, TemplateError
+from .template import Template
+
+# Immerkær's noise kernel: the difference of two Laplacians; blind to planes and ramps.
+_NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class GMFSettings:
+    """How the GMF is designed.
+
+    Attributes
+    ----------
+    regularisation : float
+        ``ε``: the denominator gets ``ε · mean(D_b)`` added (dimensionless). Default 1e-3.
+    zero_dc : bool
+        Zero the filter's DC bin (the correlation ignores the image mean). Default True.
+    mask_fraction : float
+        Scene-estimated floor: a pixel is "not floor" when it lies farther than this fraction
+        of the template's contrast from the scene's median. Default 0.5.
+    mask_dilation_px : int
+        Growth of that mask so the obstacles' blurred edges are excluded too, px. Default 3.
+    max_lag_px : float
+        Lag window of the floor's autocovariance: ``C_b`` is multiplied by a Hann window that
+        reaches 0 at this distance (a Blackman-Tukey spectral estimate). Long lags of a
+        periodogram are mostly estimation noise and the image's border discontinuity; left
+        in, they carve sharp notches into ``D_b`` and give ``h`` a long reach, so every
+        obstacle rings across the whole plane. 0 keeps every lag. Default 30 px.
+    detrend : bool
+        Remove the floor's least-squares plane (the illumination's linear trend) before
+        estimating ``C_b``. A point-symmetric template does not respond to a linear ramp, and
+        counted as stationary clutter the ramp would make the filter suppress the obstacles'
+        own low frequencies (it would see only their edges and miss a slightly smaller one).
+        Measured on the bundled maps it costs more discrimination than it buys, so it is
+        off by default (kept for teaching). Default False.
+    scales : tuple of float
+        Magnifications of the template: one filter per scale, a *bank*; the correlation plane
+        is the maximum of the normalised planes. A single GMF is so sharp that an obstacle 5 %
+        smaller than its template answers at half strength; a bank with 5 % steps keeps every
+        size in its range above 0.6. Default (1.0,), a single filter (``detect`` uses a bank).
+    """
+
+    regularisation: float = 1e-3
+    zero_dc: bool = True
+    mask_fraction: float = 0.5
+    mask_dilation_px: int = 3
+    max_lag_px: float = 30.0
+    detrend: bool = False
+    scales: tuple = (1.0,)
+
+    def __post_init__(self) -> None:
+        checks.non_negative("regularisation", self.regularisation)
+        if not isinstance(self.zero_dc, bool):
+            raise SettingsError(f"zero_dc must be True or False, got {self.zero_dc!r}")
+        checks.in_range("mask_fraction", self.mask_fraction, 0.05, 1.0)
+        checks.integer("mask_dilation_px", self.mask_dilation_px, lo=0, hi=100)
+        checks.non_negative("max_lag_px", self.max_lag_px)
+        if not isinstance(self.detrend, bool):
+            raise SettingsError(f"detrend must be True or False, got {self.detrend!r}")
+        try:
+            scales = tuple(float(z) for z in self.scales)
+        except (TypeError, ValueError):
+            raise SettingsError(f"scales must be a sequence of numbers, got {self.scales!r}") from None
+        if not scales or len(scales) > 16:
+            raise SettingsError("scales must hold between 1 and 16 magnifications")
+        for z in scales:
+            checks.in_range("scales", z, 0.25, 4.0)
+        object.__setattr__(self, "scales", scales)
+
+
+def noise_sigma(image: np.ndarray) -> float:
+    """Robust estimate of white-noise sigma: median absolute response of Immerkær's kernel
+    (norm 6) scaled to a Gaussian's sigma (1.4826 · MAD). Edges are a minority and a median
+    ignores them; smooth texture and illumination ramps hardly respond."""
+    img = np.asarray(image, dtype=np.float32)
+    if min(img.shape) < 3:
+        return 0.0
+    resp = cv2.filter2D(img, cv2.CV_32F, _NOISE_KERNEL)[1:-1, 1:-1]
+    return float(1.4826 * np.median(np.abs(resp)) / 6.0)
+
+
+@dataclass(frozen=True, eq=False)
+class FloorStatistics:
+    """The floor's statistics the GMF needs: mean ``m_b``, autocovariance ``C_b``, noise.
+
+    Attributes
+    ----------
+    mean : float
+        ``m_b``, the floor's mean intensity.
+    autocov : ndarray, shape (h, w)
+        ``C_b`` at circular lags (lag 0 at ``[0, 0]``), sensor noise removed from lag 0.
+    noise_sigma : float
+        ``σ_n``, the white sensor noise's standard deviation.
+    kept_fraction : float
+        Fraction of the image's pixels used (1 for an empty-floor image).
+    source : str
+        ``"background"``, ``"scene"`` or ``"model"``.
+    """
+
+    mean: float
+    autocov: np.ndarray
+    noise_sigma: float
+    kept_fraction: float = 1.0
+    source: str = "model"
+
+    def __post_init__(self) -> None:
+        a = np.ascontiguousarray(self.autocov, dtype=np.float64)
+        a.setflags(write=False)
+        object.__setattr__(self, "autocov", a)
+
+    @property
+    def variance(self) -> float:
+        """The floor's variance without sensor noise, ``C_b(0)``."""
+        return float(self.autocov[0, 0])
+
+    @classmethod
+    def white(cls, mean: float, sigma: float, noise_sigma: float, shape: tuple[int, int]
+              ) -> "FloorStatistics":
+        """A white (spatially uncorrelated) floor of standard deviation ``sigma``."""
+        c = np.zeros(shape)
+        c[0, 0] = sigma ** 2
+        return cls(mean, c, noise_sigma, 1.0, "model")
+
+    def on_grid(self, shape: tuple[int, int]) -> np.ndarray:
+        """``C_b`` on another DFT grid: lags shorter than half of both grids are kept, the
+        rest set to 0 (a floor's correlation is short next to the image)."""
+        if tuple(shape) == self.autocov.shape:
+            return self.autocov
+        out = np.zeros(shape)
+        hy = min(shape[0], self.autocov.shape[0]) // 2
+        hx = min(shape[1], self.autocov.shape[1]) // 2
+        for sy in (slice(0, hy), slice(-hy, None) if hy else slice(0, 0)):
+            for sx in (slice(0, hx), slice(-hx, None) if hx else slice(0, 0)):
+                out[sy, sx] = self.autocov[sy, sx]
+        return out
+
+
+def floor_statistics(image: np.ndarray, template: Template | None = None, *,
+                     empty: bool = False, settings: GMFSettings = GMFSettings()
+                     ) -> FloorStatistics:
+    """Estimate ``m_b``, ``C_b`` and ``σ_n`` from an image.
+
+    Parameters
+    ----------
+    image : ndarray
+        An empty-floor image (``empty=True``: every pixel is floor), or the scene itself
+        (obstacles are masked out; ``template`` gives the contrast that tells them apart).
+    template : Template, optional
+        Required when ``empty`` is false.
+    empty : bool
+        Whether ``image`` shows the empty workspace.
+    settings : GMFSettings
+        The masking knobs.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> fs = floor_statistics(0.5 + 0.1 * rng.standard_normal((64, 64)), empty=True)
+    >>> round(fs.mean, 2), round(fs.noise_sigma, 1)
+    (0.5, 0.1)
+    """
+    img = np.asarray(image, dtype=np.float64)
+    if img.ndim != 2 or img.size == 0 or not np.all(np.isfinite(img)):
+        raise ImageError("floor image must be a finite 2-D gray array")
+    sigma_n = noise_sigma(img)
+    if empty:
+        keep = np.ones(img.shape, bool)
+    else:
+        if template is None:
+            raise TemplateError("estimating the floor from the scene needs the template's contrast")
+        med = float(np.median(img))
+        far = np.abs(img - med) > settings.mask_fraction * abs(template.contrast)
+        if settings.mask_dilation_px:
+            k = 2 * settings.mask_dilation_px + 1
+            far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+        keep = ~far
+        if keep.mean() < 0.05:
+            raise ImageError("too little floor is visible to estimate its statistics "
+                             "(less than 5 % of the image); pass an empty-floor background")
+    frac = float(keep.mean())
+    m_b = float(img[keep].mean())
+    resid = img - m_b
+    if settings.detrend:
+        resid = resid - _plane_fit(resid, keep)
+    x = np.where(keep, resid, 0.0)
+    p = np.abs(sfft.rfft2(x)) ** 2
+    c = sfft.irfft2(p, s=img.shape) / (img.size * frac)
+    c[0, 0] = max(c[0, 0] - sigma_n ** 2, 0.0)
+    return FloorStatistics(m_b, c, sigma_n, frac, "background" if empty else "scene")
+
+
+def _plane_fit(values: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Least-squares plane ``a + b x + c y`` through ``values[keep]``, evaluated everywhere."""
+    h, w = values.shape
+    yy, xx = np.mgrid[0:h, 0:w]
+    xs = (xx - w / 2) / w
+    ys = (yy - h / 2) / h
+    a = np.column_stack([np.ones(keep.sum()), xs[keep], ys[keep]])
+    coef, *_ = np.linalg.lstsq(a, values[keep], rcond=None)
+    return coef[0] + coef[1] * xs + coef[2] * ys
+
+
+def _rfft_weights(width: int) -> np.ndarray:
+    """Multiplicity of each rfft column in the full spectrum (Parseval on half-spectra)."""
+    wts = np.full(width // 2 + 1, 2.0)
+    wts[0] = 1.0
+    if width % 2 == 0:
+        wts[-1] = 1.0
+    return wts
+
+
+def _window_autocorrelation(support: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``R(k) = Σ_m (1 - w̄)(m + k) (1 - w̄)(m)`` on the circular grid of ``shape``.
+
+    Expanded, ``R = P - 2 A + R_w`` (``P`` pixels, ``A = Σ w̄``), and the support's own
+    autocorrelation ``R_w`` reaches only as far as the template's size: it is computed on a
+    small grid instead of by two full-size DFTs.
+    """
+    w = np.asarray(support, dtype=np.float64)
+    s = w.shape[0]
+    n = 2 * s
+    small = np.zeros((n, n))
+    small[:s, :s] = w
+    r_small = sfft.irfft2(np.abs(sfft.rfft2(small)) ** 2, s=(n, n))  # lags -s+1 .. s-1
+    out = np.full(shape, shape[0] * shape[1] - 2 * w.sum())
+    lags = np.arange(-(s - 1), s)
+    iy = np.mod(lags, shape[0])
+    ix = np.mod(lags, shape[1])
+    block = r_small[np.mod(lags, n)][:, np.mod(lags, n)]
+    # np.add.at: on a grid smaller than twice the template, two lags can wrap onto one bin.
+    np.add.at(out, (iy[:, None], ix[None, :]), block)
+    return out
+
+
+def _lag_window(shape: tuple[int, int], max_lag: float) -> np.ndarray:
+    """Radial Hann window over circular lags: 1 at lag 0, 0 from ``max_lag`` on."""
+    ly = np.fft.fftfreq(shape[0], 1.0 / shape[0])
+    lx = np.fft.fftfreq(shape[1], 1.0 / shape[1])
+    lag = np.hypot(ly[:, None], lx[None, :])
+    return np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
+
+
+def _embed(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Place a centred odd-sized array on a DFT grid with its centre at index [0, 0]."""
+    out = np.zeros(shape)
+    s = small.shape[0]
+    k = s // 2
+    out[:s, :s] = small
+    return np.roll(out, (-k, -k), axis=(0, 1))
+
+
+@dataclass(frozen=True)
+class _Spectrum:
+    scale: float               # the template's magnification for this filter
+    packed: np.ndarray         # H / (P · expected_peak), OpenCV CCS layout, float32
+    half: np.ndarray           # H on the rfft half-grid, complex128 (for teaching and tests)
+    denominator: np.ndarray    # D_b + N + regulariser on the half-grid
+    expected_peak: float       # raw c at a clean obstacle's centre (template on the mean floor)
+    seconds: float             # time to synthesise it
+
+
+@dataclass(frozen=True, eq=False)
+class GMF:
+    """A designed GMF (or a bank of them, one per template scale): its template, floor
+    statistics and settings, with the spectra cached per image size. Build it with
+    :func:`design_gmf`."""
+
+    template: Template
+    floor: FloorStatistics
+    settings: GMFSettings = GMFSettings()
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def scales(self) -> tuple[float, ...]:
+        """The template magnifications of the bank (``settings.scales``)."""
+        return self.settings.scales
+
+    def spectrum(self, shape: tuple[int, int], scale: float = 1.0) -> _Spectrum:
+        """The filter of the template at ``scale`` on the DFT grid of ``shape`` (cached)."""
+        key = (int(shape[0]), int(shape[1]), float(scale))
+        if key not in self._cache:
+            self._cache[key] = self._synthesise(key[:2], key[2])
+        return self._cache[key]
+
+    def bank(self, shape: tuple[int, int]) -> tuple[_Spectrum, ...]:
+        """One spectrum per scale of :attr:`scales`."""
+        return tuple(self.spectrum(shape, z) for z in self.scales)
+
+    def expected_peak(self, shape: tuple[int, int], scale: float = 1.0) -> float:
+        """The raw correlation value at the centre of a clean obstacle (the template itself on
+        the mean floor, no noise): ``(1/P) Σ |T_c|² / (D_b + N)``. The plane that
+        :func:`~pbpf_lab.correlation.correlate` returns is divided by it, so there a clean
+        obstacle answers 1."""
+        return self.spectrum(shape, scale).expected_peak
+
+    def kernel(self, shape: tuple[int, int], scale: float = 1.0) -> np.ndarray:
+        """The filter's impulse response ``h = IDFT(H)`` on the grid (lag 0 at ``[0, 0]``)."""
+        return sfft.irfft2(self.spectrum(shape, scale).half, s=shape)
+
+    def seconds(self, shape: tuple[int, int]) -> float:
+        """Time it took to synthesise the bank for ``shape``, s."""
+        return sum(sp.seconds for sp in self.bank(shape))
+
+    def _synthesise(self, shape: tuple[int, int], scale: float) -> _Spectrum:
+        t0 = time.perf_counter()
+        t = self.template.scaled(scale)
+        if t.size_px > shape[0] or t.size_px > shape[1]:
+            raise TemplateError(f"template ({t.size_px} x {t.size_px} px) is larger than the "
+                                f"image ({shape[1]} x {shape[0]} px)")
+        npix = shape[0] * shape[1]
+        m_b = self.floor.mean
+        contrast = _embed(t.image - m_b * t.support, shape)   # t̄ - m_b w̄: T + m_b W̄ off DC
+        tc = sfft.rfft2(contrast)
+        c_b = self._lagged_autocov(shape)
+        d_b = sfft.rfft2(c_b * _window_autocorrelation(t.support, shape)).real
+        np.maximum(d_b, 0.0, out=d_b)                         # an expected power is >= 0
+        denom = d_b + npix * self.floor.noise_sigma ** 2
+        denom += self.settings.regularisation * float(d_b.mean()) + 1e-30
+        half = np.conj(tc) / denom
+        if self.settings.zero_dc:
+            half[0, 0] = 0.0
+        wts = _rfft_weights(shape[1])
+        expected = float((np.abs(tc) ** 2 / denom * (half != 0) * wts).sum() / npix)
+        if not expected > 0:
+            raise TemplateError("the template has no contrast against this floor")
+        # Fold the inverse DFT's 1/P and the normalisation into the packed spectrum, so a frame
+        # needs an unscaled inverse DFT and nothing else.
+        h = sfft.irfft2(half, s=shape) / (npix * expected)
+        packed = cv2.dft(h.astype(np.float32))                # CCS layout of the same H
+        return _Spectrum(float(scale), packed, half, denom, expected, time.perf_counter() - t0)
+
+    def _lagged_autocov(self, shape: tuple[int, int]) -> np.ndarray:
+        key = ("autocov", shape)
+        if key not in self._cache:
+            c_b = self.floor.on_grid(shape)
+            if self.settings.max_lag_px > 0:
+                c_b = c_b * _lag_window(shape, self.settings.max_lag_px)
+            self._cache[key] = c_b
+        return self._cache[key]
+
+
+def design_gmf(template: Template, floor: FloorStatistics, shape: tuple[int, int] | None = None,
+               settings: GMFSettings = GMFSettings()) -> GMF:
+    """Design the GMF of eq. (3) for ``template`` on a floor with statistics ``floor``.
+
+    ``shape`` (``(height, width)``, default the floor statistics' grid) is synthesised at once;
+    other sizes are synthesised on first use and cached.
+
+    Examples
+    --------
+    >>> from pbpf_lab.template import disk_template
+    >>> g = design_gmf(disk_template(5.0), FloorStatistics.white(0.6, 0.05, 0.01, (64, 64)))
+    >>> g.spectrum((64, 64)).packed.shape
+    (64, 64)
+    """
+    if not isinstance(template, Template):
+        raise TemplateError(f"template must be a Template, got {type(template).__name__}")
+    if not isinstance(floor, FloorStatistics):
+        raise SettingsError(f"floor must be FloorStatistics, got {type(floor).__name__}")
+    g = GMF(template, floor, settings)
+    g.bank(shape or floor.autocov.shape)
+    return g

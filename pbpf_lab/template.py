@@ -1,0 +1,263 @@
+"""The obstacle template, averaged over in-plane rotations (paper §3, the reference of eq. 3).
+
+The filter of eq. (3) is built from a template ``t``: one obstacle centred at the origin, and
+its support ``w``. The paper averages the template over rotations of 0°, 20°, ..., 340°
+(18 angles; 0° and 360° are the same angle), so an obstacle is found whatever its marking's
+orientation; the support is averaged the same way.
+
+A template comes from an image of one obstacle (:func:`make_template`: its support is found by
+thresholding against the floor around it, and its holes, e.g. the marking, are filled) or is
+synthesized as a disk of a given radius (:func:`disk_template`). :func:`bundled_template` is
+the one shipped with the package (``data/template.png``), photographed by the same synthetic
+camera as the bundled maps.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from . import checks
+from .errors import ImageError, TemplateError
+
+#: The paper's rotations: 0°, 20°, ..., 340° (18 angles).
+ROTATIONS_DEG = tuple(range(0, 360, 20))
+
+
+@dataclass(frozen=True, eq=False)
+class Template:
+    """A rotation-averaged obstacle template, centred on the middle pixel of odd-sized arrays.
+
+    Attributes
+    ----------
+    image : ndarray, shape (s, s)
+        The averaged obstacle ``t̄ = mean_θ rot_θ(t · w)``: intensities on the support, 0 off it.
+    support : ndarray, shape (s, s)
+        The averaged support ``w̄ = mean_θ rot_θ(w)``, in [0, 1].
+    rotations : ndarray, shape (k, s, s)
+        The rotated obstacles ``rot_θ(t · w)`` that were averaged, for display.
+    angles_deg : tuple of float
+        The rotation angles, degrees.
+    floor_level : float
+        The floor's intensity around the obstacle in its source image.
+    obstacle_level : float
+        The obstacle's typical (median) intensity on its support.
+    source : str
+        Where it came from (a path, ``"array"``, ``"disk r=..."``).
+    """
+
+    image: np.ndarray
+    support: np.ndarray
+    rotations: np.ndarray
+    angles_deg: tuple
+    floor_level: float
+    obstacle_level: float
+    source: str = "array"
+
+    def __post_init__(self) -> None:
+        for name in ("image", "support", "rotations"):
+            a = np.ascontiguousarray(getattr(self, name), dtype=np.float32)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    @property
+    def size_px(self) -> int:
+        """Side of the (square, odd) template arrays, px."""
+        return self.image.shape[0]
+
+    @property
+    def centre_px(self) -> int:
+        """Index of the centre pixel along either axis (the obstacle's centre)."""
+        return self.image.shape[0] // 2
+
+    @property
+    def area_px(self) -> float:
+        """Area of the averaged support, px² (eq. 9)."""
+        return float(self.support.sum(dtype=np.float64))
+
+    @property
+    def radius_px(self) -> float:
+        """Equivalent radius ``sqrt(A / π)`` of the support (eq. 10 with the erratum), px."""
+        return float(np.sqrt(self.area_px / np.pi))
+
+    @property
+    def contrast(self) -> float:
+        """``obstacle_level - floor_level``: negative for dark obstacles on a light floor."""
+        return self.obstacle_level - self.floor_level
+
+    def scaled(self, factor: float) -> "Template":
+        """The same template magnified by ``factor`` about its centre (bilinear), for a bank
+        of filters that tolerates obstacles a little smaller or larger than the template."""
+        z = checks.positive("factor", factor, TemplateError)
+        if z == 1.0:
+            return self
+        k0 = self.centre_px
+        k = int(np.ceil(k0 * z)) + 1
+        size = 2 * k + 1
+        m = np.array([[z, 0, k - z * k0], [0, z, k - z * k0]], dtype=np.float64)
+
+        def warp(a):
+            return cv2.warpAffine(np.ascontiguousarray(a), m, (size, size), flags=cv2.INTER_LINEAR,
+                                  borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+        return Template(image=warp(self.image), support=np.clip(warp(self.support), 0, 1),
+                        rotations=np.stack([warp(r) for r in self.rotations]),
+                        angles_deg=self.angles_deg, floor_level=self.floor_level,
+                        obstacle_level=self.obstacle_level, source=f"{self.source} x{z:g}")
+
+    def plot(self, ax=None, **kwargs):
+        """Draw the template, its support and its rotations; returns the matplotlib Figure."""
+        from .figures import vision
+        return vision.plot_template(self, ax=ax, **kwargs)
+
+
+def rotation_average(image: np.ndarray, support: np.ndarray, centre_xy: tuple[float, float],
+                     angles_deg=ROTATIONS_DEG, *, floor_level: float, obstacle_level: float,
+                     source: str = "array") -> Template:
+    """Average ``image · support`` and ``support`` over rotations about ``centre_xy``.
+
+    The output arrays are square, odd-sized, with ``centre_xy`` moved to their middle pixel
+    (one affine warp per angle: rotate about the centre, then translate; bilinear).
+    """
+    img = np.asarray(image, dtype=np.float32)
+    w = np.asarray(support, dtype=np.float32)
+    cx, cy = centre_xy
+    ys, xs = np.nonzero(w > 0)
+    reach = np.sqrt(((xs - cx) ** 2 + (ys - cy) ** 2).max()) if len(xs) else 1.0
+    k = int(np.ceil(reach)) + 2
+    size = 2 * k + 1
+    masked = img * w
+    rots, sups = [], []
+    for a in angles_deg:
+        m = cv2.getRotationMatrix2D((float(cx), float(cy)), float(a), 1.0)
+        m[:, 2] += (k - cx, k - cy)
+        rots.append(cv2.warpAffine(masked, m, (size, size), flags=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_CONSTANT, borderValue=0))
+        sups.append(cv2.warpAffine(w, m, (size, size), flags=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_CONSTANT, borderValue=0))
+    rots = np.stack(rots)
+    return Template(image=rots.mean(axis=0), support=np.clip(np.stack(sups).mean(axis=0), 0, 1),
+                    rotations=rots, angles_deg=tuple(float(a) for a in angles_deg),
+                    floor_level=float(floor_level), obstacle_level=float(obstacle_level),
+                    source=source)
+
+
+def _support_of_one_obstacle(img: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Binary support of the obstacle nearest the centre, its floor and obstacle levels."""
+    h, w = img.shape
+    if h < 5 or w < 5:
+        raise TemplateError(f"template is too small ({w} x {h} px); it needs floor around the obstacle")
+    border = np.concatenate([img[:2].ravel(), img[-2:].ravel(), img[:, :2].ravel(), img[:, -2:].ravel()])
+    floor = float(np.median(border))
+    sigma = 1.4826 * float(np.median(np.abs(border - floor)))
+    dev = np.abs(img - floor)
+    span = float(img.max() - img.min())
+    if span <= 1e-6 or dev.max() <= max(6 * sigma, 0.05 * max(span, 1e-6), 1e-3):
+        raise TemplateError("template has no contrast: nothing stands out from its floor")
+    rough = ndimage.binary_fill_holes(dev > max(6 * sigma, 0.5 * dev.max()))
+    lab, n = ndimage.label(rough)
+    if n == 0:
+        raise TemplateError("template has no contrast: nothing stands out from its floor")
+    # The obstacle is the component nearest the image centre.
+    cy, cx = (h - 1) / 2, (w - 1) / 2
+    com = ndimage.center_of_mass(rough, lab, range(1, n + 1))
+    pick = 1 + int(np.argmin([(y - cy) ** 2 + (x - cx) ** 2 for y, x in com]))
+    core = ndimage.binary_erosion(lab == pick, iterations=2)
+    body = float(np.median(img[core] if core.any() else img[lab == pick]))
+    # Binarise at mid-contrast (sign-aware), fill holes (the marking), keep the one component.
+    mask = (img - (floor + body) / 2) * np.sign(body - floor) > 0
+    mask = ndimage.binary_fill_holes(mask)
+    lab, n = ndimage.label(mask)
+    com = ndimage.center_of_mass(mask, lab, range(1, n + 1))
+    pick = 1 + int(np.argmin([(y - cy) ** 2 + (x - cx) ** 2 for y, x in com]))
+    mask = lab == pick
+    if mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any():
+        raise TemplateError("the obstacle touches the template's border: crop it with floor around it")
+    return mask, floor, body
+
+
+def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
+    """Build a rotation-averaged template from an image of one obstacle on its floor.
+
+    The floor level is the median of the image's 2-px border; the obstacle is what stands out
+    from it, binarised at mid-contrast between floor and obstacle (either polarity), with its
+    holes filled (a marking of another intensity is part of the obstacle). The template is
+    centred on the support's centroid, then averaged over ``angles_deg``.
+
+    Parameters
+    ----------
+    image : path or array_like
+        One obstacle, roughly centred, with floor all around it.
+    angles_deg : sequence of float
+        Rotations to average over. Default: the paper's 0°, 20°, ..., 340°.
+
+    Raises
+    ------
+    TemplateError
+        No contrast, too small, or the obstacle touches the border.
+    ImageError
+        The file or array cannot be read as an image.
+
+    Examples
+    --------
+    >>> from pbpf_lab.scene import synthesize_scene
+    >>> t = make_template(synthesize_scene([(32, 32, 12)], shape=(64, 64), rng=0).image)
+    >>> len(t.angles_deg), round(t.radius_px)
+    (18, 12)
+    """
+    from .scene import load_image
+    source = os.fspath(image) if isinstance(image, (str, os.PathLike)) else "array"
+    try:
+        img = load_image(image).astype(np.float64)
+    except ImageError as exc:
+        raise TemplateError(f"template: {exc}") from None
+    if len(angles_deg) == 0:
+        raise TemplateError("angles_deg must hold at least one angle")
+    mask, floor, body = _support_of_one_obstacle(img)
+    cy, cx = ndimage.center_of_mass(mask)
+    return rotation_average(img, mask.astype(np.float32), (cx, cy), angles_deg,
+                            floor_level=floor, obstacle_level=body, source=source)
+
+
+def disk_template(radius_px: float, *, obstacle_level: float = 0.25, floor_level: float = 0.62,
+                  angles_deg=ROTATIONS_DEG, supersample: int = 4) -> Template:
+    """A uniform disk of ``radius_px`` and ``obstacle_level`` (edges anti-aliased).
+
+    A disk is rotation invariant, so the average equals the disk; it is still computed the
+    paper's way so the result has its rotations. Only the sign and size of
+    ``obstacle_level - floor_level`` matter to the filter (its numerator is the contrast).
+
+    Examples
+    --------
+    >>> t = disk_template(10.0)
+    >>> abs(t.radius_px - 10.0) < 0.05
+    True
+    """
+    r = checks.positive("radius_px", radius_px, TemplateError)
+    if r > 2000:
+        raise TemplateError(f"radius_px must be at most 2000 px, got {r:g}")
+    checks.finite("obstacle_level", obstacle_level, TemplateError)
+    checks.finite("floor_level", floor_level, TemplateError)
+    if abs(obstacle_level - floor_level) < 1e-6:
+        raise TemplateError("a disk template needs obstacle_level != floor_level (no contrast)")
+    k = int(np.ceil(r)) + 2
+    size = 2 * k + 1
+    sub = (np.arange(size * supersample) + 0.5) / supersample - 0.5 - k
+    inside = (sub[None, :] ** 2 + sub[:, None] ** 2) <= r * r
+    cov = inside.reshape(size, supersample, size, supersample).mean(axis=(1, 3))
+    return rotation_average(np.full((size, size), obstacle_level, np.float32), cov, (k, k),
+                            angles_deg, floor_level=floor_level, obstacle_level=obstacle_level,
+                            source=f"disk r={r:g} px")
+
+
+@lru_cache(maxsize=1)
+def bundled_template() -> Template:
+    """The template shipped with the package: ``data/template.png``, one obstacle of the
+    bundled maps photographed by the same synthetic camera (same floor and lighting)."""
+    from .maps import data_path
+    return make_template(data_path("template.png"))
