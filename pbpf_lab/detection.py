@@ -1,0 +1,536 @@
+"""Obstacle detection: GMF correlation, peaks, radii, quality (paper eq. 3, 7-12).
+
+:func:`detect` runs the whole vision stage; each step is also callable on its own:
+
+1. :func:`pbpf_lab.template.make_template` (or :func:`~pbpf_lab.template.disk_template`,
+   :func:`~pbpf_lab.template.bundled_template`): the rotation-averaged template.
+2. :func:`pbpf_lab.gmf.floor_statistics` and :func:`pbpf_lab.gmf.design_gmf`: the GMF (eq. 3).
+3. :func:`pbpf_lab.correlation.correlate`: the correlation plane (eq. 7).
+4. :func:`pbpf_lab.correlation.find_peaks`: obstacle centres (eq. 8).
+5. :func:`estimate_radii`: radii from the binarised support, ``r = sqrt(A / π)`` (eq. 9-10,
+   with METHOD.md's erratum; the paper prints ``sqrt(A·π)``).
+6. :func:`pbpf_lab.metrics.discrimination_capability`: DC (eq. 12).
+
+**Radius of touching obstacles** (:func:`estimate_radii`). In every map obstacles touch or
+overlap, and binarised they merge into walls. Per peak, in a window around it: the image is
+lightly smoothed; the *local* floor level (median of the window's pixels away from every peak)
+and the obstacle's level (median near its centre) give a mid-contrast threshold, which follows
+the illumination gradient; enclosed holes (the marking) are filled; the support is split
+between peaks by the **power diagram** ``argmin_j |p - c_j|² - r_j²`` (equal radii: the radical
+axis, each disk gets half of the lens they share); the part of each disk beyond that line,
+a circular cap, is given back analytically, and the split is redone once with the new radii.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from . import checks
+from .correlation import TAPER_PX, Peaks, correlate_bank, find_peaks
+from .errors import SettingsError, TemplateError
+from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
+from .metrics import discrimination_capability
+from .scene import Scene, load_image
+from .template import Template, bundled_template, disk_template, make_template
+from .workspace import METRES_PER_PX, Workspace
+
+_REFINE = ("parabolic", "centroid", "none")
+#: The filter bank :func:`detect` uses: the template at 90 %, 95 %, 100 % and 105 % of its size.
+#: Measured on the bundled maps, whose table radii run from 17.8 to 19.8 px for a 19.8 px
+#: template: one filter alone misses the 17.8 px obstacle of map4 (it answers 0.22).
+BANK_SCALES = (0.9, 0.95, 1.0, 1.05)
+
+
+@dataclass(frozen=True)
+class DetectionSettings:
+    """How :func:`detect` finds obstacles.
+
+    Attributes
+    ----------
+    threshold : float
+        A peak must exceed this fraction of the peak a clean obstacle gives (the correlation
+        plane is normalised so that this peak is 1). Default 0.5.
+    min_separation : float
+        Non-maximum suppression distance, as a fraction of the template's radius. Default 1.0.
+    refine : {"parabolic", "centroid", "none"}
+        Sub-pixel centre: a parabola through the correlation peak, the centroid of the
+        obstacle's (split) support, or the peak pixel. Default "parabolic" (measured more
+        accurate next to touching neighbours, whose split support biases a centroid).
+    smooth_sigma_px : float
+        Gaussian smoothing before binarising the support, px. Default 1.0.
+    window_frac : float
+        Half-size of the window around each peak for its support, as a fraction of the
+        template's radius. Default 1.6.
+    give_back_overlap : bool
+        Add back the analytic cap of each overlapping neighbour's lens. Default True.
+    taper_px : int
+        Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
+    gmf : GMFSettings
+        The filter's design. Default: the defaults with the bank :data:`BANK_SCALES`.
+    """
+
+    threshold: float = 0.5
+    min_separation: float = 1.0
+    refine: str = "parabolic"
+    smooth_sigma_px: float = 1.0
+    window_frac: float = 1.6
+    give_back_overlap: bool = True
+    taper_px: int = TAPER_PX
+    gmf: GMFSettings = GMFSettings(scales=BANK_SCALES)
+
+    def __post_init__(self) -> None:
+        checks.in_range("threshold", self.threshold, 0.01, 10)
+        checks.in_range("min_separation", self.min_separation, 0.05, 10)
+        if self.refine not in _REFINE:
+            raise SettingsError(f"refine must be one of {', '.join(_REFINE)}, got {self.refine!r}")
+        checks.in_range("smooth_sigma_px", self.smooth_sigma_px, 0, 20)
+        checks.in_range("window_frac", self.window_frac, 1.1, 10)
+        checks.integer("taper_px", self.taper_px, lo=0, hi=1000)
+        if not isinstance(self.gmf, GMFSettings):
+            raise SettingsError("gmf must be a GMFSettings")
+
+
+# --------------------------------------------------------------------------------------------
+# Radii (eq. 9-10)
+# --------------------------------------------------------------------------------------------
+
+def cap_area(r: np.ndarray | float, a: np.ndarray | float) -> np.ndarray:
+    """Area of the part of a disk of radius ``r`` beyond a line at signed distance ``a`` from
+    its centre: ``r² acos(a/r) - a sqrt(r² - a²)`` (0 for ``a >= r``, the disk for ``a <= -r``).
+
+    Examples
+    --------
+    >>> float(cap_area(1.0, 0.0)) == np.pi / 2
+    True
+    """
+    r = np.asarray(r, dtype=float)
+    q = np.clip(np.asarray(a, dtype=float) / np.where(r > 0, r, 1), -1, 1)
+    return r * r * (np.arccos(q) - q * np.sqrt(1 - q * q))
+
+
+@dataclass(frozen=True, eq=False)
+class Radii:
+    """Radii estimated from the supports.
+
+    Attributes
+    ----------
+    radius_px : ndarray, shape (n,)
+        ``sqrt(A / π)`` with the overlap given back (NaN where no support was found).
+    area_px : ndarray, shape (n,)
+        The pixel count ``A`` of each obstacle's share of the binarised support.
+    centroid_xy : ndarray, shape (n, 2)
+        Centroid of each share.
+    floor_level, obstacle_level : ndarray, shape (n,)
+        The local levels the threshold sat between.
+    """
+
+    radius_px: np.ndarray
+    area_px: np.ndarray
+    centroid_xy: np.ndarray
+    floor_level: np.ndarray
+    obstacle_level: np.ndarray
+
+
+def _radius_with_caps(area: float, neigh_d: np.ndarray, neigh_r: np.ndarray,
+                      give_back: bool) -> float:
+    """Solve ``π r² = area + Σ_k cap(r, a_k)``, ``a_k = (d_k² + r² - r_k²) / (2 d_k)`` the
+    distance from the centre to the radical line with neighbour ``k``, by fixed-point
+    iteration (a cap grows slowly with r: a few steps converge). Scalar math: the neighbours
+    are few and this runs per obstacle per frame."""
+    r = max(math.sqrt(area / math.pi), 0.5)
+    if not give_back or len(neigh_d) == 0:
+        return r
+    pairs = list(zip(neigh_d.tolist(), neigh_r.tolist()))
+    for _ in range(6):
+        extra = 0.0
+        for d, rk in pairs:
+            if 0 < d < r + rk:
+                q = max(-1.0, min(1.0, (d * d + r * r - rk * rk) / (2 * d * r)))
+                extra += r * r * (math.acos(q) - q * math.sqrt(1 - q * q))
+        r_new = math.sqrt((area + extra) / math.pi)
+        if abs(r_new - r) < 1e-4:
+            return r_new
+        r = r_new
+    return r
+
+
+def _median(values: np.ndarray) -> float:
+    """Median by partition (the lower middle for an even count): cheaper than np.median."""
+    k = (len(values) - 1) // 2
+    return float(np.partition(values, k)[k])
+
+
+def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *,
+                   smooth_sigma_px: float = 1.0, window_frac: float = 1.6,
+                   give_back_overlap: bool = True, iterations: int = 2) -> Radii:
+    """Radius of each obstacle from its binarised support (eq. 9-10), split between touching
+    neighbours by the power diagram (see the module docstring).
+
+    Parameters
+    ----------
+    image : ndarray
+        The gray scene.
+    centres_xy : ndarray, shape (n, 2)
+        Obstacle centres (the correlation peaks).
+    prior_radius_px : float or ndarray, shape (n,)
+        Expected radii (the template's, or its scale in the bank that answered best): they set
+        the windows, the core and floor regions and the first power diagram.
+    smooth_sigma_px, window_frac, give_back_overlap
+        See :class:`DetectionSettings`.
+    iterations : int
+        Power-diagram passes; each later pass uses the previous pass's radii.
+
+    Examples
+    --------
+    >>> from pbpf_lab.scene import synthesize_scene
+    >>> s = synthesize_scene([(40, 40, 12), (63, 40, 12)], shape=(80, 110), rng=0)
+    >>> np.round(estimate_radii(s.image, np.array([[40, 40], [63, 40]]), 12).radius_px)
+    array([12., 12.])
+    """
+    img = np.asarray(image, dtype=np.float32)
+    c = np.asarray(centres_xy, dtype=float).reshape(-1, 2)
+    n = len(c)
+    nan = np.full(n, np.nan)
+    if n == 0:
+        return Radii(nan, nan.copy(), np.zeros((0, 2)), nan.copy(), nan.copy())
+    prior = np.broadcast_to(np.asarray(prior_radius_px, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(prior) & (prior > 0)):
+        raise SettingsError("prior radii must be finite and > 0")
+    s = cv2.GaussianBlur(img, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else img
+    h, w = img.shape
+    dist = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
+    floor_lv, body_lv, area, cen = nan.copy(), nan.copy(), nan.copy(), np.full((n, 2), np.nan)
+    windows = []
+    # Pass 0: per obstacle, its window, local levels, binarised support with holes filled.
+    for j in range(n):
+        xj, yj = c[j]
+        hw = int(np.ceil(window_frac * prior[j])) + 2
+        x0, x1 = max(int(round(xj)) - hw, 0), min(int(round(xj)) + hw + 1, w)
+        y0, y1 = max(int(round(yj)) - hw, 0), min(int(round(yj)) + hw + 1, h)
+        nb = np.flatnonzero((dist[j] < hw * 1.5 + prior) & (np.arange(n) != j))
+        if x1 - x0 < 3 or y1 - y0 < 3:
+            windows.append(None)
+            continue
+        gx = np.arange(x0, x1, dtype=np.float32)
+        gy = np.arange(y0, y1, dtype=np.float32)[:, None]
+        d2 = (gx - np.float32(xj)) ** 2 + (gy - np.float32(yj)) ** 2
+        d2n = [(gx - np.float32(c[k, 0])) ** 2 + (gy - np.float32(c[k, 1])) ** 2 for k in nb]
+        win = s[y0:y1, x0:x1]
+        away = d2 >= np.float32((1.4 * prior[j]) ** 2)
+        for k, dk in zip(nb, d2n):
+            away &= dk >= np.float32((1.4 * prior[k]) ** 2)
+        core = d2 <= np.float32((0.7 * prior[j]) ** 2)
+        if away.sum() < 8 or not core.any():
+            windows.append(None)
+            continue
+        fl, bd = _median(win[away]), _median(win[core])
+        floor_lv[j], body_lv[j] = fl, bd
+        if abs(bd - fl) < 1e-6:
+            windows.append(None)
+            continue
+        if bd > fl:
+            mask = (win > np.float32(0.5 * (fl + bd))).astype(np.uint8)
+        else:
+            mask = (win < np.float32(0.5 * (fl + bd))).astype(np.uint8)
+        # Fill holes (the marking): floor components that do not reach the window's border.
+        nl, lab = cv2.connectedComponents(1 - mask, connectivity=4)
+        reaches = np.zeros(nl, bool)
+        for edge in (lab[0], lab[-1], lab[:, 0], lab[:, -1]):
+            reaches[edge] = True
+        mask[~reaches[lab]] = 1
+        windows.append((y0, x0, mask.astype(bool), d2, nb, d2n))
+    # Passes 1..: split by the power diagram with the current radii, count, give caps back.
+    radii = prior.copy()
+    for _ in range(max(1, iterations)):
+        new = radii.copy()
+        for j, wnd in enumerate(windows):
+            if wnd is None:
+                continue
+            y0, x0, mask, d2, nb, d2n = wnd
+            pj = d2 - np.float32(radii[j] ** 2)
+            own = mask.copy()
+            for k, dk in zip(nb, d2n):
+                own &= pj <= dk - np.float32(radii[k] ** 2)
+            nl, lab, stats, cents = cv2.connectedComponentsWithStats(own.view(np.uint8),
+                                                                     connectivity=8)
+            iy = min(max(int(round(c[j, 1])) - y0, 0), own.shape[0] - 1)
+            ix = min(max(int(round(c[j, 0])) - x0, 0), own.shape[1] - 1)
+            pick = lab[iy, ix]
+            if pick == 0:  # the centre pixel is not on the support: take the largest piece
+                if nl <= 1:
+                    continue
+                pick = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+            area[j] = float(stats[pick, cv2.CC_STAT_AREA])
+            cen[j] = (x0 + cents[pick, 0], y0 + cents[pick, 1])
+            new[j] = _radius_with_caps(area[j], dist[j, nb], radii[nb], give_back_overlap)
+        radii = new
+    r = np.where(np.isfinite(area), radii, np.nan)
+    return Radii(r, area, cen, floor_lv, body_lv)
+
+
+# --------------------------------------------------------------------------------------------
+# The whole stage
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Detection:
+    """What :func:`detect` found, and how.
+
+    Attributes
+    ----------
+    obstacles_px : ndarray, shape (n, 3)
+        Obstacles ``(x_px, y_px, r_px)``, strongest correlation first.
+    metres_per_px : float
+        The scale used for the metre columns.
+    image_shape : (int, int)
+        ``(height, width)`` of the image, px.
+    dc_per_obstacle : ndarray, shape (n,)
+        DC of each obstacle (eq. 12) on the detected supports.
+    dc : float
+        Image DC: that of the weakest obstacle (NaN when none was found).
+    peak_values : ndarray, shape (n,)
+        Correlation peak of each obstacle, as a fraction of a clean obstacle's peak.
+    scales : ndarray, shape (n,)
+        The bank's template scale that answered best at each obstacle.
+    plane : ndarray
+        The correlation plane ``c`` (eq. 7).
+    gmf : GMF
+        The filter, with its template and rotations (``gmf.template``).
+    peaks : Peaks
+        Every peak over the threshold, before the radius step.
+    radii : Radii
+        The radius step's details (areas, local levels).
+    image : ndarray
+        The gray image that was searched.
+    outcome : str
+        ``"detected"`` or ``"none"``.
+    reason : str
+        A sentence saying why.
+    seconds : float
+        Wall time of the whole call, s.
+    timings_s : dict
+        Wall time of each step, s.
+    image_path : str or None
+        The file read, when given one.
+    """
+
+    obstacles_px: np.ndarray
+    metres_per_px: float
+    image_shape: tuple
+    dc_per_obstacle: np.ndarray
+    dc: float
+    peak_values: np.ndarray
+    scales: np.ndarray
+    plane: np.ndarray
+    gmf: GMF
+    peaks: Peaks
+    radii: Radii
+    image: np.ndarray
+    outcome: str
+    reason: str
+    seconds: float
+    timings_s: dict = field(default_factory=dict)
+    image_path: str | None = None
+
+    @property
+    def n_obstacles(self) -> int:
+        """Number of obstacles found."""
+        return len(self.obstacles_px)
+
+    @property
+    def template(self) -> Template:
+        """The rotation-averaged template the filter was built from."""
+        return self.gmf.template
+
+    @property
+    def obstacles_m(self) -> np.ndarray:
+        """Obstacles ``(x_m, y_m, r_m)``: every column times :attr:`metres_per_px`."""
+        return self.obstacles_px * self.metres_per_px
+
+    def workspace(self) -> Workspace:
+        """The detected obstacles as a :class:`~pbpf_lab.workspace.Workspace` (metres), the
+        image's footprint as its bounds."""
+        h, w = self.image_shape
+        return Workspace.from_px(self.obstacles_px, self.metres_per_px, (w, h))
+
+    def to_dict(self) -> dict:
+        """The ``pbpf-lab detect --json`` shape (readable by ``Workspace.from_json``)."""
+        h, w = self.image_shape
+        s = self.metres_per_px
+        obs = [{"x_px": float(x), "y_px": float(y), "r_px": float(r),
+                "x_m": float(x * s), "y_m": float(y * s), "r_m": float(r * s),
+                "dc": float(dc)}
+               for (x, y, r), dc in zip(self.obstacles_px, self.dc_per_obstacle)]
+        return {
+            "image": {"path": self.image_path, "width": int(w), "height": int(h)},
+            "metres_per_px": float(s),
+            "obstacles": obs,
+            "dc": None if not np.isfinite(self.dc) else float(self.dc),
+            "seconds": float(self.seconds),
+            "outcome": self.outcome,
+            "reason": self.reason,
+            "template": {"source": self.template.source, "radius_px": self.template.radius_px,
+                         "rotations_deg": list(self.template.angles_deg)},
+            "floor": {"source": self.gmf.floor.source, "mean": self.gmf.floor.mean,
+                      "noise_sigma": self.gmf.floor.noise_sigma},
+            "timings_s": {k: float(v) for k, v in self.timings_s.items()},
+        }
+
+    def plot(self, ax=None, truth_px=None, **kwargs):
+        """Draw the scene with the detected (and, if given, true) circles; returns the Figure."""
+        from .figures import vision
+        return vision.plot_detection(self, ax=ax, truth_px=truth_px, **kwargs)
+
+
+def estimate_levels(image: np.ndarray) -> tuple[float, float]:
+    """Floor and obstacle levels of a scene, for a template given only by its radius.
+
+    The floor is the median; obstacles are the pixels farther than 5 robust spreads
+    (1.4826 · MAD) from it, and their level is their median. With too few such pixels (no
+    obstacle in view) the obstacles are assumed dark, with the bundled template's
+    obstacle-to-floor ratio.
+    """
+    f = np.asarray(image, dtype=np.float32)
+    floor = float(np.median(f))
+    dev = f - floor
+    spread = 1.4826 * float(np.median(np.abs(dev)))
+    far = np.abs(dev) > max(5 * spread, 0.02)
+    if far.sum() >= 50:
+        return floor, float(np.median(f[far]))
+    t = bundled_template()
+    return floor, floor * t.obstacle_level / t.floor_level
+
+
+def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
+    if template is not None and radius_px is not None:
+        raise SettingsError("give a template or a radius, not both")
+    if isinstance(template, Template):
+        return template
+    if template is not None:
+        return make_template(template)
+    if radius_px is not None:
+        r = checks.positive("radius_px", radius_px, SettingsError)
+        floor, body = estimate_levels(image)
+        if abs(body - floor) < 1e-3:
+            body = floor - 0.1
+        return disk_template(r, obstacle_level=body, floor_level=floor)
+    return bundled_template()
+
+
+def detect(image, template=None, *, radius_px: float | None = None, background=None,
+           metres_per_px: float = METRES_PER_PX, settings: DetectionSettings = DetectionSettings(),
+           gmf: GMF | None = None) -> Detection:
+    """Find the circular obstacles in an overhead image (the paper's vision stage).
+
+    Parameters
+    ----------
+    image : path, array or Scene
+        The scene: a file (PNG, JPEG, TIFF, BMP; 8/16-bit; gray/colour) or an array.
+    template : path, array or Template, optional
+        An image of one obstacle (see :func:`~pbpf_lab.template.make_template`) or a built
+        template. With neither ``template`` nor ``radius_px``: the bundled template.
+    radius_px : float, optional
+        Use a uniform disk of this radius as the template (levels from the image).
+    background : path or array, optional
+        An image of the empty workspace: the floor statistics come from it instead of the
+        scene.
+    metres_per_px : float
+        Scale for the metre columns. Default: the paper's 1.74 m / 640 px.
+    settings : DetectionSettings
+        Every knob.
+    gmf : GMF, optional
+        A filter designed earlier (:func:`~pbpf_lab.gmf.design_gmf`); a stream of frames
+        passes the first frame's ``detection.gmf`` so each frame costs one DFT pair.
+
+    Returns
+    -------
+    Detection
+        Obstacles in px and m, DC, the correlation plane, the filter and timings. A scene
+        without obstacles gives an empty detection (``outcome == "none"``), not an error.
+
+    Raises
+    ------
+    ImageError, TemplateError, SettingsError
+        Unreadable or invalid image, template or settings.
+
+    Examples
+    --------
+    >>> from pbpf_lab.maps import paper_map
+    >>> d = detect(paper_map("map0").image_path)
+    >>> d.n_obstacles, d.dc > 0.9
+    (9, True)
+    """
+    t_start = time.perf_counter()
+    timings: dict[str, float] = {}
+    if not isinstance(settings, DetectionSettings):
+        raise SettingsError("settings must be a DetectionSettings")
+    scale = checks.positive("metres_per_px", metres_per_px, SettingsError)
+    path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
+    img = image.image if isinstance(image, Scene) else load_image(image)
+    timings["load"] = time.perf_counter() - t_start
+
+    t0 = time.perf_counter()
+    if gmf is None:
+        tpl = _resolve_template(img, template, radius_px)
+        if background is not None:
+            floor = floor_statistics(load_image(background), empty=True, settings=settings.gmf)
+        else:
+            floor = floor_statistics(img, tpl, settings=settings.gmf)
+        gmf = design_gmf(tpl, floor, img.shape, settings.gmf)
+        timings["design"] = time.perf_counter() - t0
+    elif template is not None or radius_px is not None or background is not None:
+        raise SettingsError("gmf already fixes the template and floor: pass it alone")
+    elif not isinstance(gmf, GMF):
+        raise TemplateError(f"gmf must be a GMF, got {type(gmf).__name__}")
+
+    t0 = time.perf_counter()
+    plane, planes = correlate_bank(img, gmf, taper_px=settings.taper_px)
+    timings["correlate"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    r0 = gmf.template.radius_px
+    peaks = find_peaks(plane, settings.threshold, settings.min_separation * r0 * min(gmf.scales),
+                       subpixel=settings.refine == "parabolic")
+    i, j = peaks.ij[:, 0], peaks.ij[:, 1]
+    best = np.argmax([p[i, j] for p in planes], axis=0) if len(peaks) else np.zeros(0, int)
+    scales = np.asarray(gmf.scales)[best]
+    timings["peaks"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    radii = estimate_radii(img, peaks.xy_px, r0 * scales, smooth_sigma_px=settings.smooth_sigma_px,
+                           window_frac=settings.window_frac,
+                           give_back_overlap=settings.give_back_overlap)
+    ok = np.isfinite(radii.radius_px)
+    xy = radii.centroid_xy if settings.refine == "centroid" else peaks.xy_px
+    obstacles = np.column_stack([xy[ok], radii.radius_px[ok]]) if ok.any() else np.zeros((0, 3))
+    obstacles.setflags(write=False)
+    timings["radii"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    dc_per, dc = discrimination_capability(plane, obstacles)
+    timings["dc"] = time.perf_counter() - t0
+
+    n_drop = int((~ok).sum())
+    if len(obstacles):
+        outcome = "detected"
+        reason = (f"{len(obstacles)} correlation peak(s) above {settings.threshold:g} of a clean "
+                  f"obstacle's peak")
+    else:
+        outcome = "none"
+        best = float(plane.max()) if plane.size else 0.0
+        reason = (f"no correlation peak above {settings.threshold:g} of a clean obstacle's peak "
+                  f"(the strongest reaches {best:.2f})")
+    if n_drop:
+        reason += f"; {n_drop} peak(s) dropped: no support stands out from the floor there"
+    return Detection(obstacles_px=obstacles, metres_per_px=scale, image_shape=img.shape,
+                     dc_per_obstacle=dc_per, dc=dc, peak_values=peaks.values[ok],
+                     scales=scales[ok],
+                     plane=plane, gmf=gmf, peaks=peaks, radii=radii, image=img,
+                     outcome=outcome, reason=reason, seconds=time.perf_counter() - t_start,
+                     timings_s=timings, image_path=path)
