@@ -15,7 +15,7 @@ camera as the bundled maps.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import cv2
@@ -260,4 +260,4 @@ def bundled_template() -> Template:
     """The template shipped with the package: ``data/template.png``, one obstacle of the
     bundled maps photographed by the same synthetic camera (same floor and lighting)."""
     from .maps import data_path
-    return make_template(data_path("template.png"))
+    return replace(make_template(data_path("template.png")), source="bundled template.png")

@@ -1,0 +1,58 @@
+"""Find the circular obstacles in an overhead image with the GMF (paper eq. 3, 7-12).
+
+Without ``--template`` or ``--radius`` the bundled obstacle template is used, so
+``pbpf-lab detect images/map0.png`` works from the repository. ``--json`` prints the result
+(obstacles in px and m, DC, timing) on stdout in the shape ``pbpf-lab plan`` reads back.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("image", help="the overhead image (PNG, JPEG, TIFF, BMP)")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--template", metavar="T.png",
+                       help="an image of one obstacle on its floor (default: the bundled one)")
+    which.add_argument("--radius", type=float, metavar="PX",
+                       help="use a uniform disk of this radius (px) as the template")
+    parser.add_argument("--background", metavar="EMPTY.png",
+                        help="an image of the empty workspace, for the floor's statistics")
+    parser.add_argument("--metres-per-px", type=float, default=None, metavar="S",
+                        help="scale in m/px (default: 1.74/640, the paper's camera)")
+    parser.add_argument("--json", action="store_true", help="print JSON on stdout")
+
+
+def _table(d) -> str:
+    lines = [f"{d.image_path}: {d.image_shape[1]} x {d.image_shape[0]} px, "
+             f"{d.metres_per_px:.6g} m/px, template {d.template.source} "
+             f"(r = {d.template.radius_px:.2f} px), floor from the {d.gmf.floor.source}",
+             f"{d.n_obstacles} obstacle(s); {d.reason}"]
+    if d.n_obstacles:
+        lines.append(f"{'#':>3} {'x_px':>8} {'y_px':>8} {'r_px':>7} {'x_m':>7} {'y_m':>7} "
+                     f"{'r_m':>7} {'dc':>6}")
+        for k, ((x, y, r), (xm, ym, rm), dc) in enumerate(
+                zip(d.obstacles_px, d.obstacles_m, d.dc_per_obstacle)):
+            lines.append(f"{k:>3} {x:8.2f} {y:8.2f} {r:7.2f} {xm:7.4f} {ym:7.4f} {rm:7.4f} "
+                         f"{dc:6.3f}")
+        lines.append(f"image DC (weakest obstacle): {d.dc:.3f}")
+    lines.append(f"time: {d.seconds * 1e3:.1f} ms")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..detection import detect
+    from ..workspace import METRES_PER_PX
+
+    scale = METRES_PER_PX if args.metres_per_px is None else args.metres_per_px
+    d = detect(args.image, args.template, radius_px=args.radius, background=args.background,
+               metres_per_px=scale)
+    if args.json:
+        json.dump(d.to_dict(), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(_table(d))
+    return 0
