@@ -255,8 +255,9 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
             y0, x0, mask, d2, nb, d2n = wnd
             pj = d2 - np.float32(radii[j] ** 2)
             own = mask.copy()
-            for k, dk in zip(nb, d2n):
-                own &= pj <= dk - np.float32(radii[k] ** 2)
+            for k, dk in zip(nb, d2n):  # ties on the radical line go to the lower index
+                pk = dk - np.float32(radii[k] ** 2)
+                own &= (pj < pk) if k < j else (pj <= pk)
             nl, lab, stats, cents = cv2.connectedComponentsWithStats(own.view(np.uint8),
                                                                      connectivity=8)
             iy = min(max(int(round(c[j, 1])) - y0, 0), own.shape[0] - 1)

@@ -12,7 +12,8 @@ For the scene model of eq. (2) the optimal filter in the sense of signal-to-nois
   the window ``1 - w̄``. For a stationary floor this is exact on the DFT grid and costs two FFTs:
   ``D_b = DFT(C_b · R)``, with ``C_b`` the floor's autocovariance (circular lags) and
   ``R = IDFT(|DFT(1 - w̄)|²)`` the window's autocorrelation.
-- ``N = P · σ_n²`` (``P`` pixels): white sensor noise in the same (unnormalised DFT) units.
+- ``N = P · σ_n²`` (``P`` pixels): white sensor noise in the same (unnormalised DFT) units,
+  ``σ_n`` no lower than :attr:`GMFSettings.min_noise_sigma`.
 
 Choices this module makes (the paper publishes none):
 
@@ -59,6 +60,11 @@ class GMFSettings:
     ----------
     regularisation : float
         ``ε``: the denominator gets ``ε · mean(D_b)`` added (dimensionless). Default 1e-3.
+    min_noise_sigma : float
+        Floor under the estimated sensor noise ``σ_n`` in ``N`` (fraction of the intensity
+        range). On a (synthetic) frame without noise, ``N`` would vanish and the filter would
+        sharpen until an obstacle 1 % off the template's size answered at half strength; no
+        camera is that clean. Default 0.01.
     zero_dc : bool
         Zero the filter's DC bin (the correlation ignores the image mean). Default True.
     mask_fraction : float
@@ -87,6 +93,7 @@ class GMFSettings:
     """
 
     regularisation: float = 1e-3
+    min_noise_sigma: float = 0.01
     zero_dc: bool = True
     mask_fraction: float = 0.5
     mask_dilation_px: int = 3
@@ -96,6 +103,7 @@ class GMFSettings:
 
     def __post_init__(self) -> None:
         checks.non_negative("regularisation", self.regularisation)
+        checks.non_negative("min_noise_sigma", self.min_noise_sigma)
         if not isinstance(self.zero_dc, bool):
             raise SettingsError(f"zero_dc must be True or False, got {self.zero_dc!r}")
         checks.in_range("mask_fraction", self.mask_fraction, 0.05, 1.0)
@@ -360,7 +368,8 @@ class GMF:
         c_b = self._lagged_autocov(shape)
         d_b = sfft.rfft2(c_b * _window_autocorrelation(t.support, shape)).real
         np.maximum(d_b, 0.0, out=d_b)                         # an expected power is >= 0
-        denom = d_b + npix * self.floor.noise_sigma ** 2
+        sigma_n = max(self.floor.noise_sigma, self.settings.min_noise_sigma)
+        denom = d_b + npix * sigma_n ** 2
         denom += self.settings.regularisation * float(d_b.mean()) + 1e-30
         half = np.conj(tc) / denom
         if self.settings.zero_dc:

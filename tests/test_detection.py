@@ -1,0 +1,143 @@
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pbpf_lab.detection import (Detection, DetectionSettings, cap_area, detect, estimate_radii)
+from pbpf_lab.errors import ImageError, SettingsError, TemplateError
+from pbpf_lab.maps import data_path, paper_map
+from pbpf_lab.metrics import score
+from pbpf_lab.scene import SceneSettings, synthesize_scene
+from pbpf_lab.workspace import Workspace
+
+
+def test_cap_area():
+    assert cap_area(2.0, 0.0) == pytest.approx(2 * np.pi)
+    assert cap_area(2.0, 2.0) == pytest.approx(0.0)
+    assert cap_area(2.0, -2.0) == pytest.approx(4 * np.pi)
+    # A cap at a = r/2: r^2 (pi/3) - (r/2) (r sqrt(3)/2)
+    assert cap_area(1.0, 0.5) == pytest.approx(np.pi / 3 - np.sqrt(3) / 4)
+
+
+CLEAN = SceneSettings(noise_sigma=0.01, gradient=0.0)
+
+
+@pytest.mark.parametrize("d", [40.0, 36.0, 32.0])
+def test_overlapping_pair_radii_with_and_without_the_cap_given_back(d):
+    r = 19.779
+    s = synthesize_scene([(60, 60, r), (60 + d, 60, r)], shape=(120, 160), settings=CLEAN, rng=1)
+    centres = np.array([[60, 60], [60 + d, 60]])
+    full = estimate_radii(s.image, centres, r)
+    np.testing.assert_allclose(full.radius_px, r, atol=0.3)
+    half = estimate_radii(s.image, centres, r, give_back_overlap=False)
+    a = d / 2
+    lost = cap_area(r, a) if d < 2 * r else 0.0   # each disk loses its cap beyond the axis
+    np.testing.assert_allclose(half.area_px, np.pi * r ** 2 - lost, rtol=0.015)
+    assert half.area_px.sum() == pytest.approx(2 * (np.pi * r ** 2 - lost), rel=0.005)
+
+
+def test_bundled_map_meets_the_targets():
+    m = paper_map("map4")  # holds the smallest table radius, 17.8 px
+    d = detect(m.image_path)
+    s = score(d.obstacles_px, m.truth_px, d.plane)
+    assert (s.missed, s.false) == (0, 0)
+    assert s.le_px < 0.5 and s.re_px < 0.5 and d.dc > 0.9
+    assert d.outcome == "detected" and d.obstacles_m == pytest.approx(d.obstacles_px * d.metres_per_px)
+
+
+def test_background_radius_and_template_variants_agree():
+    m = paper_map("map0")
+    base = detect(m.image_path)
+    for d in (detect(m.image_path, background=data_path("floor.png")),
+              detect(m.image_path, radius_px=19.8),
+              detect(m.image_path, data_path("template.png"))):
+        s = score(d.obstacles_px, m.truth_px)
+        assert (s.missed, s.false) == (0, 0) and s.le_px < 0.5 and s.re_px < 0.5
+    again = detect(base.image, gmf=base.gmf)                       # a stream: filter reused
+    np.testing.assert_allclose(again.obstacles_px, base.obstacles_px)
+    assert "design" not in again.timings_s
+
+
+def test_empty_scene_gives_an_empty_detection():
+    d = detect(data_path("floor.png"))
+    assert d.n_obstacles == 0 and d.outcome == "none" and "no correlation peak" in d.reason
+    assert np.isnan(d.dc) and d.to_dict()["dc"] is None and d.to_dict()["obstacles"] == []
+    assert d.workspace().n_obstacles == 0
+
+
+def test_to_dict_reads_back_as_a_workspace():
+    d = detect(paper_map("map1").image_path, metres_per_px=0.002)
+    out = d.to_dict()
+    assert set(out) >= {"image", "metres_per_px", "obstacles", "dc", "seconds"}
+    assert set(out["obstacles"][0]) >= {"x_px", "y_px", "r_px", "x_m", "y_m", "r_m", "dc"}
+    ws = Workspace.from_mapping(out)
+    np.testing.assert_allclose(ws.obstacles_m, d.obstacles_px * 0.002)
+    assert (ws.width_m, ws.height_m) == pytest.approx((1.28, 0.96))
+
+
+def test_centroid_refinement_is_available():
+    m = paper_map("map2")
+    d = detect(m.image_path, settings=DetectionSettings(refine="centroid"))
+    assert score(d.obstacles_px, m.truth_px).le_px < 0.5
+
+
+@pytest.mark.parametrize("kwargs, error", [
+    (dict(template=np.full((30, 30), 0.5)), TemplateError),              # no contrast
+    (dict(template=np.zeros((700, 700)) + np.pad(np.ones((600, 600)), 50)), TemplateError),
+    (dict(radius_px=-2), SettingsError),
+    (dict(radius_px=5, template=data_path("template.png")), SettingsError),
+    (dict(metres_per_px=0), SettingsError),
+])
+def test_bad_detect_inputs(kwargs, error):
+    with pytest.raises(error):
+        detect(paper_map("map0").image_path, **kwargs)
+
+
+def test_bad_images_and_settings():
+    with pytest.raises(ImageError):
+        detect(np.full((40, 40), np.nan))
+    with pytest.raises(ImageError):
+        detect(np.zeros(5))
+    with pytest.raises(SettingsError):
+        DetectionSettings(threshold=-1)
+    with pytest.raises(SettingsError):
+        DetectionSettings(refine="magic")
+    d = detect(paper_map("map0").image_path)
+    with pytest.raises(SettingsError, match="alone"):
+        detect(d.image, radius_px=10, gmf=d.gmf)
+
+
+def _layouts():
+    """2-5 disks of 17.8-21 px, touching or apart, inside a 200 x 260 image."""
+    @st.composite
+    def layout(draw):
+        n = draw(st.integers(2, 5))
+        disks = []
+        for _ in range(60):
+            if len(disks) == n:
+                break
+            r = draw(st.floats(17.8, 21.0))
+            if disks and draw(st.booleans()):  # touch a previous disk
+                x0, y0, r0 = disks[draw(st.integers(0, len(disks) - 1))]
+                a = draw(st.floats(0, 2 * np.pi))
+                x, y = x0 + (r0 + r) * np.cos(a), y0 + (r0 + r) * np.sin(a)
+            else:
+                x, y = draw(st.floats(35, 225)), draw(st.floats(35, 165))
+            if not (30 < x < 230 and 30 < y < 170):
+                continue
+            if all(np.hypot(x - u, y - v) >= r + s - 0.5 for u, v, s in disks):
+                disks.append((x, y, r))
+        return np.array(disks), draw(st.integers(0, 2 ** 16)), draw(st.floats(0.0, 0.04))
+    return layout()
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_layouts())
+def test_random_layouts_are_found_with_small_errors(case):
+    disks, seed, noise = case
+    s = synthesize_scene(disks, shape=(200, 260), settings=SceneSettings(noise_sigma=noise), rng=seed)
+    d = detect(s)
+    sc = score(d.obstacles_px, disks, d.plane)
+    assert (sc.missed, sc.false) == (0, 0), (disks.tolist(), d.obstacles_px.tolist())
+    assert sc.le_px < 0.5 and sc.re_px < 0.5
+    assert isinstance(d, Detection)

@@ -1,0 +1,160 @@
+import numpy as np
+import pytest
+from scipy import fft as sfft
+
+from pbpf_lab.correlation import border_taper, correlate, correlate_bank, find_peaks
+from pbpf_lab.errors import SettingsError, TemplateError
+from pbpf_lab.gmf import (GMF, FloorStatistics, GMFSettings, _embed, _window_autocorrelation,
+                          design_gmf, floor_statistics, noise_sigma)
+from pbpf_lab.template import disk_template
+
+SHAPE = (24, 30)
+
+
+def textured_floor(shape, rng, sigma=0.05, length=1.5):
+    """A circularly stationary floor: white noise filtered circularly by a Gaussian."""
+    fy = np.fft.fftfreq(shape[0])[:, None]
+    fx = np.fft.fftfreq(shape[1])[None, :]
+    g = np.exp(-2 * (np.pi * length) ** 2 * (fx ** 2 + fy ** 2))
+    return g, sigma
+
+
+def test_fft_correlation_equals_direct_spatial_correlation():
+    rng = np.random.default_rng(0)
+    t = disk_template(4.0)
+    g = design_gmf(t, FloorStatistics.white(0.6, 0.05, 0.02, SHAPE), SHAPE)
+    f = rng.uniform(0, 1, SHAPE).astype(np.float32)
+    c = correlate(f, g, taper_px=0)
+    h = g.kernel(SHAPE)                # h = IDFT{H}, lag 0 at [0, 0]
+    direct = np.zeros(SHAPE)
+    for y in range(SHAPE[0]):          # c(x) = sum_y f(y) h(x - y), circularly (eq. 7)
+        for x in range(SHAPE[1]):
+            direct += f[y, x] * np.roll(np.roll(h, y, axis=0), x, axis=1)
+    direct /= g.expected_peak(SHAPE)   # the plane is normalised: a clean obstacle gives 1
+    np.testing.assert_allclose(c, direct, atol=1e-5 * np.abs(direct).max())
+
+
+def test_white_floor_gmf_is_the_matched_filter_on_the_contrast():
+    rng = np.random.default_rng(1)
+    t = disk_template(5.0, obstacle_level=0.2, floor_level=0.6)
+    m_b = 0.55
+    g = design_gmf(t, FloorStatistics.white(m_b, 0.05, 0.01, (40, 48)), (40, 48))
+    f = rng.uniform(0, 1, (40, 48))
+    contrast = _embed(t.image - m_b * t.support, (40, 48))   # (t - m_b) on the support
+    # Correlation with the contrast: sum_tau (f(x + tau) - mean f) k(tau), circularly.
+    mf = np.real(sfft.ifft2(sfft.fft2(f - f.mean()) * np.conj(sfft.fft2(contrast))))
+    c = correlate(f.astype(np.float32), g, taper_px=0)
+    ratio = c / mf
+    assert np.corrcoef(c.ravel(), mf.ravel())[0, 1] > 0.99999
+    assert ratio.std() / abs(ratio.mean()) < 1e-3
+
+
+def test_clean_obstacle_answers_one_at_its_centre():
+    t = disk_template(5.0)
+    fs = FloorStatistics.white(0.62, 0.03, 0.01, (48, 64))
+    g = design_gmf(t, fs, (48, 64))
+    img = np.full((48, 64), 0.62)
+    k = t.centre_px
+    img[20 - k:20 + k + 1, 30 - k:30 + k + 1] += t.image - 0.62 * t.support  # t + m_b (1 - w)
+    c = correlate(img.astype(np.float32), g, taper_px=0)
+    assert c[20, 30] == pytest.approx(1.0, abs=1e-4)
+    assert np.unravel_index(np.argmax(c), c.shape) == (20, 30)
+
+
+def test_d_b_is_the_expected_periodogram_of_the_windowed_floor():
+    shape = (32, 32)
+    rng = np.random.default_rng(2)
+    gauss, sigma = textured_floor(shape, rng)
+    # Exact circular autocovariance of the filtered noise: IDFT(|G|^2) times the white variance.
+    c_b = np.real(sfft.ifft2(gauss ** 2)) * sigma ** 2
+    fs = FloorStatistics(0.5, c_b, 0.0)
+    t = disk_template(4.0)
+    g = design_gmf(t, fs, shape, GMFSettings(max_lag_px=0, regularisation=0, min_noise_sigma=0))
+    d_b = g.spectrum(shape).denominator - 1e-30
+    win = 1 - _embed(t.support, shape)
+    n = 4000
+    white = rng.standard_normal((n, *shape)) * sigma
+    floors = np.real(sfft.ifft2(sfft.fft2(white, axes=(1, 2)) * gauss, axes=(1, 2)))
+    mc = (np.abs(sfft.rfft2(floors * win, axes=(1, 2))) ** 2).mean(axis=0)
+    assert np.median(np.abs(mc / d_b - 1)) < 0.03
+    assert np.abs(mc / d_b - 1).max() < 0.2
+
+
+def test_window_autocorrelation_shortcut_is_exact():
+    t = disk_template(6.0)
+    for shape in [(40, 50), (20, 22)]:
+        win = 1 - _embed(t.support, shape)
+        ref = sfft.irfft2(np.abs(sfft.rfft2(win)) ** 2, s=shape)
+        np.testing.assert_allclose(_window_autocorrelation(t.support, shape), ref, atol=1e-8)
+
+
+def test_white_floor_denominator_is_constant():
+    t = disk_template(4.0)
+    fs = FloorStatistics.white(0.6, 0.05, 0.02, SHAPE)
+    g = design_gmf(t, fs, SHAPE, GMFSettings(regularisation=0.1))
+    den = g.spectrum(SHAPE).denominator
+    d_b = 0.05 ** 2 * ((1 - _embed(t.support, SHAPE)) ** 2).sum()
+    expected = d_b + SHAPE[0] * SHAPE[1] * 0.02 ** 2 + 0.1 * d_b
+    np.testing.assert_allclose(den, expected, rtol=1e-9)
+
+
+def test_floor_statistics_and_noise_estimate():
+    rng = np.random.default_rng(3)
+    yy, xx = np.mgrid[:200, :220]
+    ramp = 0.5 + 0.001 * xx + 0.0005 * yy
+    noisy = ramp + 0.03 * rng.standard_normal(ramp.shape)
+    assert noise_sigma(noisy) == pytest.approx(0.03, rel=0.05)   # blind to the ramp
+    fs = floor_statistics(noisy, empty=True)
+    assert fs.mean == pytest.approx(noisy.mean()) and fs.noise_sigma == pytest.approx(0.03, rel=0.05)
+    trend = floor_statistics(noisy, empty=True, settings=GMFSettings(detrend=True))
+    assert abs(trend.autocov[0, 5]) < 0.1 * abs(fs.autocov[0, 5])  # the ramp's covariance is gone
+    white = floor_statistics(0.5 + 0.03 * rng.standard_normal((200, 200)), empty=True)
+    assert white.variance < 0.1 * 0.03 ** 2  # all of it is noise: C_b(0) keeps only the floor
+
+
+def test_scene_floor_estimate_masks_the_obstacles():
+    t = disk_template(6.0)
+    img = np.full((100, 120), 0.6) + 0.01 * np.random.default_rng(4).standard_normal((100, 120))
+    img[40:55, 50:65] = 0.25
+    fs = floor_statistics(img, t)
+    assert fs.mean == pytest.approx(0.6, abs=2e-3) and 0.9 < fs.kept_fraction < 0.98
+    with pytest.raises(TemplateError):
+        floor_statistics(img)
+
+
+def test_spectra_are_cached_per_size_and_scale():
+    t = disk_template(4.0)
+    g = design_gmf(t, FloorStatistics.white(0.6, 0.05, 0.02, SHAPE), SHAPE,
+                   GMFSettings(scales=(0.9, 1.0)))
+    assert g.spectrum(SHAPE, 0.9) is g.spectrum(SHAPE, 0.9)
+    assert len(g.bank(SHAPE)) == 2 and g.spectrum((30, 40)).packed.shape == (30, 40)
+    plane, planes = correlate_bank(np.random.default_rng(0).uniform(size=SHAPE), g)
+    np.testing.assert_allclose(plane, np.maximum(planes[0], planes[1]))
+
+
+def test_template_larger_than_image_and_bad_settings():
+    g = GMF(disk_template(20.0), FloorStatistics.white(0.6, 0.05, 0.02, (30, 30)))
+    with pytest.raises(TemplateError, match="larger than the image"):
+        g.spectrum((30, 30))
+    for bad in (dict(regularisation=-1), dict(scales=()), dict(scales=(0.1,)),
+                dict(zero_dc=1), dict(max_lag_px=np.nan)):
+        with pytest.raises(SettingsError):
+            GMFSettings(**bad)
+
+
+def test_border_taper():
+    w = border_taper((20, 30), 5)
+    assert w[10, 15] == 1 and w[0, 0] < 0.01 and w.min() > 0
+    np.testing.assert_allclose(w, w[::-1, ::-1])
+
+
+def test_find_peaks_nms_and_subpixel():
+    yy, xx = np.mgrid[:40, :50]
+    c = np.exp(-((xx - 20.3) ** 2 + (yy - 10.6) ** 2) / 8) + 0.8 * np.exp(
+        -((xx - 23) ** 2 + (yy - 12) ** 2) / 8) + 0.7 * np.exp(-((xx - 40) ** 2 + (yy - 30) ** 2) / 8)
+    p = find_peaks(c.astype(np.float32), 0.5, 6.0)
+    assert len(p) == 2                       # the 0.8 bump is within 6 px of a stronger one
+    np.testing.assert_allclose(p.xy_px[1], (40, 30), atol=0.02)
+    assert len(find_peaks(c.astype(np.float32), 2.0, 6.0)) == 0
+    g = np.exp(-((xx - 20.3) ** 2 + (yy - 10.6) ** 2) / 8).astype(np.float32)
+    np.testing.assert_allclose(find_peaks(g, 0.5, 6).xy_px[0], (20.3, 10.6), atol=0.06)
