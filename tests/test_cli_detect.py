@@ -1,0 +1,68 @@
+import json
+
+import numpy as np
+import pytest
+
+from pbpf_lab.cli import main
+from pbpf_lab.maps import data_path
+from pbpf_lab.workspace import Workspace
+
+MAP0 = str(data_path("map0.png"))
+
+
+def test_json_shape_and_round_trip(capsys, tmp_path):
+    assert main(["detect", MAP0, "--json"]) == 0
+    out = capsys.readouterr().out
+    data = json.loads(out)
+    assert data["image"] == {"path": MAP0, "width": 640, "height": 480}
+    assert isinstance(data["metres_per_px"], float) and isinstance(data["seconds"], float)
+    assert len(data["obstacles"]) == 9 and data["dc"] > 0.9
+    for o in data["obstacles"]:
+        assert {"x_px", "y_px", "r_px", "x_m", "y_m", "r_m", "dc"} <= set(o)
+        assert o["x_m"] == pytest.approx(o["x_px"] * data["metres_per_px"])
+    p = tmp_path / "obs.json"
+    p.write_text(out)
+    assert Workspace.from_json(p).n_obstacles == 9
+
+
+def test_table_and_options(capsys):
+    assert main(["detect", MAP0, "--radius", "19.8", "--metres-per-px", "0.01",
+                 "--background", str(data_path("floor.png"))]) == 0
+    out = capsys.readouterr().out
+    assert "9 obstacle(s)" in out and "image DC" in out and "0.01 m/px" in out
+
+
+def _write(tmp_path, name, data):
+    p = tmp_path / name
+    p.write_bytes(data)
+    return str(p)
+
+
+@pytest.mark.parametrize("case", ["missing", "empty", "text", "truncated", "huge",
+                                  "tpl_large", "tpl_flat", "radius", "scale"])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
+    import cv2
+    good = data_path("map0.png").read_bytes()
+    args = {
+        "missing": [str(tmp_path / "nope.png")],
+        "empty": [_write(tmp_path, "e.png", b"")],
+        "text": [_write(tmp_path, "t.png", b"hello")],
+        "truncated": [_write(tmp_path, "c.png", good[:5000])],
+        "huge": [_write(tmp_path, "h.png", good[:16] + (10 ** 5).to_bytes(4, "big") * 2 + good[24:])],
+        "tpl_large": [MAP0, "--template", _write(tmp_path, "big.png", cv2.imencode(
+            ".png", np.pad(np.zeros((600, 700), np.uint8), 40, constant_values=200))[1].tobytes())],
+        "tpl_flat": [MAP0, "--template", _write(tmp_path, "flat.png", cv2.imencode(
+            ".png", np.full((40, 40), 128, np.uint8))[1].tobytes())],
+        "radius": [MAP0, "--radius", "-3"],
+        "scale": [MAP0, "--metres-per-px", "nan"],
+    }[case]
+    assert main(["detect", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pbpf-lab detect: error: ") and err.count("\n") == 1
+    assert "Traceback" not in err
+
+
+def test_template_and_radius_are_exclusive(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["detect", MAP0, "--radius", "5", "--template", MAP0])
+    assert exc.value.code == 2
