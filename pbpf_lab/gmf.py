@@ -222,8 +222,11 @@ def floor_statistics(image: np.ndarray, template: Template | None = None, *,
     else:
         if template is None:
             raise TemplateError("estimating the floor from the scene needs the template's contrast")
-        med = float(np.median(img))
-        far = np.abs(img - med) > settings.mask_fraction * abs(template.contrast)
+        # Decide on a smoothed copy: obstacles are large, and sensor noise alone must not
+        # push floor pixels past the mask's threshold.
+        smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 2.0)
+        med = float(np.median(smooth))
+        far = np.abs(smooth - med) > settings.mask_fraction * abs(template.contrast)
         if settings.mask_dilation_px:
             k = 2 * settings.mask_dilation_px + 1
             far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0

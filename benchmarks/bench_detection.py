@@ -1,0 +1,135 @@
+"""Benchmark of the vision stage: quality on the bundled maps, a robustness sweep, speed.
+
+    PYTHONPATH=. python benchmarks/bench_detection.py [--repeats N]
+
+1. The six bundled maps (``pbpf_lab/data/mapN.png``, truth = the table's (x, y, r)):
+   missed / false obstacles, LE and RE (px), image DC (weakest obstacle, detected supports),
+   next to the paper's LE 2.27 px, RE 2.31 px, DC 0.822.
+2. A sweep, one factor at a time around the bundled camera: sensor noise (sigma as a fraction
+   of the intensity range), illumination gradient (+- fraction), optical blur (px). Each row
+   re-renders all six maps (seed 500 + map index) and detects with the bundled template.
+3. Speed at 640 x 480 (map3): filter synthesis, detection per frame with the filter cached
+   (the default bank of 4 filters, and a single filter), against ``cv2.matchTemplate``
+   (TM_CCORR_NORMED, 40 x 40 template) on the same image in the same run. Medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from pbpf_lab.detection import DetectionSettings, detect  # noqa: E402
+from pbpf_lab.gmf import GMFSettings  # noqa: E402
+from pbpf_lab.maps import paper_detection_metrics, paper_maps  # noqa: E402
+from pbpf_lab.metrics import score  # noqa: E402
+from pbpf_lab.scene import SceneSettings  # noqa: E402
+from pbpf_lab.template import bundled_template  # noqa: E402
+
+PAPER = paper_detection_metrics()
+
+
+def median_ms(fn, repeats: int) -> float:
+    fn()  # warm caches
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(ts))
+
+
+def run_maps(images, settings=DetectionSettings()):
+    rows = []
+    for m, img in images:
+        d = detect(img, settings=settings)
+        s = score(d.obstacles_px, m.truth_px, d.plane)
+        rows.append((m.name, s.n_true, s.missed, s.false, s.le_px, s.re_px, d.dc, s.dc))
+    return rows
+
+
+def bundled(settings=DetectionSettings()):
+    print("## Bundled maps (truth: the table's x, y, r)\n")
+    print("| map | obstacles | missed | false | LE px | RE px | DC (detected) | DC (true supports) |")
+    print("|---|---|---|---|---|---|---|---|")
+    rows = run_maps([(m, m.scene()) for m in paper_maps()], settings)
+    for name, n, mi, fa, le, re, dc, dct in rows:
+        print(f"| {name} | {n} | {mi} | {fa} | {le:.3f} | {re:.3f} | {dc:.3f} | {dct:.3f} |")
+    r = np.array([row[2:] for row in rows], dtype=float)
+    print(f"| all | {sum(row[1] for row in rows)} | {int(r[:, 0].sum())} | {int(r[:, 1].sum())} "
+          f"| {r[:, 2].mean():.3f} (max {r[:, 2].max():.3f}) | {r[:, 3].mean():.3f} "
+          f"(max {r[:, 3].max():.3f}) | {r[:, 4].mean():.3f} (min {r[:, 4].min():.3f}) "
+          f"| {r[:, 5].mean():.3f} (min {r[:, 5].min():.3f}) |")
+    print(f"| paper | | | | {PAPER['LE_px_mean']} ± {PAPER['LE_px_std']} | {PAPER['RE_px_mean']} ± "
+          f"{PAPER['RE_px_std']} | {PAPER['DC_mean']} ± {PAPER['DC_std']} | |\n")
+
+
+def sweep():
+    base = SceneSettings()
+    cases = ([("noise sigma", v, dict(noise_sigma=v)) for v in (0.02, 0.05, 0.10, 0.15)]
+             + [("gradient +-", v, dict(gradient=v)) for v in (0.0, 0.10, 0.20)]
+             + [("blur sigma px", v, dict(blur_sigma_px=v)) for v in (0.0, 0.7, 1.5, 2.0)])
+    print("## Sweep (6 maps per row, 68 obstacles; bundled template; others at the bundled values)\n")
+    print("| factor | value | missed | false | LE px mean (max) | RE px mean (max) | DC mean (min) |")
+    print("|---|---|---|---|---|---|---|")
+    for name, value, change in cases:
+        st = dataclasses.replace(base, **change)
+        images = [(m, m.render(rng=500 + k, settings=st)) for k, m in enumerate(paper_maps())]
+        r = np.array([row[2:] for row in run_maps(images)], dtype=float)
+        print(f"| {name} | {value:g} | {int(r[:, 0].sum())} | {int(r[:, 1].sum())} "
+              f"| {np.nanmean(r[:, 2]):.3f} ({np.nanmax(r[:, 2]):.3f}) "
+              f"| {np.nanmean(r[:, 3]):.3f} ({np.nanmax(r[:, 3]):.3f}) "
+              f"| {np.nanmean(r[:, 4]):.3f} ({np.nanmin(r[:, 4]):.3f}) |")
+    print(f"| paper (real photos) | | | | {PAPER['LE_px_mean']} | {PAPER['RE_px_mean']} "
+          f"| {PAPER['DC_mean']} |\n")
+
+
+def speed(repeats: int):
+    m = paper_maps()[3]
+    img = m.scene().image
+    print(f"## Speed, 640 x 480 ({m.name}, {len(m.truth_px)} obstacles), median of {repeats}\n")
+    tpl40 = np.ascontiguousarray(img[143 - 20:143 + 20, 395 - 20:395 + 20])
+    t_mt = median_ms(lambda: cv2.matchTemplate(img, tpl40, cv2.TM_CCORR_NORMED), repeats)
+    tpl = bundled_template()
+    print("| step | ms | / matchTemplate |")
+    print("|---|---|---|")
+    print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline) | {t_mt:.2f} | 1.00 |")
+    for label, st in (("bank of 4 (default)", DetectionSettings()),
+                      ("single filter", DetectionSettings(gmf=GMFSettings(scales=(1.0,))))):
+        t_design = median_ms(lambda: detect(img, tpl, settings=st), max(3, repeats // 10))
+        d = detect(img, tpl, settings=st)
+        t_frame = median_ms(lambda: detect(img, gmf=d.gmf, settings=st), repeats)
+        parts = {k: [] for k in ("correlate", "peaks", "radii", "dc")}
+        for _ in range(repeats):
+            dd = detect(img, gmf=d.gmf, settings=st)
+            for k in parts:
+                parts[k].append(dd.timings_s[k])
+        print(f"| {label}: filter synthesis + first detection | {t_design:.1f} | {t_design / t_mt:.1f} |")
+        print(f"| {label}: detection per frame, filter cached | {t_frame:.2f} | {t_frame / t_mt:.2f} |")
+        print("| &nbsp;&nbsp;of which " + ", ".join(
+            f"{k} {1e3 * np.median(v):.2f}" for k, v in parts.items()) + " | | |")
+    print()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--skip-sweep", action="store_true")
+    args = ap.parse_args()
+    cv2.setRNGSeed(0)
+    bundled()
+    if not args.skip_sweep:
+        sweep()
+    speed(args.repeats)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
