@@ -75,7 +75,7 @@ def sweep():
     base = SceneSettings()
     cases = ([("noise sigma", v, dict(noise_sigma=v)) for v in (0.02, 0.05, 0.10, 0.15)]
              + [("gradient +-", v, dict(gradient=v)) for v in (0.0, 0.10, 0.20)]
-             + [("blur sigma px", v, dict(blur_sigma_px=v)) for v in (0.0, 0.7, 1.5, 2.0)])
+             + [("blur sigma px", v, dict(blur_sigma_px=v)) for v in (0.0, 0.7, 1.0, 1.5)])
     print("## Sweep (6 maps per row, 68 obstacles; bundled template; others at the bundled values)\n")
     print("| factor | value | missed | false | LE px mean (max) | RE px mean (max) | DC mean (min) |")
     print("|---|---|---|---|---|---|---|")
@@ -83,10 +83,12 @@ def sweep():
         st = dataclasses.replace(base, **change)
         images = [(m, m.render(rng=500 + k, settings=st)) for k, m in enumerate(paper_maps())]
         r = np.array([row[2:] for row in run_maps(images)], dtype=float)
-        print(f"| {name} | {value:g} | {int(r[:, 0].sum())} | {int(r[:, 1].sum())} "
-              f"| {np.nanmean(r[:, 2]):.3f} ({np.nanmax(r[:, 2]):.3f}) "
-              f"| {np.nanmean(r[:, 3]):.3f} ({np.nanmax(r[:, 3]):.3f}) "
-              f"| {np.nanmean(r[:, 4]):.3f} ({np.nanmin(r[:, 4]):.3f}) |")
+        cells = []
+        for col, worst in ((2, np.nanmax), (3, np.nanmax), (4, np.nanmin)):
+            v = r[:, col][np.isfinite(r[:, col])]
+            cells.append(f"{v.mean():.3f} ({worst(v):.3f})" if len(v) else "- (nothing matched)")
+        print(f"| {name} | {value:g} | {int(r[:, 0].sum())} | {int(r[:, 1].sum())} | "
+              + " | ".join(cells) + " |")
     print(f"| paper (real photos) | | | | {PAPER['LE_px_mean']} | {PAPER['RE_px_mean']} "
           f"| {PAPER['DC_mean']} |\n")
 
