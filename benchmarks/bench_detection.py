@@ -9,7 +9,7 @@
    of the intensity range), illumination gradient (+- fraction), optical blur (px). Each row
    re-renders all six maps (seed 500 + map index) and detects with the bundled template.
 3. Speed at 640 x 480 (map3): filter synthesis, detection per frame with the filter cached
-   (the default bank of 4 filters, and a single filter), against ``cv2.matchTemplate``
+   (the default bank of filters, and a single filter), against ``cv2.matchTemplate``
    (TM_CCORR_NORMED, 40 x 40 template) on the same image in the same run. Medians.
 """
 
@@ -27,7 +27,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pbpf_lab.detection import DetectionSettings, detect  # noqa: E402
-from pbpf_lab.gmf import GMFSettings  # noqa: E402
 from pbpf_lab.maps import paper_detection_metrics, paper_maps  # noqa: E402
 from pbpf_lab.metrics import score  # noqa: E402
 from pbpf_lab.scene import SceneSettings  # noqa: E402
@@ -93,30 +92,57 @@ def sweep():
           f"| {PAPER['DC_mean']} |\n")
 
 
+def interleaved_ms(fns: dict, repeats: int) -> dict:
+    """Median wall time of each function, ms, the functions called in turn in every round.
+
+    On a shared, noisy machine the speed drifts over seconds; calling the baseline and the
+    candidates alternately keeps their ratio honest. Also returns the median of the per-round
+    ratios to the first function (the baseline) under the key ``(name, "ratio")``."""
+    for fn in fns.values():
+        fn()  # warm caches
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t)
+    base = np.array(times[next(iter(fns))])
+    out = {k: 1e3 * float(np.median(v)) for k, v in times.items()}
+    out.update({(k, "ratio"): float(np.median(np.array(v) / base)) for k, v in times.items()})
+    return out
+
+
 def speed(repeats: int):
     m = paper_maps()[3]
     img = m.scene().image
-    print(f"## Speed, 640 x 480 ({m.name}, {len(m.truth_px)} obstacles), median of {repeats}\n")
+    print(f"## Speed, 640 x 480 ({m.name}, {len(m.truth_px)} obstacles), median of {repeats} "
+          f"rounds, each timing the baseline and every variant in turn\n")
     tpl40 = np.ascontiguousarray(img[143 - 20:143 + 20, 395 - 20:395 + 20])
-    t_mt = median_ms(lambda: cv2.matchTemplate(img, tpl40, cv2.TM_CCORR_NORMED), repeats)
     tpl = bundled_template()
-    print("| step | ms | / matchTemplate |")
+    default = DetectionSettings()
+    single = DetectionSettings(gmf=dataclasses.replace(default.gmf, scales=(1.0,)))
+    variants = {f"bank of {len(default.gmf.scales)} (default)": default, "single filter": single}
+    filters = {k: detect(img, tpl, settings=st).gmf for k, st in variants.items()}
+    fns = {"matchTemplate": lambda: cv2.matchTemplate(img, tpl40, cv2.TM_CCORR_NORMED)}
+    for k, st in variants.items():
+        fns[f"{k}: synthesis"] = (lambda st=st: detect(img, tpl, settings=st))
+        fns[f"{k}: frame"] = (lambda st=st, g=filters[k]: detect(img, gmf=g, settings=st))
+    t = interleaved_ms(fns, repeats)
+    print("| step | ms (median) | / matchTemplate (median of per-round ratios) |")
     print("|---|---|---|")
-    print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline) | {t_mt:.2f} | 1.00 |")
-    for label, st in (("bank of 4 (default)", DetectionSettings()),
-                      ("single filter", DetectionSettings(gmf=GMFSettings(scales=(1.0,))))):
-        t_design = median_ms(lambda: detect(img, tpl, settings=st), max(3, repeats // 10))
-        d = detect(img, tpl, settings=st)
-        t_frame = median_ms(lambda: detect(img, gmf=d.gmf, settings=st), repeats)
-        parts = {k: [] for k in ("correlate", "peaks", "radii", "dc")}
+    print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline) | {t['matchTemplate']:.2f} | 1.00 |")
+    for k, st in variants.items():
+        parts = {p: [] for p in ("correlate", "peaks", "radii", "dc")}
         for _ in range(repeats):
-            dd = detect(img, gmf=d.gmf, settings=st)
-            for k in parts:
-                parts[k].append(dd.timings_s[k])
-        print(f"| {label}: filter synthesis + first detection | {t_design:.1f} | {t_design / t_mt:.1f} |")
-        print(f"| {label}: detection per frame, filter cached | {t_frame:.2f} | {t_frame / t_mt:.2f} |")
+            dd = detect(img, gmf=filters[k], settings=st)
+            for p in parts:
+                parts[p].append(dd.timings_s[p])
+        syn, frame = f"{k}: synthesis", f"{k}: frame"
+        print(f"| {k}: filter synthesis + first detection | {t[syn]:.1f} | {t[syn, 'ratio']:.1f} |")
+        print(f"| {k}: detection per frame, filter cached | {t[frame]:.2f} | "
+              f"{t[frame, 'ratio']:.2f} |")
         print("| &nbsp;&nbsp;of which " + ", ".join(
-            f"{k} {1e3 * np.median(v):.2f}" for k, v in parts.items()) + " | | |")
+            f"{p} {1e3 * np.median(v):.2f}" for p, v in parts.items()) + " | | |")
     print()
 
 

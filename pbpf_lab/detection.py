@@ -7,28 +7,20 @@
 2. :func:`pbpf_lab.gmf.floor_statistics` and :func:`pbpf_lab.gmf.design_gmf`: the GMF (eq. 3).
 3. :func:`pbpf_lab.correlation.correlate`: the correlation plane (eq. 7).
 4. :func:`pbpf_lab.correlation.find_peaks`: obstacle centres (eq. 8).
-5. :func:`estimate_radii`: radii from the binarised support, ``r = sqrt(A / π)`` (eq. 9-10,
-   with METHOD.md's erratum; the paper prints ``sqrt(A·π)``).
+5. :func:`pbpf_lab.radius.estimate_radii`: radii from the binarised support,
+   ``r = sqrt(A / π)`` (eq. 9-10, with METHOD.md's erratum; the paper prints ``sqrt(A·π)``).
 6. :func:`pbpf_lab.metrics.discrimination_capability`: DC (eq. 12).
 
-**Radius of touching obstacles** (:func:`estimate_radii`). In every map obstacles touch or
-overlap, and binarised they merge into walls. Per peak, in a window around it: the image is
-lightly smoothed; the *local* floor level (median of the window's pixels away from every peak)
-and the obstacle's level (median near its centre) give a mid-contrast threshold, which follows
-the illumination gradient; enclosed holes (the marking) are filled; the support is split
-between peaks by the **power diagram** ``argmin_j |p - c_j|² - r_j²`` (equal radii: the radical
-axis, each disk gets half of the lens they share); the part of each disk beyond that line,
-a circular cap, is given back analytically, and the split is redone once with the new radii.
+Radii of touching obstacles are split between their peaks by the power diagram: see
+:mod:`pbpf_lab.radius`.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from . import checks
@@ -36,15 +28,20 @@ from .correlation import TAPER_PX, Peaks, correlate_bank, find_peaks
 from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
+from .radius import Radii, cap_area, estimate_radii  # noqa: F401  (re-exported)
 from .scene import Scene, load_image
 from .template import Template, bundled_template, disk_template, make_template
 from .workspace import METRES_PER_PX, Workspace
 
 _REFINE = ("parabolic", "centroid", "none")
-#: The filter bank :func:`detect` uses: the template at 90 %, 95 %, 100 % and 105 % of its size.
-#: Measured on the bundled maps, whose table radii run from 17.8 to 19.8 px for a 19.8 px
-#: template: one filter alone misses the 17.8 px obstacle of map4 (it answers 0.22).
-BANK_SCALES = (0.9, 0.95, 1.0, 1.05)
+#: The filter bank :func:`detect` uses: the template at 92 % and 100 % of its size, designed
+#: for 1.0 px more blur than the template's (:attr:`GMFSettings.design_blur_px`). Measured on
+#: the bundled maps (table radii 17.8-19.8 px, a 19.8 px template) and the blur, noise and
+#: lighting sweep of ``benchmarks/bench_detection.py``: one sharp filter misses map4's 17.8 px
+#: obstacle, four sharp ones (90-105 %) miss every obstacle 0.8 px blurrier than the
+#: template; these two miss none, at half the cost of four.
+BANK_SCALES = (0.92, 1.0)
+DESIGN_BLUR_PX = 1.0
 
 
 @dataclass(frozen=True)
@@ -57,7 +54,11 @@ class DetectionSettings:
         A peak must exceed this fraction of the peak a clean obstacle gives (the correlation
         plane is normalised so that this peak is 1). Default 0.5.
     min_separation : float
-        Non-maximum suppression distance, as a fraction of the template's radius. Default 1.0.
+        Non-maximum suppression distance, as a fraction of the template's radius. Default 1.5:
+        two rigid obstacles' centres are at least two radii apart, while the point where two
+        touching obstacles meet is one radius from each and, in a wall, answers up to 0.56 of
+        a clean obstacle (measured on the sweep without an illumination gradient); with one
+        radius it survived as a false obstacle.
     refine : {"parabolic", "centroid", "none"}
         Sub-pixel centre: a parabola through the correlation peak, the centroid of the
         obstacle's (split) support, or the peak pixel. Default "parabolic" (measured more
@@ -72,17 +73,18 @@ class DetectionSettings:
     taper_px : int
         Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
     gmf : GMFSettings
-        The filter's design. Default: the defaults with the bank :data:`BANK_SCALES`.
+        The filter's design. Default: the defaults with the bank :data:`BANK_SCALES`, designed
+        for :data:`DESIGN_BLUR_PX` of extra blur.
     """
 
     threshold: float = 0.5
-    min_separation: float = 1.0
+    min_separation: float = 1.5
     refine: str = "parabolic"
     smooth_sigma_px: float = 1.0
     window_frac: float = 1.6
     give_back_overlap: bool = True
     taper_px: int = TAPER_PX
-    gmf: GMFSettings = GMFSettings(scales=BANK_SCALES)
+    gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
     def __post_init__(self) -> None:
         checks.in_range("threshold", self.threshold, 0.01, 10)
@@ -94,185 +96,6 @@ class DetectionSettings:
         checks.integer("taper_px", self.taper_px, lo=0, hi=1000)
         if not isinstance(self.gmf, GMFSettings):
             raise SettingsError("gmf must be a GMFSettings")
-
-
-# --------------------------------------------------------------------------------------------
-# Radii (eq. 9-10)
-# --------------------------------------------------------------------------------------------
-
-def cap_area(r: np.ndarray | float, a: np.ndarray | float) -> np.ndarray:
-    """Area of the part of a disk of radius ``r`` beyond a line at signed distance ``a`` from
-    its centre: ``r² acos(a/r) - a sqrt(r² - a²)`` (0 for ``a >= r``, the disk for ``a <= -r``).
-
-    Examples
-    --------
-    >>> float(cap_area(1.0, 0.0)) == np.pi / 2
-    True
-    """
-    r = np.asarray(r, dtype=float)
-    q = np.clip(np.asarray(a, dtype=float) / np.where(r > 0, r, 1), -1, 1)
-    return r * r * (np.arccos(q) - q * np.sqrt(1 - q * q))
-
-
-@dataclass(frozen=True, eq=False)
-class Radii:
-    """Radii estimated from the supports.
-
-    Attributes
-    ----------
-    radius_px : ndarray, shape (n,)
-        ``sqrt(A / π)`` with the overlap given back (NaN where no support was found).
-    area_px : ndarray, shape (n,)
-        The pixel count ``A`` of each obstacle's share of the binarised support.
-    centroid_xy : ndarray, shape (n, 2)
-        Centroid of each share.
-    floor_level, obstacle_level : ndarray, shape (n,)
-        The local levels the threshold sat between.
-    """
-
-    radius_px: np.ndarray
-    area_px: np.ndarray
-    centroid_xy: np.ndarray
-    floor_level: np.ndarray
-    obstacle_level: np.ndarray
-
-
-def _radius_with_caps(area: float, neigh_d: np.ndarray, neigh_r: np.ndarray,
-                      give_back: bool) -> float:
-    """Solve ``π r² = area + Σ_k cap(r, a_k)``, ``a_k = (d_k² + r² - r_k²) / (2 d_k)`` the
-    distance from the centre to the radical line with neighbour ``k``, by fixed-point
-    iteration (a cap grows slowly with r: a few steps converge). Scalar math: the neighbours
-    are few and this runs per obstacle per frame."""
-    r = max(math.sqrt(area / math.pi), 0.5)
-    if not give_back or len(neigh_d) == 0:
-        return r
-    pairs = list(zip(neigh_d.tolist(), neigh_r.tolist()))
-    for _ in range(6):
-        extra = 0.0
-        for d, rk in pairs:
-            if 0 < d < r + rk:
-                q = max(-1.0, min(1.0, (d * d + r * r - rk * rk) / (2 * d * r)))
-                extra += r * r * (math.acos(q) - q * math.sqrt(1 - q * q))
-        r_new = math.sqrt((area + extra) / math.pi)
-        if abs(r_new - r) < 1e-4:
-            return r_new
-        r = r_new
-    return r
-
-
-def _median(values: np.ndarray) -> float:
-    """Median by partition (the lower middle for an even count): cheaper than np.median."""
-    k = (len(values) - 1) // 2
-    return float(np.partition(values, k)[k])
-
-
-def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *,
-                   smooth_sigma_px: float = 1.0, window_frac: float = 1.6,
-                   give_back_overlap: bool = True, iterations: int = 2) -> Radii:
-    """Radius of each obstacle from its binarised support (eq. 9-10), split between touching
-    neighbours by the power diagram (see the module docstring).
-
-    Parameters
-    ----------
-    image : ndarray
-        The gray scene.
-    centres_xy : ndarray, shape (n, 2)
-        Obstacle centres (the correlation peaks).
-    prior_radius_px : float or ndarray, shape (n,)
-        Expected radii (the template's, or its scale in the bank that answered best): they set
-        the windows, the core and floor regions and the first power diagram.
-    smooth_sigma_px, window_frac, give_back_overlap
-        See :class:`DetectionSettings`.
-    iterations : int
-        Power-diagram passes; each later pass uses the previous pass's radii.
-
-    Examples
-    --------
-    >>> from pbpf_lab.scene import synthesize_scene
-    >>> s = synthesize_scene([(40, 40, 12), (63, 40, 12)], shape=(80, 110), rng=0)
-    >>> np.round(estimate_radii(s.image, np.array([[40, 40], [63, 40]]), 12).radius_px)
-    array([12., 12.])
-    """
-    img = np.asarray(image, dtype=np.float32)
-    c = np.asarray(centres_xy, dtype=float).reshape(-1, 2)
-    n = len(c)
-    nan = np.full(n, np.nan)
-    if n == 0:
-        return Radii(nan, nan.copy(), np.zeros((0, 2)), nan.copy(), nan.copy())
-    prior = np.broadcast_to(np.asarray(prior_radius_px, dtype=float), (n,)).copy()
-    if not np.all(np.isfinite(prior) & (prior > 0)):
-        raise SettingsError("prior radii must be finite and > 0")
-    s = cv2.GaussianBlur(img, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else img
-    h, w = img.shape
-    dist = np.hypot(c[:, None, 0] - c[None, :, 0], c[:, None, 1] - c[None, :, 1])
-    floor_lv, body_lv, area, cen = nan.copy(), nan.copy(), nan.copy(), np.full((n, 2), np.nan)
-    windows = []
-    # Pass 0: per obstacle, its window, local levels, binarised support with holes filled.
-    for j in range(n):
-        xj, yj = c[j]
-        hw = int(np.ceil(window_frac * prior[j])) + 2
-        x0, x1 = max(int(round(xj)) - hw, 0), min(int(round(xj)) + hw + 1, w)
-        y0, y1 = max(int(round(yj)) - hw, 0), min(int(round(yj)) + hw + 1, h)
-        nb = np.flatnonzero((dist[j] < hw * 1.5 + prior) & (np.arange(n) != j))
-        if x1 - x0 < 3 or y1 - y0 < 3:
-            windows.append(None)
-            continue
-        gx = np.arange(x0, x1, dtype=np.float32)
-        gy = np.arange(y0, y1, dtype=np.float32)[:, None]
-        d2 = (gx - np.float32(xj)) ** 2 + (gy - np.float32(yj)) ** 2
-        d2n = [(gx - np.float32(c[k, 0])) ** 2 + (gy - np.float32(c[k, 1])) ** 2 for k in nb]
-        win = s[y0:y1, x0:x1]
-        away = d2 >= np.float32((1.4 * prior[j]) ** 2)
-        for k, dk in zip(nb, d2n):
-            away &= dk >= np.float32((1.4 * prior[k]) ** 2)
-        core = d2 <= np.float32((0.7 * prior[j]) ** 2)
-        if away.sum() < 8 or not core.any():
-            windows.append(None)
-            continue
-        fl, bd = _median(win[away]), _median(win[core])
-        floor_lv[j], body_lv[j] = fl, bd
-        if abs(bd - fl) < 1e-6:
-            windows.append(None)
-            continue
-        if bd > fl:
-            mask = (win > np.float32(0.5 * (fl + bd))).astype(np.uint8)
-        else:
-            mask = (win < np.float32(0.5 * (fl + bd))).astype(np.uint8)
-        # Fill holes (the marking): floor components that do not reach the window's border.
-        nl, lab = cv2.connectedComponents(1 - mask, connectivity=4)
-        reaches = np.zeros(nl, bool)
-        for edge in (lab[0], lab[-1], lab[:, 0], lab[:, -1]):
-            reaches[edge] = True
-        mask[~reaches[lab]] = 1
-        windows.append((y0, x0, mask.astype(bool), d2, nb, d2n))
-    # Passes 1..: split by the power diagram with the current radii, count, give caps back.
-    radii = prior.copy()
-    for _ in range(max(1, iterations)):
-        new = radii.copy()
-        for j, wnd in enumerate(windows):
-            if wnd is None:
-                continue
-            y0, x0, mask, d2, nb, d2n = wnd
-            pj = d2 - np.float32(radii[j] ** 2)
-            own = mask.copy()
-            for k, dk in zip(nb, d2n):  # ties on the radical line go to the lower index
-                pk = dk - np.float32(radii[k] ** 2)
-                own &= (pj < pk) if k < j else (pj <= pk)
-            nl, lab, stats, cents = cv2.connectedComponentsWithStats(own.view(np.uint8),
-                                                                     connectivity=8)
-            iy = min(max(int(round(c[j, 1])) - y0, 0), own.shape[0] - 1)
-            ix = min(max(int(round(c[j, 0])) - x0, 0), own.shape[1] - 1)
-            pick = lab[iy, ix]
-            if pick == 0:  # the centre pixel is not on the support: take the largest piece
-                if nl <= 1:
-                    continue
-                pick = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-            area[j] = float(stats[pick, cv2.CC_STAT_AREA])
-            cen[j] = (x0 + cents[pick, 0], y0 + cents[pick, 1])
-            new[j] = _radius_with_caps(area[j], dist[j, nb], radii[nb], give_back_overlap)
-        radii = new
-    r = np.where(np.isfinite(area), radii, np.nan)
-    return Radii(r, area, cen, floor_lv, body_lv)
 
 
 # --------------------------------------------------------------------------------------------

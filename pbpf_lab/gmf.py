@@ -90,6 +90,14 @@ class GMFSettings:
         is the maximum of the normalised planes. A single GMF is so sharp that an obstacle 5 %
         smaller than its template answers at half strength; a bank with 5 % steps keeps every
         size in its range above 0.6. Default (1.0,), a single filter (``detect`` uses a bank).
+    design_blur_px : float
+        Extra Gaussian blur given to the template before the filter is designed, px. A GMF
+        puts its gain where the floor is quiet, at the high frequencies of the obstacle's edge;
+        a scene a little blurrier than the template has lost them, and the filter misses it
+        (measured: 1.0 px of scene blur against a 0.7 px template lost 7 of the 68 bundled
+        obstacles, 1.5 px lost all). A filter matched to a blurrier edge still answers a
+        sharp one, not the converse, so the filter is designed for a blurrier camera than
+        the template's. Default 0 (``detect`` uses 1.0 px).
     """
 
     regularisation: float = 1e-3
@@ -100,6 +108,7 @@ class GMFSettings:
     max_lag_px: float = 30.0
     detrend: bool = False
     scales: tuple = (1.0,)
+    design_blur_px: float = 0.0
 
     def __post_init__(self) -> None:
         checks.non_negative("regularisation", self.regularisation)
@@ -120,6 +129,7 @@ class GMFSettings:
         for z in scales:
             checks.in_range("scales", z, 0.25, 4.0)
         object.__setattr__(self, "scales", scales)
+        checks.in_range("design_blur_px", self.design_blur_px, 0.0, 10.0)
 
 
 def noise_sigma(image: np.ndarray) -> float:
@@ -297,6 +307,32 @@ def _lag_window(shape: tuple[int, int], max_lag: float) -> np.ndarray:
     return np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
 
 
+def ccs_real_gain(half: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A real spectrum ``half`` (rfft half-grid, ``(M, N//2 + 1)``) laid out as a gain per slot
+    of OpenCV's packed CCS format, so ``cv2.multiply(cv2.dft(f), gain)`` equals
+    ``cv2.mulSpectrums(cv2.dft(f), cv2.dft(h), 0)`` for the real-spectrum filter ``h``.
+
+    In CCS, columns ``2k-1, 2k`` hold the real and imaginary parts of frequency column ``k``;
+    the first column (and the last, for even ``N``) packs the purely real DFT of a column:
+    rows ``2j-1, 2j`` hold frequency row ``j``, row 0 the DC and, for even ``M``, the last row
+    the Nyquist row. A real gain multiplies a real and an imaginary slot alike.
+    """
+    m, n = shape
+    g = np.empty((m, n), np.float32)
+    k = np.arange(1, (n + 1) // 2)
+    g[:, 2 * k - 1] = half[:, k]
+    g[:, 2 * k] = half[:, k]
+    j = np.arange(1, (m + 1) // 2)
+    edges = [(0, 0)] + ([(n - 1, n // 2)] if n % 2 == 0 else [])
+    for col, freq in edges:
+        g[0, col] = half[0, freq]
+        g[2 * j - 1, col] = half[j, freq]
+        g[2 * j, col] = half[j, freq]
+        if m % 2 == 0:
+            g[m - 1, col] = half[m // 2, freq]
+    return g
+
+
 def _embed(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Place a centred odd-sized array on a DFT grid with its centre at index [0, 0]."""
     out = np.zeros(shape)
@@ -310,6 +346,7 @@ def _embed(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 class _Spectrum:
     scale: float               # the template's magnification for this filter
     packed: np.ndarray         # H / (P · expected_peak), OpenCV CCS layout, float32
+    gain: np.ndarray | None    # the same H as a real gain per CCS slot, when H is real
     half: np.ndarray           # H on the rfft half-grid, complex128 (for teaching and tests)
     denominator: np.ndarray    # D_b + N + regulariser on the half-grid
     expected_peak: float       # raw c at a clean obstacle's centre (template on the mean floor)
@@ -360,7 +397,7 @@ class GMF:
 
     def _synthesise(self, shape: tuple[int, int], scale: float) -> _Spectrum:
         t0 = time.perf_counter()
-        t = self.template.scaled(scale)
+        t = self.template.scaled(scale).blurred(self.settings.design_blur_px)
         if t.size_px > shape[0] or t.size_px > shape[1]:
             raise TemplateError(f"template ({t.size_px} x {t.size_px} px) is larger than the "
                                 f"image ({shape[1]} x {shape[0]} px)")
@@ -385,7 +422,14 @@ class GMF:
         # needs an unscaled inverse DFT and nothing else.
         h = sfft.irfft2(half, s=shape) / (npix * expected)
         packed = cv2.dft(h.astype(np.float32))                # CCS layout of the same H
-        return _Spectrum(float(scale), packed, half, denom, expected, time.perf_counter() - t0)
+        # A template averaged over rotations that include 180° is point-symmetric, so T and
+        # H are real (a zero-phase filter): the product with a frame's spectrum is then one
+        # elementwise multiply instead of a complex one, several times cheaper.
+        gain = None
+        if np.abs(half.imag).max() <= 1e-5 * np.abs(half).max():
+            gain = ccs_real_gain(half.real / (npix * expected), shape)
+        return _Spectrum(float(scale), packed, gain, half, denom, expected,
+                         time.perf_counter() - t0)
 
     def _lagged_autocov(self, shape: tuple[int, int]) -> np.ndarray:
         key = ("autocov", shape)

@@ -17,8 +17,10 @@ obstacles are *missed*, unmatched detections *false*; LE and RE average the matc
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
@@ -62,24 +64,29 @@ def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac
     >>> per.tolist(), dc
     ([0.9375, 0.75], 0.75)
     """
-    c = np.asarray(plane)
+    c = np.ascontiguousarray(plane, dtype=np.float32)
     t = _circles(targets_px, "targets")
     if len(t) == 0:
         return np.zeros(0), float("nan")
     h, w = c.shape
-    background = np.abs(c)  # a copy: every target's support is zeroed in it below
+    # The background is everything outside the targets' disks: a mask drawn by OpenCV (at
+    # 1/16 px) and one masked min/max, instead of a copy of |c| with every disk zeroed.
+    background = np.full((h, w), 255, np.uint8)
     ct = np.full(len(t), np.nan)
-    for k, (x, y, r) in enumerate(t):
-        x0, x1 = max(int(np.floor(x - r)), 0), min(int(np.ceil(x + r)) + 1, w)
-        y0, y1 = max(int(np.floor(y - r)), 0), min(int(np.ceil(y + r)) + 1, h)
+    for k, (x, y, r) in enumerate(t.tolist()):
+        cv2.circle(background, (round(16 * x), round(16 * y)), round(16 * r), 0,
+                   thickness=-1, shift=4)
+        rc = max(peak_radius_frac * r, 1.0)
+        x0, x1 = max(math.floor(x - rc), 0), min(math.ceil(x + rc) + 1, w)
+        y0, y1 = max(math.floor(y - rc), 0), min(math.ceil(y + rc) + 1, h)
         if x0 >= x1 or y0 >= y1:
             continue
         d2 = (np.arange(x0, x1) - x) ** 2 + (np.arange(y0, y1)[:, None] - y) ** 2
-        near = d2 <= max(peak_radius_frac * r, 1.0) ** 2
+        near = d2 <= rc * rc
         if near.any():
             ct[k] = float(c[y0:y1, x0:x1][near].max())
-        background[y0:y1, x0:x1][d2 <= r * r] = 0
-    cb = float(background.max())
+    lo, hi, _, _ = cv2.minMaxLoc(c, background) if background.any() else (0.0, 0.0, 0, 0)
+    cb = max(abs(lo), abs(hi))
     with np.errstate(divide="ignore", invalid="ignore"):
         per = 1.0 - cb ** 2 / ct ** 2
     image = float(per[np.nanargmin(ct)]) if np.isfinite(ct).any() else float("nan")

@@ -372,7 +372,9 @@ def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -
         out = arr.astype(np.float32) / np.float32(scale)
     else:
         out = arr.astype(np.float32)
-        if not np.all(np.isfinite(out)):
+        # One float64 sum is NaN or inf exactly when some value is (and far cheaper than a
+        # full boolean mask on every frame).
+        if not np.isfinite(out.sum(dtype=np.float64)):
             raise ImageError(f"{what} contains NaN or infinite values")
     if out.ndim == 3:
         code = {("RGB", 3): cv2.COLOR_RGB2GRAY, ("RGB", 4): cv2.COLOR_RGBA2GRAY,

@@ -110,6 +110,24 @@ class Template:
                         angles_deg=self.angles_deg, floor_level=self.floor_level,
                         obstacle_level=self.obstacle_level, source=f"{self.source} x{z:g}")
 
+    def blurred(self, sigma_px: float) -> "Template":
+        """The same template seen through extra optical blur (a Gaussian of ``sigma_px``),
+        grown by a margin so the blur is not cut off."""
+        sigma = checks.non_negative("sigma_px", sigma_px, TemplateError)
+        if sigma == 0.0:
+            return self
+        pad = int(np.ceil(3 * sigma))
+
+        def blur(a):
+            return cv2.GaussianBlur(np.pad(np.asarray(a, np.float32), pad), (0, 0), sigma,
+                                    borderType=cv2.BORDER_CONSTANT)
+
+        return Template(image=blur(self.image), support=np.clip(blur(self.support), 0, 1),
+                        rotations=np.stack([blur(r) for r in self.rotations]),
+                        angles_deg=self.angles_deg, floor_level=self.floor_level,
+                        obstacle_level=self.obstacle_level,
+                        source=f"{self.source} blur {sigma:g} px")
+
     def plot(self, ax=None, **kwargs):
         """Draw the template, its support and its rotations; returns the matplotlib Figure."""
         from .figures import vision
@@ -157,9 +175,9 @@ def _support_of_one_obstacle(img: np.ndarray) -> tuple[np.ndarray, float, float]
     sigma = 1.4826 * float(np.median(np.abs(border - floor)))
     dev = np.abs(img - floor)
     span = float(img.max() - img.min())
-    if span <= 1e-6 or dev.max() <= max(6 * sigma, 0.05 * max(span, 1e-6), 1e-3):
+    if span <= 1e-6 or dev.max() <= max(4 * sigma, 0.05 * max(span, 1e-6), 1e-3):
         raise TemplateError("template has no contrast: nothing stands out from its floor")
-    rough = ndimage.binary_fill_holes(dev > max(6 * sigma, 0.5 * dev.max()))
+    rough = ndimage.binary_fill_holes(dev > max(4 * sigma, 0.5 * dev.max()))
     lab, n = ndimage.label(rough)
     if n == 0:
         raise TemplateError("template has no contrast: nothing stands out from its floor")

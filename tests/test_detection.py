@@ -3,7 +3,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pbpf_lab.detection import (Detection, DetectionSettings, cap_area, detect, estimate_radii)
+from pbpf_lab.detection import Detection, DetectionSettings, detect
+from pbpf_lab.radius import cap_area, estimate_radii
 from pbpf_lab.errors import ImageError, SettingsError, TemplateError
 from pbpf_lab.maps import data_path, paper_map
 from pbpf_lab.metrics import score
@@ -108,7 +109,8 @@ def test_bad_images_and_settings():
 
 
 def _layouts():
-    """2-5 disks of 17.8-21 px, touching or apart, inside a 200 x 260 image."""
+    """2-5 disks of 17.8-20.2 px (90-102 % of the bundled template's 19.8 px, the range the
+    default bank is designed for), touching or apart, inside a 200 x 260 image."""
     @st.composite
     def layout(draw):
         n = draw(st.integers(2, 5))
@@ -116,7 +118,7 @@ def _layouts():
         for _ in range(60):
             if len(disks) == n:
                 break
-            r = draw(st.floats(17.8, 21.0))
+            r = draw(st.floats(17.8, 20.2))
             if disks and draw(st.booleans()):  # touch a previous disk
                 x0, y0, r0 = disks[draw(st.integers(0, len(disks) - 1))]
                 a = draw(st.floats(0, 2 * np.pi))

@@ -1,3 +1,4 @@
+import cv2
 import numpy as np
 import pytest
 from scipy import fft as sfft
@@ -6,7 +7,8 @@ from pbpf_lab.correlation import border_taper, correlate, correlate_bank, find_p
 from pbpf_lab.errors import SettingsError, TemplateError
 from pbpf_lab.gmf import (GMF, FloorStatistics, GMFSettings, _embed, _window_autocorrelation,
                           design_gmf, floor_statistics, noise_sigma)
-from pbpf_lab.template import disk_template
+from pbpf_lab.maps import paper_map
+from pbpf_lab.template import bundled_template, disk_template
 
 SHAPE = (24, 30)
 
@@ -158,3 +160,28 @@ def test_find_peaks_nms_and_subpixel():
     assert len(find_peaks(c.astype(np.float32), 2.0, 6.0)) == 0
     g = np.exp(-((xx - 20.3) ** 2 + (yy - 10.6) ** 2) / 8).astype(np.float32)
     np.testing.assert_allclose(find_peaks(g, 0.5, 6).xy_px[0], (20.3, 10.6), atol=0.06)
+
+
+@pytest.mark.parametrize("shape", [(48, 64), (47, 64), (48, 63), (31, 33)])
+def test_real_gain_in_ccs_layout_equals_the_complex_product(shape):
+    from pbpf_lab.gmf import ccs_real_gain
+    rng = np.random.default_rng(0)
+    f = rng.random(shape).astype(np.float32)
+    # a real half-spectrum must be Hermitian-consistent: take the spectrum of a symmetric kernel
+    k = rng.random(shape)
+    k = 0.5 * (k + np.roll(k[::-1, ::-1], (1, 1), axis=(0, 1)))  # k(-x) = k(x) on the grid
+    half = np.fft.rfft2(k)
+    assert np.abs(half.imag).max() < 1e-9 * np.abs(half).max()
+    complex_product = cv2.mulSpectrums(cv2.dft(f), cv2.dft(k.astype(np.float32)), 0)
+    real_product = cv2.multiply(cv2.dft(f), ccs_real_gain(half.real, shape))
+    np.testing.assert_allclose(real_product, complex_product, rtol=1e-4,
+                               atol=1e-4 * np.abs(complex_product).max())
+
+
+def test_rotation_averaged_filters_are_zero_phase_and_a_one_angle_template_is_not():
+    from pbpf_lab.template import make_template
+    fl = FloorStatistics.white(0.6, 0.05, 0.01, (64, 64))
+    sym = design_gmf(bundled_template(), fl)
+    assert sym.spectrum((64, 64)).gain is not None
+    one = make_template(paper_map("map0").scene().image[150:200, 240:290], angles_deg=(0,))
+    assert design_gmf(one, fl).spectrum((64, 64)).gain is None  # the marking breaks symmetry

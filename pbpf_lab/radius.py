@@ -1,0 +1,341 @@
+"""Obstacle radii from the binarised support (paper eq. 9-10, with METHOD.md's erratum).
+
+``r = sqrt(A / π)`` with ``A`` the pixel count of the obstacle's support (the paper prints
+``sqrt(A·π)``, which for r = 20 px gives 62.8 px).
+
+**Touching obstacles.** In every map obstacles touch or overlap, and binarised they merge into
+walls. Per correlation peak, in a window around it:
+
+1. the *local* floor level (median of the window's pixels away from every peak) and the
+   obstacle's level (median near its centre) give a mid-contrast threshold, which follows an
+   illumination gradient (the image is lightly smoothed first);
+2. enclosed holes (the marking) are filled;
+3. the support is split between peaks by the **power diagram**
+   ``argmin_j |p - c_j|² - r_j²`` (for equal radii the radical axis: each disk gets half of the
+   lens they share), and the piece holding the peak is counted;
+4. the part of each disk beyond that line, a circular cap, is given back analytically, and the
+   split is redone with the new radii.
+
+Steps 1-3 are plain loops over each window's pixels compiled with numba: the per-pixel work
+(medians, two flood fills, the ownership test) is the same a reader would write by hand, and
+compiled it costs a fraction of a millisecond for a dozen obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numba
+import numpy as np
+
+from .errors import SettingsError
+
+
+def cap_area(r: np.ndarray | float, a: np.ndarray | float) -> np.ndarray:
+    """Area of the part of a disk of radius ``r`` beyond a line at signed distance ``a`` from
+    its centre: ``r² acos(a/r) - a sqrt(r² - a²)`` (0 for ``a >= r``, the disk for ``a <= -r``).
+
+    Examples
+    --------
+    >>> float(cap_area(1.0, 0.0)) == np.pi / 2
+    True
+    """
+    r = np.asarray(r, dtype=float)
+    q = np.clip(np.asarray(a, dtype=float) / np.where(r > 0, r, 1), -1, 1)
+    return r * r * (np.arccos(q) - q * np.sqrt(1 - q * q))
+
+
+@dataclass(frozen=True, eq=False)
+class Radii:
+    """Radii estimated from the supports.
+
+    Attributes
+    ----------
+    radius_px : ndarray, shape (n,)
+        ``sqrt(A / π)`` with the overlap given back (NaN where no support was found).
+    area_px : ndarray, shape (n,)
+        The pixel count ``A`` of each obstacle's share of the binarised support.
+    centroid_xy : ndarray, shape (n, 2)
+        Centroid of each share.
+    floor_level, obstacle_level : ndarray, shape (n,)
+        The local levels the threshold sat between.
+    """
+
+    radius_px: np.ndarray
+    area_px: np.ndarray
+    centroid_xy: np.ndarray
+    floor_level: np.ndarray
+    obstacle_level: np.ndarray
+
+
+@numba.njit(cache=True)
+def _radius_with_caps(area, j, cx, cy, radii, neigh, n_neigh, give_back):
+    """Solve ``π r² = area + Σ_k cap(r, a_k)``, ``a_k = (d_k² + r² - r_k²) / (2 d_k)`` the
+    distance from the centre to the radical line with neighbour ``k``, by fixed-point
+    iteration (a cap grows slowly with r: a few steps converge)."""
+    r = max(math.sqrt(area / math.pi), 0.5)
+    if not give_back or n_neigh == 0:
+        return r
+    for _ in range(6):
+        extra = 0.0
+        for m in range(n_neigh):
+            k = neigh[m]
+            d = math.hypot(cx[k] - cx[j], cy[k] - cy[j])
+            rk = radii[k]
+            if 0.0 < d < r + rk:
+                q = max(-1.0, min(1.0, (d * d + r * r - rk * rk) / (2.0 * d * r)))
+                extra += r * r * (math.acos(q) - q * math.sqrt(1.0 - q * q))
+        r_new = math.sqrt((area + extra) / math.pi)
+        if abs(r_new - r) < 1e-4:
+            return r_new
+        r = r_new
+    return r
+
+
+@numba.njit(cache=True)
+def _flood(mask, label, r0, c0, lab, stack):
+    """Give label ``lab`` to the 4-connected component of ``mask`` holding pixel (r0, c0);
+    return its pixel count and the sums of its rows and columns.
+
+    ``mask`` and ``label`` must be C-contiguous (they are read through flat views)."""
+    h, w = mask.shape
+    m, lf = mask.ravel(), label.ravel()
+    p = r0 * w + c0
+    lf[p] = lab
+    stack[0] = p
+    top = 0
+    n, sr, sc = 0, 0.0, 0.0
+    while top >= 0:
+        p = stack[top]
+        top -= 1
+        r = p // w
+        c = p - r * w
+        n += 1
+        sr += r
+        sc += c
+        for q, ok in ((p - 1, c > 0), (p + 1, c < w - 1), (p - w, r > 0), (p + w, r < h - 1)):
+            if ok and m[q] and lf[q] == 0:
+                lf[q] = lab
+                top += 1
+                stack[top] = q
+    return n, sr, sc
+
+
+@numba.njit(cache=True)
+def _lower_median(values, n):
+    """Median of ``values[:n]`` (the lower middle for an even count), by quickselect in place.
+
+    Written out rather than ``np.partition``, which numba takes eight seconds to compile."""
+    k = (n - 1) // 2
+    lo, hi = 0, n - 1
+    while lo < hi:
+        pivot = values[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while values[i] < pivot:
+                i += 1
+            while values[j] > pivot:
+                j -= 1
+            if i <= j:
+                values[i], values[j] = values[j], values[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            break
+    return values[k]
+
+
+@numba.njit(cache=True)
+def _measure_supports(s, near, cx, cy, prior, window_frac, give_back, iterations,
+                      radius, area, cen_x, cen_y, floor_lv, body_lv):
+    n = cx.shape[0]
+    h, w = s.shape
+    hw_max = 0
+    for j in range(n):
+        hw_max = max(hw_max, int(math.ceil(window_frac * prior[j])) + 2)
+    side = 2 * hw_max + 1
+    masks = np.zeros((n, side, side), np.bool_)
+    origin = np.full((n, 4), -1, np.int64)          # y0, x0, rows, cols of each window
+    neigh = np.zeros((n, n), np.int64)
+    n_neigh = np.zeros(n, np.int64)
+    stack = np.zeros(side * side + 1, np.int64)
+    buf_a = np.empty(side * side, np.float32)
+    buf_c = np.empty(side * side, np.float32)
+    # Pass 0: per obstacle, its window, local levels, binarised support with holes filled.
+    for j in range(n):
+        hw = int(math.ceil(window_frac * prior[j])) + 2
+        xr, yr = int(round(cx[j])), int(round(cy[j]))
+        x0, x1 = max(xr - hw, 0), min(xr + hw + 1, w)
+        y0, y1 = max(yr - hw, 0), min(yr + hw + 1, h)
+        # The support is measured in a smaller box (an obstacle up to 25 % larger than its
+        # prior fits); only obstacles that can reach into the box compete for its pixels.
+        hb = int(math.ceil(1.25 * prior[j])) + 2
+        for k in range(n):
+            if k != j and math.hypot(cx[k] - cx[j], cy[k] - cy[j]) < hb * 1.5 + prior[k]:
+                neigh[j, n_neigh[j]] = k
+                n_neigh[j] += 1
+        if x1 - x0 < 3 or y1 - y0 < 3:
+            continue
+        # Levels: the obstacle's near its centre; the floor's in the window away from every
+        # peak, on a checkerboard (the texture is correlated over pixels: half the samples
+        # give the same median at half the cost).
+        na = nc = 0
+        core2 = (0.7 * prior[j]) ** 2
+        for yy in range(y0, y1):
+            dy2 = (yy - cy[j]) * (yy - cy[j])
+            for xx in range(x0, x1):
+                if dy2 + (xx - cx[j]) * (xx - cx[j]) <= core2:
+                    buf_c[nc] = s[yy, xx]
+                    nc += 1
+                elif (xx + yy) % 2 == 0 and not near[yy, xx]:
+                    buf_a[na] = s[yy, xx]
+                    na += 1
+        if na < 8 or nc == 0:
+            continue
+        fl, bd = _lower_median(buf_a, na), _lower_median(buf_c, nc)
+        floor_lv[j], body_lv[j] = fl, bd
+        if abs(bd - fl) < 1e-6:
+            continue
+        mid = 0.5 * (fl + bd)
+        x0, x1 = max(xr - hb, 0), min(xr + hb + 1, w)
+        y0, y1 = max(yr - hb, 0), min(yr + hb + 1, h)
+        rows, cols = y1 - y0, x1 - x0
+        mask = masks[j, :rows, :cols]
+        for r in range(rows):
+            for c in range(cols):
+                v = s[y0 + r, x0 + c]
+                mask[r, c] = v > mid if bd > fl else v < mid
+        # Fill holes (the marking): floor pieces, 4-connected, that do not reach the border.
+        floor = ~mask
+        lab = np.zeros((rows, cols), np.int32)
+        for r in range(rows):
+            for c in range(cols):
+                on_border = r == 0 or c == 0 or r == rows - 1 or c == cols - 1
+                if on_border and floor[r, c] and lab[r, c] == 0:
+                    _flood(floor, lab, r, c, 1, stack)
+        for r in range(rows):
+            for c in range(cols):
+                if lab[r, c] == 0:
+                    mask[r, c] = True
+        origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3] = y0, x0, rows, cols
+    # Passes 1..: split by the power diagram with the current radii, count, give caps back.
+    radii = prior.copy()
+    for _ in range(max(1, iterations)):
+        new = radii.copy()
+        for j in range(n):
+            if origin[j, 0] < 0:
+                continue
+            y0, x0, rows, cols = origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3]
+            own = np.zeros((rows, cols), np.bool_)
+            for r in range(rows):
+                for c in range(cols):
+                    if not masks[j, r, c]:
+                        continue
+                    px, py = x0 + c, y0 + r
+                    pj = (px - cx[j]) * (px - cx[j]) + (py - cy[j]) * (py - cy[j]) - radii[j] * radii[j]
+                    mine = True
+                    for m in range(n_neigh[j]):  # ties on the radical line go to the lower index
+                        k = neigh[j, m]
+                        pk = (px - cx[k]) * (px - cx[k]) + (py - cy[k]) * (py - cy[k]) - radii[k] * radii[k]
+                        if (k < j and not pj < pk) or (k > j and not pj <= pk):
+                            mine = False
+                            break
+                    own[r, c] = mine
+            lab = np.zeros((rows, cols), np.int32)
+            ir = min(max(int(round(cy[j])) - y0, 0), rows - 1)
+            ic = min(max(int(round(cx[j])) - x0, 0), cols - 1)
+            if own[ir, ic]:
+                cnt, sr, sc = _flood(own, lab, ir, ic, 1, stack)
+            else:  # the centre pixel is not on the support: take the largest piece
+                cnt, sr, sc, nxt = 0, 0.0, 0.0, 1
+                for r in range(rows):
+                    for c in range(cols):
+                        if own[r, c] and lab[r, c] == 0:
+                            m_, a_, b_ = _flood(own, lab, r, c, nxt, stack)
+                            nxt += 1
+                            if m_ > cnt:
+                                cnt, sr, sc = m_, a_, b_
+                if cnt == 0:
+                    continue
+            area[j] = cnt
+            cen_x[j] = x0 + sc / cnt
+            cen_y[j] = y0 + sr / cnt
+            new[j] = _radius_with_caps(float(cnt), j, cx, cy, radii, neigh[j], n_neigh[j],
+                                       give_back)
+        radii = new
+    for j in range(n):
+        radius[j] = radii[j] if np.isfinite(area[j]) else np.nan
+
+
+def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *,
+                   smooth_sigma_px: float = 1.0, window_frac: float = 1.6,
+                   give_back_overlap: bool = True, iterations: int = 2) -> Radii:
+    """Radius of each obstacle from its binarised support (eq. 9-10), split between touching
+    neighbours by the power diagram (see the module docstring).
+
+    Parameters
+    ----------
+    image : ndarray
+        The gray scene.
+    centres_xy : ndarray, shape (n, 2)
+        Obstacle centres (the correlation peaks).
+    prior_radius_px : float or ndarray, shape (n,)
+        Expected radii (the template's, or its scale in the bank that answered best): they set
+        the windows, the core and floor regions and the first power diagram.
+    smooth_sigma_px : float
+        Gaussian smoothing before binarising, px (0 for none).
+    window_frac : float
+        Half-size of each window as a fraction of its prior radius.
+    give_back_overlap : bool
+        Add back the analytic cap of each overlapping neighbour's lens.
+    iterations : int
+        Power-diagram passes; each later pass uses the previous pass's radii.
+
+    Examples
+    --------
+    >>> from pbpf_lab.scene import synthesize_scene
+    >>> s = synthesize_scene([(40, 40, 12), (63, 40, 12)], shape=(80, 110), rng=0)
+    >>> np.round(estimate_radii(s.image, np.array([[40, 40], [63, 40]]), 12).radius_px)
+    array([12., 12.])
+    """
+    img = np.asarray(image, dtype=np.float32)
+    c = np.asarray(centres_xy, dtype=float).reshape(-1, 2)
+    n = len(c)
+    prior = np.broadcast_to(np.asarray(prior_radius_px, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(prior) & (prior > 0)):
+        raise SettingsError("prior radii must be finite and > 0")
+    radius, area = np.full(n, np.nan), np.full(n, np.nan)
+    cen_x, cen_y = np.full(n, np.nan), np.full(n, np.nan)
+    floor_lv, body_lv = np.full(n, np.nan), np.full(n, np.nan)
+    if n:
+        # Only the part of the image the windows cover is smoothed (with a margin the
+        # Gaussian needs, so the result equals smoothing the whole image).
+        reach = window_frac * prior + 3
+        margin = int(np.ceil(4 * smooth_sigma_px)) + 1
+        h, w = img.shape
+        x0 = max(int(np.floor((c[:, 0] - reach).min())) - margin, 0)
+        y0 = max(int(np.floor((c[:, 1] - reach).min())) - margin, 0)
+        x1 = min(int(np.ceil((c[:, 0] + reach).max())) + margin + 1, w)
+        y1 = min(int(np.ceil((c[:, 1] + reach).max())) + margin + 1, h)
+        crop = img[max(y0, 0):max(y1, 1), max(x0, 0):max(x1, 1)]
+        if crop.size == 0:
+            return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv)
+        s = cv2.GaussianBlur(crop, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else crop
+        cx, cy = c[:, 0] - x0, c[:, 1] - y0
+        # "Away from every peak" (the local floor) is drawn once for the whole crop.
+        near = np.zeros(s.shape, np.uint8)
+        for x, y, r in zip(cx.tolist(), cy.tolist(), prior.tolist()):
+            cv2.circle(near, (round(x * 16), round(y * 16)), round(1.4 * r * 16), 1,
+                       thickness=-1, shift=4)
+        _measure_supports(np.ascontiguousarray(s), near, cx, cy, prior, float(window_frac),
+                          bool(give_back_overlap), int(iterations),
+                          radius, area, cen_x, cen_y, floor_lv, body_lv)
+        cen_x += x0
+        cen_y += y0
+    return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv)
