@@ -1,0 +1,493 @@
+"""Path generation in the artificial potential field: the hot loop of the planner.
+
+The method (paper section 2.2, METHOD.md section 6): from the start, step a fixed length
+along ``F/|F|``, ``F = -grad U`` of eq. 4-5, until the goal is within one step; the goal is
+then appended. The path ``Q`` is scored by its length, eq. 11::
+
+    S = sum_i ||q_{i+1} - q_i||
+
+What the paper leaves open is decided here, and every path ends with an explicit
+:class:`Outcome`:
+
+- *reached*: the goal came within one step and the last segment to it is free.
+- *collided*: the next step's **segment** would cross an obstacle inflated by the robot's
+  radius (checked exactly, so a step can never jump over a boundary into an obstacle). The
+  path ends at the last safe point.
+- *left_workspace*: the next point would leave ``[0, width] x [0, height]`` (the camera's
+  field of view; the robot's centre is tested).
+- *stuck*: a local minimum. Detected by **net progress**: over the last ``trap_window``
+  steps the robot moved less than ``trap_progress`` of their length. This catches the
+  two-step oscillation at a minimum and the slow wandering of a shallow trap alike.
+- *out_of_steps*: the step budget ran out.
+
+Two documented additions, both off by default (the paper has neither):
+
+- **Virtual obstacles** (``max_virtual > 0``): when a trap is detected, a virtual
+  repulsive point is dropped at the centroid of the trapped steps, with the potential
+  ``1/2 kr (1/d - 1/virtual_rho0)^2`` within ``virtual_rho0`` of it. It fills the local
+  minimum so the robot can climb out; after ``max_virtual`` of them a trap is final.
+  Virtual obstacles repel but never collide.
+- **Via-points**: sub-goals attracting the robot in turn (eq. 4 with ``q_f`` the current
+  sub-goal); the robot switches to the next when within ``capture_m`` of the current one.
+  The final target is always the goal.
+
+The loop is plain Python compiled by numba (``@njit(cache=True)``); ``_rollout_core.py_func``
+is the same code interpreted, kept for teaching and as the speed baseline. It uses only
+indexing and ``math``, so it also runs on Python lists.
+
+Numba caching: compiled code is stored beside this file in ``__pycache__``, or, when the
+package is installed read-only, in the user's cache folder (``~/.cache/numba``; numba
+falls back silently). If neither is writable numba refuses ``cache=True`` at import time;
+this module then compiles without a cache (:data:`JIT_CACHED` is ``False``): everything
+works, and the first call in each process costs the full compilation (about 1-2 s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numba
+import numpy as np
+
+from . import checks
+from .field import FieldParams, obstacle_array
+from .workspace import Workspace, check_mission
+
+
+def _jit(fn):
+    try:
+        return numba.njit(cache=True)(fn)
+    except RuntimeError:  # "cannot cache function ...: no locator available"
+        return numba.njit(cache=False)(fn)
+
+
+class Outcome(str, Enum):
+    """How a path ended. Only :attr:`REACHED` is a success."""
+
+    REACHED = "reached"
+    COLLIDED = "collided"
+    LEFT_WORKSPACE = "left_workspace"
+    STUCK = "stuck"
+    OUT_OF_STEPS = "out_of_steps"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+#: The kernel's integer outcome codes, in order.
+_CODES = (Outcome.REACHED, Outcome.COLLIDED, Outcome.LEFT_WORKSPACE, Outcome.STUCK,
+          Outcome.OUT_OF_STEPS)
+
+
+@dataclass(frozen=True)
+class RolloutSettings:
+    """How a path is stepped through the field, and what the robot is.
+
+    Parameters
+    ----------
+    step_m : float
+        Fixed step length, m. Default 0.005 (5 mm: a tenth of an obstacle's radius, fine
+        enough to follow a 3 cm gap, coarse enough for about 300 steps per map).
+    robot_radius_m : float
+        Radius of the disk robot, m; obstacles are inflated by it. Default 0.03: the paper
+        gives none, and 3 cm closes the hairline gaps between touching obstacles (their
+        centres are about 42 px = 11.4 cm apart, their radii 5.4 cm).
+    max_steps : int
+        Step budget. Default 4000 (20 m of travel, ten times the longest path on the
+        paper's maps, so that only wandering runs out of it).
+    trap_window : int
+        Steps over which net progress is measured. Default 20 (10 cm of travel): short
+        enough that an escaping robot wastes little length oscillating before each virtual
+        obstacle, long enough to span the tightest turn round an obstacle.
+    trap_progress : float
+        A trap is declared when the robot's displacement over the window is below this
+        fraction of the window's length (``trap_window * step_m``). Default 0.25. Going
+        round an obstacle keeps well above it (a 10 cm arc round an inflated obstacle,
+        radius about 9 cm, keeps 0.95 of its length as displacement).
+    max_virtual : int
+        Virtual obstacles that may be dropped to escape traps. Default 0 (the paper's method).
+    virtual_rho0_m : float
+        Range of influence of a virtual obstacle, m. Default 0.30 (of 0.1-0.4 m tried on
+        map0 and map5, the larger ranges fill a trap with fewer drops and shorter paths).
+    capture_m : float
+        A via-point counts as passed when the robot comes within this distance, m.
+        Default 0.05.
+    """
+
+    step_m: float = 0.005
+    robot_radius_m: float = 0.03
+    max_steps: int = 4000
+    trap_window: int = 20
+    trap_progress: float = 0.25
+    max_virtual: int = 0
+    virtual_rho0_m: float = 0.30
+    capture_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("step_m", "virtual_rho0_m", "capture_m"):
+            object.__setattr__(self, name, checks.positive(name, getattr(self, name)))
+        object.__setattr__(self, "robot_radius_m",
+                           checks.non_negative("robot_radius_m", self.robot_radius_m))
+        object.__setattr__(self, "max_steps", checks.integer("max_steps", self.max_steps, lo=1))
+        object.__setattr__(self, "trap_window",
+                           checks.integer("trap_window", self.trap_window, lo=2))
+        object.__setattr__(self, "trap_progress",
+                           checks.in_range("trap_progress", self.trap_progress, 0.0, 1.0))
+        object.__setattr__(self, "max_virtual",
+                           checks.integer("max_virtual", self.max_virtual, lo=0))
+
+    @property
+    def max_length_m(self) -> float:
+        """The longest path the step budget allows, m (every feasible length is below it)."""
+        return (self.max_steps + 1) * self.step_m
+
+
+def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
+                  step, max_steps, width, height, window, min_progress, capture,
+                  max_virtual, vrho0, px, py, vx, vy):
+    """Step from (sx, sy) through the field; write the path into px, py.
+
+    ox, oy, orad: obstacle centres and *inflated* radii. tx, ty: the targets, via-points
+    first and the goal last. vx, vy: room for the virtual obstacles. Returns
+    (n_points, outcome code, n_virtual, obstacle hit or -1, path length).
+    """
+    px[0] = sx
+    py[0] = sy
+    n = 1            # points written
+    x = sx
+    y = sy
+    k = 0            # current target
+    anchor = 0       # progress is measured from this point index on
+    nv = 0           # virtual obstacles dropped
+    length = 0.0
+    steps = 0
+    while True:
+        gx = tx[k]
+        gy = ty[k]
+        ex = gx - x
+        ey = gy - y
+        dist = math.sqrt(ex * ex + ey * ey)
+        final = k == n_targets - 1
+        if not final and dist <= capture:
+            k += 1                     # via-point passed: attract to the next target
+            anchor = n - 1
+            continue
+        if steps >= max_steps:
+            return n, 4, nv, -1, length
+        arriving = final and dist <= step
+        if arriving:
+            nx = gx
+            ny = gy
+        else:
+            # F = -grad U, eq. 5: attraction to the current target ...
+            fx = ka * ex
+            fy = ka * ey
+            # ... repulsion of each obstacle within rho0 of the robot's disk ...
+            for j in range(n_obs):
+                dx = x - ox[j]
+                dy = y - oy[j]
+                d = math.sqrt(dx * dx + dy * dy)
+                rho = d - orad[j]
+                if rho < rho0:
+                    if rho <= 0.0:
+                        return n, 1, nv, j, length  # touching: no direction is defined
+                    a = 1.0 / rho - 1.0 / rho0
+                    m = kr * a / (rho * rho * d)
+                    fx += m * dx
+                    fy += m * dy
+            # ... and of each virtual obstacle (a point).
+            for v in range(nv):
+                dx = x - vx[v]
+                dy = y - vy[v]
+                d = math.sqrt(dx * dx + dy * dy)
+                if 0.0 < d < vrho0:
+                    a = 1.0 / d - 1.0 / vrho0
+                    m = kr * a / (d * d * d)
+                    fx += m * dx
+                    fy += m * dy
+            fn = math.sqrt(fx * fx + fy * fy)
+            if not 0.0 < fn < math.inf:
+                return n, 3, nv, -1, length  # no direction at all: an exact minimum
+            nx = x + step * fx / fn
+            ny = y + step * fy / fn
+            if nx < 0.0 or nx > width or ny < 0.0 or ny > height:
+                return n, 2, nv, -1, length
+        # The whole segment (x, y) -> (nx, ny) must stay outside every inflated obstacle.
+        sgx = nx - x
+        sgy = ny - y
+        seg2 = sgx * sgx + sgy * sgy
+        for j in range(n_obs):
+            cx = ox[j] - x
+            cy = oy[j] - y
+            t = 0.0
+            if seg2 > 0.0:
+                t = (cx * sgx + cy * sgy) / seg2
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+            qx = cx - t * sgx
+            qy = cy - t * sgy
+            if qx * qx + qy * qy < orad[j] * orad[j]:
+                return n, 1, nv, j, length
+        length += math.sqrt(seg2)
+        x = nx
+        y = ny
+        px[n] = x
+        py[n] = y
+        n += 1
+        steps += 1
+        if arriving:
+            return n, 0, nv, -1, length
+        # Trap test: net displacement over the last `window` steps.
+        if n - 1 - anchor >= window:
+            i0 = n - 1 - window
+            ddx = x - px[i0]
+            ddy = y - py[i0]
+            if math.sqrt(ddx * ddx + ddy * ddy) < min_progress * window * step:
+                if nv >= max_virtual:
+                    return n, 3, nv, -1, length
+                cxs = 0.0
+                cys = 0.0
+                for i in range(i0 + 1, n):
+                    cxs += px[i]
+                    cys += py[i]
+                vx[nv] = cxs / window
+                vy[nv] = cys / window
+                nv += 1
+                anchor = n - 1
+
+
+_rollout_core_jit = _jit(_rollout_core)
+
+#: Whether the compiled kernels are cached on disk (False: no writable cache folder).
+JIT_CACHED = _rollout_core_jit._cache.__class__.__name__ != "NullCache"
+
+
+@_jit
+def _rollout_batch(ox, oy, orad, sx, sy, gx, gy, ka, kr, rho0, via, step, max_steps,
+                   width, height, window, min_progress, capture, max_virtual, vrho0):
+    # One call for a whole batch of gene vectors: the GA's fitness, without Python overhead
+    # per path. via has shape (m, k, 2). Returns length, outcome code, distance left to goal.
+    m = ka.shape[0]
+    k = via.shape[1]
+    lengths = np.empty(m)
+    outcomes = np.empty(m, dtype=np.int64)
+    remaining = np.empty(m)
+    px = np.empty(max_steps + k + 2)
+    py = np.empty(max_steps + k + 2)
+    vx = np.empty(max(max_virtual, 1))
+    vy = np.empty(max(max_virtual, 1))
+    tx = np.empty(k + 1)
+    ty = np.empty(k + 1)
+    tx[k] = gx
+    ty[k] = gy
+    for i in range(m):
+        for j in range(k):
+            tx[j] = via[i, j, 0]
+            ty[j] = via[i, j, 1]
+        n, code, nv, hit, length = _rollout_core_jit(
+            ox, oy, orad, ox.shape[0], tx, ty, k + 1, sx, sy, ka[i], kr[i], rho0[i],
+            step, max_steps, width, height, window, min_progress, capture,
+            max_virtual, vrho0, px, py, vx, vy)
+        lengths[i] = length
+        outcomes[i] = code
+        ex = px[n - 1] - gx
+        ey = py[n - 1] - gy
+        remaining[i] = math.sqrt(ex * ex + ey * ey)
+    return lengths, outcomes, remaining
+
+
+@dataclass(frozen=True, eq=False)
+class PathResult:
+    """A path stepped through the field, and how it ended.
+
+    Attributes
+    ----------
+    outcome : Outcome
+        How the path ended; only ``Outcome.REACHED`` is a success.
+    reason : str
+        One sentence saying what happened, where.
+    path_m : ndarray, shape (k, 2)
+        The points from the start (m); ends at the goal only when reached.
+    length_m : float
+        Path length, eq. 11.
+    n_steps : int
+        Steps taken (``len(path_m) - 1``).
+    virtual_obstacles_m : ndarray, shape (v, 2)
+        Virtual obstacles dropped on the way, in order.
+    via_points_m : ndarray, shape (k, 2)
+        The via-points the path was attracted to, in order.
+    hit_obstacle : int or None
+        Index of the obstacle a collision would have entered.
+    """
+
+    outcome: Outcome
+    reason: str
+    path_m: np.ndarray
+    length_m: float
+    n_steps: int
+    goal_m: tuple[float, float]
+    params: FieldParams
+    settings: RolloutSettings
+    virtual_obstacles_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    via_points_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    hit_obstacle: int | None = None
+
+    @property
+    def reached(self) -> bool:
+        """Whether the path reached the goal."""
+        return self.outcome is Outcome.REACHED
+
+    @property
+    def remaining_m(self) -> float:
+        """Distance from the path's last point to the goal, m (0 when reached)."""
+        return float(np.hypot(*(self.path_m[-1] - np.asarray(self.goal_m))))
+
+    def plot(self, workspace: Workspace | None = None, ax=None, **kwargs):
+        """Draw the path (and ``workspace``, if given); see :func:`pbpf_lab.figures.planning.plot_path`."""
+        from .figures import planning
+        return planning.plot_path(self, workspace=workspace, ax=ax, **kwargs)
+
+
+def _reason(outcome: Outcome, n: int, px, py, goal, settings: RolloutSettings, nv: int,
+            hit: int, length: float) -> str:
+    x, y = px[n - 1], py[n - 1]
+    at = f"({x:.3f}, {y:.3f}) m"
+    left = math.hypot(x - goal[0], y - goal[1])
+    steps = n - 1
+    virt = f", after dropping {nv} virtual obstacle{'s' * (nv != 1)}" if nv else ""
+    if outcome is Outcome.REACHED:
+        return f"reached the goal in {steps} steps, path length {length:.3f} m{virt}"
+    if outcome is Outcome.COLLIDED:
+        return (f"the step after {at} would enter obstacle {hit} (inflated by the robot's "
+                f"radius {settings.robot_radius_m:g} m), after {steps} steps{virt}")
+    if outcome is Outcome.LEFT_WORKSPACE:
+        return f"the step after {at} would leave the workspace, after {steps} steps{virt}"
+    if outcome is Outcome.STUCK:
+        return (f"stuck in a local minimum near {at}, {left:.3f} m from the goal: net "
+                f"progress over the last {settings.trap_window} steps was below "
+                f"{settings.trap_progress:.0%} of their length{virt}")
+    return (f"the step budget of {settings.max_steps} steps ran out at {at}, "
+            f"{left:.3f} m from the goal{virt}")
+
+
+def rollout(workspace: Workspace | np.ndarray, start_m, goal_m,
+            params: FieldParams = FieldParams(), settings: RolloutSettings = RolloutSettings(),
+            via_points_m=None, compiled: bool = True) -> PathResult:
+    """Step a path from ``start_m`` to ``goal_m`` along the field's force.
+
+    Parameters
+    ----------
+    workspace : Workspace or array_like, shape (n, 3)
+        Obstacles (and bounds). A bare array of obstacles gets the default bounds.
+    start_m, goal_m : (float, float)
+        The mission, m. Checked with :func:`pbpf_lab.workspace.check_mission`.
+    params : FieldParams
+        Gains and range of influence.
+    settings : RolloutSettings
+        Step, robot radius, budget, trap detection, escape options.
+    via_points_m : array_like, shape (k, 2), optional
+        Sub-goals visited in turn before the goal.
+    compiled : bool
+        False runs the same loop interpreted (``_rollout_core.py_func``), for teaching.
+
+    Returns
+    -------
+    PathResult
+
+    Raises
+    ------
+    MissionError
+        If the start or goal is outside the workspace or inside an inflated obstacle.
+
+    Examples
+    --------
+    >>> ws = Workspace([(0.8, 0.6, 0.05)])
+    >>> r = rollout(ws, (0.3, 0.62), (1.3, 0.6), FieldParams(ka=1.0, kr=1e-4, rho0_m=0.1))
+    >>> r.outcome, r.length_m > 1.0
+    (<Outcome.REACHED: 'reached'>, True)
+    """
+    ws = workspace if isinstance(workspace, Workspace) else Workspace(obstacle_array(workspace))
+    start, goal = check_mission(ws, start_m, goal_m, settings.robot_radius_m)
+    via = np.zeros((0, 2)) if via_points_m is None else np.asarray(via_points_m, dtype=float)
+    via = via.reshape(-1, 2)
+    if not np.all(np.isfinite(via)):
+        from .errors import MissionError
+        raise MissionError("via-points must be finite (x, y) pairs in metres")
+    obs = ws.obstacles_m
+    ox = np.array(obs[:, 0], dtype=float)
+    oy = np.array(obs[:, 1], dtype=float)
+    orad = np.array(obs[:, 2] + settings.robot_radius_m, dtype=float)
+    tx = np.append(via[:, 0], goal[0])
+    ty = np.append(via[:, 1], goal[1])
+    size = settings.max_steps + len(tx) + 2
+    px, py = np.empty(size), np.empty(size)
+    vx, vy = np.empty(max(settings.max_virtual, 1)), np.empty(max(settings.max_virtual, 1))
+    core = _rollout_core_jit if compiled else _rollout_core
+    n, code, nv, hit, length = core(
+        ox, oy, orad, len(ox), tx, ty, len(tx), float(start[0]), float(start[1]),
+        params.ka, params.kr, params.rho0_m, settings.step_m, settings.max_steps,
+        float(ws.width_m), float(ws.height_m), settings.trap_window, settings.trap_progress,
+        settings.capture_m, settings.max_virtual, settings.virtual_rho0_m, px, py, vx, vy)
+    outcome = _CODES[code]
+    path = np.column_stack([px[:n], py[:n]])
+    return PathResult(
+        outcome=outcome,
+        reason=_reason(outcome, n, px, py, goal, settings, nv, hit, length),
+        path_m=path, length_m=float(length), n_steps=n - 1, goal_m=goal, params=params,
+        settings=settings, virtual_obstacles_m=np.column_stack([vx[:nv], vy[:nv]]),
+        via_points_m=via, hit_obstacle=None if hit < 0 else int(hit))
+
+
+def rollout_batch(workspace: Workspace, start_m, goal_m, ka, kr, rho0_m, via_points_m=None,
+                  settings: RolloutSettings = RolloutSettings()):
+    """Roll out many parameter sets at once; return ``(length_m, outcomes, remaining_m)``.
+
+    The planner's fitness: one compiled call for a batch, no paths kept. The mission is
+    not checked here (the caller does it once).
+
+    Parameters
+    ----------
+    ka, kr, rho0_m : array_like, shape (m,)
+        One field per row.
+    via_points_m : array_like, shape (m, k, 2), optional
+        Via-points of each row.
+
+    Returns
+    -------
+    length_m : ndarray, shape (m,)
+    outcomes : ndarray of int, shape (m,)
+        Codes; ``Outcome`` members are ``_CODES[code]``; 0 is reached.
+    remaining_m : ndarray, shape (m,)
+        Distance from each path's end to the goal.
+    """
+    ka = np.array(ka, dtype=float).reshape(-1)  # fresh writable copies: one compiled signature
+    kr = np.array(kr, dtype=float).reshape(-1)
+    rho0 = np.array(rho0_m, dtype=float).reshape(-1)
+    m = ka.shape[0]
+    via = (np.zeros((m, 0, 2)) if via_points_m is None
+           else np.array(via_points_m, dtype=float).reshape(m, -1, 2))
+    obs = workspace.obstacles_m
+    return _rollout_batch(
+        np.array(obs[:, 0], dtype=float), np.array(obs[:, 1], dtype=float),
+        np.array(obs[:, 2] + settings.robot_radius_m, dtype=float),
+        float(start_m[0]), float(start_m[1]), float(goal_m[0]), float(goal_m[1]),
+        ka, kr, rho0, via, settings.step_m, settings.max_steps, float(workspace.width_m),
+        float(workspace.height_m), settings.trap_window, settings.trap_progress,
+        settings.capture_m, settings.max_virtual, settings.virtual_rho0_m)
+
+
+def outcome_of(code: int) -> Outcome:
+    """The :class:`Outcome` of a kernel code returned by :func:`rollout_batch`."""
+    return _CODES[int(code)]
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernels now rather than on the first plan."""
+    ws = Workspace([(0.5, 0.5, 0.05)], 1.0, 1.0)
+    rollout(ws, (0.1, 0.1), (0.9, 0.9), settings=RolloutSettings(max_steps=10))
+    rollout_batch(ws, (0.1, 0.1), (0.9, 0.9), [1.0], [1e-3], [0.1],
+                  np.full((1, 1, 2), 0.5), RolloutSettings(max_steps=10))
