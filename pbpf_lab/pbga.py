@@ -1,0 +1,403 @@
+"""The pseudo-bacterial genetic algorithm (PBGA), eq. 6: ``P(t+1) = s(v(P(t)))``.
+
+A generic minimiser over bit chromosomes (Nawa, Hashiyama, Furuhashi and Uchikawa 1997;
+Nawa and Furuhashi 1999), used by :mod:`pbpf_lab.pbpf` for the field's gains but unaware of
+them: it takes an :class:`Encoding` and a batch fitness function.
+
+Encoding
+    Each gene is ``bits`` bits of plain binary, most significant first. Its integer
+    ``k`` in ``[0, 2^bits - 1]`` maps onto ``[lo, hi]`` linearly,
+    ``lo + (hi - lo) k / (2^bits - 1)``, or geometrically (``scale="log"``, for gains spanning
+    decades), ``lo (hi/lo)^(k / (2^bits - 1))``. A gene is a *segment* of the chromosome.
+
+One generation (METHOD.md section 7, paper section 3.2)
+    1. *Selection*: the population is ranked by fitness; the best ``selection`` fraction
+       become parents.
+    2. *Crossover*: offspring of random parent pairs (one-point crossover on the bit string,
+       with probability ``crossover_rate``; otherwise a copy of the first parent) replace
+       everything but the ``elite`` best, which pass unchanged (elitism).
+    3. *Bacterial mutation*, on every bacterium: make ``clones`` copies; for each segment in
+       turn (in a random order), flip each bit of that segment with probability
+       ``mutation_rate`` in every clone but one (at least one bit per mutated clone); keep
+       the best clone's segment in all of them. After the last segment the best clone
+       replaces the bacterium. The unmutated clone keeps the bacterium's own segment, so
+       bacterial mutation never makes a bacterium worse.
+
+The run lasts a fixed number of generations, as in the paper. Every generation is recorded
+(population genes, fitness, the best) so evolution can be replayed.
+
+Fitness functions work on batches: ``fitness(genes) -> values`` with ``genes`` of shape
+``(m, n_genes)`` (decoded values) and values of shape ``(m,)``; lower is better.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import checks
+from .errors import SettingsError
+
+Fitness = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Gene:
+    """One gene: a named real value encoded on ``bits`` bits over ``[lo, hi]``.
+
+    Parameters
+    ----------
+    name : str
+    lo, hi : float
+        Range, ``lo < hi``; ``lo > 0`` for ``scale="log"``.
+    bits : int
+        Bits of the gene, 1-30. Default 12 (4096 levels).
+    scale : {"linear", "log"}
+        Spacing of the levels. Default ``"linear"``.
+    """
+
+    name: str
+    lo: float
+    hi: float
+    bits: int = 12
+    scale: str = "linear"
+
+    def __post_init__(self) -> None:
+        lo = checks.finite(f"{self.name} lower bound", self.lo)
+        hi = checks.finite(f"{self.name} upper bound", self.hi)
+        if not lo < hi:
+            raise SettingsError(f"gene {self.name}: need lo < hi, got [{lo:g}, {hi:g}]")
+        if self.scale not in ("linear", "log"):
+            raise SettingsError(f"gene {self.name}: scale must be 'linear' or 'log', "
+                                f"got {self.scale!r}")
+        if self.scale == "log" and lo <= 0:
+            raise SettingsError(f"gene {self.name}: a log-scaled range needs lo > 0")
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+        object.__setattr__(self, "bits", checks.integer(f"{self.name} bits", self.bits, 1, 30))
+
+    def decode(self, k: np.ndarray) -> np.ndarray:
+        """Values of integer levels ``k`` (``0 .. 2^bits - 1``)."""
+        u = np.asarray(k, dtype=float) / (2 ** self.bits - 1)
+        if self.scale == "log":
+            return self.lo * (self.hi / self.lo) ** u
+        return self.lo + (self.hi - self.lo) * u
+
+    def encode(self, value: np.ndarray) -> np.ndarray:
+        """Nearest integer levels of ``value`` (clipped to the range)."""
+        v = np.clip(np.asarray(value, dtype=float), self.lo, self.hi)
+        u = (np.log(v / self.lo) / math.log(self.hi / self.lo) if self.scale == "log"
+             else (v - self.lo) / (self.hi - self.lo))
+        return np.rint(u * (2 ** self.bits - 1)).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Encoding:
+    """A chromosome: genes laid end to end, each one segment.
+
+    Examples
+    --------
+    >>> enc = Encoding((Gene("a", 0.0, 1.0, bits=2), Gene("b", 1.0, 100.0, bits=3, scale="log")))
+    >>> enc.n_bits, enc.names
+    (5, ('a', 'b'))
+    >>> enc.decode(np.array([[1, 1, 0, 0, 0]])).tolist()
+    [[1.0, 1.0]]
+    """
+
+    genes: tuple[Gene, ...]
+
+    def __post_init__(self) -> None:
+        genes = tuple(self.genes)
+        if not genes:
+            raise SettingsError("an encoding needs at least one gene")
+        if len({g.name for g in genes}) != len(genes):
+            raise SettingsError("gene names must be unique")
+        object.__setattr__(self, "genes", genes)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(g.name for g in self.genes)
+
+    @property
+    def n_bits(self) -> int:
+        return sum(g.bits for g in self.genes)
+
+    @property
+    def segments(self) -> tuple[slice, ...]:
+        """The bit slice of each gene."""
+        out, start = [], 0
+        for g in self.genes:
+            out.append(slice(start, start + g.bits))
+            start += g.bits
+        return tuple(out)
+
+    def decode(self, bits: np.ndarray) -> np.ndarray:
+        """Gene values of chromosomes ``bits`` (shape ``(m, n_bits)``): shape ``(m, n_genes)``."""
+        bits = np.atleast_2d(np.asarray(bits, dtype=np.int64))
+        cols = []
+        for g, sl in zip(self.genes, self.segments):
+            weights = 1 << np.arange(g.bits - 1, -1, -1, dtype=np.int64)
+            cols.append(g.decode(bits[:, sl] @ weights))
+        return np.column_stack(cols)
+
+    def encode(self, values: np.ndarray) -> np.ndarray:
+        """Chromosomes (uint8 bits) nearest to gene values of shape ``(m, n_genes)``."""
+        values = np.atleast_2d(np.asarray(values, dtype=float))
+        parts = []
+        for j, g in enumerate(self.genes):
+            k = g.encode(values[:, j])
+            shifts = np.arange(g.bits - 1, -1, -1)
+            parts.append(((k[:, None] >> shifts) & 1).astype(np.uint8))
+        return np.concatenate(parts, axis=1)
+
+
+@dataclass(frozen=True)
+class PBGASettings:
+    """Population and operators of the PBGA. The paper gives none of these numbers.
+
+    Parameters
+    ----------
+    population : int
+        Bacteria per generation. Default 10.
+    generations : int
+        Generations after the initial population (the run's fixed length). Default 12.
+    clones : int
+        Clones per bacterium in bacterial mutation, the unmutated one included (>= 2).
+        Default 4.
+    mutation_rate : float
+        Probability that each bit of the segment flips in a mutated clone. Default 0.3.
+    crossover_rate : float
+        Probability that an offspring is a one-point crossover of its parents rather than
+        a copy. Default 0.8.
+    selection : float
+        Fraction of the ranked population that breeds. Default 0.5.
+    elite : int
+        Best bacteria carried into the next generation before crossover. Default 1.
+    """
+
+    population: int = 10
+    generations: int = 12
+    clones: int = 4
+    mutation_rate: float = 0.3
+    crossover_rate: float = 0.8
+    selection: float = 0.5
+    elite: int = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "population",
+                           checks.integer("population", self.population, lo=2))
+        object.__setattr__(self, "generations",
+                           checks.integer("generations", self.generations, lo=0))
+        object.__setattr__(self, "clones", checks.integer("clones", self.clones, lo=2))
+        for name in ("mutation_rate", "crossover_rate"):
+            object.__setattr__(self, name, checks.in_range(name, getattr(self, name), 0, 1))
+        object.__setattr__(self, "selection",
+                           checks.in_range("selection", self.selection, 0, 1))
+        if self.selection <= 0:
+            raise SettingsError("selection must be > 0")
+        object.__setattr__(self, "elite",
+                           checks.integer("elite", self.elite, 0, self.population))
+
+    def evaluations(self, n_segments: int) -> int:
+        """Fitness evaluations one run costs with ``n_segments`` segments."""
+        per_gen = (self.population - self.elite
+                   + self.population * n_segments * (self.clones - 1))
+        return self.population + self.generations * per_gen
+
+
+@dataclass(frozen=True, eq=False)
+class Generation:
+    """One recorded generation: the whole population after it, and its best.
+
+    Attributes
+    ----------
+    index : int
+        0 is the initial population.
+    genes : ndarray, shape (population, n_genes)
+        Decoded gene values of every bacterium.
+    fitness : ndarray, shape (population,)
+    best_genes : ndarray, shape (n_genes,)
+    best_fitness : float
+    detail : object
+        What the caller's ``describe(best_genes)`` returned (e.g. the best path), or None.
+    """
+
+    index: int
+    genes: np.ndarray
+    fitness: np.ndarray
+    best_genes: np.ndarray
+    best_fitness: float
+    detail: object = None
+
+
+@dataclass(frozen=True, eq=False)
+class Evolution:
+    """The result of :func:`evolve`."""
+
+    best_genes: np.ndarray
+    best_fitness: float
+    best_bits: np.ndarray
+    names: tuple[str, ...]
+    history: tuple[Generation, ...]
+    n_evaluations: int
+    best_fitness_per_generation: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def best_dict(self) -> dict[str, float]:
+        """The best bacterium's genes by name."""
+        return {n: float(v) for n, v in zip(self.names, self.best_genes)}
+
+
+def _mutate_segment(bits: np.ndarray, sl: slice, rate: float, rng: np.random.Generator):
+    # bits (m, n): flip each bit of the segment with probability `rate`, at least one per row.
+    seg = bits[:, sl]
+    flips = rng.random(seg.shape) < rate
+    none = ~flips.any(axis=1)
+    if none.any():
+        flips[np.flatnonzero(none), rng.integers(0, seg.shape[1], none.sum())] = True
+    bits[:, sl] = seg ^ flips
+
+
+def bacterial_mutation(bits: np.ndarray, fitness_values: np.ndarray, fitness: Fitness,
+                       encoding: Encoding, clones: int = 4, mutation_rate: float = 0.3,
+                       rng=None) -> tuple[np.ndarray, np.ndarray, int]:
+    """Bacterial mutation (Nawa and Furuhashi) of every bacterium; returns new bits, fitness.
+
+    For each bacterium: ``clones`` copies; for each segment in a random order, mutate it in
+    all clones but the first, evaluate, and copy the best clone's segment into all clones.
+    The best clone replaces the bacterium; ties keep the bacterium's own segment, so the
+    returned fitness is never above the input's. All bacteria are mutated at once, one
+    segment step at a time, so each step is a single batch call of ``fitness``.
+
+    Returns
+    -------
+    bits : ndarray, shape (m, n_bits)
+    fitness_values : ndarray, shape (m,)
+    n_evaluations : int
+
+    Examples
+    --------
+    >>> enc = Encoding((Gene("x", -1.0, 1.0, bits=8),))
+    >>> f = lambda g: (g[:, 0] - 0.5) ** 2
+    >>> rng = np.random.default_rng(0)
+    >>> bits = rng.integers(0, 2, (5, 8)).astype(np.uint8)
+    >>> fit = f(enc.decode(bits))
+    >>> new_bits, new_fit, n = bacterial_mutation(bits, fit, f, enc, rng=rng)
+    >>> bool(np.all(new_fit <= fit)), n
+    (True, 15)
+    """
+    rng = np.random.default_rng(rng)
+    bits = np.array(bits, dtype=np.uint8)
+    fit = np.array(fitness_values, dtype=float)
+    m, n_bits = bits.shape
+    segments = encoding.segments
+    order = np.argsort(rng.random((m, len(segments))), axis=1)
+    n_eval = 0
+    for step in range(len(segments)):
+        # clones-1 mutated copies of every bacterium, mutated on its step-th segment.
+        trial = np.repeat(bits, clones - 1, axis=0)
+        seg_of = np.repeat(order[:, step], clones - 1)
+        for s, sl in enumerate(segments):
+            rows = np.flatnonzero(seg_of == s)
+            if len(rows):
+                sub = trial[rows]
+                _mutate_segment(sub, sl, mutation_rate, rng)
+                trial[rows] = sub
+        values = np.asarray(fitness(encoding.decode(trial)), dtype=float).reshape(-1)
+        n_eval += len(values)
+        values = values.reshape(m, clones - 1)
+        best = values.argmin(axis=1)
+        better = values[np.arange(m), best] < fit
+        idx = np.flatnonzero(better)
+        bits[idx] = trial.reshape(m, clones - 1, n_bits)[idx, best[idx]]
+        fit[idx] = values[idx, best[idx]]
+    return bits, fit, n_eval
+
+
+def crossover(parents: np.ndarray, n_children: int, rate: float,
+              rng: np.random.Generator) -> np.ndarray:
+    """One-point crossover of random parent pairs: ``n_children`` chromosomes."""
+    p, n_bits = parents.shape
+    a = parents[rng.integers(0, p, n_children)]
+    b = parents[rng.integers(0, p, n_children)]
+    cut = rng.integers(1, n_bits, n_children) if n_bits > 1 else np.ones(n_children, int)
+    cross = rng.random(n_children) < rate
+    take_b = (np.arange(n_bits)[None, :] >= cut[:, None]) & cross[:, None]
+    return np.where(take_b, b, a).astype(np.uint8)
+
+
+def evolve(fitness: Fitness, encoding: Encoding, settings: PBGASettings = PBGASettings(),
+           rng=None, record: bool = True, describe: Callable[[np.ndarray], object] | None = None,
+           initial: Sequence[Sequence[float]] | None = None) -> Evolution:
+    """Minimise ``fitness`` over chromosomes of ``encoding`` with the PBGA.
+
+    Parameters
+    ----------
+    fitness : callable
+        Batch fitness, ``(m, n_genes)`` gene values -> ``(m,)``; lower is better.
+    encoding : Encoding
+    settings : PBGASettings
+    rng : numpy.random.Generator, int or None
+        Source of randomness; the same seed gives the same result.
+    record : bool
+        Keep every generation in ``history`` (else only the best is returned).
+    describe : callable, optional
+        Called with each recorded generation's best genes; its result is kept as
+        :attr:`Generation.detail` (e.g. the best path). Only used when recording.
+    initial : array_like, shape (k, n_genes), optional
+        Gene values seeding the first ``k`` bacteria (the rest are random).
+
+    Returns
+    -------
+    Evolution
+
+    Examples
+    --------
+    >>> enc = Encoding((Gene("x", -2.0, 2.0, bits=10), Gene("y", -2.0, 2.0, bits=10)))
+    >>> sphere = lambda g: ((g - [0.3, -0.7]) ** 2).sum(axis=1)
+    >>> ev = evolve(sphere, enc, PBGASettings(population=8, generations=15), rng=1)
+    >>> bool(ev.best_fitness < 1e-3), len(ev.history)
+    (True, 16)
+    """
+    rng = np.random.default_rng(rng)
+    s = settings
+    bits = rng.integers(0, 2, (s.population, encoding.n_bits)).astype(np.uint8)
+    if initial is not None:
+        seed = encoding.encode(np.asarray(initial, dtype=float))[: s.population]
+        bits[: len(seed)] = seed
+    fit = np.asarray(fitness(encoding.decode(bits)), dtype=float).reshape(-1)
+    n_eval = len(fit)
+    history: list[Generation] = []
+    best_trace = []
+
+    def keep(index: int) -> None:
+        b = int(np.argmin(fit))
+        best_trace.append(float(fit[b]))
+        if record:
+            genes = encoding.decode(bits)
+            history.append(Generation(
+                index=index, genes=genes, fitness=fit.copy(), best_genes=genes[b].copy(),
+                best_fitness=float(fit[b]),
+                detail=None if describe is None else describe(genes[b].copy())))
+
+    keep(0)
+    n_parents = max(1, math.ceil(s.selection * s.population))
+    for g in range(1, s.generations + 1):
+        rank = np.argsort(fit, kind="stable")
+        parents = bits[rank[:n_parents]]
+        elite_bits, elite_fit = bits[rank[: s.elite]], fit[rank[: s.elite]]
+        children = crossover(parents, s.population - s.elite, s.crossover_rate, rng)
+        child_fit = np.asarray(fitness(encoding.decode(children)), dtype=float).reshape(-1)
+        n_eval += len(child_fit)
+        bits = np.concatenate([elite_bits, children])
+        fit = np.concatenate([elite_fit, child_fit])
+        bits, fit, k = bacterial_mutation(bits, fit, fitness, encoding, s.clones,
+                                          s.mutation_rate, rng)
+        n_eval += k
+        keep(g)
+    b = int(np.argmin(fit))
+    return Evolution(best_genes=encoding.decode(bits[b:b + 1])[0], best_fitness=float(fit[b]),
+                     best_bits=bits[b].copy(), names=encoding.names, history=tuple(history),
+                     n_evaluations=n_eval, best_fitness_per_generation=np.array(best_trace))
