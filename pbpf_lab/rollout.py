@@ -64,13 +64,18 @@ def _jit(fn):
 
 
 class Outcome(str, Enum):
-    """How a path ended. Only :attr:`REACHED` is a success."""
+    """How a path (or a plan) ended. Only :attr:`REACHED` is a success.
+
+    :attr:`UNREACHABLE` is a plan's outcome only: no collision-free path exists at all
+    (the optimal planner proved it), whatever the field does.
+    """
 
     REACHED = "reached"
     COLLIDED = "collided"
     LEFT_WORKSPACE = "left_workspace"
     STUCK = "stuck"
     OUT_OF_STEPS = "out_of_steps"
+    UNREACHABLE = "unreachable"
 
     def __str__(self) -> str:
         return self.value

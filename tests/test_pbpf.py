@@ -1,0 +1,134 @@
+import math
+
+import numpy as np
+import pytest
+
+from pbpf_lab.errors import MissionError, SettingsError
+from pbpf_lab.maps import MAP_NAMES, paper_map
+from pbpf_lab.pbga import PBGASettings
+from pbpf_lab.pbpf import PBPFSettings, fitness_function, path_of, plan
+from pbpf_lab.rollout import Outcome, RolloutSettings
+from pbpf_lab.workspace import Workspace
+
+from _planning_helpers import ring, segment_clearance
+
+FAST = PBGASettings(population=6, generations=4)
+
+
+@pytest.mark.parametrize("name", MAP_NAMES)
+def test_default_settings_reach_the_goal_on_every_map(name):
+    m = paper_map(name)
+    ws = m.workspace()
+    p = plan(ws, m.start_m, m.goal_m, rng=0, record=False)
+    assert p.outcome is Outcome.REACHED, p.reason
+    assert segment_clearance(p.path_m, ws.obstacles_m, p.settings.robot_radius_m) >= -1e-12
+    np.testing.assert_array_equal(p.path_m[0], m.start_m)
+    np.testing.assert_array_equal(p.path_m[-1], m.goal_m)
+    assert p.optimal.reached and p.ratio_to_optimal >= 1.0
+    assert f"{p.ratio_to_optimal:.3f} x the optimum" in p.reason
+    assert set(p.genes) == {"ka", "kr", "rho0_m", "via1_x_m", "via1_y_m"}
+    assert p.params.ka == p.genes["ka"] and p.params.rho0_m == p.genes["rho0_m"]
+
+
+def test_the_papers_gene_set_is_trapped_on_map0_and_escape_gets_out():
+    m = paper_map("map0")
+    ws = m.workspace()
+    s = PBPFSettings(genes="paper", ga=FAST)
+    p = plan(ws, m.start_m, m.goal_m, s, rng=1, record=False)
+    assert p.outcome is Outcome.STUCK and "local minimum" in p.reason
+    assert "a collision-free path of" in p.reason
+    assert math.isnan(p.ratio_to_optimal)
+    esc = plan(ws, m.start_m, m.goal_m, s.with_(rollout=RolloutSettings(max_virtual=30)),
+               rng=1, record=False)
+    assert esc.reached and len(esc.path.virtual_obstacles_m) > 0
+    assert esc.length_m > 1.3 * esc.optimal.length_m  # escaping from inside costs length
+
+
+def test_same_seed_same_plan_other_seed_other_plan():
+    m = paper_map("map3")
+    ws = m.workspace()
+    s = PBPFSettings(ga=FAST)
+    a = plan(ws, m.start_m, m.goal_m, s, rng=7)
+    b = plan(ws, m.start_m, m.goal_m, s, rng=np.random.default_rng(7))
+    assert a.genes == b.genes
+    np.testing.assert_array_equal(a.path_m, b.path_m)
+    np.testing.assert_array_equal(a.history[-1].genes, b.history[-1].genes)
+    c = plan(ws, m.start_m, m.goal_m, s, rng=8)
+    assert c.genes != a.genes
+
+
+def test_history_replays_evolution_with_each_best_path():
+    m = paper_map("map2")
+    ws = m.workspace()
+    s = PBPFSettings(genes="rho", ga=PBGASettings(population=6, generations=5))
+    p = plan(ws, m.start_m, m.goal_m, s, rng=2)
+    assert len(p.history) == 6
+    penalty = s.rollout.max_length_m
+    for gen in p.history:
+        assert gen.genes.shape == (6, 3)
+        path = gen.detail
+        if path.reached:
+            assert path.length_m == pytest.approx(gen.best_fitness)
+        else:
+            assert gen.best_fitness == pytest.approx(penalty + path.remaining_m)
+    assert p.history[-1].best_fitness == pytest.approx(p.length_m)
+    np.testing.assert_array_equal(p.fitness_per_generation,
+                                  [g.best_fitness for g in p.history])
+    assert p.n_evaluations == s.ga.evaluations(3)
+
+
+def test_fitness_ranks_every_failure_below_every_success_and_ignores_gain_scale():
+    m = paper_map("map1")
+    ws = m.workspace()
+    s = PBPFSettings(genes="paper")
+    f = fitness_function(ws, m.start_m, m.goal_m, s)
+    genes = np.array([[1.0, 3e-5], [1.0, 1e-8], [4.0, 1.2e-4], [0.1, 3e-6]])
+    v = f(genes)
+    assert v[0] == pytest.approx(v[2]) == pytest.approx(v[3])  # only kr/ka matters
+    ok = path_of(ws, m.start_m, m.goal_m, genes[0], s)
+    bad = path_of(ws, m.start_m, m.goal_m, genes[1], s)
+    assert ok.reached and not bad.reached
+    assert v[0] == pytest.approx(ok.length_m) and v[1] > s.rollout.max_length_m > v[0]
+
+
+def test_an_enclosed_goal_is_unreachable_within_the_budget():
+    ws = Workspace(ring((1.0, 0.6), 0.25))
+    s = PBPFSettings(ga=FAST, rollout=RolloutSettings(max_virtual=20, max_steps=2000))
+    p = plan(ws, (0.3, 0.3), (1.0, 0.6), s, rng=0)
+    assert p.outcome is Outcome.UNREACHABLE and not p.reached
+    assert "enclosed" in p.reason
+    assert p.path.n_steps <= 2000 and not p.path.reached
+    assert all(not g.detail.reached for g in p.history)
+
+
+def test_no_obstacles_plans_the_straight_line():
+    p = plan(Workspace([]), (0.2, 0.3), (1.5, 1.0), PBPFSettings(ga=FAST), rng=0, record=False)
+    assert p.reached
+    assert p.length_m == pytest.approx(math.hypot(1.3, 0.7), rel=2e-3)
+    assert p.ratio_to_optimal == pytest.approx(1.0, abs=2e-3)
+
+
+def test_bad_missions_and_settings():
+    ws = paper_map("map0").workspace()
+    with pytest.raises(MissionError):
+        plan(ws, (0.712, 0.585), (0.3, 0.6))  # start on an obstacle's centre
+    with pytest.raises(MissionError):
+        plan(ws, (1.3, 0.65), (3.0, 0.6))
+    for bad in (dict(genes="magic"), dict(ka_range=(0, 1)), dict(kr_range=(1.0, 0.1)),
+                dict(rho0_range_m=(math.nan, 0.2)), dict(rho0_m=-0.1), dict(n_via=0),
+                dict(bits=1), dict(ka_range=3.0), dict(rollout=None)):
+        with pytest.raises(SettingsError):
+            PBPFSettings(**bad)
+
+
+def test_settings_serialise_whole():
+    d = PBPFSettings().to_dict()
+    assert d["genes"] == "via" and d["rollout"]["robot_radius_m"] == 0.03
+    assert d["ga"]["population"] == PBGASettings().population
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    import pbpf_lab.pbpf
+    assert doctest.testmod(pbpf_lab.pbpf).failed == 0
