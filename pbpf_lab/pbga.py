@@ -250,14 +250,21 @@ class Evolution:
         return {n: float(v) for n, v in zip(self.names, self.best_genes)}
 
 
-def _mutate_segment(bits: np.ndarray, sl: slice, rate: float, rng: np.random.Generator):
-    # bits (m, n): flip each bit of the segment with probability `rate`, at least one per row.
-    seg = bits[:, sl]
-    flips = rng.random(seg.shape) < rate
-    none = ~flips.any(axis=1)
-    if none.any():
-        flips[np.flatnonzero(none), rng.integers(0, seg.shape[1], none.sum())] = True
-    bits[:, sl] = seg ^ flips
+def _mutate_segments(bits: np.ndarray, seg_of: np.ndarray, encoding: "Encoding",
+                     rate: float, rng: np.random.Generator) -> None:
+    # In place: row i gets each bit of its segment seg_of[i] flipped with probability
+    # `rate`, and at least one (a clone identical to its parent would be a wasted test).
+    starts = np.array([sl.start for sl in encoding.segments])
+    sizes = np.array([sl.stop - sl.start for sl in encoding.segments])
+    col = np.arange(bits.shape[1])[None, :]
+    lo, size = starts[seg_of][:, None], sizes[seg_of][:, None]
+    in_seg = (col >= lo) & (col < lo + size)
+    flips = (rng.random(bits.shape) < rate) & in_seg
+    none = np.flatnonzero(~flips.any(axis=1))
+    if len(none):
+        pick = starts[seg_of[none]] + (rng.random(len(none)) * sizes[seg_of[none]]).astype(int)
+        flips[none, pick] = True
+    bits ^= flips.astype(np.uint8)
 
 
 def bacterial_mutation(bits: np.ndarray, fitness_values: np.ndarray, fitness: Fitness,
@@ -298,13 +305,8 @@ def bacterial_mutation(bits: np.ndarray, fitness_values: np.ndarray, fitness: Fi
     for step in range(len(segments)):
         # clones-1 mutated copies of every bacterium, mutated on its step-th segment.
         trial = np.repeat(bits, clones - 1, axis=0)
-        seg_of = np.repeat(order[:, step], clones - 1)
-        for s, sl in enumerate(segments):
-            rows = np.flatnonzero(seg_of == s)
-            if len(rows):
-                sub = trial[rows]
-                _mutate_segment(sub, sl, mutation_rate, rng)
-                trial[rows] = sub
+        _mutate_segments(trial, np.repeat(order[:, step], clones - 1), encoding,
+                         mutation_rate, rng)
         values = np.asarray(fitness(encoding.decode(trial)), dtype=float).reshape(-1)
         n_eval += len(values)
         values = values.reshape(m, clones - 1)

@@ -193,15 +193,18 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
             for j in range(n_obs):
                 dx = x - ox[j]
                 dy = y - oy[j]
-                d = math.sqrt(dx * dx + dy * dy)
+                d2 = dx * dx + dy * dy
+                reach = orad[j] + rho0
+                if d2 >= reach * reach:
+                    continue               # out of range: skip the square root
+                d = math.sqrt(d2)
                 rho = d - orad[j]
-                if rho < rho0:
-                    if rho <= 0.0:
-                        return n, 1, nv, j, length  # touching: no direction is defined
-                    a = 1.0 / rho - 1.0 / rho0
-                    m = kr * a / (rho * rho * d)
-                    fx += m * dx
-                    fy += m * dy
+                if rho <= 0.0:
+                    return n, 1, nv, j, length  # touching: no direction is defined
+                a = 1.0 / rho - 1.0 / rho0
+                m = kr * a / (rho * rho * d)
+                fx += m * dx
+                fy += m * dy
             # ... and of each virtual obstacle (a point).
             for v in range(nv):
                 dx = x - vx[v]
@@ -226,6 +229,9 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
         for j in range(n_obs):
             cx = ox[j] - x
             cy = oy[j] - y
+            near = orad[j] + step
+            if cx * cx + cy * cy >= near * near:
+                continue                   # farther than one step from the boundary
             t = 0.0
             if seg2 > 0.0:
                 t = (cx * sgx + cy * sgy) / seg2

@@ -1,0 +1,224 @@
+"""Figures of the planning stage: the field, paths and their traps, evolution, experiments.
+
+Each function takes a result object (or a workspace and field) and an optional ``ax`` and
+returns the matplotlib ``Figure`` it drew on. Figures are built with
+:class:`matplotlib.figure.Figure`, not pyplot, so nothing is left open behind the caller's
+back; in a notebook the returned figure displays itself.
+
+The image frame is kept: x right, y **down**, origin top-left, metres, like the camera's
+view of the workspace.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+import numpy as np
+from matplotlib.collections import LineCollection
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
+
+from ..field import FieldParams, field_grid
+from ..workspace import Workspace
+
+OBSTACLE = "#3b3b3b"
+PATH = "#1f77b4"
+OPTIMAL = "#2ca02c"
+TRAP = "#d62728"
+
+
+def _axes(ax, size=(7.0, 5.4)):
+    if ax is None:
+        fig = Figure(figsize=size, layout="constrained")
+        ax = fig.add_subplot()
+    return ax.figure, ax
+
+
+def _frame(ax, workspace: Workspace) -> None:
+    ax.set_xlim(-0.02, workspace.width_m + 0.02)
+    ax.set_ylim(workspace.height_m + 0.02, -0.02)  # y down, as in the image
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m, down)")
+
+
+def plot_workspace(workspace: Workspace, robot_radius_m: float = 0.03, ax=None):
+    """The workspace: its bounds, the obstacles, and (dashed) the obstacles inflated by
+    the robot's radius, which is what the planner avoids."""
+    fig, ax = _axes(ax)
+    ax.add_patch(Rectangle((0, 0), workspace.width_m, workspace.height_m, fill=False,
+                           ec="0.6", lw=1))
+    for x, y, r in workspace.obstacles_m:
+        ax.add_patch(Circle((x, y), r, color=OBSTACLE, zorder=3))
+        if robot_radius_m > 0:
+            ax.add_patch(Circle((x, y), r + robot_radius_m, fill=False, ec=OBSTACLE, lw=0.6,
+                                ls="--", zorder=3))
+    _frame(ax, workspace)
+    return fig
+
+
+def plot_field(workspace: Workspace, goal_m, params: FieldParams = FieldParams(),
+               robot_radius_m: float = 0.03, ax=None, component: str = "potential",
+               shape: tuple[int, int] = (150, 200), arrows: int = 24, colorbar: bool = True):
+    """The field of eq. 4-5: ``U`` (or one component) as an image, ``F/|F|`` as arrows.
+
+    ``component`` is ``"potential"``, ``"attractive"`` or ``"repulsive"``. The potential is
+    capped for display (:meth:`pbpf_lab.field.FieldGrid.clipped`): it is infinite inside the
+    inflated obstacles. Arrows show the direction a path would step in, on a coarse grid of
+    about ``arrows`` columns.
+    """
+    fig, ax = _axes(ax)
+    g = field_grid(workspace, goal_m, params, robot_radius_m, shape)
+    if component == "potential":
+        img, label = g.clipped(), "U (capped)"
+    elif component == "attractive":
+        img, label = g.attractive, "U attractive"
+    elif component == "repulsive":
+        img, label = np.minimum(g.repulsive, g.attractive.max()), "U repulsive (capped)"
+    else:
+        raise ValueError("component must be 'potential', 'attractive' or 'repulsive'")
+    im = ax.imshow(img, extent=(0, workspace.width_m, workspace.height_m, 0), origin="upper",
+                   cmap="viridis", interpolation="nearest")
+    if colorbar:
+        fig.colorbar(im, ax=ax, label=label, shrink=0.8)
+    # Level lines make the basins visible: a trap is a bowl of its own in front of a wall.
+    ax.contour(g.x_m, g.y_m, img, levels=16, colors="white", linewidths=0.4, alpha=0.6)
+    step = max(1, g.x_m.size // max(1, arrows))
+    q = g.force[::step, ::step]
+    n = np.hypot(q[..., 0], q[..., 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u, v = q[..., 0] / n, q[..., 1] / n
+    ax.quiver(g.x_m[::step], g.y_m[::step], u, v, color="white", alpha=0.7, angles="xy",
+              scale_units="xy", scale=1 / (0.6 * step * workspace.width_m / g.x_m.size),
+              width=0.002)
+    plot_workspace(workspace, robot_radius_m, ax=ax)
+    ax.plot(*goal_m, marker="*", color="gold", ms=14, mec="k", zorder=5)
+    ax.set_title(f"field: ka={params.ka:.3g}, kr={params.kr:.3g}, rho0={params.rho0_m:.3g} m")
+    return fig
+
+
+def plot_path(path, workspace: Workspace | None = None, ax=None, color: str = PATH,
+              label: str | None = None, annotate: bool = True):
+    """A rollout (:class:`pbpf_lab.rollout.PathResult`): the path, its via-points, its
+    virtual obstacles, and where it failed (a trap is circled: the lesson of the method)."""
+    fig, ax = _axes(ax)
+    if workspace is not None:
+        plot_workspace(workspace, path.settings.robot_radius_m, ax=ax)
+    p = path.path_m
+    ax.plot(p[:, 0], p[:, 1], color=color, lw=1.6, zorder=4,
+            label=label or f"{path.outcome.value}, {path.length_m:.3f} m")
+    ax.plot(*p[0], "o", color="tab:green", ms=8, mec="k", zorder=5)
+    ax.plot(*path.goal_m, "*", color="gold", ms=14, mec="k", zorder=5)
+    if len(path.via_points_m):
+        ax.plot(*path.via_points_m.T, "D", color="tab:purple", ms=7, mec="k", zorder=5,
+                label="via-points")
+    if len(path.virtual_obstacles_m):
+        ax.plot(*path.virtual_obstacles_m.T, "x", color=TRAP, ms=8, mew=2, zorder=5,
+                label="virtual obstacles")
+    if annotate and not path.reached:
+        ax.add_patch(Circle(p[-1], 0.04, fill=False, ec=TRAP, lw=2, zorder=6))
+        ax.annotate(path.outcome.value.replace("_", " "), p[-1], xytext=(8, -12),
+                    textcoords="offset points", color=TRAP, fontweight="bold", zorder=6)
+    if workspace is not None:
+        _frame(ax, workspace)
+    return fig
+
+
+def plot_optimal(optimal, workspace: Workspace | None = None, ax=None):
+    """The optimal reference path (dashed)."""
+    fig, ax = _axes(ax)
+    if workspace is not None:
+        plot_workspace(workspace, optimal.robot_radius_m, ax=ax)
+    if optimal.reached:
+        ax.plot(*optimal.path_m.T, "--", color=OPTIMAL, lw=1.4, zorder=4,
+                label=f"optimal, {optimal.length_m:.3f} m")
+    return fig
+
+
+def plot_plan(plan, ax=None, field: bool = True, optimal: bool = True, legend: bool = True):
+    """A :class:`pbpf_lab.pbpf.Plan`: the best field, its path, and the optimum."""
+    fig, ax = _axes(ax)
+    ws = plan.workspace
+    if field:
+        # The field toward the goal; via-points (diamonds) move the attraction in turn.
+        plot_field(ws, plan.goal_m, plan.params, plan.settings.robot_radius_m, ax=ax,
+                   colorbar=False)
+    else:
+        plot_workspace(ws, plan.settings.robot_radius_m, ax=ax)
+    if optimal:
+        plot_optimal(plan.optimal, ax=ax)
+    plot_path(plan.path, ax=ax)
+    ratio = plan.ratio_to_optimal
+    extra = f", {ratio:.3f} x optimal" if np.isfinite(ratio) else ""
+    ax.set_title(f"PBPF ({plan.settings.genes} genes): {plan.outcome.value}, "
+                 f"{plan.length_m:.3f} m{extra}")
+    _frame(ax, ws)
+    if legend:
+        ax.legend(loc="lower right", fontsize=8)
+    return fig
+
+
+def plot_history(plan, fig=None):
+    """Evolution of a recorded plan: fitness per generation, the population in the
+    ``(kr/ka, rho0)`` plane, and each generation's best path."""
+    if not plan.history:
+        raise ValueError("this plan has no history: plan it with record=True")
+    fig = fig or Figure(figsize=(13, 4.2), layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    gens = np.array([g.index for g in plan.history])
+    penalty = plan.settings.rollout.max_length_m
+    cmap = matplotlib.colormaps["plasma"]
+    norm = Normalize(gens.min(), max(gens.max(), 1))
+    for g in plan.history:
+        ok = g.fitness < penalty
+        ax1.scatter(np.full(ok.sum(), g.index), g.fitness[ok], s=8, color="0.6")
+    best = np.array([g.best_fitness for g in plan.history])
+    ok = best < penalty
+    ax1.plot(gens[ok], best[ok], "o-", color=PATH, label="best")
+    if plan.optimal.reached:
+        ax1.axhline(plan.optimal.length_m, color=OPTIMAL, ls="--", label="optimal")
+    ax1.set_xlabel("generation")
+    ax1.set_ylabel("path length of successful bacteria (m)")
+    ax1.legend(fontsize=8)
+    names = list(plan.genes)
+    for g in plan.history:
+        ratio = g.genes[:, names.index("kr")] / g.genes[:, names.index("ka")]
+        rho0 = (g.genes[:, names.index("rho0_m")] if "rho0_m" in names
+                else np.full(len(ratio), plan.settings.rho0_m))
+        ax2.scatter(ratio, rho0, s=10, color=cmap(norm(g.index)))
+    ax2.set_xscale("log")
+    ax2.set_xlabel("kr / ka (only the ratio shapes the path)")
+    ax2.set_ylabel("rho0 (m)")
+    fig.colorbar(matplotlib.cm.ScalarMappable(norm, cmap), ax=ax2, label="generation")
+    plot_workspace(plan.workspace, plan.settings.robot_radius_m, ax=ax3)
+    segs = [g.detail.path_m for g in plan.history if g.detail is not None]
+    if segs:
+        lc = LineCollection(segs, cmap=cmap, norm=norm, lw=1.2, zorder=4)
+        lc.set_array(gens[: len(segs)])
+        ax3.add_collection(lc)
+    ax3.plot(*plan.start_m, "o", color="tab:green", ms=8, mec="k", zorder=5)
+    ax3.plot(*plan.goal_m, "*", color="gold", ms=14, mec="k", zorder=5)
+    ax3.set_title("best path of each generation")
+    _frame(ax3, plan.workspace)
+    return fig
+
+
+def plot_experiment(result, ax=None):
+    """Every run's path of an :class:`pbpf_lab.experiment.ExperimentResult`, the best one
+    bold, failures red, and the optimum dashed."""
+    fig, ax = _axes(ax)
+    ws = result.workspace
+    plot_workspace(ws, result.settings.robot_radius_m, ax=ax)
+    best = result.best_run
+    for r in result.runs:
+        ax.plot(*r.path_m.T, color=PATH if r.reached else TRAP, lw=0.6, alpha=0.5, zorder=4)
+    ax.plot(*best.path_m.T, color=PATH, lw=2, zorder=4,
+            label=f"best run (seed {best.seed}), {best.length_m:.3f} m")
+    plot_optimal(result.optimal, ax=ax)
+    ax.plot(*result.start_m, "o", color="tab:green", ms=8, mec="k", zorder=5)
+    ax.plot(*result.goal_m, "*", color="gold", ms=14, mec="k", zorder=5)
+    s = result.stats
+    ax.set_title(f"{s.n_runs} runs: {s.success_rate:.0%} reached, mean {s.mean_m:.3f} m")
+    ax.legend(loc="lower right", fontsize=8)
+    _frame(ax, ws)
+    return fig
