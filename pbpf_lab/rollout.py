@@ -36,10 +36,12 @@ is the same code interpreted, kept for teaching and as the speed baseline. It us
 indexing and ``math``, so it also runs on Python lists.
 
 Numba caching: compiled code is stored beside this file in ``__pycache__``, or, when the
-package is installed read-only, in the user's cache folder (``~/.cache/numba``; numba
-falls back silently). If neither is writable numba refuses ``cache=True`` at import time;
-this module then compiles without a cache (:data:`JIT_CACHED` is ``False``): everything
-works, and the first call in each process costs the full compilation (about 1-2 s).
+package is installed read-only, in the user's cache folder (``~/.cache/numba``, or
+``$XDG_CACHE_HOME/numba``; numba falls back silently, checked by the tests). If neither is
+writable numba refuses ``cache=True`` at import time; this module then compiles without a
+cache (:data:`JIT_CACHED` is ``False``): everything works, and the first call in each
+process costs the full compilation (about 3 s here) instead of a cache load (about 0.5 s).
+:func:`jit_cache_dir` says where the cache is; :func:`warm_up` pays the cost up front.
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ import numba
 import numpy as np
 
 from . import checks
+from .errors import MissionError
 from .field import FieldParams, obstacle_array
 from .workspace import Workspace, check_mission
 
@@ -277,6 +280,11 @@ _rollout_core_jit = _jit(_rollout_core)
 JIT_CACHED = _rollout_core_jit._cache.__class__.__name__ != "NullCache"
 
 
+def jit_cache_dir() -> str | None:
+    """Where numba keeps the compiled kernels (``None``: compiled in memory per process)."""
+    return getattr(_rollout_core_jit._cache, "cache_path", None) if JIT_CACHED else None
+
+
 @_jit
 def _rollout_batch(ox, oy, orad, sx, sy, gx, gy, ka, kr, rho0, via, step, max_steps,
                    width, height, window, min_progress, capture, max_virtual, vrho0):
@@ -426,7 +434,6 @@ def rollout(workspace: Workspace | np.ndarray, start_m, goal_m,
     via = np.zeros((0, 2)) if via_points_m is None else np.asarray(via_points_m, dtype=float)
     via = via.reshape(-1, 2)
     if not np.all(np.isfinite(via)):
-        from .errors import MissionError
         raise MissionError("via-points must be finite (x, y) pairs in metres")
     obs = ws.obstacles_m
     ox = np.array(obs[:, 0], dtype=float)

@@ -61,3 +61,15 @@ def test_field_components_and_experiment_figure():
     ax = ex.plot().axes[0]
     for r in ex.runs:
         assert lines_with(ax, r.path_m)
+
+
+def test_the_core_modules_never_import_matplotlib():
+    import subprocess
+    import sys
+    code = ("import sys, pbpf_lab.field, pbpf_lab.rollout, pbpf_lab.pbga, pbpf_lab.pbpf, "
+            "pbpf_lab.optimal, pbpf_lab.experiment, pbpf_lab.table2, pbpf_lab.cli.plan, "
+            "pbpf_lab.cli.reproduce; print('matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"

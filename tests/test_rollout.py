@@ -1,5 +1,6 @@
 import math
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -233,6 +234,23 @@ def test_without_a_writable_cache_the_kernels_still_compile_and_run():
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False", "reached"]
+
+
+def test_a_read_only_package_caches_in_the_user_cache_folder(tmp_path):
+    # No writable __pycache__ beside the module (here: a file in its way, as root ignores
+    # permissions): numba moves the cache to the user's cache folder, silently.
+    site = tmp_path / "site"
+    shutil.copytree(ROOT / "pbpf_lab", site / "pbpf_lab",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    (site / "pbpf_lab" / "__pycache__").write_text("not a folder")
+    code = ("import pbpf_lab.rollout as R; R.warm_up(); print(R.JIT_CACHED, R.jit_cache_dir())")
+    env = dict(os.environ, PYTHONPATH=str(site), XDG_CACHE_HOME=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-W", "error", "-c", code], env=env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    cached, where = out.stdout.split()
+    assert cached == "True" and where.startswith(str(tmp_path / "cache" / "numba"))
+    assert any(p.suffix == ".nbc" for p in Path(where).iterdir())
 
 
 def test_docstring_examples_run():

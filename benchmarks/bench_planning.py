@@ -1,0 +1,165 @@
+"""Benchmark of the planning stage: speed and quality targets, measured in one run.
+
+    PYTHONPATH=. python benchmarks/bench_planning.py            # the full check (~1 min)
+    PYTHONPATH=. python benchmarks/bench_planning.py --quick    # 5 runs per map, fewer repeats
+
+Targets (brief):
+1. One PBPF run with the default settings <= 0.5 s after warm-up (median per map).
+2. The compiled rollout >= 20x faster than the same loop interpreted by Python, on the same
+   paths (those the GA actually evaluates), measured here side by side.
+3. ``reproduce`` (every variant, 30 runs, six maps) <= 60 s on this machine.
+4. Every map: the best path of the default variant reaches the goal with no collision at the
+   robot radius; best <= paper best and mean <= paper mean; ratios to the optimum.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+
+import numpy as np
+
+from pbpf_lab.maps import paper_maps
+from pbpf_lab.optimal import optimal_path
+from pbpf_lab.pbpf import PBPFSettings, plan
+from pbpf_lab.rollout import _rollout_core, _rollout_core_jit, warm_up
+from pbpf_lab.table2 import VARIANTS, reproduce_table2, to_markdown
+
+
+def segment_clearance(path, obstacles, robot_radius):
+    p, q = path[:-1], path[1:]
+    d = q - p
+    dd = np.maximum((d * d).sum(1), 1e-300)
+    c = obstacles[None, :, :2] - p[:, None, :]
+    t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0, 1)
+    cl = c - t[..., None] * d[:, None, :]
+    return (np.hypot(cl[..., 0], cl[..., 1]) - obstacles[None, :, 2] - robot_radius).min()
+
+
+def timed(fn, repeats):
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return statistics.median(out)
+
+
+def bench_plan_speed(repeats):
+    print("## 1. One PBPF run, default settings (genes 'via'), after warm-up\n")
+    print("| map | median s | evaluations | s per 1000 paths |")
+    print("|---|---|---|---|")
+    worst = 0.0
+    for m in paper_maps():
+        ws = m.workspace()
+        opt = optimal_path(ws, m.start_m, m.goal_m)
+        seeds = iter(range(10 ** 6))
+        t = timed(lambda: plan(ws, m.start_m, m.goal_m, rng=next(seeds), record=False,
+                               optimal=opt), repeats)
+        n = PBPFSettings().ga.evaluations(len(PBPFSettings().encoding().genes))
+        worst = max(worst, t)
+        print(f"| {m.name} | {t:.3f} | {n} | {1000 * t / n:.3f} |")
+    print(f"\nslowest map median: {worst:.3f} s (target <= 0.5 s): "
+          f"{'PASS' if worst <= 0.5 else 'FAIL'}\n")
+    return worst <= 0.5
+
+
+def kernel_args(ws, start, goal, genes, settings, as_lists):
+    obs = ws.obstacles_m
+    ro = settings.rollout
+    ka, kr, rho0 = genes[0], genes[1], genes[2]
+    via = genes[3:].reshape(-1, 2)
+    n = ro.max_steps + len(via) + 3
+    conv = (lambda a: [float(v) for v in a]) if as_lists else \
+        (lambda a: np.array(a, dtype=float))
+    return (conv(obs[:, 0]), conv(obs[:, 1]), conv(obs[:, 2] + ro.robot_radius_m), len(obs),
+            conv(list(via[:, 0]) + [goal[0]]), conv(list(via[:, 1]) + [goal[1]]),
+            len(via) + 1, float(start[0]), float(start[1]), float(ka), float(kr), float(rho0),
+            ro.step_m, ro.max_steps, float(ws.width_m), float(ws.height_m), ro.trap_window,
+            ro.trap_progress, ro.capture_m, ro.max_virtual, ro.virtual_rho0_m,
+            conv(np.zeros(n)), conv(np.zeros(n)), conv(np.zeros(max(ro.max_virtual, 1))),
+            conv(np.zeros(max(ro.max_virtual, 1))))
+
+
+def bench_rollout_speed(n_paths):
+    print("## 2. The rollout: numba against the same loop interpreted (same paths)\n")
+    print("Paths: the population of every generation of one recorded default plan per map "
+          f"({n_paths} per map), run by `_rollout_core` compiled and by its `.py_func`"
+          " (the interpreted loop), on numpy arrays and on Python lists.\n")
+    print("| map | steps/path | numba us/path | python(lists) us/path | "
+          "python(numpy) us/path | speed-up vs lists | vs numpy |")
+    print("|---|---|---|---|---|---|---|")
+    settings = PBPFSettings()
+    ratios = []
+    for m in paper_maps():
+        ws = m.workspace()
+        p = plan(ws, m.start_m, m.goal_m, settings, rng=0)
+        genes = np.concatenate([g.genes for g in p.history])[:n_paths]
+        fast = [kernel_args(ws, m.start_m, m.goal_m, g, settings, False) for g in genes]
+        lists = [kernel_args(ws, m.start_m, m.goal_m, g, settings, True) for g in genes]
+        out_fast = [_rollout_core_jit(*a) for a in fast]
+        out_slow = [_rollout_core(*a) for a in lists]
+        # Same paths: same point counts, outcomes and lengths.
+        assert all(a[:2] == b[:2] and math.isclose(a[4], b[4], rel_tol=1e-9, abs_tol=1e-12)
+                   for a, b in zip(out_fast, out_slow))
+        steps = statistics.mean(o[0] - 1 for o in out_fast)
+        t_jit = timed(lambda: [_rollout_core_jit(*a) for a in fast], 5) / len(fast)
+        t_py = timed(lambda: [_rollout_core(*a) for a in lists], 3) / len(fast)
+        t_np = timed(lambda: [_rollout_core(*a) for a in fast], 1) / len(fast)
+        ratios.append(t_py / t_jit)
+        print(f"| {m.name} | {steps:.0f} | {1e6 * t_jit:.1f} | {1e6 * t_py:.0f} | "
+              f"{1e6 * t_np:.0f} | {t_py / t_jit:.0f}x | {t_np / t_jit:.0f}x |")
+    worst = min(ratios)
+    print(f"\nsmallest speed-up (against the faster interpreted variant, lists): {worst:.0f}x "
+          f"(target >= 20x): {'PASS' if worst >= 20 else 'FAIL'}\n")
+    return worst >= 20
+
+
+def bench_reproduce(runs):
+    print(f"## 3-4. reproduce: {len(VARIANTS)} variants x 6 maps x {runs} runs\n")
+    t0 = time.perf_counter()
+    rows = reproduce_table2(runs=runs)
+    seconds = time.perf_counter() - t0
+    ok_time = seconds <= 60
+    print(to_markdown(rows))
+    print(f"reproduce wall time: {seconds:.1f} s for {len(rows) * runs} runs "
+          f"(target <= 60 s): {'PASS' if ok_time else 'FAIL'}\n")
+    print("Targets per map, default variant `via`:\n")
+    print("| map | best reached | min clearance (m) | best <= paper best | "
+          "mean <= paper mean | best/optimal | mean/optimal |")
+    print("|---|---|---|---|---|---|---|")
+    all_ok = ok_time
+    for r in rows:
+        if r.variant != "via":
+            continue
+        best = r.result.best_run
+        v = r.values()
+        clear = segment_clearance(best.path_m, r.result.workspace.obstacles_m,
+                                  r.result.settings.robot_radius_m)
+        checks = (best.reached, clear >= -1e-12, v["best_m"] <= v["paper_best_m"],
+                  v["mean_m"] <= v["paper_mean_m"])
+        all_ok &= all(checks)
+        print(f"| {r.map} | {'yes' if checks[0] else 'NO'} | {clear:.4f} | "
+              f"{'yes' if checks[2] else 'NO'} ({v['best_m']:.3f} vs {v['paper_best_m']:.3f}) |"
+              f" {'yes' if checks[3] else 'NO'} ({v['mean_m']:.3f} vs {v['paper_mean_m']:.3f})"
+              f" | {v['best_over_optimal']:.3f} | {v['mean_over_optimal']:.3f} |")
+    print()
+    return all_ok
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="5 runs per map, fewer repeats")
+    args = ap.parse_args()
+    warm_up()
+    ok = bench_plan_speed(repeats=3 if args.quick else 7)
+    ok &= bench_rollout_speed(n_paths=20 if args.quick else 60)
+    ok &= bench_reproduce(runs=5 if args.quick else 30)
+    print("ALL TARGETS MET" if ok else "SOME TARGETS MISSED")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
