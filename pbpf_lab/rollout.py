@@ -31,9 +31,9 @@ Two documented additions, both off by default (the paper has neither):
   sub-goal); the robot switches to the next when within ``capture_m`` of the current one.
   The final target is always the goal.
 
-The loop is plain Python compiled by numba (``@njit(cache=True)``); ``_rollout_core.py_func``
-is the same code interpreted, kept for teaching and as the speed baseline. It uses only
-indexing and ``math``, so it also runs on Python lists.
+The loop is plain Python compiled by numba (``@njit(cache=True)``): :data:`kernel`.
+``kernel.py_func`` is the same code interpreted, kept for teaching and as the speed
+baseline; it uses only indexing and ``math``, so it also runs on Python lists.
 
 Numba caching: compiled code is stored beside this file in ``__pycache__``, or, when the
 package is installed read-only, in the user's cache folder (``~/.cache/numba``, or
@@ -276,6 +276,9 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
 
 _rollout_core_jit = _jit(_rollout_core)
 
+#: The compiled rollout loop; ``kernel.py_func`` is the very same loop, interpreted.
+kernel = _rollout_core_jit
+
 #: Whether the compiled kernels are cached on disk (False: no writable cache folder).
 JIT_CACHED = _rollout_core_jit._cache.__class__.__name__ != "NullCache"
 
@@ -366,7 +369,10 @@ class PathResult:
         return float(np.hypot(*(self.path_m[-1] - np.asarray(self.goal_m))))
 
     def plot(self, workspace: Workspace | None = None, ax=None, **kwargs):
-        """Draw the path (and ``workspace``, if given); see :func:`pbpf_lab.figures.planning.plot_path`."""
+        """Draw the path (and ``workspace``, if given).
+
+        See :func:`pbpf_lab.figures.planning.plot_path`.
+        """
         from .figures import planning
         return planning.plot_path(self, workspace=workspace, ax=ax, **kwargs)
 
@@ -411,7 +417,7 @@ def rollout(workspace: Workspace | np.ndarray, start_m, goal_m,
     via_points_m : array_like, shape (k, 2), optional
         Sub-goals visited in turn before the goal.
     compiled : bool
-        False runs the same loop interpreted (``_rollout_core.py_func``), for teaching.
+        False runs the same loop interpreted (``kernel.py_func``), for teaching.
 
     Returns
     -------

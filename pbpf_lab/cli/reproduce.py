@@ -54,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - t0
-    md = to_markdown(rows) + (f"\n{len(rows)} experiments, {sum(r.result.stats.n_runs for r in rows)}"
-                              f" runs in {seconds:.1f} s.\n")
+    n_runs = sum(r.result.stats.n_runs for r in rows)
+    md = to_markdown(rows) + f"\n{len(rows)} experiments, {n_runs} runs in {seconds:.1f} s.\n"
     if args.out:
         with staged_directory(args.out, force=args.force) as d:
             (d / "table2.md").write_text(md)
