@@ -225,6 +225,8 @@ def run_experiments(missions: Sequence[Mission], runs: int = 30, seed: int = 0,
     """
     runs = checks.integer("runs", runs, lo=1)
     seed = checks.integer("seed", seed, lo=0)
+    if workers is not None:
+        workers = checks.integer("workers", workers, lo=1)
     prepared = []
     for ws, start, goal, settings in missions:
         if not isinstance(settings, PBPFSettings):

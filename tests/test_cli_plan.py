@@ -88,6 +88,10 @@ def test_a_plan_that_fails_exits_1_and_says_why(capsys):
     (["--map", "map0", "--step", "inf"], "step_m"),
     (["--map", "map0", "--runs", "0"], "runs"),
     (["--map", "map0", "--escape", "-1"], "max_virtual"),
+    (["--map", "map0", "--max-steps", "0"], "max_steps"),
+    (["--map", "map0", "--runs", "2", "--workers", "0"], "workers"),
+    (["--map", "map0", "--population", "1"], "population"),
+    (["--map", "map0", "--seed", "-3"], "seed"),
     (["--map", "map0", "--start", "2.5,0.5"], "outside"),
     (["--map", "map0", "--goal", "0.712,0.585"], "inside an obstacle"),
     (["--map", "map0", "--start", "1,2,3"], "X,Y"),
@@ -99,7 +103,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
     bad = tmp_path / "bad.json"
     bad.write_text('{"obstacles": [{"x_m": 1}]}')
     argv = [str(bad) if a == "BAD" else a for a in argv]
-    assert main(["plan", *argv, *FAST]) == 2
+    assert main(["plan", *FAST, *argv]) == 2  # argv last: its values win
     err = capsys.readouterr().err.strip()
     assert err.startswith("pbpf-lab plan: error:") and message in err
     assert len(err.splitlines()) == 1 and "Traceback" not in err

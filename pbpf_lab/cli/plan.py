@@ -38,6 +38,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="virtual obstacles allowed to escape traps (default 0: none)")
     p.add_argument("--step", type=float, default=0.005, metavar="M",
                    help="step length in metres (default 0.005)")
+    p.add_argument("--max-steps", type=int, default=4000, metavar="N",
+                   help="step budget per path (default 4000, 20 m at 5 mm)")
     p.add_argument("--population", type=int, default=None, help="bacteria per generation")
     p.add_argument("--generations", type=int, default=None, help="generations per run")
     p.add_argument("--workers", type=int, default=None,
@@ -59,7 +61,7 @@ def settings_from(args):
     if args.generations is not None:
         ga = replace(ga, generations=args.generations)
     ro = RolloutSettings(step_m=args.step, robot_radius_m=args.robot_radius,
-                         max_virtual=args.escape)
+                         max_virtual=args.escape, max_steps=args.max_steps)
     return PBPFSettings(genes=args.genes, rollout=ro, ga=ga)
 
 
