@@ -21,19 +21,21 @@ import io
 import math
 from concurrent.futures import Executor
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping
 
 from .experiment import ExperimentResult, Progress, run_experiments
 from .maps import MAP_NAMES, PaperResult, paper_map
 from .pbpf import PBPFSettings
 from .rollout import RolloutSettings
 
-#: The variants Table 2 is reproduced with, by name, in order.
-VARIANTS: dict[str, PBPFSettings] = {
+#: The variants Table 2 is reproduced with, by name, in order (read-only).
+VARIANTS: Mapping[str, PBPFSettings] = MappingProxyType({
     "paper": PBPFSettings(genes="paper"),
     "rho": PBPFSettings(genes="rho"),
     "rho+escape": PBPFSettings(genes="rho", rollout=RolloutSettings(max_virtual=30)),
     "via": PBPFSettings(),
-}
+})
 
 
 @dataclass(frozen=True, eq=False)
