@@ -18,6 +18,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
+from ..errors import InputError, SettingsError
 from ..field import FieldParams, field_grid
 from ..workspace import Workspace
 
@@ -76,7 +77,8 @@ def plot_field(workspace: Workspace, goal_m, params: FieldParams = FieldParams()
     elif component == "repulsive":
         img, label = np.minimum(g.repulsive, g.attractive.max()), "U repulsive (capped)"
     else:
-        raise ValueError("component must be 'potential', 'attractive' or 'repulsive'")
+        raise SettingsError("component must be 'potential', 'attractive' or 'repulsive', "
+                            f"got {component!r}")
     im = ax.imshow(img, extent=(0, workspace.width_m, workspace.height_m, 0), origin="upper",
                    cmap="viridis", interpolation="nearest")
     if colorbar:
@@ -162,7 +164,7 @@ def plot_history(plan, fig=None):
     """Evolution of a recorded plan: fitness per generation, the population in the
     ``(kr/ka, rho0)`` plane, and each generation's best path."""
     if not plan.history:
-        raise ValueError("this plan has no history: plan it with record=True")
+        raise InputError("this plan has no history: plan it with record=True")
     fig = fig or Figure(figsize=(13, 4.2), layout="constrained")
     ax1, ax2, ax3 = fig.subplots(1, 3)
     gens = np.array([g.index for g in plan.history])
