@@ -10,18 +10,26 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import secrets
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Iterator
 
 from .errors import OutputExistsError
 
 
+def _sibling(path: Path, suffix: str) -> Path:
+    return path.parent / f".{path.name}.{secrets.token_hex(6)}{suffix}"
+
+
 def write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; return the path."""
+    """Write ``data`` to ``path`` atomically; return the path.
+
+    The file gets the usual permissions (0666 less the umask), like any file the user writes.
+    """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    tmp = _sibling(path, ".tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -43,6 +51,14 @@ def write_json(path: str | Path, obj: object) -> Path:
     return write_text(path, json.dumps(obj, indent=2) + "\n")
 
 
+def check_output_free(path: str | Path, force: bool = False) -> None:
+    """Raise :class:`OutputExistsError` if ``path`` exists and ``force`` is false.
+
+    Commands call it before long work, so a taken folder is refused at once."""
+    if Path(path).exists() and not force:
+        raise OutputExistsError(f"output folder {path} exists; pass --force to replace it")
+
+
 @contextlib.contextmanager
 def staged_directory(path: str | Path, force: bool = False) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; on success it becomes ``path``.
@@ -56,15 +72,15 @@ def staged_directory(path: str | Path, force: bool = False) -> Iterator[Path]:
         If ``path`` exists and ``force`` is false.
     """
     path = Path(path)
-    if path.exists() and not force:
-        raise OutputExistsError(f"output folder {path} exists; pass --force to replace it")
+    check_output_free(path, force)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    tmp = _sibling(path, ".partial")
+    tmp.mkdir()  # 0777 less the umask, like any folder the user makes
     try:
         yield tmp
         if path.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old.", dir=path.parent))
-            os.replace(path, old / path.name)
+            old = _sibling(path, ".old")
+            os.replace(path, old)
             os.replace(tmp, path)
             shutil.rmtree(old, ignore_errors=True)
         else:

@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-from .output import staged_directory, write_bytes, write_json, write_text
+import numpy as np
+
+from .output import check_output_free, staged_directory, write_bytes, write_json, write_text
 
 
 def figure_png(fig, dpi: int = 110) -> bytes:
@@ -111,3 +113,131 @@ def write_report(out_dir: str | Path, report: dict, title: str, subtitle: str,
 def read_report(out_dir: str | Path) -> dict:
     """Read a report folder's ``report.json`` back."""
     return json.loads((Path(out_dir) / "report.json").read_text())
+
+
+def _fmt(x: float, unit: str = "", digits: int = 3) -> str:
+    return "-" if x is None or not np.isfinite(x) else f"{x:.{digits}f}{unit}"
+
+
+def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Section]]:
+    """The summary rows and the sections (with figures) of a pipeline run's report.
+
+    ``paper`` (a :class:`pbpf_lab.maps.PaperResult`) adds the paper's Table 2 figures;
+    ``progress(message)`` is called before each figure is drawn.
+    """
+    from .figures import vision
+    from .maps import paper_detection_metrics
+
+    say = progress or (lambda message: None)
+    d, ex, plan = result.detection, result.experiment, result.plan
+    st = ex.stats
+    summary = [("outcome", result.outcome), ("what happened", result.reason),
+               ("image", f"{d.image_path or 'array'} ({d.image_shape[1]} x {d.image_shape[0]} px,"
+                         f" {d.metres_per_px:.6g} m/px)"),
+               ("obstacles found", str(d.n_obstacles)),
+               ("image DC (weakest obstacle)", _fmt(d.dc)),
+               ("best path", f"{_fmt(st.best_m, ' m')} (seed {ex.best_run.seed})"),
+               ("optimal path", _fmt(ex.optimal.length_m, " m")),
+               ("runs reaching the goal", f"{st.n_reached} of {st.n_runs}"),
+               ("time", f"{result.seconds:.1f} s")]
+    sections = []
+    paper_det = paper_detection_metrics()
+    rows = [("obstacles", str(d.n_obstacles)), ("image DC", _fmt(d.dc)),
+            ("paper's DC", f"{paper_det['DC_mean']} ± {paper_det['DC_std']}")]
+    if result.score is not None:
+        s = result.score
+        rows += [("missed / false", f"{s.missed} / {s.false}"),
+                 ("LE (eq. 13)", _fmt(s.le_px, " px")), ("RE (eq. 14)", _fmt(s.re_px, " px")),
+                 ("paper's LE / RE", f"{paper_det['LE_px_mean']} / {paper_det['RE_px_mean']} px")]
+    say("figure: detected obstacles")
+    sections.append(Section(
+        "1. Obstacle detection", "The image correlated with the generalized matched filter "
+        "(eq. 3, 7); each peak over the threshold is an obstacle (eq. 8), its radius from the "
+        "binarised support split between touching neighbours (eq. 9-10)."
+        + (" Dashed: the true obstacles." if result.truth_px is not None else ""),
+        figure_png(d.plot(truth_px=result.truth_px)), "detection.png", rows))
+    say("figure: template")
+    sections.append(Section(
+        "2. The template, averaged over rotations", f"{d.template.source}: averaged over "
+        f"{len(d.template.angles_deg)} rotations (0°, 20°, ..., 340°) so the marking's "
+        "orientation does not matter; the support is averaged likewise.",
+        figure_png(d.template.plot()), "template.png",
+        [("template radius", _fmt(d.template.radius_px, " px", 2))]))
+    say("figure: correlation plane")
+    sections.append(Section(
+        "3. Correlation plane", "c = f ⊗ h (eq. 7), scaled so that a clean obstacle answers "
+        "1; crosses mark the peaks over the threshold.",
+        figure_png(vision.plot_correlation(d)), "correlation.png"))
+    g = plan.genes
+    rows = [("outcome", plan.outcome.value), ("length (eq. 11)", _fmt(plan.length_m, " m")),
+            ("optimal", _fmt(ex.optimal.length_m, " m")),
+            ("ratio to optimal", _fmt(plan.ratio_to_optimal)),
+            ("gains", ", ".join(f"{k}={v:.4g}" for k, v in g.items())),
+            ("robot radius", f"{ex.settings.robot_radius_m:g} m")]
+    say("figure: potential field and path")
+    sections.append(Section(
+        "4. Potential field and the planned path", "The field of the best bacterium (eq. 4-5) "
+        "with its path stepped along the force, and the shortest collision-free path "
+        "(dashed) for the same robot.", figure_png(plan.plot()), "field_path.png", rows))
+    say("figure: evolution")
+    sections.append(Section(
+        "5. Evolution of the pseudo-bacterial GA", "Best path length per generation (eq. 6), "
+        "the population's gains, and each generation's best path.",
+        figure_png(plan.plot_history()), "evolution.png",
+        [("generations", str(len(plan.history))), ("paths evaluated", str(plan.n_evaluations))]))
+    rows = [("runs", str(st.n_runs)), ("reached the goal", f"{st.success_rate:.0%}"),
+            ("best / mean / worst", f"{_fmt(st.best_m)} / {_fmt(st.mean_m)} / "
+                                    f"{_fmt(st.worst_m)} m"),
+            ("std", _fmt(st.std_m, " m")),
+            ("mean / optimal", _fmt(ex.ratio_to_optimal("mean")))]
+    if paper is not None:
+        rows.append(("paper, Table 2", f"best {paper.best_m} / mean {paper.mean_m} / worst "
+                                       f"{paper.worst_m} m, std {paper.std_m} m"))
+    say("figure: all runs")
+    sections.append(Section(
+        f"6. All {st.n_runs} runs", "Statistics over the runs that reached the goal; run i "
+        f"used seed {ex.seed} + i.", figure_png(ex.plot()), "runs.png", rows))
+    if result.commands is not None:
+        c, t = result.commands, result.trajectory
+        first = ", ".join(f"{x.op} {x.value:.3f} {x.unit}" for x in c.commands[:6])
+        say("figure: executed trajectory")
+        sections.append(Section(
+            "7. Motion commands and the robot executing them", f"{len(c)} commands (rotate "
+            "the shorter way, then advance; collinear steps merged), in commands.csv and "
+            f"commands.json. First: {first}{', ...' if len(c) > 6 else ''}.",
+            figure_png(t.plot(workspace=d.workspace(),
+                              robot_radius_m=ex.settings.robot_radius_m)), "trajectory.png",
+            [("commands", str(len(c))), ("distance", _fmt(c.distance_m, " m")),
+             ("rotation", _fmt(c.rotation_deg, "°", 1)),
+             ("end to goal", _fmt(1000 * t.final_error_m, " mm", 2)),
+             ("max off the path", _fmt(1000 * t.max_error_m, " mm", 2)),
+             ("duration", _fmt(t.duration_s, " s", 1))]))
+    else:
+        sections.append(Section("7. Motion commands", "None: no run reached the goal, and a "
+                                "failed path is never turned into a motion program."))
+    return summary, sections
+
+
+def write_pipeline_report(result, out_dir: str | Path, force: bool = False, paper=None,
+                          progress=None) -> Path:
+    """Write a pipeline run's report folder: ``report.json``, ``report.html``, one PNG per
+    figure, ``commands.json`` and ``commands.csv`` (when a path reached the goal).
+
+    The folder is complete or absent (see :func:`write_report`).
+    """
+    check_output_free(out_dir, force)  # before drawing anything
+    summary, sections = pipeline_sections(result, paper=paper, progress=progress)
+    report = result.to_dict()
+    report["figures"] = [s.filename for s in sections if s.filename]
+    if paper is not None:
+        report["paper"] = {k: getattr(paper, k) for k in paper.__dataclass_fields__}
+    extra = {}
+    if result.commands is not None:
+        extra = {"commands.json": json.dumps(result.commands.to_dict(), indent=2) + "\n",
+                 "commands.csv": result.commands.to_csv()}
+    d = result.detection
+    subtitle = (f"pbpf_lab {report['versions']['pbpf_lab']}: {d.image_path or 'image'}, start "
+                f"{tuple(round(v, 3) for v in result.experiment.start_m)} m, goal "
+                f"{tuple(round(v, 3) for v in result.experiment.goal_m)} m")
+    return write_report(out_dir, report, "pbpf_lab report", subtitle, summary, sections,
+                        extra_files=extra, force=force)

@@ -308,10 +308,11 @@ class Trajectory:
             d["poses"] = self.poses.tolist()
         return d
 
-    def plot(self, ax=None, workspace=None):
-        """Draw the executed trajectory over the planned path (and obstacles if given)."""
+    def plot(self, ax=None, workspace=None, robot_radius_m: float = 0.03):
+        """Draw the executed trajectory over the planned path (and the obstacles of
+        ``workspace``, inflated by ``robot_radius_m``, if given)."""
         from .figures.tracking import plot_trajectory
-        return plot_trajectory(self, ax=ax, workspace=workspace)
+        return plot_trajectory(self, ax=ax, workspace=workspace, robot_radius_m=robot_radius_m)
 
 
 def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:

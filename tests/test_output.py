@@ -40,3 +40,15 @@ def test_staged_directory_is_all_or_nothing(tmp_path):
         (d / "new.txt").write_text("y")
     assert sorted(os.listdir(out)) == ["new.txt"]
     assert os.listdir(tmp_path) == ["report"]
+
+
+def test_outputs_get_the_users_usual_permissions(tmp_path):
+    umask = os.umask(0o022)
+    try:
+        p = write_text(tmp_path / "a.txt", "x")
+        with staged_directory(tmp_path / "d") as d:
+            (d / "f").write_text("y")
+    finally:
+        os.umask(umask)
+    assert p.stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "d").stat().st_mode & 0o777 == 0o755

@@ -140,7 +140,7 @@ def test_trajectory_figure_draws_path_and_execution():
     traj = simulate(cmds, RobotSettings(wheel_noise=0.05), rng=1)
     fig = traj.plot(workspace=Workspace([(0.6, 0.5, 0.05)]))
     ax = fig.axes[0]
-    xs = [line.get_xdata() for line in ax.get_lines()]
-    np.testing.assert_allclose(xs[1], traj.poses[:, 0])  # the executed line is the trajectory
+    executed = [ln for ln in ax.get_lines() if ln.get_label() == "executed"]
+    np.testing.assert_allclose(executed[0].get_xdata(), traj.poses[:, 0])
     assert ax.get_ylim()[0] > ax.get_ylim()[1]  # image frame: y grows downward
-    assert len(ax.patches) == 1
+    assert len([p for p in ax.patches if p.get_fill()]) == 1  # the one obstacle

@@ -3,13 +3,14 @@
 Each subcommand lives in its own module of this package with ``add_arguments(parser)`` and
 ``run(args) -> int``; heavy imports happen inside ``run`` so ``pbpf-lab --help`` stays fast.
 A user's mistake (any :class:`~pbpf_lab.errors.PbpfLabError`) becomes one line on stderr and
-exit code 2; Ctrl-C exits with 130 and no traceback.
+exit code 2; Ctrl-C exits with 130 and a closed pipe with 141, both without a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from typing import Sequence
 
@@ -60,3 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"pbpf-lab {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (`pbpf-lab detect --json | head`): stop quietly, and point
+        # stdout at /dev/null so Python's exit flush does not raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141

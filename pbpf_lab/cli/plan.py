@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import sys
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -121,25 +120,14 @@ def _summary(name, ex, paper) -> str:
 def run(args: argparse.Namespace) -> int:
     from ..experiment import run_experiment
     from ..output import write_bytes
+    from ._progress import run_bar
 
     name, ws, start, goal, paper = mission_from(args)
     settings = settings_from(args)
-    bar = None
-
-    def progress(done, total, run):
-        nonlocal bar
-        if bar is None:  # created after the pool started, so the pool can fork cleanly
-            from tqdm import tqdm
-            bar = tqdm(total=total, desc="runs", unit="run", file=sys.stderr, leave=False)
-        bar.update(1)
-
-    try:
+    with run_bar() as progress:
         ex = run_experiment(ws, start, goal, settings, runs=args.runs, seed=args.seed,
                             progress=progress if args.runs > 1 else None,
                             workers=args.workers)
-    finally:
-        if bar is not None:
-            bar.close()
     if args.figure:
         fig = ex.replay(record=False).plot()
         buf = io.BytesIO()

@@ -8,7 +8,6 @@ S, S+1, ...; the tables (Markdown) go to stdout, and with ``--out DIR`` to
 from __future__ import annotations
 
 import argparse
-import sys
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -25,34 +24,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
-    from ..output import staged_directory
+    from ..output import check_output_free, staged_directory
     from ..table2 import reproduce_table2, to_csv, to_markdown
+    from ._progress import run_bar
 
     variants = tuple(v.strip() for v in args.variants.split(",")) if args.variants else None
     if args.out:
-        # Refuse an existing folder before spending a minute computing.
-        from pathlib import Path
-
-        from ..errors import OutputExistsError
-        if Path(args.out).exists() and not args.force:
-            raise OutputExistsError(f"output folder {args.out} exists; pass --force to "
-                                    "replace it")
-    bar = None
-
-    def progress(done, total, run):
-        nonlocal bar
-        if bar is None:
-            from tqdm import tqdm
-            bar = tqdm(total=total, desc="Table 2", unit="run", file=sys.stderr, leave=False)
-        bar.update(1)
-
+        check_output_free(args.out, args.force)  # before spending a minute computing
     t0 = time.perf_counter()
-    try:
+    with run_bar("Table 2") as progress:
         rows = reproduce_table2(runs=args.runs, seed=args.seed, variants=variants,
                                 progress=progress, workers=args.workers)
-    finally:
-        if bar is not None:
-            bar.close()
     seconds = time.perf_counter() - t0
     n_runs = sum(r.result.stats.n_runs for r in rows)
     md = to_markdown(rows) + f"\n{len(rows)} experiments, {n_runs} runs in {seconds:.1f} s.\n"

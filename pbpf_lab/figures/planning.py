@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from ..errors import InputError, SettingsError
+from . import new_axes
 from ..field import FieldParams, field_grid
 from ..workspace import Workspace
 
@@ -29,13 +30,11 @@ TRAP = "#d62728"
 
 
 def _axes(ax, size=(7.0, 5.4)):
-    if ax is None:
-        fig = Figure(figsize=size, layout="constrained")
-        ax = fig.add_subplot()
-    return ax.figure, ax
+    return new_axes(ax, size)
 
 
-def _frame(ax, workspace: Workspace) -> None:
+def frame_workspace(ax, workspace: Workspace) -> None:
+    """Limits, aspect and labels of a workspace in the image frame (y down), metres."""
     ax.set_xlim(-0.02, workspace.width_m + 0.02)
     ax.set_ylim(workspace.height_m + 0.02, -0.02)  # y down, as in the image
     ax.set_aspect("equal")
@@ -54,7 +53,7 @@ def plot_workspace(workspace: Workspace, robot_radius_m: float = 0.03, ax=None):
         if robot_radius_m > 0:
             ax.add_patch(Circle((x, y), r + robot_radius_m, fill=False, ec=OBSTACLE, lw=0.6,
                                 ls="--", zorder=3))
-    _frame(ax, workspace)
+    frame_workspace(ax, workspace)
     return fig
 
 
@@ -122,7 +121,7 @@ def plot_path(path, workspace: Workspace | None = None, ax=None, color: str = PA
         ax.annotate(path.outcome.value.replace("_", " "), p[-1], xytext=(8, -12),
                     textcoords="offset points", color=TRAP, fontweight="bold", zorder=6)
     if workspace is not None:
-        _frame(ax, workspace)
+        frame_workspace(ax, workspace)
     return fig
 
 
@@ -154,7 +153,7 @@ def plot_plan(plan, ax=None, field: bool = True, optimal: bool = True, legend: b
     extra = f", {ratio:.3f} x optimal" if np.isfinite(ratio) else ""
     ax.set_title(f"PBPF ({plan.settings.genes} genes): {plan.outcome.value}, "
                  f"{plan.length_m:.3f} m{extra}")
-    _frame(ax, ws)
+    frame_workspace(ax, ws)
     if legend:
         ax.legend(loc="lower right", fontsize=8)
     return fig
@@ -201,7 +200,7 @@ def plot_history(plan, fig=None):
     ax3.plot(*plan.start_m, "o", color="tab:green", ms=8, mec="k", zorder=5)
     ax3.plot(*plan.goal_m, "*", color="gold", ms=14, mec="k", zorder=5)
     ax3.set_title("best path of each generation")
-    _frame(ax3, plan.workspace)
+    frame_workspace(ax3, plan.workspace)
     return fig
 
 
@@ -222,5 +221,5 @@ def plot_experiment(result, ax=None):
     s = result.stats
     ax.set_title(f"{s.n_runs} runs: {s.success_rate:.0%} reached, mean {s.mean_m:.3f} m")
     ax.legend(loc="lower right", fontsize=8)
-    _frame(ax, ws)
+    frame_workspace(ax, ws)
     return fig

@@ -3,44 +3,33 @@
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.patches import Circle
+
+from . import new_axes
+from .planning import PATH, frame_workspace, plot_workspace
 
 
-def _axes(ax, figsize=(6.4, 4.8)):
-    if ax is not None:
-        return ax.figure, ax
-    fig = Figure(figsize=figsize, layout="constrained")
-    return fig, fig.add_subplot()
-
-
-def plot_trajectory(trajectory, ax=None, workspace=None):
-    """Planned path (dashed), executed trajectory (solid) and, if given, the obstacles.
-
-    Returns the matplotlib Figure.
-    """
-    fig, ax = _axes(ax)
+def plot_trajectory(trajectory, ax=None, workspace=None, robot_radius_m: float = 0.03):
+    """Planned path (dashed), executed trajectory (solid), the robot's final heading and,
+    if given, the workspace's obstacles. Returns the matplotlib Figure."""
+    fig, ax = new_axes(ax, (7.0, 5.4))
     if workspace is not None:
-        for x, y, r in workspace.obstacles_m:
-            ax.add_patch(Circle((x, y), r, color="0.35"))
-        ax.set_xlim(0, workspace.width_m)
-        ax.set_ylim(workspace.height_m, 0)
+        plot_workspace(workspace, robot_radius_m, ax=ax)
     else:
         ax.invert_yaxis()
-    path = trajectory.path_m
-    poses = trajectory.poses
-    ax.plot(path[:, 0], path[:, 1], "--", color="tab:blue", lw=1.5, label="planned path")
-    ax.plot(poses[:, 0], poses[:, 1], "-", color="tab:orange", lw=1.5, label="executed")
-    ax.plot(*path[0], "o", color="tab:green", label="start")
-    ax.plot(*path[-1], "*", color="tab:red", ms=12, label="goal")
-    ax.plot(*poses[-1, :2], "x", color="k", label="robot at end")
+        ax.set_aspect("equal")
+    path, poses = trajectory.path_m, trajectory.poses
+    ax.plot(path[:, 0], path[:, 1], "--", color=PATH, lw=1.5, zorder=4, label="planned path")
+    ax.plot(poses[:, 0], poses[:, 1], "-", color="tab:orange", lw=1.5, zorder=4,
+            label="executed")
+    ax.plot(*path[0], "o", color="tab:green", ms=8, mec="k", zorder=5, label="start")
+    ax.plot(*path[-1], "*", color="gold", ms=14, mec="k", zorder=5, label="goal")
     h = np.radians(poses[-1, 2])
-    ax.annotate("", xy=(poses[-1, 0] + 0.05 * np.cos(h), poses[-1, 1] - 0.05 * np.sin(h)),
-                xytext=tuple(poses[-1, :2]), arrowprops={"arrowstyle": "->"})
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(f"Executed trajectory: end {1000 * trajectory.final_error_m:.1f} mm from the "
-                 f"goal, max {1000 * trajectory.max_error_m:.1f} mm off the path")
-    ax.legend(loc="best", fontsize="small")
+    ax.annotate("", xy=(poses[-1, 0] + 0.06 * np.cos(h), poses[-1, 1] - 0.06 * np.sin(h)),
+                xytext=tuple(poses[-1, :2]), arrowprops={"arrowstyle": "->", "lw": 1.5},
+                zorder=6)
+    if workspace is not None:
+        frame_workspace(ax, workspace)
+    ax.set_title(f"executed: ends {1000 * trajectory.final_error_m:.1f} mm from the goal, "
+                 f"at most {1000 * trajectory.max_error_m:.1f} mm off the path")
+    ax.legend(loc="lower right", fontsize=8)
     return fig

@@ -13,15 +13,10 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from . import new_axes as _axes
+
 TRUE_STYLE = dict(fill=False, ec="#2ca02c", lw=1.2, ls="--")
 FOUND_STYLE = dict(fill=False, ec="#d62728", lw=1.2)
-
-
-def _axes(ax, figsize=(6.4, 4.8)):
-    if ax is not None:
-        return ax.figure, ax
-    fig = Figure(figsize=figsize, layout="constrained")
-    return fig, fig.add_subplot()
 
 
 def _circles(ax, obstacles_px, style, label=None):

@@ -1,0 +1,30 @@
+"""A progress bar for the runs of an experiment, on stderr."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from typing import Iterator
+
+
+@contextlib.contextmanager
+def run_bar(desc: str = "runs") -> Iterator:
+    """Yield a ``progress(done, total, run)`` callback drawing a tqdm bar on stderr.
+
+    The bar is created at the first finished run, after the process pool has started, so
+    the pool can fork a parent without tqdm's monitor thread; it is closed on exit.
+    """
+    bar = None
+
+    def progress(done, total, run):
+        nonlocal bar
+        if bar is None:
+            from tqdm import tqdm
+            bar = tqdm(total=total, desc=desc, unit="run", file=sys.stderr, leave=False)
+        bar.update(1)
+
+    try:
+        yield progress
+    finally:
+        if bar is not None:
+            bar.close()

@@ -1,0 +1,89 @@
+"""Run the whole method on an image: obstacles, path, motion commands, and a report.
+
+``pbpf-lab run IMAGE --start X,Y --goal X,Y`` detects the obstacles (as ``pbpf-lab detect``),
+plans with the PBPF over ``--runs`` seeds (as ``pbpf-lab plan --obstacles``), turns the best
+path into rotate-and-advance commands and executes them on a simulated differential-drive
+robot. It writes ``DIR/report.html`` (figures and numbers, readable offline),
+``DIR/report.json``, ``DIR/commands.csv`` and ``DIR/commands.json``, and one PNG per
+figure. The folder is complete or absent: written aside and moved into place at the end.
+
+Exit status: 0 when a path reached the goal, 1 when none did (the report says why), 2 on bad
+input (the stage that refused it is named).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+DEFAULT_OUT = "pbpf-report"
+
+
+def add_common(p: argparse.ArgumentParser, default_out: str) -> None:
+    """Options ``run`` and ``demo`` share."""
+    p.add_argument("--runs", type=int, default=30, help="PBPF runs, seeds S, S+1, ... "
+                   "(default 30, as in the paper)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first run (default 0)")
+    p.add_argument("--heading", type=float, default=0.0, metavar="DEG",
+                   help="the robot's initial heading, degrees CCW from +x as seen from the "
+                        "camera (default 0)")
+    p.add_argument("--wheel-noise", type=float, default=None, metavar="SIGMA",
+                   help="relative wheel-speed error of the simulated robot, per command")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes for the runs (default: one per core)")
+    p.add_argument("--out", metavar="DIR", default=default_out,
+                   help=f"report folder (default {default_out})")
+    p.add_argument("--force", action="store_true", help="replace DIR if it exists")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("image", help="the overhead image (PNG, JPEG, TIFF, BMP)")
+    p.add_argument("--start", required=True, metavar="X,Y", help="start in metres")
+    p.add_argument("--goal", required=True, metavar="X,Y", help="goal in metres")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--template", metavar="T.png",
+                       help="an image of one obstacle on its floor (default: the bundled one)")
+    which.add_argument("--radius", type=float, metavar="PX",
+                       help="use a uniform disk of this radius (px) as the template")
+    p.add_argument("--background", metavar="EMPTY.png",
+                   help="an image of the empty workspace, for the floor's statistics")
+    p.add_argument("--metres-per-px", type=float, default=None, metavar="S",
+                   help="scale in m/px (default: 1.74/640, the paper's camera)")
+    add_common(p, DEFAULT_OUT)
+
+
+def settings_from(args, wheel_noise: float = 0.0):
+    """The :class:`~pbpf_lab.pipeline.PipelineSettings` the command line asks for."""
+    from ..pipeline import PipelineSettings
+    from ..tracking import CommandSettings, RobotSettings
+    noise = wheel_noise if args.wheel_noise is None else args.wheel_noise
+    return PipelineSettings(runs=args.runs, seed=args.seed,
+                            commands=CommandSettings(initial_heading_deg=args.heading),
+                            robot=RobotSettings(wheel_noise=noise))
+
+
+def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None,
+            **detect_kw) -> int:
+    """Run the pipeline with a progress bar, write the report, say where it is."""
+    from ..output import check_output_free
+    from ..pipeline import run_pipeline
+    from ..report import write_pipeline_report
+    from ._progress import run_bar
+
+    check_output_free(args.out, args.force)  # before any work
+    with run_bar("planning") as progress:
+        result = run_pipeline(image, start_m, goal_m, settings=settings, truth_px=truth_px,
+                              workers=args.workers, progress=progress, **detect_kw)
+    print("drawing the report ...", file=sys.stderr)
+    write_pipeline_report(result, args.out, force=args.force, paper=paper)
+    print(result.reason)
+    print(f"report: {args.out}/report.html")
+    return 0 if result.reached else 1
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..workspace import METRES_PER_PX, parse_point
+    start, goal = parse_point(args.start, "start"), parse_point(args.goal, "goal")
+    return execute(args, args.image, start, goal, settings_from(args),
+                   template=args.template, radius_px=args.radius, background=args.background,
+                   metres_per_px=args.metres_per_px or METRES_PER_PX)

@@ -1,0 +1,242 @@
+"""The whole method, image to motion commands (paper Fig. 2): detect, plan, track.
+
+1. **Obstacle detection** (:func:`pbpf_lab.detection.detect`): GMF correlation, peaks,
+   radii (eq. 1-3, 7-10); the obstacles cross into metres once, as a
+   :class:`~pbpf_lab.workspace.Workspace`.
+2. **Path planning** (:func:`pbpf_lab.experiment.run_experiment`): the PBPF run ``runs``
+   times with seeds ``seed, seed + 1, ...`` (eq. 4-6, 11), the shortest successful run kept
+   and replayed with its history recorded, the optimum beside it.
+3. **Path tracking** (:mod:`pbpf_lab.tracking`): the best path becomes rotate-and-advance
+   commands, executed by a differential-drive robot.
+
+Each stage's refusal is re-raised with the stage named (``"detect: ..."``), keeping its type.
+A mission whose every run fails is not an error: the result says so (``outcome``), and has
+no commands, since a failure is never turned into a motion program.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import platform
+import time
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+
+from . import __version__, checks
+from .detection import Detection, DetectionSettings, detect
+from .errors import PbpfLabError, SettingsError
+from .experiment import ExperimentResult, Progress, run_experiment
+from .metrics import Score, score
+from .pbpf import Plan, PBPFSettings
+from .tracking import (CommandSettings, Commands, RobotSettings, Trajectory, path_to_commands,
+                       simulate)
+from .workspace import METRES_PER_PX, check_mission
+
+
+@dataclass(frozen=True)
+class PipelineSettings:
+    """Every stage's settings, passed whole.
+
+    Attributes
+    ----------
+    detection : DetectionSettings
+        The vision stage.
+    planner : PBPFSettings
+        The planning stage (gene set, GA, rollout, robot radius).
+    runs : int
+        Independent PBPF runs. Default 30, as in the paper's Table 2.
+    seed : int
+        Seed of run 0 (run ``i`` uses ``seed + i``); also seeds the robot's wheel noise.
+        Default 0.
+    commands : CommandSettings
+        Initial heading and merge tolerance of the motion commands.
+    robot : RobotSettings
+        The differential-drive robot that executes them.
+    """
+
+    detection: DetectionSettings = DetectionSettings()
+    planner: PBPFSettings = PBPFSettings()
+    runs: int = 30
+    seed: int = 0
+    commands: CommandSettings = CommandSettings()
+    robot: RobotSettings = RobotSettings()
+
+    def __post_init__(self) -> None:
+        checks.integer("runs", self.runs, lo=1, hi=10_000)
+        checks.integer("seed", self.seed, lo=0)
+        for name, kind in (("detection", DetectionSettings), ("planner", PBPFSettings),
+                           ("commands", CommandSettings), ("robot", RobotSettings)):
+            if not isinstance(getattr(self, name), kind):
+                raise SettingsError(f"{name} must be a {kind.__name__}")
+
+    def to_dict(self) -> dict:
+        return {"detection": dataclasses.asdict(self.detection),
+                "planner": self.planner.to_dict(), "runs": self.runs, "seed": self.seed,
+                "commands": dataclasses.asdict(self.commands),
+                "robot": dataclasses.asdict(self.robot)}
+
+
+@dataclass(frozen=True, eq=False)
+class PipelineResult:
+    """What each stage produced, and whether the robot has a way to the goal.
+
+    Attributes
+    ----------
+    outcome : str
+        ``"reached"`` when the best run reached the goal (commands were made and executed),
+        else the best run's failure (``"stuck"``, ``"unreachable"``, ...).
+    reason : str
+        A sentence saying what happened.
+    detection : Detection
+    experiment : ExperimentResult
+        Every run, with statistics and the optimum.
+    plan : Plan
+        The best run replayed with its generations recorded.
+    commands : Commands or None
+        None when no run reached the goal.
+    trajectory : Trajectory or None
+        The robot executing the commands; None without commands.
+    score : Score or None
+        Detection against the true obstacles, when they were given.
+    truth_px : ndarray or None
+        Those true obstacles ``(x_px, y_px, r_px)``.
+    """
+
+    outcome: str
+    reason: str
+    detection: Detection
+    experiment: ExperimentResult
+    plan: Plan
+    commands: Commands | None
+    trajectory: Trajectory | None
+    settings: PipelineSettings
+    score: Score | None = None
+    truth_px: np.ndarray | None = None
+    seconds: float = 0.0
+    timings_s: dict = field(default_factory=dict)
+
+    @property
+    def reached(self) -> bool:
+        return self.outcome == "reached"
+
+    def to_dict(self) -> dict:
+        """The ``report.json`` content: each stage as its own command prints it, and more."""
+        return {
+            "outcome": self.outcome,
+            "reason": self.reason,
+            "detect": self.detection.to_dict(),
+            "score": None if self.score is None else self.score.to_dict(),
+            "plan": {"map": None, **self.experiment.to_dict()},
+            "commands": None if self.commands is None else self.commands.to_dict(),
+            "tracking": None if self.trajectory is None else self.trajectory.to_dict(),
+            "settings": self.settings.to_dict(),
+            "versions": versions(),
+            "seconds": self.seconds,
+            "timings_s": dict(self.timings_s),
+        }
+
+
+def versions() -> dict:
+    """Versions of pbpf_lab, Python and the libraries whose numbers it depends on."""
+    import cv2
+    import numba
+    import scipy
+    return {"pbpf_lab": __version__, "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__, "opencv": cv2.__version__,
+            "numba": numba.__version__}
+
+
+@contextlib.contextmanager
+def _stage(name: str) -> Iterator[None]:
+    """Re-raise a stage's refusal with the stage named, keeping its type."""
+    try:
+        yield
+    except PbpfLabError as exc:
+        raise type(exc)(f"{name}: {exc}") from None
+
+
+def run_pipeline(image, start_m, goal_m, *, template=None, radius_px: float | None = None,
+                 background=None, metres_per_px: float = METRES_PER_PX,
+                 settings: PipelineSettings = PipelineSettings(), truth_px=None,
+                 executor=None, workers: int | None = None,
+                 progress: Progress | None = None) -> PipelineResult:
+    """Run the method end to end: image → obstacles → path → motion commands.
+
+    Parameters
+    ----------
+    image : path or array
+        The overhead view (see :func:`pbpf_lab.detection.detect`).
+    start_m, goal_m : (float, float)
+        The mission in metres, image frame (x right, y down).
+    template, radius_px, background, metres_per_px
+        As for :func:`pbpf_lab.detection.detect`.
+    settings : PipelineSettings
+        Every stage's settings.
+    truth_px : array_like, shape (n, 3), optional
+        The true obstacles, when known: the detection is scored against them (LE, RE).
+    executor, workers, progress
+        As for :func:`pbpf_lab.experiment.run_experiment`.
+
+    Returns
+    -------
+    PipelineResult
+
+    Raises
+    ------
+    ImageError, TemplateError, SettingsError, MissionError
+        A stage refused its input; the message starts with the stage's name.
+
+    Examples
+    --------
+    >>> from pbpf_lab.maps import paper_map
+    >>> m = paper_map("map4")
+    >>> r = run_pipeline(m.image_path, m.start_m, m.goal_m,
+    ...                  settings=PipelineSettings(runs=2), workers=1)
+    >>> r.outcome, r.detection.n_obstacles, bool(r.trajectory.final_error_m < 1e-9)
+    ('reached', 12, True)
+    """
+    t0 = time.perf_counter()
+    timings = {}
+    if not isinstance(settings, PipelineSettings):
+        raise SettingsError("settings must be a PipelineSettings")
+    with _stage("detect"):
+        detection = detect(image, template, radius_px=radius_px, background=background,
+                           metres_per_px=metres_per_px, settings=settings.detection)
+        if truth_px is not None:
+            truth_px = np.array(truth_px, dtype=float).reshape(-1, 3)
+        found = None if truth_px is None else score(detection.obstacles_px, truth_px,
+                                                    detection.plane)
+    timings["detect"] = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    with _stage("plan"):
+        workspace = detection.workspace()
+        start, goal = check_mission(workspace, start_m, goal_m, settings.planner.robot_radius_m)
+        experiment = run_experiment(workspace, start, goal, settings.planner, runs=settings.runs,
+                                    seed=settings.seed, executor=executor, workers=workers,
+                                    progress=progress)
+        best = experiment.replay(record=True)  # the shortest run again, its history kept
+    timings["plan"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    commands = trajectory = None
+    if best.reached:
+        with _stage("track"):
+            commands = path_to_commands(best.path_m, settings.commands)
+            trajectory = simulate(commands, settings.robot, rng=settings.seed)
+        reason = (f"{detection.n_obstacles} obstacles; best of {settings.runs} runs (seed "
+                  f"{experiment.best_run.seed}) {best.length_m:.3f} m, "
+                  f"{best.ratio_to_optimal:.3f} x the optimum; {len(commands)} commands, "
+                  f"the robot ends {1000 * trajectory.final_error_m:.1f} mm from the goal")
+    else:
+        reason = (f"{detection.n_obstacles} obstacles; no run of {settings.runs} reached the "
+                  f"goal, so no commands were made: {best.reason}")
+    timings["track"] = time.perf_counter() - t2
+    return PipelineResult(outcome=best.outcome.value, reason=reason, detection=detection,
+                          experiment=experiment, plan=best, commands=commands,
+                          trajectory=trajectory, settings=settings, score=found,
+                          truth_px=truth_px, seconds=time.perf_counter() - t0, timings_s=timings)
+
