@@ -140,7 +140,8 @@ def noise_sigma(image: np.ndarray) -> float:
     if min(img.shape) < 3:
         return 0.0
     resp = cv2.filter2D(img, cv2.CV_32F, _NOISE_KERNEL)[1:-1, 1:-1]
-    return float(1.4826 * np.median(np.abs(resp)) / 6.0)
+    # Every other row and column: a quarter of the samples, the same median to 0.5 %.
+    return float(1.4826 * np.median(np.abs(resp[::2, ::2])) / 6.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -235,7 +236,7 @@ def floor_statistics(image: np.ndarray, template: Template | None = None, *,
         # Decide on a smoothed copy: obstacles are large, and sensor noise alone must not
         # push floor pixels past the mask's threshold.
         smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 2.0)
-        med = float(np.median(smooth))
+        med = float(np.median(smooth[::2, ::2]))  # a quarter of the pixels: the same median
         far = np.abs(smooth - med) > settings.mask_fraction * abs(template.contrast)
         if settings.mask_dilation_px:
             k = 2 * settings.mask_dilation_px + 1
@@ -300,11 +301,22 @@ def _window_autocorrelation(support: np.ndarray, shape: tuple[int, int]) -> np.n
 
 
 def _lag_window(shape: tuple[int, int], max_lag: float) -> np.ndarray:
-    """Radial Hann window over circular lags: 1 at lag 0, 0 from ``max_lag`` on."""
-    ly = np.fft.fftfreq(shape[0], 1.0 / shape[0])
-    lx = np.fft.fftfreq(shape[1], 1.0 / shape[1])
-    lag = np.hypot(ly[:, None], lx[None, :])
-    return np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
+    """Radial Hann window over circular lags: 1 at lag 0, 0 from ``max_lag`` on.
+
+    Only lags shorter than ``max_lag`` are non-zero, so on a large grid only the four corner
+    blocks holding them are computed."""
+    k = int(np.ceil(max_lag))
+    if 2 * k + 1 >= min(shape):
+        ly = np.fft.fftfreq(shape[0], 1.0 / shape[0])
+        lx = np.fft.fftfreq(shape[1], 1.0 / shape[1])
+        lag = np.hypot(ly[:, None], lx[None, :])
+        return np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
+    lags = np.arange(-k, k + 1)
+    lag = np.hypot(lags[:, None], lags[None, :])
+    block = np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
+    out = np.zeros(shape)
+    out[np.ix_(lags % shape[0], lags % shape[1])] = block
+    return out
 
 
 def ccs_real_gain(half: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -345,8 +357,8 @@ def _embed(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 @dataclass(frozen=True)
 class _Spectrum:
     scale: float               # the template's magnification for this filter
-    packed: np.ndarray         # H / (P · expected_peak), OpenCV CCS layout, float32
-    gain: np.ndarray | None    # the same H as a real gain per CCS slot, when H is real
+    packed: np.ndarray | None  # H / (P · expected_peak), OpenCV CCS layout, float32 ...
+    gain: np.ndarray | None    # ... or, when H is real, the same as a gain per CCS slot
     half: np.ndarray           # H on the rfft half-grid, complex128 (for teaching and tests)
     denominator: np.ndarray    # D_b + N + regulariser on the half-grid
     expected_peak: float       # raw c at a clean obstacle's centre (template on the mean floor)
@@ -418,16 +430,17 @@ class GMF:
         expected = float((np.abs(tc) ** 2 / denom * (half != 0) * wts).sum() / npix)
         if not expected > 0:
             raise TemplateError("the template has no contrast against this floor")
-        # Fold the inverse DFT's 1/P and the normalisation into the packed spectrum, so a frame
-        # needs an unscaled inverse DFT and nothing else.
-        h = sfft.irfft2(half, s=shape) / (npix * expected)
-        packed = cv2.dft(h.astype(np.float32))                # CCS layout of the same H
-        # A template averaged over rotations that include 180° is point-symmetric, so T and
-        # H are real (a zero-phase filter): the product with a frame's spectrum is then one
-        # elementwise multiply instead of a complex one, several times cheaper.
-        gain = None
+        # Fold the inverse DFT's 1/P and the normalisation into the filter, so a frame needs an
+        # unscaled inverse DFT and nothing else. A template averaged over rotations that
+        # include 180° is point-symmetric, so T and H are real (a zero-phase filter): the
+        # product with a frame's spectrum is then one elementwise multiply by a gain instead
+        # of a complex product, several times cheaper (and H needs no transform of its own).
+        packed = gain = None
         if np.abs(half.imag).max() <= 1e-5 * np.abs(half).max():
             gain = ccs_real_gain(half.real / (npix * expected), shape)
+        else:
+            h = sfft.irfft2(half, s=shape) / (npix * expected)
+            packed = cv2.dft(h.astype(np.float32))            # CCS layout of the same H
         return _Spectrum(float(scale), packed, gain, half, denom, expected,
                          time.perf_counter() - t0)
 
@@ -452,7 +465,7 @@ def design_gmf(template: Template, floor: FloorStatistics, shape: tuple[int, int
     --------
     >>> from pbpf_lab.template import disk_template
     >>> g = design_gmf(disk_template(5.0), FloorStatistics.white(0.6, 0.05, 0.01, (64, 64)))
-    >>> g.spectrum((64, 64)).packed.shape
+    >>> g.spectrum((64, 64)).gain.shape  # a real (zero-phase) filter: a gain per CCS slot
     (64, 64)
     """
     if not isinstance(template, Template):

@@ -22,3 +22,12 @@ def test_ci_runs_the_readme_test_command_as_written():
     assert "pytest" in test_command
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert test_command in ci
+
+
+def test_notebooks_are_committed_without_outputs():
+    import json
+    books = sorted((ROOT / "notebooks").glob("*.ipynb"))
+    assert books
+    for nb in books:
+        cells = json.loads(nb.read_text())["cells"]
+        assert all(not c.get("outputs") for c in cells if c["cell_type"] == "code"), nb.name

@@ -129,7 +129,7 @@ def test_spectra_are_cached_per_size_and_scale():
     g = design_gmf(t, FloorStatistics.white(0.6, 0.05, 0.02, SHAPE), SHAPE,
                    GMFSettings(scales=(0.9, 1.0)))
     assert g.spectrum(SHAPE, 0.9) is g.spectrum(SHAPE, 0.9)
-    assert len(g.bank(SHAPE)) == 2 and g.spectrum((30, 40)).packed.shape == (30, 40)
+    assert len(g.bank(SHAPE)) == 2 and g.spectrum((30, 40)).gain.shape == (30, 40)
     plane, planes = correlate_bank(np.random.default_rng(0).uniform(size=SHAPE), g)
     np.testing.assert_allclose(plane, np.maximum(planes[0], planes[1]))
 
@@ -185,3 +185,13 @@ def test_rotation_averaged_filters_are_zero_phase_and_a_one_angle_template_is_no
     assert sym.spectrum((64, 64)).gain is not None
     one = make_template(paper_map("map0").scene().image[150:200, 240:290], angles_deg=(0,))
     assert design_gmf(one, fl).spectrum((64, 64)).gain is None  # the marking breaks symmetry
+
+
+@pytest.mark.parametrize("shape, lag", [((480, 640), 30.0), ((100, 70), 12.5), ((40, 50), 30.0)])
+def test_sparse_lag_window_equals_the_full_one(shape, lag):
+    from pbpf_lab.gmf import _lag_window
+    ly = np.fft.fftfreq(shape[0], 1.0 / shape[0])
+    lx = np.fft.fftfreq(shape[1], 1.0 / shape[1])
+    d = np.hypot(ly[:, None], lx[None, :])
+    full = np.where(d < lag, 0.5 + 0.5 * np.cos(np.pi * d / lag), 0.0)
+    np.testing.assert_allclose(_lag_window(shape, lag), full, atol=1e-15)
