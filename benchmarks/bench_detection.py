@@ -35,16 +35,6 @@ from pbpf_lab.template import bundled_template  # noqa: E402
 PAPER = paper_detection_metrics()
 
 
-def median_ms(fn, repeats: int) -> float:
-    fn()  # warm caches
-    ts = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(ts))
-
-
 def run_maps(images, settings=DetectionSettings()):
     rows = []
     for m, img in images:
@@ -123,26 +113,32 @@ def speed(repeats: int):
     single = DetectionSettings(gmf=dataclasses.replace(default.gmf, scales=(1.0,)))
     variants = {f"bank of {len(default.gmf.scales)} (default)": default, "single filter": single}
     filters = {k: detect(img, tpl, settings=st).gmf for k, st in variants.items()}
-    fns = {"matchTemplate": lambda: cv2.matchTemplate(img, tpl40, cv2.TM_CCORR_NORMED)}
-    for k, st in variants.items():
-        fns[f"{k}: synthesis"] = (lambda st=st: detect(img, tpl, settings=st))
-        fns[f"{k}: frame"] = (lambda st=st, g=filters[k]: detect(img, gmf=g, settings=st))
-    t = interleaved_ms(fns, repeats)
+    baseline = {"matchTemplate": lambda: cv2.matchTemplate(img, tpl40, cv2.TM_CCORR_NORMED)}
+    # Frames and syntheses in separate rounds: a synthesis churns through tens of MB of
+    # temporaries, and a frame timed right after it would pay for the cold caches.
+    parts = {k: {p: [] for p in ("correlate", "peaks", "radii", "dc")} for k in variants}
+
+    def frame(k, st):
+        d = detect(img, gmf=filters[k], settings=st)
+        for p, v in parts[k].items():
+            v.append(d.timings_s[p])
+
+    t = interleaved_ms({**baseline, **{
+        f"{k}: frame": (lambda k=k, st=st: frame(k, st)) for k, st in variants.items()}},
+        repeats)
+    t.update(interleaved_ms({**baseline, **{
+        f"{k}: synthesis": (lambda st=st: detect(img, tpl, settings=st))
+        for k, st in variants.items()}}, max(5, repeats // 5)))
     print("| step | ms (median) | / matchTemplate (median of per-round ratios) |")
     print("|---|---|---|")
     print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline) | {t['matchTemplate']:.2f} | 1.00 |")
     for k, st in variants.items():
-        parts = {p: [] for p in ("correlate", "peaks", "radii", "dc")}
-        for _ in range(repeats):
-            dd = detect(img, gmf=filters[k], settings=st)
-            for p in parts:
-                parts[p].append(dd.timings_s[p])
         syn, frame = f"{k}: synthesis", f"{k}: frame"
         print(f"| {k}: filter synthesis + first detection | {t[syn]:.1f} | {t[syn, 'ratio']:.1f} |")
         print(f"| {k}: detection per frame, filter cached | {t[frame]:.2f} | "
               f"{t[frame, 'ratio']:.2f} |")
         print("| &nbsp;&nbsp;of which " + ", ".join(
-            f"{p} {1e3 * np.median(v):.2f}" for p, v in parts.items()) + " | | |")
+            f"{p} {1e3 * np.median(v):.2f}" for p, v in parts[k].items()) + " | | |")
     print()
 
 
