@@ -69,12 +69,12 @@ def test_bundled_map_renders_pixel_for_pixel():
 
 
 def test_images_and_package_data_hold_the_same_files():
-    images = sorted(os.listdir(os.path.join(ROOT, "images")))
+    # images/ may hold illustrations too (the README's overview); every bundled file is there.
+    images = set(os.listdir(os.path.join(ROOT, "images")))
     data = sorted(f for f in os.listdir(data_path("")) if f != "tables.json")
-    assert images == data
     expected = {f"{n}.{e}" for n in (*MAP_NAMES, "floor", "template") for e in ("png", "json")}
-    assert expected <= set(images)
-    for f in images:
+    assert set(data) == expected and expected <= images
+    for f in data:
         with open(os.path.join(ROOT, "images", f), "rb") as a, open(data_path(f), "rb") as b:
             assert a.read() == b.read(), f
 
