@@ -118,13 +118,13 @@ def speed(repeats: int):
     # temporaries, and a frame timed right after it would pay for the cold caches.
     parts = {k: {p: [] for p in ("correlate", "peaks", "radii", "dc")} for k in variants}
 
-    def frame(k, st):
+    def one_frame(k, st):
         d = detect(img, gmf=filters[k], settings=st)
         for p, v in parts[k].items():
             v.append(d.timings_s[p])
 
     t = interleaved_ms({**baseline, **{
-        f"{k}: frame": (lambda k=k, st=st: frame(k, st)) for k, st in variants.items()}},
+        f"{k}: frame": (lambda k=k, st=st: one_frame(k, st)) for k, st in variants.items()}},
         repeats)
     t.update(interleaved_ms({**baseline, **{
         f"{k}: synthesis": (lambda st=st: detect(img, tpl, settings=st))

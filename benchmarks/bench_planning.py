@@ -28,16 +28,6 @@ from pbpf_lab.rollout import _rollout_core, _rollout_core_jit, warm_up
 from pbpf_lab.table2 import VARIANTS, reproduce_table2, to_markdown
 
 
-def segment_clearance(path, obstacles, robot_radius):
-    p, q = path[:-1], path[1:]
-    d = q - p
-    dd = np.maximum((d * d).sum(1), 1e-300)
-    c = obstacles[None, :, :2] - p[:, None, :]
-    t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0, 1)
-    cl = c - t[..., None] * d[:, None, :]
-    return (np.hypot(cl[..., 0], cl[..., 1]) - obstacles[None, :, 2] - robot_radius).min()
-
-
 def timed(fn, repeats):
     out = []
     for _ in range(repeats):
@@ -136,8 +126,8 @@ def bench_reproduce(runs):
             continue
         best = r.result.best_run
         v = r.values()
-        clear = segment_clearance(best.path_m, r.result.workspace.obstacles_m,
-                                  r.result.settings.robot_radius_m)
+        clear = r.result.workspace.path_clearance_m(best.path_m,
+                                                    r.result.settings.robot_radius_m)
         checks = (best.reached, clear >= -1e-12, v["best_m"] <= v["paper_best_m"],
                   v["mean_m"] <= v["paper_mean_m"])
         all_ok &= all(checks)

@@ -122,6 +122,15 @@ class PipelineResult:
     def reached(self) -> bool:
         return self.outcome == "reached"
 
+    @property
+    def commanded_clearance_m(self) -> float:
+        """How far the commanded polyline (after merging) keeps from the obstacles inflated
+        by the robot's radius, m; ``nan`` without commands."""
+        if self.commands is None:
+            return float("nan")
+        return self.experiment.workspace.path_clearance_m(
+            self.commands.vertices_m, self.experiment.settings.robot_radius_m)
+
     def to_dict(self) -> dict:
         """The ``report.json`` content: each stage as its own command prints it, and more."""
         return {
@@ -130,7 +139,8 @@ class PipelineResult:
             "detect": self.detection.to_dict(),
             "score": None if self.score is None else self.score.to_dict(),
             "plan": {"map": None, **self.experiment.to_dict()},
-            "commands": None if self.commands is None else self.commands.to_dict(),
+            "commands": None if self.commands is None else {
+                **self.commands.to_dict(), "clearance_m": self.commanded_clearance_m},
             "tracking": None if self.trajectory is None else self.trajectory.to_dict(),
             "settings": self.settings.to_dict(),
             "versions": versions(),

@@ -208,6 +208,8 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
             figure_png(t.plot(workspace=d.workspace(),
                               robot_radius_m=ex.settings.robot_radius_m)), "trajectory.png",
             [("commands", str(len(c))), ("distance", _fmt(c.distance_m, " m")),
+             ("clearance of the commanded path", _fmt(1000 * result.commanded_clearance_m,
+                                                      " mm", 1)),
              ("rotation", _fmt(c.rotation_deg, "°", 1)),
              ("end to goal", _fmt(1000 * t.final_error_m, " mm", 2)),
              ("max off the path", _fmt(1000 * t.max_error_m, " mm", 2)),

@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from . import checks
-from .errors import InputError, SettingsError
+from .errors import InputError
 
 
 def heading_deg(p: Sequence[float], q: Sequence[float]) -> float:

@@ -152,6 +152,33 @@ class Workspace:
         d = np.hypot(o[:, 0] - point_m[0], o[:, 1] - point_m[1]) - o[:, 2] - robot_radius_m
         return float(d.min())
 
+    def path_clearance_m(self, path_m, robot_radius_m: float = 0.0) -> float:
+        """Smallest distance from a polyline to the boundary of any obstacle inflated by
+        ``robot_radius_m``: negative when some segment cuts into one; ``inf`` without
+        obstacles. Every *segment* is measured, not only its vertices.
+
+        Examples
+        --------
+        >>> ws = Workspace([(0.5, 0.5, 0.1)])
+        >>> round(ws.path_clearance_m([(0.0, 0.7), (1.0, 0.7)], robot_radius_m=0.05), 3)
+        0.05
+        >>> round(ws.path_clearance_m([(0.0, 0.5), (1.0, 0.5)]), 3)  # through the middle
+        -0.1
+        """
+        p = np.asarray(path_m, dtype=float).reshape(-1, 2)
+        o = self.obstacles_m
+        if len(o) == 0 or len(p) == 0:
+            return float("inf")
+        if len(p) == 1:
+            return self.clearance_m(p[0], robot_radius_m)
+        a, d = p[:-1], np.diff(p, axis=0)
+        dd = np.maximum((d * d).sum(1), 1e-300)
+        c = o[None, :, :2] - a[:, None, :]                       # (segments, obstacles, 2)
+        t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0.0, 1.0)
+        closest = c - t[..., None] * d[:, None, :]
+        dist = np.hypot(closest[..., 0], closest[..., 1]) - o[None, :, 2] - robot_radius_m
+        return float(dist.min())
+
 
 def parse_point(text: str, what: str = "point") -> tuple[float, float]:
     """Parse ``"X,Y"`` (metres) into a pair of finite floats, or raise :class:`MissionError`."""

@@ -1,7 +1,5 @@
 """Shared by the planning tests: geometry checks and random missions."""
 
-import math
-
 import numpy as np
 
 from pbpf_lab.workspace import Workspace
@@ -9,16 +7,7 @@ from pbpf_lab.workspace import Workspace
 
 def segment_clearance(path, obstacles, robot_radius):
     """Smallest distance from any path segment to an inflated obstacle's boundary."""
-    if len(obstacles) == 0 or len(path) < 2:
-        return math.inf
-    p, q = path[:-1], path[1:]
-    d = q - p
-    dd = np.maximum((d * d).sum(1), 1e-300)
-    c = obstacles[None, :, :2] - p[:, None, :]
-    t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0, 1)
-    closest = c - t[..., None] * d[:, None, :]
-    dist = np.hypot(closest[..., 0], closest[..., 1]) - obstacles[None, :, 2] - robot_radius
-    return dist.min()
+    return Workspace(obstacles).path_clearance_m(path, robot_radius)
 
 
 def random_mission(rng, n_obs):

@@ -33,6 +33,8 @@ def test_pipeline_reaches_the_goal_and_its_commands_replay_the_path(result):
     assert distance_to_polyline(path, stops).max() <= 1e-3
     np.testing.assert_allclose(stops[-1], M0.goal_m, atol=1e-9)
     assert result.trajectory.final_error_m < 1e-9  # no wheel noise: ends on the goal
+    # merging collinear steps (0.5 mm) cannot take the robot into an inflated obstacle
+    assert result.commanded_clearance_m > 0
     # the best run replayed with its history is the experiment's best run
     assert result.plan.length_m == pytest.approx(result.experiment.best_run.length_m)
     assert len(result.plan.history) > 1

@@ -96,3 +96,12 @@ def test_bundled_maps_match_the_papers_metre_column():
         check_mission(m.workspace(), m.start_m, m.goal_m, 0.03)
     with pytest.raises(UnknownMapError, match="map0"):
         paper_map("map9")
+
+
+def test_path_clearance_measures_segments_not_only_vertices():
+    ws = Workspace([(0.5, 0.5, 0.1)])
+    # both vertices are far from the obstacle, the segment between them passes 0.02 from it
+    assert ws.path_clearance_m([(0.0, 0.62), (1.0, 0.62)]) == pytest.approx(0.02)
+    assert min(ws.clearance_m(p) for p in [(0.0, 0.62), (1.0, 0.62)]) > 0.3
+    assert ws.path_clearance_m([(0.0, 0.62), (1.0, 0.62)], robot_radius_m=0.05) < 0
+    assert Workspace([]).path_clearance_m([(0, 0), (1, 1)]) == np.inf

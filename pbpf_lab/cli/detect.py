@@ -12,7 +12,8 @@ import json
 import sys
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_detector_options(parser: argparse.ArgumentParser) -> None:
+    """The image and the options that shape the detector (shared with ``pbpf-lab run``)."""
     parser.add_argument("image", help="the overhead image (PNG, JPEG, TIFF, BMP)")
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--template", metavar="T.png",
@@ -23,6 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="an image of the empty workspace, for the floor's statistics")
     parser.add_argument("--metres-per-px", type=float, default=None, metavar="S",
                         help="scale in m/px (default: 1.74/640, the paper's camera)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_detector_options(parser)
     parser.add_argument("--json", action="store_true", help="print JSON on stdout")
 
 

@@ -37,18 +37,10 @@ def add_common(p: argparse.ArgumentParser, default_out: str) -> None:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("image", help="the overhead image (PNG, JPEG, TIFF, BMP)")
+    from .detect import add_detector_options
+    add_detector_options(p)
     p.add_argument("--start", required=True, metavar="X,Y", help="start in metres")
     p.add_argument("--goal", required=True, metavar="X,Y", help="goal in metres")
-    which = p.add_mutually_exclusive_group()
-    which.add_argument("--template", metavar="T.png",
-                       help="an image of one obstacle on its floor (default: the bundled one)")
-    which.add_argument("--radius", type=float, metavar="PX",
-                       help="use a uniform disk of this radius (px) as the template")
-    p.add_argument("--background", metavar="EMPTY.png",
-                   help="an image of the empty workspace, for the floor's statistics")
-    p.add_argument("--metres-per-px", type=float, default=None, metavar="S",
-                   help="scale in m/px (default: 1.74/640, the paper's camera)")
     add_common(p, DEFAULT_OUT)
 
 
