@@ -238,11 +238,14 @@ def _measure_supports(s, near, cx, cy, prior, window_frac, give_back, iterations
                     if not masks[j, r, c]:
                         continue
                     px, py = x0 + c, y0 + r
-                    pj = (px - cx[j]) * (px - cx[j]) + (py - cy[j]) * (py - cy[j]) - radii[j] * radii[j]
+                    # Power distances |p - c|² - r²: the pixel is j's if j's is the smallest.
+                    dx, dy = px - cx[j], py - cy[j]
+                    pj = dx * dx + dy * dy - radii[j] * radii[j]
                     mine = True
                     for m in range(n_neigh[j]):  # ties on the radical line go to the lower index
                         k = neigh[j, m]
-                        pk = (px - cx[k]) * (px - cx[k]) + (py - cy[k]) * (py - cy[k]) - radii[k] * radii[k]
+                        dx, dy = px - cx[k], py - cy[k]
+                        pk = dx * dx + dy * dy - radii[k] * radii[k]
                         if (k < j and not pj < pk) or (k > j and not pj <= pk):
                             mine = False
                             break
@@ -323,8 +326,8 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         y0 = max(int(np.floor((c[:, 1] - reach).min())) - margin, 0)
         x1 = min(int(np.ceil((c[:, 0] + reach).max())) + margin + 1, w)
         y1 = min(int(np.ceil((c[:, 1] + reach).max())) + margin + 1, h)
-        crop = img[max(y0, 0):max(y1, 1), max(x0, 0):max(x1, 1)]
-        if crop.size == 0:
+        crop = img[y0:y1, x0:x1]
+        if crop.size == 0:  # every centre far outside the image
             return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv)
         s = cv2.GaussianBlur(crop, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else crop
         cx, cy = c[:, 0] - x0, c[:, 1] - y0
