@@ -59,8 +59,8 @@ def test_report_has_every_figure_and_parses_back(result, tmp_path):
     assert "src='http" not in html and "src=\"http" not in html  # nothing fetched: offline
 
 
-def test_a_failing_figure_leaves_no_half_report(result, tmp_path, monkeypatch):
-    def broken(*a, **k):
+def test_an_interrupted_write_leaves_no_half_report(result, tmp_path, monkeypatch):
+    def broken(*a, **k):  # Ctrl-C while the staged folder is being filled
         raise KeyboardInterrupt
     monkeypatch.setattr(report_mod, "write_json", broken)
     with pytest.raises(KeyboardInterrupt):
