@@ -156,9 +156,11 @@ def _measure_supports(s, near, cx, cy, prior, window_frac, give_back, iterations
                       radius, area, cen_x, cen_y, floor_lv, body_lv):
     n = cx.shape[0]
     h, w = s.shape
+    # Every support box (below) must fit in a mask of this side, whatever window_frac is:
+    # numba does not check bounds, so a box larger than its mask would write past it.
     hw_max = 0
     for j in range(n):
-        hw_max = max(hw_max, int(math.ceil(window_frac * prior[j])) + 2)
+        hw_max = max(hw_max, int(math.ceil(max(window_frac, 1.25) * prior[j])) + 2)
     side = 2 * hw_max + 1
     masks = np.zeros((n, side, side), np.bool_)
     origin = np.full((n, 4), -1, np.int64)          # y0, x0, rows, cols of each window
@@ -308,6 +310,10 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
     array([12., 12.])
     """
     img = np.asarray(image, dtype=np.float32)
+    if not (math.isfinite(window_frac) and window_frac > 0):
+        raise SettingsError(f"window_frac must be finite and > 0, got {window_frac!r}")
+    if not (math.isfinite(smooth_sigma_px) and smooth_sigma_px >= 0):
+        raise SettingsError(f"smooth_sigma_px must be finite and >= 0, got {smooth_sigma_px!r}")
     c = np.asarray(centres_xy, dtype=float).reshape(-1, 2)
     n = len(c)
     prior = np.broadcast_to(np.asarray(prior_radius_px, dtype=float), (n,)).copy()

@@ -37,6 +37,25 @@ def test_overlapping_pair_radii_with_and_without_the_cap_given_back(d):
     assert half.area_px.sum() == pytest.approx(2 * (np.pi * r ** 2 - lost), rel=0.005)
 
 
+@pytest.mark.parametrize("window_frac", [1.1, 1.2, 1.6, 3.0])
+def test_radii_hold_for_every_window_the_settings_allow(window_frac):
+    # The support box is 1.25 radii: a window narrower than that once let the compiled
+    # kernel write past its mask (a heap corruption, or radii of truncated supports).
+    r = 19.779
+    s = synthesize_scene([(60, 60, r), (96, 60, r), (60, 98, r)], shape=(150, 150),
+                         settings=CLEAN, rng=3)
+    centres = np.array([[60, 60], [96, 60], [60, 98]])
+    got = estimate_radii(s.image, centres, r, window_frac=window_frac)
+    np.testing.assert_allclose(got.radius_px, r, atol=0.3)
+
+
+@pytest.mark.parametrize("kw", [{"window_frac": 0.0}, {"window_frac": float("nan")},
+                                {"smooth_sigma_px": -1.0}])
+def test_radii_refuse_bad_settings(kw):
+    with pytest.raises(SettingsError):
+        estimate_radii(np.zeros((20, 20)), np.array([[10, 10]]), 5.0, **kw)
+
+
 def test_bundled_map_meets_the_targets():
     m = paper_map("map4")  # holds the smallest table radius, 17.8 px
     d = detect(m.image_path)
