@@ -66,3 +66,30 @@ def test_template_and_radius_are_exclusive(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["detect", MAP0, "--radius", "5", "--template", MAP0])
     assert exc.value.code == 2
+
+
+def test_camera_frame_from_a_video_source(tmp_path, capsys):
+    # OpenCV's VideoCapture takes a video file as it takes a camera: a clip of map0 stands
+    # in for a camera looking at the workspace.
+    import cv2
+    frame = cv2.imread(MAP0)
+    clip = str(tmp_path / "cam.avi")
+    writer = cv2.VideoWriter(clip, cv2.VideoWriter_fourcc(*"MJPG"), 5, (640, 480))
+    for _ in range(3):
+        writer.write(frame)
+    writer.release()
+    assert main(["detect", "--camera", clip, "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["image"]["path"] is None and data["image"]["width"] == 640
+    assert len(data["obstacles"]) == 9
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--camera", "97"], "no camera at 97"),
+    ([MAP0, "--camera", "0"], "one of the two"),
+    ([], "one of the two"),
+])
+def test_camera_mistakes_are_one_line_and_exit_2(capsys, args, message):
+    assert main(["detect", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err

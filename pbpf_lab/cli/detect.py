@@ -3,6 +3,7 @@
 Without ``--template`` or ``--radius`` the bundled obstacle template is used, so
 ``pbpf-lab detect images/map0.png`` works from the repository. ``--json`` prints the result
 (obstacles in px and m, DC, timing) on stdout in the shape ``pbpf-lab plan`` reads back.
+``--camera 0`` grabs one frame from the first camera instead of reading a file.
 """
 
 from __future__ import annotations
@@ -14,7 +15,10 @@ import sys
 
 def add_detector_options(parser: argparse.ArgumentParser) -> None:
     """The image and the options that shape the detector (shared with ``pbpf-lab run``)."""
-    parser.add_argument("image", help="the overhead image (PNG, JPEG, TIFF, BMP)")
+    parser.add_argument("image", nargs="?", help="the overhead image (PNG, JPEG, TIFF, BMP)")
+    parser.add_argument("--camera", metavar="DEVICE",
+                        help="grab one frame from a camera instead of reading IMAGE: an OpenCV "
+                             "device index (0 is the first camera) or a video file or URL")
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--template", metavar="T.png",
                        help="an image of one obstacle on its floor (default: the bundled one)")
@@ -26,13 +30,26 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
                         help="scale in m/px (default: 1.74/640, the paper's camera)")
 
 
+def image_source(args: argparse.Namespace):
+    """The image the command works on: ``args.image`` (a path) or one frame grabbed from
+    ``--camera``. Exactly one of the two must be given."""
+    from ..errors import ImageError
+    if (args.image is None) == (args.camera is None):
+        raise ImageError("give an IMAGE or --camera DEVICE (one of the two)")
+    if args.camera is None:
+        return args.image
+    from ..scene import capture_frame
+    device = args.camera.strip()
+    return capture_frame(int(device) if device.isdigit() else device)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_detector_options(parser)
     parser.add_argument("--json", action="store_true", help="print JSON on stdout")
 
 
 def _table(d) -> str:
-    lines = [f"{d.image_path}: {d.image_shape[1]} x {d.image_shape[0]} px, "
+    lines = [f"{d.image_path or 'camera frame'}: {d.image_shape[1]} x {d.image_shape[0]} px, "
              f"{d.metres_per_px:.6g} m/px, template {d.template.source} "
              f"(r = {d.template.radius_px:.2f} px), floor from the {d.gmf.floor.source}",
              f"{d.n_obstacles} obstacle(s); {d.reason}"]
@@ -53,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     from ..workspace import METRES_PER_PX
 
     scale = METRES_PER_PX if args.metres_per_px is None else args.metres_per_px
-    d = detect(args.image, args.template, radius_px=args.radius, background=args.background,
+    d = detect(image_source(args), args.template, radius_px=args.radius, background=args.background,
                metres_per_px=scale)
     if args.json:
         json.dump(d.to_dict(), sys.stdout, indent=2)

@@ -75,7 +75,8 @@ def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None
 
 def run(args: argparse.Namespace) -> int:
     from ..workspace import METRES_PER_PX, parse_point
+    from .detect import image_source
     start, goal = parse_point(args.start, "start"), parse_point(args.goal, "goal")
-    return execute(args, args.image, start, goal, settings_from(args),
+    return execute(args, image_source(args), start, goal, settings_from(args),
                    template=args.template, radius_px=args.radius, background=args.background,
                    metres_per_px=args.metres_per_px or METRES_PER_PX)
