@@ -371,10 +371,11 @@ def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -
             raise ImageError(f"{what} has negative integer intensities")
         out = arr.astype(np.float32) / np.float32(scale)
     else:
-        out = arr.astype(np.float32)
-        # One float64 sum is NaN or inf exactly when some value is (and far cheaper than a
-        # full boolean mask on every frame).
-        if not np.isfinite(out.sum(dtype=np.float64)):
+        with np.errstate(over="ignore"):  # beyond float32's range becomes inf, refused next
+            out = arr.astype(np.float32)
+        # One sum (OpenCV's, accumulated in float64) is NaN or inf exactly when some value
+        # is: far cheaper than a full boolean mask on every frame.
+        if not all(np.isfinite(cv2.sumElems(out))):
             raise ImageError(f"{what} contains NaN or infinite values")
     if out.ndim == 3:
         code = {("RGB", 3): cv2.COLOR_RGB2GRAY, ("RGB", 4): cv2.COLOR_RGBA2GRAY,

@@ -131,6 +131,9 @@ def test_load_image_arrays_rgb_and_bool():
 
 @pytest.mark.parametrize("bad", [np.zeros((0, 5)), np.zeros(10), np.zeros((2, 2, 2, 2)),
                                  np.full((4, 4), np.nan), np.array([[1.0, np.inf]]),
+                                 np.array([[np.inf, -np.inf]]), np.array([[1e300, 0.5]]),
+                                 np.dstack([np.zeros((3, 3)), np.zeros((3, 3)),
+                                            np.full((3, 3), np.nan)]),
                                  np.zeros((4, 4, 2)), np.array([["a"]])])
 def test_bad_arrays_raise_image_error(bad):
     with pytest.raises(ImageError):
