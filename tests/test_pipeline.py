@@ -84,8 +84,10 @@ def test_stage_refusals_name_the_stage(kwargs, error, stage):
 def test_demo_numbers_match_detect_and_plan_run_alone(tmp_path, capsys):
     assert main(["demo", "--runs", "3", "--workers", "1", "--wheel-noise", "0",
                  "--out", str(tmp_path / "demo")]) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert f"{tmp_path / 'demo'}/report.html" in out
+    # The user is told what runs before each long step (stderr, so stdout stays clean).
+    assert err.index("detecting obstacles") < err.index("drawing the report")
     rep = read_report(tmp_path / "demo")
     assert main(["detect", str(M0.image_path), "--json"]) == 0
     det = json.loads(capsys.readouterr().out)
