@@ -10,6 +10,10 @@ Targets (brief):
 3. ``reproduce`` (every variant, 30 runs, six maps) <= 60 s on this machine.
 4. Every map: the best path of the default variant reaches the goal with no collision at the
    robot radius; best <= paper best and mean <= paper mean; ratios to the optimum.
+5. The field under a slider: one frame (sample U and F on the 200 x 150 display grid, roll
+   the path out with the new gains, redraw a 640 x 480 Agg figure) <= 50 ms, i.e. 20 frames
+   a second. Baselines in the same rounds: the same field evaluated with every obstacle on
+   every cell, and the figure's draw alone.
 """
 
 from __future__ import annotations
@@ -139,6 +143,68 @@ def bench_reproduce(runs):
     return all_ok
 
 
+def bench_slider(repeats):
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from pbpf_lab.field import FieldParams, field_grid, force_terms
+    from pbpf_lab.rollout import rollout
+
+    m = paper_maps()[3]
+    ws = m.workspace()
+    print(f"## 5. The field under a slider ({m.name}, {ws.n_obstacles} obstacles, 200 x 150 grid), "
+          f"median of {repeats} rounds, each timing every variant in turn\n")
+    # A slider sweeping kr/ka over the range the GA searches: every frame has new gains.
+    gains = [FieldParams(ka=1.0, kr=float(k), rho0_m=0.2) for k in np.logspace(-8, -2, repeats)]
+    g = field_grid(ws, m.goal_m, gains[0])
+    q = np.stack(np.meshgrid(g.x_m, g.y_m), axis=-1)
+    fig = Figure(figsize=(6.4, 4.8), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    im = ax.imshow(g.clipped(), extent=(0, ws.width_m, ws.height_m, 0), interpolation="nearest")
+    step = 8
+    arrows = ax.quiver(g.x_m[::step], g.y_m[::step], g.force[::step, ::step, 0],
+                       g.force[::step, ::step, 1], angles="xy")
+    (line,) = ax.plot(*np.array([m.start_m, m.goal_m]).T, color="w")
+    fig.canvas.draw()
+
+    def frame(p):
+        g = field_grid(ws, m.goal_m, p)
+        im.set_data(g.clipped())
+        im.autoscale()
+        f = g.force[::step, ::step]
+        n = np.hypot(f[..., 0], f[..., 1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            arrows.set_UVC(f[..., 0] / n, f[..., 1] / n)
+        line.set_data(*rollout(ws, m.start_m, m.goal_m, p).path_m.T)
+        fig.canvas.draw()
+
+    variants = {
+        "field on every cell (baseline)": lambda p: force_terms(q, ws, m.goal_m, p),
+        "field_grid (blocks within reach)": lambda p: field_grid(ws, m.goal_m, p),
+        "rollout of the path": lambda p: rollout(ws, m.start_m, m.goal_m, p),
+        "figure draw alone": lambda p: fig.canvas.draw(),
+        "one slider frame (all of it)": frame,
+    }
+    times = {k: [] for k in variants}
+    for p in gains:
+        for k, fn in variants.items():
+            t0 = time.perf_counter()
+            fn(p)
+            times[k].append(time.perf_counter() - t0)
+    base = np.array(times["field on every cell (baseline)"])
+    print("| step | ms (median) | / every-cell field (median of per-round ratios) |")
+    print("|---|---|---|")
+    for k, v in times.items():
+        print(f"| {k} | {1e3 * np.median(v):.2f} | {np.median(np.array(v) / base):.2f} |")
+    ms = 1e3 * float(np.median(times["one slider frame (all of it)"]))
+    print(f"\none slider frame: {ms:.1f} ms, {1000 / ms:.0f} frames/s (target <= 50 ms): "
+          f"{'PASS' if ms <= 50 else 'FAIL'}\n")
+    return ms <= 50
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="5 runs per map, fewer repeats")
@@ -147,6 +213,7 @@ def main():
     ok = bench_plan_speed(repeats=3 if args.quick else 7)
     ok &= bench_rollout_speed(n_paths=20 if args.quick else 60)
     ok &= bench_reproduce(runs=5 if args.quick else 30)
+    ok &= bench_slider(repeats=20 if args.quick else 60)
     print("ALL TARGETS MET" if ok else "SOME TARGETS MISSED")
     return 0 if ok else 1
 
