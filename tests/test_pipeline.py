@@ -1,6 +1,7 @@
 """The end-to-end pipeline and its report (issue 4)."""
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -81,7 +82,8 @@ def test_stage_refusals_name_the_stage(kwargs, error, stage):
                      settings=PipelineSettings(runs=1))
 
 
-def test_demo_numbers_match_detect_and_plan_run_alone(tmp_path, capsys):
+def test_demo_numbers_match_detect_and_plan_run_alone(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # as a person at a terminal
     assert main(["demo", "--runs", "3", "--workers", "1", "--wheel-noise", "0",
                  "--out", str(tmp_path / "demo")]) == 0
     out, err = capsys.readouterr()

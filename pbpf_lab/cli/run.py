@@ -64,8 +64,10 @@ def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None
 
     check_output_free(args.out, args.force)  # before any work
     # Detection shows no bar of its own; on a first run it also compiles the kernels (a few
-    # seconds), so say what is happening before the screen would otherwise stay blank.
-    print("detecting obstacles ...", file=sys.stderr)
+    # seconds), so tell a person at a terminal what is happening. Only at a terminal: a
+    # refused image must still give exactly one line on stderr.
+    if sys.stderr.isatty():
+        print("detecting obstacles ...", file=sys.stderr)
     with run_bar("planning") as progress:
         result = run_pipeline(image, start_m, goal_m, settings=settings, truth_px=truth_px,
                               workers=args.workers, progress=progress, **detect_kw)
