@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,17 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .figures import figure_png
 from .output import check_output_free, staged_directory, write_bytes, write_json, write_text
-
-
-def figure_png(fig, dpi: int = 110) -> bytes:
-    """Render a matplotlib Figure to PNG bytes (Agg, no display needed)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    return buf.getvalue()
 
 
 @dataclass(frozen=True)

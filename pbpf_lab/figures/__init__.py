@@ -5,6 +5,8 @@ object and an optional ``ax`` and returns the matplotlib ``Figure`` it drew on. 
 imports this package; results' ``plot()`` methods import it when called.
 """
 
+import io
+
 from matplotlib.figure import Figure
 
 
@@ -18,3 +20,13 @@ def new_axes(ax=None, figsize=(6.4, 4.8)):
         return ax.figure, ax
     fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.add_subplot()
+
+
+def figure_png(fig, dpi: int = 110) -> bytes:
+    """Render a matplotlib Figure to PNG bytes (Agg, no display needed)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()

@@ -57,6 +57,108 @@ def plot_workspace(workspace: Workspace, robot_radius_m: float = 0.03, ax=None):
     return fig
 
 
+COMPONENTS = ("potential", "attractive", "repulsive")
+
+
+def field_image(grid, component: str = "potential") -> tuple[np.ndarray, str]:
+    """The array to show for one ``component`` of a :class:`~pbpf_lab.field.FieldGrid`, capped
+    for display (``U`` is infinite inside the inflated obstacles), and its label."""
+    if component == "potential":
+        return grid.clipped(), "U (capped)"
+    if component == "attractive":
+        return grid.attractive, "U attractive"
+    if component == "repulsive":
+        return np.minimum(grid.repulsive, grid.attractive.max()), "U repulsive (capped)"
+    raise SettingsError(f"component must be one of {', '.join(COMPONENTS)}, got {component!r}")
+
+
+class FieldView:
+    """The field of eq. 4-5 and one path on an axes, redrawn in place.
+
+    The artists are made once; :meth:`show_field` and :meth:`show_path` change their data
+    (the image, the arrows' directions, the level lines, the path's vertices), so a slider
+    can drive the view: a frame costs about 30 ms, most of it matplotlib's draw.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    workspace : Workspace
+    goal_m : (float, float)
+    robot_radius_m : float
+        The inflation drawn (dashed) around each obstacle.
+    shape : (int, int)
+        The display grid ``(rows, columns)``.
+    arrows : int
+        About this many columns of force arrows (``F/|F|``, the direction a path steps in).
+    levels : int
+        Level lines of the shown component (0 for none): a trap is a bowl of its own in front
+        of a wall.
+    """
+
+    def __init__(self, ax, workspace: Workspace, goal_m, robot_radius_m: float = 0.03,
+                 shape: tuple[int, int] = (150, 200), arrows: int = 24, levels: int = 16):
+        self.ax, self.workspace, self.goal_m = ax, workspace, tuple(goal_m)
+        self.robot_radius_m, self.shape, self.levels = robot_radius_m, shape, levels
+        w, h = workspace.width_m, workspace.height_m
+        self.image = ax.imshow(np.zeros(shape), extent=(0, w, h, 0), origin="upper",
+                               cmap="viridis", interpolation="nearest")
+        self._step = max(1, shape[1] // max(1, arrows))
+        x = (np.arange(shape[1]) + 0.5) * (w / shape[1])
+        y = (np.arange(shape[0]) + 0.5) * (h / shape[0])
+        zeros = np.zeros((len(y[::self._step]), len(x[::self._step])))
+        self._arrows = ax.quiver(x[::self._step], y[::self._step], zeros, zeros, color="white",
+                                 alpha=0.7, angles="xy", scale_units="xy",
+                                 scale=1 / (0.6 * self._step * w / shape[1]), width=0.002)
+        self._contours = None
+        plot_workspace(workspace, robot_radius_m, ax=ax)
+        ax.plot(*self.goal_m, marker="*", color="gold", ms=14, mec="k", zorder=5)
+        (self.path_line,) = ax.plot([], [], color=PATH, lw=1.6, zorder=4)
+        (self._start,) = ax.plot([], [], "o", color="tab:green", ms=8, mec="k", zorder=5)
+        (self._via,) = ax.plot([], [], "D", color="tab:purple", ms=7, mec="k", zorder=5)
+        (self._virtual,) = ax.plot([], [], "x", color=TRAP, ms=8, mew=2, zorder=5)
+        self._trap = Circle((0, 0), 0.04, fill=False, ec=TRAP, lw=2, zorder=6, visible=False)
+        ax.add_patch(self._trap)
+        self._trap_label = ax.annotate("", (0, 0), xytext=(8, -12), textcoords="offset points",
+                                       color=TRAP, fontweight="bold", zorder=6)
+
+    def show_field(self, grid, component: str = "potential") -> str:
+        """Show one component of ``grid`` (a :class:`~pbpf_lab.field.FieldGrid` on
+        :attr:`shape`) and its force directions; returns the component's label."""
+        img, label = field_image(grid, component)
+        if img.shape != tuple(self.shape):
+            raise SettingsError(f"grid is {img.shape}, the view was made for {self.shape}")
+        self.image.set_data(img)
+        self.image.set_clim(float(img.min()), float(img.max()))
+        if self._contours is not None:
+            self._contours.remove()
+            self._contours = None
+        if self.levels and img.max() > img.min():
+            self._contours = self.ax.contour(grid.x_m, grid.y_m, img, levels=self.levels,
+                                             colors="white", linewidths=0.4, alpha=0.6)
+        q = grid.force[::self._step, ::self._step]
+        n = np.hypot(q[..., 0], q[..., 1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self._arrows.set_UVC(q[..., 0] / n, q[..., 1] / n)
+        return label
+
+    def show_path(self, path) -> None:
+        """Show a rollout (:class:`~pbpf_lab.rollout.PathResult`, or None for none): its
+        vertices, via-points and virtual obstacles, and where it failed, circled."""
+        empty = np.zeros((2, 0))
+        p = path.path_m.T if path is not None else empty
+        self.path_line.set_data(*p)
+        self._start.set_data(*(p[:, :1] if p.size else empty))
+        self._via.set_data(*(path.via_points_m.T if path is not None else empty))
+        self._virtual.set_data(*(path.virtual_obstacles_m.T if path is not None else empty))
+        failed = path is not None and not path.reached
+        self._trap.set_visible(failed)
+        self._trap_label.set_visible(failed)
+        if failed:
+            self._trap.center = tuple(path.path_m[-1])
+            self._trap_label.xy = tuple(path.path_m[-1])
+            self._trap_label.set_text(path.outcome.value.replace("_", " "))
+
+
 def plot_field(workspace: Workspace, goal_m, params: FieldParams = FieldParams(),
                robot_radius_m: float = 0.03, ax=None, component: str = "potential",
                shape: tuple[int, int] = (150, 200), arrows: int = 24, colorbar: bool = True):
@@ -65,35 +167,14 @@ def plot_field(workspace: Workspace, goal_m, params: FieldParams = FieldParams()
     ``component`` is ``"potential"``, ``"attractive"`` or ``"repulsive"``. The potential is
     capped for display (:meth:`pbpf_lab.field.FieldGrid.clipped`): it is infinite inside the
     inflated obstacles. Arrows show the direction a path would step in, on a coarse grid of
-    about ``arrows`` columns.
+    about ``arrows`` columns. For a view that redraws in place, see :class:`FieldView`.
     """
     fig, ax = _axes(ax)
-    g = field_grid(workspace, goal_m, params, robot_radius_m, shape)
-    if component == "potential":
-        img, label = g.clipped(), "U (capped)"
-    elif component == "attractive":
-        img, label = g.attractive, "U attractive"
-    elif component == "repulsive":
-        img, label = np.minimum(g.repulsive, g.attractive.max()), "U repulsive (capped)"
-    else:
-        raise SettingsError("component must be 'potential', 'attractive' or 'repulsive', "
-                            f"got {component!r}")
-    im = ax.imshow(img, extent=(0, workspace.width_m, workspace.height_m, 0), origin="upper",
-                   cmap="viridis", interpolation="nearest")
+    view = FieldView(ax, workspace, goal_m, robot_radius_m, shape, arrows)
+    label = view.show_field(field_grid(workspace, goal_m, params, robot_radius_m, shape),
+                            component)
     if colorbar:
-        fig.colorbar(im, ax=ax, label=label, shrink=0.8)
-    # Level lines make the basins visible: a trap is a bowl of its own in front of a wall.
-    ax.contour(g.x_m, g.y_m, img, levels=16, colors="white", linewidths=0.4, alpha=0.6)
-    step = max(1, g.x_m.size // max(1, arrows))
-    q = g.force[::step, ::step]
-    n = np.hypot(q[..., 0], q[..., 1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u, v = q[..., 0] / n, q[..., 1] / n
-    ax.quiver(g.x_m[::step], g.y_m[::step], u, v, color="white", alpha=0.7, angles="xy",
-              scale_units="xy", scale=1 / (0.6 * step * workspace.width_m / g.x_m.size),
-              width=0.002)
-    plot_workspace(workspace, robot_radius_m, ax=ax)
-    ax.plot(*goal_m, marker="*", color="gold", ms=14, mec="k", zorder=5)
+        fig.colorbar(view.image, ax=ax, label=label, shrink=0.8)
     ax.set_title(f"field: ka={params.ka:.3g}, kr={params.kr:.3g}, rho0={params.rho0_m:.3g} m")
     return fig
 
