@@ -1,0 +1,18 @@
+"""Interactive widgets of the walk-through (ipywidgets): a face over the core.
+
+- :class:`FieldExplorer`: sliders over the potential field's gains (eq. 4-5) and the path
+  they give, with a via-point to drag and the escape by virtual obstacles to switch on: the
+  trap of the method, live.
+- :class:`EvolutionPlayer`: the PBGA's generations of a recorded plan played back (eq. 6,
+  11): the population, its best path and the fitness, generation by generation.
+
+Each widget draws on a matplotlib Agg figure whose artists are updated in place and shows
+it as a PNG (an ``ipywidgets.Image``), so it works in JupyterLab, on Binder and under nbval
+without a matplotlib widget backend. Everything a widget shows is also an attribute (the
+current path, grid, generation), so it can be driven and checked from code.
+"""
+
+from .evolution import EvolutionPlayer
+from .field import FieldExplorer
+
+__all__ = ["EvolutionPlayer", "FieldExplorer"]

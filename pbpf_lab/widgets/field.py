@@ -1,0 +1,171 @@
+"""The potential field under sliders (paper eq. 4-5) and the path it gives: the trap, live.
+
+Each change of a slider samples ``U`` and ``F`` on the display grid
+(:func:`pbpf_lab.field.field_grid`), rolls the path out with the new gains
+(:func:`pbpf_lab.rollout.rollout`) and redraws the view in place
+(:class:`pbpf_lab.figures.planning.FieldView`): about 30-40 ms a frame. The dashed line is the
+shortest collision-free path for the same robot (:mod:`pbpf_lab.optimal`), computed once.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..field import FieldParams, field_grid
+from ..figures.planning import COMPONENTS, FieldView, frame_workspace, plot_optimal
+from ..optimal import optimal_path
+from ..pbpf import PBPFSettings
+from ..rollout import PathResult, RolloutSettings, rollout
+from ..workspace import Workspace, check_mission
+from ._base import FigureWidget
+
+#: Virtual obstacles allowed when "escape" is ticked (as the ``rho+escape`` variant of Table 2).
+ESCAPE_VIRTUAL = 30
+
+
+class FieldExplorer(FigureWidget):
+    """Sliders over ``ka``, ``kr`` and ``rho0``, a via-point and the escape option, and the
+    field and path they give.
+
+    Parameters
+    ----------
+    workspace : Workspace
+        Obstacles and bounds, metres.
+    start_m, goal_m : (float, float)
+        The mission (checked as the planner checks it).
+    params : FieldParams
+        The gains the sliders start at.
+    settings : RolloutSettings
+        Step, robot radius, budget, trap detection. "Escape" raises ``max_virtual`` to
+        :data:`ESCAPE_VIRTUAL`.
+    via_point_m : (float, float), optional
+        Where the via-point starts (it is off until ticked). Default: the middle of the
+        straight line from start to goal.
+    shape : (int, int)
+        Display grid of the field ``(rows, columns)``.
+
+    Attributes
+    ----------
+    widget : ipywidgets.VBox
+        What a notebook displays (the explorer displays itself as this).
+    ka, kr, rho0, via, via_x, via_y, escape, component : ipywidgets
+        The controls; setting their ``value`` from code redraws, as a drag does.
+    path : PathResult
+        The path the current settings give.
+    grid : FieldGrid
+        The field shown.
+    optimal : OptimalPath
+    seconds : float
+        Time of the last redraw.
+
+    Examples
+    --------
+    >>> x = FieldExplorer.for_map("map0")
+    >>> x.path.outcome.value                   # the paper's field runs into the U
+    'stuck'
+    >>> x.via_x.value, x.via_y.value = 0.98, 0.37
+    >>> x.via.value = True                     # a via-point steers around it
+    >>> x.path.outcome.value
+    'reached'
+    """
+
+    def __init__(self, workspace: Workspace, start_m, goal_m,
+                 params: FieldParams = FieldParams(ka=1.0, kr=1e-5, rho0_m=0.2),
+                 settings: RolloutSettings = RolloutSettings(), *, via_point_m=None,
+                 shape: tuple[int, int] = (150, 200)):
+        import ipywidgets as w
+
+        self.workspace, self.settings = workspace, settings
+        self.start_m, self.goal_m = check_mission(workspace, start_m, goal_m,
+                                                  settings.robot_radius_m)
+        self.optimal = optimal_path(workspace, self.start_m, self.goal_m,
+                                    settings.robot_radius_m)
+        ranges = PBPFSettings()  # the sliders span what the GA searches
+        log = dict(base=10, continuous_update=True, readout_format=".2e",
+                   style={"description_width": "3.5em"}, layout=w.Layout(width="24em"))
+        self.ka = w.FloatLogSlider(value=params.ka, min=np.log10(ranges.ka_range[0]),
+                                   max=np.log10(ranges.ka_range[1]), step=0.05,
+                                   description="ka", **log)
+        self.kr = w.FloatLogSlider(value=params.kr, min=np.log10(ranges.kr_range[0]),
+                                   max=np.log10(ranges.kr_range[1]), step=0.05,
+                                   description="kr", **log)
+        lin = dict(style={"description_width": "3.5em"}, layout=w.Layout(width="24em"))
+        self.rho0 = w.FloatSlider(value=params.rho0_m, min=ranges.rho0_range_m[0],
+                                  max=ranges.rho0_range_m[1], step=0.005, readout_format=".3f",
+                                  description="ρ0 (m)", **lin)
+        vx, vy = (np.add(self.start_m, self.goal_m) / 2 if via_point_m is None
+                  else np.asarray(via_point_m, dtype=float))
+        self.via = w.Checkbox(value=False, description="via-point", indent=False)
+        self.via_x = w.FloatSlider(value=float(vx), min=0.0, max=workspace.width_m, step=0.005,
+                                   readout_format=".3f", description="via x", **lin)
+        self.via_y = w.FloatSlider(value=float(vy), min=0.0, max=workspace.height_m,
+                                   step=0.005, readout_format=".3f", description="via y", **lin)
+        self.escape = w.Checkbox(value=False, indent=False,
+                                 description="escape traps with virtual obstacles")
+        self.component = w.ToggleButtons(options=list(COMPONENTS), value="potential")
+
+        self.figure = self._new_figure((6.4, 4.8))
+        ax = self.figure.add_subplot()
+        self.figure.subplots_adjust(left=0.1, right=0.98, bottom=0.1, top=0.93)
+        self.view = FieldView(ax, workspace, self.goal_m, settings.robot_radius_m, shape,
+                              levels=12)
+        plot_optimal(self.optimal, ax=ax)
+        frame_workspace(ax, workspace)
+
+        controls = w.VBox([self.ka, self.kr, self.rho0, w.HBox([self.via, self.escape]),
+                           self.via_x, self.via_y, self.component])
+        self.widget = w.VBox([w.HBox([self.png, controls]), self.status])
+        for c in (self.ka, self.kr, self.rho0, self.via, self.via_x, self.via_y, self.escape,
+                  self.component):
+            c.observe(self.update, names="value")
+        self.update()
+
+    @classmethod
+    def for_map(cls, name: str, **kwargs) -> "FieldExplorer":
+        """An explorer on one of the bundled maps with its Table 2 mission."""
+        from ..maps import paper_map
+        m = paper_map(name)
+        return cls(m.workspace(), m.start_m, m.goal_m, **kwargs)
+
+    @property
+    def params(self) -> FieldParams:
+        """The gains the sliders show."""
+        return FieldParams(ka=self.ka.value, kr=self.kr.value, rho0_m=self.rho0.value)
+
+    @property
+    def via_points_m(self) -> np.ndarray:
+        """The via-point, shape (1, 2), when ticked; else shape (0, 2)."""
+        if not self.via.value:
+            return np.zeros((0, 2))
+        return np.array([[self.via_x.value, self.via_y.value]])
+
+    def rollout_settings(self) -> RolloutSettings:
+        """The rollout's settings with the escape option applied."""
+        if self.escape.value:
+            return replace(self.settings, max_virtual=max(self.settings.max_virtual,
+                                                          ESCAPE_VIRTUAL))
+        return self.settings
+
+    def update(self, change=None) -> None:
+        """Recompute the field and the path for the current controls and redraw."""
+        t0 = time.perf_counter()
+        p = self.params
+        self.grid = field_grid(self.workspace, self.goal_m, p, self.settings.robot_radius_m,
+                               self.view.shape)
+        label = self.view.show_field(self.grid, self.component.value)
+        self.path: PathResult = rollout(self.workspace, self.start_m, self.goal_m, p,
+                                        self.rollout_settings(),
+                                        via_points_m=self.via_points_m)
+        self.view.show_path(self.path)
+        self.view.ax.set_title(f"{label}: kr/ka = {p.kr / p.ka:.2e}, rho0 = {p.rho0_m:.3f} m",
+                               fontsize=10)
+        self._show()
+        self.seconds = time.perf_counter() - t0
+        headline = f"{self.path.outcome.value}: {self.path.length_m:.3f} m"
+        if self.path.reached and self.optimal.reached:
+            headline += f", {self.path.length_m / self.optimal.length_m:.3f} x the optimum"
+        self._say(self.path.reached, headline,
+                  f"{self.path.reason} (redrawn in {1e3 * self.seconds:.0f} ms)")

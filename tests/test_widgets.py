@@ -1,0 +1,104 @@
+"""The walk-through's widgets, driven from code as a student's drags would drive them."""
+
+import numpy as np
+import pytest
+
+from pbpf_lab.errors import InputError, MissionError
+from pbpf_lab.field import FieldParams, field_grid
+from pbpf_lab.maps import paper_map
+from pbpf_lab.pbga import PBGASettings
+from pbpf_lab.pbpf import PBPFSettings, plan
+from pbpf_lab.rollout import Outcome, RolloutSettings, rollout
+from pbpf_lab.widgets import EvolutionPlayer, FieldExplorer
+
+M0 = paper_map("map0")
+
+
+def png_of(widget) -> bytes:
+    data = bytes(widget.png.value)
+    assert data.startswith(b"\x89PNG\r\n\x1a\n")
+    return data
+
+
+def test_sliders_drive_the_rollout_and_the_picture():
+    x = FieldExplorer.for_map("map0")
+    before = png_of(x)
+    x.kr.value = 3e-4
+    x.rho0.value = 0.1
+    p = FieldParams(ka=x.ka.value, kr=x.kr.value, rho0_m=x.rho0.value)
+    assert x.params == p
+    expected = rollout(M0.workspace(), M0.start_m, M0.goal_m, p)
+    np.testing.assert_array_equal(x.path.path_m, expected.path_m)
+    np.testing.assert_array_equal(x.view.path_line.get_xydata(), expected.path_m)
+    grid = field_grid(M0.workspace(), M0.goal_m, p)
+    np.testing.assert_array_equal(x.view.image.get_array(), grid.clipped())
+    assert png_of(x) != before
+    assert f"{expected.length_m:.3f} m" in x.status.value
+
+
+def test_the_trap_is_shown_and_a_via_point_gets_out():
+    x = FieldExplorer.for_map("map0")
+    assert x.path.outcome is Outcome.STUCK          # the U of map0 catches the paper's field
+    assert x.view._trap.get_visible() and "stuck" in x.status.value
+    assert np.allclose(x.view._trap.center, x.path.path_m[-1])
+    x.via_x.value, x.via_y.value = 0.98, 0.37
+    x.via.value = True
+    assert x.path.reached and not x.view._trap.get_visible()
+    np.testing.assert_array_equal(x.via_points_m, [[0.98, 0.37]])
+    assert x.path.length_m >= x.optimal.length_m   # never shorter than the optimum
+    assert "x the optimum" in x.status.value
+
+
+def test_escape_and_components():
+    x = FieldExplorer.for_map("map5", settings=RolloutSettings(max_steps=3000))
+    x.escape.value = True
+    assert x.rollout_settings().max_virtual == 30
+    assert x.path.n_steps <= 3000 and len(x.path.virtual_obstacles_m) > 0
+    x.component.value = "repulsive"
+    g = x.grid
+    np.testing.assert_array_equal(x.view.image.get_array(),
+                                  np.minimum(g.repulsive, g.attractive.max()))
+    x.component.value = "attractive"
+    np.testing.assert_array_equal(x.view.image.get_array(), g.attractive)
+
+
+def test_a_start_inside_an_obstacle_is_refused():
+    x, y, r = M0.workspace().obstacles_m[0]
+    with pytest.raises(MissionError):
+        FieldExplorer(M0.workspace(), (x, y), M0.goal_m)
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    m = paper_map("map3")
+    small = PBPFSettings(ga=PBGASettings(population=8, generations=5))
+    return plan(m.workspace(), m.start_m, m.goal_m, small, rng=2)
+
+
+def test_player_shows_each_generation(recorded):
+    e = EvolutionPlayer(recorded)
+    assert e.generation.max == e.play.max == len(recorded.history) - 1
+    for k in (e.generation.max, 1, 0):
+        e.play.value = k                      # the Play button moves the slider
+        g = recorded.history[k]
+        assert e.generation.value == k and e.shown is g
+        np.testing.assert_array_equal(e.path_line.get_xydata(), g.detail.path_m)
+        names = list(recorded.genes)
+        ratio = g.genes[:, names.index("kr")] / g.genes[:, names.index("ka")]
+        np.testing.assert_allclose(e._pop.get_offsets()[:, 0], ratio)
+        assert e._cursor.get_xdata()[0] == g.index
+        assert f"generation {g.index}" in e.status.value
+    png_of(e)
+
+
+def test_player_needs_a_recorded_plan():
+    m = paper_map("map3")
+    p = plan(m.workspace(), m.start_m, m.goal_m,
+             PBPFSettings(ga=PBGASettings(population=4, generations=1)), rng=0, record=False)
+    with pytest.raises(InputError, match="record=True"):
+        EvolutionPlayer(p)
+
+
+def test_widgets_display_as_their_layout():
+    bundle = FieldExplorer.for_map("map2")._repr_mimebundle_()
+    assert "application/vnd.jupyter.widget-view+json" in bundle
