@@ -63,13 +63,19 @@ def test_field_components_and_experiment_figure():
         assert lines_with(ax, r.path_m)
 
 
-def test_the_core_modules_never_import_matplotlib():
+def test_the_core_modules_never_import_a_face():
+    # Every top-level module but the report (a face) is core: it must import, and run
+    # headless, without matplotlib or ipywidgets.
     import subprocess
     import sys
-    code = ("import sys, pbpf_lab.field, pbpf_lab.rollout, pbpf_lab.pbga, pbpf_lab.pbpf, "
-            "pbpf_lab.optimal, pbpf_lab.experiment, pbpf_lab.table2, pbpf_lab.cli.plan, "
-            "pbpf_lab.cli.reproduce; print('matplotlib' in sys.modules)")
+    from pathlib import Path
+    import pbpf_lab
+    core = sorted(f"pbpf_lab.{p.stem}" for p in Path(pbpf_lab.__file__).parent.glob("*.py")
+                  if p.stem not in ("report", "__main__"))
+    assert "pbpf_lab.detection" in core and "pbpf_lab.rollout" in core
+    code = (f"import sys, {', '.join(core)}, pbpf_lab.cli.plan, pbpf_lab.cli.reproduce; "
+            "print(sorted(m for m in ('matplotlib', 'ipywidgets') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "[]"

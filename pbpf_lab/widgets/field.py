@@ -105,7 +105,8 @@ class FieldExplorer(FigureWidget):
                                    step=0.005, readout_format=".3f", description="via y", **lin)
         self.escape = w.Checkbox(value=False, indent=False,
                                  description="escape traps with virtual obstacles")
-        self.component = w.ToggleButtons(options=list(COMPONENTS), value="potential")
+        self.component = w.ToggleButtons(options=list(COMPONENTS), value="potential",
+                                         style={"button_width": "6.5em"})
 
         self.figure = self._new_figure((6.4, 4.8))
         ax = self.figure.add_subplot()
