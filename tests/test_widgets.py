@@ -102,3 +102,70 @@ def test_player_needs_a_recorded_plan():
 def test_widgets_display_as_their_layout():
     bundle = FieldExplorer.for_map("map2")._repr_mimebundle_()
     assert "application/vnd.jupyter.widget-view+json" in bundle
+
+
+# --- the vision stage ---------------------------------------------------------------------
+
+def test_detection_explorer_at_the_defaults_sees_the_bundled_image():
+    from pbpf_lab.detection import detect
+    from pbpf_lab.widgets import DetectionExplorer
+    x = DetectionExplorer("map4")
+    alone = detect(paper_map("map4").image_path)       # the bundled PNG of the same render
+    np.testing.assert_allclose(x.detection.obstacles_px, alone.obstacles_px, atol=0.05)
+    assert (x.scored.missed, x.scored.false) == (0, 0)
+    np.testing.assert_array_equal(x._plane_im.get_array(), x.detection.plane)
+    assert len(x._patches) == 2 * 12                    # true (dashed) and found (solid)
+    assert "12 of 12 found" in x.status.value and "paper 2.27" in x.status.value
+
+
+def test_detection_explorer_threshold_reuses_the_filter_and_noise_redesigns_it():
+    from pbpf_lab.widgets import DetectionExplorer
+    x = DetectionExplorer("map1")
+    gmf, image, n = x.detection.gmf, x.image, x.detection.n_obstacles
+    x.threshold.value = 0.95
+    assert x.detection.gmf is gmf and x.image is image
+    assert x.detection.n_obstacles <= n and np.all(x.detection.peaks.values > 0.95)
+    x.threshold.value = 0.5
+    x.noise.value = 0.1
+    assert x.detection.gmf is not gmf and np.std(x.image - image) > 0.05
+    assert x.scored.missed == 0
+    x.bank.value = False
+    assert x.detector_settings().gmf.scales == (1.0,)
+
+
+def test_detection_explorer_loads_an_image_and_reports_a_bad_one(monkeypatch):
+    import datetime
+
+    import cv2
+    NOW = datetime.datetime.now(datetime.timezone.utc)
+
+    from pbpf_lab.errors import CameraError
+    from pbpf_lab.widgets import DetectionExplorer, detection as module
+    x = DetectionExplorer("map0")
+    png = cv2.imencode(".png", cv2.imread(str(paper_map("map2").image_path)))[1].tobytes()
+    x.upload.value = ({"name": "mine.png", "type": "image/png", "size": len(png),
+                       "content": memoryview(png), "last_modified": NOW},)
+    assert x.label == "mine.png" and x.truth_px is None and x.scored is None
+    assert x.detection.n_obstacles == 12 and "12 obstacle(s)" in x.status.value
+    x.upload.value = ({"name": "junk.png", "type": "image/png", "size": 12,
+                       "content": memoryview(b"not an image"), "last_modified": NOW},)
+    assert "could not use this image" in x.status.value and x.label == "mine.png"
+
+    def no_camera(device):
+        raise CameraError(f"no camera at {device!r}: OpenCV could not open it")
+    monkeypatch.setattr(module, "capture_frame", no_camera)
+    x.camera.click()
+    assert "no camera at 0" in x.status.value and x.label == "mine.png"
+    monkeypatch.setattr(module, "capture_frame", lambda device: x.image * 0.5 + 0.2)
+    x.camera.click()
+    assert x.label == "camera 0" and x.detection.n_obstacles == 12
+
+
+def test_averaging_the_template_over_rotations_is_what_makes_it_accurate():
+    from pbpf_lab.widgets import DetectionExplorer
+    x = DetectionExplorer("map3")
+    le18, dc18 = x.scored.le_px, x.detection.dc
+    x.rotations.value = 1                       # the marking, unaveraged, pulls every peak
+    assert x.template.angles_deg == (0.0,) and x.detection.template is x.template
+    assert x.scored.le_px > 3 * le18 and x.detection.dc < dc18
+    np.testing.assert_array_equal(x._tpl_im.get_array(), x.template.image)

@@ -1,5 +1,9 @@
 """Interactive widgets of the walk-through (ipywidgets): a face over the core.
 
+- :class:`DetectionExplorer`: a bundled map through a noisier, unevenly lit or blurred
+  camera (eq. 2), or an image loaded or grabbed from a camera; its GMF correlation plane
+  (eq. 7) with the threshold under a slider, the obstacles found, and LE, RE, DC (eq. 12-14)
+  beside the paper's.
 - :class:`FieldExplorer`: sliders over the potential field's gains (eq. 4-5) and the path
   they give, with a via-point to drag and the escape by virtual obstacles to switch on: the
   trap of the method, live.
@@ -12,7 +16,8 @@ without a matplotlib widget backend. Everything a widget shows is also an attrib
 current path, grid, generation), so it can be driven and checked from code.
 """
 
+from .detection import DetectionExplorer
 from .evolution import EvolutionPlayer
 from .field import FieldExplorer
 
-__all__ = ["EvolutionPlayer", "FieldExplorer"]
+__all__ = ["DetectionExplorer", "EvolutionPlayer", "FieldExplorer"]

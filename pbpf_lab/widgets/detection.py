@@ -1,0 +1,247 @@
+"""The vision stage under sliders: scene, template, GMF correlation plane, peaks (paper eq. 2-3,
+7-14).
+
+The template is the bundled obstacle averaged over 1 to 18 rotations (eq. 3): with one angle
+its off-centre marking pulls every peak toward where the marking sat (LE about 0.3-0.5 px on
+the maps, DC 0.82-0.87); averaged over 18 the marking becomes a ring (LE 0.06-0.08 px, DC
+0.91). The scene is a bundled map re-rendered by the synthetic camera of eq. (2) with the noise,
+light gradient and blur the sliders set (at their defaults it is the bundled image), or an
+image the student loads or grabs from a camera. A change of the scene redesigns the filter
+for its floor (about 40 ms); a change of the threshold only re-reads the plane's peaks (a
+cached filter: a few ms). Detected circles are solid, true ones dashed; the line under the
+picture gives LE, RE and DC beside the paper's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from matplotlib.patches import Circle
+
+from ..detection import DetectionSettings, detect
+from ..errors import PbpfLabError
+from ..figures.vision import FOUND_STYLE, TRUE_STYLE
+from ..maps import BUNDLED_SEEDS, MAP_NAMES, paper_detection_metrics, paper_map
+from ..metrics import score
+from ..scene import SceneSettings, capture_frame, load_image
+from ..template import Template, make_template
+
+#: Rotation counts offered: the template averaged over k angles 360/k apart (18: the paper's).
+ROTATION_COUNTS = (1, 2, 3, 6, 9, 18)
+from ._base import FigureWidget
+
+
+class DetectionExplorer(FigureWidget):
+    """A scene, its correlation plane and the obstacles found, under sliders.
+
+    Parameters
+    ----------
+    map_name : str
+        The bundled map shown first.
+    settings : DetectionSettings
+        The detector; the threshold and the filter bank are also sliders.
+
+    Attributes
+    ----------
+    widget : ipywidgets.VBox
+        What a notebook displays (the explorer displays itself as this).
+    map_name, noise, gradient, blur, rotations, threshold, bank : ipywidgets
+        The controls; setting a ``value`` from code redraws, as a drag does.
+    upload : ipywidgets.FileUpload
+        Load an image file instead of a map (no truth then: no LE, RE).
+    camera : ipywidgets.Button
+        Grab one frame from camera 0 (a clear message if there is none).
+    detection : Detection
+        The current result; :attr:`truth_px` the true obstacles when known.
+
+    Examples
+    --------
+    >>> x = DetectionExplorer("map4")
+    >>> x.detection.n_obstacles, x.scored.missed, x.scored.false
+    (12, 0, 0)
+    >>> x.noise.value = 0.15                  # a much noisier camera
+    >>> x.scored.missed, bool(x.scored.le_px < 0.5)
+    (0, True)
+    """
+
+    def __init__(self, map_name: str = "map0", settings: DetectionSettings = DetectionSettings()):
+        import ipywidgets as w
+
+        self.settings = settings
+        self.paper = paper_detection_metrics()
+        cam = SceneSettings()
+        style = {"description_width": "7em"}
+        wide = w.Layout(width="26em")
+        self.map_name = w.Dropdown(options=list(MAP_NAMES), value=map_name, description="map",
+                                   style=style)
+        self.noise = w.FloatSlider(value=cam.noise_sigma, min=0.0, max=0.15, step=0.005,
+                                   description="noise σ", readout_format=".3f", style=style,
+                                   layout=wide, continuous_update=False)
+        self.gradient = w.FloatSlider(value=cam.gradient, min=0.0, max=0.2, step=0.01,
+                                      description="light ±", style=style, layout=wide,
+                                      continuous_update=False)
+        self.blur = w.FloatSlider(value=cam.blur_sigma_px, min=0.0, max=1.5, step=0.05,
+                                  description="blur σ (px)", style=style, layout=wide,
+                                  continuous_update=False)
+        self.rotations = w.Dropdown(options=list(ROTATION_COUNTS), value=18, style=style,
+                                    description="rotations")
+        self._templates: dict[int, Template] = {}
+        self.threshold = w.FloatSlider(value=settings.threshold, min=0.2, max=0.95, step=0.01,
+                                       description="threshold", style=style, layout=wide)
+        self.bank = w.Checkbox(value=len(settings.gmf.scales) > 1, indent=False,
+                               description=f"bank of filters {settings.gmf.scales}")
+        self.upload = w.FileUpload(accept="image/*", multiple=False, description="load image")
+        self.camera = w.Button(description="grab from camera 0", icon="camera")
+
+        self.figure = self._new_figure((12.0, 4.3))
+        self.figure.subplots_adjust(left=0.04, right=0.97, bottom=0.1, top=0.92, wspace=0.18)
+        self._ax_tpl, self._ax_scene, self._ax_plane = self.figure.subplots(
+            1, 3, width_ratios=(0.45, 1, 1))
+        self._tpl_im = self._ax_tpl.imshow(np.zeros((2, 2)), cmap="gray", vmin=0, vmax=1)
+        self._ax_tpl.set_axis_off()
+        self._scene_im = self._ax_scene.imshow(np.zeros((2, 2)), cmap="gray", vmin=0, vmax=1)
+        self._plane_im = self._ax_plane.imshow(np.zeros((2, 2)), cmap="RdBu_r")
+        self.figure.colorbar(self._plane_im, ax=self._ax_plane, shrink=0.85,
+                             label="c (clean obstacle = 1)")
+        (self._peaks,) = self._ax_plane.plot([], [], "k+", ms=6)
+        self._patches: list = []
+        self._level = None
+        for ax in (self._ax_scene, self._ax_plane):
+            ax.set_xlabel("x (px)")
+            ax.set_ylabel("y (px)")
+
+        scene_box = w.VBox([self.map_name, self.noise, self.gradient, self.blur])
+        detector_box = w.VBox([self.rotations, self.threshold, self.bank,
+                               w.HBox([self.upload, self.camera])])
+        self.widget = w.VBox([w.HBox([scene_box, detector_box]), self.png, self.status])
+        for c in (self.map_name, self.noise, self.gradient, self.blur):
+            c.observe(self._new_scene, names="value")
+        self.bank.observe(self._redetect, names="value")
+        self.rotations.observe(self._redetect, names="value")
+        self.threshold.observe(self._new_threshold, names="value")
+        self.upload.observe(self._uploaded, names="value")
+        self.camera.on_click(self._grab)
+        self._new_scene()
+
+    # -- sources -----------------------------------------------------------------------------
+
+    def detector_settings(self) -> DetectionSettings:
+        """The detector's settings with the sliders applied."""
+        scales = self.settings.gmf.scales if self.bank.value else (1.0,)
+        return dataclasses.replace(self.settings, threshold=self.threshold.value,
+                                   gmf=dataclasses.replace(self.settings.gmf, scales=scales))
+
+    @property
+    def template(self) -> Template:
+        """The bundled obstacle averaged over :attr:`rotations` angles (made once per count)."""
+        k = self.rotations.value
+        if k not in self._templates:
+            from ..maps import data_path
+            self._templates[k] = make_template(data_path("template.png"),
+                                               angles_deg=tuple(np.arange(k) * 360.0 / k))
+        return self._templates[k]
+
+    def show_image(self, image, label: str, truth_px=None) -> None:
+        """Detect in any image (path, array or Scene) and show it; ``truth_px`` when known."""
+        self.image = load_image(image) if not hasattr(image, "image") else image.image
+        self.label, self.truth_px = label, truth_px
+        self._redetect()
+
+    def _redetect(self, change=None) -> None:
+        # A new template or bank: a new filter for the same image.
+        self.detection = detect(self.image, self.template, settings=self.detector_settings())
+        self._draw()
+
+    def _new_scene(self, change=None) -> None:
+        m = paper_map(self.map_name.value)
+        cam = dataclasses.replace(SceneSettings(), noise_sigma=self.noise.value,
+                                  gradient=self.gradient.value, blur_sigma_px=self.blur.value)
+        scene = m.render(rng=BUNDLED_SEEDS[m.name], settings=cam)
+        self.show_image(scene, f"{m.name} (synthetic camera)", m.truth_px)
+
+    def _new_threshold(self, change=None) -> None:
+        # The filter is the scene's: reuse it, only the peaks change.
+        self.detection = detect(self.image, gmf=self.detection.gmf,
+                                settings=self.detector_settings())
+        self._draw()
+
+    def _uploaded(self, change) -> None:
+        files = change["new"]
+        if not files:
+            return
+        import cv2
+        f = files[0]
+        try:
+            arr = cv2.imdecode(np.frombuffer(bytes(f["content"]), np.uint8), cv2.IMREAD_UNCHANGED)
+            if arr is None:
+                raise PbpfLabError(f"cannot decode {f['name']}: not an image")
+            if arr.ndim == 3:  # OpenCV decodes colour as BGR; as_gray takes RGB arrays
+                arr = arr[..., [2, 1, 0, 3][: arr.shape[2]]]
+            self.show_image(arr, f["name"])
+        except PbpfLabError as exc:
+            self._say(False, "could not use this image", str(exc))
+
+    def _grab(self, button=None) -> None:
+        try:
+            self.show_image(capture_frame(0), "camera 0")
+        except PbpfLabError as exc:
+            self._say(False, "no frame", str(exc))
+
+    # -- drawing -----------------------------------------------------------------------------
+
+    def _draw(self) -> None:
+        t0 = time.perf_counter()
+        d = self.detection
+        tpl = d.template
+        self._tpl_im.set_data(tpl.image)
+        self._tpl_im.set_clim(0, max(float(tpl.image.max()), 1e-9))
+        self._tpl_im.set_extent((-0.5, tpl.size_px - 0.5, tpl.size_px - 0.5, -0.5))
+        self._ax_tpl.set_title(f"template averaged over\n{len(tpl.angles_deg)} rotation(s)",
+                               fontsize=9)
+        self._scene_im.set_data(d.image)
+        h, w = d.image.shape
+        for p in self._patches:
+            p.remove()
+        self._patches = []
+        if self.truth_px is not None:
+            self._patches += [self._ax_scene.add_patch(Circle((x, y), r, **TRUE_STYLE))
+                              for x, y, r in self.truth_px]
+        self._patches += [self._ax_scene.add_patch(Circle((x, y), r, **FOUND_STYLE))
+                          for x, y, r in d.obstacles_px]
+        lim = max(float(np.abs(d.plane).max()), 1e-9)
+        self._plane_im.set_data(d.plane)
+        self._plane_im.set_clim(-lim, lim)
+        if self._level is not None:
+            self._level.remove()
+        self._level = self._ax_plane.contour(d.plane, levels=[self.threshold.value],
+                                             colors="k", linewidths=0.5)
+        self._peaks.set_data(*d.peaks.xy_px.T if len(d.peaks) else ([], []))
+        for im in (self._scene_im, self._plane_im):  # the images were made 2 x 2
+            im.set_extent((-0.5, w - 0.5, h - 0.5, -0.5))
+        self._ax_scene.set_title(f"{self.label}: {d.n_obstacles} found (solid)"
+                                 + (", true dashed" if self.truth_px is not None else ""),
+                                 fontsize=9)
+        self._ax_plane.set_title(f"correlation plane, threshold {self.threshold.value:.2f} "
+                                 "(black line)", fontsize=9)
+        self._show()
+        self.seconds = time.perf_counter() - t0
+        self._report()
+
+    def _report(self) -> None:
+        d, paper = self.detection, self.paper
+        timing = (f"detection {1e3 * d.seconds:.0f} ms, drawing {1e3 * self.seconds:.0f} ms")
+        if self.truth_px is None:
+            self.scored = None
+            dc = f", image DC {d.dc:.3f}" if np.isfinite(d.dc) else ""
+            self._say(d.n_obstacles > 0, f"{d.n_obstacles} obstacle(s){dc}", f"{d.reason}; "
+                      f"{timing}")
+            return
+        s = self.scored = score(d.obstacles_px, self.truth_px, d.plane)
+        ok = s.missed == 0 and s.false == 0
+        self._say(ok, f"{s.n_true - s.missed} of {s.n_true} found, {s.missed} missed, "
+                      f"{s.false} false",
+                  f"LE {s.le_px:.3f} px (paper {paper['LE_px_mean']:.2f}), RE {s.re_px:.3f} px "
+                  f"(paper {paper['RE_px_mean']:.2f}), image DC {d.dc:.3f} (paper "
+                  f"{paper['DC_mean']:.3f}); {timing}")
