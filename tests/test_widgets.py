@@ -169,3 +169,40 @@ def test_averaging_the_template_over_rotations_is_what_makes_it_accurate():
     assert x.template.angles_deg == (0.0,) and x.detection.template is x.template
     assert x.scored.le_px > 3 * le18 and x.detection.dc < dc18
     np.testing.assert_array_equal(x._tpl_im.get_array(), x.template.image)
+
+
+# --- the whole lab ------------------------------------------------------------------------
+
+def test_the_lab_plans_on_what_the_camera_found():
+    from pbpf_lab.widgets import LabApp
+    app = LabApp("map4", planner=PBPFSettings(ga=PBGASettings(population=6, generations=3)))
+    assert app.field is None                             # built when its tab opens
+    app.tabs.selected_index = 1
+    detected = app.detection.detection.workspace()
+    np.testing.assert_array_equal(app.field.workspace.obstacles_m, detected.obstacles_m)
+    assert app.field.start_m == paper_map("map4").start_m
+    first = app.field
+    app.tabs.selected_index = 0
+    app.detection.noise.value = 0.08                     # a new detection ...
+    app.tabs.selected_index = 1                          # ... makes a new field
+    assert app.field is not first
+    np.testing.assert_array_equal(app.field.workspace.obstacles_m,
+                                  app.detection.detection.workspace().obstacles_m)
+    p = app.run_planner()
+    assert p.reached and app.player.plan is p and app.seed == 1
+    assert app.player.generation.value == len(p.history) - 1
+    np.testing.assert_array_equal(p.workspace.obstacles_m, app.field.workspace.obstacles_m)
+
+
+def test_the_lab_says_why_a_mission_is_refused():
+    from pbpf_lab.widgets import LabApp
+    app = LabApp("map0")
+    app.tabs.selected_index = 1
+    x, y, _ = app.detection.detection.workspace().obstacles_m[0]
+    app.start.value = f"{x},{y}"                          # inside an obstacle
+    assert "valid mission" in app.message.value and app._field_box.children == ()
+    assert app.run_planner() is None and "cannot plan" in app.message.value
+    app.goal.value = "nowhere"
+    assert "goal" in app.message.value
+    app.detection.map_name.value = "map2"                # a map brings its mission back
+    assert app.message.value == "" and app.field.start_m == paper_map("map2").start_m

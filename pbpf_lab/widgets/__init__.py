@@ -10,14 +10,18 @@
 - :class:`EvolutionPlayer`: the PBGA's generations of a recorded plan played back (eq. 6,
   11): the population, its best path and the fitness, generation by generation.
 
+- :class:`LabApp`: the three as tabs in the order of the method, each working on what the
+  one before found (the field and the planner run on the *detected* obstacles).
+
 Each widget draws on a matplotlib Agg figure whose artists are updated in place and shows
 it as a PNG (an ``ipywidgets.Image``), so it works in JupyterLab, on Binder and under nbval
 without a matplotlib widget backend. Everything a widget shows is also an attribute (the
 current path, grid, generation), so it can be driven and checked from code.
 """
 
+from .app import LabApp
 from .detection import DetectionExplorer
 from .evolution import EvolutionPlayer
 from .field import FieldExplorer
 
-__all__ = ["DetectionExplorer", "EvolutionPlayer", "FieldExplorer"]
+__all__ = ["DetectionExplorer", "EvolutionPlayer", "FieldExplorer", "LabApp"]

@@ -1,0 +1,147 @@
+"""The whole method in one widget: image → obstacles → field → evolution (paper Fig. 2).
+
+Tabs in the order of the method. The first finds the obstacles (:class:`DetectionExplorer`);
+the others work on *what it found*, in metres, with a mission the student can change: the
+field under sliders (:class:`FieldExplorer`) and the PBPF planner, whose recorded generations
+play back (:class:`EvolutionPlayer`). A tab is rebuilt when it is opened after the detection
+changed, so a noisier camera or a loaded photo carries through to the path.
+"""
+
+from __future__ import annotations
+
+from ..errors import PbpfLabError
+from ..maps import paper_map
+from ..pbpf import PBPFSettings, plan
+from ..workspace import parse_point
+from .detection import DetectionExplorer
+from .evolution import EvolutionPlayer
+from .field import FieldExplorer
+
+TABS = ("1 · scene and obstacles", "2 · potential field", "3 · evolution")
+
+
+class LabApp:
+    """The walk-through's stages as tabs, each working on the one before.
+
+    Parameters
+    ----------
+    map_name : str
+        The bundled map to start from; its Table 2 mission is the default mission.
+    planner : PBPFSettings
+        The settings of the planner the third tab runs.
+    seed : int
+        The planner's seed (a new one per press of *plan*: seed, seed + 1, ...).
+
+    Attributes
+    ----------
+    widget : ipywidgets.VBox
+        The mission fields over the tabs (the app displays itself as this).
+    detection : DetectionExplorer
+    field : FieldExplorer or None
+        Made when its tab is first opened, remade when the detection or mission changed.
+    player : EvolutionPlayer or None
+        Made by :meth:`run_planner` (the *plan* button).
+    plan : Plan or None
+
+    Examples
+    --------
+    >>> app = LabApp("map4")
+    >>> app.tabs.selected_index = 1                    # open the field tab
+    >>> app.field.workspace.n_obstacles                # the detected obstacles
+    12
+    >>> app.run_planner().reached
+    True
+    """
+
+    def __init__(self, map_name: str = "map0", planner: PBPFSettings = PBPFSettings(),
+                 seed: int = 0):
+        import ipywidgets as w
+
+        self.planner, self.seed = planner, seed
+        self.detection = DetectionExplorer(map_name)
+        m = paper_map(map_name)
+        self.start = w.Text(value=f"{m.start_m[0]:.3f},{m.start_m[1]:.3f}",
+                            description="start (m)", continuous_update=False)
+        self.goal = w.Text(value=f"{m.goal_m[0]:.3f},{m.goal_m[1]:.3f}",
+                           description="goal (m)", continuous_update=False)
+        self.message = w.HTML()
+        self.field: FieldExplorer | None = None
+        self.player: EvolutionPlayer | None = None
+        self.plan = None
+        self._field_box, self._player_box = w.VBox(), w.VBox()
+        self.plan_button = w.Button(description="plan (PBPF)", icon="play",
+                                    button_style="primary")
+        self.plan_button.on_click(lambda _: self.run_planner())
+        self.tabs = w.Tab(children=[self.detection.widget, self._field_box,
+                                    w.VBox([self.plan_button, self._player_box])],
+                          titles=list(TABS))
+        self.widget = w.VBox([w.HBox([self.start, self.goal]), self.message, self.tabs])
+        self.tabs.observe(self._opened, names="selected_index")
+        for c in (self.start, self.goal):
+            c.observe(self._mission_changed, names="value")
+        # A new map brings its own mission.
+        self.detection.map_name.observe(self._new_map, names="value")
+        self._built_for = None
+
+    def mission(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The start and goal typed in the fields, metres."""
+        return parse_point(self.start.value, "start"), parse_point(self.goal.value, "goal")
+
+    def _say(self, text: str = "") -> None:
+        self.message.value = f"<b style='color:#d62728'>{text}</b>" if text else ""
+
+    def _new_map(self, change) -> None:
+        m = paper_map(change["new"])
+        self.start.value = f"{m.start_m[0]:.3f},{m.start_m[1]:.3f}"
+        self.goal.value = f"{m.goal_m[0]:.3f},{m.goal_m[1]:.3f}"
+
+    def _mission_changed(self, change=None) -> None:
+        self._built_for = None
+        if self.tabs.selected_index == 1:
+            self._build_field()
+
+    def _opened(self, change) -> None:
+        if change["new"] == 1:
+            self._build_field()
+
+    def _build_field(self) -> None:
+        key = (self.start.value, self.goal.value)
+        if self._built_for is not None and self._built_for[0] is self.detection.detection \
+                and self._built_for[1] == key:
+            return
+        try:
+            start, goal = self.mission()
+            self.field = FieldExplorer(self.detection.detection.workspace(), start, goal,
+                                       settings=self.planner.rollout)
+        except PbpfLabError as exc:
+            self._say(f"the field needs a valid mission: {exc}")
+            self._field_box.children = []
+            return
+        self._say()
+        self._built_for = (self.detection.detection, key)
+        self._field_box.children = [self.field.widget]
+
+    def run_planner(self):
+        """Plan on the detected obstacles with the typed mission; show its evolution.
+
+        Returns the :class:`~pbpf_lab.pbpf.Plan`, or None when the mission is refused (the
+        reason is shown above the tabs)."""
+        try:
+            start, goal = self.mission()
+            self.plan_button.disabled = True
+            self.plan = plan(self.detection.detection.workspace(), start, goal, self.planner,
+                             rng=self.seed, record=True)
+        except PbpfLabError as exc:
+            self._say(f"cannot plan: {exc}")
+            return None
+        finally:
+            self.plan_button.disabled = False
+        self._say()
+        self.seed += 1
+        self.player = EvolutionPlayer(self.plan)
+        self.player.generation.value = self.player.generation.max
+        self._player_box.children = [self.player.widget]
+        return self.plan
+
+    def _repr_mimebundle_(self, **kwargs):
+        return self.widget._repr_mimebundle_(**kwargs)
