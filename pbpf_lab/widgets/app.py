@@ -17,7 +17,7 @@ from .detection import DetectionExplorer
 from .evolution import EvolutionPlayer
 from .field import FieldExplorer
 
-TABS = ("1 · scene and obstacles", "2 · potential field", "3 · evolution")
+TABS = ("1 · obstacles", "2 · field", "3 · evolution")
 
 
 class LabApp:

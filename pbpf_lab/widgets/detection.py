@@ -93,7 +93,8 @@ class DetectionExplorer(FigureWidget):
         self.bank = w.Checkbox(value=len(settings.gmf.scales) > 1, indent=False,
                                description=f"bank of filters {settings.gmf.scales}")
         self.upload = w.FileUpload(accept="image/*", multiple=False, description="load image")
-        self.camera = w.Button(description="grab from camera 0", icon="camera")
+        self.camera = w.Button(description="camera 0", icon="camera",
+                               tooltip="grab one frame from camera 0")
 
         self.figure = self._new_figure((12.0, 4.3))
         self.figure.subplots_adjust(left=0.04, right=0.97, bottom=0.1, top=0.92, wspace=0.18)
