@@ -47,3 +47,7 @@ class CameraError(PbpfLabError, OSError):
 
 class OutputExistsError(PbpfLabError, FileExistsError):
     """An output folder exists and overwriting it was not asked for."""
+
+
+class ServerError(PbpfLabError, OSError):
+    """The 3D viewer's live server could not start, or stopped answering."""
