@@ -1,4 +1,20 @@
 """The potential field in 3D with meshcat: a face over the core (paper eq. 4-5, §3.3).
 
+- :class:`PotentialViewer`: the capped potential ``U`` of a plan's field as a coloured
+  surface, the obstacles as cylinders (their inflated radius faint), start, goal and
+  via-points, the planned and the optimal paths draped on the surface, and the robot's
+  trajectory animated. ``static_html()`` (and a notebook's display) is a standalone page that
+  needs no server; ``serve()`` starts a live meshcat server on 127.0.0.1.
+- :mod:`~pbpf_lab.viewer.geometry`: the numbers (vertices, faces, colours, heights,
+  keyframe transforms) as plain numpy, and :class:`ViewerSettings`.
+
+The frame: scene ``(X, Y, Z) = (x, -y, height)`` from the image's ``(x, y)``, right-handed,
+z up, so the scene seen from above is the camera's image (:mod:`pbpf_lab.viewer.geometry`).
+
 The core never imports this package (nor meshcat); neither do the 2D widgets.
 """
+
+from .geometry import SceneData, SurfaceMesh, ViewerSettings, build_scene
+from .viewer import PotentialViewer
+
+__all__ = ["PotentialViewer", "SceneData", "SurfaceMesh", "ViewerSettings", "build_scene"]
