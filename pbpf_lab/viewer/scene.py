@@ -34,7 +34,7 @@ TRAP_COLOR = 0xD62728
 OBSTACLE_COLOR = 0x3B3B3B
 #: Where the camera starts, scene metres from the workspace's centre: south of it (image
 #: bottom) and above, so the first view is the image tilted away, the bowl's depth visible.
-CAMERA_POSITION = (0.0, -1.5, 1.3)
+CAMERA_POSITION = (0.0, -1.0, 0.9)
 
 
 def _upright(height: float, z0: float = 0.0, xy=(0.0, 0.0)) -> np.ndarray:
