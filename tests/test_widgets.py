@@ -192,6 +192,22 @@ def test_the_lab_plans_on_what_the_camera_found():
     assert p.reached and app.player.plan is p and app.seed == 1
     assert app.player.generation.value == len(p.history) - 1
     np.testing.assert_array_equal(p.workspace.obstacles_m, app.field.workspace.obstacles_m)
+    # The fourth tab: the plan in 3D, a robot executing its commands with wheel noise.
+    assert app.viewer3d.plan is p and app.trajectory is not None
+    np.testing.assert_allclose(app.trajectory.path_m[-1], p.path_m[-1])
+    assert 0 < app.trajectory.final_error_m < 0.2                 # noisy, open-loop: drifts
+    frame, note = app._view3d_box.children
+    assert "srcdoc" in frame.value and "mm from the goal" in note.value
+
+
+def test_importing_the_widgets_leaves_meshcat_for_the_3d_tab():
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", "import sys, pbpf_lab.widgets; "
+                          "print('meshcat' in sys.modules)"], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
 
 
 def test_the_lab_says_why_a_mission_is_refused():

@@ -11,7 +11,8 @@
   11): the population, its best path and the fitness, generation by generation.
 
 - :class:`LabApp`: the three as tabs in the order of the method, each working on what the
-  one before found (the field and the planner run on the *detected* obstacles).
+  one before found (the field and the planner run on the *detected* obstacles), and the
+  best plan in 3D with the robot executing it (:mod:`pbpf_lab.viewer`).
 
 Each widget draws on a matplotlib Agg figure whose artists are updated in place and shows
 it as a PNG (an ``ipywidgets.Image``), so it works in JupyterLab, on Binder and under nbval

@@ -1,9 +1,11 @@
-"""The whole method in one widget: image → obstacles → field → evolution (paper Fig. 2).
+"""The whole method in one widget: image → obstacles → field → evolution → robot (paper Fig. 2).
 
 Tabs in the order of the method. The first finds the obstacles (:class:`DetectionExplorer`);
 the others work on *what it found*, in metres, with a mission the student can change: the
-field under sliders (:class:`FieldExplorer`) and the PBPF planner, whose recorded generations
-play back (:class:`EvolutionPlayer`). A tab is rebuilt when it is opened after the detection
+field under sliders (:class:`FieldExplorer`), the PBPF planner, whose recorded generations
+play back (:class:`EvolutionPlayer`), and the best plan in 3D with a robot executing its
+commands with 2 % wheel noise (:class:`pbpf_lab.viewer.PotentialViewer`, a static scene: no
+server). A tab is rebuilt when it is opened after the detection
 changed, so a noisier camera or a loaded photo carries through to the path.
 """
 
@@ -17,7 +19,10 @@ from .detection import DetectionExplorer
 from .evolution import EvolutionPlayer
 from .field import FieldExplorer
 
-TABS = ("1 · obstacles", "2 · field", "3 · evolution")
+TABS = ("1 · obstacles", "2 · field", "3 · evolution", "4 · robot in 3D")
+
+#: Wheel-speed error of the robot that executes the plan in the 3D tab (as in the demo).
+WHEEL_NOISE = 0.02
 
 
 class LabApp:
@@ -42,6 +47,10 @@ class LabApp:
     player : EvolutionPlayer or None
         Made by :meth:`run_planner` (the *plan* button).
     plan : Plan or None
+    trajectory : Trajectory or None
+        The simulated robot executing the plan's commands (when the plan reached the goal).
+    viewer3d : PotentialViewer or None
+        The plan in 3D, shown in the fourth tab.
 
     Examples
     --------
@@ -67,13 +76,14 @@ class LabApp:
         self.message = w.HTML()
         self.field: FieldExplorer | None = None
         self.player: EvolutionPlayer | None = None
-        self.plan = None
-        self._field_box, self._player_box = w.VBox(), w.VBox()
+        self.plan = self.trajectory = self.viewer3d = None
+        self._field_box, self._player_box, self._view3d_box = w.VBox(), w.VBox(), w.VBox()
         self.plan_button = w.Button(description="plan (PBPF)", icon="play",
                                     button_style="primary")
         self.plan_button.on_click(lambda _: self.run_planner())
         self.tabs = w.Tab(children=[self.detection.widget, self._field_box,
-                                    w.VBox([self.plan_button, self._player_box])],
+                                    w.VBox([self.plan_button, self._player_box]),
+                                    self._view3d_box],
                           titles=list(TABS))
         self.widget = w.VBox([w.HBox([self.start, self.goal]), self.message, self.tabs])
         self.tabs.observe(self._opened, names="selected_index")
@@ -137,11 +147,29 @@ class LabApp:
         finally:
             self.plan_button.disabled = False
         self._say()
-        self.seed += 1
+        used, self.seed = self.seed, self.seed + 1
         self.player = EvolutionPlayer(self.plan)
         self.player.generation.value = self.player.generation.max
         self._player_box.children = [self.player.widget]
+        self._show_3d(used)
         return self.plan
+
+    def _show_3d(self, seed: int) -> None:
+        import ipywidgets as w
+
+        from ..tracking import RobotSettings, path_to_commands, simulate
+        from ..viewer import PotentialViewer  # meshcat: imported when first needed
+        self.trajectory = None
+        if self.plan.reached:
+            self.trajectory = simulate(path_to_commands(self.plan.path_m),
+                                       RobotSettings(wheel_noise=WHEEL_NOISE), rng=seed)
+        self.viewer3d = PotentialViewer(self.plan, self.trajectory)
+        note = ("the robot executes the commands open-loop with "
+                f"{100 * WHEEL_NOISE:g} % wheel noise and ends "
+                f"{1000 * self.trajectory.final_error_m:.0f} mm from the goal; play it under "
+                "<i>Open Controls → Animations</i>" if self.trajectory is not None
+                else "no path reached the goal: the trapped path is shown, and no robot runs")
+        self._view3d_box.children = [w.HTML(self.viewer3d._repr_html_()), w.HTML(note)]
 
     def _repr_mimebundle_(self, **kwargs):
         return self.widget._repr_mimebundle_(**kwargs)
