@@ -31,3 +31,18 @@ def test_notebooks_are_committed_without_outputs():
     for nb in books:
         cells = json.loads(nb.read_text())["cells"]
         assert all(not c.get("outputs") for c in cells if c["cell_type"] == "code"), nb.name
+
+
+def test_binder_installs_every_runtime_dependency():
+    # postBuild installs the package with --no-deps: Binder has only what requirements.txt
+    # lists, so a dependency added to pyproject.toml alone would break the Binder demo.
+    import pytest
+    tomllib = pytest.importorskip("tomllib", reason="tomllib is in the standard library from 3.11")
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    binder = (ROOT / "binder" / "requirements.txt").read_text().splitlines()
+    listed = {line.split("#")[0].strip().replace(" ", "") for line in binder} - {""}
+    assert "--no-deps" in (ROOT / "binder" / "postBuild").read_text()
+    for dep in deps:
+        assert dep.replace(" ", "") in listed, dep
+    names = {re.split(r"[<>=!~\[]", d)[0] for d in listed}
+    assert {"jupyterlab", "ipywidgets", "meshcat"} <= names
