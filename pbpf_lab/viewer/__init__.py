@@ -14,7 +14,15 @@ z up, so the scene seen from above is the camera's image (:mod:`pbpf_lab.viewer.
 The core never imports this package (nor meshcat); neither do the 2D widgets.
 """
 
-from .geometry import SceneData, SurfaceMesh, ViewerSettings, build_scene
-from .viewer import PotentialViewer
+import warnings
+
+with warnings.catch_warnings():
+    # meshcat 0.3.2 (unmaintained) imports zmq.eventloop.ioloop, which pyzmq >= 17 deprecates.
+    # The first import is here, so no student (nor a test run with -W error) sees it.
+    warnings.filterwarnings("ignore", r"zmq\.eventloop\.ioloop is deprecated", DeprecationWarning)
+    import meshcat  # noqa: F401
+
+from .geometry import SceneData, SurfaceMesh, ViewerSettings, build_scene  # noqa: E402
+from .viewer import PotentialViewer  # noqa: E402
 
 __all__ = ["PotentialViewer", "SceneData", "SurfaceMesh", "ViewerSettings", "build_scene"]
