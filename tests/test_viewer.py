@@ -18,7 +18,7 @@ from pbpf_lab.maps import paper_map
 from pbpf_lab.pbpf import PBPFSettings, plan
 from pbpf_lab.tracking import RobotSettings, path_to_commands, simulate
 from pbpf_lab.viewer import PotentialViewer, ViewerSettings, build_scene
-from pbpf_lab.viewer.geometry import grid_faces, keyframe_indices, pose_matrices
+from pbpf_lab.viewer.geometry import grid_faces, keyframe_indices, pose_matrices, ribbon
 from pbpf_lab.viewer.scene import robot_animation
 
 SMALL = ViewerSettings(shape=(24, 32))
@@ -70,6 +70,24 @@ def test_faces_turn_counter_clockwise_seen_from_above():
     normal_z = np.cross(b - a, c - a)[:, 2]
     assert np.all(normal_z > 0)
     assert len(np.unique(np.sort(f, axis=1), axis=0)) == len(f)
+
+
+def test_a_ribbon_follows_its_path_at_its_width(mission):
+    _, best, _ = mission
+    p = build_scene(best, settings=SMALL).path
+    v, f = ribbon(p, 0.01)
+    left, right = v[0::2], v[1::2]
+    np.testing.assert_allclose((left + right) / 2, p)            # centred on the path
+    moving = np.hypot(*np.gradient(p[:, :2], axis=0).T) > 0
+    np.testing.assert_allclose(np.linalg.norm(left - right, axis=1)[moving], 0.01)
+    np.testing.assert_allclose(left[:, 2], p[:, 2])               # at the path's heights
+    tangent = np.gradient(p[:, :2], axis=0)
+    across = (left - right)[:, :2]
+    np.testing.assert_allclose(np.sum(tangent * across, axis=1), 0, atol=1e-12)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    assert f.shape == (2 * (len(p) - 1), 3) and f.max() == len(v) - 1
+    assert np.all(np.cross(b - a, c - a)[:, 2] >= -1e-15)          # counter-clockwise from above
+    assert ribbon(p[:1], 0.01)[0].shape == (0, 3)
 
 
 def test_a_cap_and_a_height_fraction_scale_the_surface(mission):

@@ -116,6 +116,36 @@ def grid_faces(rows: int, cols: int) -> np.ndarray:
                     axis=1).reshape(-1, 3)
 
 
+def ribbon(points, width_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """A flat strip ``width_m`` wide along a scene polyline, for paths: WebGL draws lines
+    1 px wide whatever their width, too thin to follow over the surface.
+
+    Returns ``(vertices, faces)``: vertices ``(2n, 3)`` in pairs to the left and right of each
+    point (across the local direction, in the horizontal plane, at the point's height), faces
+    ``(2 (n-1), 3)`` counter-clockwise seen from above. Fewer than two points give none.
+
+    Examples
+    --------
+    >>> v, f = ribbon([(0, 0, 0), (1, 0, 0)], 0.2)
+    >>> v.round(3).tolist(), f.tolist()
+    ([[0.0, 0.1, 0.0], [0.0, -0.1, 0.0], [1.0, 0.1, 0.0], [1.0, -0.1, 0.0]], [[0, 1, 2], [2, 1, 3]])
+    """
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    n = len(p)
+    if n < 2:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    d = np.gradient(p[:, :2], axis=0)  # a tangent at every point, central inside
+    length = np.hypot(d[:, 0], d[:, 1])
+    length[length == 0] = 1.0          # a repeated point: a zero-width joint, harmless
+    side = np.column_stack([-d[:, 1], d[:, 0], np.zeros(n)]) * (0.5 * width_m / length)[:, None]
+    vertices = np.empty((2 * n, 3))
+    vertices[0::2], vertices[1::2] = p + side, p - side
+    a = 2 * np.arange(n - 1)
+    faces = np.stack([np.column_stack([a, a + 1, a + 2]),
+                      np.column_stack([a + 2, a + 1, a + 3])], axis=1).reshape(-1, 3)
+    return vertices, faces
+
+
 def colormap_rgb(values: np.ndarray, lo: float, hi: float, colormap: str) -> np.ndarray:
     """RGB in [0, 1] of ``values`` through a matplotlib colormap over ``[lo, hi]``."""
     import matplotlib

@@ -15,6 +15,8 @@ and ``/inflated``, ``start``, ``goal``, ``via/<i>``, ``trap``, ``path``, ``optim
 from __future__ import annotations
 
 import base64
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
@@ -24,7 +26,7 @@ import meshcat.geometry as g
 import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 
-from .geometry import SceneData
+from .geometry import SceneData, ribbon
 
 ROOT = "pbpf"
 PATH_COLOR = 0x1F77B4       # the 2D figures' colours (pbpf_lab.figures.planning)
@@ -33,8 +35,9 @@ EXECUTED_COLOR = 0xFF7F0E
 TRAP_COLOR = 0xD62728
 OBSTACLE_COLOR = 0x3B3B3B
 #: Where the camera starts, scene metres from the workspace's centre: south of it (image
-#: bottom) and above, so the first view is the image tilted away, the bowl's depth visible.
-CAMERA_POSITION = (0.0, -1.0, 0.9)
+#: bottom) and high above, so the first view is the image tilted away, the bowl's depth
+#: visible, and the paths not hidden behind the obstacles' walls (as from lower down).
+CAMERA_POSITION = (0.0, -0.7, 1.5)
 
 
 def _upright(height: float, z0: float = 0.0, xy=(0.0, 0.0)) -> np.ndarray:
@@ -51,9 +54,16 @@ def _translation(x: float, y: float, z: float) -> np.ndarray:
     return m
 
 
-def _line(points: np.ndarray, color: int, opacity: float = 1.0) -> g.Line:
-    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float32).T)
-    return g.Line(g.PointsGeometry(pts), g.LineBasicMaterial(color=color, opacity=opacity))
+#: Width of the path ribbons as a fraction of the workspace's larger side (1 cm on 1.74 m).
+RIBBON_FRACTION = 0.006
+
+
+def _path(points: np.ndarray, color: int, width_m: float, opacity: float = 1.0) -> g.Mesh:
+    # A ribbon, not a meshcat Line: WebGL draws lines 1 px wide, lost over the surface.
+    vertices, faces = ribbon(points, width_m)
+    return g.Mesh(g.TriangularMeshGeometry(vertices, faces),
+                  g.MeshBasicMaterial(color=color, opacity=opacity,
+                                      transparent=opacity < 1.0))
 
 
 def surface_object(scene: SceneData) -> g.Mesh:
@@ -115,11 +125,13 @@ def draw(vis: meshcat.Visualizer, scene: SceneData, animate: bool = True) -> Non
         root["trap"].set_object(g.Sphere(marker / 2), g.MeshLambertMaterial(
             color=TRAP_COLOR))
         root["trap"].set_transform(_translation(*scene.path[-1]))
-    root["path"].set_object(_line(scene.path, PATH_COLOR))
-    if len(scene.optimal):
-        root["optimal"].set_object(_line(scene.optimal, OPTIMAL_COLOR, 0.8))
-    if len(scene.executed):
-        root["executed"].set_object(_line(scene.executed, EXECUTED_COLOR, 0.9))
+    width = RIBBON_FRACTION * max(w, h)
+    if len(scene.path) >= 2:
+        root["path"].set_object(_path(scene.path, PATH_COLOR, width))
+    if len(scene.optimal) >= 2:
+        root["optimal"].set_object(_path(scene.optimal, OPTIMAL_COLOR, width, 0.8))
+    if len(scene.executed) >= 2:
+        root["executed"].set_object(_path(scene.executed, EXECUTED_COLOR, 0.6 * width, 0.9))
     robot = root["robot"]
     r, rh = scene.robot_radius_m, scene.robot_height_m
     robot["body"].set_object(g.Cylinder(rh, r), g.MeshLambertMaterial(color=0xEEEEEE))
@@ -220,17 +232,12 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 </html>
 """
 
-_viewer_js: str | None = None
-
-
+@lru_cache(maxsize=1)
 def viewer_js() -> str:
-    """meshcat's viewer (three.js included), as shipped in its wheel: about 0.85 MB."""
-    global _viewer_js
-    if _viewer_js is None:
-        from pathlib import Path
-        _viewer_js = (Path(meshcat.viewer_assets_path()) / "dist" / "main.min.js").read_text(
-            encoding="utf-8")
-    return _viewer_js
+    """meshcat's viewer (three.js included), as shipped in its wheel: about 0.85 MB, read
+    once."""
+    return (Path(meshcat.viewer_assets_path()) / "dist" / "main.min.js").read_text(
+        encoding="utf-8")
 
 
 def static_page(commands: list[bytes]) -> str:
