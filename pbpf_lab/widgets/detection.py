@@ -27,10 +27,10 @@ from ..maps import BUNDLED_SEEDS, MAP_NAMES, paper_detection_metrics, paper_map
 from ..metrics import score
 from ..scene import SceneSettings, capture_frame, load_image
 from ..template import Template, make_template
+from ._base import FigureWidget
 
 #: Rotation counts offered: the template averaged over k angles 360/k apart (18: the paper's).
 ROTATION_COUNTS = (1, 2, 3, 6, 9, 18)
-from ._base import FigureWidget
 
 
 class DetectionExplorer(FigureWidget):
