@@ -46,7 +46,8 @@ def run_maps(images, settings=DetectionSettings()):
 
 def bundled(settings=DetectionSettings()):
     print("## Bundled maps (truth: the table's x, y, r)\n")
-    print("| map | obstacles | missed | false | LE px | RE px | DC (detected) | DC (true supports) |")
+    print("| map | obstacles | missed | false | LE px | RE px | DC (detected) "
+          "| DC (true supports) |")
     print("|---|---|---|---|---|---|---|---|")
     rows = run_maps([(m, m.scene()) for m in paper_maps()], settings)
     for name, n, mi, fa, le, re, dc, dct in rows:
@@ -65,8 +66,10 @@ def sweep():
     cases = ([("noise sigma", v, dict(noise_sigma=v)) for v in (0.02, 0.05, 0.10, 0.15)]
              + [("gradient +-", v, dict(gradient=v)) for v in (0.0, 0.10, 0.20)]
              + [("blur sigma px", v, dict(blur_sigma_px=v)) for v in (0.0, 0.7, 1.0, 1.5)])
-    print("## Sweep (6 maps per row, 68 obstacles; bundled template; others at the bundled values)\n")
-    print("| factor | value | missed | false | LE px mean (max) | RE px mean (max) | DC mean (min) |")
+    print("## Sweep (6 maps per row, 68 obstacles; bundled template; "
+          "others at the bundled values)\n")
+    print("| factor | value | missed | false | LE px mean (max) | RE px mean (max) "
+          "| DC mean (min) |")
     print("|---|---|---|---|---|---|---|")
     for name, value, change in cases:
         st = dataclasses.replace(base, **change)
@@ -131,7 +134,8 @@ def speed(repeats: int):
         for k, st in variants.items()}}, max(5, repeats // 5)))
     print("| step | ms (median) | / matchTemplate (median of per-round ratios) |")
     print("|---|---|---|")
-    print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline) | {t['matchTemplate']:.2f} | 1.00 |")
+    print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline) | {t['matchTemplate']:.2f} "
+          "| 1.00 |")
     for k, st in variants.items():
         syn, frame = f"{k}: synthesis", f"{k}: frame"
         print(f"| {k}: filter synthesis + first detection | {t[syn]:.1f} | {t[syn, 'ratio']:.1f} |")

@@ -123,7 +123,8 @@ class GMFSettings:
         try:
             scales = tuple(float(z) for z in self.scales)
         except (TypeError, ValueError):
-            raise SettingsError(f"scales must be a sequence of numbers, got {self.scales!r}") from None
+            raise SettingsError(f"scales must be a sequence of numbers, "
+                                f"got {self.scales!r}") from None
         if not scales or len(scales) > 16:
             raise SettingsError("scales must hold between 1 and 16 magnifications")
         for z in scales:

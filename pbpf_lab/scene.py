@@ -187,7 +187,8 @@ class SceneSettings:
         if self.marking_radius_frac + self.marking_offset_frac > 0.9:
             raise SettingsError(
                 "marking_radius_frac + marking_offset_frac must be <= 0.9 so the marking "
-                f"stays inside the obstacle, got {self.marking_radius_frac + self.marking_offset_frac:g}")
+                "stays inside the obstacle, "
+                f"got {self.marking_radius_frac + self.marking_offset_frac:g}")
         checks.non_negative("noise_sigma", self.noise_sigma)
         checks.non_negative("blur_sigma_px", self.blur_sigma_px)
         checks.integer("supersample", self.supersample, lo=1, hi=16)
@@ -295,8 +296,10 @@ def synthesize_scene(obstacles_px: Sequence[Sequence[float]] | np.ndarray,
     except (TypeError, ValueError, IndexError):
         raise SettingsError(f"shape must be (height, width), got {shape!r}") from None
     if h < 1 or w < 1 or h * w > MAX_IMAGE_PIXELS:
-        raise SettingsError(f"shape must be positive and at most {MAX_IMAGE_PIXELS} px, got {shape}")
-    obs = np.asarray(obstacles_px, dtype=float).reshape(-1, 3) if len(obstacles_px) else np.zeros((0, 3))
+        raise SettingsError(f"shape must be positive and at most {MAX_IMAGE_PIXELS} px, "
+                            f"got {shape}")
+    obs = (np.asarray(obstacles_px, dtype=float).reshape(-1, 3) if len(obstacles_px)
+           else np.zeros((0, 3)))
     if not np.all(np.isfinite(obs)) or np.any(obs[:, 2] <= 0):
         raise SettingsError("obstacles must be finite (x, y, r) rows with r > 0")
     seed = int(rng) if isinstance(rng, (int, np.integer)) else None

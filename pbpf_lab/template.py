@@ -169,8 +169,10 @@ def _support_of_one_obstacle(img: np.ndarray) -> tuple[np.ndarray, float, float]
     """Binary support of the obstacle nearest the centre, its floor and obstacle levels."""
     h, w = img.shape
     if h < 5 or w < 5:
-        raise TemplateError(f"template is too small ({w} x {h} px); it needs floor around the obstacle")
-    border = np.concatenate([img[:2].ravel(), img[-2:].ravel(), img[:, :2].ravel(), img[:, -2:].ravel()])
+        raise TemplateError(f"template is too small ({w} x {h} px); "
+                            "it needs floor around the obstacle")
+    border = np.concatenate([img[:2].ravel(), img[-2:].ravel(),
+                             img[:, :2].ravel(), img[:, -2:].ravel()])
     floor = float(np.median(border))
     sigma = 1.4826 * float(np.median(np.abs(border - floor)))
     dev = np.abs(img - floor)
@@ -195,7 +197,8 @@ def _support_of_one_obstacle(img: np.ndarray) -> tuple[np.ndarray, float, float]
     pick = 1 + int(np.argmin([(y - cy) ** 2 + (x - cx) ** 2 for y, x in com]))
     mask = lab == pick
     if mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any():
-        raise TemplateError("the obstacle touches the template's border: crop it with floor around it")
+        raise TemplateError("the obstacle touches the template's border: "
+                            "crop it with floor around it")
     return mask, floor, body
 
 

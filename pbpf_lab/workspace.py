@@ -68,8 +68,9 @@ class Workspace:
         arr = _obstacle_array(self.obstacles_m, "obstacles")
         arr.setflags(write=False)
         object.__setattr__(self, "obstacles_m", arr)
-        object.__setattr__(self, "width_m", checks.positive("width_m", self.width_m, WorkspaceError))
-        object.__setattr__(self, "height_m", checks.positive("height_m", self.height_m, WorkspaceError))
+        for name in ("width_m", "height_m"):
+            object.__setattr__(self, name,
+                               checks.positive(name, getattr(self, name), WorkspaceError))
 
     @property
     def n_obstacles(self) -> int:

@@ -63,7 +63,8 @@ def renders() -> dict[str, tuple[np.ndarray, dict]]:
         out[name] = (s.to_uint8(), _meta("map", BUNDLED_SEEDS[name], m.obstacles_px, st, (w, h),
                                          map=name, source=m.source))
     s = synthesize_scene([], (h, w), settings=st, rng=BUNDLED_SEEDS["floor"])
-    out["floor"] = (s.to_uint8(), _meta("floor", BUNDLED_SEEDS["floor"], np.zeros((0, 3)), st, (w, h)))
+    out["floor"] = (s.to_uint8(),
+                    _meta("floor", BUNDLED_SEEDS["floor"], np.zeros((0, 3)), st, (w, h)))
     cx, cy, k = w // 2, h // 2, TEMPLATE_SIZE_PX // 2
     s = synthesize_scene([(cx, cy, TEMPLATE_RADIUS_PX)], (h, w), settings=st,
                          rng=BUNDLED_SEEDS["template"])

@@ -48,7 +48,8 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
         "empty": [_write(tmp_path, "e.png", b"")],
         "text": [_write(tmp_path, "t.png", b"hello")],
         "truncated": [_write(tmp_path, "c.png", good[:5000])],
-        "huge": [_write(tmp_path, "h.png", good[:16] + (10 ** 5).to_bytes(4, "big") * 2 + good[24:])],
+        "huge": [_write(tmp_path, "h.png",
+                        good[:16] + (10 ** 5).to_bytes(4, "big") * 2 + good[24:])],
         "tpl_large": [MAP0, "--template", _write(tmp_path, "big.png", cv2.imencode(
             ".png", np.pad(np.zeros((600, 700), np.uint8), 40, constant_values=200))[1].tobytes())],
         "tpl_flat": [MAP0, "--template", _write(tmp_path, "flat.png", cv2.imencode(

@@ -62,7 +62,8 @@ def test_bundled_map_meets_the_targets():
     s = score(d.obstacles_px, m.truth_px, d.plane)
     assert (s.missed, s.false) == (0, 0)
     assert s.le_px < 0.5 and s.re_px < 0.5 and d.dc > 0.9
-    assert d.outcome == "detected" and d.obstacles_m == pytest.approx(d.obstacles_px * d.metres_per_px)
+    assert d.outcome == "detected"
+    assert d.obstacles_m == pytest.approx(d.obstacles_px * d.metres_per_px)
 
 
 def test_background_radius_and_template_variants_agree():
@@ -156,7 +157,8 @@ def _layouts():
 @given(_layouts())
 def test_random_layouts_are_found_with_small_errors(case):
     disks, seed, noise = case
-    s = synthesize_scene(disks, shape=(200, 260), settings=SceneSettings(noise_sigma=noise), rng=seed)
+    s = synthesize_scene(disks, shape=(200, 260), settings=SceneSettings(noise_sigma=noise),
+                         rng=seed)
     d = detect(s)
     sc = score(d.obstacles_px, disks, d.plane)
     assert (sc.missed, sc.false) == (0, 0), (disks.tolist(), d.obstacles_px.tolist())

@@ -107,7 +107,8 @@ def test_floor_statistics_and_noise_estimate():
     noisy = ramp + 0.03 * rng.standard_normal(ramp.shape)
     assert noise_sigma(noisy) == pytest.approx(0.03, rel=0.05)   # blind to the ramp
     fs = floor_statistics(noisy, empty=True)
-    assert fs.mean == pytest.approx(noisy.mean()) and fs.noise_sigma == pytest.approx(0.03, rel=0.05)
+    assert fs.mean == pytest.approx(noisy.mean())
+    assert fs.noise_sigma == pytest.approx(0.03, rel=0.05)
     trend = floor_statistics(noisy, empty=True, settings=GMFSettings(detrend=True))
     assert abs(trend.autocov[0, 5]) < 0.1 * abs(fs.autocov[0, 5])  # the ramp's covariance is gone
     white = floor_statistics(0.5 + 0.03 * rng.standard_normal((200, 200)), empty=True)
@@ -152,8 +153,9 @@ def test_border_taper():
 
 def test_find_peaks_nms_and_subpixel():
     yy, xx = np.mgrid[:40, :50]
-    c = np.exp(-((xx - 20.3) ** 2 + (yy - 10.6) ** 2) / 8) + 0.8 * np.exp(
-        -((xx - 23) ** 2 + (yy - 12) ** 2) / 8) + 0.7 * np.exp(-((xx - 40) ** 2 + (yy - 30) ** 2) / 8)
+    def bump(x, y):
+        return np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / 8)
+    c = bump(20.3, 10.6) + 0.8 * bump(23, 12) + 0.7 * bump(40, 30)
     p = find_peaks(c.astype(np.float32), 0.5, 6.0)
     assert len(p) == 2                       # the 0.8 bump is within 6 px of a stronger one
     np.testing.assert_allclose(p.xy_px[1], (40, 30), atol=0.02)

@@ -85,7 +85,8 @@ def test_map_json_records_truth_and_recipe():
     m = paper_map("map0")
     np.testing.assert_allclose([[o["x"], o["y"], o["r"]] for o in meta["obstacles_px"]], m.truth_px)
     np.testing.assert_allclose(meta["obstacles_m"], m.truth_px * meta["metres_per_px"])
-    assert meta["seed"] == BUNDLED_SEEDS["map0"] and SceneSettings(**meta["settings"]) == SceneSettings()
+    assert meta["seed"] == BUNDLED_SEEDS["map0"]
+    assert SceneSettings(**meta["settings"]) == SceneSettings()
 
 
 def test_scene_is_read_only_and_knows_its_workspace():
@@ -167,8 +168,8 @@ def test_huge_images_are_refused_from_the_header(tmp_path):
     (tmp_path / "huge.png").write_bytes(png)
     with pytest.raises(ImageError, match="too large"):
         load_image(tmp_path / "huge.png")
-    big = np.lib.stride_tricks.as_strided(np.zeros(1, np.uint8), (MAX_IMAGE_PIXELS // 1000 + 1, 1000),
-                                          (0, 0))
+    big = np.lib.stride_tricks.as_strided(np.zeros(1, np.uint8),
+                                          (MAX_IMAGE_PIXELS // 1000 + 1, 1000), (0, 0))
     with pytest.raises(ImageError, match="too large"):
         load_image(big)
 
