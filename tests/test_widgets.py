@@ -41,7 +41,9 @@ def test_the_trap_is_shown_and_a_via_point_gets_out():
     assert x.path.outcome is Outcome.STUCK          # the U of map0 catches the paper's field
     assert x.view._trap.get_visible() and "stuck" in x.status.value
     assert np.allclose(x.view._trap.center, x.path.path_m[-1])
+    stuck = x.path
     x.via_x.value, x.via_y.value = 0.98, 0.37
+    assert x.path is stuck                          # unticked: moving it redraws nothing
     x.via.value = True
     assert x.path.reached and not x.view._trap.get_visible()
     np.testing.assert_array_equal(x.via_points_m, [[0.98, 0.37]])

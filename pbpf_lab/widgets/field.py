@@ -119,9 +119,10 @@ class FieldExplorer(FigureWidget):
         controls = w.VBox([self.ka, self.kr, self.rho0, w.HBox([self.via, self.escape]),
                            self.via_x, self.via_y, self.component])
         self.widget = w.VBox([w.HBox([self.png, controls]), self.status])
-        for c in (self.ka, self.kr, self.rho0, self.via, self.via_x, self.via_y, self.escape,
-                  self.component):
+        for c in (self.ka, self.kr, self.rho0, self.via, self.escape, self.component):
             c.observe(self.update, names="value")
+        for c in (self.via_x, self.via_y):  # an unticked via-point changes nothing
+            c.observe(lambda change: self.via.value and self.update(), names="value")
         self.update()
 
     @classmethod
