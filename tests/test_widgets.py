@@ -222,5 +222,8 @@ def test_the_lab_says_why_a_mission_is_refused():
     assert app.run_planner() is None and "cannot plan" in app.message.value
     app.goal.value = "nowhere"
     assert "goal" in app.message.value
+    built = []
+    app._build_field = (lambda build: lambda: (built.append(1), build()))(app._build_field)
     app.detection.map_name.value = "map2"                # a map brings its mission back
     assert app.message.value == "" and app.field.start_m == paper_map("map2").start_m
+    assert len(built) == 1                               # rebuilt once, not per field

@@ -86,12 +86,12 @@ class LabApp:
                                     self._view3d_box],
                           titles=list(TABS))
         self.widget = w.VBox([w.HBox([self.start, self.goal]), self.message, self.tabs])
+        self._built_for, self._quiet = None, False
         self.tabs.observe(self._opened, names="selected_index")
         for c in (self.start, self.goal):
             c.observe(self._mission_changed, names="value")
         # A new map brings its own mission.
         self.detection.map_name.observe(self._new_map, names="value")
-        self._built_for = None
 
     def mission(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """The start and goal typed in the fields, metres."""
@@ -102,10 +102,19 @@ class LabApp:
 
     def _new_map(self, change) -> None:
         m = paper_map(change["new"])
-        self.start.value = f"{m.start_m[0]:.3f},{m.start_m[1]:.3f}"
-        self.goal.value = f"{m.goal_m[0]:.3f},{m.goal_m[1]:.3f}"
+        # Both fields change, then the field is rebuilt once (not once per field, the
+        # first time with a goal from the old map).
+        self._quiet = True
+        try:
+            self.start.value = f"{m.start_m[0]:.3f},{m.start_m[1]:.3f}"
+            self.goal.value = f"{m.goal_m[0]:.3f},{m.goal_m[1]:.3f}"
+        finally:
+            self._quiet = False
+        self._mission_changed()
 
     def _mission_changed(self, change=None) -> None:
+        if self._quiet:
+            return
         self._built_for = None
         if self.tabs.selected_index == 1:
             self._build_field()
