@@ -418,14 +418,32 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
         raise ImageError(f"cannot read {path}: {exc.strerror or exc}") from None
     if not data:
         raise ImageError(f"image file is empty: {path}")
+    return decode_image(data, str(path))
+
+
+def decode_image(data: bytes, name: str = "image") -> np.ndarray:
+    """Decode the bytes of an image file (an upload, a download) as :func:`load_image` reads
+    a file: float32 gray in [0, 1], the size checked from the header before decoding.
+
+    Raises
+    ------
+    ImageError
+        The bytes are not an image (or are corrupt or truncated), or it is too large.
+
+    Examples
+    --------
+    >>> png = cv2.imencode(".png", np.full((2, 3), 255, np.uint8))[1].tobytes()
+    >>> decode_image(png).shape
+    (2, 3)
+    """
     size = _header_size(data)
     if size is not None:
-        _check_pixels(*size, f"image {path}")
+        _check_pixels(*size, f"image {name}")
     with quiet_opencv():
         arr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     if arr is None or arr.size == 0:
-        raise ImageError(f"cannot decode {path}: not an image, or corrupt or truncated")
-    return as_gray(arr, what=f"image {path}", colour_order="BGR")
+        raise ImageError(f"cannot decode {name}: not an image, or corrupt or truncated")
+    return as_gray(arr, what=f"image {name}", colour_order="BGR")
 
 
 @contextlib.contextmanager

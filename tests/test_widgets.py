@@ -152,6 +152,10 @@ def test_detection_explorer_loads_an_image_and_reports_a_bad_one(monkeypatch):
     x.upload.value = ({"name": "junk.png", "type": "image/png", "size": 12,
                        "content": memoryview(b"not an image"), "last_modified": NOW},)
     assert "could not use this image" in x.status.value and x.label == "mine.png"
+    huge = png[:16] + (10 ** 5).to_bytes(4, "big") * 2 + png[24:]   # a header of 1e10 px
+    x.upload.value = ({"name": "huge.png", "type": "image/png", "size": len(huge),
+                       "content": memoryview(huge), "last_modified": NOW},)
+    assert "too large" in x.status.value and x.label == "mine.png"
 
     def no_camera(device):
         raise CameraError(f"no camera at {device!r}: OpenCV could not open it")

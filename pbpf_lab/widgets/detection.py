@@ -25,7 +25,7 @@ from ..errors import PbpfLabError
 from ..figures.vision import FOUND_STYLE, TRUE_STYLE
 from ..maps import BUNDLED_SEEDS, MAP_NAMES, paper_detection_metrics, paper_map
 from ..metrics import score
-from ..scene import SceneSettings, capture_frame, load_image
+from ..scene import SceneSettings, capture_frame, decode_image, load_image
 from ..template import Template, make_template
 from ._base import FigureWidget
 
@@ -172,15 +172,10 @@ class DetectionExplorer(FigureWidget):
         files = change["new"]
         if not files:
             return
-        import cv2
         f = files[0]
         try:
-            arr = cv2.imdecode(np.frombuffer(bytes(f["content"]), np.uint8), cv2.IMREAD_UNCHANGED)
-            if arr is None:
-                raise PbpfLabError(f"cannot decode {f['name']}: not an image")
-            if arr.ndim == 3:  # OpenCV decodes colour as BGR; as_gray takes RGB arrays
-                arr = arr[..., [2, 1, 0, 3][: arr.shape[2]]]
-            self.show_image(arr, f["name"])
+            # As a file would be read: the size checked before decoding, colour to gray.
+            self.show_image(decode_image(bytes(f["content"]), f["name"]), f["name"])
         except PbpfLabError as exc:
             self._say(False, "could not use this image", str(exc))
 
