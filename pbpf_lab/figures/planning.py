@@ -240,6 +240,19 @@ def plot_plan(plan, ax=None, field: bool = True, optimal: bool = True, legend: b
     return fig
 
 
+def population_plane(plan) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each recorded generation's bacteria in the ``(kr/ka, rho0)`` plane: with a normalised
+    step only the ratio shapes a path (``rho0`` is the fixed setting when it is no gene)."""
+    names = list(plan.genes)
+    out = []
+    for g in plan.history:
+        ratio = g.genes[:, names.index("kr")] / g.genes[:, names.index("ka")]
+        rho0 = (g.genes[:, names.index("rho0_m")] if "rho0_m" in names
+                else np.full(len(ratio), plan.settings.rho0_m))
+        out.append((ratio, rho0))
+    return out
+
+
 def plot_history(plan, fig=None):
     """Evolution of a recorded plan: fitness per generation, the population in the
     ``(kr/ka, rho0)`` plane, and each generation's best path."""
@@ -262,11 +275,7 @@ def plot_history(plan, fig=None):
     ax1.set_xlabel("generation")
     ax1.set_ylabel("path length of successful bacteria (m)")
     ax1.legend(fontsize=8)
-    names = list(plan.genes)
-    for g in plan.history:
-        ratio = g.genes[:, names.index("kr")] / g.genes[:, names.index("ka")]
-        rho0 = (g.genes[:, names.index("rho0_m")] if "rho0_m" in names
-                else np.full(len(ratio), plan.settings.rho0_m))
+    for g, (ratio, rho0) in zip(plan.history, population_plane(plan)):
         ax2.scatter(ratio, rho0, s=10, color=cmap(norm(g.index)))
     ax2.set_xscale("log")
     ax2.set_xlabel("kr / ka (only the ratio shapes the path)")

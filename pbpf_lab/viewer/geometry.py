@@ -263,7 +263,7 @@ class ViewerSettings:
     colormap : str
         A matplotlib colormap name. Default ``"viridis"``, as the 2D figures.
     lift_m : float
-        Lines are drawn this far above the surface, so that the mesh between grid points does
+        Paths are drawn this far above the surface, so that the mesh between grid points does
         not hide them, >= 0. Default 0.004.
     robot_height_m : float
         Height of the robot's cylinder, > 0. Default 0.03 (its radius is the plan's robot

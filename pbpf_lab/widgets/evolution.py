@@ -16,7 +16,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..field import field_grid
-from ..figures.planning import FieldView, OPTIMAL, PATH, frame_workspace, plot_optimal
+from ..figures.planning import (OPTIMAL, PATH, FieldView, frame_workspace, plot_optimal,
+                                population_plane)
 from ._base import FigureWidget
 
 
@@ -78,12 +79,8 @@ class EvolutionPlayer(FigureWidget):
         frame_workspace(ax_path, ws)
 
         # The population: every generation faint, the one on screen in colour.
-        names = list(plan.genes)
         penalty = plan.settings.rollout.max_length_m
-        self._ratio = [g.genes[:, names.index("kr")] / g.genes[:, names.index("ka")]
-                       for g in plan.history]
-        self._rho0 = [g.genes[:, names.index("rho0_m")] if "rho0_m" in names
-                      else np.full(len(g.genes), plan.settings.rho0_m) for g in plan.history]
+        self._ratio, self._rho0 = map(list, zip(*population_plane(plan)))
         ax_pop.scatter(np.concatenate(self._ratio), np.concatenate(self._rho0), s=6,
                        color="0.85")
         reached = np.concatenate([g.fitness[g.fitness < penalty] for g in plan.history])
