@@ -1,9 +1,9 @@
 """Figures of the planning stage: the field, paths and their traps, evolution, experiments.
 
 Each function takes a result object (or a workspace and field) and an optional ``ax`` and
-returns the matplotlib ``Figure`` it drew on. Figures are built with
-:class:`matplotlib.figure.Figure`, not pyplot, so nothing is left open behind the caller's
-back; in a notebook the returned figure displays itself.
+returns the matplotlib ``Figure`` it drew on. Fresh figures are
+:class:`pbpf_lab.figures.LabFigure` objects, not pyplot's, so nothing is left open behind the
+caller's back; in a notebook the returned figure shows itself as a PNG.
 
 The image frame is kept: x right, y **down**, origin top-left, metres, like the camera's
 view of the workspace.
@@ -15,11 +15,10 @@ import matplotlib
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.colors import Normalize
-from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from ..errors import InputError, SettingsError
-from . import new_axes
+from . import new_axes, new_figure
 from ..field import FieldParams, field_grid
 from ..workspace import Workspace
 
@@ -258,7 +257,7 @@ def plot_history(plan, fig=None):
     ``(kr/ka, rho0)`` plane, and each generation's best path."""
     if not plan.history:
         raise InputError("this plan has no history: plan it with record=True")
-    fig = fig or Figure(figsize=(13, 4.2), layout="constrained")
+    fig = fig or new_figure((13, 4.2))
     ax1, ax2, ax3 = fig.subplots(1, 3)
     gens = np.array([g.index for g in plan.history])
     penalty = plan.settings.rollout.max_length_m

@@ -10,10 +10,10 @@ matplotlib ``ax``, and returns the ``Figure`` it drew on. Figures are made witho
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from . import new_axes as _axes
+from . import new_figure
 
 TRUE_STYLE = dict(fill=False, ec="#2ca02c", lw=1.2, ls="--")
 FOUND_STYLE = dict(fill=False, ec="#d62728", lw=1.2)
@@ -79,7 +79,7 @@ def plot_template(template, ax=None, max_rotations=6):
     """The averaged template, its averaged support and some of its rotations, in one row
     (``ax`` is ignored: the figure needs several axes)."""
     k = min(max_rotations, len(template.rotations))
-    fig = Figure(figsize=(1.6 * (k + 2), 2.0), layout="constrained")
+    fig = new_figure((1.6 * (k + 2), 2.0))
     axes = fig.subplots(1, k + 2)
     vmax = max(float(template.rotations.max()), 1e-9)
     axes[0].imshow(template.image, cmap="gray", vmin=0, vmax=vmax)
