@@ -167,6 +167,84 @@ def test_detection_explorer_loads_an_image_and_reports_a_bad_one(monkeypatch):
     assert x.label == "camera 0" and x.detection.n_obstacles == 12
 
 
+def _upload(x, name, data):
+    import datetime
+    x.upload.value = ({"name": name, "type": "image/png", "size": len(data),
+                       "content": memoryview(data),
+                       "last_modified": datetime.datetime.now(datetime.timezone.utc)},)
+
+
+def test_an_upload_stays_until_a_map_is_picked():
+    import cv2
+
+    from pbpf_lab.widgets import DetectionExplorer
+    x = DetectionExplorer("map0")
+    png = cv2.imencode(".png", cv2.imread(str(paper_map("map2").image_path)))[1].tobytes()
+    _upload(x, "mine.png", png)
+    shown = x.image
+    assert x.source == "picture" and x.map_name.label == "mine.png (picture)"
+    assert all(c.disabled for c in (x.noise, x.gradient, x.blur))
+    x.noise.value = 0.1                          # a synthetic camera's slider, set from code
+    assert x.image is shown and x.label == "mine.png"
+    x.threshold.value = 0.6                      # the detector still works on the picture
+    assert x.image is shown and x.detection.n_obstacles == 12
+    x.map_name.value = "map3"                    # picking a map brings the camera back
+    assert x.source == "map" and x.truth_px is not None and x.label.startswith("map3")
+    assert "picture" not in x.map_name.options and not x.noise.disabled
+    assert np.std(x.image - paper_map("map3").scene().image) > 0.05   # noise 0.1 applies
+
+
+@pytest.mark.parametrize("rotations, threshold, level", [(18, 0.5, "ok"), (1, 0.76, "bad")])
+def test_the_status_colour_follows_the_truth(rotations, threshold, level):
+    from pbpf_lab.widgets import DetectionExplorer
+    from pbpf_lab.widgets._base import LEVEL_COLOURS
+    x = DetectionExplorer("map0")
+    x.rotations.value, x.threshold.value = rotations, threshold
+    assert x.level == level and LEVEL_COLOURS[level] in x.status.value
+    assert (x.scored.missed > 0) == (level == "bad")
+
+
+def test_without_truth_the_status_colour_follows_the_image_dc():
+    import cv2
+
+    from pbpf_lab.widgets import DetectionExplorer
+    from pbpf_lab.widgets.detection import DC_POOR, DC_WEAK
+    x = DetectionExplorer("map0")
+    _upload(x, "map0.png", paper_map("map0").image_path.read_bytes())
+    assert x.truth_px is None and x.detection.dc >= DC_WEAK and x.level == "ok"
+    x.rotations.value, x.threshold.value = 1, 0.76   # half of map0 missed (seen with truth)
+    assert x.detection.dc < DC_POOR and x.level == "bad" and "probably missed" in x.status.value
+    flat = cv2.imencode(".png", np.full((120, 160), 128, np.uint8))[1].tobytes()
+    _upload(x, "flat.png", flat)                      # an empty floor: nothing to find
+    assert x.detection.n_obstacles == 0 and x.level == "bad"
+    assert "no obstacle" in x.status.value
+
+
+@pytest.mark.parametrize("make", ["field", "detection", "evolution"])
+def test_a_blitted_frame_is_the_full_draw(make, recorded):
+    # The kept background plus the redrawn artists must give the picture a full draw gives.
+    from pbpf_lab.widgets import DetectionExplorer
+    x, control, values = {
+        "field": lambda: (x := FieldExplorer.for_map("map3"), x.kr, (2e-5, 1e-5)),
+        "detection": lambda: (x := DetectionExplorer("map1"), x.threshold, (0.8, 0.5)),
+        "evolution": lambda: (x := EvolutionPlayer(recorded), x.generation, (3, 1)),
+    }[make]()
+    control.value = values[0]                                   # a frame from the cache
+    blitted = x._render().copy()
+    assert x._background is not None
+    x._invalidate()
+    full = x._render().copy()
+    differ = np.any(blitted != full, axis=-1).mean()
+    assert differ < 0.001, differ
+    control.value = values[1]
+    assert not np.array_equal(x._render(), full)
+    if make == "detection":                 # a new scene must not blit onto the old one
+        x.noise.value = 0.06
+        blitted = x._render().copy()
+        x._invalidate()
+        assert np.any(blitted != x._render(), axis=-1).mean() < 0.001
+
+
 def test_averaging_the_template_over_rotations_is_what_makes_it_accurate():
     from pbpf_lab.widgets import DetectionExplorer
     x = DetectionExplorer("map3")
@@ -204,6 +282,25 @@ def test_the_lab_plans_on_what_the_camera_found():
     assert 0 < app.trajectory.final_error_m < 0.2                 # noisy, open-loop: drifts
     frame, note = app._view3d_box.children
     assert "srcdoc" in frame.value and "mm from the goal" in note.value
+
+
+def test_the_later_tabs_say_when_their_plan_is_out_of_date():
+    from pbpf_lab.widgets import LabApp
+    app = LabApp("map4", planner=PBPFSettings(ga=PBGASettings(population=6, generations=3)))
+    assert "Press <b>plan (PBPF)</b>" in app._view3d_box.children[0].value   # before a plan
+    assert not app.stale
+    app.run_planner()
+    assert not app.stale and all(n.value == "" for n in app._stale_notes)
+    app.goal.value = "0.5,0.6"
+    assert app.stale and all("the goal changed" in n.value for n in app._stale_notes)
+    app.run_planner()
+    assert not app.stale and app.plan.goal_m == (0.5, 0.6)
+    app.detection.threshold.value = 0.9                  # new obstacles, same mission
+    assert app.stale and "the obstacles changed" in app._stale_notes[1].value
+    app.detection.threshold.value = 0.5
+    assert app.stale                                     # a new detection, even if alike
+    app.run_planner()
+    assert not app.stale
 
 
 def test_importing_the_widgets_leaves_meshcat_for_the_3d_tab():

@@ -6,8 +6,20 @@ import html
 
 import cv2
 import numpy as np
+from matplotlib.axis import Axis
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.spines import Spine
+
+#: Colours of the status line's headline: what happened, at a glance.
+LEVEL_COLOURS = {"ok": "#2ca02c", "warn": "#b86e00", "bad": "#d62728"}
+
+
+def data_layer(ax) -> list:
+    """Every artist of ``ax`` but its frame (background patch, spines, axes): the part of an
+    axes that a new field or path redraws."""
+    return [a for a in ax.get_children()
+            if a is not ax.patch and not isinstance(a, (Axis, Spine))]
 
 
 class FigureWidget:
@@ -15,6 +27,12 @@ class FigureWidget:
 
     Subclasses build :attr:`widget` (the layout a notebook displays) and call :meth:`_show`
     after changing the figure's artists.
+
+    A frame redraws only what changes. The figure is drawn once without the artists that
+    :meth:`_dynamic_artists` names (axes, tick labels and colour bars cost most of a full
+    draw: 45 of 60 ms for the field), its pixels are kept, and each frame restores them and
+    draws the named artists on top (Agg blitting). A change that moves the frame itself (new
+    limits, a new colour scale) calls :meth:`_invalidate` first.
     """
 
     #: Resolution of the shown PNG: about 510 x 380 px for a 6.4 x 4.8 in figure.
@@ -29,21 +47,54 @@ class FigureWidget:
         FigureCanvasAgg(fig)
         self.png = w.Image(format="png")
         self.status = w.HTML()
+        self._background = None
         return fig
+
+    def _dynamic_artists(self) -> list | None:
+        """The artists a frame redraws over the kept background; None: the whole figure."""
+        return None
+
+    def _invalidate(self) -> None:
+        """The next frame draws the whole figure again (the background changed)."""
+        self._background = None
+
+    def _render(self) -> np.ndarray:
+        """Draw the frame (blitting over the kept background) and return its RGBA pixels."""
+        canvas = self.figure.canvas
+        dynamic = self._dynamic_artists()
+        if dynamic is None:
+            canvas.draw()
+            return np.asarray(canvas.buffer_rgba())
+        if self._background is None:
+            for a in dynamic:
+                a.set_animated(True)
+            canvas.draw()  # everything but the dynamic artists
+            self._background = canvas.copy_from_bbox(self.figure.bbox)
+        else:
+            canvas.restore_region(self._background)
+        renderer = canvas.get_renderer()
+        # zorder, then the order they were added: as a full draw stacks them.
+        for a in sorted(dynamic, key=lambda a: a.get_zorder()):
+            a.set_animated(True)  # one made since the background (a new level line)
+            if a.get_visible():
+                a.draw(renderer)
+        return np.asarray(canvas.buffer_rgba())
 
     def _show(self) -> None:
         # The canvas's pixels, encoded by OpenCV at low compression: about 5 ms, where
         # savefig (a second draw, then PIL) costs 15-20 ms more per frame.
-        canvas = self.figure.canvas
-        canvas.draw()
-        bgr = cv2.cvtColor(np.asarray(canvas.buffer_rgba()), cv2.COLOR_RGBA2BGR)
+        bgr = cv2.cvtColor(self._render(), cv2.COLOR_RGBA2BGR)
         ok, png = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
         self.png.value = png.tobytes()
 
-    def _say(self, ok: bool, headline: str, detail: str) -> None:
-        colour = "#2ca02c" if ok else "#d62728"
-        self.status.value = (f"<b style='color:{colour}'>{html.escape(headline)}</b>"
-                             f" &middot; {html.escape(detail)}")
+    def _say(self, level: bool | str, headline: str, detail: str) -> None:
+        """The status line: a coloured headline (``"ok"``, ``"warn"``, ``"bad"``; True and
+        False for ok and bad) and its detail."""
+        if isinstance(level, (bool, np.bool_)):
+            level = "ok" if level else "bad"
+        self.status.value = (f"<b style='color:{LEVEL_COLOURS[level]}'>"
+                             f"{html.escape(headline)}</b> &middot; {html.escape(detail)}")
+        self.level = level
 
     def _repr_mimebundle_(self, **kwargs):
         return self.widget._repr_mimebundle_(**kwargs)

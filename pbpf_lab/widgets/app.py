@@ -6,13 +6,17 @@ field under sliders (:class:`FieldExplorer`), the PBPF planner, whose recorded g
 play back (:class:`EvolutionPlayer`), and the best plan in 3D with a robot executing its
 commands with 2 % wheel noise (:class:`pbpf_lab.viewer.PotentialViewer`, a static scene: no
 server). A tab is rebuilt when it is opened after the detection
-changed, so a noisier camera or a loaded photo carries through to the path.
+changed, so a noisier camera or a loaded photo carries through to the path. A plan made for
+other obstacles or another mission says so at the top of its tabs until *plan* is pressed
+again: a stale picture never passes for the current one.
 """
 
 from __future__ import annotations
 
+import html
+
 from ..errors import PbpfLabError
-from ..maps import paper_map
+from ..maps import MAP_NAMES, paper_map
 from ..pbpf import PBPFSettings, plan
 from ..workspace import parse_point
 from .detection import DetectionExplorer
@@ -23,6 +27,10 @@ TABS = ("1 · obstacles", "2 · field", "3 · evolution", "4 · robot in 3D")
 
 #: Wheel-speed error of the robot that executes the plan in the 3D tab (as in the demo).
 WHEEL_NOISE = 0.02
+
+#: What the evolution and 3D tabs show before the first plan.
+BEFORE_PLAN = ("Press <b>plan (PBPF)</b> above: the pseudo-bacterial GA evolves the field's "
+               "gains on the obstacles of tab 1 for the mission typed above, and {what}")
 
 
 class LabApp:
@@ -40,7 +48,8 @@ class LabApp:
     Attributes
     ----------
     widget : ipywidgets.VBox
-        The mission fields over the tabs (the app displays itself as this).
+        The mission fields and the *plan* button over the tabs (the app displays itself as
+        this).
     detection : DetectionExplorer
     field : FieldExplorer or None
         Made when its tab is first opened, remade when the detection or mission changed.
@@ -51,6 +60,8 @@ class LabApp:
         The simulated robot executing the plan's commands (when the plan reached the goal).
     viewer3d : PotentialViewer or None
         The plan in 3D, shown in the fourth tab.
+    stale : bool
+        The plan shown was made for other obstacles or another mission (its tabs say so).
 
     Examples
     --------
@@ -59,6 +70,9 @@ class LabApp:
     >>> app.field.workspace.n_obstacles                # the detected obstacles
     12
     >>> app.run_planner().reached
+    True
+    >>> app.goal.value = "0.5,0.6"                      # another mission: the plan is stale
+    >>> app.stale
     True
     """
 
@@ -77,30 +91,63 @@ class LabApp:
         self.field: FieldExplorer | None = None
         self.player: EvolutionPlayer | None = None
         self.plan = self.trajectory = self.viewer3d = None
+        self._planned_for = None
         self._field_box, self._player_box, self._view3d_box = w.VBox(), w.VBox(), w.VBox()
+        self._stale_notes = (w.HTML(), w.HTML())
         self.plan_button = w.Button(description="plan (PBPF)", icon="play",
                                     button_style="primary")
         self.plan_button.on_click(lambda _: self.run_planner())
+        self._player_box.children = [w.HTML(BEFORE_PLAN.format(
+            what="its generations play back here."))]
+        self._view3d_box.children = [w.HTML(BEFORE_PLAN.format(
+            what="the best plan appears here in 3D: the potential surface, the planned and "
+                 "the shortest paths, and a robot executing the plan's commands."))]
         self.tabs = w.Tab(children=[self.detection.widget, self._field_box,
-                                    w.VBox([self.plan_button, self._player_box]),
-                                    self._view3d_box],
+                                    w.VBox([self._stale_notes[0], self._player_box]),
+                                    w.VBox([self._stale_notes[1], self._view3d_box])],
                           titles=list(TABS))
-        self.widget = w.VBox([w.HBox([self.start, self.goal]), self.message, self.tabs])
+        self.widget = w.VBox([w.HBox([self.start, self.goal, self.plan_button]), self.message,
+                              self.tabs])
         self._built_for, self._quiet = None, False
         self.tabs.observe(self._opened, names="selected_index")
         for c in (self.start, self.goal):
             c.observe(self._mission_changed, names="value")
-        # A new map brings its own mission.
+        # A new map brings its own mission; any new detection may make the plan stale.
         self.detection.map_name.observe(self._new_map, names="value")
+        self.detection.on_detection(lambda d: self._check_stale())
 
     def mission(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """The start and goal typed in the fields, metres."""
         return parse_point(self.start.value, "start"), parse_point(self.goal.value, "goal")
 
-    def _say(self, text: str = "") -> None:
-        self.message.value = f"<b style='color:#d62728'>{text}</b>" if text else ""
+    def _say(self, text: str = "", colour: str = "#d62728") -> None:
+        self.message.value = (f"<b style='color:{colour}'>{html.escape(text)}</b>" if text
+                              else "")
+
+    def _key(self):
+        return (self.detection.detection, self.start.value, self.goal.value)
+
+    @property
+    def stale(self) -> bool:
+        return self.plan is not None and self._planned_for != self._key()
+
+    def _check_stale(self) -> None:
+        note = ""
+        if self.stale:
+            d, start, goal = self._planned_for
+            what = [w for w, old, new in (("the obstacles", d, self.detection.detection),
+                                          ("the start", start, self.start.value),
+                                          ("the goal", goal, self.goal.value)) if old != new]
+            note = (f"<div style='background:#fff3cd;padding:4px 8px;border-left:4px solid "
+                    f"#b86e00'><b>Out of date:</b> {' and '.join(what)} changed since this "
+                    f"plan (start {html.escape(start)}, goal {html.escape(goal)}). Press "
+                    "<b>plan (PBPF)</b> to plan again.</div>")
+        for n in self._stale_notes:
+            n.value = note
 
     def _new_map(self, change) -> None:
+        if change["new"] not in MAP_NAMES:
+            return  # a picture: the mission stays as typed
         m = paper_map(change["new"])
         # Both fields change, then the field is rebuilt once (not once per field, the
         # first time with a goal from the old map).
@@ -115,6 +162,7 @@ class LabApp:
     def _mission_changed(self, change=None) -> None:
         if self._quiet:
             return
+        self._check_stale()
         self._built_for = None
         if self.tabs.selected_index == 1:
             self._build_field()
@@ -145,17 +193,21 @@ class LabApp:
 
         Returns the :class:`~pbpf_lab.pbpf.Plan`, or None when the mission is refused (the
         reason is shown above the tabs)."""
+        key = self._key()
         try:
             start, goal = self.mission()
             self.plan_button.disabled = True
-            self.plan = plan(self.detection.detection.workspace(), start, goal, self.planner,
-                             rng=self.seed, record=True)
+            self._say(f"planning on {self.detection.detection.n_obstacles} obstacles ...",
+                      "#555")
+            planned = plan(self.detection.detection.workspace(), start, goal, self.planner,
+                           rng=self.seed, record=True)
         except PbpfLabError as exc:
             self._say(f"cannot plan: {exc}")
             return None
         finally:
             self.plan_button.disabled = False
         self._say()
+        self.plan, self._planned_for = planned, key
         used, self.seed = self.seed, self.seed + 1
         self.player = EvolutionPlayer(self.plan)
         self.player.generation.value = self.player.generation.max
@@ -179,6 +231,7 @@ class LabApp:
                 "<i>Open Controls → Animations</i>" if self.trajectory is not None
                 else "no path reached the goal: the trapped path is shown, and no robot runs")
         self._view3d_box.children = [w.HTML(self.viewer3d._repr_html_()), w.HTML(note)]
+        self._check_stale()
 
     def _repr_mimebundle_(self, **kwargs):
         return self.widget._repr_mimebundle_(**kwargs)

@@ -17,7 +17,9 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import cv2
 import numpy as np
+from matplotlib.collections import LineCollection
 from matplotlib.patches import Circle
 
 from ..detection import DetectionSettings, detect
@@ -31,6 +33,14 @@ from ._base import FigureWidget
 
 #: Rotation counts offered: the template averaged over k angles 360/k apart (18: the paper's).
 ROTATION_COUNTS = (1, 2, 3, 6, 9, 18)
+
+#: The map menu's value while a loaded or grabbed picture is shown.
+PICTURE = "picture"
+
+#: Image DC (eq. 12) below which a detection without truth is weak (amber) or poor (red).
+#: With every obstacle found the bundled maps score 0.55-0.91 however bad the synthetic
+#: camera; a missed obstacle is background that answers like one, which drags DC to about 0.1.
+DC_WEAK, DC_POOR = 0.5, 0.25
 
 
 class DetectionExplorer(FigureWidget):
@@ -50,11 +60,15 @@ class DetectionExplorer(FigureWidget):
     map_name, noise, gradient, blur, rotations, threshold, bank : ipywidgets
         The controls; setting a ``value`` from code redraws, as a drag does.
     upload : ipywidgets.FileUpload
-        Load an image file instead of a map (no truth then: no LE, RE).
+        Load an image file instead of a map (no truth then: no LE, RE). The picture stays
+        until a map is picked again; the synthetic camera's sliders are off meanwhile.
     camera : ipywidgets.Button
         Grab one frame from camera 0 (a clear message if there is none).
     detection : Detection
         The current result; :attr:`truth_px` the true obstacles when known.
+    level : str
+        The status line's verdict: ``"ok"``, ``"warn"`` or ``"bad"`` (every obstacle found
+        and none false when the truth is known; otherwise from the image DC).
 
     Examples
     --------
@@ -108,7 +122,9 @@ class DetectionExplorer(FigureWidget):
                              label="c (clean obstacle = 1)")
         (self._peaks,) = self._ax_plane.plot([], [], "k+", ms=6)
         self._patches: list = []
-        self._level = None
+        self._level_line = None
+        self._listeners: list = []
+        self._quiet = False
         for ax in (self._ax_scene, self._ax_plane):
             ax.set_xlabel("x (px)")
             ax.set_ylabel("y (px)")
@@ -117,8 +133,9 @@ class DetectionExplorer(FigureWidget):
         detector_box = w.VBox([self.rotations, self.threshold, self.bank,
                                w.HBox([self.upload, self.camera])])
         self.widget = w.VBox([w.HBox([scene_box, detector_box]), self.png, self.status])
-        for c in (self.map_name, self.noise, self.gradient, self.blur):
+        for c in (self.noise, self.gradient, self.blur):
             c.observe(self._new_scene, names="value")
+        self.map_name.observe(self._map_picked, names="value")
         self.bank.observe(self._redetect, names="value")
         self.rotations.observe(self._redetect, names="value")
         self.threshold.observe(self._new_threshold, names="value")
@@ -144,29 +161,68 @@ class DetectionExplorer(FigureWidget):
                                                angles_deg=tuple(np.arange(k) * 360.0 / k))
         return self._templates[k]
 
+    def on_detection(self, callback) -> None:
+        """Call ``callback(detection)`` after every new detection (a new scene, picture,
+        filter or threshold): how :class:`LabApp` knows its later tabs are out of date."""
+        self._listeners.append(callback)
+
+    @property
+    def source(self) -> str:
+        """``"map"`` (a bundled map through the synthetic camera) or ``"picture"``."""
+        return "picture" if self.map_name.value == PICTURE else "map"
+
     def show_image(self, image, label: str, truth_px=None) -> None:
-        """Detect in any image (path, array or Scene) and show it; ``truth_px`` when known."""
-        self.image = load_image(image) if not hasattr(image, "image") else image.image
-        self.label, self.truth_px = label, truth_px
+        """Detect in a picture (path, array or Scene) and show it; ``truth_px`` when known.
+
+        The picture stays until a map is picked from the menu, which then names it."""
+        image = load_image(image) if not hasattr(image, "image") else image.image
+        self._show_source(image, label, truth_px)
+        self._quiet = True
+        try:
+            self.map_name.options = [(f"{label} (picture)", PICTURE),
+                                     *((n, n) for n in MAP_NAMES)]
+            self.map_name.value = PICTURE
+        finally:
+            self._quiet = False
+        for c in (self.noise, self.gradient, self.blur):
+            c.disabled = True  # the synthetic camera's settings: not a picture's
+
+    def _show_source(self, image, label: str, truth_px) -> None:
+        self.image, self.label, self.truth_px = image, label, truth_px
         self._redetect()
 
     def _redetect(self, change=None) -> None:
         # A new template or bank: a new filter for the same image.
         self.detection = detect(self.image, self.template, settings=self.detector_settings())
-        self._draw()
+        self._draw(images=True)
+
+    def _map_picked(self, change) -> None:
+        if self._quiet or change["new"] == PICTURE:
+            return
+        self._quiet = True
+        try:  # back to the maps: the picture leaves the menu
+            self.map_name.options = list(MAP_NAMES)
+            self.map_name.value = change["new"]
+        finally:
+            self._quiet = False
+        for c in (self.noise, self.gradient, self.blur):
+            c.disabled = False
+        self._new_scene()
 
     def _new_scene(self, change=None) -> None:
+        if self.source == "picture":
+            return  # a disabled slider set from code: the picture stays
         m = paper_map(self.map_name.value)
         cam = dataclasses.replace(SceneSettings(), noise_sigma=self.noise.value,
                                   gradient=self.gradient.value, blur_sigma_px=self.blur.value)
         scene = m.render(rng=BUNDLED_SEEDS[m.name], settings=cam)
-        self.show_image(scene, f"{m.name} (synthetic camera)", m.truth_px)
+        self._show_source(scene.image, f"{m.name} (synthetic camera)", m.truth_px)
 
     def _new_threshold(self, change=None) -> None:
         # The filter is the scene's: reuse it, only the peaks change.
         self.detection = detect(self.image, gmf=self.detection.gmf,
                                 settings=self.detector_settings())
-        self._draw()
+        self._draw(images=False)
 
     def _uploaded(self, change) -> None:
         files = change["new"]
@@ -187,17 +243,17 @@ class DetectionExplorer(FigureWidget):
 
     # -- drawing -----------------------------------------------------------------------------
 
-    def _draw(self) -> None:
+    def _dynamic_artists(self) -> list:
+        # A threshold moves only the circles, the level line, the peaks and the titles; the
+        # three images, the colour bar and the axes stay in the kept background.
+        marks = [*self._patches, self._peaks, self._ax_scene.title, self._ax_plane.title]
+        return marks + ([self._level_line] if self._level_line is not None else [])
+
+    def _draw(self, images: bool = True) -> None:
         t0 = time.perf_counter()
         d = self.detection
-        tpl = d.template
-        self._tpl_im.set_data(tpl.image)
-        self._tpl_im.set_clim(0, max(float(tpl.image.max()), 1e-9))
-        self._tpl_im.set_extent((-0.5, tpl.size_px - 0.5, tpl.size_px - 0.5, -0.5))
-        self._ax_tpl.set_title(f"template averaged over\n{len(tpl.angles_deg)} rotation(s)",
-                               fontsize=9)
-        self._scene_im.set_data(d.image)
-        h, w = d.image.shape
+        if images:
+            self._draw_images(d)
         for p in self._patches:
             p.remove()
         self._patches = []
@@ -206,16 +262,11 @@ class DetectionExplorer(FigureWidget):
                               for x, y, r in self.truth_px]
         self._patches += [self._ax_scene.add_patch(Circle((x, y), r, **FOUND_STYLE))
                           for x, y, r in d.obstacles_px]
-        lim = max(float(np.abs(d.plane).max()), 1e-9)
-        self._plane_im.set_data(d.plane)
-        self._plane_im.set_clim(-lim, lim)
-        if self._level is not None:
-            self._level.remove()
-        self._level = self._ax_plane.contour(d.plane, levels=[self.threshold.value],
-                                             colors="k", linewidths=0.5)
+        if self._level_line is not None:
+            self._level_line.remove()
+        self._level_line = self._ax_plane.add_collection(LineCollection(
+            level_lines(d.plane, self.threshold.value), colors="k", linewidths=0.5))
         self._peaks.set_data(*d.peaks.xy_px.T if len(d.peaks) else ([], []))
-        for im in (self._scene_im, self._plane_im):  # the images were made 2 x 2
-            im.set_extent((-0.5, w - 0.5, h - 0.5, -0.5))
         self._ax_scene.set_title(f"{self.label}: {d.n_obstacles} found (solid)"
                                  + (", true dashed" if self.truth_px is not None else ""),
                                  fontsize=9)
@@ -224,20 +275,62 @@ class DetectionExplorer(FigureWidget):
         self._show()
         self.seconds = time.perf_counter() - t0
         self._report()
+        for callback in self._listeners:
+            callback(d)
+
+    def _draw_images(self, d) -> None:
+        # The template, the scene and the plane: the background of the threshold's frames.
+        self._invalidate()
+        tpl = d.template
+        self._tpl_im.set_data(tpl.image)
+        self._tpl_im.set_clim(0, max(float(tpl.image.max()), 1e-9))
+        self._tpl_im.set_extent((-0.5, tpl.size_px - 0.5, tpl.size_px - 0.5, -0.5))
+        self._ax_tpl.set_title(f"template averaged over\n{len(tpl.angles_deg)} rotation(s)",
+                               fontsize=9)
+        h, w = d.image.shape
+        self._scene_im.set_data(d.image)
+        lim = max(float(np.abs(d.plane).max()), 1e-9)
+        self._plane_im.set_data(d.plane)
+        self._plane_im.set_clim(-lim, lim)
+        for im in (self._scene_im, self._plane_im):  # the images were made 2 x 2
+            im.set_extent((-0.5, w - 0.5, h - 0.5, -0.5))
 
     def _report(self) -> None:
         d, paper = self.detection, self.paper
         timing = (f"detection {1e3 * d.seconds:.0f} ms, drawing {1e3 * self.seconds:.0f} ms")
+        dc = f"image DC {d.dc:.3f} (paper {paper['DC_mean']:.3f})" if np.isfinite(d.dc) else ""
         if self.truth_px is None:
             self.scored = None
-            dc = f", image DC {d.dc:.3f}" if np.isfinite(d.dc) else ""
-            self._say(d.n_obstacles > 0, f"{d.n_obstacles} obstacle(s){dc}", f"{d.reason}; "
-                      f"{timing}")
+            if d.n_obstacles == 0:
+                self._say("bad", "no obstacle found", f"{d.reason}; {timing}")
+                return
+            level = "ok" if d.dc >= DC_WEAK else "warn" if d.dc >= DC_POOR else "bad"
+            verdict = {"ok": "", "warn": " (weak: check the circles)",
+                       "bad": " (poor: something outside the circles answers like an obstacle;"
+                              " obstacles are probably missed)"}[level]
+            self._say(level, f"{d.n_obstacles} obstacle(s), {dc}{verdict}",
+                      f"no truth to score against; {timing}")
             return
         s = self.scored = score(d.obstacles_px, self.truth_px, d.plane)
-        ok = s.missed == 0 and s.false == 0
-        self._say(ok, f"{s.n_true - s.missed} of {s.n_true} found, {s.missed} missed, "
-                      f"{s.false} false",
+        self._say(s.missed == 0 and s.false == 0,
+                  f"{s.n_true - s.missed} of {s.n_true} found, {s.missed} missed, "
+                  f"{s.false} false",
                   f"LE {s.le_px:.3f} px (paper {paper['LE_px_mean']:.2f}), RE {s.re_px:.3f} px "
-                  f"(paper {paper['RE_px_mean']:.2f}), image DC {d.dc:.3f} (paper "
-                  f"{paper['DC_mean']:.3f}); {timing}")
+                  f"(paper {paper['RE_px_mean']:.2f}), {dc}; {timing}")
+
+
+def level_lines(plane: np.ndarray, level: float) -> list[np.ndarray]:
+    """The boundaries of ``plane >= level`` as closed polylines ``(x, y)`` in px.
+
+    The threshold's level line, traced by OpenCV on the binarised plane (0.2 ms) instead of
+    matplotlib's contour (9 ms on 640 x 480): the line a slider moves must be cheap.
+
+    Examples
+    --------
+    >>> c = np.zeros((9, 9)); c[3:6, 2:7] = 1.0
+    >>> [line.tolist() for line in level_lines(c, 0.5)]
+    [[[2, 3], [2, 5], [6, 5], [6, 3], [2, 3]]]
+    """
+    mask = (np.asarray(plane) >= level).astype(np.uint8)
+    contours, _ = cv2.findContours(mask, cv2.RETR_LIST, cv2.CHAIN_APPROX_SIMPLE)
+    return [np.vstack([c[:, 0], c[:1, 0]]) for c in contours if len(c) > 1]

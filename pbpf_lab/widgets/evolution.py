@@ -18,7 +18,7 @@ from ..errors import InputError
 from ..field import field_grid
 from ..figures.planning import (OPTIMAL, PATH, FieldView, frame_workspace, plot_optimal,
                                 population_plane)
-from ._base import FigureWidget
+from ._base import FigureWidget, data_layer
 
 
 class EvolutionPlayer(FigureWidget):
@@ -110,6 +110,11 @@ class EvolutionPlayer(FigureWidget):
         self.widget = w.VBox([w.HBox([self.play, self.generation]), self.png, self.status])
         self.generation.observe(self.update, names="value")
         self.update()
+
+    def _dynamic_artists(self) -> list:
+        # The generation's field and path, its population and the cursor; the grey cloud of
+        # every generation, the fitness curve and all axes stay in the kept background.
+        return [*data_layer(self.view.ax), self._pop, self._cursor]
 
     def update(self, change=None) -> None:
         """Show the generation the slider points at."""

@@ -20,7 +20,7 @@ from ..optimal import optimal_path
 from ..pbpf import PBPFSettings
 from ..rollout import PathResult, RolloutSettings, rollout
 from ..workspace import Workspace, check_mission
-from ._base import FigureWidget
+from ._base import FigureWidget, data_layer
 
 #: Virtual obstacles allowed when "escape" is ticked (as the ``rho+escape`` variant of Table 2).
 ESCAPE_VIRTUAL = 30
@@ -124,6 +124,11 @@ class FieldExplorer(FigureWidget):
         for c in (self.via_x, self.via_y):  # an unticked via-point changes nothing
             c.observe(lambda change: self.via.value and self.update(), names="value")
         self.update()
+
+    def _dynamic_artists(self) -> list:
+        # The field's image is under the obstacles and paths: the whole data layer redraws;
+        # the axes and their tick labels (most of a full draw) are kept.
+        return data_layer(self.view.ax)
 
     @classmethod
     def for_map(cls, name: str, **kwargs) -> "FieldExplorer":

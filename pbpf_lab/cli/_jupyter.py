@@ -1,0 +1,171 @@
+"""Start a Jupyter server (JupyterLab or Voilà) for a student: on 127.0.0.1, with a token, on a
+free port, and stopped with the command that started it.
+
+The server is a child process: it listens on loopback only (a student's notebook must not be
+open to the network), with a fresh random token in the URL. The command waits until the port
+accepts connections, prints the URL (and opens a browser unless told not to), then waits
+for the server; Ctrl-C, SIGTERM or the command's own death (SIGKILL included: the child asks
+the kernel to signal it) stop the server with it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ..errors import ServerError, SettingsError
+
+HOST = "127.0.0.1"
+#: How long a server may take to listen before the command gives up (a cold JupyterLab
+#: start takes 2-5 s here; a first run builds caches).
+START_TIMEOUT_S = 60.0
+
+
+def pick_port(port: int | None) -> int:
+    """``port`` if it is free on 127.0.0.1, or a free one the system picks when None.
+
+    Raises
+    ------
+    SettingsError
+        A port outside 1-65535.
+    ServerError
+        ``port`` is taken.
+    """
+    if port is not None and not 1 <= port <= 65535:
+        raise SettingsError(f"--port must be 1-65535, got {port}")
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((HOST, port or 0))
+        except OSError:
+            raise ServerError(f"port {port} on {HOST} is taken; pick another with --port, "
+                              "or leave --port out for a free one") from None
+        return s.getsockname()[1]
+
+
+def _listening(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(0.2)
+        return s.connect_ex((HOST, port)) == 0
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    # Linux: SIGTERM the server when the command dies, however it dies.
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+def _terminated(signum, frame):
+    # SIGTERM unwinds like Ctrl-C, so the server is stopped by the same finally.
+    raise KeyboardInterrupt
+
+
+def copy_notebooks(folder: str | Path) -> tuple[Path, list[str], list[str]]:
+    """Copy the shipped notebooks into ``folder``; a copy already there is never overwritten.
+
+    Returns ``(folder, copied, kept)``: the names copied now and the names left as they were
+    because the student's copy differs from the shipped one (an edited notebook).
+    """
+    from importlib.resources import files
+
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ServerError(f"cannot make the working folder {folder}: {exc.strerror}") from None
+    copied, kept = [], []
+    for src in sorted(files("pbpf_lab.notebooks").iterdir(), key=lambda p: p.name):
+        if not src.name.endswith(".ipynb"):
+            continue
+        dst = folder / src.name
+        data = src.read_bytes()
+        if dst.exists():
+            if dst.read_bytes() != data:
+                kept.append(src.name)
+            continue
+        from ..output import write_bytes
+        try:
+            write_bytes(dst, data)
+        except OSError as exc:
+            raise ServerError(f"cannot write {dst}: {exc.strerror}") from None
+        copied.append(src.name)
+    return folder, copied, kept
+
+
+def serve(argv: list[str], port: int, url: str, *, open_browser: bool, what: str,
+          env: dict[str, str] | None = None, cwd: str | Path | None = None) -> int:
+    """Run the server ``argv`` until it stops or the command is interrupted; return 0.
+
+    ``url`` is printed once the port accepts connections. Raises :class:`ServerError` when
+    the server exits before it listens (its last line of stderr is the reason) or takes more
+    than :data:`START_TIMEOUT_S`.
+    """
+    # The server's log goes to a file, read back only to say why it did not start: its
+    # chatter (kernels started, files saved) is not the student's business.
+    fd, name = tempfile.mkstemp(prefix=f"pbpf-lab-{what.lower()}-", suffix=".log")
+    errlog = Path(name)
+    with os.fdopen(fd, "wb") as err:
+        # Its own session: Ctrl-C reaches the command only, which then stops the server
+        # (one path for Ctrl-C, SIGTERM and errors).
+        proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=err, stderr=err,
+                                env={**os.environ, **(env or {})}, cwd=cwd,
+                                start_new_session=True,
+                                preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:
+        t0 = time.monotonic()
+        while not _listening(port):
+            if proc.poll() is not None:
+                lines = errlog.read_text(errors="replace").strip().splitlines()
+                reason = lines[-1] if lines else f"exit code {proc.returncode}"
+                raise ServerError(f"{what} did not start: {reason}")
+            if time.monotonic() - t0 > START_TIMEOUT_S:
+                raise ServerError(f"{what} did not listen on {HOST}:{port} within "
+                                  f"{START_TIMEOUT_S:.0f} s (log: {errlog})")
+            time.sleep(0.1)
+        print(f"{what} is serving on {HOST} only (Ctrl-C stops it):\n  {url}", flush=True)
+        if open_browser:
+            import webbrowser
+            webbrowser.open(url)
+        proc.wait()
+        return 0
+    except KeyboardInterrupt:
+        print(f"{what} stopped.", flush=True)
+        return 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        with contextlib.suppress(OSError):
+            errlog.unlink()
+
+
+def new_token() -> str:
+    """A fresh random token for the server's URL."""
+    return secrets.token_hex(24)
+
+
+def jupyter_available(module: str, extra_hint: str) -> None:
+    """Raise :class:`ServerError` if ``module`` (``jupyterlab``, ``voila``) is not installed."""
+    from importlib.util import find_spec
+    if find_spec(module) is None:
+        raise ServerError(f"{module} is not installed in this Python ({sys.executable}); "
+                          f"{extra_hint}")
+
+
+def root_flag() -> list[str]:
+    """``--allow-root`` when running as root (Jupyter refuses root without it: containers)."""
+    return ["--allow-root"] if hasattr(os, "geteuid") and os.geteuid() == 0 else []

@@ -1,0 +1,36 @@
+"""The whole lab as one page without code: LabApp served by Voilà on 127.0.0.1.
+
+The desktop face, for a lecture projector or a student who should not see code: the shipped
+notebook ``app.ipynb`` (the tabs of :class:`pbpf_lab.widgets.LabApp`) rendered by Voilà,
+which hides its code cells and starts a fresh kernel for each page load. Voilà listens on
+127.0.0.1 only, on a free port (or ``--port``), behind a fresh token; the command prints
+the URL, opens a browser (unless ``--no-browser``) and serves until Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+#: The shipped notebook Voilà renders.
+APP_NOTEBOOK = "app.ipynb"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", type=int, default=None, help="port on 127.0.0.1 (default: free)")
+    p.add_argument("--no-browser", action="store_true", help="print the URL only")
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+    from importlib.resources import as_file, files
+
+    from ._jupyter import HOST, jupyter_available, new_token, pick_port, serve
+
+    jupyter_available("voila", "install pbpf-lab with its dependencies "
+                               "(pip install pbpf-lab) to get Voilà")
+    port, token = pick_port(args.port), new_token()
+    with as_file(files("pbpf_lab.notebooks") / APP_NOTEBOOK) as nb:
+        argv = [sys.executable, "-m", "voila", str(nb), "--no-browser", f"--port={port}",
+                f"--Voila.ip={HOST}", "--Voila.port_retries=0", f"--Voila.token={token}"]
+        return serve(argv, port, f"http://{HOST}:{port}/?token={token}",
+                     open_browser=not args.no_browser, what="Voila", cwd=nb.parent)

@@ -1,0 +1,183 @@
+"""Drive JupyterLab in Debian's Chromium with Playwright: what the browser tests and
+``benchmarks/bench_browser.py`` share.
+
+JupyterLab is started the way a student starts it, by ``pbpf-lab lab`` (127.0.0.1, a token,
+a working folder of copied notebooks), with two settings a test needs: every cell rendered
+(JupyterLab 4 otherwise leaves off-screen cells empty) and no news toast over the menus.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+#: Flags that run Debian's Chromium headless as root on a machine with a closed network.
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--no-first-run", "--disable-dev-shm-usage", "--disable-sync",
+                 "--disable-quic"]
+
+SETTINGS = {
+    "@jupyterlab/notebook-extension/tracker.jupyterlab-settings": {"windowingMode": "none"},
+    "@jupyterlab/apputils-extension/notification.jupyterlab-settings":
+        {"fetchNews": "false", "checkForUpdates": False},
+}
+
+
+def chromium_path() -> str | None:
+    """Debian's Chromium (Playwright's own browser download cannot work here)."""
+    for p in (shutil.which("chromium"), "/usr/lib/chromium/chromium", "/usr/bin/chromium"):
+        if p and Path(p).exists():
+            return p
+    return None
+
+
+class Lab:
+    """``pbpf-lab lab --no-browser`` in a subprocess; :attr:`base` and :attr:`token` once up."""
+
+    def __init__(self, root: Path, env: dict[str, str] | None = None):
+        self.root = Path(root)
+        settings = self.root / "settings"
+        for name, value in SETTINGS.items():
+            f = settings / name
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_text(json.dumps(value))
+        self.folder = self.root / "notebooks"
+        self.env = {**os.environ, "JUPYTERLAB_SETTINGS_DIR": str(settings),
+                    "JUPYTERLAB_WORKSPACES_DIR": str(self.root / "workspaces"), **(env or {})}
+        self.proc = None
+
+    def start(self, timeout_s: float = 90.0) -> "Lab":
+        exe = Path(sys.executable).with_name("pbpf-lab")
+        cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pbpf_lab"]
+        self.t0 = time.perf_counter()
+        self.proc = subprocess.Popen([*cmd, "lab", "--no-browser", "--dir", str(self.folder)],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     env=self.env)
+        deadline = time.monotonic() + timeout_s
+        for line in self.proc.stdout:
+            m = re.search(r"(http://127\.0\.0\.1:(\d+))/lab/tree/\S+\?token=(\w+)", line)
+            if m:
+                self.base, self.port, self.token = m.group(1), int(m.group(2)), m.group(3)
+                self.ready_s = time.perf_counter() - self.t0
+                return self
+            if time.monotonic() > deadline:
+                break
+        self.stop()
+        raise RuntimeError(f"pbpf-lab lab did not print its URL: {self.proc.stderr.read()}")
+
+    def url(self, notebook: str) -> str:
+        return f"{self.base}/lab/tree/{notebook}?token={self.token}"
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def launch(playwright):
+    """Headless Debian Chromium under Playwright."""
+    return playwright.chromium.launch(executable_path=chromium_path(), headless=True,
+                                      args=CHROMIUM_ARGS)
+
+
+class Console:
+    """The page's console errors and uncaught exceptions, collected as they come."""
+
+    #: Messages that are not the app's: JupyterLab asking a closed network for news, a
+    #: favicon, and the like.
+    BENIGN = re.compile(r"favicon|net::ERR_INTERNET_DISCONNECTED|net::ERR_NAME_NOT_RESOLVED|"
+                        r"pypi\.org|jupyter\.org/assets|lab/api/news|"
+                        r"Failed to load resource: the server responded with a status of 404")
+
+    def __init__(self, page):
+        self.errors: list[str] = []
+        page.on("console", self._console)
+        page.on("pageerror", lambda exc: self.errors.append(f"pageerror: {exc}"))
+
+    def _console(self, msg) -> None:
+        if msg.type == "error" and not self.BENIGN.search(msg.text):
+            self.errors.append(msg.text)
+
+
+def open_notebook(page, lab: Lab, notebook: str, timeout_ms: float = 60_000) -> None:
+    """Open ``notebook`` and wait until its kernel is idle."""
+    page.goto(lab.url(notebook))
+    page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=timeout_ms)
+    wait_kernel_idle(page, timeout_ms)
+
+
+def wait_kernel_idle(page, timeout_ms: float = 60_000) -> None:
+    # The toolbar's kernel indicator names the state in its title ("Kernel status: Idle").
+    page.wait_for_function(
+        """() => { const el = document.querySelector(
+                '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook-ExecutionIndicator');
+             return el && /Idle/i.test(el.getAttribute('title') || el.dataset.status || ''); }""",
+        timeout=timeout_ms)
+
+
+def run_all(page, timeout_ms: float = 300_000) -> float:
+    """Run all cells from the Run menu; return the seconds until every cell has run."""
+    t0 = time.perf_counter()
+    # The command acts on the current notebook: make it current, and wait until the menu
+    # item is enabled (it is disabled while JupyterLab has no current notebook).
+    page.click(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Cell .jp-InputPrompt >> nth=0")
+    page.click("div.lm-MenuBar-itemLabel:text-is('Run')")
+    page.click("li[data-command='runmenu:run-all']:not(.lm-mod-disabled)")
+    page.wait_for_function(
+        """() => { const p = [...document.querySelectorAll(
+                '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')];
+             return p.length > 0 && p.every(e => /\\[\\d+\\]/.test(e.textContent)); }""",
+        timeout=timeout_ms)
+    return time.perf_counter() - t0
+
+
+def code_cells(page) -> list[dict]:
+    """Each code cell of the open notebook: its source, outputs' kinds and images."""
+    return page.evaluate(
+        """() => [...document.querySelectorAll(
+                '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell')].map(cell => {
+             const out = cell.querySelector('.jp-OutputArea');
+             const imgs = [...cell.querySelectorAll('.jp-OutputArea img')];
+             return {
+               source: cell.querySelector('.jp-InputArea .cm-content')?.innerText ?? '',
+               text: out ? out.textContent : '',
+               images: imgs.map(i => ({w: i.naturalWidth, h: i.naturalHeight,
+                                       shown: i.getBoundingClientRect().width})),
+               widgets: cell.querySelectorAll('.jp-OutputArea .jupyter-widgets').length,
+               errors: cell.querySelectorAll('.jp-OutputArea-output[data-mime-type*="error"]')
+                           .length,
+               iframes: cell.querySelectorAll('.jp-OutputArea iframe').length,
+             }; })""")
+
+
+def watch_image(page, selector: str) -> None:
+    """Start timing: the next change of the ``src`` of the image at ``selector`` is noted."""
+    page.evaluate(
+        """sel => { const img = document.querySelector(sel);
+             window.__changed = null;
+             const obs = new MutationObserver(() => {
+               window.__changed = performance.now(); obs.disconnect(); });
+             obs.observe(img, {attributes: true, attributeFilter: ['src']}); }""", selector)
+
+
+def press_and_time(page, handle_selector: str, key: str, image_selector: str,
+                   timeout_ms: float = 10_000) -> float:
+    """Milliseconds from a key press on a slider to its image's new picture."""
+    watch_image(page, image_selector)
+    page.focus(handle_selector)
+    t0 = page.evaluate("() => performance.now()")
+    page.keyboard.press(key)
+    page.wait_for_function("() => window.__changed !== null", timeout=timeout_ms)
+    return page.evaluate("() => window.__changed") - t0
