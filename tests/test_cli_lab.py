@@ -35,7 +35,8 @@ def test_the_notebooks_are_copied_and_an_edited_copy_is_kept(tmp_path):
     assert not [p for p in folder.iterdir() if p.name.startswith(".")]   # no leftovers
 
 
-def test_a_taken_port_is_refused_in_one_line(capsys):
+def test_a_taken_port_is_refused_in_one_line(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()
@@ -46,6 +47,7 @@ def test_a_taken_port_is_refused_in_one_line(capsys):
             assert main([command, "--no-browser", "--port", str(port)]) == 2
             err = capsys.readouterr().err
             assert err.count("\n") == 1 and f"port {port} on 127.0.0.1 is taken" in err
+    assert list(tmp_path.iterdir()) == []                  # refused before copying anything
     with pytest.raises(SettingsError):
         pick_port(70000)
     assert 1024 <= pick_port(None) <= 65535

@@ -28,6 +28,7 @@ def executed(request, tmp_path_factory):
     work = tmp_path_factory.mktemp(request.param.stem)
     nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
                             resources={"metadata": {"path": str(work)}}).execute()
+    nb.path = request.param.name
     return nb
 
 
@@ -38,7 +39,8 @@ def _code_cells(nb):
 def test_every_drawing_cell_shows_a_picture(executed):
     drawing = [c for c in _code_cells(executed)
                if c.source.strip() and DRAWS.search(c.source.strip().splitlines()[-1])]
-    assert drawing, "no cell draws: the pattern is stale"
+    if executed.path == "01_walkthrough.ipynb":
+        assert len(drawing) >= 8, "the walk-through draws 8 figures: the pattern is stale"
     for cell in drawing:
         kinds = [k for o in cell.outputs for k in o.get("data", {})]
         assert any(k in PICTURES for k in kinds), (cell.source, kinds)

@@ -35,12 +35,12 @@ def run(args: argparse.Namespace) -> int:
 
     jupyter_available("jupyterlab", "install pbpf-lab with its dependencies "
                                     "(pip install pbpf-lab) to get JupyterLab")
+    port, token = pick_port(args.port), new_token()  # a taken port: refused before any copy
     folder, copied, kept = copy_notebooks(args.dir)
     name = args.notebook if args.notebook.endswith(".ipynb") else args.notebook + ".ipynb"
     if not (folder / name).exists():
         shipped = sorted(p.stem for p in folder.glob("*.ipynb"))
         raise InputError(f"no notebook {name!r} in {folder}; there are: {', '.join(shipped)}")
-    port, token = pick_port(args.port), new_token()
     if copied:
         print(f"copied {len(copied)} notebook(s) into {folder}/", flush=True)
     for k in kept:

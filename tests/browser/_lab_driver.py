@@ -74,16 +74,33 @@ class Lab:
         raise RuntimeError(f"pbpf-lab lab did not print its URL: {self.proc.stderr.read()}")
 
     def url(self, notebook: str) -> str:
-        return f"{self.base}/lab/tree/{notebook}?token={self.token}"
+        # ?reset: a fresh workspace, with only this notebook open (JupyterLab would reopen
+        # the last page's notebooks, and a menu command could act on one of them).
+        return f"{self.base}/lab/tree/{notebook}?reset&token={self.token}"
+
+    def api(self, path: str, method: str = "GET"):
+        import urllib.request
+        req = urllib.request.Request(f"{self.base}/api/{path}", method=method,
+                                     headers={"Authorization": f"token {self.token}"})
+        with urllib.request.urlopen(req, timeout=30) as r:
+            body = r.read()
+        return json.loads(body) if body else None
+
+    def shutdown_kernels(self) -> None:
+        """Stop every kernel (a closed page leaves its kernel running)."""
+        for session in self.api("sessions"):
+            self.api(f"sessions/{session['id']}", "DELETE")
 
     def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
+        if self.proc is None:
+            return
+        if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
-                self.proc.wait(20)
+                self.proc.communicate(timeout=20)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
-                self.proc.wait()
+        self.proc.communicate()  # reaps it and closes the pipes
 
 
 def launch(playwright):
@@ -130,17 +147,32 @@ def wait_kernel_idle(page, timeout_ms: float = 60_000) -> None:
 def run_all(page, timeout_ms: float = 300_000) -> float:
     """Run all cells from the Run menu; return the seconds until every cell has run."""
     t0 = time.perf_counter()
-    # The command acts on the current notebook: make it current, and wait until the menu
-    # item is enabled (it is disabled while JupyterLab has no current notebook).
-    page.click(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Cell .jp-InputPrompt >> nth=0")
-    page.click("div.lm-MenuBar-itemLabel:text-is('Run')")
-    page.click("li[data-command='runmenu:run-all']:not(.lm-mod-disabled)")
+    for attempt in range(3):
+        # The command acts on the current notebook: make it current, and wait until the
+        # menu item is enabled (it is disabled while JupyterLab has no current notebook).
+        page.click(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Cell .jp-InputPrompt >> nth=0")
+        page.click("div.lm-MenuBar-itemLabel:text-is('Run')")
+        page.click("li[data-command='runmenu:run-all']:not(.lm-mod-disabled)")
+        try:  # started: some cell is queued, running or done
+            page.wait_for_function(
+                r"""() => [...document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden)'
+                          + ' .jp-CodeCell .jp-InputPrompt')]
+                          .some(e => /\[(\*|\d+)\]/.test(e.textContent))""", timeout=15_000)
+            break
+        except Exception:
+            page.screenshot(path=f"/tmp/pbpf-lab-run-all-{attempt}.png")
+            page.keyboard.press("Escape")
+    wait_all_ran(page, timeout_ms)
+    return time.perf_counter() - t0
+
+
+def wait_all_ran(page, timeout_ms: float = 300_000) -> None:
+    """Wait until every code cell of the open notebook shows an execution count."""
     page.wait_for_function(
         """() => { const p = [...document.querySelectorAll(
                 '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')];
              return p.length > 0 && p.every(e => /\\[\\d+\\]/.test(e.textContent)); }""",
         timeout=timeout_ms)
-    return time.perf_counter() - t0
 
 
 def code_cells(page) -> list[dict]:

@@ -1,0 +1,63 @@
+"""The real-browser suite: JupyterLab (started by ``pbpf-lab lab``) and Voilà (``pbpf-lab app``)
+in Debian's Chromium, driven by Playwright.
+
+Without Chromium or Playwright the suite is skipped on a developer's machine and fails in CI
+(``CI`` set): ``.ci/run`` installs Chromium, so a missing browser there is a broken CI, not a
+reason to pass. Screenshots go to ``$PBPF_LAB_SCREENSHOTS`` (default ``build/screenshots``);
+``docs/screenshots`` holds a set the docs show.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from _lab_driver import Lab, chromium_path, launch
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _missing() -> str | None:
+    if chromium_path() is None:
+        return "Chromium is not installed (apt-get install chromium)"
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "Playwright is not installed (the test extra)"
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    why = _missing()
+    if why is None:
+        return
+    if os.environ.get("CI"):
+        raise pytest.UsageError(f"the browser suite cannot run in CI: {why}")
+    for item in items:
+        if "tests/browser" in str(item.fspath):
+            item.add_marker(pytest.mark.skip(reason=why))
+
+
+@pytest.fixture(scope="session")
+def shots() -> Path:
+    d = Path(os.environ.get("PBPF_LAB_SCREENSHOTS", ROOT / "build" / "screenshots"))
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+@pytest.fixture(scope="session")
+def lab(tmp_path_factory):
+    lab = Lab(tmp_path_factory.mktemp("lab")).start()
+    yield lab
+    lab.stop()
+
+
+@pytest.fixture(scope="session")
+def browser():
+    from playwright.sync_api import sync_playwright
+    with sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()
