@@ -25,14 +25,14 @@ import os
 TEST_MODE_VARIABLE = "PBPF_LAB_TEST_MODE"
 
 
-def test_mode(environ=None) -> bool:
+def in_test_mode(environ=None) -> bool:
     """Whether the labs run at their small CI size (``PBPF_LAB_TEST_MODE`` set, not 0), in
     ``environ`` (default: this process's environment).
 
     Examples
     --------
-    >>> test_mode({"PBPF_LAB_TEST_MODE": "1"}), test_mode({"PBPF_LAB_TEST_MODE": "0"}), test_mode({})
-    (True, False, False)
+    >>> [in_test_mode({"PBPF_LAB_TEST_MODE": v}) for v in ("1", "0", "")]
+    [True, False, False]
     """
     env = os.environ if environ is None else environ
     return env.get(TEST_MODE_VARIABLE, "").strip() not in ("", "0")
@@ -43,7 +43,7 @@ def size(full, test):
 
     Examples
     --------
-    >>> size(30, 3) == (3 if test_mode() else 30)
+    >>> size(30, 3) == (3 if in_test_mode() else 30)
     True
     """
-    return test if test_mode() else full
+    return test if in_test_mode() else full

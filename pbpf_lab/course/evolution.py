@@ -288,7 +288,8 @@ def check_gene_transfer(fn, hidden: bool = False) -> Report:
             return "the fitness returned is not that of the population returned"
         for i in better:
             if not np.array_equal(out[i], before[i]):
-                return f"bacterium {i}, of the better half, changed: only the worse half is infected"
+                return (f"bacterium {i}, of the better half, changed: only the worse half is "
+                        "infected")
         changed = 0
         for i in worse:
             for s in segs:

@@ -84,7 +84,8 @@ def check_repulsive_force(fn, hidden: bool = False) -> Report:
         one = np.array([[0.8, 0.6, 0.05]])
         specs = [("one obstacle, 5 cm beyond its inflated edge, to its right", (0.93, 0.6), one,
                   1e-3, 0.1, 0.03),
-                 ("one obstacle, out of range (ρ > ρ0): no force", (1.2, 0.6), one, 1e-3, 0.1, 0.03),
+                 ("one obstacle, out of range (ρ > ρ0): no force", (1.2, 0.6), one, 1e-3, 0.1,
+                  0.03),
                  ("one obstacle, diagonally, robot radius 0", (0.8 + 0.07, 0.6 + 0.07), one,
                   1e-4, 0.2, 0.0),
                  ("map0's nine obstacles, in front of the U", (1.0, 0.62), m0, 1e-5, 0.2, 0.03)]

@@ -258,8 +258,8 @@ def run_check(title: str, fn: Callable, cases: list[Case]) -> Report:
     (False, [True, False])
     >>> def stub(x):
     ...     raise NotImplementedError()
-    >>> print(run_check("double", stub, [case("two", (2,), 4)]).summary)
-    double: 1 of 1 cases fail. First: two: not written yet: the function still raises NotImplementedError.
+    >>> print(run_check("double", stub, [case("two", (2,), 4)]).summary)  # doctest: +ELLIPSIS
+    double: 1 of 1 cases fail. First: two: not written yet: ... raises NotImplementedError.
     """
     if not callable(fn):
         msg = f"expected a function, got {show_value(fn)}"

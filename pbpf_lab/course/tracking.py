@@ -127,7 +127,8 @@ def check_command_to(fn, hidden: bool = False) -> Report:
                   (0.0, 0.0, 170.0), (-1.0, 0.17632698))]
     else:
         rng = np.random.default_rng(8)
-        specs = [(f"hidden: random pose {k}", (*rng.uniform(0, 1.5, 2), float(rng.uniform(-180, 180))),
+        specs = [(f"hidden: random pose {k}",
+                  (*rng.uniform(0, 1.5, 2), float(rng.uniform(-180, 180))),
                   tuple(rng.uniform(0, 1.5, 2))) for k in range(6)]
     cases = []
     for name, pose, target in specs:
