@@ -179,6 +179,16 @@ def test_release_writes_student_versions_and_keeps_a_students_work(tmp_path):
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
 
 
+def test_pbpf_lab_lab_copies_the_labs_as_student_versions(tmp_path):
+    from pbpf_lab.cli._jupyter import copy_notebooks
+    folder, copied, _ = copy_notebooks(tmp_path)
+    assert set(IDS) <= {Path(n).stem for n in copied}
+    for p in LABS:
+        copy = json.loads((folder / p.name).read_text())
+        assert copy == json.loads(json.dumps(release.student_version(json.loads(p.read_text()))))
+        assert "BEGIN SOLUTION" not in (folder / p.name).read_text()
+
+
 # -------------------------------------------------------------------------------------------
 # nbgrader itself
 # -------------------------------------------------------------------------------------------

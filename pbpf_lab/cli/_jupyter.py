@@ -86,7 +86,10 @@ def copy_notebooks(folder: str | Path) -> tuple[Path, list[str], list[str]]:
         if not src.name.endswith(".ipynb"):
             continue
         dst = folder / src.name
-        data = src.read_bytes()
+        # The labs ship as the instructor's versions (solutions, hidden tests): a student
+        # gets the version nbgrader would release. Other notebooks are copied as they are.
+        from ..course.release import student_notebook_bytes
+        data = student_notebook_bytes(Path(str(src)))
         if dst.exists():
             if dst.read_bytes() != data:
                 kept.append(src.name)
