@@ -22,7 +22,6 @@ the optimum.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +30,7 @@ from ..maps import paper_map
 from ..pbpf import PBPFSettings, fitness_function, path_of
 from ..field import FieldParams
 from ..rollout import rollout
-from .grading import Case, Report, case, close, run_check
+from .grading import Case, Report, case, close, run_check, show_value
 
 # -------------------------------------------------------------------------------------------
 # The fitness
@@ -59,7 +58,7 @@ def check_path_length(fn, hidden: bool = False) -> Report:
         walk = np.cumsum(rng.normal(size=(50, 2)), axis=0)
         cases.append(case("hidden: a random walk of 49 steps", (walk,),
                           float(np.hypot(*np.diff(walk, axis=0).T).sum()), cmp, hint=hint))
-    return run_check("path_length" + (" (hidden cases)" if hidden else ""), fn, cases)
+    return run_check("path_length", fn, cases, hidden=hidden)
 
 
 def _fitness_cases(hidden: bool):
@@ -88,7 +87,7 @@ def _fitness_cases(hidden: bool):
 
 def check_fitness(fn, hidden: bool = False) -> Report:
     """Check ``fitness(result, max_length_m)`` against the planner's fitness."""
-    return run_check("fitness" + (" (hidden cases)" if hidden else ""), fn, _fitness_cases(hidden))
+    return run_check("fitness", fn, _fitness_cases(hidden), hidden=hidden)
 
 
 # -------------------------------------------------------------------------------------------
@@ -175,7 +174,20 @@ def check_mutate_segment(fn, hidden: bool = False) -> Report:
          frac, lambda got: None if abs(got - expected) < 0.02 else
          f"expected a fraction of {expected:.3f}, got {got:.3f}",
          "flip each bit independently with probability rate (not exactly one bit, not all)")
-    return run_check("mutate_segment" + (" (hidden cases)" if hidden else ""), fn, cases)
+    return run_check("mutate_segment", fn, cases, hidden=hidden)
+
+
+def _untouched_and_consistent(before, after_input, out, f_new, f_true, what: str):
+    """What every operator must do: answer in the input's shape, leave the input as it was,
+    and return the fitness of what it returns."""
+    if out.shape != before.shape:
+        return f"expected {what} of shape {before.shape}, got {out.shape}"
+    if not np.array_equal(before, after_input):
+        return f"the {what} passed in was modified: work on a copy"
+    if not np.allclose(np.ravel(f_new), np.ravel(f_true)):
+        return (f"the fitness returned ({show_value(np.ravel(f_new))}) is not that of the "
+                f"{what} returned ({show_value(np.ravel(f_true))})")
+    return None
 
 
 def check_bacterial_mutation(fn, hidden: bool = False) -> Report:
@@ -195,15 +207,9 @@ def check_bacterial_mutation(fn, hidden: bool = False) -> Report:
         return before, b, np.asarray(nb2), float(nf), fit
 
     def consistent(r, fitness_fn):
-        before, after_input, out, f_new, f_old = r
-        if out.shape != before.shape:
-            return f"expected bits of shape {before.shape}, got {out.shape}"
-        if not np.array_equal(before, after_input):
-            return "the bits passed in were modified: work on copies"
-        true = float(fitness_fn(out[None])[0])
-        if not math.isclose(true, f_new):
-            return f"the fitness returned ({f_new:g}) is not that of the bits returned ({true:g})"
-        return None
+        before, after_input, out, f_new, _ = r
+        return _untouched_and_consistent(before, after_input, out, f_new,
+                                         fitness_fn(out[None]), "bits")
 
     rng = np.random.default_rng(11 + hidden)
     start = _bits(1, nb, rng)[0]
@@ -249,7 +255,7 @@ def check_bacterial_mutation(fn, hidden: bool = False) -> Report:
                       f"{sorted(set(expected_calls))}), got {len(got)} calls",
                       "for each segment, mutate clones 1 .. clones-1 (clone 0 stays as it is), "
                       "using the mutate function passed in"))
-    return run_check("bacterial_mutation" + (" (hidden cases)" if hidden else ""), fn, cases)
+    return run_check("bacterial_mutation", fn, cases, hidden=hidden)
 
 
 def check_gene_transfer(fn, hidden: bool = False) -> Report:
@@ -279,13 +285,11 @@ def check_gene_transfer(fn, hidden: bool = False) -> Report:
     better, worse = order[: m // 2], order[m // 2:]
 
     def judge(r):
-        before, after_input, out, f_new, f_old = r
-        if out.shape != before.shape:
-            return f"expected a population of shape {before.shape}, got {out.shape}"
-        if not np.array_equal(before, after_input):
-            return "the population passed in was modified: work on a copy"
-        if not np.allclose(f_new, ones(out)):
-            return "the fitness returned is not that of the population returned"
+        before, after_input, out, f_new, _ = r
+        wrong = _untouched_and_consistent(before, after_input, out, f_new, ones(out),
+                                          "population")
+        if wrong:
+            return wrong
         for i in better:
             if not np.array_equal(out[i], before[i]):
                 return (f"bacterium {i}, of the better half, changed: only the worse half is "
@@ -317,7 +321,7 @@ def check_gene_transfer(fn, hidden: bool = False) -> Report:
                                             for i in range(m) for s in segs)) == 1 else
                   "expected exactly one changed segment",
                   "each infection transfers one segment")]
-    return run_check("gene_transfer" + (" (hidden cases)" if hidden else ""), fn, cases)
+    return run_check("gene_transfer", fn, cases, hidden=hidden)
 
 
 # -------------------------------------------------------------------------------------------

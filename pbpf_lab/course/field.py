@@ -71,7 +71,7 @@ def check_attractive_force(fn, hidden: bool = False) -> Report:
         expected = force_terms(np.array(q), [], np.array(goal), FieldParams(ka=ka, kr=0.0))[0]
         cases.append(case(name, (np.array(q), np.array(goal), ka), expected,
                           close(atol=1e-12, rtol=1e-9), hint=hint))
-    return run_check("attractive_force" + (" (hidden cases)" if hidden else ""), fn, cases)
+    return run_check("attractive_force", fn, cases, hidden=hidden)
 
 
 def check_repulsive_force(fn, hidden: bool = False) -> Report:
@@ -105,7 +105,7 @@ def check_repulsive_force(fn, hidden: bool = False) -> Report:
                                                                            rho0_m=rho0), rr)[1]
         cases.append(case(name, (np.array(q), np.array(obs), kr, rho0, rr), expected,
                           close(atol=1e-12, rtol=1e-7), hint=hint))
-    return run_check("repulsive_force" + (" (hidden cases)" if hidden else ""), fn, cases)
+    return run_check("repulsive_force", fn, cases, hidden=hidden)
 
 
 # -------------------------------------------------------------------------------------------
@@ -188,7 +188,7 @@ def _first_disagreement(got, expected) -> "str | None":
 
 def check_is_stuck(fn, hidden: bool = False) -> Report:
     """Check ``is_stuck(path_m, window=20, min_progress=0.25, step_m=0.005)``."""
-    return run_check("is_stuck" + (" (hidden cases)" if hidden else ""), fn, trap_cases(hidden))
+    return run_check("is_stuck", fn, trap_cases(hidden), hidden=hidden)
 
 
 # -------------------------------------------------------------------------------------------
@@ -249,13 +249,18 @@ def map3_path(params: FieldParams):
     return rollout(m.workspace(), m.start_m, m.goal_m, params)
 
 
+def _reaching_path(p):
+    """``(path, None)`` when gains ``p`` reach map3's goal, else ``(None, what is wrong)``."""
+    if not isinstance(p, FieldParams):
+        return None, f"expected a FieldParams(ka=..., kr=..., rho0_m=...), got {type(p).__name__}"
+    r = map3_path(p)
+    return (r, None) if r.reached else (None, f"the path ends {r.outcome.value}: {r.reason}")
+
+
 def check_gains_reach(fn) -> Report:
     """``gains_for_map3()`` must return FieldParams with which map3's path reaches the goal."""
     def judge(p):
-        if not isinstance(p, FieldParams):
-            return f"expected a FieldParams(ka=..., kr=..., rho0_m=...), got {type(p).__name__}"
-        r = map3_path(p)
-        return None if r.reached else f"the path ends {r.outcome.value}: {r.reason}"
+        return _reaching_path(p)[1]
     return run_check("gains_for_map3 reaches the goal", fn, [Case(
         "map3, start to goal, no via-point", lambda f: f(), judge,
         "try FieldExplorer.for_map('map3'): keep kr/ka small enough that the gaps stay open "
@@ -267,11 +272,9 @@ def check_gains_beat_paper(fn) -> Report:
     best = paper_map("map3").paper.best_m
 
     def judge(p):
-        if not isinstance(p, FieldParams):
-            return f"expected a FieldParams, got {type(p).__name__}"
-        r = map3_path(p)
-        if not r.reached:
-            return f"the path does not reach the goal ({r.outcome.value})"
+        r, wrong = _reaching_path(p)
+        if wrong:
+            return wrong
         return None if r.length_m < best else (f"expected shorter than the paper's {best} m, "
                                                f"got {r.length_m:.3f} m")
     return run_check("gains_for_map3 beats the paper", fn, [Case(

@@ -25,10 +25,11 @@ def plot_filter_comparison(comparison):
         for x, y, rad in r.obstacles_px:
             ax.add_patch(Circle((x, y), rad, **FOUND_STYLE))
         fig.colorbar(im, ax=ax, shrink=0.7)
-        le = "-" if not np.isfinite(r.le_px) else f"{r.le_px:.2f}"
-        re = "-" if not np.isfinite(r.re_px) else f"{r.re_px:.2f}"
+        s = r.score
+        le = "-" if not np.isfinite(s.le_px) else f"{s.le_px:.2f}"
+        re = "-" if not np.isfinite(s.re_px) else f"{s.re_px:.2f}"
         ax.set_title(f"{r.name}\nDC {r.dc:.2f}, LE {le} px, RE {re} px\n"
-                     f"missed {r.missed}, false {r.false}", fontsize=9)
+                     f"missed {s.missed}, false {s.false}", fontsize=9)
         ax.set_axis_off()
     fig.suptitle(comparison.scene_name)
     return fig
@@ -39,7 +40,7 @@ def plot_rotation_rows(rows):
     fig = new_figure((6.4, 3.4))
     ax = fig.add_subplot()
     n = [r.n_angles for r in rows]
-    ax.plot(n, [r.le_px for r in rows], "o-", color="tab:red", label="LE (px)")
+    ax.plot(n, [r.score.le_px for r in rows], "o-", color="tab:red", label="LE (px)")
     ax.set_xscale("log")
     ax.set_xticks(n, [str(k) for k in n])
     ax.set_xlabel("rotations averaged")

@@ -245,8 +245,9 @@ class Report:
 NOT_WRITTEN = "not written yet: the function still raises NotImplementedError"
 
 
-def run_check(title: str, fn: Callable, cases: list[Case]) -> Report:
-    """Run ``fn`` on every case and judge each answer.
+def run_check(title: str, fn: Callable, cases: list[Case], *, hidden: bool = False) -> Report:
+    """Run ``fn`` on every case and judge each answer (``hidden``: the cases a student does
+    not see; the title says so).
 
     A function that raises ``NotImplementedError`` fails every case at once ("not written
     yet"); another exception fails its own case with the exception named.
@@ -261,6 +262,8 @@ def run_check(title: str, fn: Callable, cases: list[Case]) -> Report:
     >>> print(run_check("double", stub, [case("two", (2,), 4)]).summary)  # doctest: +ELLIPSIS
     double: 1 of 1 cases fail. First: two: not written yet: ... raises NotImplementedError.
     """
+    if hidden:
+        title += " (hidden cases)"
     if not callable(fn):
         msg = f"expected a function, got {show_value(fn)}"
         return Report(title, tuple(CaseResult(c.name, False, "", msg, c.hint) for c in cases))

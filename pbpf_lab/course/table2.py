@@ -41,7 +41,7 @@ def check_run_stats(fn, hidden: bool = False) -> Report:
         cases.append(Case(name, lambda f, a=np.array(lengths, float), b=np.array(reached, bool):
                           tuple(float(v) for v in f(a, b)),
                           lambda got, e=expected: cmp(np.array(got), np.array(e)), hint))
-    return run_check("run_stats" + (" (hidden cases)" if hidden else ""), fn, cases)
+    return run_check("run_stats", fn, cases, hidden=hidden)
 
 
 def plot_table2(rows, variant: str = "via"):

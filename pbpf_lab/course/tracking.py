@@ -113,7 +113,7 @@ def check_path_to_commands(fn, hidden: bool = False) -> Report:
         cases.append(Case(f"hidden: a random 12-segment path from heading {h:.0f}°, replayed",
                           lambda f, p=path, h=h: f(p, initial_heading_deg=h), _visits(path, h),
                           HINT_HEADING))
-    return run_check("path_to_commands (hidden cases)", fn, cases)
+    return run_check("path_to_commands", fn, cases, hidden=True)
 
 
 def check_command_to(fn, hidden: bool = False) -> Report:
@@ -136,7 +136,7 @@ def check_command_to(fn, hidden: bool = False) -> Report:
         dist = math.hypot(target[0] - pose[0], target[1] - pose[1])
         cases.append(case(name, (np.array(pose), np.array(target)), (turn, dist),
                           close(atol=1e-6, rtol=1e-9), hint=hint))
-    return run_check("command_to" + (" (hidden cases)" if hidden else ""), fn, cases)
+    return run_check("command_to", fn, cases, hidden=hidden)
 
 
 # -------------------------------------------------------------------------------------------

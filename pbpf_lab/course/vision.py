@@ -27,7 +27,7 @@ from ..detection import detect
 from ..gmf import FloorStatistics, GMFSettings, design_gmf
 from ..maps import data_path, paper_map
 from ..metrics import discrimination_capability as library_dc
-from ..metrics import score
+from ..metrics import Score, score
 from ..radius import estimate_radii
 from ..scene import Scene, SceneSettings, synthesize_scene
 from ..template import Template, make_template, rotation_average
@@ -111,8 +111,7 @@ def rotation_average_cases(hidden: bool = False) -> list[Case]:
 
 def check_rotation_average(fn, hidden: bool = False) -> Report:
     """Check a student's ``rotation_average(patch, angles_deg)`` against the library."""
-    return run_check("rotation_average" + (" (hidden cases)" if hidden else ""), fn,
-                     rotation_average_cases(hidden))
+    return run_check("rotation_average", fn, rotation_average_cases(hidden), hidden=hidden)
 
 
 def template_from(fn, angles_deg) -> Template:
@@ -128,14 +127,11 @@ def template_from(fn, angles_deg) -> Template:
 
 @dataclass(frozen=True)
 class RotationRow:
-    """Detection on a map with a template averaged over ``n_angles`` rotations."""
+    """Detection on a map with a template averaged over ``n_angles`` rotations: its score
+    against the truth (found, missed, false, LE, RE) and the detection's image DC."""
 
     n_angles: int
-    found: int
-    missed: int
-    false: int
-    le_px: float
-    re_px: float
+    score: Score
     dc: float
 
 
@@ -147,8 +143,7 @@ def le_by_rotations(fn, map_name: str = "map0", counts=ROTATION_COUNTS) -> list[
     for n in counts:
         angles = tuple(360.0 * i / n for i in range(n))
         d = detect(m.image_path, template=template_from(fn, angles))
-        s = score(d.obstacles_px, m.truth_px)
-        rows.append(RotationRow(n, d.n_obstacles, s.missed, s.false, s.le_px, s.re_px, d.dc))
+        rows.append(RotationRow(n, score(d.obstacles_px, m.truth_px), d.dc))
     return rows
 
 
@@ -208,8 +203,7 @@ def matched_filter_cases(hidden: bool = False) -> list[Case]:
 
 def check_matched_filter(fn, hidden: bool = False) -> Report:
     """Check ``matched_filter_plane(image, template, floor_mean)`` against the library."""
-    return run_check("matched_filter_plane" + (" (hidden cases)" if hidden else ""), fn,
-                     matched_filter_cases(hidden))
+    return run_check("matched_filter_plane", fn, matched_filter_cases(hidden), hidden=hidden)
 
 
 def ncc_plane(image: np.ndarray, template: Template) -> np.ndarray:
@@ -279,8 +273,7 @@ def dc_cases(hidden: bool = False) -> list[Case]:
 def check_discrimination_capability(fn, hidden: bool = False) -> Report:
     """Check ``discrimination_capability(plane, targets_px)`` (the image DC) against the
     library."""
-    return run_check("discrimination_capability" + (" (hidden cases)" if hidden else ""), fn,
-                     dc_cases(hidden))
+    return run_check("discrimination_capability", fn, dc_cases(hidden), hidden=hidden)
 
 
 # -------------------------------------------------------------------------------------------
@@ -306,15 +299,13 @@ def scenes() -> dict[str, Scene]:
 
 @dataclass(frozen=True, eq=False)
 class FilterResult:
-    """One filter's plane on a scene, and how well it located the obstacles."""
+    """One filter's plane on a scene, what it found, its score against the truth, and the
+    image DC of the plane on the true obstacles (by the student's function)."""
 
     name: str
     plane: np.ndarray
     obstacles_px: np.ndarray
-    missed: int
-    false: int
-    le_px: float
-    re_px: float
+    score: Score
     dc: float
 
 
@@ -331,8 +322,9 @@ class FilterComparison:
 
     def rows(self) -> list[tuple]:
         """``(filter, found, missed, false, LE, RE, DC)`` per filter, for a table."""
-        return [(r.name, len(r.obstacles_px), r.missed, r.false, round(r.le_px, 3),
-                 round(r.re_px, 3), round(r.dc, 3)) for r in self.results]
+        return [(r.name, r.score.n_detected, r.score.missed, r.score.false,
+                 round(r.score.le_px, 3), round(r.score.re_px, 3), round(r.dc, 3))
+                for r in self.results]
 
     def plot(self):
         """The three planes side by side, each titled with its DC, LE and RE."""
@@ -347,9 +339,7 @@ def _located(name, image, plane, truth, template, dc_fn) -> FilterResult:
     ok = np.isfinite(radii.radius_px)
     found = np.column_stack([peaks.xy_px[ok], radii.radius_px[ok]]) if ok.any() \
         else np.zeros((0, 3))
-    s = score(found, truth)
-    return FilterResult(name, plane, found, s.missed, s.false, s.le_px, s.re_px,
-                        float(dc_fn(plane, truth)))
+    return FilterResult(name, plane, found, score(found, truth), float(dc_fn(plane, truth)))
 
 
 def compare_filters(scene_name: str, scene: Scene, matched_filter, dc) -> FilterComparison:
