@@ -14,6 +14,12 @@ import argparse
 #: The shipped notebook Voilà renders.
 APP_NOTEBOOK = "app.ipynb"
 
+#: The JupyterLab extensions the page loads: Voilà's widget manager and the widgets it
+#: renders. Voilà would load every extension installed beside it, and some are JupyterLab's
+#: own pages that fail outside it (notebook 7's and nbgrader's, which the test and course
+#: extras bring, throw on the console).
+EXTENSIONS = ("@voila-dashboards/widgets-manager8", "@jupyter-widgets/jupyterlab-manager")
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", type=int, default=None, help="port on 127.0.0.1 (default: free)")
@@ -31,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     port, token = pick_port(args.port), new_token()
     with as_file(files("pbpf_lab.notebooks") / APP_NOTEBOOK) as nb:
         argv = [sys.executable, "-m", "voila", str(nb), "--no-browser", f"--port={port}",
-                f"--Voila.ip={HOST}", "--Voila.port_retries=0", f"--Voila.token={token}"]
+                f"--Voila.ip={HOST}", "--Voila.port_retries=0", f"--Voila.token={token}",
+                *(f"--VoilaConfiguration.extension_allowlist={e}" for e in EXTENSIONS)]
         return serve(argv, port, f"http://{HOST}:{port}/?token={token}",
                      open_browser=not args.no_browser, what="Voila", cwd=nb.parent)

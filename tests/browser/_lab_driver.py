@@ -18,6 +18,9 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
+import numpy as np
+
 #: Flags that run Debian's Chromium headless as root on a machine with a closed network.
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
                  "--disable-background-networking", "--disable-component-update",
@@ -42,7 +45,11 @@ def chromium_path() -> str | None:
 class Lab:
     """``pbpf-lab lab --no-browser`` in a subprocess; :attr:`base` and :attr:`token` once up."""
 
-    def __init__(self, root: Path, env: dict[str, str] | None = None):
+    command = ("lab",)
+    url_pattern = r"(http://127\.0\.0\.1:(\d+))/lab/tree/\S+\?token=(\w+)"
+
+    def __init__(self, root: Path, env: dict[str, str] | None = None,
+                 notebooks: Path | None = None):
         self.root = Path(root)
         settings = self.root / "settings"
         for name, value in SETTINGS.items():
@@ -50,6 +57,12 @@ class Lab:
             f.parent.mkdir(parents=True, exist_ok=True)
             f.write_text(json.dumps(value))
         self.folder = self.root / "notebooks"
+        if notebooks is not None:
+            # The instructor's versions (a lab's solutions included): pbpf-lab lab keeps a
+            # copy already there, as it keeps a student's edits.
+            self.folder.mkdir(parents=True, exist_ok=True)
+            for nb in Path(notebooks).glob("*.ipynb"):
+                shutil.copyfile(nb, self.folder / nb.name)
         self.env = {**os.environ, "JUPYTERLAB_SETTINGS_DIR": str(settings),
                     "JUPYTERLAB_WORKSPACES_DIR": str(self.root / "workspaces"), **(env or {})}
         self.proc = None
@@ -58,12 +71,14 @@ class Lab:
         exe = Path(sys.executable).with_name("pbpf-lab")
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pbpf_lab"]
         self.t0 = time.perf_counter()
-        self.proc = subprocess.Popen([*cmd, "lab", "--no-browser", "--dir", str(self.folder)],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     env=self.env)
+        args = [*self.command, "--no-browser"]
+        if self.command == ("lab",):
+            args += ["--dir", str(self.folder)]
+        self.proc = subprocess.Popen([*cmd, *args], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True, env=self.env)
         deadline = time.monotonic() + timeout_s
         for line in self.proc.stdout:
-            m = re.search(r"(http://127\.0\.0\.1:(\d+))/lab/tree/\S+\?token=(\w+)", line)
+            m = re.search(self.url_pattern, line)
             if m:
                 self.base, self.port, self.token = m.group(1), int(m.group(2)), m.group(3)
                 self.ready_s = time.perf_counter() - self.t0
@@ -71,7 +86,8 @@ class Lab:
             if time.monotonic() > deadline:
                 break
         self.stop()
-        raise RuntimeError(f"pbpf-lab lab did not print its URL: {self.proc.stderr.read()}")
+        raise RuntimeError(f"pbpf-lab {self.command[0]} did not print its URL: "
+                           f"{self.proc.stderr.read()}")
 
     def url(self, notebook: str) -> str:
         # ?reset: a fresh workspace, with only this notebook open (JupyterLab would reopen
@@ -101,6 +117,16 @@ class Lab:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
         self.proc.communicate()  # reaps it and closes the pipes
+
+
+class App(Lab):
+    """``pbpf-lab app --no-browser``: the LabApp page, served by Voila."""
+
+    command = ("app",)
+    url_pattern = r"(http://127\.0\.0\.1:(\d+))/\?token=(\w+)"
+
+    def url(self, notebook: str | None = None) -> str:
+        return f"{self.base}/?token={self.token}"
 
 
 def launch(playwright):
@@ -166,13 +192,23 @@ def run_all(page, timeout_ms: float = 300_000) -> float:
     return time.perf_counter() - t0
 
 
+ERROR_OUTPUT = (".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']")
+
+
 def wait_all_ran(page, timeout_ms: float = 300_000) -> None:
-    """Wait until every code cell of the open notebook shows an execution count."""
-    page.wait_for_function(
-        """() => { const p = [...document.querySelectorAll(
-                '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')];
-             return p.length > 0 && p.every(e => /\\[\\d+\\]/.test(e.textContent)); }""",
-        timeout=timeout_ms)
+    """Wait until every code cell of the open notebook shows an execution count, or the run
+    stopped at an error (raised, with the error's text)."""
+    state = page.wait_for_function(
+        r"""sel => { const panel = '.jp-NotebookPanel:not(.lm-mod-hidden) ';
+             const p = [...document.querySelectorAll(panel + '.jp-CodeCell .jp-InputPrompt')];
+             if (p.length > 0 && p.every(e => /\[\d+\]/.test(e.textContent))) return 'done';
+             const running = p.some(e => /\[\*\]/.test(e.textContent));
+             const err = [...document.querySelectorAll(panel + sel)]
+                 .find(e => /Traceback|Error/.test(e.textContent));
+             return !running && err ? err.textContent.slice(-400) : false; }""",
+        arg=ERROR_OUTPUT, timeout=timeout_ms).json_value()
+    if state != "done":
+        raise AssertionError(f"Run All stopped at an error: {state}")
 
 
 def code_cells(page) -> list[dict]:
@@ -188,8 +224,9 @@ def code_cells(page) -> list[dict]:
                images: imgs.map(i => ({w: i.naturalWidth, h: i.naturalHeight,
                                        shown: i.getBoundingClientRect().width})),
                widgets: cell.querySelectorAll('.jp-OutputArea .jupyter-widgets').length,
-               errors: cell.querySelectorAll('.jp-OutputArea-output[data-mime-type*="error"]')
-                           .length,
+               errors: [...cell.querySelectorAll(
+                   '.jp-OutputArea-output[data-mime-type="application/vnd.jupyter.stderr"]')]
+                   .filter(e => /Traceback|Error/.test(e.textContent)).length,
                iframes: cell.querySelectorAll('.jp-OutputArea iframe').length,
              }; })""")
 
@@ -213,3 +250,34 @@ def press_and_time(page, handle_selector: str, key: str, image_selector: str,
     page.keyboard.press(key)
     page.wait_for_function("() => window.__changed !== null", timeout=timeout_ms)
     return page.evaluate("() => window.__changed") - t0
+
+
+def screenshot_notebook(page, path, width: int = 1400, max_height: int = 16000) -> None:
+    """The whole open notebook in one picture: the viewport made as tall as the notebook
+    (JupyterLab scrolls inside its panel, so a full-page screenshot shows one screen)."""
+    height = page.evaluate(
+        """() => Math.max(...[...document.querySelectorAll(
+                 '.jp-NotebookPanel:not(.lm-mod-hidden) *')].map(e => e.scrollHeight))""")
+    old = page.viewport_size
+    page.set_viewport_size({"width": width, "height": min(int(height) + 160, max_height)})
+    page.evaluate("""() => document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden) *')
+                             .forEach(e => { if (e.scrollTop) e.scrollTop = 0; })""")
+    page.wait_for_timeout(800)  # re-layout, images and iframes re-painted
+    page.screenshot(path=str(path))
+    page.set_viewport_size(old)
+
+
+def canvas_picture(frame_locator, page) -> np.ndarray:
+    """The pixels of the 3D view's WebGL canvas as the page shows them."""
+    canvas = frame_locator.locator("canvas").first
+    canvas.wait_for(state="visible", timeout=60_000)
+    page.wait_for_timeout(1500)  # three.js draws on the next animation frames
+    png = canvas.screenshot()
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+
+
+def is_a_scene(img: np.ndarray) -> bool:
+    """Not blank: many colours, and no single colour covers almost all of it."""
+    flat = img.reshape(-1, 3)
+    colours, counts = np.unique(flat // 8, axis=0, return_counts=True)
+    return len(colours) > 50 and counts.max() < 0.9 * len(flat)

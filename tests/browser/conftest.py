@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from _lab_driver import Lab, chromium_path, launch
+from ._lab_driver import Lab, chromium_path, launch
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -49,7 +49,7 @@ def shots() -> Path:
 
 @pytest.fixture(scope="session")
 def lab(tmp_path_factory):
-    lab = Lab(tmp_path_factory.mktemp("lab")).start()
+    lab = Lab(tmp_path_factory.mktemp("lab"), notebooks=ROOT / "notebooks").start()
     yield lab
     lab.stop()
 

@@ -13,7 +13,8 @@ import cv2
 import numpy as np
 import pytest
 
-from _lab_driver import Console, code_cells, open_notebook, run_all
+from ._lab_driver import (Console, canvas_picture, code_cells, is_a_scene, open_notebook,
+                          run_all, screenshot_notebook)
 
 ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS = sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb"))
@@ -38,7 +39,7 @@ def ran(request, lab, browser, shots):
     console = Console(page)
     open_notebook(page, lab, request.param)
     r = Ran(page, console, run_all(page))
-    page.screenshot(path=shots / f"{Path(request.param).stem}.png", full_page=True)
+    screenshot_notebook(page, shots / f"{Path(request.param).stem}.png")
     yield r
     page.close()
     lab.shutdown_kernels()
@@ -113,22 +114,6 @@ def test_a_slider_move_changes_the_picture(walkthrough, cell_text, label):
     assert old != new
     walkthrough.page.wait_for_function("([el, t]) => el.innerText !== t",
                                        arg=[status.element_handle(), before])
-
-
-def canvas_picture(frame_locator, page) -> np.ndarray:
-    """The pixels of the 3D view's WebGL canvas as the page shows them."""
-    canvas = frame_locator.locator("canvas").first
-    canvas.wait_for(state="visible", timeout=60_000)
-    page.wait_for_timeout(1500)  # three.js draws on the next animation frames
-    png = canvas.screenshot()
-    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
-
-
-def is_a_scene(img: np.ndarray) -> bool:
-    """Not blank: many colours, and no single colour covers almost all of it."""
-    flat = img.reshape(-1, 3)
-    colours, counts = np.unique(flat // 8, axis=0, return_counts=True)
-    return len(colours) > 50 and counts.max() < 0.9 * len(flat)
 
 
 def test_the_3d_view_is_not_blank(walkthrough, shots):

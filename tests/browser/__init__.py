@@ -1,0 +1,1 @@
+"""The real-browser suite (see conftest.py)."""

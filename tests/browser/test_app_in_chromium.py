@@ -1,0 +1,92 @@
+"""``pbpf-lab app``: the whole lab as one page (Voilà), used as a student uses it, in Chromium.
+
+The four tabs after *plan*, a mission typed in, and the plan's tabs saying they are out of
+date until it is planned again.
+"""
+
+from __future__ import annotations
+
+import re
+
+import cv2
+import pytest
+
+from ._lab_driver import App, Console, canvas_picture, is_a_scene
+
+
+@pytest.fixture(scope="module")
+def app(tmp_path_factory):
+    a = App(tmp_path_factory.mktemp("app")).start()
+    yield a
+    a.stop()
+
+
+@pytest.fixture(scope="module")
+def page(app, browser):
+    page = browser.new_page(viewport={"width": 1400, "height": 1100})
+    page.set_default_timeout(120_000)  # a plan on a loaded two-core machine
+    console = Console(page)
+    page.goto(app.url(), timeout=120_000)
+    page.wait_for_selector(".lm-TabBar-tab", timeout=120_000)   # the LabApp is on the page
+    page.console = console
+    yield page
+    page.close()
+
+
+def tab(page, title: str):
+    page.click(f".lm-TabBar-tab:has-text('{title}')")
+    panel = page.locator(".widget-tab-contents > .lm-Widget:not(.lm-mod-hidden)").first
+    return panel
+
+
+def test_the_page_shows_no_code(page):
+    text = page.inner_text("body")
+    assert "pbpf_lab: from an overhead image" in text          # the markdown is there
+    assert "import LabApp" not in text and page.locator(".cm-editor").count() == 0
+    assert "Error displaying widget" not in text
+
+
+def test_all_four_tabs_show_content_after_plan_and_follow_a_mission(page, shots):
+    first = tab(page, "1 · obstacles")
+    first.locator("img").first.wait_for(state="visible")
+    assert "9 of 9 found" in first.inner_text()
+
+    field = tab(page, "2 · field")
+    field.locator("img").first.wait_for(state="visible")
+    field_status = field.locator(".widget-html-content").last.inner_text()
+
+    assert "Press plan (PBPF)" in tab(page, "3 · evolution").inner_text()
+    assert "Press plan (PBPF)" in tab(page, "4 · robot in 3D").inner_text()
+    page.click("button:has-text('plan (PBPF)')")
+    evolution = tab(page, "3 · evolution")
+    evolution.locator("img").first.wait_for(state="visible", timeout=120_000)
+    assert re.search(r"generation \d+: best \d\.\d+ m", evolution.inner_text())
+    assert "Out of date" not in evolution.inner_text()
+
+    robot = tab(page, "4 · robot in 3D")
+    img = canvas_picture(robot.frame_locator("iframe").first, page)
+    cv2.imwrite(str(shots / "app_3d.png"), img)
+    assert is_a_scene(img) and "mm from the goal" in robot.inner_text()
+    page.screenshot(path=str(shots / "app_robot_tab.png"))
+
+    goal = page.locator(".widget-text").filter(has=page.locator(".widget-label",
+                                                                 has_text="goal (m)"))
+    goal.locator("input").fill("0.50,0.60")
+    goal.locator("input").press("Enter")
+    page.wait_for_function("() => document.body.innerText.includes('Out of date')")
+    assert "the goal changed" in tab(page, "3 · evolution").inner_text()
+    assert "Out of date" in tab(page, "4 · robot in 3D").inner_text()
+    field = tab(page, "2 · field")                    # rebuilt for the new goal
+    page.wait_for_function("([el, t]) => el.innerText !== t",
+                           arg=[field.locator(".widget-html-content").last.element_handle(),
+                                field_status])
+
+    page.click("button:has-text('plan (PBPF)')")
+    evolution = tab(page, "3 · evolution")
+    page.wait_for_function("() => !document.body.innerText.includes('Out of date')",
+                           timeout=120_000)
+    page.screenshot(path=str(shots / "app_evolution_tab.png"))
+
+
+def test_no_console_errors(page):
+    assert page.console.errors == [], "\n".join(page.console.errors)
