@@ -256,7 +256,8 @@ def synthesize_scene(obstacles_px: Sequence[Sequence[float]] | np.ndarray,
                      shape: tuple[int, int] = (480, 640), *,
                      settings: SceneSettings = SceneSettings(),
                      rng: int | np.random.Generator | None = None,
-                     metres_per_px: float = METRES_PER_PX) -> Scene:
+                     metres_per_px: float = METRES_PER_PX,
+                     floor: np.ndarray | None = None) -> Scene:
     """Render a synthetic overhead view of circular obstacles on a textured floor (eq. 2).
 
     The floor ``b`` (:func:`floor_texture`, fixed by ``settings.floor_seed``) is hidden by
@@ -279,6 +280,10 @@ def synthesize_scene(obstacles_px: Sequence[Sequence[float]] | np.ndarray,
         Randomness of this frame: the markings' rotations, then the sensor noise.
     metres_per_px : float
         Scale recorded in the returned scene.
+    floor : ndarray, shape ``shape``, optional
+        The floor's reflectance ``b`` to use instead of :func:`floor_texture` (a photographed
+        floor, say); lit, blurred and corrupted like the carpet. ``settings.floor_level`` and
+        the texture settings are then unused.
 
     Returns
     -------
@@ -305,7 +310,12 @@ def synthesize_scene(obstacles_px: Sequence[Sequence[float]] | np.ndarray,
     seed = int(rng) if isinstance(rng, (int, np.integer)) else None
     gen = np.random.default_rng(rng)
     angles = gen.uniform(0, 2 * np.pi, len(obs))
-    refl = floor_texture((h, w), settings)
+    if floor is None:
+        refl = floor_texture((h, w), settings)
+    else:
+        refl = np.array(as_gray(floor, "floor"), dtype=np.float64)
+        if refl.shape != (h, w):
+            raise SettingsError(f"floor must have the scene's shape {(h, w)}, got {refl.shape}")
     for (x, y, r), a in zip(obs, angles):
         _paint_obstacle(refl, x, y, r, a, settings)
     img = (refl * illumination((h, w), settings)).astype(np.float32)

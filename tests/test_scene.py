@@ -46,6 +46,20 @@ def test_floor_is_fixed_by_floor_seed_and_lighting_follows_the_gradient():
     assert light[:, 0] == pytest.approx(0.8) and light[:, -1] == pytest.approx(1.2)
 
 
+def test_a_given_floor_replaces_the_carpet_and_is_lit_like_it():
+    st = SceneSettings(noise_sigma=0, blur_sigma_px=0, gradient=0.2, gradient_angle_deg=0,
+                       obstacle_level=0.25, marking_level=0.25)
+    stripes = np.tile([0.3, 0.7], (40, 30))                  # a floor no carpet would make
+    s = synthesize_scene([(30, 20, 6)], (40, 60), settings=st, rng=0, floor=stripes)
+    light = illumination((40, 60), st)
+    np.testing.assert_allclose(s.image[:, :10], (stripes * light)[:, :10], atol=1e-6)
+    assert s.image[20, 30] == pytest.approx(0.25 * light[20, 30], abs=1e-6)  # hidden by it
+    with pytest.raises(SettingsError, match="shape"):
+        synthesize_scene([], (40, 60), floor=np.zeros((40, 61)))
+    with pytest.raises(ImageError):
+        synthesize_scene([], (2, 2), floor=np.full((2, 2), np.nan))
+
+
 def test_noise_sigma_is_what_was_asked():
     st = SceneSettings(noise_sigma=0.05, texture_amplitude=0, gradient=0, blur_sigma_px=0)
     img = synthesize_scene([], (200, 200), settings=st, rng=3).image
