@@ -48,6 +48,9 @@ from . import checks
 from .errors import ImageError, SettingsError, TemplateError
 from .template import Template
 
+#: Lag windows :class:`GMFSettings` offers (see :func:`_lag_window`).
+LAG_WINDOWS = ("hann-autocorrelation", "hann")
+
 # Immerkær's noise kernel: the difference of two Laplacians; blind to planes and ramps.
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], dtype=np.float32)
 
@@ -72,12 +75,26 @@ class GMFSettings:
         of the template's contrast from the scene's median. Default 0.5.
     mask_dilation_px : int
         Growth of that mask so the obstacles' blurred edges are excluded too, px. Default 3.
+    mask_smooth_frac : float
+        The scene is smoothed by a Gaussian of this fraction of the template's radius (at
+        least 2 px) before that test. Obstacles are large and survive it; a floor's own
+        dark or bright grains (gravel, grass, wood grain) average out and stay in the
+        estimate. Smoothed by only 2 px, a grass floor at its photo's contrast lost half its
+        pixels to the mask, the estimate kept only its quiet parts, and the filter let the
+        rest through (five false obstacles on six layouts). Default 0.4.
     max_lag_px : float
-        Lag window of the floor's autocovariance: ``C_b`` is multiplied by a Hann window that
-        reaches 0 at this distance (a Blackman-Tukey spectral estimate). Long lags of a
+        Lag window of the floor's autocovariance: ``C_b`` is multiplied by a window that
+        reaches 0 at this distance (a Blackman-Tukey spectral estimate) and whose transform
+        is non-negative (the autocorrelation of a Hann window, see :func:`_lag_window`), so
+        the smoothed spectrum stays a power spectrum on any floor. Long lags of a
         periodogram are mostly estimation noise and the image's border discontinuity; left
         in, they carve sharp notches into ``D_b`` and give ``h`` a long reach, so every
-        obstacle rings across the whole plane. 0 keeps every lag. Default 30 px.
+        obstacle rings across the whole plane. 0 keeps every lag. Default 50 px (this
+        window falls off sooner than a plain Hann of the same reach, which had 30 px).
+    lag_window : {"hann-autocorrelation", "hann"}
+        The window's shape (see :func:`_lag_window`). ``"hann"`` is the plain Hann window of
+        earlier versions, whose transform has negative side lobes; kept to show what it did
+        on periodic floors. Default ``"hann-autocorrelation"``.
     detrend : bool
         Remove the floor's least-squares plane (the illumination's linear trend) before
         estimating ``C_b``. A point-symmetric template does not respond to a linear ramp, and
@@ -105,7 +122,9 @@ class GMFSettings:
     zero_dc: bool = True
     mask_fraction: float = 0.5
     mask_dilation_px: int = 3
-    max_lag_px: float = 30.0
+    mask_smooth_frac: float = 0.4
+    max_lag_px: float = 50.0
+    lag_window: str = "hann-autocorrelation"
     detrend: bool = False
     scales: tuple = (1.0,)
     design_blur_px: float = 0.0
@@ -117,7 +136,11 @@ class GMFSettings:
             raise SettingsError(f"zero_dc must be True or False, got {self.zero_dc!r}")
         checks.in_range("mask_fraction", self.mask_fraction, 0.05, 1.0)
         checks.integer("mask_dilation_px", self.mask_dilation_px, lo=0, hi=100)
+        checks.in_range("mask_smooth_frac", self.mask_smooth_frac, 0.0, 2.0)
         checks.non_negative("max_lag_px", self.max_lag_px)
+        if self.lag_window not in LAG_WINDOWS:
+            raise SettingsError(f"lag_window must be one of {', '.join(LAG_WINDOWS)}, "
+                                f"got {self.lag_window!r}")
         if not isinstance(self.detrend, bool):
             raise SettingsError(f"detrend must be True or False, got {self.detrend!r}")
         try:
@@ -234,9 +257,10 @@ def floor_statistics(image: np.ndarray, template: Template | None = None, *,
     else:
         if template is None:
             raise TemplateError("estimating the floor from the scene needs the template's contrast")
-        # Decide on a smoothed copy: obstacles are large, and sensor noise alone must not
-        # push floor pixels past the mask's threshold.
-        smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 2.0)
+        # Decide on a smoothed copy: obstacles are large, and neither sensor noise nor the
+        # floor's own grain must push floor pixels past the mask's threshold.
+        sigma = max(2.0, settings.mask_smooth_frac * template.radius_px)
+        smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
         med = float(np.median(smooth[::2, ::2]))  # a quarter of the pixels: the same median
         far = np.abs(smooth - med) > settings.mask_fraction * abs(template.contrast)
         if settings.mask_dilation_px:
@@ -301,23 +325,40 @@ def _window_autocorrelation(support: np.ndarray, shape: tuple[int, int]) -> np.n
     return out
 
 
-def _lag_window(shape: tuple[int, int], max_lag: float) -> np.ndarray:
-    """Radial Hann window over circular lags: 1 at lag 0, 0 from ``max_lag`` on.
+def _lag_window(shape: tuple[int, int], max_lag: float, kind: str = "hann-autocorrelation"
+                ) -> np.ndarray:
+    """Lag window on the circular lags of ``shape``: 1 at lag 0, 0 from ``max_lag`` on.
 
-    Only lags shorter than ``max_lag`` are non-zero, so on a large grid only the four corner
-    blocks holding them are computed."""
+    ``"hann-autocorrelation"`` (the default) is the autocorrelation of a radial Hann window
+    of radius ``max_lag / 2``, normalised to 1 at lag 0. Its transform is ``|DFT(Hann)|²``,
+    never negative (Bochner), so the smoothed spectrum ``DFT(C_b · window) = S_b ⊛
+    |DFT(Hann)|²`` is a power spectrum whatever the floor. ``"hann"``, a radial Hann window
+    over the lags themselves (the earlier choice, kept to show the difference), has a
+    transform with negative side lobes: around the sharp lines of a periodic floor (bricks,
+    parquet) the smoothed ``D_b`` went negative, was clipped to 0, and the filter passed the
+    floor's period at full gain.
+
+    Only lags shorter than ``max_lag`` are non-zero, so only the blocks holding them are
+    computed; on an image smaller than the window the lags wrap (the periodised window, whose
+    transform is the sampled one: still non-negative), and it is scaled back to 1 at lag 0.
+    """
     k = int(np.ceil(max_lag))
-    if 2 * k + 1 >= min(shape):
-        ly = np.fft.fftfreq(shape[0], 1.0 / shape[0])
-        lx = np.fft.fftfreq(shape[1], 1.0 / shape[1])
-        lag = np.hypot(ly[:, None], lx[None, :])
-        return np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
     lags = np.arange(-k, k + 1)
-    lag = np.hypot(lags[:, None], lags[None, :])
-    block = np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
+    dist = np.hypot(lags[:, None], lags[None, :])
+    if kind == "hann":
+        block = 0.5 + 0.5 * np.cos(np.pi * dist / max_lag)
+    else:
+        n = 4 * k + 4      # room for the linear (not circular) autocorrelation
+        f = np.fft.fftfreq(n, 1.0 / n)
+        half = max_lag / 2
+        r = np.hypot(f[:, None], f[None, :])
+        hann = np.where(r < half, 0.5 + 0.5 * np.cos(np.pi * r / half), 0.0)
+        auto = sfft.irfft2(np.abs(sfft.rfft2(hann)) ** 2, s=(n, n))
+        block = auto[np.ix_(lags % n, lags % n)] / auto[0, 0]
+    block[dist >= max_lag] = 0.0
     out = np.zeros(shape)
-    out[np.ix_(lags % shape[0], lags % shape[1])] = block
-    return out
+    np.add.at(out, (lags[:, None] % shape[0], lags[None, :] % shape[1]), block)
+    return out / out[0, 0]  # 1 at lag 0 also when lags wrapped onto it
 
 
 def ccs_real_gain(half: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -450,7 +491,8 @@ class GMF:
         if key not in self._cache:
             c_b = self.floor.on_grid(shape)
             if self.settings.max_lag_px > 0:
-                c_b = c_b * _lag_window(shape, self.settings.max_lag_px)
+                c_b = c_b * _lag_window(shape, self.settings.max_lag_px,
+                                        self.settings.lag_window)
             self._cache[key] = c_b
         return self._cache[key]
 

@@ -1,6 +1,8 @@
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import fft as sfft
 
 from pbpf_lab.correlation import border_taper, correlate, correlate_bank, find_peaks
@@ -189,11 +191,72 @@ def test_rotation_averaged_filters_are_zero_phase_and_a_one_angle_template_is_no
     assert design_gmf(one, fl).spectrum((64, 64)).gain is None  # the marking breaks symmetry
 
 
-@pytest.mark.parametrize("shape, lag", [((480, 640), 30.0), ((100, 70), 12.5), ((40, 50), 30.0)])
-def test_sparse_lag_window_equals_the_full_one(shape, lag):
+@pytest.mark.parametrize("shape, lag", [((480, 640), 30.0), ((100, 70), 12.5)])
+def test_sparse_hann_lag_window_equals_the_full_one(shape, lag):
     from pbpf_lab.gmf import _lag_window
     ly = np.fft.fftfreq(shape[0], 1.0 / shape[0])
     lx = np.fft.fftfreq(shape[1], 1.0 / shape[1])
     d = np.hypot(ly[:, None], lx[None, :])
     full = np.where(d < lag, 0.5 + 0.5 * np.cos(np.pi * d / lag), 0.0)
-    np.testing.assert_allclose(_lag_window(shape, lag), full, atol=1e-15)
+    np.testing.assert_allclose(_lag_window(shape, lag, "hann"), full, atol=1e-15)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(8, 90), st.integers(8, 90), st.floats(2.0, 60.0))
+def test_default_lag_window_has_a_non_negative_transform(h, w, lag):
+    # Bochner: a lag window with a non-negative transform keeps a smoothed power spectrum a
+    # power spectrum. The plain Hann window does not (its side lobes are negative).
+    from pbpf_lab.gmf import _lag_window
+    win = _lag_window((h, w), lag)
+    assert win[0, 0] == pytest.approx(1.0)
+    assert np.fft.fft2(win).real.min() >= -1e-9 * win.sum()
+    ly = np.abs(np.fft.fftfreq(h, 1.0 / h))
+    lx = np.abs(np.fft.fftfreq(w, 1.0 / w))
+    if 2 * lag < min(h, w):  # no lag wraps: nothing at or beyond max_lag
+        assert np.all(win[np.hypot(ly[:, None], lx[None, :]) >= lag] == 0)
+
+
+def test_plain_hann_lag_window_goes_negative_on_a_periodic_floor():
+    from pbpf_lab.gmf import _lag_window
+    shape = (128, 128)
+    lines = np.cos(2 * np.pi * np.arange(128) / 16.0)       # a floor striped every 16 px
+    floor = np.broadcast_to(lines, shape)
+    c = np.real(np.fft.ifft2(np.abs(np.fft.fft2(floor)) ** 2)) / floor.size
+    hann = np.fft.fft2(c * _lag_window(shape, 30.0, "hann")).real
+    auto = np.fft.fft2(c * _lag_window(shape, 50.0)).real
+    assert hann.min() < -1e-3 * hann.max()    # negative "power" beside the stripes' line
+    assert auto.min() > -1e-9 * auto.max()
+
+
+def brick_floor(shape, brick=(90, 28), mortar_px=2, rng=0):
+    """A running-bond brick floor (rows offset by half a brick, bright mortar, each brick its
+    own shade), scaled to the bundled floor's mean 0.62 and a standard deviation of 0.06."""
+    g = np.random.default_rng(rng)
+    y, x = np.mgrid[0:shape[0], 0:shape[1]]
+    row = y // brick[0]
+    xs = x + (row % 2) * (brick[1] // 2)
+    shade = g.normal(0, 0.03, (row.max() + 1, xs.max() // brick[1] + 1))[row, xs // brick[1]]
+    f = np.where(((y % brick[0]) < mortar_px) | ((xs % brick[1]) < mortar_px), 0.72, 0.6 + shade)
+    return 0.62 + 0.06 * (f - f.mean()) / f.std()
+
+
+@pytest.mark.parametrize("lag_window, max_lag, rings", [("hann", 30.0, True),
+                                                        ("hann-autocorrelation", 50.0, False)])
+def test_a_filter_from_an_empty_periodic_floor_does_not_ring(lag_window, max_lag, rings):
+    # The plain Hann lag window's negative side lobes clipped D_b to 0 beside the bricks'
+    # spectral lines: there the filter saw a quiet floor, put its gain there, and a clean
+    # obstacle rang far beyond its own disk (false obstacles around each true one).
+    from pbpf_lab.scene import SceneSettings, synthesize_scene
+    shape = (240, 320)
+    cfg = GMFSettings(lag_window=lag_window, max_lag_px=max_lag, scales=(0.92, 1.0),
+                      design_blur_px=1.0)
+    empty = synthesize_scene([], shape, rng=10, floor=brick_floor(shape))
+    g = design_gmf(bundled_template(), floor_statistics(empty.image, empty=True, settings=cfg),
+                   shape, cfg)
+    one = synthesize_scene([(160, 120, 19.8)], shape, rng=1, settings=SceneSettings(
+        texture_amplitude=0, noise_sigma=0, gradient=0))
+    plane = correlate(one.image, g)
+    yy, xx = np.mgrid[:shape[0], :shape[1]]
+    far = np.hypot(xx - 160, yy - 120) > 1.5 * 19.8
+    assert plane[120, 160] > 0.9  # the obstacle itself answers in full
+    assert (np.abs(plane[far]).max() > 0.35) == rings
