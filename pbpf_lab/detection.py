@@ -72,6 +72,15 @@ class DetectionSettings:
         Add back the analytic cap of each overlapping neighbour's lens. Default True.
     taper_px : int
         Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
+    max_overlap : float
+        Rigid obstacles do not sink into each other: two obstacles' centres are at least
+        ``(1 - max_overlap)`` times the sum of their radii apart (each radius the larger of
+        the measured one and its filter's), or the weaker peak is dropped and the radii
+        measured again without it. It removes the pocket amid four touching obstacles of a
+        block (1.41 radii from each, where their rings add up to a peak) and the contact
+        points of large obstacles that the suppression distance, set by the bank's smallest
+        radius, does not reach. The bundled maps' obstacles overlap by at most 4.3 %.
+        Default 0.2.
     gmf : GMFSettings
         The filter's design. Default: the defaults with the bank :data:`BANK_SCALES`, designed
         for :data:`DESIGN_BLUR_PX` of extra blur.
@@ -84,6 +93,7 @@ class DetectionSettings:
     window_frac: float = 1.6
     give_back_overlap: bool = True
     taper_px: int = TAPER_PX
+    max_overlap: float = 0.2
     gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
     def __post_init__(self) -> None:
@@ -94,6 +104,7 @@ class DetectionSettings:
         checks.in_range("smooth_sigma_px", self.smooth_sigma_px, 0, 20)
         checks.in_range("window_frac", self.window_frac, 1.1, 10)
         checks.integer("taper_px", self.taper_px, lo=0, hi=1000)
+        checks.in_range("max_overlap", self.max_overlap, 0.0, 1.0)
         if not isinstance(self.gmf, GMFSettings):
             raise SettingsError("gmf must be a GMFSettings")
 
@@ -247,6 +258,23 @@ def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
     return bundled_template()
 
 
+def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
+    return estimate_radii(img, xy, prior, smooth_sigma_px=settings.smooth_sigma_px,
+                          window_frac=settings.window_frac,
+                          give_back_overlap=settings.give_back_overlap)
+
+
+def _apart(xy: np.ndarray, radius: np.ndarray, max_overlap: float) -> np.ndarray:
+    """Which obstacles to keep, strongest first, so that no two kept ones are closer than
+    ``(1 - max_overlap)`` times the sum of their radii (NaN radii: never in the way)."""
+    keep = np.ones(len(xy), bool)
+    r = np.nan_to_num(radius, nan=0.0)
+    for j in range(1, len(xy)):
+        d = np.hypot(*(xy[:j][keep[:j]] - xy[j]).T)
+        keep[j] = np.all(d >= (1 - max_overlap) * (r[:j][keep[:j]] + r[j]))
+    return keep
+
+
 def detect(image, template=None, *, radius_px: float | None = None, background=None,
            metres_per_px: float = METRES_PER_PX, settings: DetectionSettings = DetectionSettings(),
            gmf: GMF | None = None) -> Detection:
@@ -327,9 +355,13 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     timings["peaks"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    radii = estimate_radii(img, peaks.xy_px, r0 * scales, smooth_sigma_px=settings.smooth_sigma_px,
-                           window_frac=settings.window_frac,
-                           give_back_overlap=settings.give_back_overlap)
+    prior = r0 * scales
+    radii = _measure(img, peaks.xy_px, prior, settings)
+    apart = _apart(peaks.xy_px, np.fmax(radii.radius_px, prior), settings.max_overlap)
+    if not apart.all():  # the dropped peaks took part in the split: measure again without
+        peaks = Peaks(peaks.xy_px[apart], peaks.ij[apart], peaks.values[apart], peaks.threshold)
+        scales, prior = scales[apart], prior[apart]
+        radii = _measure(img, peaks.xy_px, prior, settings)
     ok = np.isfinite(radii.radius_px)
     xy = radii.centroid_xy if settings.refine == "centroid" else peaks.xy_px
     obstacles = np.column_stack([xy[ok], radii.radius_px[ok]]) if ok.any() else np.zeros((0, 3))

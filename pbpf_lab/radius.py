@@ -169,7 +169,8 @@ def _measure_supports(s, near, cx, cy, prior, window_frac, give_back, iterations
     stack = np.zeros(side * side + 1, np.int64)
     buf_a = np.empty(side * side, np.float32)
     buf_c = np.empty(side * side, np.float32)
-    # Pass 0: per obstacle, its window, local levels, binarised support with holes filled.
+    borrowed = np.full(n, np.nan)
+    # Pass 0: per obstacle, its window and local levels.
     for j in range(n):
         hw = int(math.ceil(window_frac * prior[j])) + 2
         xr, yr = int(round(cx[j])), int(round(cy[j]))
@@ -198,15 +199,42 @@ def _measure_supports(s, near, cx, cy, prior, window_frac, give_back, iterations
                 elif (xx + yy) % 2 == 0 and not near[yy, xx]:
                     buf_a[na] = s[yy, xx]
                     na += 1
-        if na < 8 or nc == 0:
+        if nc == 0:
             continue
-        fl, bd = _lower_median(buf_a, na), _lower_median(buf_c, nc)
-        floor_lv[j], body_lv[j] = fl, bd
-        if abs(bd - fl) < 1e-6:
+        body_lv[j] = _lower_median(buf_c, nc)
+        if na >= 8:
+            floor_lv[j] = _lower_median(buf_a, na)
+    # An obstacle walled in by its neighbours (the middle of a block) has no floor in its
+    # window: it takes its neighbours' floor level (their mean), else every obstacle's.
+    for j in range(n):
+        if math.isnan(floor_lv[j]) and not math.isnan(body_lv[j]):
+            tot, cnt = 0.0, 0
+            for m in range(n_neigh[j]):
+                if not math.isnan(floor_lv[neigh[j, m]]):
+                    tot += floor_lv[neigh[j, m]]
+                    cnt += 1
+            if cnt == 0:
+                for k in range(n):
+                    if not math.isnan(floor_lv[k]):
+                        tot += floor_lv[k]
+                        cnt += 1
+            if cnt:
+                borrowed[j] = tot / cnt
+    for j in range(n):
+        if not math.isnan(borrowed[j]):
+            floor_lv[j] = borrowed[j]
+    # Binarised support with holes filled.
+    for j in range(n):
+        fl, bd = floor_lv[j], body_lv[j]
+        if math.isnan(fl) or math.isnan(bd) or abs(bd - fl) < 1e-6:
             continue
         mid = 0.5 * (fl + bd)
+        xr, yr = int(round(cx[j])), int(round(cy[j]))
+        hb = int(math.ceil(1.25 * prior[j])) + 2
         x0, x1 = max(xr - hb, 0), min(xr + hb + 1, w)
         y0, y1 = max(yr - hb, 0), min(yr + hb + 1, h)
+        if x1 - x0 < 3 or y1 - y0 < 3:
+            continue
         rows, cols = y1 - y0, x1 - x0
         mask = masks[j, :rows, :cols]
         for r in range(rows):

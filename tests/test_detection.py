@@ -79,6 +79,37 @@ def test_background_radius_and_template_variants_agree():
     assert "design" not in again.timings_s
 
 
+def _block(gap_px, r=19.8):
+    """A 3 x 3 block of obstacles ``gap_px`` apart (its middle one walled in on every side,
+    four pockets of floor between them) and a straight wall of five."""
+    d = 2 * r + gap_px
+    block = [(70 + d * i, 70 + d * j, r) for i in range(3) for j in range(3)]
+    return np.array(block + [(60 + d * i, 200, r) for i in range(5)])
+
+
+@pytest.mark.parametrize("gap_px, noise", [(0.0, 0.02), (0.25, 0.02), (0.5, 0.05), (1.0, 0.1)])
+def test_a_block_of_touching_obstacles_is_found_without_false_ones(gap_px, noise):
+    # The middle of the block has no floor in its window (it borrows its neighbours' floor
+    # level), and a pocket amid four obstacles answers 1.4 radii from each, beyond the
+    # suppression distance (only the overlap test removes it).
+    obs = _block(gap_px)
+    s = synthesize_scene(obs, (250, 260), rng=3, settings=SceneSettings(
+        noise_sigma=noise, gradient=0.0))
+    d = detect(s)
+    sc = score(d.obstacles_px, obs)
+    assert (sc.missed, sc.false) == (0, 0), d.obstacles_px.round(1).tolist()
+    assert sc.le_px < 0.5 and sc.re_px < 0.5
+
+
+def test_the_overlap_test_drops_peaks_that_sink_into_stronger_ones():
+    from pbpf_lab.detection import _apart
+    xy = np.array([[0.0, 0.0], [30.0, 0.0], [28.0, 28.0], [0.0, 40.0]])
+    r = np.array([20.0, 20.0, 20.0, np.nan])
+    # 30 px < 0.8 * 40: dropped; 28 * sqrt(2) = 39.6 >= 32: kept; a NaN radius counts as 0.
+    assert _apart(xy, r, 0.2).tolist() == [True, False, True, True]
+    assert _apart(xy, r, 0.3).tolist() == [True, True, True, True]
+
+
 def test_empty_scene_gives_an_empty_detection():
     d = detect(data_path("floor.png"))
     assert d.n_obstacles == 0 and d.outcome == "none" and "no correlation peak" in d.reason
