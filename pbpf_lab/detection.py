@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -42,6 +42,80 @@ _REFINE = ("parabolic", "centroid", "none")
 #: template; these two miss none, at half the cost of four.
 BANK_SCALES = (0.92, 1.0)
 DESIGN_BLUR_PX = 1.0
+#: A bank for a range of radii (:attr:`DetectionSettings.radius_range_px`): filters a factor
+#: :data:`BANK_STEP` apart, each taken to cover radii from ``BANK_COVER[0]`` to
+#: ``BANK_COVER[1]`` times its own (where a clean obstacle answers at least 0.6 of its peak
+#: through 0.7 px of blur, measured). For the range 90-102 % of the template's radius it is
+#: :data:`BANK_SCALES`.
+BANK_STEP = 0.92
+BANK_COVER = (0.94, 1.02)
+
+
+def bank_for_range(radius_range_px: tuple[float, float], template_radius_px: float
+                   ) -> tuple[float, ...]:
+    """The template scales of a filter bank that spans ``radius_range_px = (r_min, r_max)``:
+    the largest filter answers ``r_max`` at the top of its cover, each next one is
+    :data:`BANK_STEP` times smaller, until one covers ``r_min``. As many filters as the range
+    needs; each costs one inverse DFT per frame.
+
+    Raises
+    ------
+    SettingsError
+        The range needs filters beyond 0.25x-4x the template, or more than 16 of them.
+
+    Examples
+    --------
+    >>> bank_for_range((17.82, 20.196), 19.8)        # 90-102 %: the default bank
+    (0.92, 1.0)
+    >>> len(bank_for_range((0.8 * 19.8, 1.6 * 19.8), 19.8))
+    9
+    """
+    r_min, r_max = (float(v) for v in radius_range_px)
+    z = r_max / (BANK_COVER[1] * template_radius_px)
+    scales = [z]
+    while BANK_COVER[0] * scales[-1] > r_min / template_radius_px * (1 + 1e-9):
+        scales.append(scales[-1] * BANK_STEP)
+        if len(scales) > 16:
+            raise SettingsError(f"radius range {r_min:g}:{r_max:g} px needs more than 16 "
+                                f"filters for a template of {template_radius_px:.1f} px; "
+                                "narrow it, or use a template nearer its middle")
+    scales = tuple(round(v, 4) for v in reversed(scales))
+    if scales[0] < 0.25 or scales[-1] > 4.0:
+        raise SettingsError(f"radius range {r_min:g}:{r_max:g} px needs filters from "
+                            f"{scales[0]:.2g}x to {scales[-1]:.2g}x the template's "
+                            f"{template_radius_px:.1f} px radius; at most 0.25x-4x")
+    return scales
+
+
+def parse_radius_range(text: str) -> tuple[float, float]:
+    """Parse ``"RMIN:RMAX"`` (px) as given to ``--radius-range``.
+
+    Raises
+    ------
+    SettingsError
+        Not two numbers separated by a colon, or not ``0 < RMIN < RMAX`` (finite).
+
+    Examples
+    --------
+    >>> parse_radius_range("15:32.5")
+    (15.0, 32.5)
+    """
+    parts = str(text).split(":")
+    if len(parts) != 2:
+        raise SettingsError(f"radius range must be RMIN:RMAX in px, got {text!r}")
+    return _check_range(tuple(checks.finite("radius range", v.strip(), SettingsError)
+                              for v in parts))
+
+
+def _check_range(value) -> tuple[float, float]:
+    try:
+        r_min, r_max = (checks.finite("radius_range_px", v) for v in value)
+    except (TypeError, ValueError):
+        raise SettingsError(f"radius_range_px must be (r_min, r_max) in px, "
+                            f"got {value!r}") from None
+    if not 0 < r_min < r_max:
+        raise SettingsError(f"radius range must have 0 < RMIN < RMAX, got {r_min:g}:{r_max:g}")
+    return r_min, r_max
 
 
 @dataclass(frozen=True)
@@ -72,6 +146,11 @@ class DetectionSettings:
         Add back the analytic cap of each overlapping neighbour's lens. Default True.
     taper_px : int
         Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
+    radius_range_px : (float, float) or None
+        Obstacles' radii to look for, ``(r_min, r_max)`` px: the bank becomes
+        :func:`bank_for_range` of it (as many filters as the range needs), replacing
+        ``gmf.scales``; the radius is still measured from the support. None: ``gmf.scales``
+        (the default bank covers 90-102 % of the template's radius). Default None.
     max_overlap : float
         Rigid obstacles do not sink into each other: two obstacles' centres are at least
         ``(1 - max_overlap)`` times the sum of their radii apart (each radius the larger of
@@ -93,6 +172,7 @@ class DetectionSettings:
     window_frac: float = 1.6
     give_back_overlap: bool = True
     taper_px: int = TAPER_PX
+    radius_range_px: tuple | None = None
     max_overlap: float = 0.2
     gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
@@ -105,6 +185,8 @@ class DetectionSettings:
         checks.in_range("window_frac", self.window_frac, 1.1, 10)
         checks.integer("taper_px", self.taper_px, lo=0, hi=1000)
         checks.in_range("max_overlap", self.max_overlap, 0.0, 1.0)
+        if self.radius_range_px is not None:
+            object.__setattr__(self, "radius_range_px", _check_range(self.radius_range_px))
         if not isinstance(self.gmf, GMFSettings):
             raise SettingsError("gmf must be a GMFSettings")
 
@@ -258,6 +340,17 @@ def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
     return bundled_template()
 
 
+def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMFSettings:
+    """The filter's settings, with the bank for :attr:`DetectionSettings.radius_range_px`."""
+    if settings.radius_range_px is None:
+        return settings.gmf
+    r_min, r_max = settings.radius_range_px
+    if 2 * r_max > min(shape):
+        raise SettingsError(f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
+                            f"is larger than the {shape[1]} x {shape[0]} px image")
+    return replace(settings.gmf, scales=bank_for_range((r_min, r_max), template.radius_px))
+
+
 def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
     return estimate_radii(img, xy, prior, smooth_sigma_px=settings.smooth_sigma_px,
                           window_frac=settings.window_frac,
@@ -334,7 +427,7 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
             floor = floor_statistics(load_image(background), empty=True, settings=settings.gmf)
         else:
             floor = floor_statistics(img, tpl, settings=settings.gmf)
-        gmf = design_gmf(tpl, floor, img.shape, settings.gmf)
+        gmf = design_gmf(tpl, floor, img.shape, _gmf_settings(settings, tpl, img.shape))
         timings["design"] = time.perf_counter() - t0
     elif template is not None or radius_px is not None or background is not None:
         raise SettingsError("gmf already fixes the template and floor: pass it alone")

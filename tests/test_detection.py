@@ -195,3 +195,55 @@ def test_random_layouts_are_found_with_small_errors(case):
     assert (sc.missed, sc.false) == (0, 0), (disks.tolist(), d.obstacles_px.tolist())
     assert sc.le_px < 0.5 and sc.re_px < 0.5
     assert isinstance(d, Detection)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(5.0, 60.0), st.floats(1.01, 3.0), st.floats(8.0, 40.0))
+def test_the_bank_for_a_range_covers_every_radius_in_it(r_min, ratio, r0):
+    from pbpf_lab.detection import BANK_COVER, bank_for_range
+    r_max = r_min * ratio
+    try:
+        scales = bank_for_range((r_min, r_max), r0)
+    except SettingsError:  # beyond 0.25x-4x the template: refused, not approximated
+        assert r_min / r0 < 0.25 * BANK_COVER[0] * 1.001 or r_max / r0 > 4.0 * BANK_COVER[1]
+        return
+    assert list(scales) == sorted(scales) and len(scales) <= 16
+    for r in np.linspace(r_min, r_max, 50):
+        assert any(BANK_COVER[0] * z * r0 * (1 - 1e-3) <= r <= BANK_COVER[1] * z * r0 * (1 + 1e-3)
+                   for z in scales), (r, scales)
+
+
+def test_a_radius_range_finds_obstacles_from_0_8_to_1_6_template_radii():
+    r0 = 19.8
+    obs = np.array([(60, 60, 0.8 * r0), (60 + 2.4 * r0, 60, 1.6 * r0), (200, 150, 1.6 * r0),
+                    (200 + 2.4 * r0, 150, 0.8 * r0), (70, 160, 1.2 * r0), (118, 160, 1.2 * r0)])
+    s = synthesize_scene(obs, (240, 320), rng=5)
+    wide = detect(s, settings=DetectionSettings(radius_range_px=(0.8 * r0, 1.6 * r0)))
+    sc = score(wide.obstacles_px, obs)
+    assert (sc.missed, sc.false) == (0, 0) and sc.le_px < 1 and sc.re_px < 1
+    assert len(wide.gmf.scales) == 9 and wide.scales.max() > 1.4 and wide.scales.min() < 0.9
+    narrow = score(detect(s).obstacles_px, obs)  # the default bank: 90-102 % only
+    assert narrow.missed + narrow.false > 0 or narrow.le_px > 1
+
+
+@pytest.mark.parametrize("text, message", [("5", "RMIN:RMAX"), ("a:30", "number"),
+                                           ("30:10", "RMIN < RMAX"), ("10:10", "RMIN < RMAX"),
+                                           (":", "number"), ("nan:5", "finite"),
+                                           ("0:5", "RMIN < RMAX")])
+def test_bad_radius_ranges_are_refused(text, message):
+    from pbpf_lab.detection import parse_radius_range
+    with pytest.raises(SettingsError, match=message):
+        parse_radius_range(text)
+
+
+def test_radius_range_settings_are_checked_and_larger_than_the_image_is_refused():
+    with pytest.raises(SettingsError):
+        DetectionSettings(radius_range_px=(20, 10))
+    with pytest.raises(SettingsError):
+        DetectionSettings(radius_range_px="15:30")
+    assert DetectionSettings(radius_range_px=[15, 30]).radius_range_px == (15.0, 30.0)
+    with pytest.raises(SettingsError, match="larger than"):
+        detect(np.full((60, 80), 0.6), settings=DetectionSettings(radius_range_px=(10, 35)))
+    with pytest.raises(SettingsError, match="0.25x-4x"):
+        detect(paper_map("map0").image_path,
+               settings=DetectionSettings(radius_range_px=(2, 6)))
