@@ -29,6 +29,7 @@ from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
 from .radius import Radii, cap_area, estimate_radii  # noqa: F401  (re-exported)
+from .scale import ImageScale, as_scale, from_obstacle_diameter
 from .scene import Scene, load_image
 from .template import Template, bundled_template, disk_template, make_template
 from .workspace import METRES_PER_PX, Workspace
@@ -235,6 +236,9 @@ class Detection:
         Wall time of each step, s.
     image_path : str or None
         The file read, when given one.
+    scale : ImageScale
+        Where :attr:`metres_per_px` came from (the default, a given number, the obstacles'
+        known diameter, or two points a known distance apart).
     """
 
     obstacles_px: np.ndarray
@@ -254,6 +258,11 @@ class Detection:
     seconds: float
     timings_s: dict = field(default_factory=dict)
     image_path: str | None = None
+    scale: ImageScale | None = None
+
+    def __post_init__(self) -> None:
+        if self.scale is None:
+            object.__setattr__(self, "scale", as_scale(self.metres_per_px))
 
     @property
     def n_obstacles(self) -> int:
@@ -287,6 +296,7 @@ class Detection:
         return {
             "image": {"path": self.image_path, "width": int(w), "height": int(h)},
             "metres_per_px": float(s),
+            "scale": self.scale.to_dict(),
             "obstacles": obs,
             "dc": None if not np.isfinite(self.dc) else float(self.dc),
             "seconds": float(self.seconds),
@@ -369,7 +379,9 @@ def _apart(xy: np.ndarray, radius: np.ndarray, max_overlap: float) -> np.ndarray
 
 
 def detect(image, template=None, *, radius_px: float | None = None, background=None,
-           metres_per_px: float = METRES_PER_PX, settings: DetectionSettings = DetectionSettings(),
+           metres_per_px: float | ImageScale = METRES_PER_PX,
+           obstacle_diameter_m: float | None = None,
+           settings: DetectionSettings = DetectionSettings(),
            gmf: GMF | None = None) -> Detection:
     """Find the circular obstacles in an overhead image (the paper's vision stage).
 
@@ -385,8 +397,13 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     background : path or array, optional
         An image of the empty workspace: the floor statistics come from it instead of the
         scene.
-    metres_per_px : float
-        Scale for the metre columns. Default: the paper's 1.74 m / 640 px.
+    metres_per_px : float or ImageScale
+        Scale for the metre columns, m/px, or an :class:`~pbpf_lab.scale.ImageScale` (e.g.
+        :func:`~pbpf_lab.scale.from_points`). Default: the paper's 1.74 m / 640 px.
+    obstacle_diameter_m : float, optional
+        The obstacles' known diameter, m: the scale is then measured from the picture
+        (:func:`~pbpf_lab.scale.from_obstacle_diameter` of the detected radii), replacing
+        ``metres_per_px``.
     settings : DetectionSettings
         Every knob.
     gmf : GMF, optional
@@ -402,7 +419,8 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     Raises
     ------
     ImageError, TemplateError, SettingsError
-        Unreadable or invalid image, template or settings.
+        Unreadable or invalid image, template or settings; a scale from the obstacles'
+        diameter when none was detected.
 
     Examples
     --------
@@ -415,7 +433,9 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     timings: dict[str, float] = {}
     if not isinstance(settings, DetectionSettings):
         raise SettingsError("settings must be a DetectionSettings")
-    scale = checks.positive("metres_per_px", metres_per_px, SettingsError)
+    scale = as_scale(metres_per_px)
+    if obstacle_diameter_m is not None:
+        checks.positive("obstacle diameter (m)", obstacle_diameter_m)
     path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
     img = image.image if isinstance(image, Scene) else load_image(image)
     timings["load"] = time.perf_counter() - t_start
@@ -465,6 +485,8 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     dc_per, dc = discrimination_capability(plane, obstacles)
     timings["dc"] = time.perf_counter() - t0
 
+    if obstacle_diameter_m is not None:
+        scale = from_obstacle_diameter(obstacles[:, 2], obstacle_diameter_m)
     n_drop = int((~ok).sum())
     if len(obstacles):
         outcome = "detected"
@@ -477,9 +499,10 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
                   f"(the strongest reaches {best:.2f})")
     if n_drop:
         reason += f"; {n_drop} peak(s) dropped: no support stands out from the floor there"
-    return Detection(obstacles_px=obstacles, metres_per_px=scale, image_shape=img.shape,
+    return Detection(obstacles_px=obstacles, metres_per_px=scale.metres_per_px,
+                     image_shape=img.shape,
                      dc_per_obstacle=dc_per, dc=dc, peak_values=peaks.values[ok],
                      scales=scales[ok],
                      plane=plane, gmf=gmf, peaks=peaks, radii=radii, image=img,
                      outcome=outcome, reason=reason, seconds=time.perf_counter() - t_start,
-                     timings_s=timings, image_path=path)
+                     timings_s=timings, image_path=path, scale=scale)

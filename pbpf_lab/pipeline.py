@@ -31,6 +31,7 @@ from .errors import PbpfLabError, SettingsError
 from .experiment import ExperimentResult, Progress, run_experiment
 from .metrics import Score, score
 from .pbpf import Plan, PBPFSettings
+from .scale import ImageScale
 from .tracking import (CommandSettings, Commands, RobotSettings, Trajectory, path_to_commands,
                        simulate)
 from .workspace import METRES_PER_PX, check_mission
@@ -169,7 +170,8 @@ def _stage(name: str) -> Iterator[None]:
 
 
 def run_pipeline(image, start_m, goal_m, *, template=None, radius_px: float | None = None,
-                 background=None, metres_per_px: float = METRES_PER_PX,
+                 background=None, metres_per_px: "float | ImageScale" = METRES_PER_PX,
+                 obstacle_diameter_m: float | None = None,
                  settings: PipelineSettings = PipelineSettings(), truth_px=None,
                  executor=None, workers: int | None = None,
                  progress: Progress | None = None) -> PipelineResult:
@@ -181,8 +183,10 @@ def run_pipeline(image, start_m, goal_m, *, template=None, radius_px: float | No
         The overhead view (see :func:`pbpf_lab.detection.detect`).
     start_m, goal_m : (float, float)
         The mission in metres, image frame (x right, y down).
-    template, radius_px, background, metres_per_px
-        As for :func:`pbpf_lab.detection.detect`.
+    template, radius_px, background, metres_per_px, obstacle_diameter_m
+        As for :func:`pbpf_lab.detection.detect` (the scale may be measured from the
+        picture: the obstacles' known diameter, or two points given as an
+        :class:`~pbpf_lab.scale.ImageScale`).
     settings : PipelineSettings
         Every stage's settings.
     truth_px : array_like, shape (n, 3), optional
@@ -214,7 +218,8 @@ def run_pipeline(image, start_m, goal_m, *, template=None, radius_px: float | No
         raise SettingsError("settings must be a PipelineSettings")
     with _stage("detect"):
         detection = detect(image, template, radius_px=radius_px, background=background,
-                           metres_per_px=metres_per_px, settings=settings.detection)
+                           metres_per_px=metres_per_px,
+                           obstacle_diameter_m=obstacle_diameter_m, settings=settings.detection)
         if truth_px is not None:
             truth_px = np.array(truth_px, dtype=float).reshape(-1, 3)
         found = None if truth_px is None else score(detection.obstacles_px, truth_px,

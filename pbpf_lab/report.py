@@ -124,6 +124,7 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
     summary = [("outcome", result.outcome), ("what happened", result.reason),
                ("image", f"{d.image_path or 'array'} ({d.image_shape[1]} x {d.image_shape[0]} px,"
                          f" {d.metres_per_px:.6g} m/px)"),
+               ("scale", f"{d.metres_per_px:.6g} m/px, {d.scale.detail}"),
                ("obstacles found", str(d.n_obstacles)),
                ("image DC (weakest obstacle)", _fmt(d.dc)),
                ("best path", f"{_fmt(st.best_m, ' m')} (seed {ex.best_run.seed})"),

@@ -32,6 +32,23 @@ def test_table_and_options(capsys):
     assert "9 obstacle(s)" in out and "image DC" in out and "0.01 m/px" in out
 
 
+def test_scale_from_the_picture_and_a_radius_range(capsys):
+    assert main(["detect", MAP0, "--json", "--scale-points", "0,0,300,400",
+                 "--scale-distance-m", "1.5"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["metres_per_px"] == pytest.approx(1.5 / 500)
+    assert data["scale"]["source"] == "two points"
+    assert main(["detect", MAP0, "--json", "--obstacle-diameter-m", "0.1"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    radii = [o["r_px"] for o in data["obstacles"]]
+    assert data["metres_per_px"] == pytest.approx(0.1 / (2 * np.median(radii)))
+    assert data["scale"]["source"] == "obstacle diameter"
+    assert all(o["r_m"] == pytest.approx(0.05, rel=0.02) for o in data["obstacles"])
+    assert main(["detect", MAP0, "--radius-range", "15:32"]) == 0
+    out = capsys.readouterr().out
+    assert "9 obstacle(s)" in out and "the default: the paper's camera" in out
+
+
 def _write(tmp_path, name, data):
     p = tmp_path / name
     p.write_bytes(data)
@@ -39,7 +56,10 @@ def _write(tmp_path, name, data):
 
 
 @pytest.mark.parametrize("case", ["missing", "empty", "text", "truncated", "huge",
-                                  "tpl_large", "tpl_flat", "radius", "scale"])
+                                  "tpl_large", "tpl_flat", "radius", "scale", "range_empty",
+                                  "range_inverted", "range_text", "range_one", "range_huge",
+                                  "points_same", "points_three", "distance_zero",
+                                  "distance_alone", "diameter_zero", "diameter_no_obstacle"])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     import cv2
     good = data_path("map0.png").read_bytes()
@@ -56,6 +76,17 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
             ".png", np.full((40, 40), 128, np.uint8))[1].tobytes())],
         "radius": [MAP0, "--radius", "-3"],
         "scale": [MAP0, "--metres-per-px", "nan"],
+        "range_empty": [MAP0, "--radius-range", "20:20"],
+        "range_inverted": [MAP0, "--radius-range", "30:15"],
+        "range_text": [MAP0, "--radius-range", "small:large"],
+        "range_one": [MAP0, "--radius-range", "20"],
+        "range_huge": [MAP0, "--radius-range", "100:300"],
+        "points_same": [MAP0, "--scale-points", "5,5,5,5", "--scale-distance-m", "1"],
+        "points_three": [MAP0, "--scale-points", "5,5,5", "--scale-distance-m", "1"],
+        "distance_zero": [MAP0, "--scale-points", "0,0,9,9", "--scale-distance-m", "0"],
+        "distance_alone": [MAP0, "--scale-distance-m", "2"],
+        "diameter_zero": [MAP0, "--obstacle-diameter-m", "0"],
+        "diameter_no_obstacle": [str(data_path("floor.png")), "--obstacle-diameter-m", "0.1"],
     }[case]
     assert main(["detect", *args]) == 2
     err = capsys.readouterr().err

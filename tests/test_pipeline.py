@@ -51,6 +51,7 @@ def test_report_has_every_figure_and_parses_back(result, tmp_path):
     assert set(rep["figures"]) == FIGURES
     assert rep["outcome"] == "reached" and rep["paper"]["best_m"] == M0.paper.best_m
     assert rep["detect"]["obstacles"] and rep["plan"]["best"]["outcome"] == "reached"
+    assert rep["detect"]["scale"]["source"] == "default"
     assert rep["plan"]["runs"][0]["seed"] == 0 and len(rep["plan"]["runs"]) == 3
     assert rep["commands"]["commands"] == json.loads((out / "commands.json").read_text())[
         "commands"]
@@ -118,6 +119,18 @@ def test_existing_output_is_not_overwritten_without_force(tmp_path, capsys):
     assert [p.name for p in out.iterdir()] == ["mine.txt"]
     with pytest.raises(OutputExistsError):
         write_pipeline_report(None, out)
+
+
+def test_run_measures_the_scale_from_the_obstacles_and_the_report_says_so(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", str(M0.image_path), "--start", "1.25,0.62", "--goal", "0.31,0.62",
+                 "--obstacle-diameter-m", "0.1", "--runs", "1", "--workers", "1",
+                 "--out", str(out)]) in (0, 1)
+    rep = read_report(out)
+    assert rep["detect"]["scale"]["source"] == "obstacle diameter"
+    radii = [o["r_px"] for o in rep["detect"]["obstacles"]]
+    assert rep["detect"]["metres_per_px"] == pytest.approx(0.1 / (2 * np.median(radii)))
+    assert "the obstacles&#x27; known diameter, 0.1 m" in (out / "report.html").read_text()
 
 
 def test_run_command_refuses_bad_input_with_one_line(tmp_path, capsys):

@@ -26,8 +26,20 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
                        help="use a uniform disk of this radius (px) as the template")
     parser.add_argument("--background", metavar="EMPTY.png",
                         help="an image of the empty workspace, for the floor's statistics")
-    parser.add_argument("--metres-per-px", type=float, default=None, metavar="S",
-                        help="scale in m/px (default: 1.74/640, the paper's camera)")
+    parser.add_argument("--radius-range", metavar="RMIN:RMAX",
+                        help="look for obstacles with radii from RMIN to RMAX px: a bank of as "
+                             "many filters as the range needs (default: 90-102 %% of the "
+                             "template's radius)")
+    scale = parser.add_mutually_exclusive_group()
+    scale.add_argument("--metres-per-px", type=float, default=None, metavar="S",
+                       help="scale in m/px (default: 1.74/640, the paper's camera)")
+    scale.add_argument("--obstacle-diameter-m", type=float, default=None, metavar="D",
+                       help="measure the scale from the picture: the obstacles are D m across")
+    scale.add_argument("--scale-points", metavar="X1,Y1,X2,Y2",
+                       help="measure the scale from two image points (px) that lie "
+                            "--scale-distance-m apart")
+    parser.add_argument("--scale-distance-m", type=float, default=None, metavar="D",
+                        help="the distance between the two --scale-points, m")
 
 
 def image_source(args: argparse.Namespace):
@@ -43,6 +55,25 @@ def image_source(args: argparse.Namespace):
     return capture_frame(int(device) if device.isdigit() else device)
 
 
+def detector_kwargs(args: argparse.Namespace) -> dict:
+    """The keyword arguments of :func:`~pbpf_lab.detection.detect` (and
+    :func:`~pbpf_lab.pipeline.run_pipeline`) the detector options ask for, checked before any
+    work: the template, background, scale and, in ``settings``, the radius range."""
+    from ..detection import DetectionSettings, parse_radius_range
+    from ..errors import SettingsError
+    from ..scale import as_scale, from_points, parse_points
+    if (args.scale_points is None) != (args.scale_distance_m is None):
+        raise SettingsError("--scale-points and --scale-distance-m go together")
+    if args.scale_points is not None:
+        scale = from_points(*parse_points(args.scale_points), args.scale_distance_m)
+    else:
+        scale = as_scale(args.metres_per_px)
+    radius_range = None if args.radius_range is None else parse_radius_range(args.radius_range)
+    return dict(template=args.template, radius_px=args.radius, background=args.background,
+                metres_per_px=scale, obstacle_diameter_m=args.obstacle_diameter_m,
+                settings=DetectionSettings(radius_range_px=radius_range))
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_detector_options(parser)
     parser.add_argument("--json", action="store_true", help="print JSON on stdout")
@@ -50,7 +81,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _table(d) -> str:
     lines = [f"{d.image_path or 'camera frame'}: {d.image_shape[1]} x {d.image_shape[0]} px, "
-             f"{d.metres_per_px:.6g} m/px, template {d.template.source} "
+             f"{d.metres_per_px:.6g} m/px ({d.scale.detail}), template {d.template.source} "
              f"(r = {d.template.radius_px:.2f} px), floor from the {d.gmf.floor.source}",
              f"{d.n_obstacles} obstacle(s); {d.reason}"]
     if d.n_obstacles:
@@ -67,11 +98,9 @@ def _table(d) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..detection import detect
-    from ..workspace import METRES_PER_PX
 
-    scale = METRES_PER_PX if args.metres_per_px is None else args.metres_per_px
-    d = detect(image_source(args), args.template, radius_px=args.radius, background=args.background,
-               metres_per_px=scale)
+    kwargs = detector_kwargs(args)
+    d = detect(image_source(args), **kwargs)
     if args.json:
         json.dump(d.to_dict(), sys.stdout, indent=2)
         sys.stdout.write("\n")

@@ -44,12 +44,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common(p, DEFAULT_OUT)
 
 
-def settings_from(args, wheel_noise: float = 0.0):
+def settings_from(args, wheel_noise: float = 0.0, detection=None):
     """The :class:`~pbpf_lab.pipeline.PipelineSettings` the command line asks for."""
+    from ..detection import DetectionSettings
     from ..pipeline import PipelineSettings
     from ..tracking import CommandSettings, RobotSettings
     noise = wheel_noise if args.wheel_noise is None else args.wheel_noise
     return PipelineSettings(runs=args.runs, seed=args.seed,
+                            detection=detection or DetectionSettings(),
                             commands=CommandSettings(initial_heading_deg=args.heading),
                             robot=RobotSettings(wheel_noise=noise))
 
@@ -79,9 +81,9 @@ def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..workspace import METRES_PER_PX, parse_point
-    from .detect import image_source
+    from ..workspace import parse_point
+    from .detect import detector_kwargs, image_source
     start, goal = parse_point(args.start, "start"), parse_point(args.goal, "goal")
-    return execute(args, image_source(args), start, goal, settings_from(args),
-                   template=args.template, radius_px=args.radius, background=args.background,
-                   metres_per_px=args.metres_per_px or METRES_PER_PX)
+    kwargs = detector_kwargs(args)
+    settings = settings_from(args, detection=kwargs.pop("settings"))
+    return execute(args, image_source(args), start, goal, settings, **kwargs)
