@@ -22,33 +22,12 @@ tapered to its mean over a band of :attr:`taper_px` pixels along its border (a r
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from .gmf import GMF
-
-#: Default width of the border taper, px.
-TAPER_PX = 8
-
-
-def border_taper(shape: tuple[int, int], width_px: int = TAPER_PX) -> np.ndarray:
-    """A window that is 1 inside and falls to 0 at the border as a raised cosine over
-    ``width_px`` pixels (float32)."""
-    h, w = shape
-
-    def ramp(n: int) -> np.ndarray:
-        r = np.ones(n, np.float32)
-        k = min(int(width_px), n // 2)
-        if k > 0:
-            edge = 0.5 - 0.5 * np.cos(np.pi * (np.arange(k) + 0.5) / k)
-            r[:k] = edge
-            r[n - k:] = edge[::-1]
-        return r
-
-    return np.outer(ramp(h), ramp(w)).astype(np.float32)
+from .gmf import GMF, TAPER_PX, border_taper  # noqa: F401  (border_taper: re-exported)
 
 
 def correlate(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) -> np.ndarray:
@@ -74,13 +53,15 @@ def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
                    ) -> tuple[np.ndarray, list[np.ndarray]]:
     """The correlation plane and the bank's plane for each scale (see :func:`correlate`).
 
-    One forward DFT of the frame, then per filter one spectrum product and one inverse DFT.
+    One forward DFT of the frame, then per filter one spectrum product and one inverse DFT;
+    the scratch arrays are the filter's own (:meth:`GMF.work_buffers`), the planes returned
+    fresh arrays.
     """
     f = np.ascontiguousarray(image, dtype=np.float32)
     bank = gmf.bank(f.shape)
-    work, spectrum, product = _work_buffers(gmf, f.shape)
+    work, spectrum, product = gmf.work_buffers(f.shape)
     if taper_px > 0:
-        win = _taper_cached(gmf, f.shape, taper_px)
+        win = gmf.border_window(f.shape, taper_px)
         cv2.subtract(f, cv2.mean(f)[0], dst=work)  # into a buffer: the caller's image is untouched
         cv2.multiply(work, win, dst=work)
         f = work
@@ -98,25 +79,6 @@ def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
     for p in planes[2:]:
         cv2.max(plane, p, dst=plane)
     return plane, planes
-
-
-def _work_buffers(gmf: GMF, shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Scratch arrays for the tapered frame, its spectrum and the product, kept per image
-    size and per thread. A fresh 1.2 MB array costs page faults on every frame: reusing them
-    makes a frame about 1.5x faster. The planes returned are always fresh arrays."""
-    key = ("work", tuple(shape), threading.get_ident())
-    bufs = gmf._cache.get(key)
-    if bufs is None:
-        bufs = gmf._cache[key] = tuple(np.empty(shape, np.float32) for _ in range(3))
-    return bufs
-
-
-def _taper_cached(gmf: GMF, shape, width: int) -> np.ndarray:
-    key = ("taper", tuple(shape), int(width))
-    win = gmf._cache.get(key)
-    if win is None:
-        win = gmf._cache[key] = border_taper(shape, width)
-    return win
 
 
 @dataclass(frozen=True, eq=False)

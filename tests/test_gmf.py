@@ -260,3 +260,25 @@ def test_a_filter_from_an_empty_periodic_floor_does_not_ring(lag_window, max_lag
     far = np.hypot(xx - 160, yy - 120) > 1.5 * 19.8
     assert plane[120, 160] > 0.9  # the obstacle itself answers in full
     assert (np.abs(plane[far]).max() > 0.35) == rings
+
+
+def test_the_gmf_owns_its_scratch_per_thread_and_frames_do_not_share_planes():
+    import threading
+    g = design_gmf(disk_template(4.0), FloorStatistics.white(0.6, 0.05, 0.02, SHAPE), SHAPE)
+    spectra = set(g._cache)
+    rng = np.random.default_rng(0)
+    a, b = (rng.uniform(size=SHAPE).astype(np.float32) for _ in range(2))
+    pa = correlate(a, g)
+    pb = correlate(b, g)
+    assert set(g._cache) == spectra                    # correlation adds nothing to the spectra
+    assert not np.shares_memory(pa, pb) and not np.array_equal(pa, pb)
+    np.testing.assert_array_equal(pa, correlate(a, g))  # the reused scratch leaves no trace
+    mine = g.work_buffers(SHAPE)
+    assert g.work_buffers(SHAPE) is mine
+    other = []
+    t = threading.Thread(target=lambda: other.append(g.work_buffers(SHAPE)))
+    t.start()
+    t.join()
+    assert other[0] is not mine and not np.shares_memory(other[0][0], mine[0])
+    assert g.border_window(SHAPE, 5) is g.border_window(SHAPE, 5)
+    np.testing.assert_array_equal(g.border_window(SHAPE, 5), border_taper(SHAPE, 5))
