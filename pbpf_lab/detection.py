@@ -145,6 +145,11 @@ class DetectionSettings:
         template's radius. Default 1.6.
     give_back_overlap : bool
         Add back the analytic cap of each overlapping neighbour's lens. Default True.
+    opening_frac : float
+        Open each binarised support by a disk of this fraction of its radius (see
+        :func:`~pbpf_lab.radius.estimate_radii`): obstacles and walls of them pass unchanged,
+        the dark grains a textured floor attaches to an obstacle's edge do not. Default 0.5
+        (on grass and gravel at their photos' contrast RE 1.1-1.2 px without it).
     taper_px : int
         Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
     radius_range_px : (float, float) or None
@@ -172,6 +177,7 @@ class DetectionSettings:
     smooth_sigma_px: float = 1.0
     window_frac: float = 1.6
     give_back_overlap: bool = True
+    opening_frac: float = 0.5
     taper_px: int = TAPER_PX
     radius_range_px: tuple | None = None
     max_overlap: float = 0.2
@@ -184,6 +190,7 @@ class DetectionSettings:
             raise SettingsError(f"refine must be one of {', '.join(_REFINE)}, got {self.refine!r}")
         checks.in_range("smooth_sigma_px", self.smooth_sigma_px, 0, 20)
         checks.in_range("window_frac", self.window_frac, 1.1, 10)
+        checks.in_range("opening_frac", self.opening_frac, 0, 1)
         checks.integer("taper_px", self.taper_px, lo=0, hi=1000)
         checks.in_range("max_overlap", self.max_overlap, 0.0, 1.0)
         if self.radius_range_px is not None:
@@ -364,7 +371,8 @@ def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMF
 def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
     return estimate_radii(img, xy, prior, smooth_sigma_px=settings.smooth_sigma_px,
                           window_frac=settings.window_frac,
-                          give_back_overlap=settings.give_back_overlap)
+                          give_back_overlap=settings.give_back_overlap,
+                          opening_frac=settings.opening_frac)
 
 
 def _apart(xy: np.ndarray, radius: np.ndarray, max_overlap: float) -> np.ndarray:

@@ -152,8 +152,10 @@ def _lower_median(values, n):
 
 
 @numba.njit(cache=True)
-def _measure_supports(s, near, cx, cy, prior, window_frac, give_back, iterations,
-                      radius, area, cen_x, cen_y, floor_lv, body_lv):
+def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
+    """Per obstacle: its local levels, its neighbours and its binarised support (holes
+    filled) in a box of 1.25 prior radii; returns the masks, each box's origin and size, and
+    the neighbour lists."""
     n = cx.shape[0]
     h, w = s.shape
     # Every support box (below) must fit in a mask of this side, whatever window_frac is:
@@ -254,7 +256,16 @@ def _measure_supports(s, near, cx, cy, prior, window_frac, give_back, iterations
                 if lab[r, c] == 0:
                     mask[r, c] = True
         origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3] = y0, x0, rows, cols
-    # Passes 1..: split by the power diagram with the current radii, count, give caps back.
+    return masks, origin, neigh, n_neigh
+
+
+@numba.njit(cache=True)
+def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, iterations,
+                    radius, area, cen_x, cen_y):
+    """Split the supports by the power diagram with the current radii, count each share,
+    give the caps back; the split is redone ``iterations`` times with the new radii."""
+    n = cx.shape[0]
+    stack = np.zeros(masks.shape[1] * masks.shape[2] + 1, np.int64)
     radii = prior.copy()
     for _ in range(max(1, iterations)):
         new = radii.copy()
@@ -306,9 +317,38 @@ def _measure_supports(s, near, cx, cy, prior, window_frac, give_back, iterations
         radius[j] = radii[j] if np.isfinite(area[j]) else np.nan
 
 
+def _open_supports(masks: np.ndarray, origin: np.ndarray, prior: np.ndarray,
+                   opening_frac: float) -> None:
+    """Open each support (erode, then dilate) by a disk of ``opening_frac`` prior radii, in
+    place. A union of disks larger than that disk is left as it is; what a textured floor
+    attaches to an obstacle's edge (dark grains of grass or gravel, narrower than the disk)
+    is cut off. A support the opening would empty is kept as it was."""
+    for j in range(len(masks)):
+        y0, x0, rows, cols = origin[j]
+        k = int(round(opening_frac * prior[j]))
+        if y0 < 0 or k < 1:
+            continue
+        m = masks[j, :rows, :cols]
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
+        # Padded with support outside the box, so the box's edge is not eroded away.
+        opened = cv2.morphologyEx(m.view(np.uint8), cv2.MORPH_OPEN, disk,
+                                  borderType=cv2.BORDER_REPLICATE)
+        if opened.any():
+            # The digital disk does not fit the digital edge everywhere: it takes a few
+            # small pieces from every obstacle's edge (0.05 px of radius). Put back what it
+            # took in pieces of at most k pixels; a floor grain is larger.
+            taken = (m & ~(opened > 0)).view(np.uint8)
+            n_pieces, label, stats, _ = cv2.connectedComponentsWithStats(taken, connectivity=8)
+            small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] <= k)
+            keep = opened > 0
+            keep |= np.isin(label, small[small > 0])
+            m[:] = keep
+
+
 def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *,
                    smooth_sigma_px: float = 1.0, window_frac: float = 1.6,
-                   give_back_overlap: bool = True, iterations: int = 2) -> Radii:
+                   give_back_overlap: bool = True, iterations: int = 2,
+                   opening_frac: float = 0.5) -> Radii:
     """Radius of each obstacle from its binarised support (eq. 9-10), split between touching
     neighbours by the power diagram (see the module docstring).
 
@@ -329,6 +369,11 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         Add back the analytic cap of each overlapping neighbour's lens.
     iterations : int
         Power-diagram passes; each later pass uses the previous pass's radii.
+    opening_frac : float
+        Open each binarised support by a disk of this fraction of its prior radius (0: not
+        at all). Obstacles, and walls of them, come through unchanged; the floor's dark
+        grains that touch an obstacle's edge do not. On grass and gravel photographed at
+        their own contrast they made radii 1.1-1.2 px too large.
 
     Examples
     --------
@@ -342,6 +387,8 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         raise SettingsError(f"window_frac must be finite and > 0, got {window_frac!r}")
     if not (math.isfinite(smooth_sigma_px) and smooth_sigma_px >= 0):
         raise SettingsError(f"smooth_sigma_px must be finite and >= 0, got {smooth_sigma_px!r}")
+    if not (math.isfinite(opening_frac) and 0 <= opening_frac <= 1):
+        raise SettingsError(f"opening_frac must be in [0, 1], got {opening_frac!r}")
     c = np.asarray(centres_xy, dtype=float).reshape(-1, 2)
     n = len(c)
     prior = np.broadcast_to(np.asarray(prior_radius_px, dtype=float), (n,)).copy()
@@ -370,9 +417,12 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         for x, y, r in zip(cx.tolist(), cy.tolist(), prior.tolist()):
             cv2.circle(near, (round(x * 16), round(y * 16)), round(1.4 * r * 16), 1,
                        thickness=-1, shift=4)
-        _measure_supports(np.ascontiguousarray(s), near, cx, cy, prior, float(window_frac),
-                          bool(give_back_overlap), int(iterations),
-                          radius, area, cen_x, cen_y, floor_lv, body_lv)
+        masks, origin, neigh, n_neigh = _binarise_supports(
+            np.ascontiguousarray(s), near, cx, cy, prior, float(window_frac), floor_lv, body_lv)
+        if opening_frac > 0:
+            _open_supports(masks, origin, prior, opening_frac)
+        _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, bool(give_back_overlap),
+                        int(iterations), radius, area, cen_x, cen_y)
         cen_x += x0
         cen_y += y0
     return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv)

@@ -247,3 +247,20 @@ def test_radius_range_settings_are_checked_and_larger_than_the_image_is_refused(
     with pytest.raises(SettingsError, match="0.25x-4x"):
         detect(paper_map("map0").image_path,
                settings=DetectionSettings(radius_range_px=(2, 6)))
+
+
+def test_opening_cuts_dark_grains_off_an_obstacles_edge_but_keeps_touching_ones_whole():
+    r = 19.8
+    s = synthesize_scene([(60, 60, r), (60 + 2 * r, 60, r)], shape=(120, 160), settings=CLEAN,
+                         rng=2)
+    img = s.image.copy()
+    img[56:60, 22:42] = 0.25                  # dark grains 4 px wide reaching 18 px out
+    img[20:42, 58:62] = 0.25                  # of the left obstacle's edge, left and up
+    centres = np.array([[60, 60], [60 + 2 * r, 60]])
+    opened = estimate_radii(img, centres, r)
+    np.testing.assert_allclose(opened.radius_px, r, atol=0.3)
+    raw = estimate_radii(img, centres, r, opening_frac=0.0)
+    assert raw.radius_px[0] > r + 0.4          # without the opening the grains count
+    np.testing.assert_allclose(raw.radius_px[1], r, atol=0.3)  # the split moves a little
+    with pytest.raises(SettingsError):
+        estimate_radii(img, centres, r, opening_frac=2.0)
