@@ -154,8 +154,9 @@ def _lower_median(values, n):
 @numba.njit(cache=True)
 def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
     """Per obstacle: its local levels, its neighbours and its binarised support (holes
-    filled) in a box of 1.25 prior radii; returns the masks, each box's origin and size, and
-    the neighbour lists."""
+    filled) in a box of 1.25 prior radii; returns the masks, each box's origin and size, the
+    neighbour lists, and the fraction of the window's floor pixels (away from every peak)
+    that the threshold takes for obstacle (the floor's grain)."""
     n = cx.shape[0]
     h, w = s.shape
     # Every support box (below) must fit in a mask of this side, whatever window_frac is:
@@ -172,6 +173,7 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
     buf_a = np.empty(side * side, np.float32)
     buf_c = np.empty(side * side, np.float32)
     borrowed = np.full(n, np.nan)
+    grain = np.zeros(n)
     # Pass 0: per obstacle, its window and local levels.
     for j in range(n):
         hw = int(math.ceil(window_frac * prior[j])) + 2
@@ -232,6 +234,16 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
             continue
         mid = 0.5 * (fl + bd)
         xr, yr = int(round(cx[j])), int(round(cy[j]))
+        hw = int(math.ceil(window_frac * prior[j])) + 2
+        n_floor = n_cross = 0
+        for yy in range(max(yr - hw, 0), min(yr + hw + 1, h)):
+            for xx in range(max(xr - hw, 0), min(xr + hw + 1, w)):
+                if not near[yy, xx]:
+                    n_floor += 1
+                    v = s[yy, xx]
+                    if (v > mid) if bd > fl else (v < mid):
+                        n_cross += 1
+        grain[j] = n_cross / n_floor if n_floor else 0.0
         hb = int(math.ceil(1.25 * prior[j])) + 2
         x0, x1 = max(xr - hb, 0), min(xr + hb + 1, w)
         y0, y1 = max(yr - hb, 0), min(yr + hb + 1, h)
@@ -256,7 +268,7 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
                 if lab[r, c] == 0:
                     mask[r, c] = True
         origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3] = y0, x0, rows, cols
-    return masks, origin, neigh, n_neigh
+    return masks, origin, neigh, n_neigh, grain
 
 
 @numba.njit(cache=True)
@@ -317,16 +329,23 @@ def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, ite
         radius[j] = radii[j] if np.isfinite(area[j]) else np.nan
 
 
+#: The opening is skipped where fewer than this fraction of the floor's pixels around an
+#: obstacle cross its threshold: there is no grain to cut off (the bundled maps' carpet:
+#: none), and it costs about 0.15 ms per obstacle.
+GRAIN_FRACTION = 0.002
+
+
 def _open_supports(masks: np.ndarray, origin: np.ndarray, prior: np.ndarray,
-                   opening_frac: float) -> None:
+                   opening_frac: float, grain: np.ndarray) -> None:
     """Open each support (erode, then dilate) by a disk of ``opening_frac`` prior radii, in
-    place. A union of disks larger than that disk is left as it is; what a textured floor
-    attaches to an obstacle's edge (dark grains of grass or gravel, narrower than the disk)
-    is cut off. A support the opening would empty is kept as it was."""
+    place, where the floor around it has grain (:data:`GRAIN_FRACTION`). A union of disks
+    larger than that disk is left as it is; what a textured floor attaches to an obstacle's
+    edge (dark grains of grass or gravel, narrower than the disk) is cut off. A support the
+    opening would empty is kept as it was."""
     for j in range(len(masks)):
         y0, x0, rows, cols = origin[j]
         k = int(round(opening_frac * prior[j]))
-        if y0 < 0 or k < 1:
+        if y0 < 0 or k < 1 or grain[j] < GRAIN_FRACTION:
             continue
         m = masks[j, :rows, :cols]
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
@@ -417,10 +436,10 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         for x, y, r in zip(cx.tolist(), cy.tolist(), prior.tolist()):
             cv2.circle(near, (round(x * 16), round(y * 16)), round(1.4 * r * 16), 1,
                        thickness=-1, shift=4)
-        masks, origin, neigh, n_neigh = _binarise_supports(
+        masks, origin, neigh, n_neigh, grain = _binarise_supports(
             np.ascontiguousarray(s), near, cx, cy, prior, float(window_frac), floor_lv, body_lv)
         if opening_frac > 0:
-            _open_supports(masks, origin, prior, opening_frac)
+            _open_supports(masks, origin, prior, opening_frac, grain)
         _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, bool(give_back_overlap),
                         int(iterations), radius, area, cen_x, cen_y)
         cen_x += x0
