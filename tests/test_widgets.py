@@ -135,6 +135,30 @@ def test_detection_explorer_threshold_reuses_the_filter_and_noise_redesigns_it()
     assert x.detector_settings().gmf.scales == (1.0,)
 
 
+def test_detection_explorer_radius_range_and_scale_from_the_picture():
+    from pbpf_lab.widgets import DetectionExplorer
+    x = DetectionExplorer("map4")
+    assert x.detection.gmf.scales == (0.92, 1.0)          # the first range: the default bank
+    x.radius_range.value = (15.0, 32.0)
+    assert len(x.detection.gmf.scales) > 5 and x.scored.missed == x.scored.false == 0
+    gmf = x.detection.gmf
+    x.scale_from.value = "obstacle diameter"
+    radii = x.detection.obstacles_px[:, 2]
+    assert x.detection.gmf is gmf                          # a scale is no new filter
+    assert x.detection.metres_per_px == pytest.approx(0.054 / (2 * np.median(radii)))
+    assert "known diameter, 0.054 m" in x.status.value
+    x.scale_from.value = "two points"
+    x.scale_points.value = "0,0,300,400"
+    assert x.detection.metres_per_px == pytest.approx(0.054 / 500)
+    x.scale_points.value = "5,5,5,5"                       # refused, the last result kept
+    assert x.level == "bad" and "same point" in x.status.value
+    assert x.detection.metres_per_px == pytest.approx(0.054 / 500)
+    x.scale_from.value = "paper's camera"
+    assert x.level == "ok" and "the paper&#x27;s camera" in x.status.value
+    x.bank.value = False
+    assert x.detection.gmf.scales == (1.0,) and x.radius_range.disabled
+
+
 def test_detection_explorer_loads_an_image_and_reports_a_bad_one(monkeypatch):
     import datetime
 

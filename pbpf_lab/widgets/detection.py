@@ -8,8 +8,11 @@ the maps, DC 0.82-0.87); averaged over 18 the marking becomes a ring (LE 0.06-0.
 light gradient and blur the sliders set (at their defaults it is the bundled image), or an
 image the student loads or grabs from a camera. A change of the scene redesigns the filter
 for its floor (about 40 ms); a change of the threshold only re-reads the plane's peaks (a
-cached filter: a few ms). Detected circles are solid, true ones dashed; the line under the
-picture gives LE, RE and DC beside the paper's.
+cached filter: a few ms). With the bank on, a range slider sets the radii looked for (a bank
+of as many filters as the range needs, :attr:`DetectionSettings.radius_range_px`); the scale
+comes from the paper's camera, the obstacles' known diameter or two points a known distance
+apart (a change of scale reuses the filter). Detected circles are solid, true ones dashed; the
+line under the picture gives LE, RE and DC beside the paper's, and the scale used.
 """
 
 from __future__ import annotations
@@ -22,13 +25,14 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.patches import Circle
 
-from ..detection import DetectionSettings, detect
+from ..detection import BANK_COVER, DetectionSettings, detect
 from ..errors import PbpfLabError
 from ..figures.vision import FOUND_STYLE, TRUE_STYLE
 from ..maps import BUNDLED_SEEDS, MAP_NAMES, paper_detection_metrics, paper_map
 from ..metrics import score
+from ..scale import from_points, parse_points
 from ..scene import SceneSettings, capture_frame, decode_image, load_image
-from ..template import Template, make_template
+from ..template import Template, bundled_template, make_template
 from ._base import FigureWidget
 
 #: Rotation counts offered: the template averaged over k angles 360/k apart (18: the paper's).
@@ -57,8 +61,12 @@ class DetectionExplorer(FigureWidget):
     ----------
     widget : ipywidgets.VBox
         What a notebook displays (the explorer displays itself as this).
-    map_name, noise, gradient, blur, rotations, threshold, bank : ipywidgets
-        The controls; setting a ``value`` from code redraws, as a drag does.
+    map_name, noise, gradient, blur, rotations, threshold, bank, radius_range : ipywidgets
+        The controls; setting a ``value`` from code redraws, as a drag does. At its first
+        value ``radius_range`` (px) is the default bank's 90-102 % of the template's radius.
+    scale_from, scale_m, scale_points : ipywidgets
+        The scale: ``"paper's camera"``, ``"obstacle diameter"`` (``scale_m`` m across) or
+        ``"two points"`` (``scale_points`` "X1,Y1,X2,Y2" px, ``scale_m`` m apart).
     upload : ipywidgets.FileUpload
         Load an image file instead of a map (no truth then: no LE, RE). The picture stays
         until a map is picked again; the synthetic camera's sliders are off meanwhile.
@@ -106,6 +114,17 @@ class DetectionExplorer(FigureWidget):
                                        description="threshold", style=style, layout=wide)
         self.bank = w.Checkbox(value=len(settings.gmf.scales) > 1, indent=False,
                                description=f"bank of filters {settings.gmf.scales}")
+        r0 = bundled_template().radius_px
+        self._default_range = (round(0.9 * r0, 1), round(BANK_COVER[1] * r0, 1))
+        self.radius_range = w.FloatRangeSlider(
+            value=self._default_range, min=round(0.5 * r0, 1), max=round(2.0 * r0, 1), step=0.1,
+            description="radii (px)", style=style, layout=wide, continuous_update=False)
+        self.scale_from = w.ToggleButtons(options=["paper's camera", "obstacle diameter",
+                                                   "two points"], style={"button_width": "9em"})
+        self.scale_m = w.BoundedFloatText(value=0.054, min=1e-4, max=1e3, step=0.001,
+                                          description="known (m)", style=style)
+        self.scale_points = w.Text(value="0,0,639,0", description="points (px)", style=style,
+                                   placeholder="X1,Y1,X2,Y2")
         self.upload = w.FileUpload(accept="image/*", multiple=False, description="load image")
         self.camera = w.Button(description="camera 0", icon="camera",
                                tooltip="grab one frame from camera 0")
@@ -130,13 +149,18 @@ class DetectionExplorer(FigureWidget):
             ax.set_ylabel("y (px)")
 
         scene_box = w.VBox([self.map_name, self.noise, self.gradient, self.blur])
-        detector_box = w.VBox([self.rotations, self.threshold, self.bank,
+        detector_box = w.VBox([self.rotations, self.threshold, self.bank, self.radius_range,
                                w.HBox([self.upload, self.camera])])
-        self.widget = w.VBox([w.HBox([scene_box, detector_box]), self.png, self.status])
+        scale_box = w.HBox([self.scale_from, self.scale_m, self.scale_points])
+        self.widget = w.VBox([w.HBox([scene_box, detector_box]), scale_box, self.png,
+                              self.status])
         for c in (self.noise, self.gradient, self.blur):
             c.observe(self._new_scene, names="value")
         self.map_name.observe(self._map_picked, names="value")
         self.bank.observe(self._redetect, names="value")
+        self.radius_range.observe(self._redetect, names="value")
+        for c in (self.scale_from, self.scale_m, self.scale_points):
+            c.observe(self._new_threshold, names="value")  # the filter stays: only the scale
         self.rotations.observe(self._redetect, names="value")
         self.threshold.observe(self._new_threshold, names="value")
         self.upload.observe(self._uploaded, names="value")
@@ -148,8 +172,21 @@ class DetectionExplorer(FigureWidget):
     def detector_settings(self) -> DetectionSettings:
         """The detector's settings with the sliders applied."""
         scales = self.settings.gmf.scales if self.bank.value else (1.0,)
+        self.radius_range.disabled = not self.bank.value
+        rr = tuple(self.radius_range.value)
+        wide = self.bank.value and rr != self._default_range
         return dataclasses.replace(self.settings, threshold=self.threshold.value,
+                                   radius_range_px=rr if wide else self.settings.radius_range_px,
                                    gmf=dataclasses.replace(self.settings.gmf, scales=scales))
+
+    def scale_kwargs(self) -> dict:
+        """The scale :func:`~pbpf_lab.detection.detect` is given by the scale controls."""
+        if self.scale_from.value == "obstacle diameter":
+            return {"obstacle_diameter_m": self.scale_m.value}
+        if self.scale_from.value == "two points":
+            return {"metres_per_px": from_points(*parse_points(self.scale_points.value),
+                                                 self.scale_m.value)}
+        return {}
 
     @property
     def template(self) -> Template:
@@ -193,8 +230,16 @@ class DetectionExplorer(FigureWidget):
 
     def _redetect(self, change=None) -> None:
         # A new template or bank: a new filter for the same image.
-        self.detection = detect(self.image, self.template, settings=self.detector_settings())
-        self._draw(images=True)
+        self._detect(images=True, template=self.template)
+
+    def _detect(self, images: bool, **kwargs) -> None:
+        try:
+            self.detection = detect(self.image, settings=self.detector_settings(),
+                                    **self.scale_kwargs(), **kwargs)
+        except PbpfLabError as exc:  # a bad scale or range: say so, keep the last result
+            self._say(False, "cannot detect with these settings", str(exc))
+            return
+        self._draw(images=images)
 
     def _map_picked(self, change) -> None:
         if self._quiet or change["new"] == PICTURE:
@@ -219,10 +264,8 @@ class DetectionExplorer(FigureWidget):
         self._show_source(scene.image, f"{m.name} (synthetic camera)", m.truth_px)
 
     def _new_threshold(self, change=None) -> None:
-        # The filter is the scene's: reuse it, only the peaks change.
-        self.detection = detect(self.image, gmf=self.detection.gmf,
-                                settings=self.detector_settings())
-        self._draw(images=False)
+        # The filter is the scene's: reuse it, only the peaks (or the scale) change.
+        self._detect(images=False, gmf=self.detection.gmf)
 
     def _uploaded(self, change) -> None:
         files = change["new"]
@@ -299,6 +342,7 @@ class DetectionExplorer(FigureWidget):
         d, paper = self.detection, self.paper
         timing = (f"detection {1e3 * d.seconds:.0f} ms, drawing {1e3 * self.seconds:.0f} ms")
         dc = f"image DC {d.dc:.3f} (paper {paper['DC_mean']:.3f})" if np.isfinite(d.dc) else ""
+        timing = f"scale {d.metres_per_px:.5g} m/px, {d.scale.detail}; {timing}"
         if self.truth_px is None:
             self.scored = None
             if d.n_obstacles == 0:
