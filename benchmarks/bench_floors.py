@@ -27,8 +27,9 @@ LE and RE are the worst layout's (px).
 
 Detectors: pbpf_lab with the floor's statistics from the scene or from the empty floor, as it
 was (a plain Hann lag window of 30 px, the mask decided after a 2-px smoothing, no overlap
-test) and as it is; OpenCV's ``HoughCircles`` and scikit-image's ``match_template`` +
-``peak_local_max`` with the settings of ``benchmarks/_peers.py`` (fixed on the bundled maps).
+test, no opening of the supports) and as it is; OpenCV's ``HoughCircles`` and scikit-image's
+``match_template`` + ``peak_local_max`` with the settings of ``benchmarks/_peers.py`` (fixed
+on the bundled maps).
 """
 
 from __future__ import annotations
@@ -59,10 +60,12 @@ FLOORS = [("brick", "periodic", "skimage"), ("grass", "random", "skimage"),
           ("gravel", "random", "skimage"), ("parquet #1", "periodic", "Wood/parque1.pat"),
           ("parquet #3", "periodic", "Wood/parque3.pat"), ("burlap", "periodic",
                                                            "Fabric/burlap.pat")]
+# As it was: a plain Hann lag window of 30 px, the mask decided after a 2-px smoothing and
+# grown by 3 px (1 + the smoothing's 2), no overlap test, no opening of the supports.
 BEFORE = dataclasses.replace(
-    DetectionSettings(), max_overlap=1.0,
+    DetectionSettings(), max_overlap=1.0, opening_frac=0.0,
     gmf=dataclasses.replace(DetectionSettings().gmf, lag_window="hann", max_lag_px=30.0,
-                            mask_smooth_frac=0.0))
+                            mask_smooth_frac=0.0, mask_dilation_px=1))
 
 
 def read_gimp_pattern(path: Path) -> np.ndarray:

@@ -78,14 +78,18 @@ class GMFSettings:
         Scene-estimated floor: a pixel is "not floor" when it lies farther than this fraction
         of the template's contrast from the scene's median. Default 0.5.
     mask_dilation_px : int
-        Growth of that mask so the obstacles' blurred edges are excluded too, px. Default 3.
+        Growth of that mask so the obstacles' blurred edges are excluded too, px, on top of
+        the smoothing's sigma (below), which spreads an edge over about that much. Default 3.
     mask_smooth_frac : float
         The scene is smoothed by a Gaussian of this fraction of the template's radius (at
         least 2 px) before that test. Obstacles are large and survive it; a floor's own
         dark or bright grains (gravel, grass, wood grain) average out and stay in the
         estimate. Smoothed by only 2 px, a grass floor at its photo's contrast lost half its
         pixels to the mask, the estimate kept only its quiet parts, and the filter let the
-        rest through (five false obstacles on six layouts). Default 0.4.
+        rest through (five false obstacles on six layouts). What the mask then misses of an
+        obstacle's spread edge leaks into ``C_b`` and acts as a hidden regulariser (grown by
+        3 px only, a one-angle template's LE on map0 fell from 0.53 to 0.12 px), hence the
+        growth by the sigma as well. Default 0.4.
     max_lag_px : float
         Lag window of the floor's autocovariance: ``C_b`` is multiplied by a window that
         reaches 0 at this distance (a Blackman-Tukey spectral estimate) and whose transform
@@ -267,8 +271,9 @@ def floor_statistics(image: np.ndarray, template: Template | None = None, *,
         smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
         med = float(np.median(smooth[::2, ::2]))  # a quarter of the pixels: the same median
         far = np.abs(smooth - med) > settings.mask_fraction * abs(template.contrast)
-        if settings.mask_dilation_px:
-            k = 2 * settings.mask_dilation_px + 1
+        grow = settings.mask_dilation_px + int(np.ceil(sigma))
+        if grow:
+            k = 2 * grow + 1
             far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
         keep = ~far
         if keep.mean() < 0.05:

@@ -200,12 +200,14 @@ def test_random_layouts_are_found_with_small_errors(case):
 @settings(max_examples=40, deadline=None)
 @given(st.floats(5.0, 60.0), st.floats(1.01, 3.0), st.floats(8.0, 40.0))
 def test_the_bank_for_a_range_covers_every_radius_in_it(r_min, ratio, r0):
-    from pbpf_lab.detection import BANK_COVER, bank_for_range
+    from pbpf_lab.detection import BANK_COVER, BANK_STEP, bank_for_range
     r_max = r_min * ratio
     try:
         scales = bank_for_range((r_min, r_max), r0)
     except SettingsError:  # beyond 0.25x-4x the template: refused, not approximated
-        assert r_min / r0 < 0.25 * BANK_COVER[0] * 1.001 or r_max / r0 > 4.0 * BANK_COVER[1]
+        # the smallest filter covers r_min from at most BANK_STEP below where it must
+        assert (r_min / r0 < 0.25 * BANK_COVER[0] / BANK_STEP * 1.001
+                or r_max / r0 > 4.0 * BANK_COVER[1])
         return
     assert list(scales) == sorted(scales) and len(scales) <= 16
     for r in np.linspace(r_min, r_max, 50):
