@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -29,6 +29,7 @@ from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
 from .radius import Radii, cap_area, estimate_radii  # noqa: F401  (re-exported)
+from .scale import ImageScale, as_scale, from_obstacle_diameter
 from .scene import Scene, load_image
 from .template import Template, bundled_template, disk_template, make_template
 from .workspace import METRES_PER_PX, Workspace
@@ -42,6 +43,80 @@ _REFINE = ("parabolic", "centroid", "none")
 #: template; these two miss none, at half the cost of four.
 BANK_SCALES = (0.92, 1.0)
 DESIGN_BLUR_PX = 1.0
+#: A bank for a range of radii (:attr:`DetectionSettings.radius_range_px`): filters a factor
+#: :data:`BANK_STEP` apart, each taken to cover radii from ``BANK_COVER[0]`` to
+#: ``BANK_COVER[1]`` times its own (where a clean obstacle answers at least 0.6 of its peak
+#: through 0.7 px of blur, measured). For the range 90-102 % of the template's radius it is
+#: :data:`BANK_SCALES`.
+BANK_STEP = 0.92
+BANK_COVER = (0.94, 1.02)
+
+
+def bank_for_range(radius_range_px: tuple[float, float], template_radius_px: float
+                   ) -> tuple[float, ...]:
+    """The template scales of a filter bank that spans ``radius_range_px = (r_min, r_max)``:
+    the largest filter answers ``r_max`` at the top of its cover, each next one is
+    :data:`BANK_STEP` times smaller, until one covers ``r_min``. As many filters as the range
+    needs; each costs one inverse DFT per frame.
+
+    Raises
+    ------
+    SettingsError
+        The range needs filters beyond 0.25x-4x the template, or more than 16 of them.
+
+    Examples
+    --------
+    >>> bank_for_range((17.82, 20.196), 19.8)        # 90-102 %: the default bank
+    (0.92, 1.0)
+    >>> len(bank_for_range((0.8 * 19.8, 1.6 * 19.8), 19.8))
+    9
+    """
+    r_min, r_max = (float(v) for v in radius_range_px)
+    z = r_max / (BANK_COVER[1] * template_radius_px)
+    scales = [z]
+    while BANK_COVER[0] * scales[-1] > r_min / template_radius_px * (1 + 1e-9):
+        scales.append(scales[-1] * BANK_STEP)
+        if len(scales) > 16:
+            raise SettingsError(f"radius range {r_min:g}:{r_max:g} px needs more than 16 "
+                                f"filters for a template of {template_radius_px:.1f} px; "
+                                "narrow it, or use a template nearer its middle")
+    scales = tuple(round(v, 4) for v in reversed(scales))
+    if scales[0] < 0.25 or scales[-1] > 4.0:
+        raise SettingsError(f"radius range {r_min:g}:{r_max:g} px needs filters from "
+                            f"{scales[0]:.2g}x to {scales[-1]:.2g}x the template's "
+                            f"{template_radius_px:.1f} px radius; at most 0.25x-4x")
+    return scales
+
+
+def parse_radius_range(text: str) -> tuple[float, float]:
+    """Parse ``"RMIN:RMAX"`` (px) as given to ``--radius-range``.
+
+    Raises
+    ------
+    SettingsError
+        Not two numbers separated by a colon, or not ``0 < RMIN < RMAX`` (finite).
+
+    Examples
+    --------
+    >>> parse_radius_range("15:32.5")
+    (15.0, 32.5)
+    """
+    parts = str(text).split(":")
+    if len(parts) != 2:
+        raise SettingsError(f"radius range must be RMIN:RMAX in px, got {text!r}")
+    return _check_range(tuple(checks.finite("radius range", v.strip(), SettingsError)
+                              for v in parts))
+
+
+def _check_range(value) -> tuple[float, float]:
+    try:
+        r_min, r_max = (checks.finite("radius_range_px", v) for v in value)
+    except (TypeError, ValueError):
+        raise SettingsError(f"radius_range_px must be (r_min, r_max) in px, "
+                            f"got {value!r}") from None
+    if not 0 < r_min < r_max:
+        raise SettingsError(f"radius range must have 0 < RMIN < RMAX, got {r_min:g}:{r_max:g}")
+    return r_min, r_max
 
 
 @dataclass(frozen=True)
@@ -70,8 +145,27 @@ class DetectionSettings:
         template's radius. Default 1.6.
     give_back_overlap : bool
         Add back the analytic cap of each overlapping neighbour's lens. Default True.
+    opening_frac : float
+        Open each binarised support by a disk of this fraction of its radius (see
+        :func:`~pbpf_lab.radius.estimate_radii`): obstacles and walls of them pass unchanged,
+        the dark grains a textured floor attaches to an obstacle's edge do not. Default 0.5
+        (on grass and gravel at their photos' contrast RE 1.1-1.2 px without it).
     taper_px : int
         Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
+    radius_range_px : (float, float) or None
+        Obstacles' radii to look for, ``(r_min, r_max)`` px: the bank becomes
+        :func:`bank_for_range` of it (as many filters as the range needs), replacing
+        ``gmf.scales``; the radius is still measured from the support. None: ``gmf.scales``
+        (the default bank covers 90-102 % of the template's radius). Default None.
+    max_overlap : float
+        Rigid obstacles do not sink into each other: two obstacles' centres are at least
+        ``(1 - max_overlap)`` times the sum of their radii apart (each radius the larger of
+        the measured one and its filter's), or the weaker peak is dropped and the radii
+        measured again without it. It removes the pocket amid four touching obstacles of a
+        block (1.41 radii from each, where their rings add up to a peak) and the contact
+        points of large obstacles that the suppression distance, set by the bank's smallest
+        radius, does not reach. The bundled maps' obstacles overlap by at most 4.3 %.
+        Default 0.2.
     gmf : GMFSettings
         The filter's design. Default: the defaults with the bank :data:`BANK_SCALES`, designed
         for :data:`DESIGN_BLUR_PX` of extra blur.
@@ -83,7 +177,10 @@ class DetectionSettings:
     smooth_sigma_px: float = 1.0
     window_frac: float = 1.6
     give_back_overlap: bool = True
+    opening_frac: float = 0.5
     taper_px: int = TAPER_PX
+    radius_range_px: tuple | None = None
+    max_overlap: float = 0.2
     gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
     def __post_init__(self) -> None:
@@ -93,7 +190,11 @@ class DetectionSettings:
             raise SettingsError(f"refine must be one of {', '.join(_REFINE)}, got {self.refine!r}")
         checks.in_range("smooth_sigma_px", self.smooth_sigma_px, 0, 20)
         checks.in_range("window_frac", self.window_frac, 1.1, 10)
+        checks.in_range("opening_frac", self.opening_frac, 0, 1)
         checks.integer("taper_px", self.taper_px, lo=0, hi=1000)
+        checks.in_range("max_overlap", self.max_overlap, 0.0, 1.0)
+        if self.radius_range_px is not None:
+            object.__setattr__(self, "radius_range_px", _check_range(self.radius_range_px))
         if not isinstance(self.gmf, GMFSettings):
             raise SettingsError("gmf must be a GMFSettings")
 
@@ -142,6 +243,9 @@ class Detection:
         Wall time of each step, s.
     image_path : str or None
         The file read, when given one.
+    scale : ImageScale
+        Where :attr:`metres_per_px` came from (the default, a given number, the obstacles'
+        known diameter, or two points a known distance apart).
     """
 
     obstacles_px: np.ndarray
@@ -161,6 +265,11 @@ class Detection:
     seconds: float
     timings_s: dict = field(default_factory=dict)
     image_path: str | None = None
+    scale: ImageScale | None = None
+
+    def __post_init__(self) -> None:
+        if self.scale is None:
+            object.__setattr__(self, "scale", as_scale(self.metres_per_px))
 
     @property
     def n_obstacles(self) -> int:
@@ -194,6 +303,7 @@ class Detection:
         return {
             "image": {"path": self.image_path, "width": int(w), "height": int(h)},
             "metres_per_px": float(s),
+            "scale": self.scale.to_dict(),
             "obstacles": obs,
             "dc": None if not np.isfinite(self.dc) else float(self.dc),
             "seconds": float(self.seconds),
@@ -247,8 +357,39 @@ def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
     return bundled_template()
 
 
+def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMFSettings:
+    """The filter's settings, with the bank for :attr:`DetectionSettings.radius_range_px`."""
+    if settings.radius_range_px is None:
+        return settings.gmf
+    r_min, r_max = settings.radius_range_px
+    if 2 * r_max > min(shape):
+        raise SettingsError(f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
+                            f"is larger than the {shape[1]} x {shape[0]} px image")
+    return replace(settings.gmf, scales=bank_for_range((r_min, r_max), template.radius_px))
+
+
+def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
+    return estimate_radii(img, xy, prior, smooth_sigma_px=settings.smooth_sigma_px,
+                          window_frac=settings.window_frac,
+                          give_back_overlap=settings.give_back_overlap,
+                          opening_frac=settings.opening_frac)
+
+
+def _apart(xy: np.ndarray, radius: np.ndarray, max_overlap: float) -> np.ndarray:
+    """Which obstacles to keep, strongest first, so that no two kept ones are closer than
+    ``(1 - max_overlap)`` times the sum of their radii (NaN radii: never in the way)."""
+    keep = np.ones(len(xy), bool)
+    r = np.nan_to_num(radius, nan=0.0)
+    for j in range(1, len(xy)):
+        d = np.hypot(*(xy[:j][keep[:j]] - xy[j]).T)
+        keep[j] = np.all(d >= (1 - max_overlap) * (r[:j][keep[:j]] + r[j]))
+    return keep
+
+
 def detect(image, template=None, *, radius_px: float | None = None, background=None,
-           metres_per_px: float = METRES_PER_PX, settings: DetectionSettings = DetectionSettings(),
+           metres_per_px: float | ImageScale = METRES_PER_PX,
+           obstacle_diameter_m: float | None = None,
+           settings: DetectionSettings = DetectionSettings(),
            gmf: GMF | None = None) -> Detection:
     """Find the circular obstacles in an overhead image (the paper's vision stage).
 
@@ -264,8 +405,13 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     background : path or array, optional
         An image of the empty workspace: the floor statistics come from it instead of the
         scene.
-    metres_per_px : float
-        Scale for the metre columns. Default: the paper's 1.74 m / 640 px.
+    metres_per_px : float or ImageScale
+        Scale for the metre columns, m/px, or an :class:`~pbpf_lab.scale.ImageScale` (e.g.
+        :func:`~pbpf_lab.scale.from_points`). Default: the paper's 1.74 m / 640 px.
+    obstacle_diameter_m : float, optional
+        The obstacles' known diameter, m: the scale is then measured from the picture
+        (:func:`~pbpf_lab.scale.from_obstacle_diameter` of the detected radii), replacing
+        ``metres_per_px``.
     settings : DetectionSettings
         Every knob.
     gmf : GMF, optional
@@ -281,7 +427,8 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     Raises
     ------
     ImageError, TemplateError, SettingsError
-        Unreadable or invalid image, template or settings.
+        Unreadable or invalid image, template or settings; a scale from the obstacles'
+        diameter when none was detected.
 
     Examples
     --------
@@ -294,7 +441,9 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     timings: dict[str, float] = {}
     if not isinstance(settings, DetectionSettings):
         raise SettingsError("settings must be a DetectionSettings")
-    scale = checks.positive("metres_per_px", metres_per_px, SettingsError)
+    scale = as_scale(metres_per_px)
+    if obstacle_diameter_m is not None:
+        checks.positive("obstacle diameter (m)", obstacle_diameter_m)
     path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
     img = image.image if isinstance(image, Scene) else load_image(image)
     timings["load"] = time.perf_counter() - t_start
@@ -306,7 +455,7 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
             floor = floor_statistics(load_image(background), empty=True, settings=settings.gmf)
         else:
             floor = floor_statistics(img, tpl, settings=settings.gmf)
-        gmf = design_gmf(tpl, floor, img.shape, settings.gmf)
+        gmf = design_gmf(tpl, floor, img.shape, _gmf_settings(settings, tpl, img.shape))
         timings["design"] = time.perf_counter() - t0
     elif template is not None or radius_px is not None or background is not None:
         raise SettingsError("gmf already fixes the template and floor: pass it alone")
@@ -327,9 +476,13 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     timings["peaks"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    radii = estimate_radii(img, peaks.xy_px, r0 * scales, smooth_sigma_px=settings.smooth_sigma_px,
-                           window_frac=settings.window_frac,
-                           give_back_overlap=settings.give_back_overlap)
+    prior = r0 * scales
+    radii = _measure(img, peaks.xy_px, prior, settings)
+    apart = _apart(peaks.xy_px, np.fmax(radii.radius_px, prior), settings.max_overlap)
+    if not apart.all():  # the dropped peaks took part in the split: measure again without
+        peaks = Peaks(peaks.xy_px[apart], peaks.ij[apart], peaks.values[apart], peaks.threshold)
+        scales, prior = scales[apart], prior[apart]
+        radii = _measure(img, peaks.xy_px, prior, settings)
     ok = np.isfinite(radii.radius_px)
     xy = radii.centroid_xy if settings.refine == "centroid" else peaks.xy_px
     obstacles = np.column_stack([xy[ok], radii.radius_px[ok]]) if ok.any() else np.zeros((0, 3))
@@ -340,6 +493,8 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     dc_per, dc = discrimination_capability(plane, obstacles)
     timings["dc"] = time.perf_counter() - t0
 
+    if obstacle_diameter_m is not None:
+        scale = from_obstacle_diameter(obstacles[:, 2], obstacle_diameter_m)
     n_drop = int((~ok).sum())
     if len(obstacles):
         outcome = "detected"
@@ -352,9 +507,10 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
                   f"(the strongest reaches {best:.2f})")
     if n_drop:
         reason += f"; {n_drop} peak(s) dropped: no support stands out from the floor there"
-    return Detection(obstacles_px=obstacles, metres_per_px=scale, image_shape=img.shape,
+    return Detection(obstacles_px=obstacles, metres_per_px=scale.metres_per_px,
+                     image_shape=img.shape,
                      dc_per_obstacle=dc_per, dc=dc, peak_values=peaks.values[ok],
                      scales=scales[ok],
                      plane=plane, gmf=gmf, peaks=peaks, radii=radii, image=img,
                      outcome=outcome, reason=reason, seconds=time.perf_counter() - t_start,
-                     timings_s=timings, image_path=path)
+                     timings_s=timings, image_path=path, scale=scale)

@@ -37,6 +37,7 @@ packed (CCS) layout, so a stream of frames costs one forward and one inverse rea
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -47,6 +48,12 @@ from scipy import fft as sfft
 from . import checks
 from .errors import ImageError, SettingsError, TemplateError
 from .template import Template
+
+#: Default width of the border taper of :func:`~pbpf_lab.correlation.correlate`, px.
+TAPER_PX = 8
+
+#: Lag windows :class:`GMFSettings` offers (see :func:`_lag_window`).
+LAG_WINDOWS = ("hann-autocorrelation", "hann")
 
 # Immerkær's noise kernel: the difference of two Laplacians; blind to planes and ramps.
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], dtype=np.float32)
@@ -71,13 +78,31 @@ class GMFSettings:
         Scene-estimated floor: a pixel is "not floor" when it lies farther than this fraction
         of the template's contrast from the scene's median. Default 0.5.
     mask_dilation_px : int
-        Growth of that mask so the obstacles' blurred edges are excluded too, px. Default 3.
+        Growth of that mask so the obstacles' blurred edges are excluded too, px, on top of
+        the smoothing's sigma (below), which spreads an edge over about that much. Default 3.
+    mask_smooth_frac : float
+        The scene is smoothed by a Gaussian of this fraction of the template's radius (at
+        least 2 px) before that test. Obstacles are large and survive it; a floor's own
+        dark or bright grains (gravel, grass, wood grain) average out and stay in the
+        estimate. Smoothed by only 2 px, a grass floor at its photo's contrast lost half its
+        pixels to the mask, the estimate kept only its quiet parts, and the filter let the
+        rest through (five false obstacles on six layouts). What the mask then misses of an
+        obstacle's spread edge leaks into ``C_b`` and acts as a hidden regulariser (grown by
+        3 px only, a one-angle template's LE on map0 fell from 0.53 to 0.12 px), hence the
+        growth by the sigma as well. Default 0.4.
     max_lag_px : float
-        Lag window of the floor's autocovariance: ``C_b`` is multiplied by a Hann window that
-        reaches 0 at this distance (a Blackman-Tukey spectral estimate). Long lags of a
+        Lag window of the floor's autocovariance: ``C_b`` is multiplied by a window that
+        reaches 0 at this distance (a Blackman-Tukey spectral estimate) and whose transform
+        is non-negative (the autocorrelation of a Hann window, see :func:`_lag_window`), so
+        the smoothed spectrum stays a power spectrum on any floor. Long lags of a
         periodogram are mostly estimation noise and the image's border discontinuity; left
         in, they carve sharp notches into ``D_b`` and give ``h`` a long reach, so every
-        obstacle rings across the whole plane. 0 keeps every lag. Default 30 px.
+        obstacle rings across the whole plane. 0 keeps every lag. Default 50 px (this
+        window falls off sooner than a plain Hann of the same reach, which had 30 px).
+    lag_window : {"hann-autocorrelation", "hann"}
+        The window's shape (see :func:`_lag_window`). ``"hann"`` is the plain Hann window of
+        earlier versions, whose transform has negative side lobes; kept to show what it did
+        on periodic floors. Default ``"hann-autocorrelation"``.
     detrend : bool
         Remove the floor's least-squares plane (the illumination's linear trend) before
         estimating ``C_b``. A point-symmetric template does not respond to a linear ramp, and
@@ -105,7 +130,9 @@ class GMFSettings:
     zero_dc: bool = True
     mask_fraction: float = 0.5
     mask_dilation_px: int = 3
-    max_lag_px: float = 30.0
+    mask_smooth_frac: float = 0.4
+    max_lag_px: float = 50.0
+    lag_window: str = "hann-autocorrelation"
     detrend: bool = False
     scales: tuple = (1.0,)
     design_blur_px: float = 0.0
@@ -117,7 +144,11 @@ class GMFSettings:
             raise SettingsError(f"zero_dc must be True or False, got {self.zero_dc!r}")
         checks.in_range("mask_fraction", self.mask_fraction, 0.05, 1.0)
         checks.integer("mask_dilation_px", self.mask_dilation_px, lo=0, hi=100)
+        checks.in_range("mask_smooth_frac", self.mask_smooth_frac, 0.0, 2.0)
         checks.non_negative("max_lag_px", self.max_lag_px)
+        if self.lag_window not in LAG_WINDOWS:
+            raise SettingsError(f"lag_window must be one of {', '.join(LAG_WINDOWS)}, "
+                                f"got {self.lag_window!r}")
         if not isinstance(self.detrend, bool):
             raise SettingsError(f"detrend must be True or False, got {self.detrend!r}")
         try:
@@ -234,13 +265,15 @@ def floor_statistics(image: np.ndarray, template: Template | None = None, *,
     else:
         if template is None:
             raise TemplateError("estimating the floor from the scene needs the template's contrast")
-        # Decide on a smoothed copy: obstacles are large, and sensor noise alone must not
-        # push floor pixels past the mask's threshold.
-        smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 2.0)
+        # Decide on a smoothed copy: obstacles are large, and neither sensor noise nor the
+        # floor's own grain must push floor pixels past the mask's threshold.
+        sigma = max(2.0, settings.mask_smooth_frac * template.radius_px)
+        smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
         med = float(np.median(smooth[::2, ::2]))  # a quarter of the pixels: the same median
         far = np.abs(smooth - med) > settings.mask_fraction * abs(template.contrast)
-        if settings.mask_dilation_px:
-            k = 2 * settings.mask_dilation_px + 1
+        grow = settings.mask_dilation_px + int(np.ceil(sigma))
+        if grow:
+            k = 2 * grow + 1
             far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
         keep = ~far
         if keep.mean() < 0.05:
@@ -301,23 +334,57 @@ def _window_autocorrelation(support: np.ndarray, shape: tuple[int, int]) -> np.n
     return out
 
 
-def _lag_window(shape: tuple[int, int], max_lag: float) -> np.ndarray:
-    """Radial Hann window over circular lags: 1 at lag 0, 0 from ``max_lag`` on.
+def _lag_window(shape: tuple[int, int], max_lag: float, kind: str = "hann-autocorrelation"
+                ) -> np.ndarray:
+    """Lag window on the circular lags of ``shape``: 1 at lag 0, 0 from ``max_lag`` on.
 
-    Only lags shorter than ``max_lag`` are non-zero, so on a large grid only the four corner
-    blocks holding them are computed."""
+    ``"hann-autocorrelation"`` (the default) is the autocorrelation of a radial Hann window
+    of radius ``max_lag / 2``, normalised to 1 at lag 0. Its transform is ``|DFT(Hann)|²``,
+    never negative (Bochner), so the smoothed spectrum ``DFT(C_b · window) = S_b ⊛
+    |DFT(Hann)|²`` is a power spectrum whatever the floor. ``"hann"``, a radial Hann window
+    over the lags themselves (the earlier choice, kept to show the difference), has a
+    transform with negative side lobes: around the sharp lines of a periodic floor (bricks,
+    parquet) the smoothed ``D_b`` went negative, was clipped to 0, and the filter passed the
+    floor's period at full gain.
+
+    Only lags shorter than ``max_lag`` are non-zero, so only the blocks holding them are
+    computed; on an image smaller than the window the lags wrap (the periodised window, whose
+    transform is the sampled one: still non-negative), and it is scaled back to 1 at lag 0.
+    """
     k = int(np.ceil(max_lag))
-    if 2 * k + 1 >= min(shape):
-        ly = np.fft.fftfreq(shape[0], 1.0 / shape[0])
-        lx = np.fft.fftfreq(shape[1], 1.0 / shape[1])
-        lag = np.hypot(ly[:, None], lx[None, :])
-        return np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
     lags = np.arange(-k, k + 1)
-    lag = np.hypot(lags[:, None], lags[None, :])
-    block = np.where(lag < max_lag, 0.5 + 0.5 * np.cos(np.pi * lag / max_lag), 0.0)
+    dist = np.hypot(lags[:, None], lags[None, :])
+    if kind == "hann":
+        block = 0.5 + 0.5 * np.cos(np.pi * dist / max_lag)
+    else:
+        n = 4 * k + 4      # room for the linear (not circular) autocorrelation
+        f = np.fft.fftfreq(n, 1.0 / n)
+        half = max_lag / 2
+        r = np.hypot(f[:, None], f[None, :])
+        hann = np.where(r < half, 0.5 + 0.5 * np.cos(np.pi * r / half), 0.0)
+        auto = sfft.irfft2(np.abs(sfft.rfft2(hann)) ** 2, s=(n, n))
+        block = auto[np.ix_(lags % n, lags % n)] / auto[0, 0]
+    block[dist >= max_lag] = 0.0
     out = np.zeros(shape)
-    out[np.ix_(lags % shape[0], lags % shape[1])] = block
-    return out
+    np.add.at(out, (lags[:, None] % shape[0], lags[None, :] % shape[1]), block)
+    return out / out[0, 0]  # 1 at lag 0 also when lags wrapped onto it
+
+
+def border_taper(shape: tuple[int, int], width_px: int = TAPER_PX) -> np.ndarray:
+    """A window that is 1 inside and falls to 0 at the border as a raised cosine over
+    ``width_px`` pixels (float32)."""
+    h, w = shape
+
+    def ramp(n: int) -> np.ndarray:
+        r = np.ones(n, np.float32)
+        k = min(int(width_px), n // 2)
+        if k > 0:
+            edge = 0.5 - 0.5 * np.cos(np.pi * (np.arange(k) + 0.5) / k)
+            r[:k] = edge
+            r[n - k:] = edge[::-1]
+        return r
+
+    return np.outer(ramp(h), ramp(w)).astype(np.float32)
 
 
 def ccs_real_gain(half: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -376,6 +443,7 @@ class GMF:
     floor: FloorStatistics
     settings: GMFSettings = GMFSettings()
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
+    _scratch: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def scales(self) -> tuple[float, ...]:
@@ -445,12 +513,31 @@ class GMF:
         return _Spectrum(float(scale), packed, gain, half, denom, expected,
                          time.perf_counter() - t0)
 
+    def work_buffers(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Scratch float32 arrays of ``shape`` for a frame's correlation (the tapered frame,
+        its spectrum, the product), kept per size and per thread. A fresh 1.2 MB array costs
+        page faults on every frame: reusing them makes a frame about 1.5x faster."""
+        key = ("work", tuple(shape), threading.get_ident())
+        bufs = self._scratch.get(key)
+        if bufs is None:
+            bufs = self._scratch[key] = tuple(np.empty(shape, np.float32) for _ in range(3))
+        return bufs
+
+    def border_window(self, shape: tuple[int, int], width_px: int) -> np.ndarray:
+        """:func:`border_taper` of ``shape`` and ``width_px``, made once per size."""
+        key = ("taper", tuple(shape), int(width_px))
+        win = self._scratch.get(key)
+        if win is None:
+            win = self._scratch[key] = border_taper(shape, width_px)
+        return win
+
     def _lagged_autocov(self, shape: tuple[int, int]) -> np.ndarray:
         key = ("autocov", shape)
         if key not in self._cache:
             c_b = self.floor.on_grid(shape)
             if self.settings.max_lag_px > 0:
-                c_b = c_b * _lag_window(shape, self.settings.max_lag_px)
+                c_b = c_b * _lag_window(shape, self.settings.max_lag_px,
+                                        self.settings.lag_window)
             self._cache[key] = c_b
         return self._cache[key]
 

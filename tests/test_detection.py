@@ -79,6 +79,37 @@ def test_background_radius_and_template_variants_agree():
     assert "design" not in again.timings_s
 
 
+def _block(gap_px, r=19.8):
+    """A 3 x 3 block of obstacles ``gap_px`` apart (its middle one walled in on every side,
+    four pockets of floor between them) and a straight wall of five."""
+    d = 2 * r + gap_px
+    block = [(70 + d * i, 70 + d * j, r) for i in range(3) for j in range(3)]
+    return np.array(block + [(60 + d * i, 200, r) for i in range(5)])
+
+
+@pytest.mark.parametrize("gap_px, noise", [(0.0, 0.02), (0.25, 0.02), (0.5, 0.05), (1.0, 0.1)])
+def test_a_block_of_touching_obstacles_is_found_without_false_ones(gap_px, noise):
+    # The middle of the block has no floor in its window (it borrows its neighbours' floor
+    # level), and a pocket amid four obstacles answers 1.4 radii from each, beyond the
+    # suppression distance (only the overlap test removes it).
+    obs = _block(gap_px)
+    s = synthesize_scene(obs, (250, 260), rng=3, settings=SceneSettings(
+        noise_sigma=noise, gradient=0.0))
+    d = detect(s)
+    sc = score(d.obstacles_px, obs)
+    assert (sc.missed, sc.false) == (0, 0), d.obstacles_px.round(1).tolist()
+    assert sc.le_px < 0.5 and sc.re_px < 0.5
+
+
+def test_the_overlap_test_drops_peaks_that_sink_into_stronger_ones():
+    from pbpf_lab.detection import _apart
+    xy = np.array([[0.0, 0.0], [30.0, 0.0], [28.0, 28.0], [0.0, 40.0]])
+    r = np.array([20.0, 20.0, 20.0, np.nan])
+    # 30 px < 0.8 * 40: dropped; 28 * sqrt(2) = 39.6 >= 32: kept; a NaN radius counts as 0.
+    assert _apart(xy, r, 0.2).tolist() == [True, False, True, True]
+    assert _apart(xy, r, 0.3).tolist() == [True, True, True, True]
+
+
 def test_empty_scene_gives_an_empty_detection():
     d = detect(data_path("floor.png"))
     assert d.n_obstacles == 0 and d.outcome == "none" and "no correlation peak" in d.reason
@@ -164,3 +195,74 @@ def test_random_layouts_are_found_with_small_errors(case):
     assert (sc.missed, sc.false) == (0, 0), (disks.tolist(), d.obstacles_px.tolist())
     assert sc.le_px < 0.5 and sc.re_px < 0.5
     assert isinstance(d, Detection)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(5.0, 60.0), st.floats(1.01, 3.0), st.floats(8.0, 40.0))
+def test_the_bank_for_a_range_covers_every_radius_in_it(r_min, ratio, r0):
+    from pbpf_lab.detection import BANK_COVER, BANK_STEP, bank_for_range
+    r_max = r_min * ratio
+    try:
+        scales = bank_for_range((r_min, r_max), r0)
+    except SettingsError:  # beyond 0.25x-4x the template: refused, not approximated
+        # the smallest filter covers r_min from at most BANK_STEP below where it must
+        assert (r_min / r0 < 0.25 * BANK_COVER[0] / BANK_STEP * 1.001
+                or r_max / r0 > 4.0 * BANK_COVER[1])
+        return
+    assert list(scales) == sorted(scales) and len(scales) <= 16
+    for r in np.linspace(r_min, r_max, 50):
+        assert any(BANK_COVER[0] * z * r0 * (1 - 1e-3) <= r <= BANK_COVER[1] * z * r0 * (1 + 1e-3)
+                   for z in scales), (r, scales)
+
+
+def test_a_radius_range_finds_obstacles_from_0_8_to_1_6_template_radii():
+    r0 = 19.8
+    obs = np.array([(60, 60, 0.8 * r0), (60 + 2.4 * r0, 60, 1.6 * r0), (200, 150, 1.6 * r0),
+                    (200 + 2.4 * r0, 150, 0.8 * r0), (70, 160, 1.2 * r0), (118, 160, 1.2 * r0)])
+    s = synthesize_scene(obs, (240, 320), rng=5)
+    wide = detect(s, settings=DetectionSettings(radius_range_px=(0.8 * r0, 1.6 * r0)))
+    sc = score(wide.obstacles_px, obs)
+    assert (sc.missed, sc.false) == (0, 0) and sc.le_px < 1 and sc.re_px < 1
+    assert len(wide.gmf.scales) == 9 and wide.scales.max() > 1.4 and wide.scales.min() < 0.9
+    narrow = score(detect(s).obstacles_px, obs)  # the default bank: 90-102 % only
+    assert narrow.missed + narrow.false > 0 or narrow.le_px > 1
+
+
+@pytest.mark.parametrize("text, message", [("5", "RMIN:RMAX"), ("a:30", "number"),
+                                           ("30:10", "RMIN < RMAX"), ("10:10", "RMIN < RMAX"),
+                                           (":", "number"), ("nan:5", "finite"),
+                                           ("0:5", "RMIN < RMAX")])
+def test_bad_radius_ranges_are_refused(text, message):
+    from pbpf_lab.detection import parse_radius_range
+    with pytest.raises(SettingsError, match=message):
+        parse_radius_range(text)
+
+
+def test_radius_range_settings_are_checked_and_larger_than_the_image_is_refused():
+    with pytest.raises(SettingsError):
+        DetectionSettings(radius_range_px=(20, 10))
+    with pytest.raises(SettingsError):
+        DetectionSettings(radius_range_px="15:30")
+    assert DetectionSettings(radius_range_px=[15, 30]).radius_range_px == (15.0, 30.0)
+    with pytest.raises(SettingsError, match="larger than"):
+        detect(np.full((60, 80), 0.6), settings=DetectionSettings(radius_range_px=(10, 35)))
+    with pytest.raises(SettingsError, match="0.25x-4x"):
+        detect(paper_map("map0").image_path,
+               settings=DetectionSettings(radius_range_px=(2, 6)))
+
+
+def test_opening_cuts_dark_grains_off_an_obstacles_edge_but_keeps_touching_ones_whole():
+    r = 19.8
+    s = synthesize_scene([(60, 60, r), (60 + 2 * r, 60, r)], shape=(120, 160), settings=CLEAN,
+                         rng=2)
+    img = s.image.copy()
+    img[56:60, 22:42] = 0.25                  # dark grains 4 px wide reaching 18 px out
+    img[20:42, 58:62] = 0.25                  # of the left obstacle's edge, left and up
+    centres = np.array([[60, 60], [60 + 2 * r, 60]])
+    opened = estimate_radii(img, centres, r)
+    np.testing.assert_allclose(opened.radius_px, r, atol=0.3)
+    raw = estimate_radii(img, centres, r, opening_frac=0.0)
+    assert raw.radius_px[0] > r + 0.4          # without the opening the grains count
+    np.testing.assert_allclose(raw.radius_px[1], r, atol=0.3)  # the split moves a little
+    with pytest.raises(SettingsError):
+        estimate_radii(img, centres, r, opening_frac=2.0)
