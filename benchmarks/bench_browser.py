@@ -11,9 +11,10 @@ Measured, in one run:
 3. Key press on a slider to the new picture (the ``src`` of the widget's ``<img>`` changes;
    a MutationObserver in the page takes the time), median of N presses: FieldExplorer's
    ``kr`` (target <= 100 ms) and DetectionExplorer's ``threshold`` (target <= 150 ms).
-   Beside each, the kernel's own time for the same frame (the widget's ``seconds``, read
-   from its status line) and the baseline of the page itself: the same press on a slider
-   that no kernel code observes (the round trip of the widget protocol alone).
+   Beside each, the kernel's own time for the same frame (the widget's status line), and
+   the baseline measured in the same page: a slider whose observer only swaps two
+   FieldExplorer pictures made beforehand (the widget protocol, the PNG's transfer and the
+   page's update, without any computing), as a ratio.
 """
 
 from __future__ import annotations
@@ -29,6 +30,25 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "browser"))
 
 from _lab_driver import Lab, launch, open_notebook, run_all  # noqa: E402
+
+#: Appended to the benchmark's copy of the walk-through: the baseline slider.
+BASELINE_CELL = """from ipywidgets import FloatSlider, HTML, Image, VBox
+_x = FieldExplorer.for_map("map0")
+_frames = [bytes(_x.png.value)]
+_x.kr.value = 2 * _x.kr.value
+_frames.append(bytes(_x.png.value))
+echo = FloatSlider(value=0, min=0, max=100, step=1, description="echo")
+echo_png = Image(value=_frames[0], format="png")
+echo.observe(lambda ch: setattr(echo_png, "value", _frames[int(ch["new"]) % 2]), names="value")
+VBox([echo, echo_png, HTML("baseline: a picture swapped, nothing computed")])"""
+
+
+def add_baseline(folder: Path) -> None:
+    import nbformat
+    path = folder / "01_walkthrough.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell(BASELINE_CELL))
+    nbformat.write(nb, path)
 
 MARK = """([cellText, label, mark]) => {
   const cell = [...document.querySelectorAll('.jp-CodeCell')]
@@ -71,7 +91,10 @@ def main() -> int:
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
-    lab = Lab(Path(tempfile.mkdtemp(prefix="bench-browser-"))).start()
+    root = Path(tempfile.mkdtemp(prefix="bench-browser-"))
+    lab = Lab(root, notebooks=Path(__file__).resolve().parents[1] / "notebooks")
+    add_baseline(lab.folder)
+    lab.start()
     ok = True
     try:
         with sync_playwright() as p:
@@ -97,21 +120,34 @@ def main() -> int:
             ok &= warm <= 30
 
             print(f"\n## 3. Key press to new picture, median of {args.presses}\n")
-            print("| slider | felt in the page, ms (median) | min-max | kernel frame, ms "
-                  "(median) | target | |")
-            print("|---|---|---|---|---|---|")
-            for cell, label, mark, target in (("explorer = FieldExplorer", "kr", "kr", 100),
-                                              ("DetectionExplorer(\"map0\")", "threshold",
-                                               "thr", 150)):
+            print("| slider | felt in the page, ms (median) | min-max | / baseline (median of "
+                  "per-round ratios) | kernel frame, ms (median) | target | |")
+            print("|---|---|---|---|---|---|---|")
+            sliders = (("echo = FloatSlider", "echo", "echo", None),
+                       ("explorer = FieldExplorer", "kr", "kr", 100),
+                       ("DetectionExplorer(\"map0\")", "threshold", "thr", 150))
+            for cell, label, mark, _ in sliders:
                 page.evaluate(MARK, [cell, label, mark])
                 page.locator(f"[data-bench={mark}]").scroll_into_view_if_needed()
                 press_times(page, mark, 2)  # warm-up
-                felt, kernel = press_times(page, mark, args.presses)
-                med = statistics.median(felt)
-                kmed = statistics.median(kernel) if kernel else float("nan")
-                ok &= med <= target
-                print(f"| {label} | {med:.0f} | {min(felt):.0f}-{max(felt):.0f} | {kmed:.0f} | "
-                      f"<= {target} | {'PASS' if med <= target else 'FAIL'} |")
+            felt = {mark: [] for _, _, mark, _ in sliders}
+            kernel = {mark: [] for _, _, mark, _ in sliders}
+            for r in range(args.presses):  # rounds: the baseline beside each candidate
+                for _, _, mark, _ in sliders:
+                    page.locator(f"[data-bench={mark}]").scroll_into_view_if_needed()
+                    f, k = press_times(page, mark, 1, keys=("ArrowRight", "ArrowLeft")[r % 2:])
+                    felt[mark] += f
+                    kernel[mark] += k
+            base = felt["echo"]
+            for _, label, mark, target in sliders:
+                med = statistics.median(felt[mark])
+                ratio = statistics.median(a / b for a, b in zip(felt[mark], base))
+                kmed = statistics.median(kernel[mark]) if kernel[mark] else float("nan")
+                verdict = "" if target is None else "PASS" if med <= target else "FAIL"
+                ok &= target is None or med <= target
+                print(f"| {label} | {med:.0f} | {min(felt[mark]):.0f}-{max(felt[mark]):.0f} | "
+                      f"{ratio:.2f} | {kmed:.0f} | {'' if target is None else '<= %d' % target}"
+                      f" | {verdict} |")
             browser.close()
     finally:
         lab.stop()

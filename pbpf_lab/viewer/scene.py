@@ -212,6 +212,23 @@ _PAGE = """<!DOCTYPE html>
 <body>
 <div id="meshcat-pane"></div>
 <script>
+// Draw only while the view can be seen. meshcat renders every animation frame; inline in a
+// notebook (a same-origin frame, which the browser never throttles) its software WebGL
+// would keep a core busy while the student drags a slider elsewhere on the page.
+(function () {{
+  var raf = window.requestAnimationFrame.bind(window), seen = true, held = [];
+  window.requestAnimationFrame = function (cb) {{
+    if (seen) return raf(cb);
+    held.push(cb);
+    return 0;
+  }};
+  new IntersectionObserver(function (entries) {{
+    seen = entries[entries.length - 1].isIntersecting;
+    if (seen) held.splice(0).forEach(function (cb) {{ raf(cb); }});
+  }}).observe(document.documentElement);
+}})();
+</script>
+<script>
 {viewer_js}
 </script>
 <script>

@@ -287,9 +287,10 @@ class DetectionExplorer(FigureWidget):
     # -- drawing -----------------------------------------------------------------------------
 
     def _dynamic_artists(self) -> list:
-        # A threshold moves only the circles, the level line, the peaks and the titles; the
-        # three images, the colour bar and the axes stay in the kept background.
-        marks = [*self._patches, self._peaks, self._ax_scene.title, self._ax_plane.title]
+        # A threshold moves only the circles, the level line and the peaks; the three images,
+        # the colour bar, the axes and the titles (5 ms each to draw; the counts are in the
+        # status line) stay in the kept background.
+        marks = [*self._patches, self._peaks]
         return marks + ([self._level_line] if self._level_line is not None else [])
 
     def _draw(self, images: bool = True) -> None:
@@ -300,21 +301,18 @@ class DetectionExplorer(FigureWidget):
         for p in self._patches:
             p.remove()
         self._patches = []
+        # add_artist, not add_patch: the limits are the image's, and add_patch's update of
+        # them (Bezier extrema of every circle) was 17 ms of a 40 ms threshold frame.
         if self.truth_px is not None:
-            self._patches += [self._ax_scene.add_patch(Circle((x, y), r, **TRUE_STYLE))
+            self._patches += [self._ax_scene.add_artist(Circle((x, y), r, **TRUE_STYLE))
                               for x, y, r in self.truth_px]
-        self._patches += [self._ax_scene.add_patch(Circle((x, y), r, **FOUND_STYLE))
+        self._patches += [self._ax_scene.add_artist(Circle((x, y), r, **FOUND_STYLE))
                           for x, y, r in d.obstacles_px]
         if self._level_line is not None:
             self._level_line.remove()
         self._level_line = self._ax_plane.add_collection(LineCollection(
             level_lines(d.plane, self.threshold.value), colors="k", linewidths=0.5))
         self._peaks.set_data(*d.peaks.xy_px.T if len(d.peaks) else ([], []))
-        self._ax_scene.set_title(f"{self.label}: {d.n_obstacles} found (solid)"
-                                 + (", true dashed" if self.truth_px is not None else ""),
-                                 fontsize=9)
-        self._ax_plane.set_title(f"correlation plane, threshold {self.threshold.value:.2f} "
-                                 "(black line)", fontsize=9)
         self._show()
         self.seconds = time.perf_counter() - t0
         self._report()
@@ -330,6 +328,11 @@ class DetectionExplorer(FigureWidget):
         self._tpl_im.set_extent((-0.5, tpl.size_px - 0.5, tpl.size_px - 0.5, -0.5))
         self._ax_tpl.set_title(f"template averaged over\n{len(tpl.angles_deg)} rotation(s)",
                                fontsize=9)
+        self._ax_scene.set_title(f"{self.label}: found solid"
+                                 + (", true dashed" if self.truth_px is not None else ""),
+                                 fontsize=9)
+        self._ax_plane.set_title("correlation plane, the threshold's level (black line)",
+                                 fontsize=9)
         h, w = d.image.shape
         self._scene_im.set_data(d.image)
         lim = max(float(np.abs(d.plane).max()), 1e-9)

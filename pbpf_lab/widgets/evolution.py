@@ -73,7 +73,7 @@ class EvolutionPlayer(FigureWidget):
         self.figure.subplots_adjust(left=0.06, right=0.98, bottom=0.13, top=0.9, wspace=0.42)
         ax_path, ax_pop, ax_fit = self.figure.subplots(1, 3, width_ratios=(1.4, 1, 1))
         ws, rr = plan.workspace, plan.settings.robot_radius_m
-        self.view = FieldView(ax_path, ws, plan.goal_m, rr, levels=12)
+        self.view = FieldView(ax_path, ws, plan.goal_m, rr, levels=12, contour_step=2)
         self.path_line = self.view.path_line
         plot_optimal(plan.optimal, ax=ax_path)
         frame_workspace(ax_path, ws)

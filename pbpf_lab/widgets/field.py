@@ -112,7 +112,7 @@ class FieldExplorer(FigureWidget):
         ax = self.figure.add_subplot()
         self.figure.subplots_adjust(left=0.1, right=0.98, bottom=0.1, top=0.93)
         self.view = FieldView(ax, workspace, self.goal_m, settings.robot_radius_m, shape,
-                              levels=12)
+                              levels=12, contour_step=2)
         plot_optimal(self.optimal, ax=ax)
         frame_workspace(ax, workspace)
 
@@ -127,8 +127,9 @@ class FieldExplorer(FigureWidget):
 
     def _dynamic_artists(self) -> list:
         # The field's image is under the obstacles and paths: the whole data layer redraws;
-        # the axes and their tick labels (most of a full draw) are kept.
-        return data_layer(self.view.ax)
+        # the axes, their tick labels and the title (most of a full draw) are kept.
+        ax = self.view.ax
+        return [a for a in data_layer(ax) if a is not ax.title]
 
     @classmethod
     def for_map(cls, name: str, **kwargs) -> "FieldExplorer":
@@ -167,12 +168,14 @@ class FieldExplorer(FigureWidget):
                                         self.rollout_settings(),
                                         via_points_m=self.via_points_m)
         self.view.show_path(self.path)
-        self.view.ax.set_title(f"{label}: kr/ka = {p.kr / p.ka:.2e}, rho0 = {p.rho0_m:.3f} m",
-                               fontsize=10)
+        if self.view.ax.get_title() != label:  # the gains are in the status line: a title
+            self.view.ax.set_title(label, fontsize=10)  # costs 5 ms a frame to draw
+            self._invalidate()
         self._show()
         self.seconds = time.perf_counter() - t0
         headline = f"{self.path.outcome.value}: {self.path.length_m:.3f} m"
         if self.path.reached and self.optimal.reached:
             headline += f", {self.path.length_m / self.optimal.length_m:.3f} x the optimum"
         self._say(self.path.reached, headline,
-                  f"{self.path.reason} (redrawn in {1e3 * self.seconds:.0f} ms)")
+                  f"kr/ka = {p.kr / p.ka:.2e}, rho0 = {p.rho0_m:.3f} m; {self.path.reason} "
+                  f"(redrawn in {1e3 * self.seconds:.0f} ms)")
