@@ -28,9 +28,13 @@ def test_notebooks_are_committed_without_outputs():
     import json
     books = sorted((ROOT / "notebooks").glob("*.ipynb"))
     assert books
-    for nb in books:
-        cells = json.loads(nb.read_text())["cells"]
-        assert all(not c.get("outputs") for c in cells if c["cell_type"] == "code"), nb.name
+    saved = [nb.name for nb in books
+             if any(c.get("outputs") or c.get("execution_count")
+                    for c in json.loads(nb.read_text())["cells"] if c["cell_type"] == "code")]
+    assert not saved, (
+        f"{', '.join(saved)} saved with outputs (JupyterLab saves them): clear them with "
+        "`jupyter nbconvert --clear-output --inplace notebooks/*.ipynb`, and let "
+        "`pre-commit install` (.pre-commit-config.yaml, nbstripout) do it at every commit")
 
 
 def test_binder_installs_every_runtime_dependency():
