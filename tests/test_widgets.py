@@ -341,9 +341,11 @@ def test_the_lab_says_why_a_mission_is_refused():
     from pbpf_lab.widgets import LabApp
     app = LabApp("map0")
     app.tabs.selected_index = 1
+    good = app._field_box.children
     x, y, _ = app.detection.detection.workspace().obstacles_m[0]
     app.start.value = f"{x},{y}"                          # inside an obstacle
-    assert "valid mission" in app.message.value and app._field_box.children == ()
+    assert "valid mission" in app.message.value
+    assert app._field_box.children == good                # the last good field stays
     assert app.run_planner() is None and "cannot plan" in app.message.value
     app.goal.value = "nowhere"
     assert "goal" in app.message.value
@@ -352,3 +354,6 @@ def test_the_lab_says_why_a_mission_is_refused():
     app.detection.map_name.value = "map2"                # a map brings its mission back
     assert app.message.value == "" and app.field.start_m == paper_map("map2").start_m
     assert len(built) == 1                               # rebuilt once, not per field
+    app.tabs.selected_index = 0                           # said whichever tab is open
+    app.goal.value = "0.3,far"
+    assert "mission cannot be used" in app.message.value and "goal" in app.message.value

@@ -166,6 +166,12 @@ class LabApp:
         self._built_for = None
         if self.tabs.selected_index == 1:
             self._build_field()
+            return
+        try:  # said at once, whichever tab is open
+            self.mission()
+            self._say()
+        except PbpfLabError as exc:
+            self._say(f"the mission cannot be used: {exc}")
 
     def _opened(self, change) -> None:
         if change["new"] == 1:
@@ -181,8 +187,8 @@ class LabApp:
             self.field = FieldExplorer(self.detection.detection.workspace(), start, goal,
                                        settings=self.planner.rollout)
         except PbpfLabError as exc:
+            # The last good field stays on screen, under the message that says why.
             self._say(f"the field needs a valid mission: {exc}")
-            self._field_box.children = []
             return
         self._say()
         self._built_for = (self.detection.detection, key)
