@@ -20,12 +20,8 @@ from matplotlib.patches import Circle, Rectangle
 from ..errors import InputError, SettingsError
 from . import new_axes, new_figure
 from ..field import FieldParams, field_grid
+from ..palette import OBSTACLE, OPTIMAL, PATH, TRAP  # noqa: F401  (widgets import them here)
 from ..workspace import Workspace
-
-OBSTACLE = "#3b3b3b"
-PATH = "#1f77b4"
-OPTIMAL = "#2ca02c"
-TRAP = "#d62728"
 
 
 def _axes(ax, size=(7.0, 5.4)):

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import new_axes
-from .planning import PATH, frame_workspace, plot_workspace
+from ..palette import EXECUTED, PATH
+from .planning import frame_workspace, plot_workspace
 
 
 def plot_trajectory(trajectory, ax=None, workspace=None, robot_radius_m: float = 0.03):
@@ -19,7 +20,7 @@ def plot_trajectory(trajectory, ax=None, workspace=None, robot_radius_m: float =
         ax.set_aspect("equal")
     path, poses = trajectory.path_m, trajectory.poses
     ax.plot(path[:, 0], path[:, 1], "--", color=PATH, lw=1.5, zorder=4, label="planned path")
-    ax.plot(poses[:, 0], poses[:, 1], "-", color="tab:orange", lw=1.5, zorder=4,
+    ax.plot(poses[:, 0], poses[:, 1], "-", color=EXECUTED, lw=1.5, zorder=4,
             label="executed")
     ax.plot(*path[0], "o", color="tab:green", ms=8, mec="k", zorder=5, label="start")
     ax.plot(*path[-1], "*", color="gold", ms=14, mec="k", zorder=5, label="goal")

@@ -26,14 +26,15 @@ import meshcat.geometry as g
 import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 
+from .. import palette
 from .geometry import SceneData, ribbon
 
 ROOT = "pbpf"
-PATH_COLOR = 0x1F77B4       # the 2D figures' colours (pbpf_lab.figures.planning)
-OPTIMAL_COLOR = 0x2CA02C
-EXECUTED_COLOR = 0xFF7F0E
-TRAP_COLOR = 0xD62728
-OBSTACLE_COLOR = 0x3B3B3B
+PATH_COLOR = palette.as_int(palette.PATH)       # the 2D figures' colours
+OPTIMAL_COLOR = palette.as_int(palette.OPTIMAL)
+EXECUTED_COLOR = palette.as_int(palette.EXECUTED)
+TRAP_COLOR = palette.as_int(palette.TRAP)
+OBSTACLE_COLOR = palette.as_int(palette.OBSTACLE)
 #: Where the camera starts, scene metres from the workspace's centre: south of it (image
 #: bottom) and high above, so the first view is the image tilted away, the bowl's depth
 #: visible, and the paths not hidden behind the obstacles' walls (as from lower down).
