@@ -29,21 +29,15 @@ COMMANDS = {
 }
 
 
-def _available() -> dict[str, str]:
-    # A subcommand whose module has not landed yet is left out rather than listed broken.
-    from importlib.util import find_spec
-    return {n: h for n, h in COMMANDS.items() if find_spec(f"{__name__}.{n}") is not None}
-
-
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``pbpf-lab`` with every available subcommand."""
+    """The argument parser of ``pbpf-lab`` with every subcommand."""
     parser = argparse.ArgumentParser(
         prog="pbpf-lab",
         description="Vision-based robot path planning: GMF obstacle detection and the "
                     "pseudo-bacterial potential field (PBPF).")
     parser.add_argument("--version", action="version", version=f"pbpf-lab {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name, help_ in _available().items():
+    for name, help_ in COMMANDS.items():
         module = importlib.import_module(f"{__name__}.{name}")
         p = sub.add_parser(name, help=help_, description=module.__doc__.strip().splitlines()[0])
         module.add_arguments(p)
