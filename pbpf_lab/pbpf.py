@@ -36,8 +36,8 @@ from .errors import SettingsError
 from .field import FieldParams
 from .optimal import OptimalPath, optimal_path
 from .pbga import Encoding, Evolution, Gene, Generation, PBGASettings, evolve
-from .rollout import (Outcome, PathResult, RolloutSettings, rollout, rollout_batch,
-                      warm_up)
+from .rollout import (CODE_REACHED, Outcome, PathResult, RolloutSettings, rollout,
+                      rollout_batch, warm_up)
 from .workspace import Workspace, check_mission
 
 #: The gene sets :class:`PBPFSettings` accepts.
@@ -247,7 +247,7 @@ def fitness_function(workspace: Workspace, start_m, goal_m, settings: PBPFSettin
         ka, kr, rho0, via = _split(genes, settings)
         length, code, remaining = rollout_batch(workspace, start_m, goal_m, ka, kr, rho0, via,
                                                 settings.rollout)
-        return np.where(code == 0, length, penalty + remaining)
+        return np.where(code == CODE_REACHED, length, penalty + remaining)
 
     return fitness
 

@@ -27,9 +27,9 @@ import math
 from dataclasses import dataclass
 
 import cv2
-import numba
 import numpy as np
 
+from ._jit import njit
 from .errors import SettingsError
 
 
@@ -70,7 +70,7 @@ class Radii:
     obstacle_level: np.ndarray
 
 
-@numba.njit(cache=True)
+@njit
 def _radius_with_caps(area, j, cx, cy, radii, neigh, n_neigh, give_back):
     """Solve ``π r² = area + Σ_k cap(r, a_k)``, ``a_k = (d_k² + r² - r_k²) / (2 d_k)`` the
     distance from the centre to the radical line with neighbour ``k``, by fixed-point
@@ -94,7 +94,7 @@ def _radius_with_caps(area, j, cx, cy, radii, neigh, n_neigh, give_back):
     return r
 
 
-@numba.njit(cache=True)
+@njit
 def _flood(mask, label, r0, c0, lab, stack):
     """Give label ``lab`` to the 4-connected component of ``mask`` holding pixel (r0, c0);
     return its pixel count and the sums of its rows and columns.
@@ -123,7 +123,7 @@ def _flood(mask, label, r0, c0, lab, stack):
     return n, sr, sc
 
 
-@numba.njit(cache=True)
+@njit
 def _lower_median(values, n):
     """Median of ``values[:n]`` (the lower middle for an even count), by quickselect in place.
 
@@ -151,7 +151,7 @@ def _lower_median(values, n):
     return values[k]
 
 
-@numba.njit(cache=True)
+@njit
 def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
     """Per obstacle: its local levels, its neighbours and its binarised support (holes
     filled) in a box of 1.25 prior radii; returns the masks, each box's origin and size, the
@@ -271,7 +271,7 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
     return masks, origin, neigh, n_neigh, grain
 
 
-@numba.njit(cache=True)
+@njit
 def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, iterations,
                     radius, area, cen_x, cen_y):
     """Split the supports by the power diagram with the current radii, count each share,

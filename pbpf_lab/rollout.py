@@ -31,17 +31,17 @@ Two documented additions, both off by default (the paper has neither):
   sub-goal); the robot switches to the next when within ``capture_m`` of the current one.
   The final target is always the goal.
 
-The loop is plain Python compiled by numba (``@njit(cache=True)``): :data:`kernel`.
+The loop is plain Python compiled by numba (:func:`pbpf_lab._jit.njit`): :data:`kernel`.
 ``kernel.py_func`` is the same code interpreted, kept for teaching and as the speed
-baseline; it uses only indexing and ``math``, so it also runs on Python lists.
+baseline; it uses only indexing and ``math``, so it also runs on Python lists. It returns an
+integer outcome code, one of the ``CODE_*`` constants (:func:`outcome_of` names it).
 
-Numba caching: compiled code is stored beside this file in ``__pycache__``, or, when the
-package is installed read-only, in the user's cache folder (``~/.cache/numba``, or
-``$XDG_CACHE_HOME/numba``; numba falls back silently, checked by the tests). If neither is
-writable numba refuses ``cache=True`` at import time; this module then compiles without a
-cache (:data:`JIT_CACHED` is ``False``): everything works, and the first call in each
-process costs the full compilation (about 3 s here) instead of a cache load (about 0.5 s).
-:func:`jit_cache_dir` says where the cache is; :func:`warm_up` pays the cost up front.
+Numba caching (:mod:`pbpf_lab._jit`): compiled code is stored beside this file in
+``__pycache__``, or, when the package is installed read-only, in the user's cache folder; if
+neither is writable the kernels compile without a cache (:data:`JIT_CACHED` is ``False``):
+everything works, and the first call in each process costs the full compilation (about 3 s
+here) instead of a cache load (about 0.5 s). :func:`jit_cache_dir` says where the cache is;
+:func:`warm_up` pays the cost up front.
 """
 
 from __future__ import annotations
@@ -50,20 +50,12 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum
 
-import numba
 import numpy as np
 
-from . import checks
+from . import _jit, checks
 from .errors import MissionError
 from .field import FieldParams, obstacle_array
 from .workspace import Workspace, check_mission
-
-
-def _jit(fn):
-    try:
-        return numba.njit(cache=True)(fn)
-    except RuntimeError:  # "cannot cache function ...: no locator available"
-        return numba.njit(cache=False)(fn)
 
 
 class Outcome(str, Enum):
@@ -84,7 +76,9 @@ class Outcome(str, Enum):
         return self.value
 
 
-#: The kernel's integer outcome codes, in order.
+#: The kernel's integer outcome codes (plain ints: numba compiles them in as constants).
+CODE_REACHED, CODE_COLLIDED, CODE_LEFT_WORKSPACE, CODE_STUCK, CODE_OUT_OF_STEPS = range(5)
+#: The :class:`Outcome` of each code, by index.
 _CODES = (Outcome.REACHED, Outcome.COLLIDED, Outcome.LEFT_WORKSPACE, Outcome.STUCK,
           Outcome.OUT_OF_STEPS)
 
@@ -183,7 +177,7 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
             anchor = n - 1
             continue
         if steps >= max_steps:
-            return n, 4, nv, -1, length
+            return n, CODE_OUT_OF_STEPS, nv, -1, length
         arriving = final and dist <= step
         if arriving:
             nx = gx
@@ -203,7 +197,7 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
                 d = math.sqrt(d2)
                 rho = d - orad[j]
                 if rho <= 0.0:
-                    return n, 1, nv, j, length  # touching: no direction is defined
+                    return n, CODE_COLLIDED, nv, j, length  # touching: no direction is defined
                 a = 1.0 / rho - 1.0 / rho0
                 m = kr * a / (rho * rho * d)
                 fx += m * dx
@@ -220,11 +214,11 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
                     fy += m * dy
             fn = math.sqrt(fx * fx + fy * fy)
             if not 0.0 < fn < math.inf:
-                return n, 3, nv, -1, length  # no direction at all: an exact minimum
+                return n, CODE_STUCK, nv, -1, length  # no direction at all: an exact minimum
             nx = x + step * fx / fn
             ny = y + step * fy / fn
             if nx < 0.0 or nx > width or ny < 0.0 or ny > height:
-                return n, 2, nv, -1, length
+                return n, CODE_LEFT_WORKSPACE, nv, -1, length
         # The whole segment (x, y) -> (nx, ny) must stay outside every inflated obstacle.
         sgx = nx - x
         sgy = ny - y
@@ -245,7 +239,7 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
             qx = cx - t * sgx
             qy = cy - t * sgy
             if qx * qx + qy * qy < orad[j] * orad[j]:
-                return n, 1, nv, j, length
+                return n, CODE_COLLIDED, nv, j, length
         length += math.sqrt(seg2)
         x = nx
         y = ny
@@ -254,7 +248,7 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
         n += 1
         steps += 1
         if arriving:
-            return n, 0, nv, -1, length
+            return n, CODE_REACHED, nv, -1, length
         # Trap test: net displacement over the last `window` steps.
         if n - 1 - anchor >= window:
             i0 = n - 1 - window
@@ -262,7 +256,7 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
             ddy = y - py[i0]
             if math.sqrt(ddx * ddx + ddy * ddy) < min_progress * window * step:
                 if nv >= max_virtual:
-                    return n, 3, nv, -1, length
+                    return n, CODE_STUCK, nv, -1, length
                 cxs = 0.0
                 cys = 0.0
                 for i in range(i0 + 1, n):
@@ -274,21 +268,21 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
                 anchor = n - 1
 
 
-_rollout_core_jit = _jit(_rollout_core)
+_rollout_core_jit = _jit.njit(_rollout_core)
 
 #: The compiled rollout loop; ``kernel.py_func`` is the very same loop, interpreted.
 kernel = _rollout_core_jit
 
 #: Whether the compiled kernels are cached on disk (False: no writable cache folder).
-JIT_CACHED = _rollout_core_jit._cache.__class__.__name__ != "NullCache"
+JIT_CACHED = _jit.is_cached(_rollout_core_jit)
 
 
 def jit_cache_dir() -> str | None:
     """Where numba keeps the compiled kernels (``None``: compiled in memory per process)."""
-    return getattr(_rollout_core_jit._cache, "cache_path", None) if JIT_CACHED else None
+    return _jit.cache_dir(_rollout_core_jit)
 
 
-@_jit
+@_jit.njit
 def _rollout_batch(ox, oy, orad, sx, sy, gx, gy, ka, kr, rho0, via, step, max_steps,
                    width, height, window, min_progress, capture, max_virtual, vrho0):
     # One call for a whole batch of gene vectors: the GA's fitness, without Python overhead
@@ -484,7 +478,7 @@ def rollout_batch(workspace: Workspace, start_m, goal_m, ka, kr, rho0_m, via_poi
     -------
     length_m : ndarray, shape (m,)
     outcomes : ndarray of int, shape (m,)
-        Codes; ``Outcome`` members are ``_CODES[code]``; 0 is reached.
+        ``CODE_*`` constants (:data:`CODE_REACHED` is success); :func:`outcome_of` names them.
     remaining_m : ndarray, shape (m,)
         Distance from each path's end to the goal.
     """

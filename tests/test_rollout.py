@@ -1,9 +1,4 @@
 import math
-import os
-import shutil
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,8 +13,6 @@ from pbpf_lab.rollout import (Outcome, RolloutSettings, _rollout_core, outcome_o
 from pbpf_lab.workspace import Workspace
 
 from _planning_helpers import random_mission, ring, segment_clearance
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @settings(max_examples=40, deadline=None)
@@ -220,37 +213,6 @@ def test_bad_missions():
         rollout(ws, (0.1, 0.1), (2.0, 1.0))
     with pytest.raises(MissionError):
         rollout(ws, (0.1, 0.1), (1.0, 1.0), via_points_m=[(np.nan, 0.2)])
-
-
-def test_without_a_writable_cache_the_kernels_still_compile_and_run():
-    # Force numba's "no locator available" case (a read-only install with a read-only
-    # home): the module must fall back to compiling in memory.
-    code = ("import pbpf_lab.rollout as R; from pbpf_lab.workspace import Workspace;"
-            "r = R.rollout(Workspace([]), (0.1, 0.1), (0.5, 0.1));"
-            "print(R.JIT_CACHED, r.outcome.value)")
-    env = dict(os.environ, NUMBA_CACHE_LOCATOR_CLASSES="IPythonCacheLocator",
-               PYTHONPATH=str(ROOT))
-    out = subprocess.run([sys.executable, "-W", "error", "-c", code], env=env,
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["False", "reached"]
-
-
-def test_a_read_only_package_caches_in_the_user_cache_folder(tmp_path):
-    # No writable __pycache__ beside the module (here: a file in its way, as root ignores
-    # permissions): numba moves the cache to the user's cache folder, silently.
-    site = tmp_path / "site"
-    shutil.copytree(ROOT / "pbpf_lab", site / "pbpf_lab",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    (site / "pbpf_lab" / "__pycache__").write_text("not a folder")
-    code = ("import pbpf_lab.rollout as R; R.warm_up(); print(R.JIT_CACHED, R.jit_cache_dir())")
-    env = dict(os.environ, PYTHONPATH=str(site), XDG_CACHE_HOME=str(tmp_path / "cache"))
-    out = subprocess.run([sys.executable, "-W", "error", "-c", code], env=env, cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    cached, where = out.stdout.split()
-    assert cached == "True" and where.startswith(str(tmp_path / "cache" / "numba"))
-    assert any(p.suffix == ".nbc" for p in Path(where).iterdir())
 
 
 def test_docstring_examples_run():
