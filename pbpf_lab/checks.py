@@ -2,13 +2,17 @@
 
 Each raises the typed error it is given (a :class:`~pbpf_lab.errors.InputError` subclass)
 with a message that names the offending parameter and its value, so the command line can
-print it as is.
+print it as is, and returns the value in its proper type (a float, an int). A settings
+dataclass stores what the validator returned, never what it was given, through
+:func:`setting`: ``SceneSettings(floor_level="0.5").floor_level`` is the float 0.5.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Type
+from typing import Any, Callable, Sequence, Type
+
+import numpy as np
 
 from .errors import InputError, SettingsError
 
@@ -60,3 +64,39 @@ def integer(name: str, value: int, lo: int = 0, hi: int | None = None,
         bound = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
         raise error(f"{name} must be an integer {bound}, got {n}")
     return n
+
+
+def boolean(name: str, value: bool, error: Type[InputError] = SettingsError) -> bool:
+    """Return ``value``, or raise ``error`` unless it is ``True`` or ``False`` (numpy's too)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise error(f"{name} must be True or False, got {value!r}")
+
+
+def one_of(name: str, value: str, choices: Sequence[str],
+           error: Type[InputError] = SettingsError) -> str:
+    """Return ``value``, or raise ``error`` unless it is one of ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise error(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+    return value
+
+
+def setting(obj: Any, name: str, check: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+    """Validate the field ``name`` of a frozen dataclass and store the validated value.
+
+    ``check(name, value, *args, **kwargs)`` is one of this module's validators; what it
+    returns (the value as a float, an int, ...) replaces the field, so a setting never keeps
+    a string or a numpy scalar it was given.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Knob:
+    ...     gain: float = 1.0
+    ...     def __post_init__(self):
+    ...         setting(self, "gain", positive)
+    >>> Knob("2.5").gain
+    2.5
+    """
+    object.__setattr__(obj, name, check(name, getattr(obj, name), *args, **kwargs))

@@ -184,15 +184,15 @@ class DetectionSettings:
     gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
     def __post_init__(self) -> None:
-        checks.in_range("threshold", self.threshold, 0.01, 10)
-        checks.in_range("min_separation", self.min_separation, 0.05, 10)
-        if self.refine not in _REFINE:
-            raise SettingsError(f"refine must be one of {', '.join(_REFINE)}, got {self.refine!r}")
-        checks.in_range("smooth_sigma_px", self.smooth_sigma_px, 0, 20)
-        checks.in_range("window_frac", self.window_frac, 1.1, 10)
-        checks.in_range("opening_frac", self.opening_frac, 0, 1)
-        checks.integer("taper_px", self.taper_px, lo=0, hi=1000)
-        checks.in_range("max_overlap", self.max_overlap, 0.0, 1.0)
+        checks.setting(self, "threshold", checks.in_range, 0.01, 10)
+        checks.setting(self, "min_separation", checks.in_range, 0.05, 10)
+        checks.setting(self, "refine", checks.one_of, _REFINE)
+        checks.setting(self, "smooth_sigma_px", checks.in_range, 0, 20)
+        checks.setting(self, "window_frac", checks.in_range, 1.1, 10)
+        checks.setting(self, "give_back_overlap", checks.boolean)
+        checks.setting(self, "opening_frac", checks.in_range, 0, 1)
+        checks.setting(self, "taper_px", checks.integer, lo=0, hi=1000)
+        checks.setting(self, "max_overlap", checks.in_range, 0.0, 1.0)
         if self.radius_range_px is not None:
             object.__setattr__(self, "radius_range_px", _check_range(self.radius_range_px))
         if not isinstance(self.gmf, GMFSettings):

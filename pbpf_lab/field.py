@@ -62,9 +62,9 @@ class FieldParams:
     rho0_m: float = 0.10
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "ka", checks.positive("ka", self.ka))
-        object.__setattr__(self, "kr", checks.non_negative("kr", self.kr))
-        object.__setattr__(self, "rho0_m", checks.positive("rho0_m", self.rho0_m))
+        checks.setting(self, "ka", checks.positive)
+        checks.setting(self, "kr", checks.non_negative)
+        checks.setting(self, "rho0_m", checks.positive)
 
 
 def obstacle_array(obstacles: Workspace | np.ndarray | list) -> np.ndarray:

@@ -138,19 +138,15 @@ class GMFSettings:
     design_blur_px: float = 0.0
 
     def __post_init__(self) -> None:
-        checks.non_negative("regularisation", self.regularisation)
-        checks.non_negative("min_noise_sigma", self.min_noise_sigma)
-        if not isinstance(self.zero_dc, bool):
-            raise SettingsError(f"zero_dc must be True or False, got {self.zero_dc!r}")
-        checks.in_range("mask_fraction", self.mask_fraction, 0.05, 1.0)
-        checks.integer("mask_dilation_px", self.mask_dilation_px, lo=0, hi=100)
-        checks.in_range("mask_smooth_frac", self.mask_smooth_frac, 0.0, 2.0)
-        checks.non_negative("max_lag_px", self.max_lag_px)
-        if self.lag_window not in LAG_WINDOWS:
-            raise SettingsError(f"lag_window must be one of {', '.join(LAG_WINDOWS)}, "
-                                f"got {self.lag_window!r}")
-        if not isinstance(self.detrend, bool):
-            raise SettingsError(f"detrend must be True or False, got {self.detrend!r}")
+        checks.setting(self, "regularisation", checks.non_negative)
+        checks.setting(self, "min_noise_sigma", checks.non_negative)
+        checks.setting(self, "zero_dc", checks.boolean)
+        checks.setting(self, "mask_fraction", checks.in_range, 0.05, 1.0)
+        checks.setting(self, "mask_dilation_px", checks.integer, lo=0, hi=100)
+        checks.setting(self, "mask_smooth_frac", checks.in_range, 0.0, 2.0)
+        checks.setting(self, "max_lag_px", checks.non_negative)
+        checks.setting(self, "lag_window", checks.one_of, LAG_WINDOWS)
+        checks.setting(self, "detrend", checks.boolean)
         try:
             scales = tuple(float(z) for z in self.scales)
         except (TypeError, ValueError):
@@ -161,7 +157,7 @@ class GMFSettings:
         for z in scales:
             checks.in_range("scales", z, 0.25, 4.0)
         object.__setattr__(self, "scales", scales)
-        checks.in_range("design_blur_px", self.design_blur_px, 0.0, 10.0)
+        checks.setting(self, "design_blur_px", checks.in_range, 0.0, 10.0)
 
 
 def noise_sigma(image: np.ndarray) -> float:

@@ -187,19 +187,14 @@ class PBGASettings:
     elite: int = 1
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "population",
-                           checks.integer("population", self.population, lo=2))
-        object.__setattr__(self, "generations",
-                           checks.integer("generations", self.generations, lo=0))
-        object.__setattr__(self, "clones", checks.integer("clones", self.clones, lo=2))
-        for name in ("mutation_rate", "crossover_rate"):
-            object.__setattr__(self, name, checks.in_range(name, getattr(self, name), 0, 1))
-        object.__setattr__(self, "selection",
-                           checks.in_range("selection", self.selection, 0, 1))
+        checks.setting(self, "population", checks.integer, lo=2)
+        checks.setting(self, "generations", checks.integer, lo=0)
+        checks.setting(self, "clones", checks.integer, lo=2)
+        for name in ("mutation_rate", "crossover_rate", "selection"):
+            checks.setting(self, name, checks.in_range, 0, 1)
         if self.selection <= 0:
             raise SettingsError("selection must be > 0")
-        object.__setattr__(self, "elite",
-                           checks.integer("elite", self.elite, 0, self.population))
+        checks.setting(self, "elite", checks.integer, 0, self.population)
 
     def evaluations(self, n_segments: int) -> int:
         """Fitness evaluations one run costs with ``n_segments`` segments."""

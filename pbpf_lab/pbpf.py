@@ -104,15 +104,12 @@ class PBPFSettings:
     ga: PBGASettings = field(default_factory=PBGASettings)
 
     def __post_init__(self) -> None:
-        if self.genes not in GENE_SETS:
-            raise SettingsError(f"genes must be one of {', '.join(GENE_SETS)}; "
-                                f"got {self.genes!r}")
-        object.__setattr__(self, "n_via", checks.integer("n_via", self.n_via, 1, 8))
-        object.__setattr__(self, "ka_range", _range("ka_range", self.ka_range))
-        object.__setattr__(self, "kr_range", _range("kr_range", self.kr_range))
-        object.__setattr__(self, "rho0_range_m", _range("rho0_range_m", self.rho0_range_m))
-        object.__setattr__(self, "rho0_m", checks.positive("rho0_m", self.rho0_m))
-        object.__setattr__(self, "bits", checks.integer("bits", self.bits, 2, 30))
+        checks.setting(self, "genes", checks.one_of, GENE_SETS)
+        checks.setting(self, "n_via", checks.integer, 1, 8)
+        for name in ("ka_range", "kr_range", "rho0_range_m"):
+            checks.setting(self, name, _range)
+        checks.setting(self, "rho0_m", checks.positive)
+        checks.setting(self, "bits", checks.integer, 2, 30)
         if not isinstance(self.rollout, RolloutSettings):
             raise SettingsError("rollout must be a RolloutSettings")
         if not isinstance(self.ga, PBGASettings):

@@ -66,8 +66,8 @@ class PipelineSettings:
     robot: RobotSettings = RobotSettings()
 
     def __post_init__(self) -> None:
-        checks.integer("runs", self.runs, lo=1, hi=10_000)
-        checks.integer("seed", self.seed, lo=0)
+        checks.setting(self, "runs", checks.integer, lo=1, hi=10_000)
+        checks.setting(self, "seed", checks.integer, lo=0)
         for name, kind in (("detection", DetectionSettings), ("planner", PBPFSettings),
                            ("commands", CommandSettings), ("robot", RobotSettings)):
             if not isinstance(getattr(self, name), kind):

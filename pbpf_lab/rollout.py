@@ -129,16 +129,12 @@ class RolloutSettings:
 
     def __post_init__(self) -> None:
         for name in ("step_m", "virtual_rho0_m", "capture_m"):
-            object.__setattr__(self, name, checks.positive(name, getattr(self, name)))
-        object.__setattr__(self, "robot_radius_m",
-                           checks.non_negative("robot_radius_m", self.robot_radius_m))
-        object.__setattr__(self, "max_steps", checks.integer("max_steps", self.max_steps, lo=1))
-        object.__setattr__(self, "trap_window",
-                           checks.integer("trap_window", self.trap_window, lo=2))
-        object.__setattr__(self, "trap_progress",
-                           checks.in_range("trap_progress", self.trap_progress, 0.0, 1.0))
-        object.__setattr__(self, "max_virtual",
-                           checks.integer("max_virtual", self.max_virtual, lo=0))
+            checks.setting(self, name, checks.positive)
+        checks.setting(self, "robot_radius_m", checks.non_negative)
+        checks.setting(self, "max_steps", checks.integer, lo=1)
+        checks.setting(self, "trap_window", checks.integer, lo=2)
+        checks.setting(self, "trap_progress", checks.in_range, 0.0, 1.0)
+        checks.setting(self, "max_virtual", checks.integer, lo=0)
 
     @property
     def max_length_m(self) -> float:

@@ -72,8 +72,7 @@ class Scene:
         img = as_gray(self.image)
         img.setflags(write=False)
         object.__setattr__(self, "image", img)
-        object.__setattr__(self, "metres_per_px",
-                           checks.positive("metres_per_px", self.metres_per_px))
+        checks.setting(self, "metres_per_px", checks.positive)
         if self.obstacles_px is not None:
             obs = np.array(self.obstacles_px, dtype=float).reshape(-1, 3)
             obs.setflags(write=False)
@@ -174,24 +173,23 @@ class SceneSettings:
     supersample: int = 4
 
     def __post_init__(self) -> None:
-        checks.in_range("floor_level", self.floor_level, 0, 1)
-        checks.non_negative("texture_amplitude", self.texture_amplitude)
-        checks.positive("texture_length_px", self.texture_length_px)
-        checks.integer("floor_seed", self.floor_seed, lo=0)
-        checks.in_range("gradient", self.gradient, 0, 0.95)
-        checks.finite("gradient_angle_deg", self.gradient_angle_deg)
-        checks.in_range("obstacle_level", self.obstacle_level, 0, 1)
-        checks.in_range("marking_level", self.marking_level, 0, 1)
-        checks.in_range("marking_radius_frac", self.marking_radius_frac, 0, 0.9)
-        checks.in_range("marking_offset_frac", self.marking_offset_frac, 0, 0.9)
+        for name in ("floor_level", "obstacle_level", "marking_level"):
+            checks.setting(self, name, checks.in_range, 0, 1)
+        checks.setting(self, "texture_amplitude", checks.non_negative)
+        checks.setting(self, "texture_length_px", checks.positive)
+        checks.setting(self, "floor_seed", checks.integer, lo=0)
+        checks.setting(self, "gradient", checks.in_range, 0, 0.95)
+        checks.setting(self, "gradient_angle_deg", checks.finite)
+        checks.setting(self, "marking_radius_frac", checks.in_range, 0, 0.9)
+        checks.setting(self, "marking_offset_frac", checks.in_range, 0, 0.9)
         if self.marking_radius_frac + self.marking_offset_frac > 0.9:
             raise SettingsError(
                 "marking_radius_frac + marking_offset_frac must be <= 0.9 so the marking "
                 "stays inside the obstacle, "
                 f"got {self.marking_radius_frac + self.marking_offset_frac:g}")
-        checks.non_negative("noise_sigma", self.noise_sigma)
-        checks.non_negative("blur_sigma_px", self.blur_sigma_px)
-        checks.integer("supersample", self.supersample, lo=1, hi=16)
+        checks.setting(self, "noise_sigma", checks.non_negative)
+        checks.setting(self, "blur_sigma_px", checks.non_negative)
+        checks.setting(self, "supersample", checks.integer, lo=1, hi=16)
 
     def to_dict(self) -> dict:
         """JSON-ready form (``SceneSettings(**d)`` reads it back)."""

@@ -131,9 +131,9 @@ class CommandSettings:
     min_rotation_deg: float = 1e-6
 
     def __post_init__(self) -> None:
-        checks.finite("initial_heading_deg", self.initial_heading_deg)
-        checks.non_negative("merge_tol_m", self.merge_tol_m)
-        checks.non_negative("min_rotation_deg", self.min_rotation_deg)
+        checks.setting(self, "initial_heading_deg", checks.finite)
+        checks.setting(self, "merge_tol_m", checks.non_negative)
+        checks.setting(self, "min_rotation_deg", checks.non_negative)
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,10 +265,10 @@ class RobotSettings:
     sample_dt_s: float = 0.05
 
     def __post_init__(self) -> None:
-        checks.positive("wheel_base_m", self.wheel_base_m)
-        checks.positive("wheel_speed_m_s", self.wheel_speed_m_s)
-        checks.in_range("wheel_noise", self.wheel_noise, 0.0, 0.5)
-        checks.positive("sample_dt_s", self.sample_dt_s)
+        checks.setting(self, "wheel_base_m", checks.positive)
+        checks.setting(self, "wheel_speed_m_s", checks.positive)
+        checks.setting(self, "wheel_noise", checks.in_range, 0.0, 0.5)
+        checks.setting(self, "sample_dt_s", checks.positive)
 
 
 @dataclass(frozen=True, eq=False)
