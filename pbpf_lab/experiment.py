@@ -211,31 +211,59 @@ def local_executor(workers: int | None = None) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=warm_up)
 
 
-Mission = tuple  # (workspace, start_m, goal_m, settings)
+@dataclass(frozen=True, eq=False)
+class Mission:
+    """One experiment's task: the workspace, start and goal, and the planner's settings.
+
+    Checked when made: the settings must be :class:`PBPFSettings`, a bare obstacle array
+    becomes a :class:`Workspace`, and start and goal must lie in free space for the robot's
+    radius (:func:`~pbpf_lab.workspace.check_mission`); they are stored as float pairs.
+
+    Examples
+    --------
+    >>> m = Mission(Workspace([(0.5, 0.5, 0.05)]), (0.1, 0.5), (0.9, 0.5))
+    >>> m.start_m, m.settings.genes
+    ((0.1, 0.5), 'via')
+    """
+
+    workspace: Workspace
+    start_m: tuple[float, float]
+    goal_m: tuple[float, float]
+    settings: PBPFSettings = PBPFSettings()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.settings, PBPFSettings):
+            raise SettingsError("settings must be a PBPFSettings")
+        if not isinstance(self.workspace, Workspace):
+            object.__setattr__(self, "workspace", Workspace(self.workspace))
+        start, goal = check_mission(self.workspace, self.start_m, self.goal_m,
+                                    self.settings.robot_radius_m)
+        object.__setattr__(self, "start_m", start)
+        object.__setattr__(self, "goal_m", goal)
+
+
 Progress = Callable[[int, int, RunResult], None]
 
 
-def run_experiments(missions: Sequence[Mission], runs: int = 30, seed: int = 0,
+def run_experiments(missions: Sequence[Mission | tuple], runs: int = 30, seed: int = 0,
                     executor: Executor | None = None, progress: Progress | None = None,
                     workers: int | None = None) -> list[ExperimentResult]:
     """Run several experiments at once (all their runs share the executor's queue).
 
-    ``missions`` is a sequence of ``(workspace, start_m, goal_m, settings)``; every mission
-    uses the seeds ``seed .. seed + runs - 1``. See :func:`run_experiment`.
+    ``missions`` is a sequence of :class:`Mission` (or of ``(workspace, start_m, goal_m,
+    settings)`` tuples, made into missions); every mission uses the seeds
+    ``seed .. seed + runs - 1``. See :func:`run_experiment`.
     """
     runs = checks.integer("runs", runs, lo=1)
     seed = checks.integer("seed", seed, lo=0)
     if workers is not None:
         workers = checks.integer("workers", workers, lo=1)
     prepared = []
-    for ws, start, goal, settings in missions:
-        if not isinstance(settings, PBPFSettings):
-            raise SettingsError("settings must be a PBPFSettings")
-        if not isinstance(ws, Workspace):
-            ws = Workspace(ws)
-        start, goal = check_mission(ws, start, goal, settings.robot_radius_m)
-        prepared.append((ws, start, goal, settings,
-                         optimal_path(ws, start, goal, settings.robot_radius_m)))
+    for m in missions:
+        m = m if isinstance(m, Mission) else Mission(*m)
+        prepared.append((m.workspace, m.start_m, m.goal_m, m.settings,
+                         optimal_path(m.workspace, m.start_m, m.goal_m,
+                                      m.settings.robot_radius_m)))
     t0 = time.perf_counter()
     total = runs * len(prepared)
     results: dict[tuple[int, int], RunResult] = {}
@@ -318,5 +346,5 @@ def run_experiment(workspace: Workspace, start_m, goal_m,
     >>> [r.seed for r in ex.runs], ex.stats.success_rate
     ([0, 1], 1.0)
     """
-    return run_experiments([(workspace, start_m, goal_m, settings)], runs, seed, executor,
-                           progress, workers)[0]
+    return run_experiments([Mission(workspace, start_m, goal_m, settings)], runs, seed,
+                           executor, progress, workers)[0]

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping
 
-from .experiment import ExperimentResult, Progress, run_experiments
+from .experiment import ExperimentResult, Mission, Progress, run_experiments
 from .maps import MAP_NAMES, PaperResult, paper_map
 from .pbpf import PBPFSettings
 from .rollout import RolloutSettings
@@ -91,7 +91,7 @@ def reproduce_table2(runs: int = 30, seed: int = 0, variants: tuple[str, ...] | 
         m = paper_map(name)
         ws = m.workspace()
         for v in names:
-            jobs.append((ws, m.start_m, m.goal_m, VARIANTS[v]))
+            jobs.append(Mission(ws, m.start_m, m.goal_m, VARIANTS[v]))
             keys.append((m, v))
     results = run_experiments(jobs, runs, seed, executor, progress, workers)
     return [Row(m.name, v, r, m.paper) for (m, v), r in zip(keys, results)]

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import math
 
@@ -5,7 +6,7 @@ import numpy as np
 import pytest
 
 from pbpf_lab.errors import MissionError, SettingsError
-from pbpf_lab.experiment import RunResult, Stats, run_experiment, run_experiments
+from pbpf_lab.experiment import Mission, RunResult, Stats, run_experiment, run_experiments
 from pbpf_lab.maps import paper_map
 from pbpf_lab.pbga import PBGASettings
 from pbpf_lab.pbpf import PBPFSettings, plan
@@ -123,3 +124,19 @@ def test_docstring_examples_run():
 
     import pbpf_lab.experiment
     assert doctest.testmod(pbpf_lab.experiment).failed == 0
+
+
+def test_a_mission_is_checked_when_made_and_tuples_still_work():
+    m = paper_map("map4")
+    mission = Mission(m.workspace().obstacles_m, [1.604, 1.088], np.array([0.517, 0.272]))
+    assert isinstance(mission.workspace, Workspace)
+    assert mission.start_m == (1.604, 1.088) and type(mission.goal_m[0]) is float
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        mission.start_m = (0.0, 0.0)
+    with pytest.raises(MissionError, match="inside an obstacle"):
+        Mission(m.workspace(), m.start_m, tuple(m.workspace().obstacles_m[0, :2]))
+    with pytest.raises(SettingsError, match="PBPFSettings"):
+        Mission(m.workspace(), m.start_m, m.goal_m, settings={"genes": "via"})
+    a, b = run_experiments([mission, (m.workspace(), m.start_m, m.goal_m, QUICK)], runs=1,
+                           workers=1)
+    assert a.start_m == b.start_m and a.goal_m == b.goal_m
