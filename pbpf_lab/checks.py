@@ -10,6 +10,8 @@ dataclass stores what the validator returned, never what it was given, through
 from __future__ import annotations
 
 import math
+import os
+import stat
 from typing import Any, Callable, Sequence, Type
 
 import numpy as np
@@ -100,3 +102,36 @@ def setting(obj: Any, name: str, check: Callable[..., Any], *args: Any, **kwargs
     2.5
     """
     object.__setattr__(obj, name, check(name, getattr(obj, name), *args, **kwargs))
+
+
+def read_regular_file(path: str | os.PathLike, max_bytes: int, error: Type[InputError],
+                      what: str = "file") -> bytes:
+    """The bytes of a regular file of at most ``max_bytes``, or ``error`` saying why not.
+
+    A FIFO would block for ever and ``/dev/zero`` never ends, so anything but a regular file
+    is refused before it is read (opened without blocking, then checked); a file larger
+    than ``max_bytes`` is refused from its size, and one that grows past it while being
+    read, when it does.
+    """
+    shown = os.fsdecode(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise error(f"{what} not found: {shown}") from None
+    except OSError as exc:
+        raise error(f"cannot read {what} {shown}: {exc.strerror or exc}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_size > max_bytes:
+        os.close(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"not a file: {shown} (a {what} must be a regular file)")
+        raise error(f"{what} {shown} is too large: {st.st_size} bytes, over the limit "
+                    f"of {max_bytes}")
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            data = fh.read(max_bytes + 1)
+        except OSError as exc:
+            raise error(f"cannot read {what} {shown}: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:
+        raise error(f"{what} {shown} grew past the limit of {max_bytes} bytes while read")
+    return data

@@ -1,11 +1,24 @@
 """Image and camera input: files, bytes and arrays as float gray, and frames from a camera.
 
 Everything a user hands the vision stage comes through here, so this is where hostile input
-is refused: a missing, empty, corrupt or truncated file, an array of the wrong shape or with
-NaNs, an image larger than :data:`MAX_IMAGE_PIXELS` (checked from a PNG or BMP header before
-any pixel is decoded), a camera that is absent or silent. Each raises a typed error
-(:class:`~pbpf_lab.errors.ImageError`, :class:`~pbpf_lab.errors.CameraError`) with one line
-saying why.
+is refused, each time with a typed error (:class:`~pbpf_lab.errors.ImageError`,
+:class:`~pbpf_lab.errors.CameraError`) and one line saying why:
+
+- a missing, empty, corrupt or truncated file, something that is not a regular file (a FIFO
+  would block, ``/dev/zero`` never ends), a file over :data:`MAX_FILE_BYTES`;
+- a **decompression bomb**: before any pixel is decoded, the header of every format OpenCV
+  reads (:mod:`pbpf_lab._image_headers`) gives the size the decoder would allocate, which
+  must stay within :data:`MAX_IMAGE_PIXELS`, :data:`MAX_CHANNELS` and, for tiled or
+  progressive files, :data:`MAX_TILES` and :data:`MAX_JPEG_SCANS`. AVIF and JPEG XL hold a
+  codestream whose frames may be larger than their container declares: they are decoded in
+  a child process limited to :data:`CHILD_MEMORY_BYTES` of address space and
+  :data:`CHILD_SECONDS` of time;
+- an array of the wrong shape, with NaNs, or too large;
+- a camera that is absent, out of OpenCV's index range, or silent (a stream that never
+  answers is given up after :data:`CAMERA_TIMEOUT_S`).
+
+What the C libraries print while decoding (libpng, libjpeg, FFmpeg) does not reach the
+terminal: it is captured, and its last line ends the error message when decoding fails.
 
 Conventions as in :mod:`pbpf_lab.scene`: float32 gray, intensities in [0, 1].
 """
@@ -13,18 +26,41 @@ Conventions as in :mod:`pbpf_lab.scene`: float32 gray, intensities in [0, 1].
 from __future__ import annotations
 
 import contextlib
+import io
 import os
-from pathlib import Path
+import subprocess
+import sys
+import tempfile
 from typing import Iterator
 
 import cv2
 import numpy as np
 
+from . import _image_headers, checks
 from .errors import CameraError, ImageError
 
-#: Largest image accepted by :func:`load_image`, in pixels (width x height): 40 MP, about
-#: 8 k x 5 k. A camera frame is 0.3 MP; anything near this is a mistake or a decompression bomb.
-MAX_IMAGE_PIXELS = 40_000_000
+#: Largest image accepted, in pixels (width x height): 12 MP, a 4000 x 3000 phone photo.
+#: A camera frame is 0.3 MP. The limit keeps the whole ``pbpf-lab run`` of such an image
+#: within 4 GB of address space (``benchmarks/bench_limits.py``); beyond it, an image is a
+#: mistake or a decompression bomb.
+MAX_IMAGE_PIXELS = 12_000_000
+#: Most samples per pixel a file may declare (gray, gray + alpha, colour, colour + alpha).
+MAX_CHANNELS = 4
+#: Most tiles a JPEG 2000 or TIFF file may declare (JPEG 2000's own limit: 16 bits).
+MAX_TILES = 65_535
+#: Most scans a progressive JPEG may hold: each is a pass over the whole image, so
+#: thousands of tiny scans make a small file decode for minutes (encoders write about 10).
+MAX_JPEG_SCANS = 100
+#: Largest image file read, bytes: the raw pixels of the largest image (float RGBA) fit.
+MAX_FILE_BYTES = 16 * MAX_IMAGE_PIXELS + (1 << 20)
+#: Address space given to the child process that decodes AVIF and JPEG XL (Linux), bytes,
+#: on top of what it holds after importing OpenCV.
+CHILD_MEMORY_BYTES = 1 << 30
+#: Time given to that child, s.
+CHILD_SECONDS = 15.0
+#: How long a camera stream (a URL) may take to open or to deliver a frame, s (so a
+#: stream that never answers fails within 5 s).
+CAMERA_TIMEOUT_S = 4.0
 
 
 def _check_pixels(width: int, height: int, what: str) -> None:
@@ -33,14 +69,52 @@ def _check_pixels(width: int, height: int, what: str) -> None:
                          f"{MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)")
 
 
-def _header_size(data: bytes) -> tuple[int, int] | None:
-    """(width, height) from a PNG or BMP header, without decoding; None for other formats."""
-    if data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) >= 24 and data[12:16] == b"IHDR":
-        return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
-    if data[:2] == b"BM" and len(data) >= 26:
-        return (abs(int.from_bytes(data[18:22], "little", signed=True)),
-                abs(int.from_bytes(data[22:26], "little", signed=True)))
-    return None
+def check_declared(data: bytes, name: str = "image") -> _image_headers.Declared:
+    """Read what an image file's header declares and refuse a bomb before decoding.
+
+    Returns
+    -------
+    Declared
+        The format, size, channels, tiles and scans the header declares.
+
+    Raises
+    ------
+    ImageError
+        The bytes are no image format OpenCV reads, the header is malformed, or it declares
+        more than :data:`MAX_IMAGE_PIXELS`, :data:`MAX_CHANNELS`, :data:`MAX_TILES` or
+        :data:`MAX_JPEG_SCANS` allow.
+
+    Examples
+    --------
+    >>> import struct
+    >>> gif = b"GIF89a" + struct.pack("<HH", 30000, 30000) + bytes(7)
+    >>> try:
+    ...     check_declared(gif, "bomb.gif")
+    ... except ImageError as exc:
+    ...     print(str(exc)[:45])
+    image bomb.gif is too large: 30000 x 30000 px
+    """
+    try:
+        d = _image_headers.declared(data)
+    except _image_headers.Malformed as exc:
+        raise ImageError(f"cannot decode {name}: {exc}") from None
+    what = f"{d.format} image {name}"
+    if d.width <= 0 or d.height <= 0:
+        raise ImageError(f"cannot decode {name}: its {d.format} header declares "
+                         f"{d.width} x {d.height} px")
+    _check_pixels(d.width, d.height, f"image {name}")
+    if d.channels > MAX_CHANNELS:
+        raise ImageError(f"{what} declares {d.channels} channels; at most {MAX_CHANNELS} are "
+                         "read (gray, colour, alpha)")
+    if d.buffer_px > MAX_IMAGE_PIXELS:
+        raise ImageError(f"{what} declares a tile of {d.buffer_px} px, over the limit of "
+                         f"{MAX_IMAGE_PIXELS} px")
+    if d.tiles > MAX_TILES:
+        raise ImageError(f"{what} declares {d.tiles} tiles, over the limit of {MAX_TILES}")
+    if d.scans > MAX_JPEG_SCANS:
+        raise ImageError(f"{what} holds {d.scans} scans, over the limit of {MAX_JPEG_SCANS} "
+                         "(a progressive JPEG made to decode for minutes)")
+    return d
 
 
 def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -> np.ndarray:
@@ -96,15 +170,17 @@ def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -
 def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
     """Read an image (file or array) as float32 gray with intensities in [0, 1].
 
-    Files: PNG, JPEG, TIFF, BMP (whatever OpenCV decodes), gray, RGB or RGBA, 8- or 16-bit.
-    Arrays: see :func:`as_gray` (RGB channel order).
+    Files: whatever OpenCV decodes (PNG, JPEG, TIFF, BMP, WebP, JPEG 2000, ...; see
+    :mod:`pbpf_lab._image_headers`), gray, RGB or RGBA, 8- or 16-bit or float. Arrays: see
+    :func:`as_gray` (RGB channel order).
 
     Raises
     ------
     ImageError
-        The file is missing, not a file, empty, unreadable (corrupt, truncated, not an
-        image), or the image is zero-size, non-finite or larger than
-        :data:`MAX_IMAGE_PIXELS` (checked from the PNG/BMP header before decoding).
+        The file is missing, not a regular file, empty, larger than :data:`MAX_FILE_BYTES`,
+        unreadable (corrupt, truncated, not an image), or its header declares more than the
+        limits allow (:func:`check_declared`, before decoding); the image is zero-size or
+        non-finite.
 
     Examples
     --------
@@ -113,23 +189,15 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
     """
     if not isinstance(image, (str, os.PathLike)):
         return as_gray(image)
-    path = Path(image)
-    if not path.exists():
-        raise ImageError(f"image file not found: {path}")
-    if not path.is_file():
-        raise ImageError(f"not a file: {path}")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ImageError(f"cannot read {path}: {exc.strerror or exc}") from None
+    data = checks.read_regular_file(image, MAX_FILE_BYTES, ImageError, "image file")
     if not data:
-        raise ImageError(f"image file is empty: {path}")
-    return decode_image(data, str(path))
+        raise ImageError(f"image file is empty: {os.fsdecode(image)}")
+    return decode_image(data, os.fsdecode(image))
 
 
 def decode_image(data: bytes, name: str = "image") -> np.ndarray:
     """Decode the bytes of an image file (an upload, a download) as :func:`load_image` reads
-    a file: float32 gray in [0, 1], the size checked from the header before decoding.
+    a file: float32 gray in [0, 1], what the header declares checked before decoding.
 
     Raises
     ------
@@ -142,14 +210,72 @@ def decode_image(data: bytes, name: str = "image") -> np.ndarray:
     >>> decode_image(png).shape
     (2, 3)
     """
-    size = _header_size(data)
-    if size is not None:
-        _check_pixels(*size, f"image {name}")
-    with quiet_opencv():
-        arr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    declared = check_declared(data, name)
+    if declared.bounded:
+        with quiet_opencv(), captured_stderr() as said:
+            try:
+                arr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+            except cv2.error:
+                arr = None
+    else:
+        arr, said = _decode_in_child(data, name, declared.format)
     if arr is None or arr.size == 0:
-        raise ImageError(f"cannot decode {name}: not an image, or corrupt or truncated")
+        why = f" ({said[-1].strip()[:120]})" if said else ""
+        raise ImageError(f"cannot decode {name}: not an image, or corrupt or "
+                         f"truncated{why}")
+    _check_pixels(arr.shape[1], arr.shape[0], f"image {name}")
     return as_gray(arr, what=f"image {name}", colour_order="BGR")
+
+
+# The child decoder: the only code that runs under the memory limit. It reads the file's
+# bytes on stdin and writes the decoded array (.npy) on stdout.
+_CHILD = """
+import resource, sys
+import cv2, numpy as np
+cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+data = sys.stdin.buffer.read()
+try:
+    with open("/proc/self/statm") as fh:
+        held = int(fh.read().split()[0]) * resource.getpagesize()
+    resource.setrlimit(resource.RLIMIT_AS, (held + int(sys.argv[1]), resource.RLIM_INFINITY))
+except OSError:
+    pass  # no /proc (not Linux): bounded in time only
+arr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+if arr is None:
+    sys.exit(3)
+if arr.shape[0] * arr.shape[1] > int(sys.argv[2]):
+    sys.exit(4)
+np.save(sys.stdout.buffer, arr, allow_pickle=False)
+"""
+
+
+def _decode_in_child(data: bytes, name: str, fmt: str,
+                     memory_bytes: int | None = None) -> tuple[np.ndarray, list[str]]:
+    """Decode in a child process limited to ``memory_bytes`` of address space (default
+    :data:`CHILD_MEMORY_BYTES`) and :data:`CHILD_SECONDS`; the array and what the child said
+    on stderr, or :class:`ImageError`."""
+    try:
+        import resource  # noqa: F401  (POSIX only: without it the child cannot be bounded)
+    except ImportError:
+        raise ImageError(f"cannot decode {name}: {fmt} images are read only where their "
+                         "decoder can be bounded (POSIX systems)") from None
+    budget = CHILD_MEMORY_BYTES if memory_bytes is None else memory_bytes
+    try:
+        r = subprocess.run([sys.executable, "-c", _CHILD, str(int(budget)),
+                            str(MAX_IMAGE_PIXELS)], input=data, capture_output=True,
+                           timeout=CHILD_SECONDS)
+    except subprocess.TimeoutExpired:
+        raise ImageError(f"cannot decode {name}: its {fmt} decoder ran over "
+                         f"{CHILD_SECONDS:g} s") from None
+    said = r.stderr.decode("utf-8", "replace").splitlines()
+    if r.returncode == 4:
+        raise ImageError(f"image {name} is too large: its {fmt} codestream decodes to over "
+                         f"{MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)")
+    if r.returncode != 0:
+        # A decoder refused by the limit fails as a corrupt file does (or is killed).
+        raise ImageError(f"cannot decode {name}: corrupt or truncated, or its {fmt} decoder "
+                         f"needed more than {budget / 2**20:.0f} MB")
+    return np.load(io.BytesIO(r.stdout), allow_pickle=False), said
 
 
 @contextlib.contextmanager
@@ -164,20 +290,69 @@ def quiet_opencv() -> Iterator[None]:
         logging.setLogLevel(level)
 
 
+@contextlib.contextmanager
+def captured_stderr() -> Iterator[list[str]]:
+    """Route what C libraries write to file descriptor 2 (libpng's warnings, libjpeg's
+    "Corrupt JPEG data", FFmpeg's log) into the yielded list of lines, not the terminal.
+
+    Python's own ``sys.stderr`` is flushed first and restored after, so the command line
+    still prints exactly one line of its own. If descriptor 2 cannot be duplicated, the
+    block runs unchanged.
+    """
+    lines: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):
+        yield lines
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(t for t in tmp.read().decode("utf-8", "replace").splitlines()
+                         if t.strip())
+
+
+#: Largest camera index OpenCV takes (a C int).
+_MAX_CAMERA_INDEX = 2**31 - 1
+
+
 def capture_frame(device: int | str = 0) -> np.ndarray:
     """Grab one frame from a camera through :class:`cv2.VideoCapture`, as float32 gray.
 
     ``device`` is a camera index or a video file/stream URL. OpenCV neither raises nor
     returns anything useful without a camera (it prints warnings, which are silenced here):
-    both cases become a :class:`~pbpf_lab.errors.CameraError`.
+    both cases become a :class:`~pbpf_lab.errors.CameraError`. A file or stream is opened
+    with FFmpeg's open and read timeouts set to :data:`CAMERA_TIMEOUT_S`, so a server that
+    accepts and never answers is given up within seconds.
 
     Raises
     ------
     CameraError
         No camera could be opened, or it delivered no frame.
     """
-    with quiet_opencv():
-        cap = cv2.VideoCapture(device)
+    if isinstance(device, bool) or not isinstance(device, (int, np.integer, str)):
+        raise CameraError(f"a camera is an index or a video file or URL, got {device!r}")
+    if not isinstance(device, str) and not 0 <= int(device) <= _MAX_CAMERA_INDEX:
+        raise CameraError(f"no camera at {int(device)}: an index is between 0 and "
+                          f"{_MAX_CAMERA_INDEX}")
+    ms = int(CAMERA_TIMEOUT_S * 1000)
+    with quiet_opencv(), captured_stderr():
+        try:
+            if isinstance(device, str):
+                cap = cv2.VideoCapture(device, cv2.CAP_ANY,
+                                       [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms,
+                                        cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms])
+            else:
+                cap = cv2.VideoCapture(int(device))
+        except cv2.error as exc:
+            raise CameraError(f"no camera at {device!r}: {str(exc).strip().splitlines()[-1]}"
+                              ) from None
         try:
             if not cap.isOpened():
                 raise CameraError(f"no camera at {device!r}: OpenCV could not open it")
