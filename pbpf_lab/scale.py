@@ -24,7 +24,7 @@ import numpy as np
 
 from . import checks
 from .errors import SettingsError
-from .workspace import METRES_PER_PX
+from .workspace import METRES_PER_PX, check_scale
 
 #: The ways a scale can be had (:attr:`ImageScale.source`).
 SOURCES = ("default", "given", "obstacle diameter", "two points")
@@ -55,8 +55,7 @@ class ImageScale:
     detail: str = ""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "metres_per_px",
-                           checks.positive("metres_per_px", self.metres_per_px))
+        object.__setattr__(self, "metres_per_px", check_scale(self.metres_per_px, SettingsError))
         if self.source not in SOURCES:
             raise SettingsError(f"scale source must be one of {', '.join(SOURCES)}, "
                                 f"got {self.source!r}")
@@ -81,7 +80,7 @@ def as_scale(value: "float | ImageScale | None") -> ImageScale:
         return default_scale()
     if isinstance(value, ImageScale):
         return value
-    s = checks.positive("metres_per_px", value)
+    s = check_scale(value, SettingsError)
     return default_scale() if s == METRES_PER_PX else ImageScale(s, "given")
 
 

@@ -29,7 +29,7 @@ from .errors import ImageError, SettingsError
 # Image and camera input lives in its own module; these names stay importable from here.
 from .image_input import (MAX_IMAGE_PIXELS, as_gray, capture_frame,  # noqa: F401
                           decode_image, load_image, quiet_opencv)
-from .workspace import METRES_PER_PX, Workspace
+from .workspace import METRES_PER_PX, SCALE_RANGE_M_PER_PX, Workspace
 
 
 # --------------------------------------------------------------------------------------------
@@ -70,7 +70,7 @@ class Scene:
         img = as_gray(self.image)
         img.setflags(write=False)
         object.__setattr__(self, "image", img)
-        checks.setting(self, "metres_per_px", checks.positive)
+        checks.setting(self, "metres_per_px", checks.in_range, *SCALE_RANGE_M_PER_PX)
         if self.obstacles_px is not None:
             obs = np.array(self.obstacles_px, dtype=float).reshape(-1, 3)
             obs.setflags(write=False)

@@ -8,6 +8,7 @@ right, y down, one scale for both axes (square pixels), by default 1.74 m / 640 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -21,21 +22,44 @@ from .errors import MissionError, WorkspaceError
 METRES_PER_PX = 1.74 / 640
 #: Default image size of the paper's camera, (width, height) in px.
 IMAGE_SIZE_PX = (640, 480)
+#: Most obstacles a workspace holds. The optimum (``pbpf_lab.optimal``) tests about 2 n²
+#: tangent segments and every rollout step visits every obstacle: with 1000 obstacles on a
+#: cluttered floor one plan takes 3.5 s and its optimum 1.4 s (``benchmarks/bench_limits.py``).
+MAX_OBSTACLES = 1000
+#: Largest coordinate, radius or side accepted, m: far beyond any workspace, and small
+#: enough that squares of distances stay finite.
+MAX_EXTENT_M = 1e8
+#: The range of scales accepted, m/px: from a micron to a metre per pixel.
+SCALE_RANGE_M_PER_PX = (1e-6, 1.0)
+#: Largest obstacles file read, bytes (1000 obstacles as ``detect --json`` prints them take
+#: about 200 kB).
+MAX_OBSTACLES_FILE_BYTES = 16 << 20
+
+
+def check_scale(value: float, error: type = WorkspaceError) -> float:
+    """A scale in m/px, as a float within :data:`SCALE_RANGE_M_PER_PX`, or ``error``."""
+    return checks.in_range("metres_per_px", value, *SCALE_RANGE_M_PER_PX, error=error)
 
 
 def _obstacle_array(obstacles: Iterable[Sequence[float]], what: str) -> np.ndarray:
     try:
         arr = np.asarray(list(obstacles), dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # a 400-digit integer overflows a float
         raise WorkspaceError(f"{what} must be a list of [x, y, r] numbers") from None
     if arr.size == 0:
         return np.zeros((0, 3))
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise WorkspaceError(f"{what} must be a list of [x, y, r] triples, got shape {arr.shape}")
+    if len(arr) > MAX_OBSTACLES:
+        raise WorkspaceError(f"{what}: {len(arr)} obstacles are over the limit of "
+                             f"{MAX_OBSTACLES} (pbpf_lab.workspace.MAX_OBSTACLES)")
     if not np.all(np.isfinite(arr)):
         raise WorkspaceError(f"{what} contain NaN or infinite values")
     if np.any(arr[:, 2] <= 0):
         raise WorkspaceError(f"{what}: every radius must be > 0")
+    if np.abs(arr).max() > MAX_EXTENT_M:
+        raise WorkspaceError(f"{what}: coordinates and radii must be within "
+                             f"{MAX_EXTENT_M:g} m")
     return arr
 
 
@@ -69,8 +93,9 @@ class Workspace:
         arr.setflags(write=False)
         object.__setattr__(self, "obstacles_m", arr)
         for name in ("width_m", "height_m"):
-            object.__setattr__(self, name,
-                               checks.positive(name, getattr(self, name), WorkspaceError))
+            checks.setting(self, name, checks.in_range, 0.0, MAX_EXTENT_M, WorkspaceError)
+            if getattr(self, name) == 0:
+                raise WorkspaceError(f"{name} must be > 0, got 0")
 
     @property
     def n_obstacles(self) -> int:
@@ -85,7 +110,7 @@ class Workspace:
 
         ``image_size_px`` is ``(width, height)``; the workspace is the image's footprint.
         """
-        s = checks.positive("metres_per_px", metres_per_px, WorkspaceError)
+        s = check_scale(metres_per_px)
         arr = _obstacle_array(obstacles_px, "obstacles") * s
         return cls(arr, image_size_px[0] * s, image_size_px[1] * s)
 
@@ -97,14 +122,16 @@ class Workspace:
         image size and scale), or ``{"obstacles_m": [[x, y, r], ...]}`` optionally with
         ``"width_m"`` and ``"height_m"``, or a bare list of ``[x, y, r]`` in metres.
         """
-        path = Path(path)
+        raw = checks.read_regular_file(path, MAX_OBSTACLES_FILE_BYTES, WorkspaceError,
+                                       "obstacles file")
+        shown = os.fsdecode(path)
         try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise WorkspaceError(f"obstacles file not found: {path}") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise WorkspaceError(f"cannot read obstacles file {path}: {exc}") from None
-        return cls.from_mapping(data, source=str(path))
+            data = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise WorkspaceError(f"cannot read obstacles file {shown}: {exc}") from None
+        except RecursionError:  # [[[[...]]]] nested 100000 deep
+            raise WorkspaceError(f"cannot read obstacles file {shown}: nested too deep") from None
+        return cls.from_mapping(data, source=shown)
 
     @classmethod
     def from_mapping(cls, data: object, source: str = "obstacles") -> "Workspace":
@@ -123,9 +150,10 @@ class Workspace:
                 obs = _obstacle_array(rows, f"{source}: obstacles")
                 kw = {}
                 if "image" in data and "metres_per_px" in data:
-                    s = float(data["metres_per_px"])
-                    kw = {"width_m": data["image"]["width"] * s,
-                          "height_m": data["image"]["height"] * s}
+                    s = check_scale(data["metres_per_px"])
+                    kw = {k: checks.integer(f"{source}: image {side}", data["image"][side],
+                                            lo=1, error=WorkspaceError) * s
+                          for k, side in (("width_m", "width"), ("height_m", "height"))}
                 return cls(obs, **kw)
         except (KeyError, TypeError) as exc:
             raise WorkspaceError(f"{source}: malformed obstacle entry ({exc})") from None

@@ -148,3 +148,35 @@ def test_docstring_examples_run():
 
     import pbpf_lab.optimal
     assert doctest.testmod(pbpf_lab.optimal).failed == 0
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_the_compiled_segment_test_matches_the_whole_array_formula(seed):
+    from pbpf_lab.optimal import _EPS, _segments_free
+    rng = np.random.default_rng(seed)
+    circles = np.column_stack([rng.uniform(0, 1, (40, 2)), rng.uniform(0.001, 0.1, 40)])
+    p, q = rng.uniform(-0.1, 1.1, (500, 2)), rng.uniform(-0.1, 1.1, (500, 2))
+    q[:20] = p[:20]  # some segments of zero length
+    # The formula the compiled loop replaced: every segment against every disk at once.
+    d = q - p
+    dd = np.maximum((d * d).sum(1), 1e-300)
+    c = circles[None, :, :2] - p[:, None, :]
+    t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0.0, 1.0)
+    dist = np.hypot(*(c - t[..., None] * d[:, None, :]).transpose(2, 0, 1))
+    expected = np.all(dist >= circles[None, :, 2] - _EPS, axis=1)
+    np.testing.assert_array_equal(_segments_free(p, q, circles), expected)
+
+
+def test_a_cluttered_floor_of_the_most_obstacles_accepted():
+    # MAX_OBSTACLES disks: the whole-array test asked for 30 GB here.
+    from pbpf_lab.workspace import MAX_OBSTACLES
+    rng = np.random.default_rng(5)
+    xy = rng.uniform([0.1, 0.1], [1.64, 1.2], (MAX_OBSTACLES, 2))
+    xy = xy[np.hypot(*(xy - [0.03, 0.03]).T) > 0.05]
+    ws = Workspace(np.column_stack([xy, np.full(len(xy), 0.004)]))
+    opt = optimal_path(ws, (0.03, 0.03), (1.71, 1.27), robot_radius_m=0.003)
+    sagitta = 0.005 ** 2 / (8 * 0.007)  # an arc sampled every 5 mm, as chords
+    assert opt.reached and ws.path_clearance_m(opt.path_m, 0.003) >= -sagitta
+    straight = np.hypot(1.68, 1.24)
+    assert straight <= opt.length_m < 1.5 * straight

@@ -105,3 +105,40 @@ def test_path_clearance_measures_segments_not_only_vertices():
     assert min(ws.clearance_m(p) for p in [(0.0, 0.62), (1.0, 0.62)]) > 0.3
     assert ws.path_clearance_m([(0.0, 0.62), (1.0, 0.62)], robot_radius_m=0.05) < 0
     assert Workspace([]).path_clearance_m([(0, 0), (1, 1)]) == np.inf
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[" * 100_000 + "]" * 100_000, "nested too deep"),
+    ('[[' + "1" * 400 + ', 1, 1]]', r"list of \[x, y, r\] numbers"),
+    ('{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": "abc"}',
+     "metres_per_px must be a number"),
+    ('{"obstacles": [], "image": {"width": "wide", "height": 480}, "metres_per_px": 0.01}',
+     "image width must be an integer"),
+    ('{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": 1e308}',
+     "metres_per_px must be in"),
+    ('{"obstacles_m": [[1e300, 0.5, 0.1]]}', "within 1e\\+08 m"),
+    ('{"obstacles_m": [], "width_m": 1e308}', "width_m must be in"),
+    (json.dumps({"obstacles_m": [[0.5, 0.5, 0.01]] * 1001}), "1001 obstacles are over the limit"),
+])
+def test_hostile_obstacle_files_are_refused_in_one_line(tmp_path, text, message):
+    p = tmp_path / "o.json"
+    p.write_text(text)
+    with pytest.raises(WorkspaceError, match=message) as exc:
+        Workspace.from_json(p)
+    assert "\n" not in str(exc.value)
+
+
+def test_obstacle_files_that_are_not_regular_or_too_large_are_refused_unread(tmp_path):
+    import os
+
+    from pbpf_lab.workspace import MAX_OBSTACLES_FILE_BYTES
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    for p in (fifo, "/dev/zero", tmp_path):  # a FIFO blocked for ever; /dev/zero never ended
+        with pytest.raises(WorkspaceError, match="not a file"):
+            Workspace.from_json(p)
+    huge = tmp_path / "huge.json"
+    with open(huge, "wb") as fh:
+        fh.truncate(MAX_OBSTACLES_FILE_BYTES + 1)
+    with pytest.raises(WorkspaceError, match="too large"):
+        Workspace.from_json(huge)
