@@ -135,3 +135,21 @@ def read_regular_file(path: str | os.PathLike, max_bytes: int, error: Type[Input
     if len(data) > max_bytes:
         raise error(f"{what} {shown} grew past the limit of {max_bytes} bytes while read")
     return data
+
+
+def generator(rng: Any, name: str = "rng") -> np.random.Generator:
+    """``rng`` as a :class:`numpy.random.Generator`: None (fresh entropy), a seed (an integer
+    >= 0), a :class:`~numpy.random.SeedSequence` or a Generator; else :class:`SettingsError`.
+
+    Examples
+    --------
+    >>> float(generator(0).random()) == float(np.random.default_rng(0).random())
+    True
+    """
+    if isinstance(rng, bool) or not (rng is None or isinstance(
+            rng, (int, np.integer, np.random.Generator, np.random.SeedSequence))):
+        raise SettingsError(f"{name} must be None, a seed (an integer >= 0) or a "
+                            f"numpy.random.Generator, got {rng!r}")
+    if isinstance(rng, (int, np.integer)) and rng < 0:
+        raise SettingsError(f"{name} must be a seed >= 0, got {rng}")
+    return np.random.default_rng(rng)

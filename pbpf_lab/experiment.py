@@ -191,6 +191,16 @@ def _one_run(workspace: Workspace, start, goal, settings: PBPFSettings, seed: in
                      n_evaluations=p.n_evaluations, seconds=p.seconds)
 
 
+#: Most runs one experiment makes (``plan --runs 1e12`` queued every run at once).
+MAX_RUNS = 10_000
+
+
+def max_workers() -> int:
+    """The most processes a local pool may have: four per core (at least 4). Beyond that
+    runs only wait for a core, and each process costs its own memory."""
+    return max(4, 4 * (os.cpu_count() or 1))
+
+
 def _pool_context():
     methods = multiprocessing.get_all_start_methods()
     if "fork" in methods and threading.active_count() == 1:
@@ -204,7 +214,7 @@ def local_executor(workers: int | None = None) -> ProcessPoolExecutor:
     Reuse it across several :func:`run_experiments` calls to pay the start-up once.
     """
     workers = ((os.cpu_count() or 1) if workers is None
-               else checks.integer("workers", workers, lo=1))
+               else checks.integer("workers", workers, lo=1, hi=max_workers()))
     ctx = _pool_context()
     if ctx.get_start_method() == "fork":
         warm_up()  # compile once here; the forked workers inherit it
@@ -254,10 +264,10 @@ def run_experiments(missions: Sequence[Mission | tuple], runs: int = 30, seed: i
     settings)`` tuples, made into missions); every mission uses the seeds
     ``seed .. seed + runs - 1``. See :func:`run_experiment`.
     """
-    runs = checks.integer("runs", runs, lo=1)
+    runs = checks.integer("runs", runs, lo=1, hi=MAX_RUNS)
     seed = checks.integer("seed", seed, lo=0)
     if workers is not None:
-        workers = checks.integer("workers", workers, lo=1)
+        workers = checks.integer("workers", workers, lo=1, hi=max_workers())
     prepared = []
     for m in missions:
         m = m if isinstance(m, Mission) else Mission(*m)
@@ -322,7 +332,7 @@ def run_experiment(workspace: Workspace, start_m, goal_m,
         The mission, m (checked once, before any run starts).
     settings : PBPFSettings
     runs : int
-        Independent runs. Default 30, as in the paper.
+        Independent runs, at most :data:`MAX_RUNS`. Default 30, as in the paper.
     seed : int
         Seed of run 0; run ``i`` uses ``seed + i``.
     executor : concurrent.futures.Executor, optional

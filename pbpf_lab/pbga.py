@@ -43,6 +43,9 @@ from .errors import SettingsError
 
 Fitness = Callable[[np.ndarray], np.ndarray]
 
+#: Largest population, generation count and clone count :class:`PBGASettings` accepts.
+MAX_POPULATION, MAX_GENERATIONS, MAX_CLONES = 10_000, 10_000, 100
+
 
 @dataclass(frozen=True)
 class Gene:
@@ -161,12 +164,13 @@ class PBGASettings:
     Parameters
     ----------
     population : int
-        Bacteria per generation. Default 10.
+        Bacteria per generation, 2 to :data:`MAX_POPULATION`. Default 10.
     generations : int
-        Generations after the initial population (the run's fixed length). Default 12.
+        Generations after the initial population (the run's fixed length), up to
+        :data:`MAX_GENERATIONS`. Default 12.
     clones : int
-        Clones per bacterium in bacterial mutation, the unmutated one included (>= 2).
-        Default 4.
+        Clones per bacterium in bacterial mutation, the unmutated one included (2 to
+        :data:`MAX_CLONES`). Default 4.
     mutation_rate : float
         Probability that each bit of the segment flips in a mutated clone. Default 0.3.
     crossover_rate : float
@@ -187,9 +191,11 @@ class PBGASettings:
     elite: int = 1
 
     def __post_init__(self) -> None:
-        checks.setting(self, "population", checks.integer, lo=2)
-        checks.setting(self, "generations", checks.integer, lo=0)
-        checks.setting(self, "clones", checks.integer, lo=2)
+        # The upper bounds keep one run's arrays small (a population of 1e9 asked for 60 GB);
+        # they are far beyond what converges in seconds.
+        checks.setting(self, "population", checks.integer, lo=2, hi=MAX_POPULATION)
+        checks.setting(self, "generations", checks.integer, lo=0, hi=MAX_GENERATIONS)
+        checks.setting(self, "clones", checks.integer, lo=2, hi=MAX_CLONES)
         for name in ("mutation_rate", "crossover_rate", "selection"):
             checks.setting(self, name, checks.in_range, 0, 1)
         if self.selection <= 0:
@@ -290,7 +296,7 @@ def bacterial_mutation(bits: np.ndarray, fitness_values: np.ndarray, fitness: Fi
     >>> bool(np.all(new_fit <= fit)), n
     (True, 15)
     """
-    rng = np.random.default_rng(rng)
+    rng = checks.generator(rng)
     bits = np.array(bits, dtype=np.uint8)
     fit = np.array(fitness_values, dtype=float)
     m, n_bits = bits.shape
@@ -358,7 +364,9 @@ def evolve(fitness: Fitness, encoding: Encoding, settings: PBGASettings = PBGASe
     >>> bool(ev.best_fitness < 1e-3), len(ev.history)
     (True, 16)
     """
-    rng = np.random.default_rng(rng)
+    rng = checks.generator(rng)
+    if not isinstance(settings, PBGASettings):
+        raise SettingsError("settings must be a PBGASettings")
     s = settings
     bits = rng.integers(0, 2, (s.population, encoding.n_bits)).astype(np.uint8)
     if initial is not None:

@@ -293,6 +293,9 @@ def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSet
     ('reached', True, True)
     """
     t0 = time.perf_counter()
+    if not isinstance(settings, PBPFSettings):
+        raise SettingsError(f"settings must be a PBPFSettings, got {type(settings).__name__}")
+    rng = checks.generator(rng)
     if not isinstance(workspace, Workspace):
         workspace = Workspace(workspace)
     start, goal = check_mission(workspace, start_m, goal_m, settings.robot_radius_m)
@@ -316,7 +319,7 @@ def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSet
         reason = f"{optimal.reason}; the best field's path: {best.reason}"
     elif best.reached:
         reason = (f"{best.reason}; {best.length_m / optimal.length_m:.3f} x the optimum "
-                  f"{optimal.length_m:.3f} m")
+                  f"{optimal.length_m:.3f} m")  # start != goal (check_mission), so > 0
     else:
         reason = f"{best.reason}; a collision-free path of {optimal.length_m:.3f} m exists"
     return Plan(

@@ -28,7 +28,7 @@ import numpy as np
 from . import __version__, checks
 from .detection import Detection, DetectionSettings, detect
 from .errors import PbpfLabError, SettingsError
-from .experiment import ExperimentResult, Progress, run_experiment
+from .experiment import MAX_RUNS, ExperimentResult, Progress, run_experiment
 from .metrics import Score, score
 from .pbpf import Plan, PBPFSettings
 from .scale import ImageScale
@@ -66,7 +66,7 @@ class PipelineSettings:
     robot: RobotSettings = RobotSettings()
 
     def __post_init__(self) -> None:
-        checks.setting(self, "runs", checks.integer, lo=1, hi=10_000)
+        checks.setting(self, "runs", checks.integer, lo=1, hi=MAX_RUNS)
         checks.setting(self, "seed", checks.integer, lo=0)
         for name, kind in (("detection", DetectionSettings), ("planner", PBPFSettings),
                            ("commands", CommandSettings), ("robot", RobotSettings)):

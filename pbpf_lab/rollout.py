@@ -83,6 +83,10 @@ _CODES = (Outcome.REACHED, Outcome.COLLIDED, Outcome.LEFT_WORKSPACE, Outcome.STU
           Outcome.OUT_OF_STEPS)
 
 
+#: Largest step budget and virtual-obstacle count :class:`RolloutSettings` accepts.
+MAX_STEPS, MAX_VIRTUAL = 1_000_000, 1000
+
+
 @dataclass(frozen=True)
 class RolloutSettings:
     """How a path is stepped through the field, and what the robot is.
@@ -97,8 +101,8 @@ class RolloutSettings:
         gives none, and 3 cm closes the hairline gaps between touching obstacles (their
         centres are about 42 px = 11.4 cm apart, their radii 5.4 cm).
     max_steps : int
-        Step budget. Default 4000 (20 m of travel, ten times the longest path on the
-        paper's maps, so that only wandering runs out of it).
+        Step budget, at most :data:`MAX_STEPS`. Default 4000 (20 m of travel, ten times the
+        longest path on the paper's maps, so that only wandering runs out of it).
     trap_window : int
         Steps over which net progress is measured. Default 20 (10 cm of travel): short
         enough that an escaping robot wastes little length oscillating before each virtual
@@ -109,7 +113,8 @@ class RolloutSettings:
         round an obstacle keeps well above it (a 10 cm arc round an inflated obstacle,
         radius about 9 cm, keeps 0.95 of its length as displacement).
     max_virtual : int
-        Virtual obstacles that may be dropped to escape traps. Default 0 (the paper's method).
+        Virtual obstacles that may be dropped to escape traps, at most :data:`MAX_VIRTUAL`.
+        Default 0 (the paper's method).
     virtual_rho0_m : float
         Range of influence of a virtual obstacle, m. Default 0.30 (of 0.1-0.4 m tried on
         map0 and map5, the larger ranges fill a trap with fewer drops and shorter paths).
@@ -131,10 +136,11 @@ class RolloutSettings:
         for name in ("step_m", "virtual_rho0_m", "capture_m"):
             checks.setting(self, name, checks.positive)
         checks.setting(self, "robot_radius_m", checks.non_negative)
-        checks.setting(self, "max_steps", checks.integer, lo=1)
+        # Bounded: the path buffers are max_steps long (1e12 asked for 16 TB).
+        checks.setting(self, "max_steps", checks.integer, lo=1, hi=MAX_STEPS)
         checks.setting(self, "trap_window", checks.integer, lo=2)
         checks.setting(self, "trap_progress", checks.in_range, 0.0, 1.0)
-        checks.setting(self, "max_virtual", checks.integer, lo=0)
+        checks.setting(self, "max_virtual", checks.integer, lo=0, hi=MAX_VIRTUAL)
 
     @property
     def max_length_m(self) -> float:

@@ -304,7 +304,7 @@ def synthesize_scene(obstacles_px: Sequence[Sequence[float]] | np.ndarray,
     if not np.all(np.isfinite(obs)) or np.any(obs[:, 2] <= 0):
         raise SettingsError("obstacles must be finite (x, y, r) rows with r > 0")
     seed = int(rng) if isinstance(rng, (int, np.integer)) else None
-    gen = np.random.default_rng(rng)
+    gen = checks.generator(rng)
     angles = gen.uniform(0, 2 * np.pi, len(obs))
     if floor is None:
         refl = floor_texture((h, w), settings)

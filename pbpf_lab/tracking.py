@@ -24,7 +24,7 @@ from typing import Sequence
 import numpy as np
 
 from . import checks
-from .errors import InputError
+from .errors import InputError, SettingsError
 
 
 def heading_deg(p: Sequence[float], q: Sequence[float]) -> float:
@@ -352,7 +352,9 @@ def simulate(commands: Commands, settings: RobotSettings = RobotSettings(),
     >>> round(traj.final_error_m, 9)
     0.0
     """
-    rng = np.random.default_rng(rng)
+    rng = checks.generator(rng)
+    if not isinstance(settings, RobotSettings):
+        raise SettingsError("settings must be a RobotSettings")
     s = settings
     x, y = commands.start_m
     h = math.radians(commands.initial_heading_deg)

@@ -31,6 +31,8 @@ MAX_OBSTACLES = 1000
 MAX_EXTENT_M = 1e8
 #: The range of scales accepted, m/px: from a micron to a metre per pixel.
 SCALE_RANGE_M_PER_PX = (1e-6, 1.0)
+#: Start and goal closer than this are one point, m.
+MIN_MISSION_M = 1e-6
 #: Largest obstacles file read, bytes (1000 obstacles as ``detect --json`` prints them take
 #: about 200 kB).
 MAX_OBSTACLES_FILE_BYTES = 16 << 20
@@ -227,7 +229,8 @@ def check_mission(workspace: Workspace, start_m: Sequence[float], goal_m: Sequen
     ------
     MissionError
         If either point is not finite, lies outside the workspace, or lies inside an
-        obstacle inflated by the robot's radius.
+        obstacle inflated by the robot's radius, or if they are the same point (closer than
+        :data:`MIN_MISSION_M`).
     """
     out = []
     for what, p in (("start", start_m), ("goal", goal_m)):
@@ -247,4 +250,7 @@ def check_mission(workspace: Workspace, start_m: Sequence[float], goal_m: Sequen
                 f"{what} ({x:.3f}, {y:.3f}) m lies inside an obstacle inflated by the "
                 f"robot radius {robot_radius_m:.3f} m (clearance {c:.3f} m)")
         out.append((x, y))
+    if np.hypot(out[0][0] - out[1][0], out[0][1] - out[1][1]) < MIN_MISSION_M:
+        raise MissionError(f"start and goal are the same point ({out[0][0]:.3f}, "
+                           f"{out[0][1]:.3f}) m: there is no path to plan")
     return out[0], out[1]

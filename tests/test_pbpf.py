@@ -132,3 +132,32 @@ def test_docstring_examples_run():
 
     import pbpf_lab.pbpf
     assert doctest.testmod(pbpf_lab.pbpf).failed == 0
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(rng="x"), "rng must be None, a seed"), (dict(rng=-1), "rng must be a seed >= 0"),
+    (dict(rng=1.5), "rng must be None, a seed"), (dict(settings=None), "PBPFSettings"),
+])
+def test_plan_refuses_bad_arguments_with_typed_errors(kw, message):
+    m = paper_map("map4")
+    with pytest.raises(SettingsError, match=message):
+        plan(m.workspace(), m.start_m, m.goal_m, **kw)
+
+
+def test_start_equal_to_goal_is_refused_not_divided_by():
+    from pbpf_lab.experiment import run_experiment
+    m = paper_map("map4")
+    for f in (plan, run_experiment):
+        with pytest.raises(MissionError, match="same point"):
+            f(m.workspace(), m.start_m, m.start_m)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: PBGASettings(population=10**9), "population"),
+    (lambda: PBGASettings(generations=10**9), "generations"),
+    (lambda: RolloutSettings(max_steps=10**12), "max_steps"),
+    (lambda: RolloutSettings(max_virtual=10**12), "max_virtual"),
+])
+def test_sizes_that_would_exhaust_memory_are_refused(make, message):
+    with pytest.raises(SettingsError, match=message):
+        make()
