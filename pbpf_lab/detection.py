@@ -28,6 +28,7 @@ from .correlation import TAPER_PX, Peaks, correlate_bank, find_peaks
 from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
+from .output import printable
 from .radius import Radii, cap_area, estimate_radii  # noqa: F401  (re-exported)
 from .scale import ImageScale, as_scale, from_obstacle_diameter
 from .scene import Scene, load_image
@@ -301,7 +302,8 @@ class Detection:
                 "dc": float(dc)}
                for (x, y, r), dc in zip(self.obstacles_px, self.dc_per_obstacle)]
         return {
-            "image": {"path": self.image_path, "width": int(w), "height": int(h)},
+            "image": {"path": None if self.image_path is None else printable(self.image_path),
+                      "width": int(w), "height": int(h)},
             "metres_per_px": float(s),
             "scale": self.scale.to_dict(),
             "obstacles": obs,

@@ -49,5 +49,10 @@ class OutputExistsError(PbpfLabError, FileExistsError):
     """An output folder exists and overwriting it was not asked for."""
 
 
+class OutputError(PbpfLabError, OSError):
+    """An output cannot be written where asked: the path runs through a file, its folder is
+    not writable, or it names a folder that must not be replaced (the current one)."""
+
+
 class ServerError(PbpfLabError, OSError):
     """The 3D viewer's live server could not start, or stopped answering."""

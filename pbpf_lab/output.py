@@ -1,25 +1,120 @@
-"""Files written whole or not at all.
+"""Files written whole or not at all, where they can be written, in strict JSON.
 
 A file is written to a temporary sibling and moved into place with :func:`os.replace`, which
 is atomic on one file system; a folder of results is staged the same way. An error or Ctrl-C
 midway leaves the previous state untouched and no half-written output.
+
+- **Where** (:func:`check_output_free`, :func:`check_output_file`): commands check their
+  destination before any work, so ``--out /proc/x``, an output path through a file, or
+  ``--out . --force`` (which would replace the folder the user stands in) fail at once, in
+  one line, instead of after a minute of computing.
+- **Leftovers**: temporary siblings are named ``.NAME.<pid>-<hex>.partial`` (``.old``,
+  ``.tmp``); a process killed outright (SIGKILL) cannot remove its own, so the next write
+  beside them removes those whose process is gone.
+- **JSON** (:func:`json_text`): strict, as every parser reads it: a non-finite number (an
+  infinite clearance without obstacles, a NaN statistic) becomes ``null``.
+- **Names** (:func:`printable`): a file name that is not UTF-8 is shown with its odd bytes
+  escaped, so a report or a terminal line about it never fails to encode.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
+import re
 import secrets
 import shutil
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
-from .errors import OutputExistsError
+from .errors import OutputError, OutputExistsError
+
+#: The suffixes of temporary siblings (a staged folder, a replaced one, a file being written).
+_SUFFIXES = (".partial", ".old", ".tmp")
+
+
+def printable(path: str | os.PathLike) -> str:
+    """``path`` as text that always encodes: bytes that are not UTF-8 shown as ``\\xNN``.
+
+    Examples
+    --------
+    >>> printable(b"map\\xff.png".decode("utf-8", "surrogateescape"))
+    'map\\\\xff.png'
+    """
+    return os.fsencode(path).decode("utf-8", "backslashreplace")
+
+
+def _finite(obj: object) -> object:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def json_text(obj: object, indent: int | None = 2) -> str:
+    """``obj`` as strict JSON: ``NaN`` and ``Infinity`` (which JSON does not have) become
+    ``null``.
+
+    Examples
+    --------
+    >>> json_text({"clearance_m": float("inf"), "n": [1.5, float("nan")]}, indent=None)
+    '{"clearance_m": null, "n": [1.5, null]}'
+    """
+    return json.dumps(_finite(obj), indent=indent, allow_nan=False)
 
 
 def _sibling(path: Path, suffix: str) -> Path:
-    return path.parent / f".{path.name}.{secrets.token_hex(6)}{suffix}"
+    return path.parent / f".{path.name}.{os.getpid()}-{secrets.token_hex(6)}{suffix}"
+
+
+def _alive(pid: int) -> bool:
+    if os.name != "posix":
+        return True  # no harmless liveness test (os.kill would end the process): keep it
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # it exists, owned by someone else
+    return True
+
+
+def remove_stale_siblings(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporary siblings of ``path`` left by processes that no longer run (a
+    run killed with SIGKILL); return what was removed."""
+    path = Path(path)
+    pattern = re.compile(re.escape(f".{path.name}.") + r"(\d+)-[0-9a-f]{12}("
+                         + "|".join(re.escape(x) for x in _SUFFIXES) + ")$")
+    removed = []
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return removed
+    for e in entries:
+        m = pattern.match(e.name)
+        if not m or _alive(int(m.group(1))):
+            continue
+        with contextlib.suppress(OSError):
+            if e.is_dir(follow_symlinks=False):
+                shutil.rmtree(e.path)
+            else:
+                os.unlink(e.path)
+            removed.append(Path(e.path))
+    return removed
+
+
+def _remove(path: Path) -> None:
+    # A folder is removed with its contents; a file or a link (even one to a folder) alone.
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
 
 
 def write_bytes(path: str | Path, data: bytes) -> Path:
@@ -28,6 +123,7 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
     The file gets the usual permissions (0666 less the umask), like any file the user writes.
     """
     path = Path(path)
+    remove_stale_siblings(path)
     tmp = _sibling(path, ".tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
@@ -47,44 +143,118 @@ def write_text(path: str | Path, text: str) -> Path:
 
 
 def write_json(path: str | Path, obj: object) -> Path:
-    """Write ``obj`` as indented JSON to ``path`` atomically; return the path."""
-    return write_text(path, json.dumps(obj, indent=2) + "\n")
+    """Write ``obj`` as indented strict JSON (:func:`json_text`) to ``path`` atomically."""
+    return write_text(path, json_text(obj) + "\n")
 
 
-def check_output_free(path: str | Path, force: bool = False) -> None:
-    """Raise :class:`OutputExistsError` if ``path`` exists and ``force`` is false.
+def _existing_ancestor(path: Path) -> tuple[Path, list[Path]]:
+    # The nearest ancestor of path that exists, and the folders below it still to be made.
+    missing = []
+    p = path
+    while not os.path.lexists(p):
+        missing.append(p)
+        if p.parent == p:
+            break
+        p = p.parent
+    return p, missing[::-1]
 
-    Commands call it before long work, so a taken folder is refused at once."""
-    if Path(path).exists() and not force:
-        raise OutputExistsError(f"output folder {path} exists; pass --force to replace it")
+
+def _check_writable_in(folder: Path, target: Path) -> None:
+    shown = printable(target)
+    if not folder.is_dir():
+        raise OutputError(f"cannot write {shown}: {printable(folder)} is not a folder")
+    probe = _sibling(folder / target.name, ".tmp")
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        raise OutputError(f"cannot write {shown}: {printable(folder)} is not writable "
+                          f"({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
-@contextlib.contextmanager
-def staged_directory(path: str | Path, force: bool = False) -> Iterator[Path]:
-    """Yield a temporary folder beside ``path``; on success it becomes ``path``.
-
-    On any exception (KeyboardInterrupt included) the temporary folder is removed and
-    ``path`` is left as it was.
+def check_output_free(path: str | os.PathLike, force: bool = False) -> None:
+    """Check, before any work, that a results folder can be written at ``path``.
 
     Raises
     ------
     OutputExistsError
-        If ``path`` exists and ``force`` is false.
+        ``path`` exists and ``force`` is false.
+    OutputError
+        ``path`` exists but is not a folder; it is the current folder, one above it, the
+        home folder or a file-system root (``--out . --force`` would replace the work it
+        stands in); the path runs through a file; or its folder is not writable (``/proc``,
+        ``/sys``, a read-only mount).
+    """
+    p = Path(path)
+    shown = printable(p)
+    if os.path.lexists(p):
+        if not force:
+            raise OutputExistsError(f"output folder {shown} exists; pass --force to replace it")
+        if not p.is_dir() or p.is_symlink() and not p.resolve().is_dir():
+            raise OutputError(f"output {shown} exists and is not a folder; not replaced")
+        real, here = p.resolve(), Path.cwd().resolve()
+        home = Path(os.path.expanduser("~")).resolve()
+        if real in (here, home) or real in here.parents or real.parent == real:
+            raise OutputError(f"refusing to replace {shown}: it is the current folder, one "
+                              "above it, the home folder or a root")
+    ancestor, _ = _existing_ancestor(p.parent)
+    _check_writable_in(ancestor, p)
+
+
+def check_output_file(path: str | os.PathLike) -> None:
+    """Check, before any work, that a file can be written (replaced) at ``path``: its folder
+    exists and is writable, and ``path`` is not a folder.
+
+    Raises
+    ------
+    OutputError
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise OutputError(f"cannot write {printable(p)}: it is a folder")
+    if not os.path.lexists(p.parent):
+        raise OutputError(f"cannot write {printable(p)}: folder {printable(p.parent)} does "
+                          "not exist")
+    _check_writable_in(p.parent, p)
+
+
+@contextlib.contextmanager
+def staged_directory(path: str | Path, force: bool = False,
+                     before_commit: Callable[[], None] | None = None) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path``; on success it becomes ``path``.
+
+    On any exception (KeyboardInterrupt included) the temporary folder is removed, and so
+    are the parent folders made for it, and ``path`` is left as it was. ``before_commit()``
+    is called last before the folder moves into place (a command passes a check for a
+    pending Ctrl-C there).
+
+    Raises
+    ------
+    OutputExistsError, OutputError
+        See :func:`check_output_free`.
     """
     path = Path(path)
     check_output_free(path, force)
+    _, made = _existing_ancestor(path.parent)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_siblings(path)
     tmp = _sibling(path, ".partial")
-    tmp.mkdir()  # 0777 less the umask, like any folder the user makes
     try:
+        tmp.mkdir()  # 0777 less the umask, like any folder the user makes
         yield tmp
-        if path.exists():
+        if before_commit is not None:
+            before_commit()
+        if os.path.lexists(path):
             old = _sibling(path, ".old")
             os.replace(path, old)
             os.replace(tmp, path)
-            shutil.rmtree(old, ignore_errors=True)
+            _remove(old)
         else:
             os.replace(tmp, path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        for folder in reversed(made):  # deepest first; only if still empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
         raise

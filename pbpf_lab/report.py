@@ -18,7 +18,8 @@ from typing import Sequence
 import numpy as np
 
 from .figures import figure_png
-from .output import check_output_free, staged_directory, write_bytes, write_json, write_text
+from .output import (check_output_free, json_text, printable, staged_directory, write_bytes,
+                     write_json, write_text)
 
 
 @dataclass(frozen=True)
@@ -78,10 +79,12 @@ def render_html(title: str, subtitle: str, summary: Sequence[tuple[str, str]],
 
 def write_report(out_dir: str | Path, report: dict, title: str, subtitle: str,
                  summary: Sequence[tuple[str, str]], sections: Sequence[Section],
-                 extra_files: dict[str, str] | None = None, force: bool = False) -> Path:
+                 extra_files: dict[str, str] | None = None, force: bool = False,
+                 before_commit=None) -> Path:
     """Write ``report.json``, the figures, ``report.html`` and ``extra_files`` to ``out_dir``.
 
-    Everything is written to a temporary folder first and moved into place at the end.
+    Everything is written to a temporary folder first and moved into place at the end,
+    after ``before_commit()`` (if given) returns; an exception from it leaves nothing.
 
     Raises
     ------
@@ -89,7 +92,7 @@ def write_report(out_dir: str | Path, report: dict, title: str, subtitle: str,
         If ``out_dir`` exists and ``force`` is false.
     """
     out_dir = Path(out_dir)
-    with staged_directory(out_dir, force=force) as tmp:
+    with staged_directory(out_dir, force=force, before_commit=before_commit) as tmp:
         write_json(tmp / "report.json", report)
         for s in sections:
             if s.png is not None and s.filename:
@@ -122,8 +125,8 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
     d, ex, plan = result.detection, result.experiment, result.plan
     st = ex.stats
     summary = [("outcome", result.outcome), ("what happened", result.reason),
-               ("image", f"{d.image_path or 'array'} ({d.image_shape[1]} x {d.image_shape[0]} px,"
-                         f" {d.metres_per_px:.6g} m/px)"),
+               ("image", f"{printable(d.image_path or 'array')} ({d.image_shape[1]} x "
+                         f"{d.image_shape[0]} px, {d.metres_per_px:.6g} m/px)"),
                ("scale", f"{d.metres_per_px:.6g} m/px, {d.scale.detail}"),
                ("obstacles found", str(d.n_obstacles)),
                ("image DC (weakest obstacle)", _fmt(d.dc)),
@@ -216,7 +219,9 @@ def write_pipeline_report(result, out_dir: str | Path, force: bool = False, pape
     """Write a pipeline run's report folder: ``report.json``, ``report.html``, one PNG per
     figure, ``commands.json`` and ``commands.csv`` (when a path reached the goal).
 
-    The folder is complete or absent (see :func:`write_report`).
+    The folder is complete or absent (see :func:`write_report`); ``progress(message)`` is
+    called before each figure and before the folder moves into place, so a caller can stop
+    there.
     """
     check_output_free(out_dir, force)  # before drawing anything
     summary, sections = pipeline_sections(result, paper=paper, progress=progress)
@@ -226,11 +231,14 @@ def write_pipeline_report(result, out_dir: str | Path, force: bool = False, pape
         report["paper"] = {k: getattr(paper, k) for k in paper.__dataclass_fields__}
     extra = {}
     if result.commands is not None:
-        extra = {"commands.json": json.dumps(result.commands.to_dict(), indent=2) + "\n",
+        extra = {"commands.json": json_text(result.commands.to_dict()) + "\n",
                  "commands.csv": result.commands.to_csv()}
     d = result.detection
-    subtitle = (f"pbpf_lab {report['versions']['pbpf_lab']}: {d.image_path or 'image'}, start "
+    subtitle = (f"pbpf_lab {report['versions']['pbpf_lab']}: "
+                f"{printable(d.image_path or 'image')}, start "
                 f"{tuple(round(v, 3) for v in result.experiment.start_m)} m, goal "
                 f"{tuple(round(v, 3) for v in result.experiment.goal_m)} m")
     return write_report(out_dir, report, "pbpf_lab report", subtitle, summary, sections,
-                        extra_files=extra, force=force)
+                        extra_files=extra, force=force,
+                        before_commit=None if progress is None
+                        else lambda: progress("writing the report folder"))

@@ -4,15 +4,24 @@ Each subcommand lives in its own module of this package with ``add_arguments(par
 ``run(args) -> int``; heavy imports happen inside ``run`` so ``pbpf-lab --help`` stays fast.
 A user's mistake (any :class:`~pbpf_lab.errors.PbpfLabError`) becomes one line on stderr and
 exit code 2; Ctrl-C exits with 130 and a closed pipe with 141, both without a traceback.
+
+Ctrl-C is counted as well as raised (:class:`Interrupts`): Python raises KeyboardInterrupt
+wherever the main thread is, and inside a finalizer (a ``__del__`` while a figure is drawn)
+it is printed as "Exception ignored" and swallowed, so a command went on to exit 0. Commands
+call ``args.check_interrupt()`` at their checkpoints (each run, each figure, before results
+move into place), and the exit code is 130 whenever Ctrl-C was pressed.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
-from typing import Sequence
+import threading
+from typing import Iterator, Sequence
 
 from .. import __version__
 from ..errors import PbpfLabError
@@ -45,20 +54,73 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Interrupts:
+    """The SIGINT handler of a command: counts each Ctrl-C, then raises KeyboardInterrupt."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, signum, frame) -> None:
+        self.count += 1
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if Ctrl-C was pressed, even if it was swallowed."""
+        if self.count:
+            raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _handling(interrupts: Interrupts) -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals reach the main thread only: nothing to install
+        return
+    previous_handler = signal.signal(signal.SIGINT, interrupts)
+    previous_hook = sys.unraisablehook
+
+    def hook(unraisable) -> None:
+        # A KeyboardInterrupt swallowed in a finalizer: counted (once more is harmless), not
+        # printed.
+        if unraisable.exc_type is not None and issubclass(unraisable.exc_type,
+                                                          KeyboardInterrupt):
+            interrupts.count += 1
+        else:
+            previous_hook(unraisable)
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous_handler)
+        sys.unraisablehook = previous_hook
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pbpf-lab``; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args._module.run(args) or 0)
-    except PbpfLabError as exc:
-        print(f"pbpf-lab {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"pbpf-lab {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # The reader went away (`pbpf-lab detect --json | head`): stop quietly, and point
-        # stdout at /dev/null so Python's exit flush does not raise again.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
+    interrupts = Interrupts()
+    args.check_interrupt = interrupts.check
+
+    def fail(message: str, code: int) -> int:
+        print(f"pbpf-lab {args.command}: {message}", file=sys.stderr)
+        return code
+
+    with _handling(interrupts):
+        try:
+            code = int(args._module.run(args) or 0)
+        except PbpfLabError as exc:
+            return fail(f"error: {exc}", 2)
+        except KeyboardInterrupt:
+            return fail("interrupted", 130)
+        except MemoryError:
+            return fail("error: out of memory: the input asks for more than this machine "
+                        "gives the process", 2)
+        except BrokenPipeError:
+            # The reader went away (`pbpf-lab detect --json | head`): stop quietly, and
+            # point stdout at /dev/null so Python's exit flush does not raise again.
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141
+    if interrupts.count:
+        return fail("interrupted", 130)
+    return code

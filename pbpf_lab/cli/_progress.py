@@ -8,16 +8,19 @@ from typing import Iterator
 
 
 @contextlib.contextmanager
-def run_bar(desc: str = "runs") -> Iterator:
+def run_bar(desc: str = "runs", check=None) -> Iterator:
     """Yield a ``progress(done, total, run)`` callback drawing a tqdm bar on stderr.
 
     The bar is created at the first finished run, after the process pool has started, so
     the pool can fork a parent without tqdm's monitor thread; it is closed on exit.
+    ``check()``, if given, is called at each run (the command's Ctrl-C check).
     """
     bar = None
 
     def progress(done, total, run):
         nonlocal bar
+        if check is not None:
+            check()
         if bar is None:
             from tqdm import tqdm
             bar = tqdm(total=total, desc=desc, unit="run", file=sys.stderr, leave=False)

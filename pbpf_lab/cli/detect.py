@@ -9,8 +9,6 @@ Without ``--template`` or ``--radius`` the bundled obstacle template is used, so
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 
 
 def add_detector_options(parser: argparse.ArgumentParser) -> None:
@@ -52,7 +50,7 @@ def image_source(args: argparse.Namespace):
         return args.image
     from ..scene import capture_frame
     device = args.camera.strip()
-    return capture_frame(int(device) if device.isdigit() else device)
+    return capture_frame(int(device) if device.isascii() and device.isdigit() else device)
 
 
 def detector_kwargs(args: argparse.Namespace) -> dict:
@@ -80,7 +78,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _table(d) -> str:
-    lines = [f"{d.image_path or 'camera frame'}: {d.image_shape[1]} x {d.image_shape[0]} px, "
+    from ..output import printable
+    lines = [f"{printable(d.image_path or 'camera frame')}: {d.image_shape[1]} x "
+             f"{d.image_shape[0]} px, "
              f"{d.metres_per_px:.6g} m/px ({d.scale.detail}), template {d.template.source} "
              f"(r = {d.template.radius_px:.2f} px), floor from the {d.gmf.floor.source}",
              f"{d.n_obstacles} obstacle(s); {d.reason}"]
@@ -102,8 +102,8 @@ def run(args: argparse.Namespace) -> int:
     kwargs = detector_kwargs(args)
     d = detect(image_source(args), **kwargs)
     if args.json:
-        json.dump(d.to_dict(), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        from ..output import json_text
+        print(json_text(d.to_dict()))
     else:
         print(_table(d))
     return 0

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import json
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -119,12 +118,15 @@ def _summary(name, ex, paper) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..experiment import run_experiment
-    from ..output import write_bytes
+    from ..output import check_output_file, json_text, write_bytes
     from ._progress import run_bar
 
+    if args.figure:
+        check_output_file(args.figure)  # before the work, not after it
     name, ws, start, goal, paper = mission_from(args)
     settings = settings_from(args)
-    with run_bar() as progress:
+    check = getattr(args, "check_interrupt", None)
+    with run_bar(check=check) as progress:
         ex = run_experiment(ws, start, goal, settings, runs=args.runs, seed=args.seed,
                             progress=progress if args.runs > 1 else None,
                             workers=args.workers)
@@ -132,12 +134,14 @@ def run(args: argparse.Namespace) -> int:
         fig = ex.replay(record=False).plot()
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=120)
+        if check is not None:
+            check()
         write_bytes(args.figure, buf.getvalue())
     if args.json:
         d = {"map": name, **ex.to_dict()}
         if paper is not None:
             d["paper"] = {k: getattr(paper, k) for k in paper.__dataclass_fields__}
-        print(json.dumps(d, allow_nan=False))
+        print(json_text(d, indent=None))
     else:
         print(_summary(name, ex, paper))
     return 0 if ex.best_run.reached else 1

@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
-    from ..output import check_output_free, staged_directory
+    from ..output import check_output_free, staged_directory, write_text
     from ..table2 import reproduce_table2, to_csv, to_markdown
     from ._progress import run_bar
 
@@ -32,15 +32,16 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         check_output_free(args.out, args.force)  # before spending a minute computing
     t0 = time.perf_counter()
-    with run_bar("Table 2") as progress:
+    check = getattr(args, "check_interrupt", None)
+    with run_bar("Table 2", check) as progress:
         rows = reproduce_table2(runs=args.runs, seed=args.seed, variants=variants,
                                 progress=progress, workers=args.workers)
     seconds = time.perf_counter() - t0
     n_runs = sum(r.result.stats.n_runs for r in rows)
     md = to_markdown(rows) + f"\n{len(rows)} experiments, {n_runs} runs in {seconds:.1f} s.\n"
     if args.out:
-        with staged_directory(args.out, force=args.force) as d:
-            (d / "table2.md").write_text(md)
-            (d / "table2.csv").write_text(to_csv(rows))
+        with staged_directory(args.out, force=args.force, before_commit=check) as d:
+            write_text(d / "table2.md", md)
+            write_text(d / "table2.csv", to_csv(rows))
     print(md, end="")
     return 0

@@ -59,7 +59,7 @@ def settings_from(args, wheel_noise: float = 0.0, detection=None):
 def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None,
             **detect_kw) -> int:
     """Run the pipeline with a progress bar, write the report, say where it is."""
-    from ..output import check_output_free
+    from ..output import check_output_free, printable
     from ..pipeline import run_pipeline
     from ..report import write_pipeline_report
     from ._progress import run_bar
@@ -70,13 +70,15 @@ def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None
     # refused image must still give exactly one line on stderr.
     if sys.stderr.isatty():
         print("detecting obstacles ...", file=sys.stderr)
-    with run_bar("planning") as progress:
+    check = getattr(args, "check_interrupt", None)
+    with run_bar("planning", check) as progress:
         result = run_pipeline(image, start_m, goal_m, settings=settings, truth_px=truth_px,
                               workers=args.workers, progress=progress, **detect_kw)
     print("drawing the report ...", file=sys.stderr)
-    write_pipeline_report(result, args.out, force=args.force, paper=paper)
+    write_pipeline_report(result, args.out, force=args.force, paper=paper,
+                          progress=None if check is None else lambda message: check())
     print(result.reason)
-    print(f"report: {args.out}/report.html")
+    print(f"report: {printable(args.out)}/report.html")
     return 0 if result.reached else 1
 
 
