@@ -71,6 +71,10 @@ class OptimalPath:
     in_bounds : bool
         Whether every sampled point lies inside the workspace rectangle.
     robot_radius_m : float
+    pieces : tuple
+        The path exactly, in travel order: ``("line", (x0, y0), (x1, y1))`` for a tangent
+        segment, ``("arc", (cx, cy), r, a0, span)`` for an arc of the inflated circle of
+        radius ``r`` from angle ``a0`` (radians, image frame) by ``span`` (signed).
     """
 
     outcome: OptimalOutcome
@@ -79,6 +83,7 @@ class OptimalPath:
     path_m: np.ndarray
     in_bounds: bool
     robot_radius_m: float
+    pieces: tuple = ()
 
     @property
     def reached(self) -> bool:
@@ -442,6 +447,7 @@ def optimal_path(workspace: Workspace, start_m, goal_m, robot_radius_m: float = 
         v = u
     chain.reverse()
     pts = [s]
+    pieces = []
     for u, v, geom in chain:
         if geom[0] == "line":
             _, a, pa, pb = geom
@@ -449,6 +455,7 @@ def optimal_path(workspace: Workspace, start_m, goal_m, robot_radius_m: float = 
             k = max(1, math.ceil(math.hypot(*(p1 - p0)) / sample_m))
             t = np.linspace(0, 1, k + 1)[1:, None]
             pts.extend(p0 + t * (p1 - p0))
+            pieces.append(("line", tuple(map(float, p0)), tuple(map(float, p1))))
         else:
             _, c, t0, span, a = geom
             cx, cy, r = circles[c]
@@ -457,6 +464,8 @@ def optimal_path(workspace: Workspace, start_m, goal_m, robot_radius_m: float = 
             if a != u:  # the arc was stored from its other end: walk it backwards
                 ang = ang[::-1]
             pts.extend(np.column_stack([cx + r * np.cos(ang[1:]), cy + r * np.sin(ang[1:])]))
+            pieces.append(("arc", (float(cx), float(cy)), float(r), float(ang[0]),
+                           float(ang[-1] - ang[0])))
     path = np.array(pts)
     inside = bool(np.all((path >= 0) & (path <= [workspace.width_m, workspace.height_m])))
     length = float(dist[1])
@@ -468,4 +477,4 @@ def optimal_path(workspace: Workspace, start_m, goal_m, robot_radius_m: float = 
     return OptimalPath(
         OptimalOutcome.REACHED,
         f"shortest path {length:.3f} m ({how}), {where} the workspace bounds",
-        float(length), path, inside, robot_radius_m)
+        float(length), path, inside, robot_radius_m, tuple(pieces))

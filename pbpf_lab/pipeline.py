@@ -6,8 +6,10 @@
 2. **Path planning** (:func:`pbpf_lab.experiment.run_experiment`): the PBPF run ``runs``
    times with seeds ``seed, seed + 1, ...`` (eq. 4-6, 11), the shortest successful run kept
    and replayed with its history recorded, the optimum beside it.
-3. **Path tracking** (:mod:`pbpf_lab.tracking`): the best path becomes rotate-and-advance
-   commands, executed by a differential-drive robot.
+3. **Path tracking** (:mod:`pbpf_lab.tracking`): the best path, simplified within its
+   clearance into few shortcuts, becomes rotate-and-advance commands, executed by a
+   differential-drive robot; its trajectory is checked against the real obstacles (whether
+   the robot touched one, and its smallest clearance).
 
 Each stage's refusal is re-raised with the stage named (``"detect: ..."``), keeping its type.
 A mission whose every run fails is not an error: the result says so (``outcome``), and has
@@ -53,9 +55,10 @@ class PipelineSettings:
         Seed of run 0 (run ``i`` uses ``seed + i``); also seeds the robot's wheel noise.
         Default 0.
     commands : CommandSettings
-        Initial heading and merge tolerance of the motion commands.
+        Initial heading, merge tolerance and shortcut margin of the motion commands.
     robot : RobotSettings
-        The differential-drive robot that executes them.
+        The differential-drive robot that executes them (open loop by default; camera
+        feedback with ``relocalize_every_m``).
     """
 
     detection: DetectionSettings = DetectionSettings()
@@ -125,12 +128,29 @@ class PipelineResult:
 
     @property
     def commanded_clearance_m(self) -> float:
-        """How far the commanded polyline (after merging) keeps from the obstacles inflated
-        by the robot's radius, m; ``nan`` without commands."""
+        """How far the commanded polyline (the shortcuts) keeps from the obstacles inflated
+        by the robot's radius, m; ``nan`` without commands, ``inf`` without obstacles."""
         if self.commands is None:
             return float("nan")
         return self.experiment.workspace.path_clearance_m(
             self.commands.vertices_m, self.experiment.settings.robot_radius_m)
+
+    @property
+    def executed_clearance_m(self) -> float:
+        """The smallest distance between the robot's disk and any obstacle along the executed
+        trajectory, m: negative where it touched one; ``nan`` without a trajectory, ``inf``
+        without obstacles."""
+        if self.trajectory is None:
+            return float("nan")
+        return self.trajectory.clearance_m(self.experiment.workspace,
+                                           self.experiment.settings.robot_radius_m)
+
+    @property
+    def touched(self) -> bool | None:
+        """Whether the executing robot touched an obstacle (None without a trajectory)."""
+        if self.trajectory is None:
+            return None
+        return bool(self.executed_clearance_m < 0)
 
     def to_dict(self) -> dict:
         """The ``report.json`` content: each stage as its own command prints it, and more."""
@@ -141,8 +161,11 @@ class PipelineResult:
             "score": None if self.score is None else self.score.to_dict(),
             "plan": {"map": None, **self.experiment.to_dict()},
             "commands": None if self.commands is None else {
-                **self.commands.to_dict(), "clearance_m": self.commanded_clearance_m},
-            "tracking": None if self.trajectory is None else self.trajectory.to_dict(),
+                **self.commands.to_dict(), "n_commands": len(self.commands),
+                "clearance_m": self.commanded_clearance_m},
+            "tracking": None if self.trajectory is None else {
+                **self.trajectory.to_dict(), "clearance_m": self.executed_clearance_m,
+                "touched": self.touched},
             "settings": self.settings.to_dict(),
             "versions": versions(),
             "seconds": self.seconds,
@@ -240,12 +263,19 @@ def run_pipeline(image, start_m, goal_m, *, template=None, radius_px: float | No
     commands = trajectory = None
     if best.reached:
         with _stage("track"):
-            commands = path_to_commands(best.path_m, settings.commands)
+            commands = path_to_commands(best.path_m, settings.commands, workspace,
+                                        settings.planner.robot_radius_m)
             trajectory = simulate(commands, settings.robot, rng=settings.seed)
+        clear = trajectory.clearance_m(workspace, settings.planner.robot_radius_m)
+        touch = (f"touched an obstacle (by {-1000 * clear:.1f} mm)" if clear < 0 else
+                 "touched nothing" + (f", {1000 * clear:.1f} mm from the nearest obstacle at "
+                                      "the closest" if np.isfinite(clear) else ""))
+        how = ("with camera feedback" if settings.robot.feedback else "open loop")
         reason = (f"{detection.n_obstacles} obstacles; best of {settings.runs} runs (seed "
                   f"{experiment.best_run.seed}) {best.length_m:.3f} m, "
-                  f"{best.ratio_to_optimal:.3f} x the optimum; {len(commands)} commands, "
-                  f"the robot ends {1000 * trajectory.final_error_m:.1f} mm from the goal")
+                  f"{best.ratio_to_optimal:.3f} x the optimum; {len(commands)} commands "
+                  f"({commands.rotation_deg:.0f}° of turning); executed {how}, the robot "
+                  f"{touch} and ends {1000 * trajectory.final_error_m:.1f} mm from the goal")
     else:
         reason = (f"{detection.n_obstacles} obstacles; no run of {settings.runs} reached the "
                   f"goal, so no commands were made: {best.reason}")

@@ -133,6 +133,9 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
                ("best path", f"{_fmt(st.best_m, ' m')} (seed {ex.best_run.seed})"),
                ("optimal path", _fmt(ex.optimal.length_m, " m")),
                ("runs reaching the goal", f"{st.n_reached} of {st.n_runs}"),
+               ("the robot touched an obstacle",
+                "-" if result.touched is None else "yes" if result.touched else "no"),
+               ("its smallest clearance", _fmt(1000 * result.executed_clearance_m, " mm", 1)),
                ("time", f"{result.seconds:.1f} s")]
     sections = []
     paper_det = paper_detection_metrics()
@@ -194,19 +197,31 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
     if result.commands is not None:
         c, t = result.commands, result.trajectory
         first = ", ".join(f"{x.op} {x.value:.3f} {x.unit}" for x in c.commands[:6])
+        rs = result.settings.robot
+        how = (f"with camera feedback: located every {100 * rs.relocalize_every_m:g} cm and "
+               "re-aimed at each vertex" if rs.feedback else "open loop, blind")
+        clear = result.executed_clearance_m
+        touched = ("yes, by " + _fmt(-1000 * clear, " mm", 1) if result.touched else "no")
         say("figure: executed trajectory")
         sections.append(Section(
             "7. Motion commands and the robot executing them", f"{len(c)} commands (rotate "
-            "the shorter way, then advance; collinear steps merged), in commands.csv and "
-            f"commands.json. First: {first}{', ...' if len(c) > 6 else ''}.",
+            "the shorter way, then advance), in commands.csv and commands.json, made from the "
+            f"planned path pulled tight {1000 * c.settings.margin_m:g} mm clear of the "
+            "obstacles where it leaves room (the planned path and its length are those of "
+            f"section 4). First: {first}{', ...' if len(c) > 6 else ''}. The robot "
+            f"({100 * rs.wheel_noise:g} % wheel noise) executed them {how}.",
             figure_png(t.plot(workspace=d.workspace(),
                               robot_radius_m=ex.settings.robot_radius_m)), "trajectory.png",
-            [("commands", str(len(c))), ("distance", _fmt(c.distance_m, " m")),
+            [("commands", str(len(c))), ("rotation", _fmt(c.rotation_deg, "°", 1)),
+             ("planned path (eq. 11)", _fmt(c.path_length_m, " m")),
+             ("commanded distance", _fmt(c.distance_m, " m")),
              ("clearance of the commanded path", _fmt(1000 * result.commanded_clearance_m,
                                                       " mm", 1)),
-             ("rotation", _fmt(c.rotation_deg, "°", 1)),
+             ("executed", f"{how} ({t.n_moves} moves)"),
+             ("touched an obstacle", touched),
+             ("smallest clearance of the robot", _fmt(1000 * clear, " mm", 1)),
              ("end to goal", _fmt(1000 * t.final_error_m, " mm", 2)),
-             ("max off the path", _fmt(1000 * t.max_error_m, " mm", 2)),
+             ("max off the commanded path", _fmt(1000 * t.max_error_m, " mm", 2)),
              ("duration", _fmt(t.duration_s, " s", 1))]))
     else:
         sections.append(Section("7. Motion commands", "None: no run reached the goal, and a "

@@ -29,13 +29,20 @@ def test_pipeline_reaches_the_goal_and_its_commands_replay_the_path(result):
     assert result.reached and result.detection.n_obstacles == 9
     assert result.score.missed == 0 and result.score.le_px < 0.5
     path = result.plan.path_m
-    stops = replay(result.commands)
-    # every vertex of the planned path within 1 mm of the replayed polyline, ends exact
-    assert distance_to_polyline(path, stops).max() <= 1e-3
+    cmds = result.commands
+    stops = replay(cmds)
+    # the commands drive through their vertices, and end exactly on the goal
+    assert distance_to_polyline(cmds.vertices_m, stops).max() <= 1e-9
     np.testing.assert_allclose(stops[-1], M0.goal_m, atol=1e-9)
     assert result.trajectory.final_error_m < 1e-9  # no wheel noise: ends on the goal
-    # merging collinear steps (0.5 mm) cannot take the robot into an inflated obstacle
-    assert result.commanded_clearance_m > 0
+    # the planned path is kept beside the commands, which are few and keep the margin
+    np.testing.assert_array_equal(cmds.path_m, path)
+    assert cmds.path_length_m == pytest.approx(result.plan.length_m)
+    assert len(cmds) <= 20 and cmds.distance_m <= cmds.path_length_m
+    ws = result.experiment.workspace
+    assert result.commanded_clearance_m >= min(cmds.settings.margin_m,
+                                               ws.path_clearance_m(path, 0.03)) - 1e-9
+    assert result.touched is False and result.executed_clearance_m >= 0
     # the best run replayed with its history is the experiment's best run
     assert result.plan.length_m == pytest.approx(result.experiment.best_run.length_m)
     assert len(result.plan.history) > 1

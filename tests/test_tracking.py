@@ -144,3 +144,101 @@ def test_trajectory_figure_draws_path_and_execution():
     np.testing.assert_allclose(executed[0].get_xdata(), traj.poses[:, 0])
     assert ax.get_ylim()[0] > ax.get_ylim()[1]  # image frame: y grows downward
     assert len([p for p in ax.patches if p.get_fill()]) == 1  # the one obstacle
+
+
+# --- commands a robot can drive: shortcuts within the path's clearance ----------------------
+
+def _rolled_out_path(seed):
+    # A potential-field path among random obstacles, when one reaches its goal.
+    from pbpf_lab.field import FieldParams
+    from pbpf_lab.rollout import rollout
+
+    from _planning_helpers import random_mission
+    rng = np.random.default_rng(seed)
+    ws, start, goal = random_mission(rng, int(rng.integers(1, 12)))
+    r = rollout(ws, start, goal, FieldParams(1.0, 10 ** rng.uniform(-6, -3),
+                                             rng.uniform(0.05, 0.3)))
+    return ws, r
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), margin=st.sampled_from([0.0, 0.004, 0.007, 0.02]))
+def test_shortcuts_keep_the_margin_or_the_paths_clearance(seed, margin):
+    from pbpf_lab.tracking import shortcut_path
+    ws, r = _rolled_out_path(seed)
+    path = r.path_m
+    v = shortcut_path(path, ws, 0.03, margin)
+    np.testing.assert_array_equal(v[0], path[0])
+    np.testing.assert_array_equal(v[-1], path[-1])
+    if not r.reached:
+        return
+    floor = min(margin, ws.path_clearance_m(path, 0.03))
+    assert ws.path_clearance_m(v, 0.03) >= floor - 1e-9
+    assert len(v) <= len(path)
+    # pulled tight or shortcut, never longer than the path by more than the margin's detours
+    length = np.hypot(*np.diff(v, axis=0).T).sum()
+    assert length <= r.length_m + 2 * np.pi * margin * max(1, ws.n_obstacles) + 1e-9
+
+
+def test_the_shortcuts_go_round_each_obstacle_on_the_paths_side():
+    # The optimum goes below this obstacle; a path above it stays above when pulled tight.
+    from pbpf_lab.tracking import _winding_numbers, shortcut_path
+    from pbpf_lab.workspace import Workspace
+    ws = Workspace([(0.5, 0.45, 0.05), (0.8, 0.2, 0.04)])
+    above = [(0.1, 0.5), (0.3, 0.3), (0.5, 0.31), (0.62, 0.33), (0.7, 0.4), (0.9, 0.5)]
+    for margin in (0.0, 0.007, 0.02):
+        v = shortcut_path(above, ws, 0.03, margin)
+        loop = np.concatenate([above, v[::-1]])
+        assert np.all(_winding_numbers(loop, ws.obstacles_m[:, :2]) == 0)
+
+
+def test_the_demo_mission_becomes_few_commands_with_little_turning():
+    from pbpf_lab.experiment import run_experiment
+    from pbpf_lab.maps import paper_map
+    m = paper_map("map0")
+    ws = m.workspace()
+    ex = run_experiment(ws, m.start_m, m.goal_m, runs=4, workers=1)
+    path = ex.best_run.path_m
+    old = path_to_commands(path, CommandSettings(shortcut=False))
+    new = path_to_commands(path, CommandSettings(), ws, 0.03)
+    opt = path_to_commands(ex.optimal.path_m)
+    assert len(old) > 40 and old.rotation_deg > 2.5 * opt.rotation_deg  # the chatter
+    assert len(new) <= 20 and new.rotation_deg <= 1.3 * opt.rotation_deg
+    assert ws.path_clearance_m(new.vertices_m, 0.03) >= new.settings.margin_m - 1e-9
+    np.testing.assert_array_equal(new.path_m, path)
+    assert new.path_length_m == pytest.approx(ex.best_run.length_m)
+    d = new.to_dict()
+    assert d["planned_path_length_m"] == pytest.approx(ex.best_run.length_m)
+    assert len(d["vertices_m"]) == len(new.vertices_m)
+
+
+def test_camera_feedback_keeps_a_noisy_robot_on_its_polyline():
+    cmds = path_to_commands([(0.1, 0.6), (0.9, 0.6), (0.9, 0.2), (1.5, 0.3)])
+    blind = RobotSettings(wheel_noise=0.02)
+    seen = RobotSettings(wheel_noise=0.02, relocalize_every_m=0.03)
+    open_loop = [simulate(cmds, blind, rng=k).max_error_m for k in range(10)]
+    closed = [simulate(cmds, seen, rng=k) for k in range(10)]
+    assert np.median(open_loop) > 0.03                       # blind: centimetres, and more
+    assert max(t.max_error_m for t in closed) < 0.008        # seen: millimetres
+    assert all(t.final_error_m <= seen.arrive_tol_m + 3 * seen.camera_sigma_m for t in closed)
+    assert all(t.n_moves > len(cmds) for t in closed)
+    # the same seed, the same trajectory
+    np.testing.assert_array_equal(closed[3].poses, simulate(cmds, seen, rng=3).poses)
+
+
+def test_the_trajectory_says_whether_the_robot_touched_an_obstacle():
+    from pbpf_lab.workspace import Workspace
+    cmds = path_to_commands([(0.1, 0.5), (0.9, 0.5)])
+    traj = simulate(cmds)
+    assert traj.clearance_m(Workspace([(0.5, 0.6, 0.05)]), 0.03) == pytest.approx(0.02)
+    assert traj.clearance_m(Workspace([(0.5, 0.55, 0.05)]), 0.03) == pytest.approx(-0.03)
+    assert traj.clearance_m(Workspace([]), 0.03) == math.inf
+
+
+def test_feedback_settings_are_checked():
+    with pytest.raises(SettingsError, match="arrive_tol_m"):
+        RobotSettings(relocalize_every_m=0.03, camera_sigma_m=0.01, arrive_tol_m=0.004)
+    with pytest.raises(SettingsError, match="relocalize_every_m"):
+        RobotSettings(relocalize_every_m=-1)
+    with pytest.raises(SettingsError, match="settings must be a RobotSettings"):
+        simulate(path_to_commands([(0, 0), (1, 0)]), settings="fast")

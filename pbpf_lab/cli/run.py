@@ -2,8 +2,10 @@
 
 ``pbpf-lab run IMAGE --start X,Y --goal X,Y`` detects the obstacles (as ``pbpf-lab detect``),
 plans with the PBPF over ``--runs`` seeds (as ``pbpf-lab plan --obstacles``), turns the best
-path into rotate-and-advance commands and executes them on a simulated differential-drive
-robot. It writes ``DIR/report.html`` (figures and numbers, readable offline),
+path, simplified into shortcuts that keep clear of the obstacles, into rotate-and-advance
+commands and executes them on a simulated differential-drive robot that the camera locates
+every 3 cm (``--open-loop``: blind, as the paper issues them); the report says whether it
+touched an obstacle. It writes ``DIR/report.html`` (figures and numbers, readable offline),
 ``DIR/report.json``, ``DIR/commands.csv`` and ``DIR/commands.json``, and one PNG per
 figure. The folder is complete or absent: written aside and moved into place at the end.
 
@@ -17,6 +19,8 @@ import argparse
 import sys
 
 DEFAULT_OUT = "pbpf-report"
+#: How often the camera locates the executing robot, m of advance (camera feedback).
+RELOCALIZE_EVERY_M = 0.03
 
 
 def add_common(p: argparse.ArgumentParser, default_out: str) -> None:
@@ -28,7 +32,10 @@ def add_common(p: argparse.ArgumentParser, default_out: str) -> None:
                    help="the robot's initial heading, degrees CCW from +x as seen from the "
                         "camera (default 0)")
     p.add_argument("--wheel-noise", type=float, default=None, metavar="SIGMA",
-                   help="relative wheel-speed error of the simulated robot, per command")
+                   help="relative wheel-speed error of the simulated robot, per motion")
+    p.add_argument("--open-loop", action="store_true",
+                   help="execute the commands blind, without the camera locating the robot "
+                        f"every {100 * RELOCALIZE_EVERY_M:g} cm")
     p.add_argument("--workers", type=int, default=None,
                    help="processes for the runs (default: one per core)")
     p.add_argument("--out", metavar="DIR", default=default_out,
@@ -50,10 +57,11 @@ def settings_from(args, wheel_noise: float = 0.0, detection=None):
     from ..pipeline import PipelineSettings
     from ..tracking import CommandSettings, RobotSettings
     noise = wheel_noise if args.wheel_noise is None else args.wheel_noise
+    every = 0.0 if args.open_loop else RELOCALIZE_EVERY_M
     return PipelineSettings(runs=args.runs, seed=args.seed,
                             detection=detection or DetectionSettings(),
                             commands=CommandSettings(initial_heading_deg=args.heading),
-                            robot=RobotSettings(wheel_noise=noise))
+                            robot=RobotSettings(wheel_noise=noise, relocalize_every_m=every))
 
 
 def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None,

@@ -19,7 +19,7 @@ def plot_trajectory(trajectory, ax=None, workspace=None, robot_radius_m: float =
         ax.invert_yaxis()
         ax.set_aspect("equal")
     path, poses = trajectory.path_m, trajectory.poses
-    ax.plot(path[:, 0], path[:, 1], "--", color=PATH, lw=1.5, zorder=4, label="planned path")
+    ax.plot(path[:, 0], path[:, 1], "--", color=PATH, lw=1.5, zorder=4, label="commanded path")
     ax.plot(poses[:, 0], poses[:, 1], "-", color=EXECUTED, lw=1.5, zorder=4,
             label="executed")
     ax.plot(*path[0], "o", color="tab:green", ms=8, mec="k", zorder=5, label="start")
@@ -30,7 +30,12 @@ def plot_trajectory(trajectory, ax=None, workspace=None, robot_radius_m: float =
                 zorder=6)
     if workspace is not None:
         frame_workspace(ax, workspace)
-    ax.set_title(f"executed: ends {1000 * trajectory.final_error_m:.1f} mm from the goal, "
-                 f"at most {1000 * trajectory.max_error_m:.1f} mm off the path")
+    title = (f"executed: ends {1000 * trajectory.final_error_m:.1f} mm from the goal, "
+             f"at most {1000 * trajectory.max_error_m:.1f} mm off the path")
+    if workspace is not None and workspace.n_obstacles:
+        clear = trajectory.clearance_m(workspace, robot_radius_m)
+        title += ("\ntouched an obstacle" if clear < 0 else
+                  f"\ntouched nothing; {1000 * clear:.1f} mm clear at the closest")
+    ax.set_title(title)
     ax.legend(loc="lower right", fontsize=8)
     return fig
