@@ -8,7 +8,8 @@
 3. :func:`pbpf_lab.correlation.correlate`: the correlation plane (eq. 7).
 4. :func:`pbpf_lab.correlation.find_peaks`: obstacle centres (eq. 8).
 5. :func:`pbpf_lab.radius.estimate_radii`: radii from the binarised support,
-   ``r = sqrt(A / π)`` (eq. 9-10, with METHOD.md's erratum; the paper prints ``sqrt(A·π)``).
+   ``r = sqrt(A / π)`` (eq. 9-10, with the erratum of docs/method.md §4; the paper prints
+   ``sqrt(A·π)``).
 6. :func:`pbpf_lab.metrics.discrimination_capability`: DC (eq. 12).
 
 Radii of touching obstacles are split between their peaks by the power diagram: see

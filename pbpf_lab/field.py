@@ -54,7 +54,7 @@ class FieldParams:
     -----
     With a fixed-length step along ``F/|F|`` (:mod:`pbpf_lab.rollout`), multiplying ``ka``
     and ``kr`` by the same factor leaves every path unchanged: only ``kr/ka`` and ``rho0``
-    shape it (METHOD.md section 6).
+    shape it (docs/method.md §6).
     """
 
     ka: float = 1.0
@@ -156,6 +156,11 @@ def potential(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
               robot_radius_m: float = 0.03) -> np.ndarray:
     """Total potential ``U`` (eq. 4) at points ``q_m`` (shape ``(..., 2)``); ``+inf`` inside.
 
+    References
+    ----------
+    .. [1] The paper, eq. 4; docs/method.md §6.
+    .. [2] O. Khatib, Int. J. Robotics Research 5(1), 1986.
+
     Examples
     --------
     >>> float(potential([0.0, 0.0], [(0.2, 0.0, 0.05)], (1.0, 0.0),
@@ -179,6 +184,10 @@ def force_terms(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
 def force(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
           robot_radius_m: float = 0.03) -> np.ndarray:
     """Total force ``F = -grad U`` (eq. 5) at points ``q_m``, shape ``(..., 2)``.
+
+    References
+    ----------
+    .. [1] The paper, eq. 5; docs/method.md §6.
 
     Examples
     --------

@@ -1,7 +1,7 @@
 """The generalized matched filter (GMF) for a target on a disjoint background (paper eq. 3).
 
 For the scene model of eq. (2) the optimal filter in the sense of signal-to-noise ratio
-(Javidi & Wang, JOSA A 1994; Kober & Campos, JOSA A 1996; METHOD.md §2) is::
+(Javidi & Wang, JOSA A 1994; Kober & Campos, JOSA A 1996; docs/method.md §2) is::
 
     H(u, v) = conj( T + m_b · W̄ ) / ( D_b + N )
 

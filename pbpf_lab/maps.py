@@ -1,7 +1,7 @@
 """The paper's six maps (Tables 1 and 2), bundled with the package.
 
-``data/tables.json`` holds the tables cleaned (see ``METHOD.md``): obstacles in pixels as the
-paper detected them, each map's mission in metres and the paper's planning results.
+``data/tables.json`` holds the tables cleaned (see ``docs/method.md`` §9): obstacles in pixels
+as the paper detected them, each map's mission in metres and the paper's planning results.
 """
 
 from __future__ import annotations

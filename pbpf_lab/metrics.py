@@ -57,6 +57,10 @@ def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac
     image_dc : float
         DC of the weakest target; NaN without targets.
 
+    References
+    ----------
+    .. [1] The paper, eq. 12; docs/method.md §5.
+
     Examples
     --------
     >>> c = np.zeros((40, 40)); c[10, 10] = 1.0; c[30, 30] = 0.5; c[10, 30] = 0.25
@@ -147,6 +151,10 @@ def match_obstacles(detected_px, truth_px, gate_px: float | None = None) -> Matc
 def location_error(detected_px, truth_px, gate_px: float | None = None) -> float:
     """LE (eq. 13): mean centre distance over matched pairs, px (NaN if none match).
 
+    References
+    ----------
+    .. [1] The paper, eq. 13; docs/method.md §5.
+
     Examples
     --------
     >>> location_error([(13, 14, 5)], [(10, 10, 5)])
@@ -158,6 +166,10 @@ def location_error(detected_px, truth_px, gate_px: float | None = None) -> float
 
 def radius_error(detected_px, truth_px, gate_px: float | None = None) -> float:
     """RE (eq. 14): mean ``|r - r̂|`` over matched pairs, px (NaN if none match).
+
+    References
+    ----------
+    .. [1] The paper, eq. 14; docs/method.md §5.
 
     Examples
     --------

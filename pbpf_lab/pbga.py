@@ -10,7 +10,7 @@ Encoding
     ``lo + (hi - lo) k / (2^bits - 1)``, or geometrically (``scale="log"``, for gains spanning
     decades), ``lo (hi/lo)^(k / (2^bits - 1))``. A gene is a *segment* of the chromosome.
 
-One generation (METHOD.md section 7, paper section 3.2)
+One generation (docs/method.md §7, paper section 3.2)
     1. *Selection*: the population is ranked by fitness; the best ``selection`` fraction
        become parents.
     2. *Crossover*: offspring of random parent pairs (one-point crossover on the bit string,
@@ -355,6 +355,13 @@ def evolve(fitness: Fitness, encoding: Encoding, settings: PBGASettings = PBGASe
     Returns
     -------
     Evolution
+
+    References
+    ----------
+    .. [1] The paper, eq. 6 and §3.2 (selection, crossover, bacterial mutation);
+       docs/method.md §7.
+    .. [2] N. E. Nawa and T. Furuhashi, IEEE Trans. Fuzzy Systems 7(5), 1999 (bacterial
+       mutation).
 
     Examples
     --------

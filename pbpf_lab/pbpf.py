@@ -10,7 +10,7 @@ came, which gives evolution a slope to climb.
 Gene sets (:attr:`PBPFSettings.genes`):
 
 - ``"paper"``: ``(ka, kr)`` with ``rho0`` fixed, as in the paper. With a normalised step only
-  ``kr/ka`` matters (METHOD.md section 6); the pair is evolved anyway, faithfully.
+  ``kr/ka`` matters (docs/method.md §6); the pair is evolved anyway, faithfully.
 - ``"rho"``: ``(ka, kr, rho0)``.
 - ``"via"`` (default): ``(ka, kr, rho0)`` and ``n_via`` via-points anywhere in the workspace,
   which the field attracts to in turn before the goal. Evolution can then steer the path
@@ -283,6 +283,10 @@ def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSet
     ------
     MissionError
         Start or goal outside the workspace or inside an inflated obstacle.
+
+    References
+    ----------
+    .. [1] The paper, §2.2 and §3.2: the PBPF, eq. 4-6 and 11; docs/method.md §6-7.
 
     Examples
     --------

@@ -1,4 +1,4 @@
-"""Obstacle radii from the binarised support (paper eq. 9-10, with METHOD.md's erratum).
+"""Obstacle radii from the binarised support (paper eq. 9-10, erratum in docs/method.md §4).
 
 ``r = sqrt(A / π)`` with ``A`` the pixel count of the obstacle's support (the paper prints
 ``sqrt(A·π)``, which for r = 20 px gives 62.8 px).

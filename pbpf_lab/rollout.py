@@ -1,6 +1,6 @@
 """Path generation in the artificial potential field: the hot loop of the planner.
 
-The method (paper section 2.2, METHOD.md section 6): from the start, step a fixed length
+The method (paper section 2.2, docs/method.md §6): from the start, step a fixed length
 along ``F/|F|``, ``F = -grad U`` of eq. 4-5, until the goal is within one step; the goal is
 then appended. The path ``Q`` is scored by its length, eq. 11::
 
@@ -423,6 +423,11 @@ def rollout(workspace: Workspace | np.ndarray, start_m, goal_m,
     ------
     MissionError
         If the start or goal is outside the workspace or inside an inflated obstacle.
+
+    References
+    ----------
+    .. [1] The paper, §2.2 and §3.2, eq. 4-5 (the field's force) and eq. 11 (the path's
+       length ``S``); docs/method.md §6-7.
 
     Examples
     --------

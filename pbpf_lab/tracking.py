@@ -547,6 +547,11 @@ def path_to_commands(path_m: Sequence[Sequence[float]],
         Alternating rotations (the shorter way, only where the heading changes) and advances
         (never of zero length).
 
+    References
+    ----------
+    .. [1] The paper, §3.3 (rotate and advance from each point of ``Q_G`` to the next);
+       docs/method.md §8.
+
     Examples
     --------
     >>> cmds = path_to_commands([(0, 0), (1, 0), (1, 1)])

@@ -50,3 +50,21 @@ def test_binder_installs_every_runtime_dependency():
         assert dep.replace(" ", "") in listed, dep
     names = {re.split(r"[<>=!~\[]", d)[0] for d in listed}
     assert {"jupyterlab", "ipywidgets", "meshcat"} <= names
+
+
+def test_the_project_cites_its_own_method_page_not_a_file_it_does_not_ship():
+    # METHOD.md lived outside the repository; docs/method.md is the project's own.
+    method = (ROOT / "docs" / "method.md").read_text()
+    sections = set(re.findall(r"^## (\d+)\. ", method, re.M))
+    cited = set()
+    for folder in ("pbpf_lab", "docs", "tests", "notebooks", "benchmarks", "scripts"):
+        for f in (ROOT / folder).rglob("*"):
+            if f.suffix not in (".py", ".md", ".ipynb", ".json") or "__pycache__" in f.parts:
+                continue
+            text = f.read_text(encoding="utf-8")
+            if f.name != "test_docs.py":
+                assert "METHOD.md" not in text and "../shared" not in text, f
+            cited |= set(re.findall(r"(?:docs/)?method\.md\)? §(\d+)", text))
+    assert cited and cited <= sections, cited - sections
+    for eq in range(1, 15):  # every equation of the paper is stated
+        assert f"({eq})" in method or f"eq. {eq}" in method, eq
