@@ -1,0 +1,279 @@
+"""The command line against the hostile inputs of issue 12: each is refused in one line with
+exit code 2 (1 where no path reaches the goal), without a traceback, and leaves nothing on
+disk; a refusal that concerns the output comes before any work."""
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pbpf_lab.cli import main
+from pbpf_lab.maps import data_path
+
+ROOT = Path(__file__).resolve().parents[1]
+MAP0 = str(data_path("map0.png"))
+M = ["--start", "1.305,0.653", "--goal", "0.326,0.653"]
+FAST = ["--population", "4", "--generations", "1"]
+PROGRESS = {"drawing the report ...", "detecting obstacles ..."}
+
+
+def error_lines(err: str) -> list[str]:
+    """What stderr says besides progress (bars and the report's notice)."""
+    lines = [t.strip() for t in err.replace("\r", "\n").splitlines()]
+    return [t for t in lines if t and t not in PROGRESS and not re.search(r"\d+/\d+ \[", t)]
+
+
+def cli(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def refused(capsys, *argv, code=2, message=""):
+    got, out, err = cli(capsys, *argv)
+    lines = error_lines(err)
+    assert got == code, (got, err)
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert message in lines[0], lines[0]
+    return out, lines[0]
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.rglob(".*") if re.search(r"\.(partial|old|tmp)$",
+                                                                   p.name))
+
+
+@pytest.fixture
+def bomb(tmp_path):
+    # A real JPEG whose frame header claims 30000 x 30000 px (issue item 1).
+    import cv2
+    data = bytearray(cv2.imencode(".jpg", np.zeros((48, 64), np.uint8))[1].tobytes())
+    sof = data.index(b"\xff\xc0")
+    data[sof + 5:sof + 9] = (30000).to_bytes(2, "big") * 2
+    p = tmp_path / "bomb.jpg"
+    p.write_bytes(bytes(data))
+    return str(p)
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Fail if a command starts its work: refusals about the output must come first."""
+    import pbpf_lab.experiment as experiment
+    import pbpf_lab.pipeline as pipeline
+    import pbpf_lab.table2 as table2
+
+    def work(*a, **k):
+        raise AssertionError("the work started before the output was checked")
+    for mod, name in ((pipeline, "run_pipeline"), (experiment, "run_experiment"),
+                      (experiment, "run_experiments"), (table2, "reproduce_table2")):
+        monkeypatch.setattr(mod, name, work)
+
+
+# 1. decompression bombs, through the image and through --background
+def test_a_bomb_is_refused_before_decoding(capsys, bomb):
+    refused(capsys, "detect", bomb, message="too large")
+    refused(capsys, "detect", MAP0, "--background", bomb, message="too large")
+    refused(capsys, "run", bomb, *M, "--runs", "1", message="detect: image")
+
+
+# 2. obstacle files without bounds
+@pytest.mark.parametrize("content, message", [
+    ("[[" + "1" * 400 + ", 1, 1]]", "numbers"),
+    ("[" * 100_000 + "]" * 100_000, "nested too deep"),
+    ('{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": "abc"}',
+     "metres_per_px must be a number"),
+    (json.dumps({"obstacles_m": [[0.5 + 0.001 * k, 0.3, 0.001] for k in range(1001)]}),
+     "over the limit of 1000"),
+])
+def test_obstacle_files_that_asked_for_too_much_are_refused(capsys, tmp_path, content, message):
+    f = tmp_path / "o.json"
+    f.write_text(content)
+    refused(capsys, "plan", "--obstacles", str(f), *M, message=message)
+
+
+def test_obstacle_files_that_never_end_or_block_are_refused(capsys, tmp_path):
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    for f in ("/dev/zero", str(fifo)):
+        refused(capsys, "plan", "--obstacles", f, *M, message="not a file")
+
+
+def test_a_cluttered_floor_of_hundreds_of_obstacles_is_planned(capsys, tmp_path):
+    rng = np.random.default_rng(3)
+    xy = rng.uniform([0.4, 0.1], [1.1, 1.2], (400, 2))
+    f = tmp_path / "clutter.json"
+    f.write_text(json.dumps({"obstacles_m": np.column_stack([xy, np.full(400, 0.004)])
+                             .tolist()}))
+    code, out, err = cli(capsys, "plan", "--obstacles", str(f), *M, "--robot-radius", "0.004",
+                         *FAST, "--json")
+    assert code in (0, 1) and "Traceback" not in err and not error_lines(err)
+    assert json.loads(out)["optimal_m"] > 0.979  # the straight line is 0.979 m
+
+
+# 3. start == goal
+def test_start_equal_to_goal_is_refused(capsys):
+    refused(capsys, "plan", "--map", "map4", "--start", "0.5,0.5", "--goal", "0.5,0.5",
+            message="same point")
+    refused(capsys, "run", MAP0, "--start", "0.2,0.2", "--goal", "0.2,0.2", "--runs", "1",
+            message="plan: start and goal are the same point")
+
+
+# 4. a bad output destination, refused before any work
+@pytest.mark.parametrize("argv, message", [
+    (["run", MAP0, *M, "--out", "/proc/x"], "not writable"),
+    (["run", MAP0, *M, "--out", "/sys/x"], "not writable"),
+    (["run", MAP0, *M, "--out", "FILE/sub"], "is not a folder"),
+    (["run", MAP0, *M, "--out", ".", "--force"], "refusing to replace"),
+    (["run", MAP0, *M, "--out", "FILE", "--force"], "not a folder"),
+    (["demo", "--out", "/proc/x"], "not writable"),
+    (["plan", "--map", "map0", "--figure", "/proc/x.png"], "not writable"),
+    (["plan", "--map", "map0", "--figure", "FILE/x.png"], "is not a folder"),
+    (["plan", "--map", "map0", "--figure", "nowhere/x.png"], "does not exist"),
+    (["reproduce", "--out", "/proc/t2"], "not writable"),
+])
+def test_bad_destinations_fail_before_the_work(capsys, tmp_path, monkeypatch, no_work,
+                                               argv, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "report.json").write_text("{}")
+    argv = [a.replace("FILE", "report.json") for a in argv]
+    refused(capsys, *argv, message=message)
+    assert sorted(os.listdir(tmp_path)) == ["report.json"]
+    assert (tmp_path / "report.json").read_text() == "{}"
+
+
+# 5 and 11. a file name that is not UTF-8, a scene without obstacles: strict JSON
+def test_an_odd_file_name_and_an_empty_floor_make_a_whole_strict_report(capsys, tmp_path):
+    odd = os.fsdecode(b"floor\xff.png")
+    shutil.copy(data_path("floor.png"), tmp_path / odd)
+    out = tmp_path / "r"
+    code, stdout, err = cli(capsys, "run", str(tmp_path / odd), "--start", "0.2,0.2",
+                            "--goal", "1.5,1.1", "--runs", "1", "--out", str(out))
+    assert code == 0 and not error_lines(err), err
+    rep = json.loads((out / "report.json").read_text(),
+                     parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+    assert rep["detect"]["obstacles"] == [] and rep["commands"]["clearance_m"] is None
+    assert rep["tracking"]["touched"] is False and rep["tracking"]["clearance_m"] is None
+    assert "floor\\xff.png" in rep["detect"]["image"]["path"]
+    assert "floor\\xff.png" in (out / "report.html").read_text()
+    assert leftovers(tmp_path) == []
+
+
+# 6. --metres-per-px 0 is not the default scale
+def test_a_zero_scale_is_refused(capsys):
+    refused(capsys, "detect", MAP0, "--metres-per-px", "0", message="metres_per_px")
+    refused(capsys, "run", MAP0, *M, "--metres-per-px", "0", "--out", "/tmp/never",
+            message="metres_per_px")
+
+
+# 7. a number of runs that would never end
+def test_absurd_sizes_are_refused_at_once(capsys):
+    refused(capsys, "plan", "--map", "map0", "--runs", "1000000000000", message="runs")
+    refused(capsys, "plan", "--map", "map0", "--population", "1000000000",
+            message="population")
+    refused(capsys, "plan", "--map", "map0", "--max-steps", "1000000000000",
+            message="max_steps")
+    refused(capsys, "plan", "--map", "map0", "--runs", "2", "--workers", "1000000",
+            message="workers")
+
+
+# 8. a camera index OpenCV cannot take
+def test_camera_indices_beyond_a_c_int_are_refused(capsys):
+    refused(capsys, "detect", "--camera", "99999999999999999999", message="no camera at")
+    refused(capsys, "detect", "--camera", "²", message="no camera at")  # a digit, not ASCII
+
+
+# 9. --force over a file or a link leaves nothing behind
+def test_force_over_a_link_leaves_no_hidden_sibling(capsys, tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "t2").symlink_to(real)
+    code, out, err = cli(capsys, "reproduce", "--runs", "1", "--variants", "paper",
+                         "--out", str(tmp_path / "t2"), "--force")
+    assert code == 0 and (tmp_path / "t2" / "table2.md").exists()
+    assert sorted(os.listdir(tmp_path)) == ["real", "t2"] and leftovers(tmp_path) == []
+
+
+# 10. stderr is one line, whatever the C libraries say
+def _corrupt_png(tmp_path):
+    data = bytearray(data_path("map0.png").read_bytes())
+    idat = data.index(b"IDAT")
+    data[idat + 10:idat + 30] = bytes(20)
+    p = tmp_path / "corrupt.png"
+    p.write_bytes(bytes(data))
+    return p
+
+
+def test_library_messages_do_not_reach_stderr(tmp_path):
+    # Through a real process: libpng writes to file descriptor 2 directly.
+    png = _corrupt_png(tmp_path)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for argv in (["detect", str(png)], ["detect", MAP0, "--metres-per-px", "1e308"],
+                 ["detect", MAP0, "--json", "--metres-per-px", "1e308"]):
+        r = subprocess.run([sys.executable, "-m", "pbpf_lab", *argv], capture_output=True,
+                           text=True, env=env, cwd=tmp_path, timeout=120)
+        assert r.returncode == 2 and r.stdout == "", r
+        assert len(r.stderr.splitlines()) == 1 and r.stderr.startswith("pbpf-lab detect: error"), \
+            r.stderr
+
+
+# 12. Ctrl-C while the report is drawn, even one Python swallows in a finalizer
+def test_ctrl_c_in_a_finalizer_while_drawing_is_not_swallowed(capsys, tmp_path, monkeypatch):
+    import pbpf_lab.report as report
+
+    class Finalizer:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C arrives while this runs
+
+    drawn = report.figure_png
+
+    def figure_png(fig, *a, **k):
+        Finalizer()  # made and collected at once: Python ignores what its __del__ raises
+        return drawn(fig, *a, **k)
+
+    monkeypatch.setattr(report, "figure_png", figure_png)
+    out = tmp_path / "r"
+    code, stdout, err = cli(capsys, "run", MAP0, *M, "--runs", "1", "--out", str(out))
+    assert code == 130 and "Exception ignored" not in err and "Traceback" not in err
+    assert error_lines(err) == ["pbpf-lab run: interrupted"]
+    assert os.listdir(tmp_path) == []  # no report, not even half of one
+    assert "report:" not in stdout
+
+
+def test_library_arguments_of_the_wrong_kind_raise_typed_errors():
+    from pbpf_lab.errors import SettingsError
+    from pbpf_lab.maps import paper_map
+    from pbpf_lab.pbpf import plan
+    m = paper_map("map4")
+    for kw in (dict(rng="x"), dict(rng=-1), dict(settings=None)):
+        with pytest.raises(SettingsError):
+            plan(m.workspace(), m.start_m, m.goal_m, **kw)
+
+
+def test_leftovers_of_a_killed_run_are_removed_by_the_next(capsys, tmp_path):
+    # A run killed with SIGKILL cannot clean up: the next run beside it does.
+    r = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                       capture_output=True, text=True)
+    stale = tmp_path / f".t2.{r.stdout.strip()}-0123456789ab.partial"
+    stale.mkdir()
+    code, out, err = cli(capsys, "reproduce", "--runs", "1", "--variants", "paper",
+                         "--out", str(tmp_path / "t2"))
+    assert code == 0 and os.listdir(tmp_path) == ["t2"]
+
+
+def test_crc_of_the_corrupt_png_is_what_breaks_it(tmp_path):
+    # The corrupt file of the stderr test is corrupt where libpng checks: its IDAT's CRC.
+    data = _corrupt_png(tmp_path).read_bytes()
+    i = data.index(b"IDAT")
+    n = int.from_bytes(data[i - 4:i], "big")
+    assert zlib.crc32(data[i:i + 4 + n]) != int.from_bytes(data[i + 4 + n:i + 8 + n], "big")
