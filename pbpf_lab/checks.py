@@ -124,7 +124,7 @@ def read_regular_file(path: str | os.PathLike, max_bytes: int, error: Type[Input
     if not stat.S_ISREG(st.st_mode) or st.st_size > max_bytes:
         os.close(fd)
         if not stat.S_ISREG(st.st_mode):
-            raise error(f"not a file: {shown} (a {what} must be a regular file)")
+            raise error(f"not a file: {shown} (the {what} must be a regular file)")
         raise error(f"{what} {shown} is too large: {st.st_size} bytes, over the limit "
                     f"of {max_bytes}")
     with os.fdopen(fd, "rb") as fh:

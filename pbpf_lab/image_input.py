@@ -39,11 +39,12 @@ import numpy as np
 from . import _image_headers, checks
 from .errors import CameraError, ImageError
 
-#: Largest image accepted, in pixels (width x height): 12 MP, a 4000 x 3000 phone photo.
-#: A camera frame is 0.3 MP. The limit keeps the whole ``pbpf-lab run`` of such an image
-#: within 4 GB of address space (``benchmarks/bench_limits.py``); beyond it, an image is a
-#: mistake or a decompression bomb.
-MAX_IMAGE_PIXELS = 12_000_000
+#: Largest image accepted, in pixels (width x height): 6 MP, 3000 x 2000. A camera frame is
+#: 0.3 MP. The whole ``pbpf-lab run`` of an image at the limit (a 10 kB PNG of zeros is one)
+#: takes 12-15 s and 1 GB here (``benchmarks/bench_limits.py``); at 8 MP it took up to 19 s
+#: and at 12 MP 18 s and 1.7 GB with both cores busy, too near the 20 s a hostile input may
+#: cost. Beyond the limit an image is a mistake or a decompression bomb: scale it down.
+MAX_IMAGE_PIXELS = 6_000_000
 #: Most samples per pixel a file may declare (gray, gray + alpha, colour, colour + alpha).
 MAX_CHANNELS = 4
 #: Most tiles a JPEG 2000 or TIFF file may declare (JPEG 2000's own limit: 16 bits).
