@@ -63,7 +63,7 @@ def test_the_project_cites_its_own_method_page_not_a_file_it_does_not_ship():
                 continue
             text = f.read_text(encoding="utf-8")
             if f.name != "test_docs.py":
-                assert "METHOD.md" not in text and "../shared" not in text, f
+                assert not re.search(r"METHOD\b", text) and "../shared" not in text, f
             cited |= set(re.findall(r"(?:docs/)?method\.md\)? §(\d+)", text))
     assert cited and cited <= sections, cited - sections
     for eq in range(1, 15):  # every equation of the paper is stated

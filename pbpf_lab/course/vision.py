@@ -6,8 +6,8 @@ The student writes three functions; each check compares them with the library:
 - ``rotation_average(patch, angles_deg)``: :func:`pbpf_lab.template.rotation_average`.
 - ``matched_filter_plane(image, template, floor_mean)``: the GMF of
   :func:`pbpf_lab.gmf.design_gmf` on a *white* floor, which is the plain matched filter on the
-  obstacle's contrast ``t̄ - m_b w̄`` (METHOD: "for a white floor ... the GMF reduces to a plain
-  matched filter"), correlated by :func:`pbpf_lab.correlation.correlate`.
+  obstacle's contrast ``t̄ - m_b w̄`` (docs/method.md §2: for a white floor the GMF becomes an
+  ordinary matched filter), correlated by :func:`pbpf_lab.correlation.correlate`.
 - ``discrimination_capability(plane, targets_px)``:
   :func:`pbpf_lab.metrics.discrimination_capability` (the image DC).
 
