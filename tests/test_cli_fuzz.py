@@ -145,18 +145,21 @@ def check(capfd, argv, garden, allowed_new):
 
 
 def _outputs(argv, garden):
-    names = {"r"}
+    names = {"r", "pbpf-report", "pbpf-demo"}  # asked for, or the commands' defaults
     for flag in ("--out", "--figure"):
         if flag in argv[:-1]:
             target = Path(argv[argv.index(flag) + 1])
-            if target.parent == garden:
+            if (garden / target).parent == garden:  # relative paths are the garden's
                 names.add(target.name)
     return names
 
 
 @fuzz(60)
 @given(data=st.data())
-def test_mutated_commands_end_cleanly(capfd, garden, data):
+def test_mutated_commands_end_cleanly(capfd, garden, data, monkeypatch):
+    # In the garden, so that an output left at its default name (the mutation dropped
+    # --out) is seen, and removed, like any other.
+    monkeypatch.chdir(garden)
     out = garden / "r"
     argv = data.draw(mutated(base_commands(garden, out), hostile_values(garden)))
     check(capfd, argv, garden, _outputs(argv, garden))

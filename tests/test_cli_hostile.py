@@ -81,7 +81,8 @@ def no_work(monkeypatch):
 
 
 # 1. decompression bombs, through the image and through --background
-def test_a_bomb_is_refused_before_decoding(capsys, bomb):
+def test_a_bomb_is_refused_before_decoding(capsys, bomb, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # run's default output folder, pbpf-report, goes nowhere else
     refused(capsys, "detect", bomb, message="too large")
     refused(capsys, "detect", MAP0, "--background", bomb, message="too large")
     refused(capsys, "run", bomb, *M, "--runs", "1", message="detect: image")
@@ -122,7 +123,8 @@ def test_a_cluttered_floor_of_hundreds_of_obstacles_is_planned(capsys, tmp_path)
 
 
 # 3. start == goal
-def test_start_equal_to_goal_is_refused(capsys):
+def test_start_equal_to_goal_is_refused(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     refused(capsys, "plan", "--map", "map4", "--start", "0.5,0.5", "--goal", "0.5,0.5",
             message="same point")
     refused(capsys, "run", MAP0, "--start", "0.2,0.2", "--goal", "0.2,0.2", "--runs", "1",

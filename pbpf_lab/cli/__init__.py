@@ -9,7 +9,8 @@ Ctrl-C is counted as well as raised (:class:`Interrupts`): Python raises Keyboar
 wherever the main thread is, and inside a finalizer (a ``__del__`` while a figure is drawn)
 it is printed as "Exception ignored" and swallowed, so a command went on to exit 0. Commands
 call ``args.check_interrupt()`` at their checkpoints (each run, each figure, before results
-move into place), and the exit code is 130 whenever Ctrl-C was pressed.
+move into place), and the exit code is 130 whenever Ctrl-C was pressed (except for the
+servers, :data:`STOPPED_BY_CTRL_C`, which Ctrl-C ends normally).
 """
 
 from __future__ import annotations
@@ -52,6 +53,11 @@ def build_parser() -> argparse.ArgumentParser:
         module.add_arguments(p)
         p.set_defaults(_module=module)
     return parser
+
+
+#: Commands that run until Ctrl-C stops them (the servers): for them Ctrl-C is the normal
+#: end, and their own exit code stands.
+STOPPED_BY_CTRL_C = frozenset({"lab", "app"})
 
 
 class Interrupts:
@@ -121,6 +127,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             # point stdout at /dev/null so Python's exit flush does not raise again.
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 141
-    if interrupts.count:
+    if interrupts.count and args.command not in STOPPED_BY_CTRL_C:
         return fail("interrupted", 130)
     return code
