@@ -111,28 +111,6 @@ def simplify_path(path_m: Sequence[Sequence[float]], tol_m: float) -> np.ndarray
     return out[mask]
 
 
-def _segment_clearance(workspace, a: np.ndarray, b: np.ndarray,
-                       robot_radius_m: float) -> np.ndarray:
-    # Clearance of the segments a[k] -> b[k] (rows) from the obstacles inflated by the radius.
-    o = workspace.obstacles_m
-    if len(o) == 0:
-        return np.full(len(b), np.inf)
-    d = b - a
-    dd = np.maximum((d * d).sum(1), 1e-300)
-    c = o[None, :, :2] - a[:, None, :]
-    t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0.0, 1.0)
-    e = c - t[..., None] * d[:, None, :]
-    return (np.hypot(e[..., 0], e[..., 1]) - o[None, :, 2] - robot_radius_m).min(axis=1)
-
-
-def _point_clearance(workspace, p: np.ndarray, robot_radius_m: float) -> np.ndarray:
-    o = workspace.obstacles_m
-    if len(o) == 0:
-        return np.full(len(p), np.inf)
-    return (np.hypot(p[:, None, 0] - o[None, :, 0], p[:, None, 1] - o[None, :, 1])
-            - o[None, :, 2] - robot_radius_m).min(axis=1)
-
-
 #: Most path vertices the shortcut search considers (a long path is subsampled evenly).
 _MAX_NODES = 300
 
@@ -143,7 +121,7 @@ def _shortest_shortcuts(workspace, p: np.ndarray, robot_radius_m: float,
     # margin, or no less than the part of p it replaces where p runs closer: dynamic
     # programming over the vertices, a "taut string" in the path's corridor. The next
     # vertex always qualifies, so a polyline exists.
-    seg = _segment_clearance(workspace, p[:-1], p[1:], robot_radius_m)
+    seg = workspace.segment_clearances_m(p[:-1], p[1:], robot_radius_m)
     idx = np.unique(np.linspace(0, len(p) - 1, min(len(p), _MAX_NODES)).round().astype(int))
     q = p[idx]
     best = np.full(len(q), np.inf)
@@ -152,10 +130,10 @@ def _shortest_shortcuts(workspace, p: np.ndarray, robot_radius_m: float,
     for i in range(len(q) - 1):
         js = np.arange(i + 1, len(q))
         need = np.minimum(margin_m, np.minimum.accumulate(seg[idx[i]:])[idx[js] - idx[i] - 1])
-        if js[0] == i + 1 and idx[i + 1] - idx[i] > 1:
-            need[0] = min(need[0], -np.inf)  # neighbours in the subsample: always joined
-        ok = _segment_clearance(workspace, np.repeat(q[i:i + 1], len(js), 0), q[js],
-                                robot_radius_m) >= need - 1e-12
+        if idx[i + 1] - idx[i] > 1:
+            need[0] = -np.inf  # neighbours in the subsample are always joined
+        ok = workspace.segment_clearances_m(np.repeat(q[i:i + 1], len(js), 0), q[js],
+                                            robot_radius_m) >= need - 1e-12
         cost = best[i] + np.hypot(*(q[js] - q[i]).T)
         better = ok & (cost < best[js] - 1e-15)
         best[js[better]] = cost[better]
@@ -201,7 +179,7 @@ def _push_out(workspace, p: np.ndarray, robot_radius_m: float, margin_m: float,
     o = workspace.obstacles_m
     for _ in range(rounds):
         moved = False
-        clear = _point_clearance(workspace, q, robot_radius_m)
+        clear = workspace.clearances_m(q, robot_radius_m)
         for k in range(1, len(q) - 1):
             if clear[k] >= margin_m:
                 continue
@@ -214,15 +192,15 @@ def _push_out(workspace, p: np.ndarray, robot_radius_m: float, margin_m: float,
             # of a wall the sum points along the wall); the whole way or part of it.
             steps = [(away * lack).sum(0), (away * lack)[np.argmin(gap[near])]]
             cands = np.array([q[k] + f * s for s in steps for f in (1.0, 0.5, 0.25)])
-            new_pt = _point_clearance(workspace, cands, robot_radius_m)
-            old_seg = np.minimum(_segment_clearance(workspace, q[[k - 1, k]], q[[k, k + 1]],
-                                                    robot_radius_m), margin_m)
+            new_pt = workspace.clearances_m(cands, robot_radius_m)
+            old_seg = np.minimum(workspace.segment_clearances_m(
+                q[[k - 1, k]], q[[k, k + 1]], robot_radius_m), margin_m)
             best, best_clear = None, clear[k]
             for c, pc in zip(cands, new_pt):
                 if pc <= best_clear:
                     continue
-                new_seg = _segment_clearance(workspace, np.array([q[k - 1], c]),
-                                             np.array([c, q[k + 1]]), robot_radius_m)
+                new_seg = workspace.segment_clearances_m(
+                    np.array([q[k - 1], c]), np.array([c, q[k + 1]]), robot_radius_m)
                 if np.all(new_seg >= old_seg - 1e-12):
                     best, best_clear = c, pc
             if best is not None:
@@ -248,15 +226,15 @@ def _pull_taut(workspace, p: np.ndarray, robot_radius_m: float, margin_m: float,
             to = a + t * d - v
             if np.hypot(*to) < 1e-5:
                 continue
-            floor_pt = min(margin_m, _point_clearance(workspace, v[None], robot_radius_m)[0])
-            floor_seg = np.minimum(margin_m, _segment_clearance(
-                workspace, np.array([a, v]), np.array([v, b]), robot_radius_m))
+            floor_pt = min(margin_m, workspace.clearance_m(v, robot_radius_m))
+            floor_seg = np.minimum(margin_m, workspace.segment_clearances_m(
+                np.array([a, v]), np.array([v, b]), robot_radius_m))
             for f in (1.0, 0.5, 0.25, 0.125):
                 c = v + f * to
-                if (_point_clearance(workspace, c[None], robot_radius_m)[0] >= floor_pt - 1e-12
-                        and np.all(_segment_clearance(workspace, np.array([a, c]),
-                                                      np.array([c, b]), robot_radius_m)
-                                   >= floor_seg - 1e-12)):
+                segs = workspace.segment_clearances_m(np.array([a, c]), np.array([c, b]),
+                                                      robot_radius_m)
+                if (workspace.clearance_m(c, robot_radius_m) >= floor_pt - 1e-12
+                        and np.all(segs >= floor_seg - 1e-12)):
                     q[k] = c
                     moved = max(moved, f * float(np.hypot(*to)))
                     break
@@ -312,14 +290,10 @@ def _taut_in_the_paths_class(workspace, p: np.ndarray, robot_radius_m: float,
     turn = math.radians(max_turn_deg)
     for _ in range(4):  # vertices outside an arc may reach a touching neighbour: finer
         q = simplify_path(_circumscribed(opt.pieces, turn), 1e-7)
-        if _polyline_clearance(workspace, q, robot_radius_m) >= margin_m - 1e-9:
+        if workspace.path_clearance_m(q, robot_radius_m) >= margin_m - 1e-9:
             return q
         turn /= 2
     return None
-
-
-def _polyline_clearance(workspace, q: np.ndarray, robot_radius_m: float) -> float:
-    return float(_segment_clearance(workspace, q[:-1], q[1:], robot_radius_m).min())
 
 
 def shortcut_path(path_m: Sequence[Sequence[float]], workspace, robot_radius_m: float = 0.03,

@@ -177,11 +177,32 @@ class Workspace:
 
         Negative inside an obstacle inflated by ``robot_radius_m``; ``inf`` with no obstacles.
         """
-        if self.n_obstacles == 0:
-            return float("inf")
+        return float(self.clearances_m([point_m], robot_radius_m)[0])
+
+    def clearances_m(self, points_m, robot_radius_m: float = 0.0) -> np.ndarray:
+        """:meth:`clearance_m` of each of ``points_m`` (shape ``(n, 2)``), as an array."""
+        p = np.asarray(points_m, dtype=float).reshape(-1, 2)
         o = self.obstacles_m
-        d = np.hypot(o[:, 0] - point_m[0], o[:, 1] - point_m[1]) - o[:, 2] - robot_radius_m
-        return float(d.min())
+        if len(o) == 0:
+            return np.full(len(p), np.inf)
+        return (np.hypot(p[:, None, 0] - o[None, :, 0], p[:, None, 1] - o[None, :, 1])
+                - o[None, :, 2] - robot_radius_m).min(axis=1)
+
+    def segment_clearances_m(self, a_m, b_m, robot_radius_m: float = 0.0) -> np.ndarray:
+        """Smallest distance from each segment ``a_m[k] -> b_m[k]`` (shapes ``(n, 2)``) to the
+        boundary of any obstacle inflated by ``robot_radius_m``: negative where the segment
+        cuts into one, ``inf`` without obstacles. The whole segment is measured."""
+        a = np.asarray(a_m, dtype=float).reshape(-1, 2)
+        d = np.asarray(b_m, dtype=float).reshape(-1, 2) - a
+        o = self.obstacles_m
+        if len(o) == 0:
+            return np.full(len(a), np.inf)
+        dd = np.maximum((d * d).sum(1), 1e-300)
+        c = o[None, :, :2] - a[:, None, :]                       # (segments, obstacles, 2)
+        t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0.0, 1.0)
+        closest = c - t[..., None] * d[:, None, :]
+        dist = np.hypot(closest[..., 0], closest[..., 1]) - o[None, :, 2] - robot_radius_m
+        return dist.min(axis=1)
 
     def path_clearance_m(self, path_m, robot_radius_m: float = 0.0) -> float:
         """Smallest distance from a polyline to the boundary of any obstacle inflated by
@@ -197,18 +218,11 @@ class Workspace:
         -0.1
         """
         p = np.asarray(path_m, dtype=float).reshape(-1, 2)
-        o = self.obstacles_m
-        if len(o) == 0 or len(p) == 0:
+        if self.n_obstacles == 0 or len(p) == 0:
             return float("inf")
         if len(p) == 1:
             return self.clearance_m(p[0], robot_radius_m)
-        a, d = p[:-1], np.diff(p, axis=0)
-        dd = np.maximum((d * d).sum(1), 1e-300)
-        c = o[None, :, :2] - a[:, None, :]                       # (segments, obstacles, 2)
-        t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0.0, 1.0)
-        closest = c - t[..., None] * d[:, None, :]
-        dist = np.hypot(closest[..., 0], closest[..., 1]) - o[None, :, 2] - robot_radius_m
-        return float(dist.min())
+        return float(self.segment_clearances_m(p[:-1], p[1:], robot_radius_m).min())
 
 
 def parse_point(text: str, what: str = "point") -> tuple[float, float]:
