@@ -9,8 +9,3 @@ notebooks at full size."""
 import os
 
 os.environ.setdefault("PBPF_LAB_TEST_MODE", "1")
-
-# conftest.py files hold no doctests, and --doctest-modules would import tests/conftest.py
-# and tests/browser/conftest.py both as the module "conftest": the second clashes with the
-# first ("import file mismatch"). They are still loaded as conftest files.
-collect_ignore_glob = ["tests/conftest.py", "tests/**/conftest.py"]
