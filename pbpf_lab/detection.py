@@ -18,6 +18,7 @@ Radii of touching obstacles are split between their peaks by the power diagram: 
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -353,6 +354,10 @@ def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
         return make_template(template)
     if radius_px is not None:
         r = checks.positive("radius_px", radius_px, SettingsError)
+        side = 2 * (math.ceil(r) + 2) + 1  # disk_template's size: refused before it is built
+        if side > min(image.shape):
+            raise TemplateError(f"a disk of radius {r:g} px ({side} x {side} px) is larger "
+                                f"than the {image.shape[1]} x {image.shape[0]} px image")
         floor, body = estimate_levels(image)
         if abs(body - floor) < 1e-3:
             body = floor - 0.1

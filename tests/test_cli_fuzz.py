@@ -71,16 +71,20 @@ def hostile_values(garden: Path) -> list[str]:
              "missing.png"]
     return ["nan", "inf", "-inf", "-1", "0", "1e308", "-1e308", "1e-320",
             "99999999999999999999", "", " ", "abc", "²", "1,2,3", ",", "0.5,nan", "0.5,0.5",
-            "3,3", "/dev/zero", "/proc/x", "/sys/x", "-", *[str(garden / f) for f in files]]
+            "3,3", "1:1e9", "5:6", "1999", "0,0,1,1", "/dev/zero", "/proc/x", "/sys/x", "-",
+            *[str(garden / f) for f in files]]
 
 
 FLAGS = {  # the options each command takes a value for
-    "detect": ["--metres-per-px", "--radius", "--template", "--background", "--camera"],
+    "detect": ["--metres-per-px", "--radius", "--template", "--background", "--camera",
+               "--radius-range", "--obstacle-diameter-m", "--scale-points",
+               "--scale-distance-m"],
     "plan": ["--start", "--goal", "--runs", "--seed", "--robot-radius", "--step",
              "--max-steps", "--population", "--generations", "--escape", "--genes",
              "--figure", "--obstacles", "--workers"],
     "run": ["--start", "--goal", "--runs", "--seed", "--heading", "--wheel-noise",
-            "--metres-per-px", "--radius", "--background", "--out", "--workers"],
+            "--metres-per-px", "--radius", "--background", "--out", "--workers",
+            "--radius-range", "--obstacle-diameter-m"],
 }
 
 

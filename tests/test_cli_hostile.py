@@ -178,8 +178,9 @@ def test_a_zero_scale_is_refused(capsys):
             message="metres_per_px")
 
 
-# 7. a number of runs that would never end
+# 7. a number of runs that would never end, a template that would fill memory
 def test_absurd_sizes_are_refused_at_once(capsys):
+    refused(capsys, "detect", MAP0, "--radius", "1999", message="larger than the 640 x 480")
     refused(capsys, "plan", "--map", "map0", "--runs", "1000000000000", message="runs")
     refused(capsys, "plan", "--map", "map0", "--population", "1000000000",
             message="population")
