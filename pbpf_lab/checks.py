@@ -2,13 +2,19 @@
 
 Each raises the typed error it is given (a :class:`~pbpf_lab.errors.InputError` subclass)
 with a message that names the offending parameter and its value, so the command line can
-print it as is.
+print it as is, and returns the value in its proper type (a float, an int). A settings
+dataclass stores what the validator returned, never what it was given, through
+:func:`setting`: ``SceneSettings(floor_level="0.5").floor_level`` is the float 0.5.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Type
+import os
+import stat
+from typing import Any, Callable, Sequence, Type
+
+import numpy as np
 
 from .errors import InputError, SettingsError
 
@@ -60,3 +66,90 @@ def integer(name: str, value: int, lo: int = 0, hi: int | None = None,
         bound = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
         raise error(f"{name} must be an integer {bound}, got {n}")
     return n
+
+
+def boolean(name: str, value: bool, error: Type[InputError] = SettingsError) -> bool:
+    """Return ``value``, or raise ``error`` unless it is ``True`` or ``False`` (numpy's too)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise error(f"{name} must be True or False, got {value!r}")
+
+
+def one_of(name: str, value: str, choices: Sequence[str],
+           error: Type[InputError] = SettingsError) -> str:
+    """Return ``value``, or raise ``error`` unless it is one of ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise error(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+    return value
+
+
+def setting(obj: Any, name: str, check: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+    """Validate the field ``name`` of a frozen dataclass and store the validated value.
+
+    ``check(name, value, *args, **kwargs)`` is one of this module's validators; what it
+    returns (the value as a float, an int, ...) replaces the field, so a setting never keeps
+    a string or a numpy scalar it was given.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Knob:
+    ...     gain: float = 1.0
+    ...     def __post_init__(self):
+    ...         setting(self, "gain", positive)
+    >>> Knob("2.5").gain
+    2.5
+    """
+    object.__setattr__(obj, name, check(name, getattr(obj, name), *args, **kwargs))
+
+
+def read_regular_file(path: str | os.PathLike, max_bytes: int, error: Type[InputError],
+                      what: str = "file") -> bytes:
+    """The bytes of a regular file of at most ``max_bytes``, or ``error`` saying why not.
+
+    A FIFO would block for ever and ``/dev/zero`` never ends, so anything but a regular file
+    is refused before it is read (opened without blocking, then checked); a file larger
+    than ``max_bytes`` is refused from its size, and one that grows past it while being
+    read, when it does.
+    """
+    shown = os.fsdecode(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise error(f"{what} not found: {shown}") from None
+    except OSError as exc:
+        raise error(f"cannot read {what} {shown}: {exc.strerror or exc}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or st.st_size > max_bytes:
+        os.close(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"not a file: {shown} (the {what} must be a regular file)")
+        raise error(f"{what} {shown} is too large: {st.st_size} bytes, over the limit "
+                    f"of {max_bytes}")
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            data = fh.read(max_bytes + 1)
+        except OSError as exc:
+            raise error(f"cannot read {what} {shown}: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:
+        raise error(f"{what} {shown} grew past the limit of {max_bytes} bytes while read")
+    return data
+
+
+def generator(rng: Any, name: str = "rng") -> np.random.Generator:
+    """``rng`` as a :class:`numpy.random.Generator`: None (fresh entropy), a seed (an integer
+    >= 0), a :class:`~numpy.random.SeedSequence` or a Generator; else :class:`SettingsError`.
+
+    Examples
+    --------
+    >>> float(generator(0).random()) == float(np.random.default_rng(0).random())
+    True
+    """
+    if isinstance(rng, bool) or not (rng is None or isinstance(
+            rng, (int, np.integer, np.random.Generator, np.random.SeedSequence))):
+        raise SettingsError(f"{name} must be None, a seed (an integer >= 0) or a "
+                            f"numpy.random.Generator, got {rng!r}")
+    if isinstance(rng, (int, np.integer)) and rng < 0:
+        raise SettingsError(f"{name} must be a seed >= 0, got {rng}")
+    return np.random.default_rng(rng)

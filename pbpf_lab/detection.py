@@ -8,7 +8,8 @@
 3. :func:`pbpf_lab.correlation.correlate`: the correlation plane (eq. 7).
 4. :func:`pbpf_lab.correlation.find_peaks`: obstacle centres (eq. 8).
 5. :func:`pbpf_lab.radius.estimate_radii`: radii from the binarised support,
-   ``r = sqrt(A / π)`` (eq. 9-10, with METHOD.md's erratum; the paper prints ``sqrt(A·π)``).
+   ``r = sqrt(A / π)`` (eq. 9-10, with the erratum of docs/method.md §4; the paper prints
+   ``sqrt(A·π)``).
 6. :func:`pbpf_lab.metrics.discrimination_capability`: DC (eq. 12).
 
 Radii of touching obstacles are split between their peaks by the power diagram: see
@@ -17,6 +18,7 @@ Radii of touching obstacles are split between their peaks by the power diagram: 
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -28,6 +30,7 @@ from .correlation import TAPER_PX, Peaks, correlate_bank, find_peaks
 from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
+from .output import printable
 from .radius import Radii, cap_area, estimate_radii  # noqa: F401  (re-exported)
 from .scale import ImageScale, as_scale, from_obstacle_diameter
 from .scene import Scene, load_image
@@ -184,15 +187,15 @@ class DetectionSettings:
     gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
     def __post_init__(self) -> None:
-        checks.in_range("threshold", self.threshold, 0.01, 10)
-        checks.in_range("min_separation", self.min_separation, 0.05, 10)
-        if self.refine not in _REFINE:
-            raise SettingsError(f"refine must be one of {', '.join(_REFINE)}, got {self.refine!r}")
-        checks.in_range("smooth_sigma_px", self.smooth_sigma_px, 0, 20)
-        checks.in_range("window_frac", self.window_frac, 1.1, 10)
-        checks.in_range("opening_frac", self.opening_frac, 0, 1)
-        checks.integer("taper_px", self.taper_px, lo=0, hi=1000)
-        checks.in_range("max_overlap", self.max_overlap, 0.0, 1.0)
+        checks.setting(self, "threshold", checks.in_range, 0.01, 10)
+        checks.setting(self, "min_separation", checks.in_range, 0.05, 10)
+        checks.setting(self, "refine", checks.one_of, _REFINE)
+        checks.setting(self, "smooth_sigma_px", checks.in_range, 0, 20)
+        checks.setting(self, "window_frac", checks.in_range, 1.1, 10)
+        checks.setting(self, "give_back_overlap", checks.boolean)
+        checks.setting(self, "opening_frac", checks.in_range, 0, 1)
+        checks.setting(self, "taper_px", checks.integer, lo=0, hi=1000)
+        checks.setting(self, "max_overlap", checks.in_range, 0.0, 1.0)
         if self.radius_range_px is not None:
             object.__setattr__(self, "radius_range_px", _check_range(self.radius_range_px))
         if not isinstance(self.gmf, GMFSettings):
@@ -301,7 +304,8 @@ class Detection:
                 "dc": float(dc)}
                for (x, y, r), dc in zip(self.obstacles_px, self.dc_per_obstacle)]
         return {
-            "image": {"path": self.image_path, "width": int(w), "height": int(h)},
+            "image": {"path": None if self.image_path is None else printable(self.image_path),
+                      "width": int(w), "height": int(h)},
             "metres_per_px": float(s),
             "scale": self.scale.to_dict(),
             "obstacles": obs,
@@ -350,6 +354,10 @@ def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
         return make_template(template)
     if radius_px is not None:
         r = checks.positive("radius_px", radius_px, SettingsError)
+        side = 2 * (math.ceil(r) + 2) + 1  # disk_template's size: refused before it is built
+        if side > min(image.shape):
+            raise TemplateError(f"a disk of radius {r:g} px ({side} x {side} px) is larger "
+                                f"than the {image.shape[1]} x {image.shape[0]} px image")
         floor, body = estimate_levels(image)
         if abs(body - floor) < 1e-3:
             body = floor - 0.1

@@ -10,7 +10,7 @@ came, which gives evolution a slope to climb.
 Gene sets (:attr:`PBPFSettings.genes`):
 
 - ``"paper"``: ``(ka, kr)`` with ``rho0`` fixed, as in the paper. With a normalised step only
-  ``kr/ka`` matters (METHOD.md section 6); the pair is evolved anyway, faithfully.
+  ``kr/ka`` matters (docs/method.md §6); the pair is evolved anyway, faithfully.
 - ``"rho"``: ``(ka, kr, rho0)``.
 - ``"via"`` (default): ``(ka, kr, rho0)`` and ``n_via`` via-points anywhere in the workspace,
   which the field attracts to in turn before the goal. Evolution can then steer the path
@@ -36,8 +36,8 @@ from .errors import SettingsError
 from .field import FieldParams
 from .optimal import OptimalPath, optimal_path
 from .pbga import Encoding, Evolution, Gene, Generation, PBGASettings, evolve
-from .rollout import (Outcome, PathResult, RolloutSettings, rollout, rollout_batch,
-                      warm_up)
+from .rollout import (CODE_REACHED, Outcome, PathResult, RolloutSettings, rollout,
+                      rollout_batch, warm_up)
 from .workspace import Workspace, check_mission
 
 #: The gene sets :class:`PBPFSettings` accepts.
@@ -104,15 +104,12 @@ class PBPFSettings:
     ga: PBGASettings = field(default_factory=PBGASettings)
 
     def __post_init__(self) -> None:
-        if self.genes not in GENE_SETS:
-            raise SettingsError(f"genes must be one of {', '.join(GENE_SETS)}; "
-                                f"got {self.genes!r}")
-        object.__setattr__(self, "n_via", checks.integer("n_via", self.n_via, 1, 8))
-        object.__setattr__(self, "ka_range", _range("ka_range", self.ka_range))
-        object.__setattr__(self, "kr_range", _range("kr_range", self.kr_range))
-        object.__setattr__(self, "rho0_range_m", _range("rho0_range_m", self.rho0_range_m))
-        object.__setattr__(self, "rho0_m", checks.positive("rho0_m", self.rho0_m))
-        object.__setattr__(self, "bits", checks.integer("bits", self.bits, 2, 30))
+        checks.setting(self, "genes", checks.one_of, GENE_SETS)
+        checks.setting(self, "n_via", checks.integer, 1, 8)
+        for name in ("ka_range", "kr_range", "rho0_range_m"):
+            checks.setting(self, name, _range)
+        checks.setting(self, "rho0_m", checks.positive)
+        checks.setting(self, "bits", checks.integer, 2, 30)
         if not isinstance(self.rollout, RolloutSettings):
             raise SettingsError("rollout must be a RolloutSettings")
         if not isinstance(self.ga, PBGASettings):
@@ -247,7 +244,7 @@ def fitness_function(workspace: Workspace, start_m, goal_m, settings: PBPFSettin
         ka, kr, rho0, via = _split(genes, settings)
         length, code, remaining = rollout_batch(workspace, start_m, goal_m, ka, kr, rho0, via,
                                                 settings.rollout)
-        return np.where(code == 0, length, penalty + remaining)
+        return np.where(code == CODE_REACHED, length, penalty + remaining)
 
     return fitness
 
@@ -287,6 +284,10 @@ def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSet
     MissionError
         Start or goal outside the workspace or inside an inflated obstacle.
 
+    References
+    ----------
+    .. [1] The paper, §2.2 and §3.2: the PBPF, eq. 4-6 and 11; docs/method.md §6-7.
+
     Examples
     --------
     >>> from pbpf_lab.maps import paper_map
@@ -296,6 +297,9 @@ def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSet
     ('reached', True, True)
     """
     t0 = time.perf_counter()
+    if not isinstance(settings, PBPFSettings):
+        raise SettingsError(f"settings must be a PBPFSettings, got {type(settings).__name__}")
+    rng = checks.generator(rng)
     if not isinstance(workspace, Workspace):
         workspace = Workspace(workspace)
     start, goal = check_mission(workspace, start_m, goal_m, settings.robot_radius_m)
@@ -319,7 +323,7 @@ def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSet
         reason = f"{optimal.reason}; the best field's path: {best.reason}"
     elif best.reached:
         reason = (f"{best.reason}; {best.length_m / optimal.length_m:.3f} x the optimum "
-                  f"{optimal.length_m:.3f} m")
+                  f"{optimal.length_m:.3f} m")  # start != goal (check_mission), so > 0
     else:
         reason = f"{best.reason}; a collision-free path of {optimal.length_m:.3f} m exists"
     return Plan(

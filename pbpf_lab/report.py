@@ -18,7 +18,8 @@ from typing import Sequence
 import numpy as np
 
 from .figures import figure_png
-from .output import check_output_free, staged_directory, write_bytes, write_json, write_text
+from .output import (check_output_free, json_text, printable, staged_directory, write_bytes,
+                     write_json, write_text)
 
 
 @dataclass(frozen=True)
@@ -78,10 +79,12 @@ def render_html(title: str, subtitle: str, summary: Sequence[tuple[str, str]],
 
 def write_report(out_dir: str | Path, report: dict, title: str, subtitle: str,
                  summary: Sequence[tuple[str, str]], sections: Sequence[Section],
-                 extra_files: dict[str, str] | None = None, force: bool = False) -> Path:
+                 extra_files: dict[str, str] | None = None, force: bool = False,
+                 before_commit=None) -> Path:
     """Write ``report.json``, the figures, ``report.html`` and ``extra_files`` to ``out_dir``.
 
-    Everything is written to a temporary folder first and moved into place at the end.
+    Everything is written to a temporary folder first and moved into place at the end,
+    after ``before_commit()`` (if given) returns; an exception from it leaves nothing.
 
     Raises
     ------
@@ -89,7 +92,7 @@ def write_report(out_dir: str | Path, report: dict, title: str, subtitle: str,
         If ``out_dir`` exists and ``force`` is false.
     """
     out_dir = Path(out_dir)
-    with staged_directory(out_dir, force=force) as tmp:
+    with staged_directory(out_dir, force=force, before_commit=before_commit) as tmp:
         write_json(tmp / "report.json", report)
         for s in sections:
             if s.png is not None and s.filename:
@@ -122,14 +125,17 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
     d, ex, plan = result.detection, result.experiment, result.plan
     st = ex.stats
     summary = [("outcome", result.outcome), ("what happened", result.reason),
-               ("image", f"{d.image_path or 'array'} ({d.image_shape[1]} x {d.image_shape[0]} px,"
-                         f" {d.metres_per_px:.6g} m/px)"),
+               ("image", f"{printable(d.image_path or 'array')} ({d.image_shape[1]} x "
+                         f"{d.image_shape[0]} px, {d.metres_per_px:.6g} m/px)"),
                ("scale", f"{d.metres_per_px:.6g} m/px, {d.scale.detail}"),
                ("obstacles found", str(d.n_obstacles)),
                ("image DC (weakest obstacle)", _fmt(d.dc)),
                ("best path", f"{_fmt(st.best_m, ' m')} (seed {ex.best_run.seed})"),
                ("optimal path", _fmt(ex.optimal.length_m, " m")),
                ("runs reaching the goal", f"{st.n_reached} of {st.n_runs}"),
+               ("the robot touched an obstacle",
+                "-" if result.touched is None else "yes" if result.touched else "no"),
+               ("its smallest clearance", _fmt(1000 * result.executed_clearance_m, " mm", 1)),
                ("time", f"{result.seconds:.1f} s")]
     sections = []
     paper_det = paper_detection_metrics()
@@ -191,19 +197,31 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
     if result.commands is not None:
         c, t = result.commands, result.trajectory
         first = ", ".join(f"{x.op} {x.value:.3f} {x.unit}" for x in c.commands[:6])
+        rs = result.settings.robot
+        how = (f"with camera feedback: located every {100 * rs.relocalize_every_m:g} cm and "
+               "re-aimed at each vertex" if rs.feedback else "open loop, blind")
+        clear = result.executed_clearance_m
+        touched = ("yes, by " + _fmt(-1000 * clear, " mm", 1) if result.touched else "no")
         say("figure: executed trajectory")
         sections.append(Section(
             "7. Motion commands and the robot executing them", f"{len(c)} commands (rotate "
-            "the shorter way, then advance; collinear steps merged), in commands.csv and "
-            f"commands.json. First: {first}{', ...' if len(c) > 6 else ''}.",
+            "the shorter way, then advance), in commands.csv and commands.json, made from the "
+            f"planned path pulled tight {1000 * c.settings.margin_m:g} mm clear of the "
+            "obstacles where it leaves room (the planned path and its length are those of "
+            f"section 4). First: {first}{', ...' if len(c) > 6 else ''}. The robot "
+            f"({100 * rs.wheel_noise:g} % wheel noise) executed them {how}.",
             figure_png(t.plot(workspace=d.workspace(),
                               robot_radius_m=ex.settings.robot_radius_m)), "trajectory.png",
-            [("commands", str(len(c))), ("distance", _fmt(c.distance_m, " m")),
+            [("commands", str(len(c))), ("rotation", _fmt(c.rotation_deg, "°", 1)),
+             ("planned path (eq. 11)", _fmt(c.path_length_m, " m")),
+             ("commanded distance", _fmt(c.distance_m, " m")),
              ("clearance of the commanded path", _fmt(1000 * result.commanded_clearance_m,
                                                       " mm", 1)),
-             ("rotation", _fmt(c.rotation_deg, "°", 1)),
+             ("executed", f"{how} ({t.n_moves} moves)"),
+             ("touched an obstacle", touched),
+             ("smallest clearance of the robot", _fmt(1000 * clear, " mm", 1)),
              ("end to goal", _fmt(1000 * t.final_error_m, " mm", 2)),
-             ("max off the path", _fmt(1000 * t.max_error_m, " mm", 2)),
+             ("max off the commanded path", _fmt(1000 * t.max_error_m, " mm", 2)),
              ("duration", _fmt(t.duration_s, " s", 1))]))
     else:
         sections.append(Section("7. Motion commands", "None: no run reached the goal, and a "
@@ -216,7 +234,9 @@ def write_pipeline_report(result, out_dir: str | Path, force: bool = False, pape
     """Write a pipeline run's report folder: ``report.json``, ``report.html``, one PNG per
     figure, ``commands.json`` and ``commands.csv`` (when a path reached the goal).
 
-    The folder is complete or absent (see :func:`write_report`).
+    The folder is complete or absent (see :func:`write_report`); ``progress(message)`` is
+    called before each figure and before the folder moves into place, so a caller can stop
+    there.
     """
     check_output_free(out_dir, force)  # before drawing anything
     summary, sections = pipeline_sections(result, paper=paper, progress=progress)
@@ -226,11 +246,14 @@ def write_pipeline_report(result, out_dir: str | Path, force: bool = False, pape
         report["paper"] = {k: getattr(paper, k) for k in paper.__dataclass_fields__}
     extra = {}
     if result.commands is not None:
-        extra = {"commands.json": json.dumps(result.commands.to_dict(), indent=2) + "\n",
+        extra = {"commands.json": json_text(result.commands.to_dict()) + "\n",
                  "commands.csv": result.commands.to_csv()}
     d = result.detection
-    subtitle = (f"pbpf_lab {report['versions']['pbpf_lab']}: {d.image_path or 'image'}, start "
+    subtitle = (f"pbpf_lab {report['versions']['pbpf_lab']}: "
+                f"{printable(d.image_path or 'image')}, start "
                 f"{tuple(round(v, 3) for v in result.experiment.start_m)} m, goal "
                 f"{tuple(round(v, 3) for v in result.experiment.goal_m)} m")
     return write_report(out_dir, report, "pbpf_lab report", subtitle, summary, sections,
-                        extra_files=extra, force=force)
+                        extra_files=extra, force=force,
+                        before_commit=None if progress is None
+                        else lambda: progress("writing the report folder"))

@@ -2,8 +2,10 @@
 
 ``pbpf-lab run IMAGE --start X,Y --goal X,Y`` detects the obstacles (as ``pbpf-lab detect``),
 plans with the PBPF over ``--runs`` seeds (as ``pbpf-lab plan --obstacles``), turns the best
-path into rotate-and-advance commands and executes them on a simulated differential-drive
-robot. It writes ``DIR/report.html`` (figures and numbers, readable offline),
+path, simplified into shortcuts that keep clear of the obstacles, into rotate-and-advance
+commands and executes them on a simulated differential-drive robot that the camera locates
+every 3 cm (``--open-loop``: blind, as the paper issues them); the report says whether it
+touched an obstacle. It writes ``DIR/report.html`` (figures and numbers, readable offline),
 ``DIR/report.json``, ``DIR/commands.csv`` and ``DIR/commands.json``, and one PNG per
 figure. The folder is complete or absent: written aside and moved into place at the end.
 
@@ -17,6 +19,8 @@ import argparse
 import sys
 
 DEFAULT_OUT = "pbpf-report"
+#: How often the camera locates the executing robot, m of advance (camera feedback).
+RELOCALIZE_EVERY_M = 0.03
 
 
 def add_common(p: argparse.ArgumentParser, default_out: str) -> None:
@@ -28,7 +32,10 @@ def add_common(p: argparse.ArgumentParser, default_out: str) -> None:
                    help="the robot's initial heading, degrees CCW from +x as seen from the "
                         "camera (default 0)")
     p.add_argument("--wheel-noise", type=float, default=None, metavar="SIGMA",
-                   help="relative wheel-speed error of the simulated robot, per command")
+                   help="relative wheel-speed error of the simulated robot, per motion")
+    p.add_argument("--open-loop", action="store_true",
+                   help="execute the commands blind, without the camera locating the robot "
+                        f"every {100 * RELOCALIZE_EVERY_M:g} cm")
     p.add_argument("--workers", type=int, default=None,
                    help="processes for the runs (default: one per core)")
     p.add_argument("--out", metavar="DIR", default=default_out,
@@ -50,16 +57,17 @@ def settings_from(args, wheel_noise: float = 0.0, detection=None):
     from ..pipeline import PipelineSettings
     from ..tracking import CommandSettings, RobotSettings
     noise = wheel_noise if args.wheel_noise is None else args.wheel_noise
+    every = 0.0 if args.open_loop else RELOCALIZE_EVERY_M
     return PipelineSettings(runs=args.runs, seed=args.seed,
                             detection=detection or DetectionSettings(),
                             commands=CommandSettings(initial_heading_deg=args.heading),
-                            robot=RobotSettings(wheel_noise=noise))
+                            robot=RobotSettings(wheel_noise=noise, relocalize_every_m=every))
 
 
 def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None,
             **detect_kw) -> int:
     """Run the pipeline with a progress bar, write the report, say where it is."""
-    from ..output import check_output_free
+    from ..output import check_output_free, printable
     from ..pipeline import run_pipeline
     from ..report import write_pipeline_report
     from ._progress import run_bar
@@ -70,13 +78,15 @@ def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None
     # refused image must still give exactly one line on stderr.
     if sys.stderr.isatty():
         print("detecting obstacles ...", file=sys.stderr)
-    with run_bar("planning") as progress:
+    check = getattr(args, "check_interrupt", None)
+    with run_bar("planning", check) as progress:
         result = run_pipeline(image, start_m, goal_m, settings=settings, truth_px=truth_px,
                               workers=args.workers, progress=progress, **detect_kw)
     print("drawing the report ...", file=sys.stderr)
-    write_pipeline_report(result, args.out, force=args.force, paper=paper)
+    write_pipeline_report(result, args.out, force=args.force, paper=paper,
+                          progress=None if check is None else lambda message: check())
     print(result.reason)
-    print(f"report: {args.out}/report.html")
+    print(f"report: {printable(args.out)}/report.html")
     return 0 if result.reached else 1
 
 

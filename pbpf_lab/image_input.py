@@ -1,0 +1,365 @@
+"""Image and camera input: files, bytes and arrays as float gray, and frames from a camera.
+
+Everything a user hands the vision stage comes through here, so this is where hostile input
+is refused, each time with a typed error (:class:`~pbpf_lab.errors.ImageError`,
+:class:`~pbpf_lab.errors.CameraError`) and one line saying why:
+
+- a missing, empty, corrupt or truncated file, something that is not a regular file (a FIFO
+  would block, ``/dev/zero`` never ends), a file over :data:`MAX_FILE_BYTES`;
+- a **decompression bomb**: before any pixel is decoded, the header of every format OpenCV
+  reads (:mod:`pbpf_lab._image_headers`) gives the size the decoder would allocate, which
+  must stay within :data:`MAX_IMAGE_PIXELS`, :data:`MAX_CHANNELS` and, for tiled or
+  progressive files, :data:`MAX_TILES` and :data:`MAX_JPEG_SCANS`. AVIF and JPEG XL hold a
+  codestream whose frames may be larger than their container declares: they are decoded in
+  a child process limited to :data:`CHILD_MEMORY_BYTES` of address space and
+  :data:`CHILD_SECONDS` of time;
+- an array of the wrong shape, with NaNs, or too large;
+- a camera that is absent, out of OpenCV's index range, or silent (a stream that never
+  answers is given up after :data:`CAMERA_TIMEOUT_S`).
+
+What the C libraries print while decoding (libpng, libjpeg, FFmpeg) does not reach the
+terminal: it is captured, and its last line ends the error message when decoding fails.
+
+Conventions as in :mod:`pbpf_lab.scene`: float32 gray, intensities in [0, 1].
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import subprocess
+import sys
+import tempfile
+from typing import Iterator
+
+import cv2
+import numpy as np
+
+from . import _image_headers, checks
+from .errors import CameraError, ImageError
+
+#: Largest image accepted, in pixels (width x height): 6 MP, 3000 x 2000. A camera frame is
+#: 0.3 MP. The whole ``pbpf-lab run`` of an image at the limit (a 10 kB PNG of zeros is one)
+#: takes 12-15 s and 1 GB here (``benchmarks/bench_limits.py``); at 8 MP it took up to 19 s
+#: and at 12 MP 18 s and 1.7 GB with both cores busy, too near the 20 s a hostile input may
+#: cost. Beyond the limit an image is a mistake or a decompression bomb: scale it down.
+MAX_IMAGE_PIXELS = 6_000_000
+#: Most samples per pixel a file may declare (gray, gray + alpha, colour, colour + alpha).
+MAX_CHANNELS = 4
+#: Most tiles a JPEG 2000 or TIFF file may declare (JPEG 2000's own limit: 16 bits).
+MAX_TILES = 65_535
+#: Most scans a progressive JPEG may hold: each is a pass over the whole image, so
+#: thousands of tiny scans make a small file decode for minutes (encoders write about 10).
+MAX_JPEG_SCANS = 100
+#: Largest image file read, bytes: the raw pixels of the largest image (float RGBA) fit.
+MAX_FILE_BYTES = 16 * MAX_IMAGE_PIXELS + (1 << 20)
+#: Address space given to the child process that decodes AVIF and JPEG XL (Linux), bytes,
+#: on top of what it holds after importing OpenCV.
+CHILD_MEMORY_BYTES = 1 << 30
+#: Time given to that child, s.
+CHILD_SECONDS = 15.0
+#: How long a camera stream (a URL) may take to open or to deliver a frame, s (so a
+#: stream that never answers fails within 5 s).
+CAMERA_TIMEOUT_S = 4.0
+
+
+def _check_pixels(width: int, height: int, what: str) -> None:
+    if width * height > MAX_IMAGE_PIXELS:
+        raise ImageError(f"{what} is too large: {width} x {height} px is over the limit of "
+                         f"{MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)")
+
+
+def check_declared(data: bytes, name: str = "image") -> _image_headers.Declared:
+    """Read what an image file's header declares and refuse a bomb before decoding.
+
+    Returns
+    -------
+    Declared
+        The format, size, channels, tiles and scans the header declares.
+
+    Raises
+    ------
+    ImageError
+        The bytes are no image format OpenCV reads, the header is malformed, or it declares
+        more than :data:`MAX_IMAGE_PIXELS`, :data:`MAX_CHANNELS`, :data:`MAX_TILES` or
+        :data:`MAX_JPEG_SCANS` allow.
+
+    Examples
+    --------
+    >>> import struct
+    >>> gif = b"GIF89a" + struct.pack("<HH", 30000, 30000) + bytes(7)
+    >>> try:
+    ...     check_declared(gif, "bomb.gif")
+    ... except ImageError as exc:
+    ...     print(str(exc)[:45])
+    image bomb.gif is too large: 30000 x 30000 px
+    """
+    try:
+        d = _image_headers.declared(data)
+    except _image_headers.Malformed as exc:
+        raise ImageError(f"cannot decode {name}: {exc}") from None
+    what = f"{d.format} image {name}"
+    if d.width <= 0 or d.height <= 0:
+        raise ImageError(f"cannot decode {name}: its {d.format} header declares "
+                         f"{d.width} x {d.height} px")
+    _check_pixels(d.width, d.height, f"image {name}")
+    if d.channels > MAX_CHANNELS:
+        raise ImageError(f"{what} declares {d.channels} channels; at most {MAX_CHANNELS} are "
+                         "read (gray, colour, alpha)")
+    if d.buffer_px > MAX_IMAGE_PIXELS:
+        raise ImageError(f"{what} declares a tile of {d.buffer_px} px, over the limit of "
+                         f"{MAX_IMAGE_PIXELS} px")
+    if d.tiles > MAX_TILES:
+        raise ImageError(f"{what} declares {d.tiles} tiles, over the limit of {MAX_TILES}")
+    if d.scans > MAX_JPEG_SCANS:
+        raise ImageError(f"{what} holds {d.scans} scans, over the limit of {MAX_JPEG_SCANS} "
+                         "(a progressive JPEG made to decode for minutes)")
+    return d
+
+
+def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -> np.ndarray:
+    """Validate an image array and return it as float32 gray.
+
+    Integer arrays are scaled by their type's maximum (``uint8`` by 255, ``uint16`` by
+    65535); float arrays are taken as intensities already and must be finite. Colour
+    arrays ``(h, w, 3)`` or ``(h, w, 4)`` are converted with the ITU-R 601 weights of
+    :func:`cv2.cvtColor` (alpha is dropped); ``colour_order`` is ``"RGB"`` for arrays,
+    ``"BGR"`` for what OpenCV decodes.
+
+    Raises
+    ------
+    ImageError
+        Zero-size, 1-D, 4-D or wrongly-shaped arrays, non-numeric or non-finite values,
+        images over :data:`MAX_IMAGE_PIXELS`.
+    """
+    try:
+        arr = np.asarray(image)
+    except (TypeError, ValueError) as exc:
+        raise ImageError(f"{what} is not an array: {exc}") from None
+    if arr.dtype == bool:
+        arr = arr.astype(np.float32)
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise ImageError(f"{what} must hold numbers, got dtype {arr.dtype}")
+    if arr.size == 0:
+        raise ImageError(f"{what} is empty (shape {arr.shape})")
+    if arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[:, :, 0]
+    if arr.ndim == 3 and arr.shape[2] not in (3, 4) or arr.ndim not in (2, 3):
+        raise ImageError(f"{what} must be 2-D gray or (h, w, 3|4) colour, got shape {arr.shape}")
+    _check_pixels(arr.shape[1], arr.shape[0], what)
+    if np.issubdtype(arr.dtype, np.integer):
+        info = np.iinfo(arr.dtype)
+        scale = float(info.max) if info.max <= 65535 else float(arr.max() or 1)
+        if arr.min() < 0:
+            raise ImageError(f"{what} has negative integer intensities")
+        out = arr.astype(np.float32) / np.float32(scale)
+    else:
+        with np.errstate(over="ignore"):  # beyond float32's range becomes inf, refused next
+            out = arr.astype(np.float32)
+        # One sum (OpenCV's, accumulated in float64) is NaN or inf exactly when some value
+        # is: far cheaper than a full boolean mask on every frame.
+        if not all(np.isfinite(cv2.sumElems(out))):
+            raise ImageError(f"{what} contains NaN or infinite values")
+    if out.ndim == 3:
+        code = {("RGB", 3): cv2.COLOR_RGB2GRAY, ("RGB", 4): cv2.COLOR_RGBA2GRAY,
+                ("BGR", 3): cv2.COLOR_BGR2GRAY, ("BGR", 4): cv2.COLOR_BGRA2GRAY}
+        out = cv2.cvtColor(np.ascontiguousarray(out), code[(colour_order, out.shape[2])])
+    return np.ascontiguousarray(out)
+
+
+def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
+    """Read an image (file or array) as float32 gray with intensities in [0, 1].
+
+    Files: whatever OpenCV decodes (PNG, JPEG, TIFF, BMP, WebP, JPEG 2000, ...; see
+    :mod:`pbpf_lab._image_headers`), gray, RGB or RGBA, 8- or 16-bit or float. Arrays: see
+    :func:`as_gray` (RGB channel order).
+
+    Raises
+    ------
+    ImageError
+        The file is missing, not a regular file, empty, larger than :data:`MAX_FILE_BYTES`,
+        unreadable (corrupt, truncated, not an image), or its header declares more than the
+        limits allow (:func:`check_declared`, before decoding); the image is zero-size or
+        non-finite.
+
+    Examples
+    --------
+    >>> load_image(np.array([[0, 255]], dtype=np.uint8)).tolist()
+    [[0.0, 1.0]]
+    """
+    if not isinstance(image, (str, os.PathLike)):
+        return as_gray(image)
+    data = checks.read_regular_file(image, MAX_FILE_BYTES, ImageError, "image file")
+    if not data:
+        raise ImageError(f"image file is empty: {os.fsdecode(image)}")
+    return decode_image(data, os.fsdecode(image))
+
+
+def decode_image(data: bytes, name: str = "image") -> np.ndarray:
+    """Decode the bytes of an image file (an upload, a download) as :func:`load_image` reads
+    a file: float32 gray in [0, 1], what the header declares checked before decoding.
+
+    Raises
+    ------
+    ImageError
+        The bytes are not an image (or are corrupt or truncated), or it is too large.
+
+    Examples
+    --------
+    >>> png = cv2.imencode(".png", np.full((2, 3), 255, np.uint8))[1].tobytes()
+    >>> decode_image(png).shape
+    (2, 3)
+    """
+    declared = check_declared(data, name)
+    if declared.bounded:
+        with quiet_opencv(), captured_stderr() as said:
+            try:
+                arr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+            except cv2.error:
+                arr = None
+    else:
+        arr, said = _decode_in_child(data, name, declared.format)
+    if arr is None or arr.size == 0:
+        why = f" ({said[-1].strip()[:120]})" if said else ""
+        raise ImageError(f"cannot decode {name}: not an image, or corrupt or "
+                         f"truncated{why}")
+    _check_pixels(arr.shape[1], arr.shape[0], f"image {name}")
+    return as_gray(arr, what=f"image {name}", colour_order="BGR")
+
+
+# The child decoder: the only code that runs under the memory limit. It reads the file's
+# bytes on stdin and writes the decoded array (.npy) on stdout.
+_CHILD = """
+import resource, sys
+import cv2, numpy as np
+cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+data = sys.stdin.buffer.read()
+try:
+    with open("/proc/self/statm") as fh:
+        held = int(fh.read().split()[0]) * resource.getpagesize()
+    resource.setrlimit(resource.RLIMIT_AS, (held + int(sys.argv[1]), resource.RLIM_INFINITY))
+except OSError:
+    pass  # no /proc (not Linux): bounded in time only
+arr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+if arr is None:
+    sys.exit(3)
+if arr.shape[0] * arr.shape[1] > int(sys.argv[2]):
+    sys.exit(4)
+np.save(sys.stdout.buffer, arr, allow_pickle=False)
+"""
+
+
+def _decode_in_child(data: bytes, name: str, fmt: str,
+                     memory_bytes: int | None = None) -> tuple[np.ndarray, list[str]]:
+    """Decode in a child process limited to ``memory_bytes`` of address space (default
+    :data:`CHILD_MEMORY_BYTES`) and :data:`CHILD_SECONDS`; the array and what the child said
+    on stderr, or :class:`ImageError`."""
+    try:
+        import resource  # noqa: F401  (POSIX only: without it the child cannot be bounded)
+    except ImportError:
+        raise ImageError(f"cannot decode {name}: {fmt} images are read only where their "
+                         "decoder can be bounded (POSIX systems)") from None
+    budget = CHILD_MEMORY_BYTES if memory_bytes is None else memory_bytes
+    try:
+        r = subprocess.run([sys.executable, "-c", _CHILD, str(int(budget)),
+                            str(MAX_IMAGE_PIXELS)], input=data, capture_output=True,
+                           timeout=CHILD_SECONDS)
+    except subprocess.TimeoutExpired:
+        raise ImageError(f"cannot decode {name}: its {fmt} decoder ran over "
+                         f"{CHILD_SECONDS:g} s") from None
+    said = r.stderr.decode("utf-8", "replace").splitlines()
+    if r.returncode == 4:
+        raise ImageError(f"image {name} is too large: its {fmt} codestream decodes to over "
+                         f"{MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)")
+    if r.returncode != 0:
+        # A decoder refused by the limit fails as a corrupt file does (or is killed).
+        raise ImageError(f"cannot decode {name}: corrupt or truncated, or its {fmt} decoder "
+                         f"needed more than {budget / 2**20:.0f} MB")
+    return np.load(io.BytesIO(r.stdout), allow_pickle=False), said
+
+
+@contextlib.contextmanager
+def quiet_opencv() -> Iterator[None]:
+    """Silence OpenCV's own log lines (WARN on stderr) inside the block; restore the level."""
+    logging = cv2.utils.logging
+    level = logging.getLogLevel()
+    logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        logging.setLogLevel(level)
+
+
+@contextlib.contextmanager
+def captured_stderr() -> Iterator[list[str]]:
+    """Route what C libraries write to file descriptor 2 (libpng's warnings, libjpeg's
+    "Corrupt JPEG data", FFmpeg's log) into the yielded list of lines, not the terminal.
+
+    Python's own ``sys.stderr`` is flushed first and restored after, so the command line
+    still prints exactly one line of its own. If descriptor 2 cannot be duplicated, the
+    block runs unchanged.
+    """
+    lines: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):
+        yield lines
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(t for t in tmp.read().decode("utf-8", "replace").splitlines()
+                         if t.strip())
+
+
+#: Largest camera index OpenCV takes (a C int).
+_MAX_CAMERA_INDEX = 2**31 - 1
+
+
+def capture_frame(device: int | str = 0) -> np.ndarray:
+    """Grab one frame from a camera through :class:`cv2.VideoCapture`, as float32 gray.
+
+    ``device`` is a camera index or a video file/stream URL. OpenCV neither raises nor
+    returns anything useful without a camera (it prints warnings, which are silenced here):
+    both cases become a :class:`~pbpf_lab.errors.CameraError`. A file or stream is opened
+    with FFmpeg's open and read timeouts set to :data:`CAMERA_TIMEOUT_S`, so a server that
+    accepts and never answers is given up within seconds.
+
+    Raises
+    ------
+    CameraError
+        No camera could be opened, or it delivered no frame.
+    """
+    if isinstance(device, bool) or not isinstance(device, (int, np.integer, str)):
+        raise CameraError(f"a camera is an index or a video file or URL, got {device!r}")
+    if not isinstance(device, str) and not 0 <= int(device) <= _MAX_CAMERA_INDEX:
+        raise CameraError(f"no camera at {int(device)}: an index is between 0 and "
+                          f"{_MAX_CAMERA_INDEX}")
+    ms = int(CAMERA_TIMEOUT_S * 1000)
+    with quiet_opencv(), captured_stderr():
+        try:
+            if isinstance(device, str):
+                cap = cv2.VideoCapture(device, cv2.CAP_ANY,
+                                       [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms,
+                                        cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms])
+            else:
+                cap = cv2.VideoCapture(int(device))
+        except cv2.error as exc:
+            raise CameraError(f"no camera at {device!r}: {str(exc).strip().splitlines()[-1]}"
+                              ) from None
+        try:
+            if not cap.isOpened():
+                raise CameraError(f"no camera at {device!r}: OpenCV could not open it")
+            ok, frame = cap.read()
+        finally:
+            cap.release()
+    if not ok or frame is None or frame.size == 0:
+        raise CameraError(f"camera {device!r} opened but delivered no frame")
+    return as_gray(frame, what="camera frame", colour_order="BGR")
