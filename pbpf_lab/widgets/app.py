@@ -27,6 +27,8 @@ TABS = ("1 · obstacles", "2 · field", "3 · evolution", "4 · robot in 3D")
 
 #: Wheel-speed error of the robot that executes the plan in the 3D tab (as in the demo).
 WHEEL_NOISE = 0.02
+#: How often the overhead camera locates the robot and re-aims it (as in the demo), m.
+RELOCALIZE_EVERY_M = 0.03
 
 #: What the evolution and 3D tabs show before the first plan.
 BEFORE_PLAN = ("Press <b>plan (PBPF)</b> above: the pseudo-bacterial GA evolves the field's "
@@ -227,15 +229,28 @@ class LabApp:
         from ..tracking import RobotSettings, path_to_commands, simulate
         from ..viewer import PotentialViewer  # meshcat: imported when first needed
         self.trajectory = None
+        ws = self.plan.workspace
         if self.plan.reached:
-            self.trajectory = simulate(path_to_commands(self.plan.path_m),
-                                       RobotSettings(wheel_noise=WHEEL_NOISE), rng=seed)
+            # The commands of the path pulled tight within its clearance, executed as the demo
+            # does: wheel noise, the camera re-aiming the robot every few centimetres.
+            commands = path_to_commands(self.plan.path_m, workspace=ws,
+                                        robot_radius_m=self.plan.settings.robot_radius_m)
+            robot = RobotSettings(wheel_noise=WHEEL_NOISE,
+                                  relocalize_every_m=RELOCALIZE_EVERY_M)
+            self.trajectory = simulate(commands, robot, rng=seed)
         self.viewer3d = PotentialViewer(self.plan, self.trajectory)
-        note = ("the robot executes the commands open-loop with "
-                f"{100 * WHEEL_NOISE:g} % wheel noise and ends "
-                f"{1000 * self.trajectory.final_error_m:.0f} mm from the goal; play it under "
-                "<i>Open Controls → Animations</i>" if self.trajectory is not None
-                else "no path reached the goal: the trapped path is shown, and no robot runs")
+        if self.trajectory is not None:
+            t = self.trajectory
+            gap = t.clearance_m(ws, self.plan.settings.robot_radius_m)
+            note = (f"the robot executes {len(commands)} commands with "
+                    f"{100 * WHEEL_NOISE:g} % wheel noise, the camera re-aiming it every "
+                    f"{100 * RELOCALIZE_EVERY_M:g} cm, and ends "
+                    f"{1000 * t.final_error_m:.0f} mm from the goal; "
+                    + (f"it came within {1000 * gap:.1f} mm of an obstacle" if gap >= 0
+                       else f"it touched an obstacle ({1000 * -gap:.1f} mm deep)")
+                    + "; play it under <i>Open Controls → Animations</i>")
+        else:
+            note = "no path reached the goal: the trapped path is shown, and no robot runs"
         self._view3d_box.children = [w.HTML(self.viewer3d._repr_html_()), w.HTML(note)]
         self._check_stale()
 
