@@ -50,6 +50,7 @@ def test_all_four_tabs_show_content_after_plan_and_follow_a_mission(page, shots)
     first = tab(page, "1 · obstacles")
     first.locator("img").first.wait_for(state="visible")
     assert "9 of 9 found" in first.inner_text()
+    page.screenshot(path=str(shots / "app_obstacles_tab.png"))
 
     field = tab(page, "2 · field")
     field.locator("img").first.wait_for(state="visible")
