@@ -25,8 +25,9 @@ def test_plan_figure_draws_the_path_the_optimum_and_the_field():
     assert len(lines_with(ax, p.path_m)) == 1
     assert len(lines_with(ax, p.optimal.path_m)) == 1
     assert "reached" in ax.get_title() and "x optimal" in ax.get_title()
-    img = ax.images[0].get_array()
-    assert img.shape == (150, 200) and np.all(np.isfinite(img))
+    img = ax.images[0].get_array()                  # coloured once, uint8 RGBA
+    assert img.shape == (150, 200, 4) and img.dtype == np.uint8
+    assert len(np.unique(img.reshape(-1, 4), axis=0)) > 100   # a field, not a flat colour
     assert ax.get_ylim()[0] > ax.get_ylim()[1]  # y down, as in the image
 
 
@@ -79,3 +80,49 @@ def test_the_core_modules_never_import_a_face():
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_the_field_view_colours_the_component_through_its_colormap():
+    m = paper_map("map0")
+    fig = planning.new_figure()
+    view = planning.FieldView(fig.add_subplot(), m.workspace(), m.goal_m)
+    from pbpf_lab.field import field_grid
+    grid = field_grid(m.workspace(), m.goal_m, FieldParams(kr=3e-4), 0.03, view.shape)
+    view.show_field(grid, "repulsive")
+    values = np.minimum(grid.repulsive, grid.attractive.max())
+    np.testing.assert_array_equal(view.values, values)
+    assert view.image.get_clim() == (values.min(), values.max())   # a colour bar's scale
+    lo, hi = values.min(), values.max()
+    expected = view.image.cmap((values - lo) / (hi - lo), bytes=True)
+    np.testing.assert_array_equal(view.image.get_array(), expected)
+
+
+def test_level_lines_lie_on_their_levels_and_match_matplotlibs_choice():
+    rng = np.random.default_rng(3)
+    x, y = np.linspace(0, 2, 60), np.linspace(0, 1, 40)
+    X, Y = np.meshgrid(x, y)
+    for _ in range(5):
+        a, b, c = rng.uniform(-2, 2, 3)
+        z = a * X + b * Y + c * X * Y                   # bilinear: exact on every cell
+        lines = planning.level_lines(x, y, z, 8)
+        cs = planning.new_figure().add_subplot().contour(x, y, z, levels=8)
+        inside = {round(float(v), 6) for v in cs.levels if z.min() < v < z.max()}
+        assert {round(float(a * p[0] + b * p[1] + c * p[0] * p[1]), 6)
+                for line in lines for p in line} == inside   # every level, on its level
+    assert planning.level_lines(x, y, np.ones_like(X), 8) == []     # a flat field: none
+
+
+def test_arrows_point_along_their_directions_and_skip_zero_ones():
+    rng = np.random.default_rng(4)
+    at = rng.uniform(0, 1, (30, 2))
+    d = rng.normal(size=(30, 2))
+    d[5] = 0.0
+    d[9] = np.nan
+    p = planning.arrows_path(at, d, 0.05, 0.002)
+    v = p.vertices.reshape(-1, 8, 2)
+    keep = np.setdiff1d(np.arange(30), [5, 9])
+    assert len(v) == len(keep)
+    u = d[keep] / np.linalg.norm(d[keep], axis=1, keepdims=True)
+    np.testing.assert_allclose(v[:, 3], at[keep] + 0.05 * u)      # the tips
+    np.testing.assert_allclose((v[:, 0] + v[:, 6]) / 2, at[keep])   # tails on the points
+    np.testing.assert_allclose(np.linalg.norm(v[:, 0] - v[:, 6], axis=1), 0.002)

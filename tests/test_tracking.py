@@ -143,7 +143,8 @@ def test_trajectory_figure_draws_path_and_execution():
     executed = [ln for ln in ax.get_lines() if ln.get_label() == "executed"]
     np.testing.assert_allclose(executed[0].get_xdata(), traj.poses[:, 0])
     assert ax.get_ylim()[0] > ax.get_ylim()[1]  # image frame: y grows downward
-    assert len([p for p in ax.patches if p.get_fill()]) == 1  # the one obstacle
+    bodies = [c for c in ax.collections if c.get_label() == "obstacles"]
+    assert len(bodies) == 1 and len(bodies[0].get_paths()) == 1  # the one obstacle
 
 
 # --- commands a robot can drive: shortcuts within the path's clearance ----------------------

@@ -14,15 +14,15 @@ from pbpf_lab.widgets import EvolutionPlayer, FieldExplorer
 M0 = paper_map("map0")
 
 
-def png_of(widget) -> bytes:
+def picture_of(widget) -> bytes:
     data = bytes(widget.png.value)
-    assert data.startswith(b"\x89PNG\r\n\x1a\n")
+    assert widget.png.format == "jpeg" and data.startswith(b"\xff\xd8\xff")  # a JPEG
     return data
 
 
 def test_sliders_drive_the_rollout_and_the_picture():
     x = FieldExplorer.for_map("map0")
-    before = png_of(x)
+    before = picture_of(x)
     x.kr.value = 3e-4
     x.rho0.value = 0.1
     p = FieldParams(ka=x.ka.value, kr=x.kr.value, rho0_m=x.rho0.value)
@@ -31,8 +31,8 @@ def test_sliders_drive_the_rollout_and_the_picture():
     np.testing.assert_array_equal(x.path.path_m, expected.path_m)
     np.testing.assert_array_equal(x.view.path_line.get_xydata(), expected.path_m)
     grid = field_grid(M0.workspace(), M0.goal_m, p)
-    np.testing.assert_array_equal(x.view.image.get_array(), grid.clipped())
-    assert png_of(x) != before
+    np.testing.assert_array_equal(x.view.values, grid.clipped())
+    assert picture_of(x) != before
     assert f"{expected.length_m:.3f} m" in x.status.value
 
 
@@ -58,10 +58,10 @@ def test_escape_and_components():
     assert x.path.n_steps <= 3000 and len(x.path.virtual_obstacles_m) > 0
     x.component.value = "repulsive"
     g = x.grid
-    np.testing.assert_array_equal(x.view.image.get_array(),
+    np.testing.assert_array_equal(x.view.values,
                                   np.minimum(g.repulsive, g.attractive.max()))
     x.component.value = "attractive"
-    np.testing.assert_array_equal(x.view.image.get_array(), g.attractive)
+    np.testing.assert_array_equal(x.view.values, g.attractive)
 
 
 def test_a_start_inside_an_obstacle_is_refused():
@@ -90,7 +90,7 @@ def test_player_shows_each_generation(recorded):
         np.testing.assert_allclose(e._pop.get_offsets()[:, 0], ratio)
         assert e._cursor.get_xdata()[0] == g.index
         assert f"generation {g.index}" in e.status.value
-    png_of(e)
+    picture_of(e)
 
 
 def test_player_needs_a_recorded_plan():

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import matplotlib
 import numpy as np
-from matplotlib.collections import LineCollection
+from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.colors import Normalize
-from matplotlib.patches import Circle, Rectangle
+from matplotlib.patches import Circle, PathPatch, Rectangle
+from matplotlib.path import Path
 
 from ..errors import InputError, SettingsError
 from . import new_axes, new_figure
@@ -43,11 +44,17 @@ def plot_workspace(workspace: Workspace, robot_radius_m: float = 0.03, ax=None):
     fig, ax = _axes(ax)
     ax.add_patch(Rectangle((0, 0), workspace.width_m, workspace.height_m, fill=False,
                            ec="0.6", lw=1))
-    for x, y, r in workspace.obstacles_m:
-        ax.add_patch(Circle((x, y), r, color=OBSTACLE, zorder=3))
-        if robot_radius_m > 0:
-            ax.add_patch(Circle((x, y), r + robot_radius_m, fill=False, ec=OBSTACLE, lw=0.6,
-                                ls="--", zorder=3))
+    # Two collections, not a patch per circle: a widget redraws them every frame, and a
+    # collection draws in one go (a patch per circle costs ~0.25 ms each).
+    obstacles = workspace.obstacles_m
+    bodies = PatchCollection([Circle((x, y), r) for x, y, r in obstacles], fc=OBSTACLE,
+                             ec=OBSTACLE, zorder=3, label="obstacles")
+    ax.add_collection(bodies, autolim=False)
+    if robot_radius_m > 0:
+        ax.add_collection(PatchCollection(
+            [Circle((x, y), r + robot_radius_m) for x, y, r in obstacles], fc="none",
+            ec=OBSTACLE, lw=0.6, ls="--", zorder=3, label="inflated by the robot"),
+            autolim=False)
     frame_workspace(ax, workspace)
     return fig
 
@@ -72,7 +79,8 @@ class FieldView:
 
     The artists are made once; :meth:`show_field` and :meth:`show_path` change their data
     (the image, the arrows' directions, the level lines, the path's vertices), so a slider
-    can drive the view: a frame costs about 30 ms, most of it matplotlib's draw.
+    can drive the view: a frame costs about 20 ms (FieldExplorer on map0), half of it
+    matplotlib's draw.
 
     Parameters
     ----------
@@ -102,14 +110,17 @@ class FieldView:
         w, h = workspace.width_m, workspace.height_m
         self.image = ax.imshow(np.zeros(shape), extent=(0, w, h, 0), origin="upper",
                                cmap="viridis", interpolation="nearest")
+        self.values = np.zeros(shape)  # the component shown, before colouring
         self._step = max(1, shape[1] // max(1, arrows))
-        x = (np.arange(shape[1]) + 0.5) * (w / shape[1])
-        y = (np.arange(shape[0]) + 0.5) * (h / shape[0])
-        zeros = np.zeros((len(y[::self._step]), len(x[::self._step])))
-        self._arrows = ax.quiver(x[::self._step], y[::self._step], zeros, zeros, color="white",
-                                 alpha=0.7, angles="xy", scale_units="xy",
-                                 scale=1 / (0.6 * self._step * w / shape[1]), width=0.002)
-        self._contours = None
+        # The arrows: one compound path (one draw; quiver makes and draws a path per arrow,
+        # 8 ms a frame), arrows 0.6 of their spacing long, shafts 0.2 % of the axes wide.
+        self._arrow_length_m = 0.6 * self._step * w / shape[1]
+        self._arrow_width_m = 0.002 * (w + 0.04)
+        self._arrows = PathPatch(Path(np.zeros((1, 2))), fc="white", ec="none", alpha=0.7,
+                                 zorder=2)
+        ax.add_patch(self._arrows)
+        self._contours = LineCollection([], colors="white", linewidths=0.4, alpha=0.6)
+        ax.add_collection(self._contours, autolim=False)
         plot_workspace(workspace, robot_radius_m, ax=ax)
         ax.plot(*self.goal_m, marker="*", color="gold", ms=14, mec="k", zorder=5)
         (self.path_line,) = ax.plot([], [], color=PATH, lw=1.6, zorder=4)
@@ -127,20 +138,20 @@ class FieldView:
         img, label = field_image(grid, component)
         if img.shape != tuple(self.shape):
             raise SettingsError(f"grid is {img.shape}, the view was made for {self.shape}")
-        self.image.set_data(img)
-        self.image.set_clim(float(img.min()), float(img.max()))
-        if self._contours is not None:
-            self._contours.remove()
-            self._contours = None
-        if self.levels and img.max() > img.min():
-            k = self.contour_step
-            self._contours = self.ax.contour(grid.x_m[::k], grid.y_m[::k], img[::k, ::k],
-                                             levels=self.levels,
-                                             colors="white", linewidths=0.4, alpha=0.6)
-        q = grid.force[::self._step, ::self._step]
-        n = np.hypot(q[..., 0], q[..., 1])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            self._arrows.set_UVC(q[..., 0] / n, q[..., 1] / n)
+        lo, hi = float(img.min()), float(img.max())
+        self.values = img
+        self.image.set_clim(lo, hi)  # for a colour bar
+        # Coloured here, once (uint8 RGBA): matplotlib would normalise and colour the float
+        # grid again at every draw, 6 ms a frame.
+        self.image.set_data(self.image.cmap(self.image.norm(img), bytes=True))
+        self._contours.set_segments(level_lines(grid.x_m, grid.y_m, img, self.levels,
+                                                self.contour_step))
+        k = self._step
+        # Sampled mid-cell, as the grid's centres: the first centre of each block of k.
+        xs, ys = np.meshgrid(grid.x_m[::k], grid.y_m[::k])
+        self._arrows.set_path(arrows_path(np.stack([xs, ys], axis=-1),
+                                          grid.force[::k, ::k], self._arrow_length_m,
+                                          self._arrow_width_m))
         return label
 
     def show_path(self, path) -> None:
@@ -159,6 +170,72 @@ class FieldView:
             self._trap.center = tuple(path.path_m[-1])
             self._trap_label.xy = tuple(path.path_m[-1])
             self._trap_label.set_text(path.outcome.value.replace("_", " "))
+
+
+#: One arrow, along +x from its tail at the origin, in units of its shaft's width (with
+#: quiver's default head: 3 wide, 5 long, 4.5 along the shaft), closed.
+_ARROW = np.array([[0, -0.5], [-4.5, -0.5], [-5, -1.5], [0, 0], [-5, 1.5], [-4.5, 0.5],
+                   [0, 0.5], [0, 0]], dtype=float)
+_ARROW_CODES = np.array([Path.MOVETO] + [Path.LINETO] * 6 + [Path.CLOSEPOLY], np.uint8)
+
+
+def arrows_path(at_m: np.ndarray, direction: np.ndarray, length_m: float,
+                width_m: float) -> Path:
+    """Arrows of one length from ``at_m`` (``(..., 2)``) along ``direction`` (``(..., 2)``,
+    any length; zero or non-finite ones are left out), as one compound
+    :class:`~matplotlib.path.Path`: a field's ``F/|F|`` drawn in one go.
+
+    Examples
+    --------
+    >>> p = arrows_path(np.array([[0.0, 0.0]]), np.array([[0.0, 2.0]]), 1.0, 0.1)
+    >>> np.round(p.vertices[3], 6).tolist()         # the tip: 1 m along +y
+    [0.0, 1.0]
+    """
+    at = np.asarray(at_m, dtype=float).reshape(-1, 2)
+    d = np.asarray(direction, dtype=float).reshape(-1, 2)
+    n = np.hypot(d[:, 0], d[:, 1])
+    keep = np.isfinite(n) & (n > 0)
+    at, u = at[keep], d[keep] / n[keep, None]
+    if not len(at):
+        return Path(np.zeros((1, 2)))
+    # The arrow's outline, tip at 0, scaled by the width; its tail moved to `length` behind.
+    shape = _ARROW * width_m
+    shape[:, 0] += length_m
+    shape[[0, 6, 7], 0] = 0.0
+    along, across = shape[:, 0], shape[:, 1]
+    x = at[:, :1] + along * u[:, :1] - across * u[:, 1:]
+    y = at[:, 1:] + along * u[:, 1:] + across * u[:, :1]
+    vertices = np.stack([x, y], axis=-1).reshape(-1, 2)
+    return Path(vertices, np.tile(_ARROW_CODES, len(at)))
+
+
+def level_lines(x, y, z: np.ndarray, levels: int, step: int = 1) -> list[np.ndarray]:
+    """The level lines of ``z`` on the grid ``x`` (columns), ``y`` (rows) at about ``levels``
+    round values strictly inside its range (the levels ``ax.contour(..., levels=levels)``
+    picks), traced on every ``step``-th sample; one ``(n, 2)`` array per line piece.
+
+    Drawn as one :class:`~matplotlib.collections.LineCollection`, a slider's frame skips
+    the ``ContourSet`` that ``ax.contour`` builds (7 of its 9 ms).
+
+    Examples
+    --------
+    >>> x = y = np.linspace(-2, 2, 81)
+    >>> z = np.hypot(*np.meshgrid(x, y))            # circles around the centre
+    >>> [round(float(np.hypot(*line.T).mean()), 2) for line in level_lines(x, y, z, 1)]
+    [1.5]
+    """
+    from contourpy import LineType, contour_generator
+    from matplotlib.ticker import MaxNLocator
+
+    z = np.asarray(z, dtype=float)
+    lo, hi = float(np.min(z)), float(np.max(z))
+    if levels <= 0 or not hi > lo:
+        return []
+    values = MaxNLocator(levels + 1).tick_values(lo, hi)
+    k = max(1, int(step))
+    gen = contour_generator(np.asarray(x)[::k], np.asarray(y)[::k], z[::k, ::k],
+                            line_type=LineType.Separate)
+    return [line for v in values if lo < v < hi for line in gen.lines(v)]
 
 
 def plot_field(workspace: Workspace, goal_m, params: FieldParams = FieldParams(),

@@ -14,6 +14,11 @@ from matplotlib.spines import Spine
 #: Colours of the status line's headline: what happened, at a glance.
 LEVEL_COLOURS = {"ok": "#2ca02c", "warn": "#b86e00", "bad": "#d62728"}
 
+#: How a frame is encoded: JPEG, quality 95, 4:4:4 (no chroma subsampling: thin coloured
+#: lines keep their colour).
+JPEG = [cv2.IMWRITE_JPEG_QUALITY, 95, cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
+        cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]
+
 
 def data_layer(ax) -> list:
     """Every artist of ``ax`` but its frame (background patch, spines, axes): the part of an
@@ -35,7 +40,7 @@ class FigureWidget:
     limits, a new colour scale) calls :meth:`_invalidate` first.
     """
 
-    #: Resolution of the shown PNG: about 510 x 380 px for a 6.4 x 4.8 in figure.
+    #: Resolution of the shown picture: about 510 x 380 px for a 6.4 x 4.8 in figure.
     dpi = 80
 
     def _new_figure(self, size: tuple[float, float]) -> Figure:
@@ -45,7 +50,7 @@ class FigureWidget:
         # frame, and drawing at a higher dpi to downsample would cost the rest.
         fig = Figure(figsize=size, dpi=self.dpi)
         FigureCanvasAgg(fig)
-        self.png = w.Image(format="png")
+        self.png = w.Image(format="jpeg")
         self.status = w.HTML()
         self._background = None
         return fig
@@ -81,11 +86,12 @@ class FigureWidget:
         return np.asarray(canvas.buffer_rgba())
 
     def _show(self) -> None:
-        # The canvas's pixels, encoded by OpenCV at low compression: about 5 ms, where
-        # savefig (a second draw, then PIL) costs 15-20 ms more per frame.
+        # The canvas's pixels as JPEG at quality 95 without chroma subsampling: 1.4 ms and
+        # 110 kB a frame, where PNG costs 7 ms (130 kB) and savefig 20-25 ms; at that quality
+        # the lines and labels show no ringing a student could see.
         bgr = cv2.cvtColor(self._render(), cv2.COLOR_RGBA2BGR)
-        ok, png = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
-        self.png.value = png.tobytes()
+        ok, data = cv2.imencode(".jpg", bgr, JPEG)
+        self.png.value = data.tobytes()
 
     def _say(self, level: bool | str, headline: str, detail: str) -> None:
         """The status line: a coloured headline (``"ok"``, ``"warn"``, ``"bad"``; True and
