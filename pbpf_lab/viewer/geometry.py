@@ -408,9 +408,54 @@ def build_scene(plan, trajectory=None, settings: ViewerSettings = ViewerSettings
     if not isinstance(settings, ViewerSettings):
         raise SettingsError(f"settings must be a ViewerSettings, got {type(settings).__name__}")
     params = plan.params if params is None else params
+    return field_scene(plan.workspace, plan.start_m, plan.goal_m, params,
+                       plan.settings.robot_radius_m, plan.path_m, reached=plan.reached,
+                       optimal_m=plan.optimal.path_m if plan.optimal.reached else None,
+                       via_points_m=plan.via_points_m, trajectory=trajectory,
+                       settings=settings)
+
+
+def field_scene(workspace: Workspace, start_m, goal_m, params: FieldParams,
+                robot_radius_m: float, path_m, *, reached: bool, optimal_m=None,
+                via_points_m=(), trajectory=None,
+                settings: ViewerSettings = ViewerSettings()) -> SceneData:
+    """The numbers of the 3D view of a field and a path, without a plan: what a field's
+    sliders show (:class:`pbpf_lab.viewer.SceneView`); :func:`build_scene` for a plan.
+
+    Parameters
+    ----------
+    workspace : Workspace
+    start_m, goal_m : (float, float)
+        The mission; the surface is the field toward the goal.
+    params : FieldParams
+        The field's gains.
+    robot_radius_m : float
+    path_m : array-like, shape (n, 2)
+        The path to drape (a rollout's, a plan's).
+    reached : bool
+        Whether the path reached the goal (else its end is marked as a trap).
+    optimal_m : array-like, shape (m, 2), optional
+        The shortest path, draped the same way.
+    via_points_m : array-like, shape (v, 2)
+    trajectory : pbpf_lab.tracking.Trajectory, optional
+        What the robot did; animated. Without it the robot stands at the start.
+    settings : ViewerSettings
+
+    Examples
+    --------
+    >>> from pbpf_lab.maps import paper_map
+    >>> from pbpf_lab.rollout import rollout
+    >>> m = paper_map("map2")
+    >>> p = FieldParams(ka=1.0, kr=1e-5, rho0_m=0.2)
+    >>> path = rollout(m.workspace(), m.start_m, m.goal_m, p)
+    >>> s = field_scene(m.workspace(), m.start_m, m.goal_m, p, 0.03, path.path_m,
+    ...                 reached=path.reached, settings=ViewerSettings(shape=(12, 16)))
+    >>> s.surface.vertices.shape, len(s.path) == len(path.path_m)
+    ((192, 3), True)
+    """
     if not isinstance(params, FieldParams):
         raise InputError(f"params must be a FieldParams, got {type(params).__name__}")
-    ws, goal, radius = plan.workspace, plan.goal_m, plan.settings.robot_radius_m
+    ws, goal, radius = workspace, np.asarray(goal_m, dtype=float), float(robot_radius_m)
     grid = field_grid(ws, goal, params, radius, shape=settings.shape)
     surface = surface_mesh(grid, ws, settings.height_fraction, settings.cap, settings.colormap)
 
@@ -419,8 +464,9 @@ def build_scene(plan, trajectory=None, settings: ViewerSettings = ViewerSettings
         z = draped_heights(p, ws, goal, params, radius, surface.cap, surface.scale)
         return to_scene(p, z + lift)
 
-    path = drape(plan.path_m)
-    optimal = drape(plan.optimal.path_m) if plan.optimal.reached else np.zeros((0, 3))
+    path = drape(path_m)
+    optimal = drape(optimal_m) if optimal_m is not None else np.zeros((0, 3))
+    via = np.asarray(via_points_m, dtype=float).reshape(-1, 2)
     if trajectory is not None:
         poses = trajectory.poses
         idx = keyframe_indices(trajectory.t_s, settings.max_keyframes)
@@ -429,20 +475,20 @@ def build_scene(plan, trajectory=None, settings: ViewerSettings = ViewerSettings
         key_poses = pose_matrices(poses[idx], z)
         key_times = trajectory.t_s[idx] / settings.speed
     else:
-        p = np.asarray(plan.path_m, dtype=float)
+        p = np.asarray(path_m, dtype=float).reshape(-1, 2)
         step = p[-1] - p[0] if len(p) > 1 else np.array([1.0, 0.0])
         first = p[1] - p[0] if len(p) > 1 and np.any(p[1] != p[0]) else step
         heading = np.degrees(np.arctan2(-first[1], first[0]))  # CCW as seen from the camera
-        z = drape([plan.start_m], 0.0)[:, 2]
-        key_poses = pose_matrices([(*plan.start_m, heading)], z)
+        z = drape([start_m], 0.0)[:, 2]
+        key_poses = pose_matrices([(*start_m, heading)], z)
         idx, executed, key_times = np.zeros(0, int), np.zeros((0, 3)), np.zeros(1)
     obstacles = ws.obstacles_m.copy()
     obstacles[:, 1] *= -1.0
     return SceneData(
         surface=surface, path=path, optimal=optimal, executed=executed,
         key_times_s=key_times, key_poses=key_poses, key_indices=idx,
-        start=drape([plan.start_m])[0], goal=drape([goal])[0],
-        via_points=drape(plan.via_points_m) if len(plan.via_points_m) else np.zeros((0, 3)),
+        start=drape([start_m])[0], goal=drape([goal])[0],
+        via_points=drape(via) if len(via) else np.zeros((0, 3)),
         obstacles=obstacles, robot_radius_m=radius,
         robot_height_m=settings.robot_height_m, width_m=ws.width_m,
-        height_m=ws.height_m, reached=plan.reached)
+        height_m=ws.height_m, reached=bool(reached))
