@@ -17,8 +17,9 @@ APP_NOTEBOOK = "app.ipynb"
 #: The JupyterLab extensions the page loads: Voilà's widget manager and the widgets it
 #: renders. Voilà would load every extension installed beside it, and some are JupyterLab's
 #: own pages that fail outside it (notebook 7's and nbgrader's, which the test and course
-#: extras bring, throw on the console).
-EXTENSIONS = ("@voila-dashboards/widgets-manager8", "@jupyter-widgets/jupyterlab-manager")
+#: extras bring, throw on the console). anywidget: the live 3D view and the browser camera.
+EXTENSIONS = ("@voila-dashboards/widgets-manager8", "@jupyter-widgets/jupyterlab-manager",
+              "anywidget")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

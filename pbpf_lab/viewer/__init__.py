@@ -5,6 +5,8 @@
   via-points, the planned and the optimal paths draped on the surface, and the robot's
   trajectory animated. ``static_html()`` (and a notebook's display) is a standalone page that
   needs no server; ``serve()`` starts a live meshcat server on 127.0.0.1.
+- :class:`SceneView`: the scene live in the page as a widget (meshcat's viewer fed over the
+  widget's channel): it follows a field's sliders in JupyterLab, Voilà and on Binder.
 - :mod:`~pbpf_lab.viewer.geometry`: the numbers (vertices, faces, colours, heights,
   keyframe transforms) as plain numpy, and :class:`ViewerSettings`.
 
@@ -22,7 +24,10 @@ with warnings.catch_warnings():
     warnings.filterwarnings("ignore", r"zmq\.eventloop\.ioloop is deprecated", DeprecationWarning)
     import meshcat  # noqa: F401
 
-from .geometry import SceneData, SurfaceMesh, ViewerSettings, build_scene  # noqa: E402
+from .geometry import (SceneData, SurfaceMesh, ViewerSettings, build_scene,  # noqa: E402
+                       field_scene)
 from .viewer import PotentialViewer  # noqa: E402
+from .widget import SceneView  # noqa: E402
 
-__all__ = ["PotentialViewer", "SceneData", "SurfaceMesh", "ViewerSettings", "build_scene"]
+__all__ = ["PotentialViewer", "SceneData", "SceneView", "SurfaceMesh", "ViewerSettings",
+           "build_scene", "field_scene"]

@@ -114,24 +114,8 @@ def draw(vis: meshcat.Visualizer, scene: SceneData, animate: bool = True) -> Non
             g.Cylinder(top, r + scene.robot_radius_m),
             g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.18, depthWrite=False))
         node["inflated"].set_transform(_upright(top, 0.0, (x, y)))
-    marker = 0.02 + 0.01 * max(w, h)
-    for name, p, color in (("start", scene.start, 0x2CA02C), ("goal", scene.goal, 0xFFD700)):
-        root[name].set_object(g.Sphere(marker / 2), g.MeshLambertMaterial(color=color))
-        root[name].set_transform(_translation(*p))
-    for i, p in enumerate(scene.via_points):
-        root["via"][str(i)].set_object(g.Sphere(marker / 3),
-                                       g.MeshLambertMaterial(color=0x9467BD))
-        root["via"][str(i)].set_transform(_translation(*p))
-    if not scene.reached and len(scene.path):
-        root["trap"].set_object(g.Sphere(marker / 2), g.MeshLambertMaterial(
-            color=TRAP_COLOR))
-        root["trap"].set_transform(_translation(*scene.path[-1]))
-    width = RIBBON_FRACTION * max(w, h)
-    if len(scene.path) >= 2:
-        root["path"].set_object(_path(scene.path, PATH_COLOR, width))
-    if len(scene.optimal) >= 2:
-        root["optimal"].set_object(_path(scene.optimal, OPTIMAL_COLOR, width, 0.8))
     if len(scene.executed) >= 2:
+        width = RIBBON_FRACTION * max(w, h)
         root["executed"].set_object(_path(scene.executed, EXECUTED_COLOR, 0.6 * width, 0.9))
     robot = root["robot"]
     r, rh = scene.robot_radius_m, scene.robot_height_m
@@ -141,9 +125,44 @@ def draw(vis: meshcat.Visualizer, scene: SceneData, animate: bool = True) -> Non
     robot["heading"].set_object(g.Box([r, 0.3 * r, 0.2 * rh]),
                                 g.MeshLambertMaterial(color=TRAP_COLOR))
     robot["heading"].set_transform(_translation(r / 2, 0.0, rh * 1.1))
-    robot.set_transform(np.array(scene.key_poses[0], dtype=np.float64))
+    draw_moving(vis, scene)
     if animate and len(scene.key_poses) > 1:
         vis.set_animation(robot_animation(scene, vis), play=True, repetitions=1)
+
+
+def draw_moving(vis: meshcat.Visualizer, scene: SceneData) -> None:
+    """Send what a field's sliders move: the markers (start, goal, via-points, the trap), the
+    planned and optimal paths and the robot's first pose, all draped on the surface.
+
+    What :func:`draw` sends besides (surface, floor, obstacles, executed path, the robot's
+    body) stays, so a live view sends this and the surface's heights alone
+    (:class:`pbpf_lab.viewer.SceneView`). Markers and paths that are gone are deleted.
+    """
+    root = vis[ROOT]
+    w, h = scene.width_m, scene.height_m
+    marker = 0.02 + 0.01 * max(w, h)
+    for name, p, color in (("start", scene.start, 0x2CA02C), ("goal", scene.goal, 0xFFD700)):
+        root[name].set_object(g.Sphere(marker / 2), g.MeshLambertMaterial(color=color))
+        root[name].set_transform(_translation(*p))
+    root["via"].delete()
+    for i, p in enumerate(scene.via_points):
+        root["via"][str(i)].set_object(g.Sphere(marker / 3),
+                                       g.MeshLambertMaterial(color=0x9467BD))
+        root["via"][str(i)].set_transform(_translation(*p))
+    if not scene.reached and len(scene.path):
+        root["trap"].set_object(g.Sphere(marker / 2), g.MeshLambertMaterial(
+            color=TRAP_COLOR))
+        root["trap"].set_transform(_translation(*scene.path[-1]))
+    else:
+        root["trap"].delete()
+    width = RIBBON_FRACTION * max(w, h)
+    for name, points, color, opacity in (("path", scene.path, PATH_COLOR, 1.0),
+                                         ("optimal", scene.optimal, OPTIMAL_COLOR, 0.8)):
+        if len(points) >= 2:
+            root[name].set_object(_path(points, color, width, opacity))
+        else:
+            root[name].delete()
+    root["robot"].set_transform(np.array(scene.key_poses[0], dtype=np.float64))
 
 
 class RecordingWindow:
@@ -203,6 +222,28 @@ class RecordingWindow:
     def static_html(self) -> str:
         """The scene as a standalone page: meshcat's viewer inlined, the commands embedded."""
         return static_page(self.commands())
+
+
+class CommandList:
+    """A stand-in for meshcat's server window that keeps the commands sent, packed (msgpack),
+    in order, deletes included: what a live view sends over its widget's channel. Use it as
+    ``meshcat.Visualizer(window=CommandList())``.
+
+    Examples
+    --------
+    >>> vis = meshcat.Visualizer(window=CommandList())
+    >>> vis["box"].delete()
+    >>> [umsgpack.unpackb(c)["type"] for c in vis.window.commands]
+    ['delete']
+    """
+
+    web_url = None
+
+    def __init__(self) -> None:
+        self.commands: list[bytes] = []
+
+    def send(self, command) -> None:
+        self.commands.append(umsgpack.packb(command.lower()))
 
 
 _PAGE = """<!DOCTYPE html>

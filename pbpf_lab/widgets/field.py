@@ -5,6 +5,10 @@ Each change of a slider samples ``U`` and ``F`` on the display grid
 (:func:`pbpf_lab.rollout.rollout`) and redraws the view in place
 (:class:`pbpf_lab.figures.planning.FieldView`): about 30-40 ms a frame. The dashed line is the
 shortest collision-free path for the same robot (:mod:`pbpf_lab.optimal`), computed once.
+
+With *3D view* ticked the same field and path also move in 3D under the picture
+(:class:`pbpf_lab.viewer.SceneView`: the surface's heights and the paths sent to the page,
+about 3 ms more a frame, after the picture has gone).
 """
 
 from __future__ import annotations
@@ -46,13 +50,19 @@ class FieldExplorer(FigureWidget):
         straight line from start to goal.
     shape : (int, int)
         Display grid of the field ``(rows, columns)``.
+    view3d : bool or SceneView
+        Show the field in 3D too (the *3D view* box ticked); a :class:`SceneView` already
+        on the page is reused (it keeps its camera), as :class:`LabApp` does for a new
+        mission.
 
     Attributes
     ----------
     widget : ipywidgets.VBox
         What a notebook displays (the explorer displays itself as this).
-    ka, kr, rho0, via, via_x, via_y, escape, component : ipywidgets
+    ka, kr, rho0, via, via_x, via_y, escape, component, show_3d : ipywidgets
         The controls; setting their ``value`` from code redraws, as a drag does.
+    scene3d : SceneView or None
+        The 3D view, made when *3D view* is first ticked (meshcat is imported then).
     path : PathResult
         The path the current settings give.
     grid : FieldGrid
@@ -75,7 +85,7 @@ class FieldExplorer(FigureWidget):
     def __init__(self, workspace: Workspace, start_m, goal_m,
                  params: FieldParams = FieldParams(ka=1.0, kr=1e-5, rho0_m=0.2),
                  settings: RolloutSettings = RolloutSettings(), *, via_point_m=None,
-                 shape: tuple[int, int] = (150, 200)):
+                 shape: tuple[int, int] = (150, 200), view3d=False):
         import ipywidgets as w
 
         self.workspace, self.settings = workspace, settings
@@ -107,6 +117,9 @@ class FieldExplorer(FigureWidget):
                                  description="escape traps with virtual obstacles")
         self.component = w.ToggleButtons(options=list(COMPONENTS), value="potential",
                                          style={"button_width": "6.5em"})
+        self.show_3d = w.Checkbox(value=bool(view3d), indent=False, description="3D view")
+        self.scene3d = None if isinstance(view3d, bool) else view3d
+        self.seconds_3d = 0.0
 
         self.figure = self._new_figure((6.4, 4.8))
         ax = self.figure.add_subplot()
@@ -117,13 +130,17 @@ class FieldExplorer(FigureWidget):
         frame_workspace(ax, workspace)
 
         controls = w.VBox([self.ka, self.kr, self.rho0, w.HBox([self.via, self.escape]),
-                           self.via_x, self.via_y, self.component])
-        self.widget = w.VBox([w.HBox([self.png, controls]), self.status])
+                           self.via_x, self.via_y, self.component, self.show_3d])
+        self._box3d = w.Box(layout=w.Layout(width="100%"))
+        self.widget = w.VBox([w.HBox([self.png, controls]), self.status, self._box3d])
         for c in (self.ka, self.kr, self.rho0, self.via, self.escape, self.component):
             c.observe(self.update, names="value")
+        self.show_3d.observe(self._toggle_3d, names="value")
         for c in (self.via_x, self.via_y):  # an unticked via-point changes nothing
             c.observe(lambda change: self.via.value and self.update(), names="value")
         self.update()
+        if self.show_3d.value:
+            self._box3d.children = [self.scene3d]
 
     def _dynamic_artists(self) -> list:
         # The field's image is under the obstacles and paths: the whole data layer redraws;
@@ -176,6 +193,40 @@ class FieldExplorer(FigureWidget):
         headline = f"{self.path.outcome.value}: {self.path.length_m:.3f} m"
         if self.path.reached and self.optimal.reached:
             headline += f", {self.path.length_m / self.optimal.length_m:.3f} x the optimum"
+        self._follow_3d()  # after the picture has gone: the 2D frame does not wait for it
+        timing = f"redrawn in {1e3 * self.seconds:.0f} ms"
+        if self.show_3d.value:
+            timing += f", 3D in {1e3 * self.seconds_3d:.0f} ms"
         self._say(self.path.reached, headline,
                   f"kr/ka = {p.kr / p.ka:.2e}, rho0 = {p.rho0_m:.3f} m; {self.path.reason} "
-                  f"(redrawn in {1e3 * self.seconds:.0f} ms)")
+                  f"({timing})")
+
+    def scene_3d(self, settings=None):
+        """The current field, path, optimum and via-point as 3D numbers
+        (:func:`pbpf_lab.viewer.geometry.field_scene`; meshcat is imported)."""
+        from ..viewer.geometry import ViewerSettings, field_scene
+        return field_scene(self.workspace, self.start_m, self.goal_m, self.params,
+                           self.settings.robot_radius_m, self.path.path_m,
+                           reached=self.path.reached,
+                           optimal_m=self.optimal.path_m if self.optimal.reached else None,
+                           via_points_m=self.via_points_m,
+                           settings=settings or ViewerSettings())
+
+    def _toggle_3d(self, change=None) -> None:
+        self._follow_3d()
+        self._box3d.children = [self.scene3d] if self.show_3d.value else []
+
+    def _follow_3d(self) -> None:
+        if not self.show_3d.value:
+            return  # closed: nothing computed, nothing sent
+        t0 = time.perf_counter()
+        scene = self.scene_3d()
+        p = self.params
+        caption = (f"U of ka = {p.ka:.2e}, kr = {p.kr:.2e}, ρ0 = {p.rho0_m:.3f} m; "
+                   f"path {self.path.outcome.value}")
+        if self.scene3d is None:
+            from ..viewer import SceneView  # meshcat: imported when first needed
+            self.scene3d = SceneView()
+        self.scene3d.follow(scene, caption, {"ka": p.ka, "kr": p.kr, "rho0_m": p.rho0_m,
+                                             "outcome": self.path.outcome.value})
+        self.seconds_3d = time.perf_counter() - t0
