@@ -2,7 +2,8 @@
 
 Tabs in the order of the method. The first finds the obstacles (:class:`DetectionExplorer`);
 the others work on *what it found*, in metres, with a mission the student can change: the
-field under sliders (:class:`FieldExplorer`), the PBPF planner, whose recorded generations
+field under sliders (:class:`FieldExplorer`), in 2D and live in 3D (one 3D view, kept across
+missions and detections, so its camera stays where the student turned it), the PBPF planner, whose recorded generations
 play back (:class:`EvolutionPlayer`), and the best plan in 3D with a robot executing its
 commands with 2 % wheel noise (:class:`pbpf_lab.viewer.PotentialViewer`, a static scene: no
 server). A tab is rebuilt when it is opened after the detection
@@ -54,7 +55,8 @@ class LabApp:
         this).
     detection : DetectionExplorer
     field : FieldExplorer or None
-        Made when its tab is first opened, remade when the detection or mission changed.
+        Made when its tab is first opened, remade when the detection or mission changed; its
+        3D view (``field.scene3d``) is the same widget throughout.
     player : EvolutionPlayer or None
         Made by :meth:`run_planner` (the *plan* button).
     plan : Plan or None
@@ -91,6 +93,7 @@ class LabApp:
                            description="goal (m)", continuous_update=False)
         self.message = w.HTML()
         self.field: FieldExplorer | None = None
+        self._scene3d = None  # the field's 3D view, reused by every field built
         self.player: EvolutionPlayer | None = None
         self.plan = self.trajectory = self.viewer3d = None
         self._planned_for = None
@@ -187,13 +190,15 @@ class LabApp:
         try:
             start, goal = self.mission()
             self.field = FieldExplorer(self.detection.detection.workspace(), start, goal,
-                                       settings=self.planner.rollout)
+                                       settings=self.planner.rollout,
+                                       view3d=self._scene3d or True)
         except PbpfLabError as exc:
             # The last good field stays on screen, under the message that says why.
             self._say(f"the field needs a valid mission: {exc}")
             return
         self._say()
         self._built_for = (self.detection.detection, key)
+        self._scene3d = self.field.scene3d
         self._field_box.children = [self.field.widget]
 
     def run_planner(self):
