@@ -10,6 +10,9 @@
 - :class:`EvolutionPlayer`: the PBGA's generations of a recorded plan played back (eq. 6,
   11): the population, its best path and the fitness, generation by generation.
 
+- :class:`BrowserCamera`: a picture from the student's own camera, taken in the browser
+  (on Binder and a JupyterHub too), for :class:`DetectionExplorer`.
+
 - :class:`LabApp`: the three as tabs in the order of the method, each working on what the
   one before found (the field and the planner run on the *detected* obstacles), and the
   best plan in 3D with the robot executing it (:mod:`pbpf_lab.viewer`).
@@ -21,8 +24,9 @@ current path, grid, generation), so it can be driven and checked from code.
 """
 
 from .app import LabApp
+from .camera import BrowserCamera
 from .detection import DetectionExplorer
 from .evolution import EvolutionPlayer
 from .field import FieldExplorer
 
-__all__ = ["DetectionExplorer", "EvolutionPlayer", "FieldExplorer", "LabApp"]
+__all__ = ["BrowserCamera", "DetectionExplorer", "EvolutionPlayer", "FieldExplorer", "LabApp"]

@@ -6,7 +6,8 @@ its off-centre marking pulls every peak toward where the marking sat (LE about 0
 the maps, DC 0.82-0.87); averaged over 18 the marking becomes a ring (LE 0.06-0.08 px, DC
 0.91). The scene is a bundled map re-rendered by the synthetic camera of eq. (2) with the noise,
 light gradient and blur the sliders set (at their defaults it is the bundled image), or an
-image the student loads or grabs from a camera. A change of the scene redesigns the filter
+image the student loads, takes with the browser's camera (:class:`BrowserCamera`: the
+student's own, on Binder and JupyterHub too) or grabs from a camera on the kernel's machine. A change of the scene redesigns the filter
 for its floor (about 40 ms); a change of the threshold only re-reads the plane's peaks (a
 cached filter: a few ms). With the bank on, a range slider sets the radii looked for (a bank
 of as many filters as the range needs, :attr:`DetectionSettings.radius_range_px`); the scale
@@ -34,6 +35,7 @@ from ..scale import from_points, parse_points
 from ..scene import SceneSettings, capture_frame, decode_image, load_image
 from ..template import Template, bundled_template, make_template
 from ._base import FigureWidget
+from .camera import BrowserCamera
 
 #: Rotation counts offered: the template averaged over k angles 360/k apart (18: the paper's).
 ROTATION_COUNTS = (1, 2, 3, 6, 9, 18)
@@ -70,8 +72,13 @@ class DetectionExplorer(FigureWidget):
     upload : ipywidgets.FileUpload
         Load an image file instead of a map (no truth then: no LE, RE). The picture stays
         until a map is picked again; the synthetic camera's sliders are off meanwhile.
+    browser_camera : BrowserCamera
+        Take a picture with the browser's camera (the student's own, wherever the kernel
+        runs); it enters as an upload does. What the browser refuses is said in the status
+        line, and the last picture stays.
     camera : ipywidgets.Button
-        Grab one frame from camera 0 (a clear message if there is none).
+        Grab one frame from camera 0 of the kernel's machine (OpenCV; a message pointing to
+        the browser camera and the upload if there is none).
     detection : Detection
         The current result; :attr:`truth_px` the true obstacles when known.
     level : str
@@ -126,8 +133,12 @@ class DetectionExplorer(FigureWidget):
         self.scale_points = w.Text(value="0,0,639,0", description="points (px)", style=style,
                                    placeholder="X1,Y1,X2,Y2")
         self.upload = w.FileUpload(accept="image/*", multiple=False, description="load image")
+        self.browser_camera = BrowserCamera()
+        self.browser_camera.on_frame(lambda image: self._picture(image, "browser camera"))
+        self.browser_camera.on_problem(lambda headline, detail: self._say("bad", headline,
+                                                                           detail))
         self.camera = w.Button(description="camera 0", icon="camera",
-                               tooltip="grab one frame from camera 0")
+                               tooltip="grab one frame from camera 0 of the kernel's machine")
 
         self.figure = self._new_figure((12.0, 4.3))
         self.figure.subplots_adjust(left=0.04, right=0.97, bottom=0.1, top=0.92, wspace=0.18)
@@ -150,7 +161,7 @@ class DetectionExplorer(FigureWidget):
 
         scene_box = w.VBox([self.map_name, self.noise, self.gradient, self.blur])
         detector_box = w.VBox([self.rotations, self.threshold, self.bank, self.radius_range,
-                               w.HBox([self.upload, self.camera])])
+                               w.HBox([self.upload, self.camera]), self.browser_camera])
         scale_box = w.HBox([self.scale_from, self.scale_m, self.scale_points])
         self.widget = w.VBox([w.HBox([scene_box, detector_box]), scale_box, self.png,
                               self.status])
@@ -211,9 +222,12 @@ class DetectionExplorer(FigureWidget):
     def show_image(self, image, label: str, truth_px=None) -> None:
         """Detect in a picture (path, array or Scene) and show it; ``truth_px`` when known.
 
-        The picture stays until a map is picked from the menu, which then names it."""
+        The picture stays until a map is picked from the menu, which then names it. A picture
+        the detector cannot take (smaller than the template ...) is refused with a message,
+        and the last one stays."""
         image = load_image(image) if not hasattr(image, "image") else image.image
-        self._show_source(image, label, truth_px)
+        if not self._show_source(image, label, truth_px):
+            return
         self._quiet = True
         try:
             self.map_name.options = [(f"{label} (picture)", PICTURE),
@@ -224,22 +238,30 @@ class DetectionExplorer(FigureWidget):
         for c in (self.noise, self.gradient, self.blur):
             c.disabled = True  # the synthetic camera's settings: not a picture's
 
-    def _show_source(self, image, label: str, truth_px) -> None:
+    def _show_source(self, image, label: str, truth_px) -> bool:
+        last = getattr(self, "image", None), getattr(self, "label", None), \
+            getattr(self, "truth_px", None)
         self.image, self.label, self.truth_px = image, label, truth_px
-        self._redetect()
+        if self._detect(images=True, template=self.template,
+                        headline=f"cannot detect in {label}") or last[0] is None:
+            return True
+        self.image, self.label, self.truth_px = last  # the last picture and its result stay
+        return False
 
-    def _redetect(self, change=None) -> None:
+    def _redetect(self, change=None) -> bool:
         # A new template or bank: a new filter for the same image.
-        self._detect(images=True, template=self.template)
+        return self._detect(images=True, template=self.template)
 
-    def _detect(self, images: bool, **kwargs) -> None:
+    def _detect(self, images: bool, headline: str = "cannot detect with these settings",
+                **kwargs) -> bool:
         try:
             self.detection = detect(self.image, settings=self.detector_settings(),
                                     **self.scale_kwargs(), **kwargs)
-        except PbpfLabError as exc:  # a bad scale or range: say so, keep the last result
-            self._say(False, "cannot detect with these settings", str(exc))
-            return
+        except PbpfLabError as exc:  # a bad scale, range or picture: say so, keep the last
+            self._say(False, headline, str(exc))
+            return False
         self._draw(images=images)
+        return True
 
     def _map_picked(self, change) -> None:
         if self._quiet or change["new"] == PICTURE:
@@ -278,11 +300,23 @@ class DetectionExplorer(FigureWidget):
         except PbpfLabError as exc:
             self._say(False, "could not use this image", str(exc))
 
+    def _picture(self, image, label: str) -> None:
+        # A camera's frame, as an upload: shown and detected, or refused with the reason.
+        try:
+            self.show_image(image, label)
+        except PbpfLabError as exc:
+            self._say(False, "could not use this picture", str(exc))
+
     def _grab(self, button=None) -> None:
         try:
-            self.show_image(capture_frame(0), "camera 0")
+            image = capture_frame(0)
         except PbpfLabError as exc:
-            self._say(False, "no frame", str(exc))
+            # On Binder or a JupyterHub the kernel's machine is a server: never the student's.
+            self._say(False, "no camera on the kernel's machine",
+                      f"{exc}; use the browser camera button to take a picture with this "
+                      "browser's camera, or load an image file")
+            return
+        self._picture(image, "camera 0")
 
     # -- drawing -----------------------------------------------------------------------------
 
