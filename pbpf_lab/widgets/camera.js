@@ -20,7 +20,9 @@ function render({model, el}) {
   box.style.cssText = "display: flex; align-items: center; gap: 6px; flex-wrap: wrap";
   const take = document.createElement("button");
   take.className = "jupyter-button widget-button pbpf-camera-take";
-  take.textContent = "📷 " + model.get("description");
+  const icon = document.createElement("i");
+  icon.className = "fa fa-camera";  // the icon font ipywidgets' buttons use
+  take.append(icon, " " + model.get("description"));
   take.title = "take a picture with this browser's camera and detect in it";
   const stop = document.createElement("button");
   stop.className = "jupyter-button widget-button pbpf-camera-stop";
@@ -91,7 +93,8 @@ function render({model, el}) {
       if (disposed) return release();
       if (!blob) return problem("EmptyFrame", "the frame could not be encoded");
       const bytes = await blob.arrayBuffer();
-      model.send({type: "frame", width: w, height: h, mime: blob.type}, [bytes]);
+      // send(content, callbacks, buffers): the bytes go as a binary buffer, not as JSON.
+      model.send({type: "frame", width: w, height: h, mime: blob.type}, undefined, [bytes]);
       note.textContent = `${w} x ${h} sent`;
     } finally {
       busy = false;

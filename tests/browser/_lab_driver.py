@@ -129,10 +129,73 @@ class App(Lab):
         return f"{self.base}/?token={self.token}"
 
 
-def launch(playwright):
-    """Headless Debian Chromium under Playwright."""
+def launch(playwright, extra_args=()):
+    """Headless Debian Chromium under Playwright (``extra_args``: a fake camera, ...)."""
     return playwright.chromium.launch(executable_path=chromium_path(), headless=True,
-                                      args=CHROMIUM_ARGS)
+                                      args=[*CHROMIUM_ARGS, *extra_args])
+
+
+def fake_camera_args(video: Path) -> list[str]:
+    """Chromium's fake camera playing ``video`` (a .y4m file, looped). The permission is
+    Playwright's to give: a context made with ``permissions=["camera"]`` has it, any other is
+    refused (NotAllowedError), as a student who says no."""
+    return ["--use-fake-device-for-media-stream", f"--use-file-for-fake-video-capture={video}"]
+
+
+def write_y4m(path: Path, gray: np.ndarray, frames: int = 2) -> Path:
+    """A gray uint8 picture as a still Y4M video (4:2:0) for Chromium's fake camera.
+
+    The luma is in the video range (16-235), which the browser maps back to 0-255: the
+    canvas then gives the picture within 1 grey level (measured on a ramp)."""
+    h, w = gray.shape
+    luma = np.round(16 + gray.astype(float) * (219 / 255)).astype(np.uint8)
+    chroma = np.full(2 * ((h + 1) // 2) * ((w + 1) // 2), 128, np.uint8)
+    with open(path, "wb") as f:
+        f.write(f"YUV4MPEG2 W{w} H{h} F30:1 Ip A1:1 C420jpeg\n".encode("ascii"))
+        for _ in range(frames):
+            f.write(b"FRAME\n" + luma.tobytes() + chroma.tobytes())
+    return Path(path)
+
+
+def descendants(pid: int) -> list[int]:
+    """Every live process under ``pid`` (Linux's /proc)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = [int(k) for k in (task / "children").read_text().split()]
+            except OSError:
+                continue
+            out += kids
+            todo += kids
+    return out
+
+
+def listening(pids) -> set[str]:
+    """The local addresses (``host:port``) that ``pids`` listen on over TCP."""
+    inodes = set()
+    for pid in pids:
+        for fd in Path(f"/proc/{pid}/fd").glob("*"):
+            try:
+                target = os.readlink(fd)
+            except OSError:
+                continue
+            if target.startswith("socket:["):
+                inodes.add(target[8:-1])
+    found = set()
+    for name in ("tcp", "tcp6"):
+        for line in Path("/proc/net", name).read_text().splitlines()[1:]:
+            cols = line.split()
+            if cols[3] == "0A" and cols[9] in inodes:                    # 0A: LISTEN
+                addr, port = cols[1].rsplit(":", 1)
+                raw = bytes.fromhex(addr)
+                if name == "tcp":
+                    host = ".".join(str(b) for b in reversed(raw))
+                else:  # four little-endian words
+                    host = ":".join(raw[i:i + 4][::-1].hex() for i in range(0, 16, 4))
+                found.add(f"{host}:{int(port, 16)}")
+    return found
 
 
 class Console:
