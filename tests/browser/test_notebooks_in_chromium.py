@@ -116,6 +116,26 @@ def test_a_slider_move_changes_the_picture(walkthrough, cell_text, label):
                                        arg=[status.element_handle(), before])
 
 
+def test_the_field_explorers_3d_view_follows_its_slider(walkthrough, shots):
+    # JupyterLab's side of the live 3D view (the app's is tests/browser/test_live_in_chromium).
+    page = walkthrough.page
+    cell = walkthrough.cell("explorer = FieldExplorer")
+    cell.scroll_into_view_if_needed()
+    cell.locator(".widget-checkbox").filter(has_text="3D view").locator("input").check()
+    view = cell.locator(".pbpf-scene-view[data-frame]")
+    view.wait_for(timeout=60_000)
+    frame = view.get_attribute("data-frame")
+    _press(page, cell, "kr", "ArrowLeft")
+    page.wait_for_function("([el, f]) => el.dataset.frame !== f",
+                           arg=[view.element_handle(), frame])
+    view.scroll_into_view_if_needed()
+    page.wait_for_timeout(500)
+    png = view.locator("canvas").first.screenshot()
+    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    cv2.imwrite(str(shots / "walkthrough_field_3d.png"), img)
+    assert is_a_scene(img)
+
+
 def test_the_3d_view_is_not_blank(walkthrough, shots):
     cell = walkthrough.cell("PotentialViewer(best, trajectory)")
     cell.scroll_into_view_if_needed()
