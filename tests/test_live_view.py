@@ -16,7 +16,7 @@ from pbpf_lab.maps import paper_map
 from pbpf_lab.rollout import rollout
 from pbpf_lab.viewer import SceneView
 from pbpf_lab.viewer.geometry import ViewerSettings, colormap_rgb, field_scene
-from pbpf_lab.viewer.widget import colormap_table, pack_commands, viewer_script
+from pbpf_lab.viewer.widget import colormap_table, pack_commands
 from pbpf_lab.workspace import Workspace
 
 MAP = paper_map("map0")

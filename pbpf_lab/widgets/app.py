@@ -1,15 +1,15 @@
 """The whole method in one widget: image → obstacles → field → evolution → robot (paper Fig. 2).
 
 Tabs in the order of the method. The first finds the obstacles (:class:`DetectionExplorer`);
-the others work on *what it found*, in metres, with a mission the student can change: the
-field under sliders (:class:`FieldExplorer`), in 2D and live in 3D (one 3D view, kept across
-missions and detections, so its camera stays where the student turned it), the PBPF planner, whose recorded generations
-play back (:class:`EvolutionPlayer`), and the best plan in 3D with a robot executing its
-commands with 2 % wheel noise (:class:`pbpf_lab.viewer.PotentialViewer`, a static scene: no
-server). A tab is rebuilt when it is opened after the detection
-changed, so a noisier camera or a loaded photo carries through to the path. A plan made for
-other obstacles or another mission says so at the top of its tabs until *plan* is pressed
-again: a stale picture never passes for the current one.
+the others work on *what it found*, in metres, with a mission the student can change: the field
+under sliders (:class:`FieldExplorer`), in 2D and live in 3D (one 3D view, kept across missions
+and detections, so its camera stays where the student turned it), the PBPF planner, whose
+recorded generations play back (:class:`EvolutionPlayer`), and the best plan in 3D with a robot
+executing its commands with 2 % wheel noise (:class:`pbpf_lab.viewer.PotentialViewer`, a static
+scene: no server). A tab is rebuilt when it is opened after the detection changed, so a noisier
+camera or a loaded photo carries through to the path. A plan made for other obstacles or
+another mission says so at the top of its tabs until *plan* is pressed again: a stale picture
+never passes for the current one.
 """
 
 from __future__ import annotations

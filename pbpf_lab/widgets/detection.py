@@ -4,16 +4,17 @@
 The template is the bundled obstacle averaged over 1 to 18 rotations (eq. 3): with one angle
 its off-centre marking pulls every peak toward where the marking sat (LE about 0.3-0.5 px on
 the maps, DC 0.82-0.87); averaged over 18 the marking becomes a ring (LE 0.06-0.08 px, DC
-0.91). The scene is a bundled map re-rendered by the synthetic camera of eq. (2) with the noise,
-light gradient and blur the sliders set (at their defaults it is the bundled image), or an
-image the student loads, takes with the browser's camera (:class:`BrowserCamera`: the
-student's own, on Binder and JupyterHub too) or grabs from a camera on the kernel's machine. A change of the scene redesigns the filter
-for its floor (about 40 ms); a change of the threshold only re-reads the plane's peaks (a
-cached filter: a few ms). With the bank on, a range slider sets the radii looked for (a bank
-of as many filters as the range needs, :attr:`DetectionSettings.radius_range_px`); the scale
-comes from the paper's camera, the obstacles' known diameter or two points a known distance
-apart (a change of scale reuses the filter). Detected circles are solid, true ones dashed; the
-line under the picture gives LE, RE and DC beside the paper's, and the scale used.
+0.91). The scene is a bundled map re-rendered by the synthetic camera of eq. (2) with the
+noise, light gradient and blur the sliders set (at their defaults it is the bundled image), or
+an image the student loads, takes with the browser's camera (:class:`BrowserCamera`: the
+student's own, on Binder and JupyterHub too) or grabs from a camera on the kernel's machine. A
+change of the scene redesigns the filter for its floor (about 40 ms); a change of the threshold
+only re-reads the plane's peaks (a cached filter: a few ms). With the bank on, a range slider
+sets the radii looked for (a bank of as many filters as the range needs,
+:attr:`DetectionSettings.radius_range_px`); the scale comes from the paper's camera, the
+obstacles' known diameter or two points a known distance apart (a change of scale reuses the
+filter). Detected circles are solid, true ones dashed; the line under the picture gives LE, RE
+and DC beside the paper's, and the scale used.
 """
 
 from __future__ import annotations
