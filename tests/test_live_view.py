@@ -166,7 +166,10 @@ def test_the_field_explorer_sends_3d_frames_only_while_its_3d_view_is_open():
     x.show_3d.value = False
     frames = x.scene3d.frames
     x.kr.value = 3e-5                                    # closed: nothing computed or sent
-    assert x.scene3d.frames == frames and x._box3d.children == ()
+    assert x.scene3d.frames == frames and x.scene3d.layout.display == "none"
+    x.show_3d.value = True                               # open again: the same view, followed
+    assert x._box3d.children == (x.scene3d,) and x.scene3d.layout.display is None
+    assert x.scene3d.frames == frames + 1 and x.scene3d._frame["meta"]["kr"] == 3e-5
 
 
 def test_the_lab_keeps_one_3d_view_that_follows_the_mission():

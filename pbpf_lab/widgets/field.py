@@ -140,6 +140,7 @@ class FieldExplorer(FigureWidget):
             c.observe(lambda change: self.via.value and self.update(), names="value")
         self.update()
         if self.show_3d.value:
+            self.scene3d.layout.display = None  # a reused view may have been hidden
             self._box3d.children = [self.scene3d]
 
     def _dynamic_artists(self) -> list:
@@ -214,7 +215,11 @@ class FieldExplorer(FigureWidget):
 
     def _toggle_3d(self, change=None) -> None:
         self._follow_3d()
-        self._box3d.children = [self.scene3d] if self.show_3d.value else []
+        if self.scene3d is not None:
+            # Hidden, not removed: the page keeps its view (and the camera where the student
+            # turned it), and draws nothing while it cannot be seen.
+            self.scene3d.layout.display = None if self.show_3d.value else "none"
+            self._box3d.children = [self.scene3d]
 
     def _follow_3d(self) -> None:
         if not self.show_3d.value:
