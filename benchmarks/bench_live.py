@@ -14,6 +14,10 @@ Needs Debian's Chromium and Playwright (the ``test`` extra). Measured, in one ru
    to the detected obstacles shown (the explorer's picture changes and its status line names
    the obstacles; target <= 1 s), the first picture (the camera starts) and then N more
    (each after the map menu is set back to map0, so each picture is new).
+4. Kernel side, no browser: what one slider frame of the 3D view costs and sends, the
+   widget's channel (SceneView.follow: heights and moving parts) beside meshcat's live server
+   (the way not taken: its protocol can only replace the surface, so it sends it whole), in
+   the same rounds, as a ratio.
 """
 
 from __future__ import annotations
@@ -91,6 +95,64 @@ def field_rounds(page, presses, mark, echo, toggle=None):
     return felt2, felt3, base, closed
 
 
+def kernel_side(rounds: int = 3) -> None:
+    import meshcat
+
+    from pbpf_lab.field import FieldParams
+    from pbpf_lab.maps import paper_map
+    from pbpf_lab.optimal import optimal_path
+    from pbpf_lab.rollout import rollout
+    from pbpf_lab.viewer import SceneView
+    from pbpf_lab.viewer.geometry import field_scene
+    from pbpf_lab.viewer.live import LiveServer
+    from pbpf_lab.viewer.scene import ROOT, CommandList, draw, draw_moving, surface_object
+
+    m = paper_map("map0")
+    ws = m.workspace()
+    best = optimal_path(ws, m.start_m, m.goal_m, 0.03)
+
+    def scene(kr):
+        p = FieldParams(ka=1.0, kr=kr, rho0_m=0.2)
+        path = rollout(ws, m.start_m, m.goal_m, p)
+        return field_scene(ws, m.start_m, m.goal_m, p, 0.03, path.path_m,
+                           reached=path.reached, optimal_m=best.path_m)
+
+    def send_to_server(vis, s):
+        vis[ROOT]["surface"].set_object(surface_object(s))
+        draw_moving(vis, s)
+
+    scene(1e-5)  # numba's kernels loaded, the field's code warm
+    t0 = time.perf_counter()
+    scenes = [scene(1e-5 * (1 + i / 40)) for i in range(40)]
+    build_ms = 1000 * (time.perf_counter() - t0) / len(scenes)
+    view = SceneView(scenes[0])
+    widget, server = [], []
+    with LiveServer() as live:
+        draw(live.visualizer, scenes[0])
+        for _ in range(rounds):
+            for s in scenes:
+                t0 = time.perf_counter()
+                view.follow(s)
+                widget.append(1000 * (time.perf_counter() - t0))
+                t0 = time.perf_counter()
+                send_to_server(live.visualizer, s)
+                server.append(1000 * (time.perf_counter() - t0))
+    counted = meshcat.Visualizer(window=CommandList())
+    send_to_server(counted, scenes[1])
+    server_bytes = sum(len(c) for c in counted.window.commands)
+    print(f"## 4. Kernel side: one 3D slider frame, map0, median of {len(widget)}\n")
+    print(f"The scene's numbers (the rollout, then field_scene: field on 60 x 80, mesh, draped "
+          f"paths): "
+          f"{build_ms:.2f} ms a frame.\n")
+    print("| sent by | ms (median) | bytes a frame | / widget's channel (median of per-frame "
+          "ratios) |\n|---|---|---|---|")
+    print(f"| the widget's channel (SceneView.follow) | {statistics.median(widget):.2f} | "
+          f"{view.sent_bytes} | 1.00 |")
+    print(f"| meshcat's live server (surface set_object + the same moving parts) | "
+          f"{statistics.median(server):.2f} | {server_bytes} | "
+          f"{statistics.median(b / a for a, b in zip(widget, server)):.2f} |\n")
+
+
 def row(label, felt, base, target):
     med = statistics.median(felt)
     ratio = (f"{statistics.median(a / b for a, b in zip(felt, base)):.2f}" if base else "")
@@ -110,6 +172,7 @@ def main() -> int:
     from pbpf_lab.maps import BUNDLED_SEEDS, paper_map
     from pbpf_lab.scene import to_uint8
 
+    kernel_side()
     root = Path(tempfile.mkdtemp(prefix="bench-live-"))
     m = paper_map(CAMERA_MAP)
     video = write_y4m(root / "camera.y4m", to_uint8(m.render(rng=BUNDLED_SEEDS[m.name]).image))
