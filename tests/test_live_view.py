@@ -184,3 +184,37 @@ def test_the_lab_keeps_one_3d_view_that_follows_the_mission():
     np.testing.assert_allclose(np.reshape(goal["matrix"], (4, 4), order="F")[:2, 3],
                                [1.5, -0.3], atol=1e-6)
     assert view._scene_seq == 1                          # same obstacles: heights only
+    # The page keeps the same view: the field's 2D panel is replaced, the 3D box is not.
+    assert app._field_box.children == (app._field_2d, app._field_3d)
+    assert app._field_2d.children == (app.field.panel,) and app._field_3d.children == (view,)
+    app.start.value = "not,a number"                     # a refused mission: the last good
+    assert app._field_3d.children == (view,) and view.layout.display is None   # field stays
+
+
+def test_in_a_kernel_the_3d_frame_follows_the_picture_and_coalesces():
+    # In a kernel (a running event loop) the 3D frame is made after the slider's message has
+    # been handled, so the picture and the status line leave first; two changes before it is
+    # made give one frame, of the latest gains.
+    import asyncio
+
+    from pbpf_lab.widgets import FieldExplorer
+    x = FieldExplorer.for_map("map0", view3d=True)
+    frames = x.scene3d.frames
+
+    async def drag():
+        x.kr.value = 2e-5
+        x.kr.value = 3e-5
+        assert x.scene3d.frames == frames and x.path is not None     # the picture is made
+        await asyncio.sleep(0)
+        return x.scene3d.frames
+
+    assert asyncio.run(drag()) == frames + 1
+    assert x.scene3d._frame["meta"]["kr"] == 3e-5
+
+    async def build():  # as LabApp builds its field tab, in the kernel
+        y = FieldExplorer.for_map("map0", view3d=True)
+        assert y._box3d.children == (y.scene3d,) and y.scene3d.frames == 0
+        await asyncio.sleep(0)
+        return y.scene3d
+
+    assert asyncio.run(build()).frames == 1

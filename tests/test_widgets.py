@@ -341,11 +341,11 @@ def test_the_lab_says_why_a_mission_is_refused():
     from pbpf_lab.widgets import LabApp
     app = LabApp("map0")
     app.tabs.selected_index = 1
-    good = app._field_box.children
+    good = app._field_2d.children
     x, y, _ = app.detection.detection.workspace().obstacles_m[0]
     app.start.value = f"{x},{y}"                          # inside an obstacle
     assert "valid mission" in app.message.value
-    assert app._field_box.children == good                # the last good field stays
+    assert app._field_2d.children == good                 # the last good field stays
     assert app.run_planner() is None and "cannot plan" in app.message.value
     app.goal.value = "nowhere"
     assert "goal" in app.message.value

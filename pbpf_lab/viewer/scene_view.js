@@ -108,7 +108,12 @@ async function render({model, el}) {
     box.textContent = `The 3D view could not load: ${error.message}. Run the cell again.`;
     return;
   }
-  const viewer = new MeshCat.Viewer(box);
+  // Our own renderer, without antialiasing and shadows (meshcat's default has both): on a
+  // machine drawing WebGL in software they double the cost of each frame (measured 26 ms
+  // against 49-75 ms for 968 x 480, docs/viewer.md), and the view redraws with every slider.
+  const renderer = new MeshCat.THREE.WebGLRenderer({antialias: false, alpha: true});
+  box.appendChild(renderer.domElement);
+  const viewer = new MeshCat.Viewer(box, true, renderer);
   box.appendChild(caption);
   box.pbpfViewer = viewer;  // for the browser tests: the scene as the page holds it
 
@@ -121,7 +126,7 @@ async function render({model, el}) {
 
   // Draw only while seen and changed: meshcat draws on demand, but its loop runs every
   // animation frame, and software WebGL on a small machine would compete with the sliders.
-  let seen = true, disposed = false, pending = null;
+  let seen = true, disposed = false, pending = null, queued = false;
   const watcher = new IntersectionObserver((entries) => {
     seen = entries[entries.length - 1].isIntersecting;
     if (seen) viewer.set_dirty();
@@ -131,6 +136,10 @@ async function render({model, el}) {
     if (disposed) return;
     requestAnimationFrame(() => this.animate());
     if (!seen) return;
+    if (queued) {  // the latest frame only, applied just before it is drawn
+      queued = false;
+      applyFrame();
+    }
     this.animator.update();
     if (this.needs_render) {
       this.render();
@@ -162,12 +171,16 @@ async function render({model, el}) {
   applyScene();
   viewer.set_3d_pane_size();
   model.on("change:_commands", applyScene);
-  model.on("change:_frame", applyFrame);
+  // A frame is applied in the next animation frame, not in the message's task: the page's
+  // other widgets (the 2D picture sent just before) update first, and frames that come
+  // faster than they can be drawn are skipped.
+  const queueFrame = () => { queued = true; };
+  model.on("change:_frame", queueFrame);
 
   return () => {
     disposed = true;
     model.off("change:_commands", applyScene);
-    model.off("change:_frame", applyFrame);
+    model.off("change:_frame", queueFrame);
     sizer.disconnect();
     watcher.disconnect();
     // Browsers keep a few WebGL contexts per page: give this one back.

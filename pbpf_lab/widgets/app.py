@@ -98,6 +98,11 @@ class LabApp:
         self.plan = self.trajectory = self.viewer3d = None
         self._planned_for = None
         self._field_box, self._player_box, self._view3d_box = w.VBox(), w.VBox(), w.VBox()
+        # The field's 3D view sits in a box of its own, kept: a field rebuilt for a new mission
+        # or detection replaces the 2D panel only, so the page keeps the same 3D view (its
+        # WebGL context, its camera) and gets a frame, not a new scene.
+        self._field_2d, self._field_3d = w.Box(), w.Box(layout=w.Layout(width="100%"))
+        self._field_box.children = [self._field_2d, self._field_3d]
         self._stale_notes = (w.HTML(), w.HTML())
         self.plan_button = w.Button(description="plan (PBPF)", icon="play",
                                     button_style="primary")
@@ -199,7 +204,8 @@ class LabApp:
         self._say()
         self._built_for = (self.detection.detection, key)
         self._scene3d = self.field.scene3d
-        self._field_box.children = [self.field.widget]
+        self._field_2d.children = [self.field.panel]
+        self._field_3d.children = [self._scene3d]
 
     def run_planner(self):
         """Plan on the detected obstacles with the typed mission; show its evolution.

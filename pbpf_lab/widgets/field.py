@@ -13,6 +13,7 @@ about 3 ms more a frame, after the picture has gone).
 
 from __future__ import annotations
 
+import asyncio
 import time
 from dataclasses import replace
 
@@ -58,7 +59,10 @@ class FieldExplorer(FigureWidget):
     Attributes
     ----------
     widget : ipywidgets.VBox
-        What a notebook displays (the explorer displays itself as this).
+        What a notebook displays (the explorer displays itself as this): :attr:`panel` over
+        the 3D view.
+    panel : ipywidgets.VBox
+        The picture, the controls and the status line.
     ka, kr, rho0, via, via_x, via_y, escape, component, show_3d : ipywidgets
         The controls; setting their ``value`` from code redraws, as a drag does.
     scene3d : SceneView or None
@@ -119,7 +123,7 @@ class FieldExplorer(FigureWidget):
                                          style={"button_width": "6.5em"})
         self.show_3d = w.Checkbox(value=bool(view3d), indent=False, description="3D view")
         self.scene3d = None if isinstance(view3d, bool) else view3d
-        self.seconds_3d = 0.0
+        self.seconds_3d, self._3d_due = 0.0, False
 
         self.figure = self._new_figure((6.4, 4.8))
         ax = self.figure.add_subplot()
@@ -132,16 +136,18 @@ class FieldExplorer(FigureWidget):
         controls = w.VBox([self.ka, self.kr, self.rho0, w.HBox([self.via, self.escape]),
                            self.via_x, self.via_y, self.component, self.show_3d])
         self._box3d = w.Box(layout=w.Layout(width="100%"))
-        self.widget = w.VBox([w.HBox([self.png, controls]), self.status, self._box3d])
+        self.panel = w.VBox([w.HBox([self.png, controls]), self.status])
+        self.widget = w.VBox([self.panel, self._box3d])
         for c in (self.ka, self.kr, self.rho0, self.via, self.escape, self.component):
             c.observe(self.update, names="value")
         self.show_3d.observe(self._toggle_3d, names="value")
         for c in (self.via_x, self.via_y):  # an unticked via-point changes nothing
             c.observe(lambda change: self.via.value and self.update(), names="value")
-        self.update()
         if self.show_3d.value:
-            self.scene3d.layout.display = None  # a reused view may have been hidden
-            self._box3d.children = [self.scene3d]
+            view = self._view_3d()
+            view.layout.display = None  # a reused view may have been hidden
+            self._box3d.children = [view]
+        self.update()
 
     def _dynamic_artists(self) -> list:
         # The field's image is under the obstacles and paths: the whole data layer redraws;
@@ -194,13 +200,13 @@ class FieldExplorer(FigureWidget):
         headline = f"{self.path.outcome.value}: {self.path.length_m:.3f} m"
         if self.path.reached and self.optimal.reached:
             headline += f", {self.path.length_m / self.optimal.length_m:.3f} x the optimum"
-        self._follow_3d()  # after the picture has gone: the 2D frame does not wait for it
         timing = f"redrawn in {1e3 * self.seconds:.0f} ms"
         if self.show_3d.value:
             timing += f", 3D in {1e3 * self.seconds_3d:.0f} ms"
         self._say(self.path.reached, headline,
                   f"kr/ka = {p.kr / p.ka:.2e}, rho0 = {p.rho0_m:.3f} m; {self.path.reason} "
                   f"({timing})")
+        self._follow_3d_soon()
 
     def scene_3d(self, settings=None):
         """The current field, path, optimum and via-point as 3D numbers
@@ -214,14 +220,37 @@ class FieldExplorer(FigureWidget):
                            settings=settings or ViewerSettings())
 
     def _toggle_3d(self, change=None) -> None:
-        self._follow_3d()
-        if self.scene3d is not None:
+        if self.show_3d.value or self.scene3d is not None:
             # Hidden, not removed: the page keeps its view (and the camera where the student
             # turned it), and draws nothing while it cannot be seen.
-            self.scene3d.layout.display = None if self.show_3d.value else "none"
-            self._box3d.children = [self.scene3d]
+            view = self._view_3d()
+            view.layout.display = None if self.show_3d.value else "none"
+            self._box3d.children = [view]
+        self._follow_3d_soon()
+
+    def _view_3d(self):
+        if self.scene3d is None:
+            from ..viewer import SceneView  # meshcat: imported when first needed
+            self.scene3d = SceneView()
+        return self.scene3d
+
+    def _follow_3d_soon(self) -> None:
+        # In a kernel, after the slider's message has been handled: the picture and the status
+        # line leave first (ipykernel's I/O thread gets the GIL), and frames asked for in the
+        # meantime make one. Without a running event loop (a script, a test): now.
+        if not self.show_3d.value:
+            return
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            self._follow_3d()
+            return
+        if not self._3d_due:
+            self._3d_due = True
+            loop.call_soon(self._follow_3d)
 
     def _follow_3d(self) -> None:
+        self._3d_due = False
         if not self.show_3d.value:
             return  # closed: nothing computed, nothing sent
         t0 = time.perf_counter()
@@ -229,9 +258,6 @@ class FieldExplorer(FigureWidget):
         p = self.params
         caption = (f"U of ka = {p.ka:.2e}, kr = {p.kr:.2e}, ρ0 = {p.rho0_m:.3f} m; "
                    f"path {self.path.outcome.value}")
-        if self.scene3d is None:
-            from ..viewer import SceneView  # meshcat: imported when first needed
-            self.scene3d = SceneView()
-        self.scene3d.follow(scene, caption, {"ka": p.ka, "kr": p.kr, "rho0_m": p.rho0_m,
+        self._view_3d().follow(scene, caption, {"ka": p.ka, "kr": p.kr, "rho0_m": p.rho0_m,
                                              "outcome": self.path.outcome.value})
         self.seconds_3d = time.perf_counter() - t0

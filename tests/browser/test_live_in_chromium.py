@@ -156,6 +156,7 @@ def test_the_browser_cameras_frame_finds_the_maps_obstacles(page, shots):
     # The field is built on what the camera found: its 3D obstacles are the map's.
     field = tab(page, "2 · field")
     view = field.locator(".pbpf-scene-view")
+    # The same view (kept by LabApp across fields) gets the new obstacles' whole scene.
     page.wait_for_function("el => el.dataset.scene === '2'", arg=view.element_handle())
     found = np.array(_scene(view)["obstacles"]) * [1, -1, 1]   # scene (X, Y) -> image (x, y)
     assert len(found) == len(truth)
