@@ -124,31 +124,44 @@ async function render({model, el}) {
   const sizer = new ResizeObserver(() => viewer.set_3d_pane_size());
   sizer.observe(box);
 
-  // Draw only while seen and changed: meshcat draws on demand, but its loop runs every
-  // animation frame, and software WebGL on a small machine would compete with the sliders.
-  let seen = true, disposed = false, pending = null, queued = false;
-  const watcher = new IntersectionObserver((entries) => {
-    seen = entries[entries.length - 1].isIntersecting;
-    if (seen) viewer.set_dirty();
-  });
-  watcher.observe(box);
-  viewer.animate = function () {
-    if (disposed) return;
-    requestAnimationFrame(() => this.animate());
-    if (!seen) return;
+  // Draw on demand, and only while seen. meshcat's loop asks for every animation frame even
+  // when nothing changed; here a frame is asked for when something changes (a frame from the
+  // kernel, the camera dragged, a resize, an animation playing), so an idle view costs
+  // nothing and a hidden one draws nothing.
+  let seen = true, disposed = false, pending = null, queued = false, scheduled = false;
+  function schedule() {
+    if (!scheduled && !disposed) {
+      scheduled = true;
+      requestAnimationFrame(tick);
+    }
+  }
+  function tick() {
+    scheduled = false;
+    if (disposed || !seen) return;
     if (queued) {  // the latest frame only, applied just before it is drawn
       queued = false;
       applyFrame();
     }
-    this.animator.update();
-    if (this.needs_render) {
-      this.render();
+    viewer.animator.update();
+    if (viewer.needs_render) {
+      viewer.render();
       if (pending !== null) {  // the frame the kernel sent is now on the canvas
         box.dataset.frame = String(pending);
         pending = null;
       }
     }
-  };
+    if (viewer.animator.playing) schedule();
+  }
+  const setDirty = viewer.set_dirty.bind(viewer);
+  viewer.set_dirty = () => { setDirty(); schedule(); };
+  viewer.animate = schedule;  // what meshcat calls to (re)start its loop
+  const play = viewer.animator.play.bind(viewer.animator);
+  viewer.animator.play = () => { play(); schedule(); };
+  const watcher = new IntersectionObserver((entries) => {
+    seen = entries[entries.length - 1].isIntersecting;
+    if (seen) viewer.set_dirty();
+  });
+  watcher.observe(box);
 
   const lut = () => bytesOf(model.get("_lut") || new DataView(new ArrayBuffer(0)));
   function applyFrame() {
@@ -174,7 +187,7 @@ async function render({model, el}) {
   // A frame is applied in the next animation frame, not in the message's task: the page's
   // other widgets (the 2D picture sent just before) update first, and frames that come
   // faster than they can be drawn are skipped.
-  const queueFrame = () => { queued = true; };
+  const queueFrame = () => { queued = true; schedule(); };
   model.on("change:_frame", queueFrame);
 
   return () => {
