@@ -82,6 +82,7 @@ def field_rounds(page, presses, mark, echo, toggle=None):
             base += press_times(page, "echo", 1, keys=keys[r % 2:])[0]
         page.locator(f"[data-bench={mark}]").scroll_into_view_if_needed()
         page.locator(f"[data-bench={mark}-3d]").scroll_into_view_if_needed()
+        page.wait_for_timeout(300)  # the scroll's repaint over before the press
         t2, t3 = press_both(page, mark, keys[r % 2])
         felt2.append(t2)
         felt3.append(t3)

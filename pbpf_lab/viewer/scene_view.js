@@ -159,7 +159,7 @@ async function render({model, el}) {
   viewer.animator.play = () => { play(); schedule(); };
   const watcher = new IntersectionObserver((entries) => {
     seen = entries[entries.length - 1].isIntersecting;
-    if (seen) viewer.set_dirty();
+    if (seen) schedule();  // draws only if something changed while it was not seen
   });
   watcher.observe(box);
 
