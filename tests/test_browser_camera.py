@@ -71,8 +71,10 @@ def test_a_frame_from_the_browser_enters_detection_as_an_upload_does(explorer):
      "the camera gave no picture", "without its bytes"),
     ({"type": "frame"}, [_map_frame()[:3000]],                     # a truncated PNG
      "the camera's frame is not a picture", "corrupt or truncated"),
-    ({"type": "frame"}, [b"GIF89a not really"],                    # an odd format
+    ({"type": "frame"}, [b"\x00\x01 no picture at all"],          # an odd format
      "the camera's frame is not a picture", "not an image"),
+    ({"type": "frame"}, [b"GIF89a not really"],                    # a header of 840 Mpx
+     "the camera's frame is not a picture", "too large"),
     ({"type": "frame"}, [_png(np.zeros((1, 1), np.uint8))],        # a 1 x 1 frame
      "cannot detect in browser camera", "larger than the image"),
     ({"type": "what"}, [], "the camera sent something unreadable", "'what'"),

@@ -4,7 +4,7 @@ On Binder or a JupyterHub the kernel runs on a server, so OpenCV's camera 0
 (:func:`pbpf_lab.scene.capture_frame`) is the server's, never the student's. This widget
 takes the frame in the page instead (``getUserMedia``: the browser asks the student's
 permission), encodes it as PNG and sends the bytes over the widget's channel; the kernel
-decodes them as it decodes an upload (:func:`pbpf_lab.scene.decode_image`: size checked
+decodes them as it decodes an upload (:func:`pbpf_lab.image_input.decode_image`: size checked
 from the header, colour to gray), so a camera frame and a loaded file enter detection the
 same way.
 
@@ -22,7 +22,7 @@ import anywidget
 import traitlets
 
 from ..errors import PbpfLabError
-from ..scene import decode_image
+from ..image_input import decode_image
 
 _JS = Path(__file__).with_name("camera.js")
 
