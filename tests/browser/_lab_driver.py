@@ -129,6 +129,22 @@ class App(Lab):
         return f"{self.base}/?token={self.token}"
 
 
+def open_app(page, app: App, timeout_ms: float = 120_000):
+    """Open the app's page (Voila runs a fresh kernel and builds LabApp: slow on a loaded
+    machine) and wait for its tabs; the page's console errors are in ``page.console``."""
+    page.set_default_timeout(timeout_ms)  # a plan on a loaded two-core machine
+    page.console = Console(page)
+    page.goto(app.url(), timeout=timeout_ms)
+    page.wait_for_selector(".lm-TabBar-tab", timeout=timeout_ms)   # the LabApp is on the page
+    return page
+
+
+def app_tab(page, title: str):
+    """Open the app's tab ``title``; its panel (a Playwright locator)."""
+    page.click(f".lm-TabBar-tab:has-text('{title}')")
+    return page.locator(".widget-tab-contents > .lm-Widget:not(.lm-mod-hidden)").first
+
+
 def launch(playwright, extra_args=()):
     """Headless Debian Chromium under Playwright (``extra_args``: a fake camera, ...)."""
     return playwright.chromium.launch(executable_path=chromium_path(), headless=True,

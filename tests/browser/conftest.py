@@ -54,6 +54,15 @@ def lab(tmp_path_factory):
     lab.stop()
 
 
+@pytest.fixture(scope="module")
+def app(tmp_path_factory):
+    """``pbpf-lab app`` (Voila), one per test module."""
+    from ._lab_driver import App
+    a = App(tmp_path_factory.mktemp("app")).start()
+    yield a
+    a.stop()
+
+
 @pytest.fixture(scope="session")
 def browser():
     from playwright.sync_api import sync_playwright

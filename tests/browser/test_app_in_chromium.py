@@ -11,32 +11,15 @@ import re
 import cv2
 import pytest
 
-from ._lab_driver import App, Console, canvas_picture, is_a_scene
-
-
-@pytest.fixture(scope="module")
-def app(tmp_path_factory):
-    a = App(tmp_path_factory.mktemp("app")).start()
-    yield a
-    a.stop()
+from ._lab_driver import app_tab as tab
+from ._lab_driver import canvas_picture, is_a_scene, open_app
 
 
 @pytest.fixture(scope="module")
 def page(app, browser):
-    page = browser.new_page(viewport={"width": 1400, "height": 1100})
-    page.set_default_timeout(120_000)  # a plan on a loaded two-core machine
-    console = Console(page)
-    page.goto(app.url(), timeout=120_000)
-    page.wait_for_selector(".lm-TabBar-tab", timeout=120_000)   # the LabApp is on the page
-    page.console = console
+    page = open_app(browser.new_page(viewport={"width": 1400, "height": 1100}), app)
     yield page
     page.close()
-
-
-def tab(page, title: str):
-    page.click(f".lm-TabBar-tab:has-text('{title}')")
-    panel = page.locator(".widget-tab-contents > .lm-Widget:not(.lm-mod-hidden)").first
-    return panel
 
 
 def test_the_page_shows_no_code(page):

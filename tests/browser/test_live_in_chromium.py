@@ -18,17 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ._lab_driver import (App, Console, descendants, fake_camera_args, launch, listening,
+from ._lab_driver import app_tab as tab
+from ._lab_driver import (descendants, fake_camera_args, launch, listening, open_app,
                           write_y4m)
 
 CAMERA_MAP = "map5"    # 14 obstacles where the app starts on map0's 9
-
-
-@pytest.fixture(scope="module")
-def app(tmp_path_factory):
-    a = App(tmp_path_factory.mktemp("app")).start()
-    yield a
-    a.stop()
 
 
 @pytest.fixture(scope="module")
@@ -49,12 +43,7 @@ def camera_browser(tmp_path_factory):
 def _open(app, browser, permissions):
     context = browser.new_context(viewport={"width": 1400, "height": 1100},
                                   permissions=permissions)
-    page = context.new_page()
-    page.set_default_timeout(120_000)
-    page.console = Console(page)
-    page.goto(app.url(), timeout=120_000)
-    page.wait_for_selector(".lm-TabBar-tab", timeout=120_000)
-    return page
+    return open_app(context.new_page(), app)
 
 
 @pytest.fixture(scope="module")
@@ -69,11 +58,6 @@ def refusing(app, camera_browser):
     page = _open(app, camera_browser, [])
     yield page
     page.context.close()
-
-
-def tab(page, title: str):
-    page.click(f".lm-TabBar-tab:has-text('{title}')")
-    return page.locator(".widget-tab-contents > .lm-Widget:not(.lm-mod-hidden)").first
 
 
 SCENE = """el => { const v = el.pbpfViewer;
