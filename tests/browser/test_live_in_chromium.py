@@ -26,18 +26,15 @@ CAMERA_MAP = "map5"    # 14 obstacles where the app starts on map0's 9
 
 
 @pytest.fixture(scope="module")
-def camera_browser(tmp_path_factory):
-    from playwright.sync_api import sync_playwright
-
+def camera_browser(playwright, tmp_path_factory):
     from pbpf_lab.maps import BUNDLED_SEEDS, paper_map
     from pbpf_lab.scene import to_uint8
     m = paper_map(CAMERA_MAP)
     video = write_y4m(tmp_path_factory.mktemp("camera") / f"{CAMERA_MAP}.y4m",
                       to_uint8(m.render(rng=BUNDLED_SEEDS[m.name]).image))
-    with sync_playwright() as p:
-        b = launch(p, fake_camera_args(video))
-        yield b
-        b.close()
+    b = launch(playwright, fake_camera_args(video))
+    yield b
+    b.close()
 
 
 def _open(app, browser, permissions):
