@@ -1,14 +1,15 @@
 """The whole method in one widget: image → obstacles → field → evolution → robot (paper Fig. 2).
 
 Tabs in the order of the method. The first finds the obstacles (:class:`DetectionExplorer`);
-the others work on *what it found*, in metres, with a mission the student can change: the
-field under sliders (:class:`FieldExplorer`), the PBPF planner, whose recorded generations
-play back (:class:`EvolutionPlayer`), and the best plan in 3D with a robot executing its
-commands with 2 % wheel noise (:class:`pbpf_lab.viewer.PotentialViewer`, a static scene: no
-server). A tab is rebuilt when it is opened after the detection
-changed, so a noisier camera or a loaded photo carries through to the path. A plan made for
-other obstacles or another mission says so at the top of its tabs until *plan* is pressed
-again: a stale picture never passes for the current one.
+the others work on *what it found*, in metres, with a mission the student can change: the field
+under sliders (:class:`FieldExplorer`), in 2D and live in 3D (one 3D view, kept across missions
+and detections, so its camera stays where the student turned it), the PBPF planner, whose
+recorded generations play back (:class:`EvolutionPlayer`), and the best plan in 3D with a robot
+executing its commands with 2 % wheel noise (:class:`pbpf_lab.viewer.PotentialViewer`, a static
+scene: no server). A tab is rebuilt when it is opened after the detection changed, so a noisier
+camera or a loaded photo carries through to the path. A plan made for other obstacles or
+another mission says so at the top of its tabs until *plan* is pressed again: a stale picture
+never passes for the current one.
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ class LabApp:
         this).
     detection : DetectionExplorer
     field : FieldExplorer or None
-        Made when its tab is first opened, remade when the detection or mission changed.
+        Made when its tab is first opened, remade when the detection or mission changed; its
+        3D view (``field.scene3d``) is the same widget throughout.
     player : EvolutionPlayer or None
         Made by :meth:`run_planner` (the *plan* button).
     plan : Plan or None
@@ -91,10 +93,16 @@ class LabApp:
                            description="goal (m)", continuous_update=False)
         self.message = w.HTML()
         self.field: FieldExplorer | None = None
+        self._scene3d = None  # the field's 3D view, reused by every field built
         self.player: EvolutionPlayer | None = None
         self.plan = self.trajectory = self.viewer3d = None
         self._planned_for = None
         self._field_box, self._player_box, self._view3d_box = w.VBox(), w.VBox(), w.VBox()
+        # The field's 3D view sits in a box of its own, kept: a field rebuilt for a new mission
+        # or detection replaces the 2D panel only, so the page keeps the same 3D view (its
+        # WebGL context, its camera) and gets a frame, not a new scene.
+        self._field_2d, self._field_3d = w.Box(), w.Box(layout=w.Layout(width="100%"))
+        self._field_box.children = [self._field_2d, self._field_3d]
         self._stale_notes = (w.HTML(), w.HTML())
         self.plan_button = w.Button(description="plan (PBPF)", icon="play",
                                     button_style="primary")
@@ -187,14 +195,17 @@ class LabApp:
         try:
             start, goal = self.mission()
             self.field = FieldExplorer(self.detection.detection.workspace(), start, goal,
-                                       settings=self.planner.rollout)
+                                       settings=self.planner.rollout,
+                                       view3d=self._scene3d or True)
         except PbpfLabError as exc:
             # The last good field stays on screen, under the message that says why.
             self._say(f"the field needs a valid mission: {exc}")
             return
         self._say()
         self._built_for = (self.detection.detection, key)
-        self._field_box.children = [self.field.widget]
+        self._scene3d = self.field.scene3d
+        self._field_2d.children = [self.field.panel]
+        self._field_3d.children = [self._scene3d]
 
     def run_planner(self):
         """Plan on the detected obstacles with the typed mission; show its evolution.

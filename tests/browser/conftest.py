@@ -54,10 +54,25 @@ def lab(tmp_path_factory):
     lab.stop()
 
 
+@pytest.fixture(scope="module")
+def app(tmp_path_factory):
+    """``pbpf-lab app`` (Voila), one per test module."""
+    from ._lab_driver import App
+    a = App(tmp_path_factory.mktemp("app")).start()
+    yield a
+    a.stop()
+
+
 @pytest.fixture(scope="session")
-def browser():
+def playwright():
+    """One Playwright for the session: its sync API cannot be started twice in one thread."""
     from playwright.sync_api import sync_playwright
     with sync_playwright() as p:
-        b = launch(p)
-        yield b
-        b.close()
+        yield p
+
+
+@pytest.fixture(scope="session")
+def browser(playwright):
+    b = launch(playwright)
+    yield b
+    b.close()
