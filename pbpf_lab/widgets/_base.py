@@ -52,38 +52,61 @@ class FigureWidget:
         FigureCanvasAgg(fig)
         self.png = w.Image(format="jpeg")
         self.status = w.HTML()
-        self._background = None
+        self._frame = self._background = None
         return fig
 
     def _dynamic_artists(self) -> list | None:
         """The artists a frame redraws over the kept background; None: the whole figure."""
         return None
 
+    def _picture_artists(self) -> list:
+        """The artists a new picture changes without moving the frame (images, a colour bar's
+        axes): drawn over the kept frame, under the dynamic ones, when
+        :meth:`_invalidate_pictures` says they changed."""
+        return []
+
     def _invalidate(self) -> None:
-        """The next frame draws the whole figure again (the background changed)."""
+        """The next frame draws the whole figure again (the frame itself changed)."""
+        self._frame = self._background = None
+
+    def _invalidate_pictures(self) -> None:
+        """The next frame redraws the picture artists over the kept frame."""
         self._background = None
 
     def _render(self) -> np.ndarray:
-        """Draw the frame (blitting over the kept background) and return its RGBA pixels."""
+        """Draw the frame (blitting over the kept background) and return its RGBA pixels.
+
+        Three layers: the frame (axes, ticks, titles: drawn whole only after
+        :meth:`_invalidate`), the pictures over it (:meth:`_picture_artists`), the dynamic
+        artists on top; each frame restores the deepest layer kept and draws the rest."""
         canvas = self.figure.canvas
         dynamic = self._dynamic_artists()
         if dynamic is None:
             canvas.draw()
             return np.asarray(canvas.buffer_rgba())
-        if self._background is None:
-            for a in dynamic:
+        pictures = self._picture_artists()
+        if self._frame is None:
+            for a in (*pictures, *dynamic):
                 a.set_animated(True)
-            canvas.draw()  # everything but the dynamic artists
+            canvas.draw()  # the frame: everything but the pictures and the dynamic artists
+            self._frame, self._background = canvas.copy_from_bbox(self.figure.bbox), None
+        renderer = canvas.get_renderer()
+        if self._background is None:
+            canvas.restore_region(self._frame)
+            self._draw_artists(pictures, renderer)
             self._background = canvas.copy_from_bbox(self.figure.bbox)
         else:
             canvas.restore_region(self._background)
-        renderer = canvas.get_renderer()
+        self._draw_artists(dynamic, renderer)
+        return np.asarray(canvas.buffer_rgba())
+
+    @staticmethod
+    def _draw_artists(artists, renderer) -> None:
         # zorder, then the order they were added: as a full draw stacks them.
-        for a in sorted(dynamic, key=lambda a: a.get_zorder()):
+        for a in sorted(artists, key=lambda a: a.get_zorder()):
             a.set_animated(True)  # one made since the background (a new level line)
             if a.get_visible():
                 a.draw(renderer)
-        return np.asarray(canvas.buffer_rgba())
 
     def _show(self) -> None:
         # The canvas's pixels as JPEG at quality 95 without chroma subsampling: 1.4 ms and

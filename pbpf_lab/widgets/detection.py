@@ -149,8 +149,9 @@ class DetectionExplorer(FigureWidget):
         self._ax_tpl.set_axis_off()
         self._scene_im = self._ax_scene.imshow(np.zeros((2, 2)), cmap="gray", vmin=0, vmax=1)
         self._plane_im = self._ax_plane.imshow(np.zeros((2, 2)), cmap="RdBu_r")
-        self.figure.colorbar(self._plane_im, ax=self._ax_plane, shrink=0.85,
-                             label="c (clean obstacle = 1)")
+        self._colorbar = self.figure.colorbar(self._plane_im, ax=self._ax_plane, shrink=0.85,
+                                              label="c (clean obstacle = 1)")
+        self._frame_key = None
         (self._peaks,) = self._ax_plane.plot([], [], "k+", ms=6)
         self._patches: list = []
         self._level_line = None
@@ -328,6 +329,11 @@ class DetectionExplorer(FigureWidget):
         marks = [*self._patches, self._peaks]
         return marks + ([self._level_line] if self._level_line is not None else [])
 
+    def _picture_artists(self) -> list:
+        # A new picture of the same size redraws the three images and the colour bar (its
+        # scale follows the plane) over the kept axes: 40 ms where the whole figure is 160.
+        return [self._tpl_im, self._scene_im, self._plane_im, self._colorbar.ax]
+
     def _draw(self, images: bool = True) -> None:
         t0 = time.perf_counter()
         d = self.detection
@@ -356,7 +362,6 @@ class DetectionExplorer(FigureWidget):
 
     def _draw_images(self, d) -> None:
         # The template, the scene and the plane: the background of the threshold's frames.
-        self._invalidate()
         tpl = d.template
         self._tpl_im.set_data(tpl.image)
         self._tpl_im.set_clim(0, max(float(tpl.image.max()), 1e-9))
@@ -375,6 +380,15 @@ class DetectionExplorer(FigureWidget):
         self._plane_im.set_clim(-lim, lim)
         for im in (self._scene_im, self._plane_im):  # the images were made 2 x 2
             im.set_extent((-0.5, w - 0.5, h - 0.5, -0.5))
+        # The frame moves with the sizes (the axes' limits) and the titles; else only the
+        # pictures are redrawn.
+        key = (tpl.size_px, d.image.shape,
+               *(ax.get_title() for ax in (self._ax_tpl, self._ax_scene, self._ax_plane)))
+        if key != self._frame_key:
+            self._frame_key = key
+            self._invalidate()
+        else:
+            self._invalidate_pictures()
 
     def _report(self) -> None:
         d, paper = self.detection, self.paper
