@@ -30,6 +30,12 @@ def _map_frame(name="map3", colour=True) -> bytes:
     return _png(cv2.cvtColor(gray, cv2.COLOR_GRAY2BGRA) if colour else gray)
 
 
+def _pgm(gray: np.ndarray) -> bytes:
+    # What camera.js's toPGM sends: a binary PGM, the header as it writes it.
+    h, w = gray.shape
+    return f"P5\n{w} {h}\n255\n".encode() + gray.astype(np.uint8).tobytes()
+
+
 def _from_page(widget, content, buffers=()):
     # The dispatch a custom comm message goes through (ipywidgets' Widget._handle_custom_msg).
     widget._handle_custom_msg(content, list(buffers))
@@ -51,6 +57,24 @@ def test_a_frame_from_the_browser_enters_detection_as_an_upload_does(explorer):
     assert s.missed == 0 and s.false == 0 and s.le_px < 0.5
     assert explorer.browser_camera.problem is None
     assert explorer.browser_camera.image.shape == (480, 640)
+
+
+def test_the_pages_gray_pgm_is_read_pixel_for_pixel():
+    rng = np.random.default_rng(5)
+    gray = rng.integers(0, 256, (37, 53), dtype=np.uint8)     # odd sizes: no row padding
+    cam = BrowserCamera()
+    _from_page(cam, {"type": "frame", "width": 53, "height": 37,
+                     "mime": "image/x-portable-graymap"}, [_pgm(gray)])
+    assert cam.problem is None
+    np.testing.assert_allclose(cam.image, gray / 255.0, atol=1e-6)
+
+
+def test_a_pgm_frame_of_a_map_finds_its_obstacles(explorer):
+    m = paper_map("map5")
+    _from_page(explorer.browser_camera, {"type": "frame", "width": 640, "height": 480},
+               [_pgm(to_uint8(m.render(rng=BUNDLED_SEEDS[m.name]).image))])
+    s = score(explorer.detection.obstacles_px, m.truth_px, explorer.detection.plane)
+    assert s.missed == 0 and s.false == 0 and s.le_px < 0.5
 
 
 @pytest.mark.parametrize("content, buffers, headline, detail", [

@@ -1,5 +1,5 @@
 // The student's own camera (pbpf_lab.widgets.BrowserCamera): a frame taken in the browser
-// (getUserMedia), drawn on a canvas, sent to the kernel as PNG bytes. What went wrong is
+// (getUserMedia), drawn on a canvas, sent to the kernel as a gray PGM file. What went wrong is
 // sent too, by its DOMException name: the kernel says it in the explorer's status line.
 
 const FIRST_FRAME_TIMEOUT_MS = 5000;
@@ -12,6 +12,20 @@ function firstFrame(video) {
     video.addEventListener("loadeddata", () => { clearTimeout(timer); resolve(); },
                            {once: true});
   });
+}
+
+function toPGM(image) {
+  // The frame as a binary PGM, gray by OpenCV's weights (ITU-R BT.601): detection works on
+  // gray, and this costs a few ms where PNG's encoder (canvas.toBlob) costs tens; the kernel
+  // reads it as it reads any uploaded image file.
+  const {width: w, height: h, data} = image;
+  const header = new TextEncoder().encode(`P5\n${w} ${h}\n255\n`);
+  const out = new Uint8Array(header.length + w * h);
+  out.set(header);
+  for (let i = 0, j = header.length; i < data.length; i += 4, j++) {
+    out[j] = (299 * data[i] + 587 * data[i + 1] + 114 * data[i + 2] + 500) / 1000;
+  }
+  return out;
 }
 
 function render({model, el}) {
@@ -63,6 +77,7 @@ function render({model, el}) {
         return problem("InsecureContext", "navigator.mediaDevices is not offered");
       }
       if (!stream) {
+        const started = performance.now();
         note.textContent = "starting the camera...";
         let s;
         try {
@@ -80,21 +95,24 @@ function render({model, el}) {
         video.style.display = stop.style.display = "";
         await video.play().catch(() => {});
         await firstFrame(video);
+        box.dataset.startMs = (performance.now() - started).toFixed(0);  // the device's time
         if (disposed) return release();
       }
       const w = video.videoWidth, h = video.videoHeight;
       if (!w || !h) return problem("EmptyFrame", `the camera gave a ${w} x ${h} frame`);
+      const t0 = performance.now();
       const canvas = document.createElement("canvas");
       canvas.width = w;
       canvas.height = h;
-      canvas.getContext("2d").drawImage(video, 0, 0, w, h);
+      const ctx = canvas.getContext("2d", {willReadFrequently: true});
+      ctx.drawImage(video, 0, 0, w, h);
       note.textContent = "sending...";
-      const blob = await new Promise((resolve) => canvas.toBlob(resolve, "image/png"));
+      const bytes = toPGM(ctx.getImageData(0, 0, w, h));
+      box.dataset.encodeMs = (performance.now() - t0).toFixed(1);
       if (disposed) return release();
-      if (!blob) return problem("EmptyFrame", "the frame could not be encoded");
-      const bytes = await blob.arrayBuffer();
       // send(content, callbacks, buffers): the bytes go as a binary buffer, not as JSON.
-      model.send({type: "frame", width: w, height: h, mime: blob.type}, undefined, [bytes]);
+      model.send({type: "frame", width: w, height: h, mime: "image/x-portable-graymap"},
+                 undefined, [bytes.buffer]);
       note.textContent = `${w} x ${h} sent`;
     } finally {
       busy = false;
