@@ -16,7 +16,7 @@ function firstFrame(video) {
 
 function toPGM(image) {
   // The frame as a binary PGM, gray by OpenCV's weights (ITU-R BT.601): detection works on
-  // gray, and this costs a few ms where PNG's encoder (canvas.toBlob) costs tens; the kernel
+  // gray, and it needs no encoder (about 20 ms for 640 x 480 here); the kernel
   // reads it as it reads any uploaded image file.
   const {width: w, height: h, data} = image;
   const header = new TextEncoder().encode(`P5\n${w} ${h}\n255\n`);

@@ -3,8 +3,9 @@
 On Binder or a JupyterHub the kernel runs on a server, so OpenCV's camera 0
 (:func:`pbpf_lab.scene.capture_frame`) is the server's, never the student's. This widget
 takes the frame in the page instead (``getUserMedia``: the browser asks the student's
-permission), encodes it as a gray PGM file (a few ms in the page, where PNG takes tens) and
-sends the bytes over the widget's channel; the kernel decodes them as it decodes an upload
+permission), writes it as a gray PGM file (no encoder: about 20 ms in the page for
+640 x 480) and sends the bytes over the widget's channel; the kernel decodes them as it
+decodes an upload
 (:func:`pbpf_lab.image_input.decode_image`: size checked from the header), so a camera frame
 and a loaded file enter detection the same way.
 
