@@ -8,12 +8,13 @@ Measured, in one run:
 1. ``pbpf-lab lab`` until it prints its URL, and until the walk-through's page has loaded
    with an idle kernel (target <= 20 s).
 2. The walk-through's Run All with warm caches (target <= 30 s).
-3. Key press on a slider to the new picture (the ``src`` of the widget's ``<img>`` changes;
-   a MutationObserver in the page takes the time), median of N presses: FieldExplorer's
+3. Key press on a slider to the new picture, both timed in the page: from the key's
+   ``keydown`` event (Playwright's own latency in delivering it left out) until the ``src``
+   of the widget's ``<img>`` changes (a MutationObserver), median of N presses: FieldExplorer's
    ``kr`` (target <= 100 ms) and DetectionExplorer's ``threshold`` (target <= 150 ms).
    Beside each, the kernel's own time for the same frame (the widget's status line), and
    the baseline measured in the same page: a slider whose observer only swaps two
-   FieldExplorer pictures made beforehand (the widget protocol, the PNG's transfer and the
+   FieldExplorer pictures made beforehand (the widget protocol, the picture's transfer and the
    page's update, without any computing), as a ratio.
 """
 
@@ -38,7 +39,7 @@ _frames = [bytes(_x.png.value)]
 _x.kr.value = 2 * _x.kr.value
 _frames.append(bytes(_x.png.value))
 echo = FloatSlider(value=0, min=0, max=100, step=1, description="echo")
-echo_png = Image(value=_frames[0], format="png")
+echo_png = Image(value=_frames[0], format=_x.png.format)
 echo.observe(lambda ch: setattr(echo_png, "value", _frames[int(ch["new"]) % 2]), names="value")
 VBox([echo, echo_png, HTML("baseline: a picture swapped, nothing computed")])"""
 
@@ -61,10 +62,15 @@ MARK = """([cellText, label, mark]) => {
   if (status) status.setAttribute('data-bench', mark + '-status');
 }"""
 
+#: The time of the next key press, as the page receives it.
+KEYDOWN = """window.__keydown = null;
+  window.addEventListener('keydown', () => { window.__keydown = performance.now(); },
+                          {capture: true, once: true});"""
+
 WATCH = """sel => { const img = document.querySelector(sel); window.__changed = null;
   const obs = new MutationObserver(() => { window.__changed = performance.now();
                                            obs.disconnect(); });
-  obs.observe(img, {attributes: true, attributeFilter: ['src']}); }"""
+  obs.observe(img, {attributes: true, attributeFilter: ['src']}); """ + KEYDOWN + "}"
 
 
 def press_times(page, mark, presses, keys=("ArrowRight", "ArrowLeft")):
@@ -73,10 +79,9 @@ def press_times(page, mark, presses, keys=("ArrowRight", "ArrowLeft")):
     for i in range(presses):
         page.evaluate(WATCH, f"[data-bench={mark}-img]")
         page.focus(f"[data-bench={mark}]")
-        t0 = page.evaluate("() => performance.now()")
         page.keyboard.press(keys[i % 2])
         page.wait_for_function("() => window.__changed !== null", timeout=20_000)
-        felt.append(page.evaluate("() => window.__changed") - t0)
+        felt.append(page.evaluate("() => window.__changed - window.__keydown"))
         page.wait_for_timeout(150)  # let the status line arrive too
         text = page.text_content(f"[data-bench={mark}-status]") or ""
         m = re.search(r"(?:redrawn in|drawing) (\d+) ms", text)

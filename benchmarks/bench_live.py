@@ -5,7 +5,7 @@
 
 Needs Debian's Chromium and Playwright (the ``test`` extra). Measured, in one run:
 1. JupyterLab (``pbpf-lab lab``), the walk-through's FieldExplorer with its *3D view* ticked:
-   from a key press on ``kr`` to the new 2D picture (its ``<img>``'s ``src``, target still
+   from a key press on ``kr`` (its keydown event in the page) to the new 2D picture (its ``<img>``'s ``src``, target still
    <= 100 ms) and to the updated 3D scene (the view's ``data-frame``, set once the canvas is
    drawn with the new frame; target <= 300 ms), median of N, beside the baseline slider of
    ``bench_browser.py`` (a picture swapped, nothing computed) as ratios.
@@ -36,7 +36,7 @@ sys.path.insert(0, str(HERE))
 
 from _lab_driver import (App, Lab, fake_camera_args, launch, open_notebook,  # noqa: E402
                          run_all, write_y4m)
-from bench_browser import MARK, add_baseline, press_times  # noqa: E402
+from bench_browser import KEYDOWN, MARK, add_baseline, press_times  # noqa: E402
 
 FIELD_CELL = "explorer = FieldExplorer"
 CAMERA_MAP = "map5"
@@ -53,18 +53,18 @@ BOTH = """([img, view]) => { window.__t2 = null; window.__t3 = null;
     .observe(document.querySelector(img), {attributes: true, attributeFilter: ['src']});
   new MutationObserver((m, o) => { window.__t3 = performance.now(); o.disconnect(); })
     .observe(document.querySelector(view), {attributes: true,
-                                            attributeFilter: ['data-frame']}); }"""
+                                            attributeFilter: ['data-frame']}); """ + KEYDOWN + "}"
 
 
 def press_both(page, mark, key):
     """Key press on the marked slider -> (ms to the new picture, ms to the new 3D frame)."""
     page.evaluate(BOTH, [f"[data-bench={mark}-img]", f"[data-bench={mark}-3d]"])
     page.focus(f"[data-bench={mark}]")
-    t0 = page.evaluate("() => performance.now()")
     page.keyboard.press(key)
     page.wait_for_function("() => window.__t2 !== null && window.__t3 !== null",
                            timeout=20_000)
-    return (page.evaluate("() => window.__t2") - t0, page.evaluate("() => window.__t3") - t0)
+    return tuple(page.evaluate("() => [window.__t2 - window.__keydown, "
+                               "window.__t3 - window.__keydown]"))
 
 
 def field_rounds(page, presses, mark, echo, toggle=None):
