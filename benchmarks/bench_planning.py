@@ -153,7 +153,7 @@ def bench_slider(repeats):
     print(f"## 5. The field under a slider ({m.name}, {ws.n_obstacles} obstacles, 200 x 150 grid), "
           f"median of {repeats} rounds, each timing every variant in turn\n")
     # The app's own widget, its kr slider swept over the range the GA searches: every frame
-    # has new gains, and a frame is everything a drag costs (field, path, draw, PNG).
+    # has new gains, and a frame is everything a drag costs (field, path, draw, JPEG).
     explorer = FieldExplorer(ws, m.start_m, m.goal_m)
     gains = [FieldParams(ka=1.0, kr=float(k), rho0_m=0.2) for k in np.logspace(-8, -2, repeats)]
     q = np.stack(np.meshgrid(explorer.grid.x_m, explorer.grid.y_m), axis=-1)
@@ -166,7 +166,7 @@ def bench_slider(repeats):
         "field_grid (blocks within reach)": lambda p: field_grid(ws, m.goal_m, p),
         "rollout of the path": lambda p: rollout(ws, m.start_m, m.goal_m, p),
         "figure draw alone": lambda p: explorer.figure.canvas.draw(),
-        "FieldExplorer: one slider frame (all of it, PNG included)": frame,
+        "FieldExplorer: one slider frame (all of it, the JPEG included)": frame,
     }
     times = {k: [] for k in variants}
     for p in gains:
