@@ -126,9 +126,10 @@ class DetectionExplorer(FigureWidget):
         self._default_range = (round(0.9 * r0, 1), round(BANK_COVER[1] * r0, 1))
         self.radius_range = w.FloatRangeSlider(
             value=self._default_range, min=round(0.5 * r0, 1), max=round(2.0 * r0, 1), step=0.1,
-            description="radii (px)", style=style, layout=wide, continuous_update=False)
+            description="radii (px)", style=style, layout=wide, continuous_update=False,
+            readout_format=".1f")  # "17.8 – 20.2" fits the readout; ".2f" was cut off
         self.scale_from = w.ToggleButtons(options=["paper's camera", "obstacle diameter",
-                                                   "two points"], style={"button_width": "9em"})
+                                                   "two points"], style={"button_width": "10.5em"})
         self.scale_m = w.BoundedFloatText(value=0.054, min=1e-4, max=1e3, step=0.001,
                                           description="known (m)", style=style)
         self.scale_points = w.Text(value="0,0,639,0", description="points (px)", style=style,

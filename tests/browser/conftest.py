@@ -63,15 +63,17 @@ def app(tmp_path_factory):
     a.stop()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def playwright():
-    """One Playwright for the session: its sync API cannot be started twice in one thread."""
+    """One Playwright per module: its sync API cannot be started twice in one thread, and
+    while it runs its event loop is the thread's running loop, which the kernel-side tests
+    after the browser modules (the 3D view's coalescing, asyncio.run) must not meet."""
     from playwright.sync_api import sync_playwright
     with sync_playwright() as p:
         yield p
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser(playwright):
     b = launch(playwright)
     yield b
