@@ -8,8 +8,7 @@ Needs Debian's Chromium and Playwright (the ``test`` extra). Measured, in one ru
    from a key press on ``kr`` (its keydown event in the page) to the new 2D picture (its
    ``<img>``'s ``src``) and to the updated 3D scene (the view's ``data-frame``, set once the
    canvas is drawn with the new frame; target <= 300 ms), median of N, beside the baseline
-   slider of
-   ``bench_browser.py`` (a picture swapped, nothing computed) as ratios.
+   slider of ``bench_browser.py`` (a picture swapped, nothing computed) as ratios.
 2. The same in ``pbpf-lab app`` (Voilà), the field tab's 2D and 3D views.
 3. The browser camera (Chromium's fake camera playing a bundled map): from the button's click
    to the detected obstacles shown (the explorer's picture changes and its status line names
