@@ -35,13 +35,13 @@ from _lab_driver import Lab, launch, open_notebook, run_all  # noqa: E402
 #: Appended to the benchmark's copy of the walk-through: the baseline slider.
 BASELINE_CELL = """from ipywidgets import FloatSlider, HTML, Image, VBox
 _x = FieldExplorer.for_map("map0")
-_frames = [bytes(_x.png.value)]
+_frames = [bytes(_x.picture.value)]
 _x.kr.value = 2 * _x.kr.value
-_frames.append(bytes(_x.png.value))
+_frames.append(bytes(_x.picture.value))
 echo = FloatSlider(value=0, min=0, max=100, step=1, description="echo")
-echo_png = Image(value=_frames[0], format=_x.png.format)
-echo.observe(lambda ch: setattr(echo_png, "value", _frames[int(ch["new"]) % 2]), names="value")
-VBox([echo, echo_png, HTML("baseline: a picture swapped, nothing computed")])"""
+echo_picture = Image(value=_frames[0], format=_x.picture.format)
+echo.observe(lambda ch: setattr(echo_picture, "value", _frames[int(ch["new"]) % 2]), names="value")
+VBox([echo, echo_picture, HTML("baseline: a picture swapped, nothing computed")])"""
 
 
 def add_baseline(folder: Path) -> None:

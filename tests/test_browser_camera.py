@@ -108,7 +108,7 @@ def test_what_goes_wrong_is_said_and_the_last_picture_stays(explorer, content, b
                                                             headline, detail):
     _from_page(explorer.browser_camera, {"type": "frame"}, [_map_frame("map3")])
     before = explorer.detection, explorer.image, explorer.map_name.value, explorer.label
-    png = explorer.png.value
+    png = explorer.picture.value
     _from_page(explorer.browser_camera, content, buffers)       # raises nothing
     assert explorer.level == "bad"
     shown = html.unescape(explorer.status.value)
@@ -116,7 +116,7 @@ def test_what_goes_wrong_is_said_and_the_last_picture_stays(explorer, content, b
     assert len(explorer.status.value) < 600                    # the page's text is cut short
     assert (explorer.detection, explorer.image, explorer.map_name.value,
             explorer.label) == before
-    assert explorer.png.value == png
+    assert explorer.picture.value == png
     if not headline.startswith("cannot detect"):  # the frame itself was a picture
         assert explorer.browser_camera.problem[0] == headline
 

@@ -97,19 +97,19 @@ def test_the_field_view_colours_the_component_through_its_colormap():
     np.testing.assert_array_equal(view.image.get_array(), expected)
 
 
-def test_level_lines_lie_on_their_levels_and_match_matplotlibs_choice():
+def test_contour_lines_lie_on_their_levels_and_match_matplotlibs_choice():
     rng = np.random.default_rng(3)
     x, y = np.linspace(0, 2, 60), np.linspace(0, 1, 40)
     X, Y = np.meshgrid(x, y)
     for _ in range(5):
         a, b, c = rng.uniform(-2, 2, 3)
         z = a * X + b * Y + c * X * Y                   # bilinear: exact on every cell
-        lines = planning.level_lines(x, y, z, 8)
+        lines = planning.contour_lines(x, y, z, 8)
         cs = planning.new_figure().add_subplot().contour(x, y, z, levels=8)
         inside = {round(float(v), 6) for v in cs.levels if z.min() < v < z.max()}
         assert {round(float(a * p[0] + b * p[1] + c * p[0] * p[1]), 6)
                 for line in lines for p in line} == inside   # every level, on its level
-    assert planning.level_lines(x, y, np.ones_like(X), 8) == []     # a flat field: none
+    assert planning.contour_lines(x, y, np.ones_like(X), 8) == []     # a flat field: none
 
 
 def test_arrows_point_along_their_directions_and_skip_zero_ones():

@@ -15,8 +15,8 @@ M0 = paper_map("map0")
 
 
 def picture_of(widget) -> bytes:
-    data = bytes(widget.png.value)
-    assert widget.png.format == "jpeg" and data.startswith(b"\xff\xd8\xff")  # a JPEG
+    data = bytes(widget.picture.value)
+    assert widget.picture.format == "jpeg" and data.startswith(b"\xff\xd8\xff")  # a JPEG
     return data
 
 

@@ -29,10 +29,14 @@ def _axes(ax, size=(7.0, 5.4)):
     return new_axes(ax, size)
 
 
+#: The margin shown around a workspace, m.
+MARGIN_M = 0.02
+
+
 def frame_workspace(ax, workspace: Workspace) -> None:
     """Limits, aspect and labels of a workspace in the image frame (y down), metres."""
-    ax.set_xlim(-0.02, workspace.width_m + 0.02)
-    ax.set_ylim(workspace.height_m + 0.02, -0.02)  # y down, as in the image
+    ax.set_xlim(-MARGIN_M, workspace.width_m + MARGIN_M)
+    ax.set_ylim(workspace.height_m + MARGIN_M, -MARGIN_M)  # y down, as in the image
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m, down)")
@@ -115,7 +119,7 @@ class FieldView:
         # The arrows: one compound path (one draw; quiver makes and draws a path per arrow,
         # 8 ms a frame), arrows 0.6 of their spacing long, shafts 0.2 % of the axes wide.
         self._arrow_length_m = 0.6 * self._step * w / shape[1]
-        self._arrow_width_m = 0.002 * (w + 0.04)
+        self._arrow_width_m = 0.002 * (w + 2 * MARGIN_M)
         self._arrows = PathPatch(Path(np.zeros((1, 2))), fc="white", ec="none", alpha=0.7,
                                  zorder=2)
         ax.add_patch(self._arrows)
@@ -144,7 +148,7 @@ class FieldView:
         # Coloured here, once (uint8 RGBA): matplotlib would normalise and colour the float
         # grid again at every draw, 6 ms a frame.
         self.image.set_data(self.image.cmap(self.image.norm(img), bytes=True))
-        self._contours.set_segments(level_lines(grid.x_m, grid.y_m, img, self.levels,
+        self._contours.set_segments(contour_lines(grid.x_m, grid.y_m, img, self.levels,
                                                 self.contour_step))
         k = self._step
         # Sampled mid-cell, as the grid's centres: the first centre of each block of k.
@@ -209,7 +213,7 @@ def arrows_path(at_m: np.ndarray, direction: np.ndarray, length_m: float,
     return Path(vertices, np.tile(_ARROW_CODES, len(at)))
 
 
-def level_lines(x, y, z: np.ndarray, levels: int, step: int = 1) -> list[np.ndarray]:
+def contour_lines(x, y, z: np.ndarray, levels: int, step: int = 1) -> list[np.ndarray]:
     """The level lines of ``z`` on the grid ``x`` (columns), ``y`` (rows) at about ``levels``
     round values strictly inside its range (the levels ``ax.contour(..., levels=levels)``
     picks), traced on every ``step``-th sample; one ``(n, 2)`` array per line piece.
@@ -221,7 +225,7 @@ def level_lines(x, y, z: np.ndarray, levels: int, step: int = 1) -> list[np.ndar
     --------
     >>> x = y = np.linspace(-2, 2, 81)
     >>> z = np.hypot(*np.meshgrid(x, y))            # circles around the centre
-    >>> [round(float(np.hypot(*line.T).mean()), 2) for line in level_lines(x, y, z, 1)]
+    >>> [round(float(np.hypot(*line.T).mean()), 2) for line in contour_lines(x, y, z, 1)]
     [1.5]
     """
     from contourpy import LineType, contour_generator

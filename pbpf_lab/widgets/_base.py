@@ -28,16 +28,18 @@ def data_layer(ax) -> list:
 
 
 class FigureWidget:
-    """A matplotlib figure drawn on Agg and shown in :attr:`png` (an ``ipywidgets.Image``).
+    """A matplotlib figure drawn on Agg and shown in :attr:`picture` (an
+    ``ipywidgets.Image``, JPEG).
 
     Subclasses build :attr:`widget` (the layout a notebook displays) and call :meth:`_show`
     after changing the figure's artists.
 
-    A frame redraws only what changes. The figure is drawn once without the artists that
-    :meth:`_dynamic_artists` names (axes, tick labels and colour bars cost most of a full
-    draw: 45 of 60 ms for the field), its pixels are kept, and each frame restores them and
-    draws the named artists on top (Agg blitting). A change that moves the frame itself (new
-    limits, a new colour scale) calls :meth:`_invalidate` first.
+    A frame redraws only what changes (Agg blitting, :meth:`_render`). The frame (axes, tick
+    labels, colour bars: 45 of 60 ms of a full draw of the field) is drawn once without the
+    artists that :meth:`_picture_artists` and :meth:`_dynamic_artists` name, and kept; the
+    pictures are drawn over it and kept too; each frame restores that and draws the dynamic
+    artists on top. A change that moves the frame itself (new limits, titles) calls
+    :meth:`_invalidate` first, a new picture :meth:`_invalidate_pictures`.
     """
 
     #: Resolution of the shown picture: about 510 x 380 px for a 6.4 x 4.8 in figure.
@@ -50,7 +52,7 @@ class FigureWidget:
         # frame, and drawing at a higher dpi to downsample would cost the rest.
         fig = Figure(figsize=size, dpi=self.dpi)
         FigureCanvasAgg(fig)
-        self.png = w.Image(format="jpeg")
+        self.picture = w.Image(format="jpeg")
         self.status = w.HTML()
         self._frame = self._background = None
         return fig
@@ -114,7 +116,7 @@ class FigureWidget:
         # the lines and labels show no ringing a student could see.
         bgr = cv2.cvtColor(self._render(), cv2.COLOR_RGBA2BGR)
         ok, data = cv2.imencode(".jpg", bgr, JPEG)
-        self.png.value = data.tobytes()
+        self.picture.value = data.tobytes()
 
     def _say(self, level: bool | str, headline: str, detail: str) -> None:
         """The status line: a coloured headline (``"ok"``, ``"warn"``, ``"bad"``; True and

@@ -166,7 +166,7 @@ class DetectionExplorer(FigureWidget):
         detector_box = w.VBox([self.rotations, self.threshold, self.bank, self.radius_range,
                                w.HBox([self.upload, self.camera]), self.browser_camera])
         scale_box = w.HBox([self.scale_from, self.scale_m, self.scale_points])
-        self.widget = w.VBox([w.HBox([scene_box, detector_box]), scale_box, self.png,
+        self.widget = w.VBox([w.HBox([scene_box, detector_box]), scale_box, self.picture,
                               self.status])
         for c in (self.noise, self.gradient, self.blur):
             c.observe(self._new_scene, names="value")

@@ -107,7 +107,7 @@ class EvolutionPlayer(FigureWidget):
         ax_fit.legend(fontsize=8)
         self._penalty = penalty
 
-        self.widget = w.VBox([w.HBox([self.play, self.generation]), self.png, self.status])
+        self.widget = w.VBox([w.HBox([self.play, self.generation]), self.picture, self.status])
         self.generation.observe(self.update, names="value")
         self.update()
 

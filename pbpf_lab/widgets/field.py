@@ -136,7 +136,7 @@ class FieldExplorer(FigureWidget):
         controls = w.VBox([self.ka, self.kr, self.rho0, w.HBox([self.via, self.escape]),
                            self.via_x, self.via_y, self.component, self.show_3d])
         self._box3d = w.Box(layout=w.Layout(width="100%"))
-        self.panel = w.VBox([w.HBox([self.png, controls]), self.status])
+        self.panel = w.VBox([w.HBox([self.picture, controls]), self.status])
         self.widget = w.VBox([self.panel, self._box3d])
         for c in (self.ka, self.kr, self.rho0, self.via, self.escape, self.component):
             c.observe(self.update, names="value")
