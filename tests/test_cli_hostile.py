@@ -212,6 +212,10 @@ def _corrupt_png(tmp_path):
     data = bytearray(data_path("map0.png").read_bytes())
     idat = data.index(b"IDAT")
     data[idat + 10:idat + 30] = bytes(20)
+    # Corrupt where libpng checks: the IDAT's CRC no longer matches its bytes.
+    n = int.from_bytes(data[idat - 4:idat], "big")
+    assert zlib.crc32(data[idat:idat + 4 + n]) != int.from_bytes(
+        data[idat + 4 + n:idat + 8 + n], "big")
     p = tmp_path / "corrupt.png"
     p.write_bytes(bytes(data))
     return p
@@ -272,11 +276,3 @@ def test_leftovers_of_a_killed_run_are_removed_by_the_next(capsys, tmp_path):
     code, out, err = cli(capsys, "reproduce", "--runs", "1", "--variants", "paper",
                          "--out", str(tmp_path / "t2"))
     assert code == 0 and os.listdir(tmp_path) == ["t2"]
-
-
-def test_crc_of_the_corrupt_png_is_what_breaks_it(tmp_path):
-    # The corrupt file of the stderr test is corrupt where libpng checks: its IDAT's CRC.
-    data = _corrupt_png(tmp_path).read_bytes()
-    i = data.index(b"IDAT")
-    n = int.from_bytes(data[i - 4:i], "big")
-    assert zlib.crc32(data[i:i + 4 + n]) != int.from_bytes(data[i + 4 + n:i + 8 + n], "big")

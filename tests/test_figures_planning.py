@@ -93,7 +93,8 @@ def test_the_field_view_colours_the_component_through_its_colormap():
     np.testing.assert_array_equal(view.values, values)
     assert view.image.get_clim() == (values.min(), values.max())   # a colour bar's scale
     lo, hi = values.min(), values.max()
-    expected = view.image.cmap((values - lo) / (hi - lo), bytes=True)
+    import matplotlib
+    expected = matplotlib.colormaps["viridis"]((values - lo) / (hi - lo), bytes=True)
     np.testing.assert_array_equal(view.image.get_array(), expected)
 
 

@@ -142,7 +142,7 @@ def test_template_larger_than_image_and_bad_settings():
     with pytest.raises(TemplateError, match="larger than the image"):
         g.spectrum((30, 30))
     for bad in (dict(regularisation=-1), dict(scales=()), dict(scales=(0.1,)),
-                dict(zero_dc=1), dict(max_lag_px=np.nan)):
+                dict(zero_dc=1), dict(max_lag_px=np.nan), dict(max_lag_px=1e3)):
         with pytest.raises(SettingsError):
             GMFSettings(**bad)
 
@@ -199,6 +199,21 @@ def test_sparse_hann_lag_window_equals_the_full_one(shape, lag):
     d = np.hypot(ly[:, None], lx[None, :])
     full = np.where(d < lag, 0.5 + 0.5 * np.cos(np.pi * d / lag), 0.0)
     np.testing.assert_allclose(_lag_window(shape, lag, "hann"), full, atol=1e-15)
+
+
+def test_a_lag_window_wider_than_the_image_wraps_onto_the_circular_lags():
+    # (40, 50) with lags up to 30: lags +-25..30 land on the same circular lags as others.
+    # Periodised by hand, lag by lag, then scaled back to 1 at lag 0.
+    from pbpf_lab.gmf import _lag_window
+    shape, lag = (40, 50), 30.0
+    want = np.zeros(shape)
+    for dy in range(-30, 31):
+        for dx in range(-30, 31):
+            d = np.hypot(dy, dx)
+            if d < lag:
+                want[dy % 40, dx % 50] += 0.5 + 0.5 * np.cos(np.pi * d / lag)
+    np.testing.assert_allclose(_lag_window(shape, lag, "hann"), want / want[0, 0],
+                               atol=1e-12)
 
 
 @settings(max_examples=25, deadline=None)

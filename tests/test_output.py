@@ -128,4 +128,4 @@ def test_json_is_strict_and_names_always_print():
     assert json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in JSON")) == {
         "clearance_m": None, "std": [None, 1.0]}
     odd = b"map\xff\xfe.png".decode("utf-8", "surrogateescape")
-    assert printable(odd) == "map\\xff\\xfe.png" and printable(odd).encode("utf-8")
+    assert printable(odd) == "map\\xff\\xfe.png"      # ASCII: prints in any locale
