@@ -107,16 +107,16 @@ def parse_radius_range(text: str) -> tuple[float, float]:
     parts = str(text).split(":")
     if len(parts) != 2:
         raise SettingsError(f"radius range must be RMIN:RMAX in px, got {text!r}")
-    return _check_range(tuple(checks.finite("radius range", v.strip(), SettingsError)
-                              for v in parts))
+    return _check_range(tuple(v.strip() for v in parts))
 
 
 def _check_range(value) -> tuple[float, float]:
     try:
-        r_min, r_max = (checks.finite("radius_range_px", v) for v in value)
+        r_min, r_max = value
     except (TypeError, ValueError):
         raise SettingsError(f"radius_range_px must be (r_min, r_max) in px, "
                             f"got {value!r}") from None
+    r_min, r_max = (checks.finite("radius range", v) for v in (r_min, r_max))
     if not 0 < r_min < r_max:
         raise SettingsError(f"radius range must have 0 < RMIN < RMAX, got {r_min:g}:{r_max:g}")
     return r_min, r_max

@@ -59,6 +59,11 @@ LAG_WINDOWS = ("hann-autocorrelation", "hann")
 _NOISE_KERNEL = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], dtype=np.float32)
 
 
+#: The longest lag window accepted, px: longer lags are estimation noise (see
+#: ``GMFSettings.max_lag_px``), and the window costs as the lag squared.
+MAX_LAG_PX = 200.0
+
+
 @dataclass(frozen=True)
 class GMFSettings:
     """How the GMF is designed.
@@ -98,7 +103,8 @@ class GMFSettings:
         periodogram are mostly estimation noise and the image's border discontinuity; left
         in, they carve sharp notches into ``D_b`` and give ``h`` a long reach, so every
         obstacle rings across the whole plane. 0 keeps every lag. Default 50 px (this
-        window falls off sooner than a plain Hann of the same reach, which had 30 px).
+        window falls off sooner than a plain Hann of the same reach, which had 30 px); at
+        most :data:`MAX_LAG_PX`.
     lag_window : {"hann-autocorrelation", "hann"}
         The window's shape (see :func:`_lag_window`). ``"hann"`` is the plain Hann window of
         earlier versions, whose transform has negative side lobes; kept to show what it did
@@ -144,7 +150,8 @@ class GMFSettings:
         checks.setting(self, "mask_fraction", checks.in_range, 0.05, 1.0)
         checks.setting(self, "mask_dilation_px", checks.integer, lo=0, hi=100)
         checks.setting(self, "mask_smooth_frac", checks.in_range, 0.0, 2.0)
-        checks.setting(self, "max_lag_px", checks.non_negative)
+        # Bounded: the window's block and its FFT grow as the lag squared (1000 px: 5 s).
+        checks.setting(self, "max_lag_px", checks.in_range, 0.0, MAX_LAG_PX)
         checks.setting(self, "lag_window", checks.one_of, LAG_WINDOWS)
         checks.setting(self, "detrend", checks.boolean)
         try:

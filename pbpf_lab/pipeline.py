@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import platform
 import time
 from dataclasses import dataclass, field
@@ -126,7 +127,7 @@ class PipelineResult:
     def reached(self) -> bool:
         return self.outcome == "reached"
 
-    @property
+    @functools.cached_property  # the report and report.json ask for it several times
     def commanded_clearance_m(self) -> float:
         """How far the commanded polyline (the shortcuts) keeps from the obstacles inflated
         by the robot's radius, m; ``nan`` without commands, ``inf`` without obstacles."""
@@ -135,7 +136,7 @@ class PipelineResult:
         return self.experiment.workspace.path_clearance_m(
             self.commands.vertices_m, self.experiment.settings.robot_radius_m)
 
-    @property
+    @functools.cached_property  # every pose against every obstacle: once, not per caller
     def executed_clearance_m(self) -> float:
         """The smallest distance between the robot's disk and any obstacle along the executed
         trajectory, m: negative where it touched one; ``nan`` without a trajectory, ``inf``

@@ -42,7 +42,8 @@ from typing import Sequence
 import numpy as np
 
 from . import checks
-from .errors import InputError, SettingsError
+from .errors import InputError, MissionError, SettingsError
+from .optimal import optimal_path
 
 
 def heading_deg(p: Sequence[float], q: Sequence[float]) -> float:
@@ -276,8 +277,6 @@ def _taut_in_the_paths_class(workspace, p: np.ndarray, robot_radius_m: float,
     # obstacle's centre together with the path). None where there is none: a gap the path
     # went through is narrower than the margins, the start or goal lies within the margin,
     # or the shortest way with the margin goes round some obstacle the other way.
-    from .errors import MissionError
-    from .optimal import optimal_path
     try:
         opt = optimal_path(workspace, p[0], p[-1], robot_radius_m + margin_m)
     except MissionError:

@@ -243,6 +243,8 @@ def test_radius_range_settings_are_checked_and_larger_than_the_image_is_refused(
         DetectionSettings(radius_range_px=(20, 10))
     with pytest.raises(SettingsError):
         DetectionSettings(radius_range_px="15:30")
+    with pytest.raises(SettingsError, match="finite"):     # said as it is, not as a shape
+        DetectionSettings(radius_range_px=(np.nan, 30))
     assert DetectionSettings(radius_range_px=[15, 30]).radius_range_px == (15.0, 30.0)
     with pytest.raises(SettingsError, match="larger than"):
         detect(np.full((60, 80), 0.6), settings=DetectionSettings(radius_range_px=(10, 35)))

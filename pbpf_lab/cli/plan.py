@@ -14,7 +14,6 @@ why: stuck, collided, unreachable, ...), 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import io
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -131,12 +130,11 @@ def run(args: argparse.Namespace) -> int:
                             progress=progress if args.runs > 1 else None,
                             workers=args.workers)
     if args.figure:
-        fig = ex.replay(record=False).plot()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=120)
+        from ..figures import figure_png
+        png = figure_png(ex.replay(record=False).plot(), dpi=120)
         if check is not None:
             check()
-        write_bytes(args.figure, buf.getvalue())
+        write_bytes(args.figure, png)
     if args.json:
         d = {"map": name, **ex.to_dict()}
         if paper is not None:
