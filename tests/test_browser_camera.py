@@ -89,6 +89,8 @@ def test_a_pgm_frame_of_a_map_finds_its_obstacles(explorer):
      "the camera gave no picture", "0 x 0 frame"),
     ({"type": "error", "name": "WeirdError", "message": "x" * 5000}, [],
      "the camera failed", "WeirdError: xxx"),
+    ({"type": "error", "name": "Weird{0}{origin}", "message": "{message}"}, [],  # braces
+     "the camera failed", "Weird{0}{origin}: {message}"),                     # kept as sent
     ({"type": "frame", "width": 0, "height": 0}, [b""],
      "the camera gave no picture", "0 bytes"),
     ({"type": "frame", "width": 640, "height": 480}, [],           # cut off with its page

@@ -156,7 +156,7 @@ def test_the_field_explorer_sends_3d_frames_only_while_its_3d_view_is_open():
     frames = x.scene3d.frames
     x.kr.value = 2e-5
     assert x.scene3d.frames == frames + 1 and x.scene3d._frame["meta"]["kr"] == 2e-5
-    assert "3D in" in x.status.value
+    assert "last 3D frame" in x.status.value
     z = np.frombuffer(x.scene3d._frame["heights"], np.float32)
     np.testing.assert_allclose(z, x.scene_3d().surface.vertices[:, 2], rtol=1e-6)
     x.via_x.value, x.via_y.value = 0.98, 0.37
@@ -189,6 +189,11 @@ def test_the_lab_keeps_one_3d_view_that_follows_the_mission():
     assert app._field_2d.children == (app.field.panel,) and app._field_3d.children == (view,)
     app.start.value = "not,a number"                     # a refused mission: the last good
     assert app._field_3d.children == (view,) and view.layout.display is None   # field stays
+    app.start.value = "1.305,0.653"
+    app.field.show_3d.value = False                      # unticked by the student ...
+    app.goal.value = "1.40,0.30"                         # ... stays unticked for a new field
+    assert app.field.scene3d is view and not app.field.show_3d.value
+    assert view.layout.display == "none"
 
 
 def test_in_a_kernel_the_3d_frame_follows_the_picture_and_coalesces():
@@ -204,7 +209,8 @@ def test_in_a_kernel_the_3d_frame_follows_the_picture_and_coalesces():
     async def drag():
         x.kr.value = 2e-5
         x.kr.value = 3e-5
-        assert x.scene3d.frames == frames and x.path is not None     # the picture is made
+        assert x.scene3d.frames == frames                    # no 3D frame yet, but the
+        assert x.params.kr == 3e-5 and "kr/ka = 3.00e-05" in x.status.value   # picture is
         await asyncio.sleep(0)
         return x.scene3d.frames
 

@@ -113,7 +113,8 @@ async function render({model, el}) {
   // against 49-75 ms for 968 x 480, docs/viewer.md), and the view redraws with every slider.
   const renderer = new MeshCat.THREE.WebGLRenderer({antialias: false, alpha: true});
   box.appendChild(renderer.domElement);
-  const viewer = new MeshCat.Viewer(box, true, renderer);
+  // Its own loop not started (false): frames are drawn on demand, below.
+  const viewer = new MeshCat.Viewer(box, false, renderer);
   box.appendChild(caption);
   box.pbpfViewer = viewer;  // for the browser tests: the scene as the page holds it
 
@@ -183,7 +184,8 @@ async function render({model, el}) {
   }
   applyScene();
   viewer.set_3d_pane_size();
-  model.on("change:_commands", applyScene);
+  // The sequence number, not the bytes: a scene sent again unchanged is still a new scene.
+  model.on("change:_scene_seq", applyScene);
   // A frame is applied in the next animation frame, not in the message's task: the page's
   // other widgets (the 2D picture sent just before) update first, and frames that come
   // faster than they can be drawn are skipped.
@@ -192,10 +194,11 @@ async function render({model, el}) {
 
   return () => {
     disposed = true;
-    model.off("change:_commands", applyScene);
+    model.off("change:_scene_seq", applyScene);
     model.off("change:_frame", queueFrame);
     sizer.disconnect();
     watcher.disconnect();
+    viewer.set_3d_pane_size = () => {};  // meshcat's window resize listener stays behind
     // Browsers keep a few WebGL contexts per page: give this one back.
     viewer.renderer.dispose();
     viewer.renderer.forceContextLoss();

@@ -93,7 +93,6 @@ class LabApp:
                            description="goal (m)", continuous_update=False)
         self.message = w.HTML()
         self.field: FieldExplorer | None = None
-        self._scene3d = None  # the field's 3D view, reused by every field built
         self.player: EvolutionPlayer | None = None
         self.plan = self.trajectory = self.viewer3d = None
         self._planned_for = None
@@ -194,18 +193,19 @@ class LabApp:
             return
         try:
             start, goal = self.mission()
+            last = self.field  # its 3D view is reused, ticked or not as the student left it
             self.field = FieldExplorer(self.detection.detection.workspace(), start, goal,
                                        settings=self.planner.rollout,
-                                       view3d=self._scene3d or True)
+                                       view3d=last.show_3d.value if last else True,
+                                       scene_view=last.scene3d if last else None)
         except PbpfLabError as exc:
             # The last good field stays on screen, under the message that says why.
             self._say(f"the field needs a valid mission: {exc}")
             return
         self._say()
         self._built_for = (self.detection.detection, key)
-        self._scene3d = self.field.scene3d
         self._field_2d.children = [self.field.panel]
-        self._field_3d.children = [self._scene3d]
+        self._field_3d.children = [self.field.scene3d]
 
     def run_planner(self):
         """Plan on the detected obstacles with the typed mission; show its evolution.

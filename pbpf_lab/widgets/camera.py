@@ -123,11 +123,12 @@ class BrowserCamera(anywidget.AnyWidget):
                               f"a message of type {type(content).__name__}")
         kind = content.get("type")
         if kind == "error":
-            name = _text(content.get("name"))
-            headline, detail = PROBLEMS.get(name, ("the camera failed",
-                                                   f"{name}: {{message}}"))
+            name, message = _text(content.get("name")), _text(content.get("message"))
+            if name not in PROBLEMS:  # the page's own words, never read as a template
+                return self._fail("the camera failed", f"{name}: {message}")
+            headline, detail = PROBLEMS[name]
             return self._fail(headline, detail.format(origin=_text(content.get("origin")),
-                                                      message=_text(content.get("message"))))
+                                                      message=message))
         if kind != "frame":
             return self._fail("the camera sent something unreadable",
                               f"a message of type {_text(kind)!r}")

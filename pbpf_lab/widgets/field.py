@@ -51,10 +51,11 @@ class FieldExplorer(FigureWidget):
         straight line from start to goal.
     shape : (int, int)
         Display grid of the field ``(rows, columns)``.
-    view3d : bool or SceneView
-        Show the field in 3D too (the *3D view* box ticked); a :class:`SceneView` already
-        on the page is reused (it keeps its camera), as :class:`LabApp` does for a new
-        mission.
+    view3d : bool
+        Show the field in 3D too (the *3D view* box ticked).
+    scene_view : SceneView, optional
+        A 3D view already on the page, reused (it keeps its camera), as :class:`LabApp`
+        does for a new mission.
 
     Attributes
     ----------
@@ -89,7 +90,8 @@ class FieldExplorer(FigureWidget):
     def __init__(self, workspace: Workspace, start_m, goal_m,
                  params: FieldParams = FieldParams(ka=1.0, kr=1e-5, rho0_m=0.2),
                  settings: RolloutSettings = RolloutSettings(), *, via_point_m=None,
-                 shape: tuple[int, int] = (150, 200), view3d=False):
+                 shape: tuple[int, int] = (150, 200), view3d: bool = False,
+                 scene_view=None):
         import ipywidgets as w
 
         self.workspace, self.settings = workspace, settings
@@ -122,7 +124,7 @@ class FieldExplorer(FigureWidget):
         self.component = w.ToggleButtons(options=list(COMPONENTS), value="potential",
                                          style={"button_width": "6.5em"})
         self.show_3d = w.Checkbox(value=bool(view3d), indent=False, description="3D view")
-        self.scene3d = None if isinstance(view3d, bool) else view3d
+        self.scene3d = scene_view
         self.seconds_3d, self._3d_due = 0.0, False
 
         self.figure = self._new_figure((6.4, 4.8))
@@ -143,10 +145,8 @@ class FieldExplorer(FigureWidget):
         self.show_3d.observe(self._toggle_3d, names="value")
         for c in (self.via_x, self.via_y):  # an unticked via-point changes nothing
             c.observe(lambda change: self.via.value and self.update(), names="value")
-        if self.show_3d.value:
-            view = self._view_3d()
-            view.layout.display = None  # a reused view may have been hidden
-            self._box3d.children = [view]
+        if self.show_3d.value or self.scene3d is not None:
+            self._place_3d()
         self.update()
 
     def _dynamic_artists(self) -> list:
@@ -202,7 +202,8 @@ class FieldExplorer(FigureWidget):
             headline += f", {self.path.length_m / self.optimal.length_m:.3f} x the optimum"
         timing = f"redrawn in {1e3 * self.seconds:.0f} ms"
         if self.show_3d.value:
-            timing += f", 3D in {1e3 * self.seconds_3d:.0f} ms"
+            # The 3D frame is made after this line is sent: the time is the last one's.
+            timing += f", last 3D frame {1e3 * self.seconds_3d:.0f} ms"
         self._say(self.path.reached, headline,
                   f"kr/ka = {p.kr / p.ka:.2e}, rho0 = {p.rho0_m:.3f} m; {self.path.reason} "
                   f"({timing})")
@@ -221,12 +222,15 @@ class FieldExplorer(FigureWidget):
 
     def _toggle_3d(self, change=None) -> None:
         if self.show_3d.value or self.scene3d is not None:
-            # Hidden, not removed: the page keeps its view (and the camera where the student
-            # turned it), and draws nothing while it cannot be seen.
-            view = self._view_3d()
-            view.layout.display = None if self.show_3d.value else "none"
-            self._box3d.children = [view]
+            self._place_3d()
         self._follow_3d_soon()
+
+    def _place_3d(self) -> None:
+        # Hidden, not removed: the page keeps its view (and the camera where the student
+        # turned it), and draws nothing while it cannot be seen.
+        view = self._view_3d()
+        view.layout.display = None if self.show_3d.value else "none"
+        self._box3d.children = [view]
 
     def _view_3d(self):
         if self.scene3d is None:
