@@ -191,7 +191,7 @@ def check_output_free(path: str | os.PathLike, force: bool = False) -> None:
     if os.path.lexists(p):
         if not force:
             raise OutputExistsError(f"output folder {shown} exists; pass --force to replace it")
-        if not p.is_dir() or p.is_symlink() and not p.resolve().is_dir():
+        if not p.is_dir():  # follows a symlink: one to a folder is a folder
             raise OutputError(f"output {shown} exists and is not a folder; not replaced")
         real, here = p.resolve(), Path.cwd().resolve()
         home = Path(os.path.expanduser("~")).resolve()

@@ -56,9 +56,7 @@ class ImageScale:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "metres_per_px", check_scale(self.metres_per_px, SettingsError))
-        if self.source not in SOURCES:
-            raise SettingsError(f"scale source must be one of {', '.join(SOURCES)}, "
-                                f"got {self.source!r}")
+        checks.setting(self, "source", checks.one_of, SOURCES)
         if not self.detail:
             object.__setattr__(self, "detail", {
                 "default": "the default: the paper's camera, 1.74 m across 640 px",
