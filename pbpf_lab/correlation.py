@@ -53,32 +53,53 @@ def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
                    ) -> tuple[np.ndarray, list[np.ndarray]]:
     """The correlation plane and the bank's plane for each scale (see :func:`correlate`).
 
-    One forward DFT of the frame, then per filter one spectrum product and one inverse DFT;
-    the scratch arrays are the filter's own (:meth:`GMF.work_buffers`), the planes returned
-    fresh arrays.
+    One forward DFT of the tapered frame, then per filter one spectrum product and one
+    inverse DFT, each in place. The plane returned is a fresh array. With a bank of two or more filters the
+    per-scale planes are the filter's scratch arrays (:meth:`GMF.work_buffers`): read them
+    before the next frame is correlated with the same filter on the same thread. A frame's
+    cost is mostly moving 1.2 MB arrays in and out of the cache, so it touches as few as it
+    can: a product and inverse DFT in place take 0.6x the time of an inverse DFT into a
+    second array.
     """
     f = np.ascontiguousarray(image, dtype=np.float32)
     bank = gmf.bank(f.shape)
-    work, spectrum, product = gmf.work_buffers(f.shape)
+    (spectrum,) = gmf.work_buffers(f.shape)
     if taper_px > 0:
-        win = gmf.border_window(f.shape, taper_px)
-        cv2.subtract(f, cv2.mean(f)[0], dst=work)  # into a buffer: the caller's image is untouched
-        cv2.multiply(work, win, dst=work)
-        f = work
-    cv2.dft(f, dst=spectrum)
-    planes = []
-    for sp in bank:
-        if sp.gain is not None:  # a zero-phase filter: a real gain per spectral slot
-            cv2.multiply(spectrum, sp.gain, dst=product)
-        else:
-            cv2.mulSpectrums(spectrum, sp.packed, 0, product)
-        planes.append(cv2.idft(product, flags=cv2.DFT_REAL_OUTPUT))  # 1/P is in the filter
-    if len(planes) == 1:
-        return planes[0], planes
+        _taper(f, gmf.border_window(f.shape, taper_px), taper_px, out=spectrum)
+        cv2.dft(spectrum, spectrum)  # in place, as the inverse DFTs below
+    else:
+        cv2.dft(f, dst=spectrum)
+    if len(bank) == 1:
+        plane = _filtered(spectrum, bank[0], np.empty_like(f))
+        return plane, [plane]
+    planes = [_filtered(spectrum, sp, out)
+              for sp, out in zip(bank, gmf.work_buffers(f.shape, planes=len(bank)))]
     plane = cv2.max(planes[0], planes[1])
     for p in planes[2:]:
         cv2.max(plane, p, dst=plane)
     return plane, planes
+
+
+def _filtered(spectrum: np.ndarray, sp, out: np.ndarray) -> np.ndarray:
+    """One filter's plane into ``out``: the spectrum product, then an unscaled inverse DFT
+    in place (the filter holds 1/P)."""
+    if sp.gain is not None:  # a zero-phase filter: a real gain per spectral slot
+        cv2.multiply(spectrum, sp.gain, dst=out)
+    else:
+        cv2.mulSpectrums(spectrum, sp.packed, 0, out)
+    cv2.idft(out, out, cv2.DFT_REAL_OUTPUT)
+    return out
+
+
+def _taper(f: np.ndarray, win: np.ndarray, taper_px: int, *, out: np.ndarray) -> None:
+    """``out = (f - mean(f)) · win``, the window applied only on its border band (inside it
+    the window is 1): one pass over the frame instead of two."""
+    cv2.subtract(f, cv2.mean(f)[0], dst=out)
+    h, w = f.shape
+    kh, kw = min(int(taper_px), h // 2), min(int(taper_px), w // 2)  # as border_taper
+    for rows, cols in ((slice(0, kh), slice(None)), (slice(h - kh, h), slice(None)),
+                       (slice(kh, h - kh), slice(0, kw)), (slice(kh, h - kh), slice(w - kw, w))):
+        out[rows, cols] *= win[rows, cols]
 
 
 @dataclass(frozen=True, eq=False)

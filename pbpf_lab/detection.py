@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import checks
+from ._jit import njit
 from .correlation import TAPER_PX, Peaks, correlate_bank, find_peaks
 from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
@@ -235,7 +236,8 @@ class Detection:
     radii : Radii
         The radius step's details (areas, local levels).
     image : ndarray
-        The gray image that was searched.
+        The gray image that was searched (the caller's array itself when it was float32
+        gray already: it is not copied).
     outcome : str
         ``"detected"`` or ``"none"``.
     reason : str
@@ -386,11 +388,20 @@ def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
 def _apart(xy: np.ndarray, radius: np.ndarray, max_overlap: float) -> np.ndarray:
     """Which obstacles to keep, strongest first, so that no two kept ones are closer than
     ``(1 - max_overlap)`` times the sum of their radii (NaN radii: never in the way)."""
-    keep = np.ones(len(xy), bool)
-    r = np.nan_to_num(radius, nan=0.0)
-    for j in range(1, len(xy)):
-        d = np.hypot(*(xy[:j][keep[:j]] - xy[j]).T)
-        keep[j] = np.all(d >= (1 - max_overlap) * (r[:j][keep[:j]] + r[j]))
+    return _apart_kernel(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
+                         np.ascontiguousarray(xy[:, 1], dtype=np.float64),
+                         np.nan_to_num(np.asarray(radius, dtype=np.float64), nan=0.0),
+                         1.0 - float(max_overlap))
+
+
+@njit
+def _apart_kernel(x, y, r, factor):
+    keep = np.ones(x.shape[0], np.bool_)
+    for j in range(1, x.shape[0]):
+        for i in range(j):
+            if keep[i] and math.hypot(x[i] - x[j], y[i] - y[j]) < factor * (r[i] + r[j]):
+                keep[j] = False
+                break
     return keep
 
 
@@ -453,7 +464,7 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     if obstacle_diameter_m is not None:
         checks.positive("obstacle diameter (m)", obstacle_diameter_m)
     path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
-    img = image.image if isinstance(image, Scene) else load_image(image)
+    img = image.image if isinstance(image, Scene) else load_image(image, copy=False)
     timings["load"] = time.perf_counter() - t_start
 
     t0 = time.perf_counter()

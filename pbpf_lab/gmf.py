@@ -516,14 +516,17 @@ class GMF:
         return _Spectrum(float(scale), packed, gain, half, denom, expected,
                          time.perf_counter() - t0)
 
-    def work_buffers(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Scratch float32 arrays of ``shape`` for a frame's correlation (the tapered frame,
-        its spectrum, the product), kept per size and per thread. A fresh 1.2 MB array costs
-        page faults on every frame: reusing them makes a frame about 1.5x faster."""
-        key = ("work", tuple(shape), threading.get_ident())
+    def work_buffers(self, shape: tuple[int, int], planes: int = 0
+                     ) -> tuple[np.ndarray, ...]:
+        """Scratch float32 arrays of ``shape`` for a frame's correlation, kept per size and
+        per thread: one for the tapered frame and then its spectrum, or with ``planes=n`` the
+        bank's ``n`` per-scale planes. A fresh 1.2 MB array costs page faults on every frame:
+        reusing them makes a frame about 1.5x faster."""
+        key = ("work", tuple(shape), int(planes), threading.get_ident())
         bufs = self._scratch.get(key)
         if bufs is None:
-            bufs = self._scratch[key] = tuple(np.empty(shape, np.float32) for _ in range(3))
+            bufs = self._scratch[key] = tuple(np.empty(shape, np.float32)
+                                              for _ in range(planes or 1))
         return bufs
 
     def border_window(self, shape: tuple[int, int], width_px: int) -> np.ndarray:

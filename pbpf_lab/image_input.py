@@ -118,7 +118,8 @@ def check_declared(data: bytes, name: str = "image") -> _image_headers.Declared:
     return d
 
 
-def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -> np.ndarray:
+def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB", *,
+            copy: bool = True) -> np.ndarray:
     """Validate an image array and return it as float32 gray.
 
     Integer arrays are scaled by their type's maximum (``uint8`` by 255, ``uint16`` by
@@ -156,7 +157,7 @@ def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -
         out = arr.astype(np.float32) / np.float32(scale)
     else:
         with np.errstate(over="ignore"):  # beyond float32's range becomes inf, refused next
-            out = arr.astype(np.float32)
+            out = arr.astype(np.float32, copy=copy)
         # One sum (OpenCV's, accumulated in float64) is NaN or inf exactly when some value
         # is: far cheaper than a full boolean mask on every frame.
         if not all(np.isfinite(cv2.sumElems(out))):
@@ -168,12 +169,12 @@ def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB") -
     return np.ascontiguousarray(out)
 
 
-def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
+def load_image(image: str | os.PathLike | np.ndarray, *, copy: bool = True) -> np.ndarray:
     """Read an image (file or array) as float32 gray with intensities in [0, 1].
 
     Files: whatever OpenCV decodes (PNG, JPEG, TIFF, BMP, WebP, JPEG 2000, ...; see
     :mod:`pbpf_lab._image_headers`), gray, RGB or RGBA, 8- or 16-bit or float. Arrays: see
-    :func:`as_gray` (RGB channel order).
+    :func:`as_gray` (RGB channel order; ``copy=False``: a float32 gray array is not copied).
 
     Raises
     ------
@@ -189,7 +190,7 @@ def load_image(image: str | os.PathLike | np.ndarray) -> np.ndarray:
     [[0.0, 1.0]]
     """
     if not isinstance(image, (str, os.PathLike)):
-        return as_gray(image)
+        return as_gray(image, copy=copy)
     data = checks.read_regular_file(image, MAX_FILE_BYTES, ImageError, "image file")
     if not data:
         raise ImageError(f"image file is empty: {os.fsdecode(image)}")

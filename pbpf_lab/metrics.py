@@ -20,10 +20,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from ._jit import njit
 from .errors import InputError
 
 
@@ -36,6 +36,42 @@ def _circles(a, what: str) -> np.ndarray:
     if arr.shape[1] == 2:
         arr = np.column_stack([arr, np.full(len(arr), np.nan)])
     return arr[:, :3]
+
+
+@njit
+def _dc_terms(c, t, peak_radius_frac):
+    """``c_t`` of each target (the largest ``c`` within ``peak_radius_frac`` of its radius
+    from its centre, NaN if no pixel is) and ``c_b`` (the largest ``|c|`` at the pixels
+    whose centre lies outside every target's disk, 0 if none does): one pass over the
+    plane, each row's disks marked as spans."""
+    h, w = c.shape
+    n = t.shape[0]
+    ct = np.full(n, np.nan)
+    for k in range(n):
+        x, y = t[k, 0], t[k, 1]
+        rc = max(peak_radius_frac * t[k, 2], 1.0)
+        for yy in range(max(int(math.floor(y - rc)), 0), min(int(math.ceil(y + rc)) + 1, h)):
+            for xx in range(max(int(math.floor(x - rc)), 0),
+                            min(int(math.ceil(x + rc)) + 1, w)):
+                if (xx - x) ** 2 + (yy - y) ** 2 <= rc * rc:
+                    if math.isnan(ct[k]) or c[yy, xx] > ct[k]:
+                        ct[k] = c[yy, xx]
+    cb = 0.0
+    covered = np.zeros(w, np.bool_)
+    for yy in range(h):
+        covered[:] = False
+        for k in range(n):
+            dy, r = yy - t[k, 1], t[k, 2]
+            if dy * dy <= r * r:
+                half = math.sqrt(r * r - dy * dy)
+                for xx in range(max(int(math.ceil(t[k, 0] - half)), 0),
+                                min(int(math.floor(t[k, 0] + half)), w - 1) + 1):
+                    covered[xx] = True
+        for xx in range(w):
+            a = abs(c[yy, xx])
+            if a > cb and not covered[xx]:
+                cb = a
+    return ct, cb
 
 
 def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac: float = 0.5
@@ -72,25 +108,7 @@ def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac
     t = _circles(targets_px, "targets")
     if len(t) == 0:
         return np.zeros(0), float("nan")
-    h, w = c.shape
-    # The background is everything outside the targets' disks: a mask drawn by OpenCV (at
-    # 1/16 px) and one masked min/max, instead of a copy of |c| with every disk zeroed.
-    background = np.full((h, w), 255, np.uint8)
-    ct = np.full(len(t), np.nan)
-    for k, (x, y, r) in enumerate(t.tolist()):
-        cv2.circle(background, (round(16 * x), round(16 * y)), round(16 * r), 0,
-                   thickness=-1, shift=4)
-        rc = max(peak_radius_frac * r, 1.0)
-        x0, x1 = max(math.floor(x - rc), 0), min(math.ceil(x + rc) + 1, w)
-        y0, y1 = max(math.floor(y - rc), 0), min(math.ceil(y + rc) + 1, h)
-        if x0 >= x1 or y0 >= y1:
-            continue
-        d2 = (np.arange(x0, x1) - x) ** 2 + (np.arange(y0, y1)[:, None] - y) ** 2
-        near = d2 <= rc * rc
-        if near.any():
-            ct[k] = float(c[y0:y1, x0:x1][near].max())
-    lo, hi, _, _ = cv2.minMaxLoc(c, background) if background.any() else (0.0, 0.0, 0, 0)
-    cb = max(abs(lo), abs(hi))
+    ct, cb = _dc_terms(c, np.ascontiguousarray(t, dtype=np.float64), float(peak_radius_frac))
     with np.errstate(divide="ignore", invalid="ignore"):
         per = 1.0 - cb ** 2 / ct ** 2
     image = float(per[np.nanargmin(ct)]) if np.isfinite(ct).any() else float("nan")

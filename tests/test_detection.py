@@ -108,6 +108,15 @@ def test_the_overlap_test_drops_peaks_that_sink_into_stronger_ones():
     # 30 px < 0.8 * 40: dropped; 28 * sqrt(2) = 39.6 >= 32: kept; a NaN radius counts as 0.
     assert _apart(xy, r, 0.2).tolist() == [True, False, True, True]
     assert _apart(xy, r, 0.3).tolist() == [True, True, True, True]
+    rng = np.random.default_rng(5)  # against the rule written out, on random crowds
+    for _ in range(30):
+        xy, r = rng.uniform(0, 60, (15, 2)), rng.uniform(2, 8, 15)
+        r[rng.random(15) < 0.2] = np.nan
+        rr, keep = np.nan_to_num(r), []
+        for j in range(15):
+            if all(np.hypot(*(xy[i] - xy[j])) >= 0.8 * (rr[i] + rr[j]) for i in keep):
+                keep.append(j)
+        assert np.flatnonzero(_apart(xy, r, 0.2)).tolist() == keep
 
 
 def test_empty_scene_gives_an_empty_detection():
@@ -268,3 +277,17 @@ def test_opening_cuts_dark_grains_off_an_obstacles_edge_but_keeps_touching_ones_
     np.testing.assert_allclose(raw.radius_px[1], r, atol=0.3)  # the split moves a little
     with pytest.raises(SettingsError):
         estimate_radii(img, centres, r, opening_frac=2.0)
+
+
+def test_a_float32_frame_is_searched_without_a_copy_and_left_as_it_was():
+    from pbpf_lab.image_input import as_gray, load_image
+    img = paper_map("map0").scene().image
+    assert img.dtype == np.float32 and img.flags.c_contiguous
+    before = img.copy()
+    d = detect(img)
+    assert np.shares_memory(d.image, img)               # a stream's frame is not copied
+    np.testing.assert_array_equal(img, before)          # ... nor written to
+    assert not np.shares_memory(load_image(img), img)   # the readers copy unless asked
+    assert not np.shares_memory(as_gray(img), img) and as_gray(img, copy=False) is img
+    u8 = (img * 255).astype(np.uint8)
+    assert detect(u8).image.dtype == np.float32

@@ -137,6 +137,26 @@ def test_spectra_are_cached_per_size_and_scale():
     np.testing.assert_allclose(plane, np.maximum(planes[0], planes[1]))
 
 
+def test_bank_planes_are_the_tapered_frame_through_each_filter():
+    """Each plane is ``irfft2(rfft2((f - mean f) · taper) · H) / expected_peak``, written out
+    with scipy on an odd, non-square frame whose taper is clipped to half its height; the
+    plane is their maximum, a fresh array each frame."""
+    from scipy import fft as sfft
+    shape = (37, 50)
+    g = design_gmf(disk_template(4.0), FloorStatistics.white(0.6, 0.05, 0.02, shape), shape,
+                   GMFSettings(scales=(0.9, 1.0)))
+    f = np.random.default_rng(3).uniform(size=shape).astype(np.float32)
+    plane, planes = correlate_bank(f, g, taper_px=30)
+    tapered = (f - f.mean()) * border_taper(shape, 30)
+    for p, sp in zip(planes, g.bank(shape)):
+        ref = sfft.irfft2(sfft.rfft2(tapered) * sp.half, s=shape) / sp.expected_peak
+        np.testing.assert_allclose(p, ref, atol=2e-5 * np.abs(ref).max())
+    np.testing.assert_array_equal(plane, np.maximum(*planes))
+    again, _ = correlate_bank(f, g, taper_px=30)
+    assert not np.shares_memory(plane, again)
+    np.testing.assert_array_equal(plane, again)
+
+
 def test_template_larger_than_image_and_bad_settings():
     g = GMF(disk_template(20.0), FloorStatistics.white(0.6, 0.05, 0.02, (30, 30)))
     with pytest.raises(TemplateError, match="larger than the image"):

@@ -48,3 +48,23 @@ def test_score_without_detections():
     s = score(np.zeros((0, 3)), [(5, 5, 2)])
     assert (s.missed, s.false, s.n_detected) == (1, 0, 0) and np.isnan(s.re_px)
     assert set(s.to_dict()) == {"n_true", "n_detected", "missed", "false", "le_px", "re_px", "dc"}
+
+
+def test_dc_against_its_definition_on_random_planes():
+    """c_t: the largest c within half a radius of each centre; c_b: the largest |c| at the
+    pixels whose centre is outside every disk. Written out with masks over random planes
+    and random, overlapping and partly outside targets."""
+    rng = np.random.default_rng(12)
+    for _ in range(40):
+        h, w = rng.integers(8, 60, size=2)
+        c = rng.normal(size=(h, w)).astype(np.float32)  # the planes are float32
+        t = np.column_stack([rng.uniform(-3, w + 3, 4), rng.uniform(-3, h + 3, 4),
+                             rng.uniform(0.5, 12, 4)])
+        yy, xx = np.mgrid[:h, :w]
+        d2 = [(xx - x) ** 2 + (yy - y) ** 2 for x, y, _ in t]
+        outside = np.all([d > r * r for d, r in zip(d2, t[:, 2])], axis=0)
+        cb = float(np.abs(c[outside]).max()) if outside.any() else 0.0
+        ct = np.array([c[d <= max(0.5 * r, 1.0) ** 2].max() if (d <= max(0.5 * r, 1.0) ** 2)
+                       .any() else np.nan for d, r in zip(d2, t[:, 2])], dtype=float)
+        per, _ = discrimination_capability(c, t)
+        np.testing.assert_allclose(per, 1 - cb ** 2 / ct ** 2, rtol=1e-6)
