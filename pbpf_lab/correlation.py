@@ -54,9 +54,10 @@ def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
     """The correlation plane and the bank's plane for each scale (see :func:`correlate`).
 
     One forward DFT of the tapered frame, then per filter one spectrum product and one
-    inverse DFT, each in place. The plane returned is a fresh array. With a bank of two or more filters the
-    per-scale planes are the filter's scratch arrays (:meth:`GMF.work_buffers`): read them
-    before the next frame is correlated with the same filter on the same thread. A frame's
+    inverse DFT, each in place. The plane returned is a fresh array. With a bank of two or
+    more filters the per-scale planes are the filter's scratch arrays
+    (:meth:`GMF.work_buffers`): read them before the next frame is correlated with the same
+    filter on the same thread. A frame's
     cost is mostly moving 1.2 MB arrays in and out of the cache, so it touches as few as it
     can: a product and inverse DFT in place take 0.6x the time of an inverse DFT into a
     second array.
