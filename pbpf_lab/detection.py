@@ -32,7 +32,7 @@ from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
 from .output import printable
-from .radius import Radii, cap_area, estimate_radii  # noqa: F401  (re-exported)
+from .radius import RADIUS_METHODS, Radii, cap_area, estimate_radii  # noqa: F401
 from .scale import ImageScale, as_scale, from_obstacle_diameter
 from .scene import Scene, load_image
 from .template import Template, bundled_template, disk_template, make_template
@@ -154,6 +154,12 @@ class DetectionSettings:
         :func:`~pbpf_lab.radius.estimate_radii`): obstacles and walls of them pass unchanged,
         the dark grains a textured floor attaches to an obstacle's edge do not. Default 0.5
         (on grass and gravel at their photos' contrast RE 1.1-1.2 px without it).
+    radius_method : {"edges", "area"}
+        How each radius is measured (:func:`~pbpf_lab.radius.estimate_radii`): at the
+        obstacle's edge along 64 rays (a floor's grain spoils only the rays it touches), or
+        from the support's area as the paper does (eq. 10). Default "edges" (on photographed
+        floors at their own contrast the worst RE 0.08-0.18 px against 0.21-0.61 px by
+        area; on the bundled maps 0.088 against 0.057 px).
     taper_px : int
         Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
     radius_range_px : (float, float) or None
@@ -182,6 +188,7 @@ class DetectionSettings:
     window_frac: float = 1.6
     give_back_overlap: bool = True
     opening_frac: float = 0.5
+    radius_method: str = "edges"
     taper_px: int = TAPER_PX
     radius_range_px: tuple | None = None
     max_overlap: float = 0.2
@@ -195,6 +202,7 @@ class DetectionSettings:
         checks.setting(self, "window_frac", checks.in_range, 1.1, 10)
         checks.setting(self, "give_back_overlap", checks.boolean)
         checks.setting(self, "opening_frac", checks.in_range, 0, 1)
+        checks.setting(self, "radius_method", checks.one_of, RADIUS_METHODS)
         checks.setting(self, "taper_px", checks.integer, lo=0, hi=1000)
         checks.setting(self, "max_overlap", checks.in_range, 0.0, 1.0)
         if self.radius_range_px is not None:
@@ -382,7 +390,7 @@ def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
     return estimate_radii(img, xy, prior, smooth_sigma_px=settings.smooth_sigma_px,
                           window_frac=settings.window_frac,
                           give_back_overlap=settings.give_back_overlap,
-                          opening_frac=settings.opening_frac)
+                          opening_frac=settings.opening_frac, method=settings.radius_method)
 
 
 def _apart(xy: np.ndarray, radius: np.ndarray, max_overlap: float) -> np.ndarray:

@@ -16,9 +16,21 @@ walls. Per correlation peak, in a window around it:
 4. the part of each disk beyond that line, a circular cap, is given back analytically, and the
    split is redone with the new radii.
 
-Steps 1-3 are plain loops over each window's pixels compiled with numba: the per-pixel work
-(medians, two flood fills, the ownership test) is the same a reader would write by hand, and
-compiled it costs a fraction of a millisecond for a dozen obstacles.
+**Edges on textured floors.** A floor's dark grains (grass, gravel, a parquet's dark band)
+that touch an obstacle's edge join its support and inflate its area (up to 0.6 px of radius at
+the photos' own contrast). So by default (``method="edges"``) the radius is the edge itself,
+seen along :data:`EDGE_RAYS` rays from the centre: each ray walks out through the obstacle's
+share of the support, and where it leaves the support its edge is the steepest point of the
+smoothed image along the ray (sub-pixel, by a parabola through the derivative). A ray that
+leaves into a neighbour's share (the radical line, not an edge) or its window counts for
+nothing. The radius is the mean of the middle fifth of the rays' radii: a grain spoils the
+rays it touches, not the rest. With fewer than a quarter of the rays on an edge (an obstacle
+walled in by its neighbours) the area's radius stands. ``method="area"`` is the paper's.
+
+Steps 1-3 and the rays are plain loops over each window's pixels compiled with numba: the
+per-pixel work (medians, two flood fills, the ownership test, the rays' profiles) is the same
+a reader would write by hand, and compiled it costs a fraction of a millisecond for a dozen
+obstacles.
 """
 
 from __future__ import annotations
@@ -61,6 +73,11 @@ class Radii:
         Centroid of each share.
     floor_level, obstacle_level : ndarray, shape (n,)
         The local levels the threshold sat between.
+    area_radius_px : ndarray, shape (n,)
+        The radius from the area alone (eq. 10, the overlap given back).
+    edge_rays : ndarray, shape (n,)
+        How many of the :data:`EDGE_RAYS` rays found the obstacle's edge (0 with
+        ``method="area"``); :attr:`radius_px` is the edges' where at least a quarter did.
     """
 
     radius_px: np.ndarray
@@ -68,6 +85,8 @@ class Radii:
     centroid_xy: np.ndarray
     floor_level: np.ndarray
     obstacle_level: np.ndarray
+    area_radius_px: np.ndarray
+    edge_rays: np.ndarray
 
 
 @njit
@@ -329,6 +348,93 @@ def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, ite
         radius[j] = radii[j] if np.isfinite(area[j]) else np.nan
 
 
+#: Rays per obstacle for its edge radius, and the fraction of them that must find an edge.
+EDGE_RAYS = 64
+MIN_EDGE_FRACTION = 0.25
+#: The edge radius is the mean of the rays' radii between these quantiles (the middle fifth:
+#: as robust as the median, a little less noisy).
+EDGE_TRIM = 0.4
+
+
+@njit
+def _bilinear(s, x, y):
+    h, w = s.shape
+    x = min(max(x, 0.0), w - 1.001)
+    y = min(max(y, 0.0), h - 1.001)
+    i, j = int(y), int(x)
+    fy, fx = y - i, x - j
+    return ((1 - fy) * ((1 - fx) * s[i, j] + fx * s[i, j + 1])
+            + fy * ((1 - fx) * s[i + 1, j] + fx * s[i + 1, j + 1]))
+
+
+@njit
+def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_lv, n_rays,
+                min_fraction, trim):
+    """Per obstacle, the trimmed mean of its rays' edge radii (NaN where too few rays found
+    an edge) and the number that did; see the module docstring."""
+    n = cx.shape[0]
+    out = np.full(n, np.nan)
+    found = np.zeros(n, np.int64)
+    rs = np.empty(n_rays)
+    prof = np.empty(19)
+    for j in range(n):
+        fl, bd = floor_lv[j], body_lv[j]
+        if origin[j, 0] < 0 or math.isnan(radii[j]) or math.isnan(fl) or math.isnan(bd):
+            continue
+        sign = 1.0 if fl > bd else -1.0  # the profile rises from the obstacle to the floor
+        y0, x0, rows, cols = origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3]
+        nv = 0
+        for k in range(n_rays):
+            a = 2.0 * math.pi * (k + 0.5) / n_rays
+            dx, dy = math.cos(a), math.sin(a)
+            t = 0.5 * radii[j]
+            leaves = False  # out of the support (an edge), not into a neighbour or the box
+            while True:
+                ic = int(round(cx[j] + t * dx)) - x0
+                ir = int(round(cy[j] + t * dy)) - y0
+                if ir < 0 or ic < 0 or ir >= rows or ic >= cols:
+                    break
+                if not masks[j, ir, ic]:
+                    leaves = True
+                    break
+                qx, qy = ic + x0, ir + y0  # the pixel is j's by the split's power test?
+                pj = (qx - cx[j]) ** 2 + (qy - cy[j]) ** 2 - radii[j] ** 2
+                theirs = False
+                for m in range(n_neigh[j]):
+                    q = neigh[j, m]
+                    if (qx - cx[q]) ** 2 + (qy - cy[q]) ** 2 - radii[q] ** 2 < pj:
+                        theirs = True
+                        break
+                if theirs:
+                    break
+                t += 0.5
+            if not leaves:
+                continue
+            # The profile from 2.5 px inside to 2 px outside, every 0.25 px; its steepest rise.
+            t0 = max(t - 2.5, 0.0)
+            for m in range(19):
+                prof[m] = sign * _bilinear(s, cx[j] + (t0 + 0.25 * m) * dx,
+                                           cy[j] + (t0 + 0.25 * m) * dy)
+            best, bi = 0.0, -1
+            for m in range(1, 17):
+                d = prof[m + 1] - prof[m - 1]
+                if d > best:
+                    best, bi = d, m
+            if bi < 2:
+                continue
+            dm, dp = prof[bi] - prof[bi - 2], prof[bi + 2] - prof[bi]
+            den = dm - 2.0 * best + dp
+            off = 0.5 * (dm - dp) / den if den < 0 else 0.0
+            rs[nv] = t0 + 0.25 * (bi + min(max(off, -0.5), 0.5))
+            nv += 1
+        found[j] = nv
+        if nv >= max(int(min_fraction * n_rays), 3):
+            v = np.sort(rs[:nv])
+            lo = int(trim * nv)
+            out[j] = v[lo:nv - lo].mean()
+    return out, found
+
+
 #: The opening is skipped where fewer than this fraction of the floor's pixels around an
 #: obstacle cross its threshold: there is no grain to cut off (the bundled maps' carpet:
 #: none), and it costs about 0.15 ms per obstacle.
@@ -364,12 +470,16 @@ def _open_supports(masks: np.ndarray, origin: np.ndarray, prior: np.ndarray,
             m[:] = keep
 
 
+RADIUS_METHODS = ("edges", "area")
+
+
 def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *,
                    smooth_sigma_px: float = 1.0, window_frac: float = 1.6,
                    give_back_overlap: bool = True, iterations: int = 2,
-                   opening_frac: float = 0.5) -> Radii:
+                   opening_frac: float = 0.5, method: str = "edges") -> Radii:
     """Radius of each obstacle from its binarised support (eq. 9-10), split between touching
-    neighbours by the power diagram (see the module docstring).
+    neighbours by the power diagram, and by default measured at its edge along rays (see the
+    module docstring).
 
     Parameters
     ----------
@@ -393,6 +503,13 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         at all). Obstacles, and walls of them, come through unchanged; the floor's dark
         grains that touch an obstacle's edge do not. On grass and gravel photographed at
         their own contrast they made radii 1.1-1.2 px too large.
+    method : {"edges", "area"}
+        ``"edges"``: the trimmed mean of the edge radii along :data:`EDGE_RAYS` rays, the
+        area's radius where too few rays find an edge; ``"area"``: ``sqrt(A / π)`` (eq. 10).
+        Measured (``benchmarks/bench_floors.py``, ``bench_detection.py``): on photographed
+        floors at their own contrast the worst layout's RE falls from 0.21-0.61 px to
+        0.08-0.18 px, on walls from 0.17 to 0.15 px; on the bundled maps it rises from
+        0.057 to 0.088 px (the edges sit 0.09 px inside the table's radii there).
 
     Examples
     --------
@@ -408,6 +525,8 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         raise SettingsError(f"smooth_sigma_px must be finite and >= 0, got {smooth_sigma_px!r}")
     if not (math.isfinite(opening_frac) and 0 <= opening_frac <= 1):
         raise SettingsError(f"opening_frac must be in [0, 1], got {opening_frac!r}")
+    if method not in RADIUS_METHODS:
+        raise SettingsError(f"method must be one of {RADIUS_METHODS}, got {method!r}")
     c = np.asarray(centres_xy, dtype=float).reshape(-1, 2)
     n = len(c)
     prior = np.broadcast_to(np.asarray(prior_radius_px, dtype=float), (n,)).copy()
@@ -416,6 +535,7 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
     radius, area = np.full(n, np.nan), np.full(n, np.nan)
     cen_x, cen_y = np.full(n, np.nan), np.full(n, np.nan)
     floor_lv, body_lv = np.full(n, np.nan), np.full(n, np.nan)
+    by_area, rays = np.full(n, np.nan), np.zeros(n, np.int64)
     if n:
         # Only the part of the image the windows cover is smoothed (with a margin the
         # Gaussian needs, so the result equals smoothing the whole image).
@@ -428,8 +548,10 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         y1 = min(int(np.ceil((c[:, 1] + reach).max())) + margin + 1, h)
         crop = img[y0:y1, x0:x1]
         if crop.size == 0:  # every centre far outside the image
-            return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv)
+            return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv,
+                         by_area, rays)
         s = cv2.GaussianBlur(crop, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else crop
+        s = np.ascontiguousarray(s)
         cx, cy = c[:, 0] - x0, c[:, 1] - y0
         # "Away from every peak" (the local floor) is drawn once for the whole crop.
         near = np.zeros(s.shape, np.uint8)
@@ -437,11 +559,18 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
             cv2.circle(near, (round(x * 16), round(y * 16)), round(1.4 * r * 16), 1,
                        thickness=-1, shift=4)
         masks, origin, neigh, n_neigh, grain = _binarise_supports(
-            np.ascontiguousarray(s), near, cx, cy, prior, float(window_frac), floor_lv, body_lv)
+            s, near, cx, cy, prior, float(window_frac), floor_lv, body_lv)
         if opening_frac > 0:
             _open_supports(masks, origin, prior, opening_frac, grain)
         _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, bool(give_back_overlap),
                         int(iterations), radius, area, cen_x, cen_y)
+        by_area = radius.copy()
+        if method == "edges":
+            edges, rays = _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, by_area,
+                                      floor_lv, body_lv, EDGE_RAYS, MIN_EDGE_FRACTION,
+                                      EDGE_TRIM)
+            radius = np.where(np.isfinite(edges) & np.isfinite(by_area), edges, by_area)
         cen_x += x0
         cen_y += y0
-    return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv)
+    return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv, by_area,
+                 rays)

@@ -270,13 +270,55 @@ def test_opening_cuts_dark_grains_off_an_obstacles_edge_but_keeps_touching_ones_
     img[56:60, 22:42] = 0.25                  # dark grains 4 px wide reaching 18 px out
     img[20:42, 58:62] = 0.25                  # of the left obstacle's edge, left and up
     centres = np.array([[60, 60], [60 + 2 * r, 60]])
-    opened = estimate_radii(img, centres, r)
+    opened = estimate_radii(img, centres, r, method="area")
     np.testing.assert_allclose(opened.radius_px, r, atol=0.3)
-    raw = estimate_radii(img, centres, r, opening_frac=0.0)
+    raw = estimate_radii(img, centres, r, opening_frac=0.0, method="area")
     assert raw.radius_px[0] > r + 0.4          # without the opening the grains count
     np.testing.assert_allclose(raw.radius_px[1], r, atol=0.3)  # the split moves a little
+    # At the edges the grains spoil only the rays they cross: right with or without opening.
+    for opening in (0.5, 0.0):
+        edges = estimate_radii(img, centres, r, opening_frac=opening)
+        np.testing.assert_allclose(edges.radius_px, r, atol=0.15)
+        assert np.all(edges.edge_rays >= 16)
     with pytest.raises(SettingsError):
         estimate_radii(img, centres, r, opening_frac=2.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_edge_radii_of_lone_and_touching_disks_at_random_sizes_and_positions(seed):
+    """Random radii 12-30 px at random sub-pixel centres, a lone disk and a touching pair,
+    on the clean carpet: every radius from its edges within 0.15 px, with most rays on an
+    edge; the pair's rays towards each other find the radical line, not an edge, and are
+    not counted."""
+    g = np.random.default_rng(seed)
+    r1, r2 = g.uniform(12, 30, 2)
+    x1, y1 = 45 + g.uniform(0, 1, 2)
+    obs = [(x1, y1, r1), (x1 + r1 + r2 + 0.2, y1 + g.uniform(-3, 3), r2)]
+    lone = (150 + g.uniform(0, 1), 50 + g.uniform(0, 1), g.uniform(12, 30))
+    s = synthesize_scene(obs + [lone], shape=(100, 200), settings=CLEAN, rng=seed)
+    got = estimate_radii(s.image, np.array(obs + [lone])[:, :2], np.array(obs + [lone])[:, 2])
+    np.testing.assert_allclose(got.radius_px, np.array(obs + [lone])[:, 2], atol=0.15)
+    assert got.edge_rays[2] >= 60 and np.all(got.edge_rays[:2] < got.edge_rays[2])
+    assert np.all(got.edge_rays[:2] >= 48)
+
+
+def test_an_obstacle_walled_in_by_its_neighbours_keeps_its_area_radius():
+    r = 19.8  # six neighbours 1.5 radii away hide every bit of the middle one's edge
+    obs = [(100, 100, r)] + [(100 + 1.5 * r * np.cos(a), 100 + 1.5 * r * np.sin(a), r)
+                             for a in np.radians(np.arange(0, 360, 60))]
+    s = synthesize_scene(obs, shape=(200, 200), settings=CLEAN, rng=4)
+    got = estimate_radii(s.image, np.array(obs)[:, :2], r)
+    assert got.edge_rays[0] < 16                          # too few rays on an edge
+    assert got.radius_px[0] == got.area_radius_px[0]
+    assert np.all(got.edge_rays[1:] >= 16)                # the ring's outer edges are seen
+    np.testing.assert_allclose(got.radius_px[1:], r, atol=0.3)
+    area = estimate_radii(s.image, np.array(obs)[:, :2], r, method="area")
+    np.testing.assert_array_equal(area.radius_px, area.area_radius_px)
+    assert not area.edge_rays.any()
+    with pytest.raises(SettingsError, match="method"):
+        estimate_radii(s.image, np.array(obs)[:, :2], r, method="rays")
+    with pytest.raises(SettingsError, match="radius_method"):
+        DetectionSettings(radius_method="rays")
 
 
 def test_a_float32_frame_is_searched_without_a_copy_and_left_as_it_was():
