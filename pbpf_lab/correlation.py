@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ._jit import njit
 from .gmf import GMF, TAPER_PX, border_taper  # noqa: F401  (border_taper: re-exported)
 
 
@@ -128,12 +129,59 @@ class Peaks:
         return len(self.values)
 
 
-def _parabolic(m1: np.ndarray, c0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+@njit
+def _parabolic(m1, c0, p1):
     """Offset of a parabola's vertex through (-1, m1), (0, c0), (1, p1), clipped to ±0.5."""
-    den = m1 - 2 * c0 + p1
-    with np.errstate(divide="ignore", invalid="ignore"):
-        off = np.where(den < 0, 0.5 * (m1 - p1) / den, 0.0)
-    return np.clip(off, -0.5, 0.5)
+    den = m1 - 2.0 * c0 + p1
+    return min(max(0.5 * (m1 - p1) / den, -0.5), 0.5) if den < 0 else 0.0
+
+
+@njit
+def _peaks(c, over, d2, max_peaks, subpixel):
+    """The peaks of :func:`find_peaks`, compiled: of the pixels over the threshold (``over``,
+    ``(x, y)`` rows in raster order), those no lower than any of their (up to) eight
+    neighbours; the strongest ``max_peaks`` of them in a stable order, the greedy
+    suppression and the parabolas. Returns the kept rows, columns and sub-pixel x, y."""
+    h, w = c.shape
+    cand = np.empty(over.shape[0], np.int64)
+    n = 0
+    for k in range(over.shape[0]):
+        q, r = over[k, 0], over[k, 1]
+        v = c[r, q]
+        is_max = True
+        for rr in range(max(r - 1, 0), min(r + 2, h)):
+            for qq in range(max(q - 1, 0), min(q + 2, w)):
+                if not v >= c[rr, qq]:
+                    is_max = False
+        if is_max:
+            cand[n] = r * w + q
+            n += 1
+    vals = np.empty(n)
+    for k in range(n):
+        vals[k] = -c[cand[k] // w, cand[k] % w]
+    order = np.argsort(vals, kind="mergesort")[:max_peaks]  # stable: raster order on ties
+    rows = np.empty(order.shape[0], np.int64)
+    cols = np.empty(order.shape[0], np.int64)
+    kept = 0
+    for k in order:
+        r, q = cand[k] // w, cand[k] % w
+        far = True
+        for j in range(kept):
+            if (r - rows[j]) ** 2 + (q - cols[j]) ** 2 < d2:
+                far = False
+                break
+        if far:
+            rows[kept], cols[kept] = r, q
+            kept += 1
+    rows, cols = rows[:kept], cols[:kept]
+    x, y = cols.astype(np.float64), rows.astype(np.float64)
+    if subpixel:
+        for k in range(kept):
+            r, q = rows[k], cols[k]
+            if 0 < r < h - 1 and 0 < q < w - 1:
+                x[k] += _parabolic(c[r, q - 1], c[r, q], c[r, q + 1])
+                y[k] += _parabolic(c[r - 1, q], c[r, q], c[r + 1, q])
+    return rows, cols, x, y
 
 
 def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
@@ -161,38 +209,10 @@ def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
     [[5, 5], [15, 12]]
     """
     c = np.ascontiguousarray(plane, dtype=np.float32)
-    h, w = c.shape
-    # Pixels over the threshold first (few), then which of them are 3x3 local maxima.
-    cand = np.flatnonzero(c.ravel() > threshold)
-    if len(cand):
-        r0, c0 = np.divmod(cand, w)
-        v0 = c.ravel()[cand]
-        is_max = np.ones(len(cand), bool)
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                if dr or dc:
-                    rr = np.clip(r0 + dr, 0, h - 1)
-                    cc = np.clip(c0 + dc, 0, w - 1)
-                    is_max &= v0 >= c[rr, cc]
-        cand = cand[is_max]
-    if len(cand) == 0:
-        empty = np.zeros((0, 2))
-        return Peaks(empty, empty.astype(int), np.zeros(0), float(threshold))
-    vals = c.ravel()[cand]
-    order = np.argsort(-vals, kind="stable")[:max_peaks]
-    cand, vals = cand[order], vals[order]
-    rows, cols = np.divmod(cand, w)
-    keep: list[int] = []
-    d2 = float(min_distance_px) ** 2
-    rl, cl = rows.tolist(), cols.tolist()  # Python ints: the loop is over a few dozen peaks
-    for k in range(len(cand)):
-        if all((rl[k] - rl[j]) ** 2 + (cl[k] - cl[j]) ** 2 >= d2 for j in keep):
-            keep.append(k)
-    rows, cols, vals = rows[keep], cols[keep], vals[keep].astype(np.float64)
-    x, y = cols.astype(np.float64), rows.astype(np.float64)
-    if subpixel:
-        inner = (rows > 0) & (rows < h - 1) & (cols > 0) & (cols < w - 1)
-        r, q = rows[inner], cols[inner]
-        x[inner] += _parabolic(c[r, q - 1], c[r, q], c[r, q + 1])
-        y[inner] += _parabolic(c[r - 1, q], c[r, q], c[r + 1, q])
+    # The pixels over the threshold (few) by OpenCV's vectorised compare and scan.
+    over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))
+    over = np.zeros((0, 2), np.int32) if over is None else over.reshape(-1, 2)
+    rows, cols, x, y = _peaks(c, over, float(min_distance_px) ** 2, int(max_peaks),
+                              bool(subpixel))
+    vals = c[rows, cols].astype(np.float64)
     return Peaks(np.column_stack([x, y]), np.column_stack([rows, cols]), vals, float(threshold))
