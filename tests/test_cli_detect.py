@@ -49,6 +49,22 @@ def test_scale_from_the_picture_and_a_radius_range(capsys):
     assert "9 obstacle(s)" in out and "the default: the paper's camera" in out
 
 
+def test_radius_method_area_is_the_papers_and_edges_the_default(capsys):
+    from pbpf_lab.detection import DetectionSettings, detect
+    got = {}
+    for method in ("edges", "area"):
+        args = ["detect", MAP0, "--json"] + (["--radius-method", method] if method == "area"
+                                             else [])
+        assert main(args) == 0
+        got[method] = [o["r_px"] for o in json.loads(capsys.readouterr().out)["obstacles"]]
+        lib = detect(MAP0, settings=DetectionSettings(radius_method=method))
+        np.testing.assert_allclose(got[method], lib.obstacles_px[:, 2])
+    assert got["edges"] != got["area"]
+    with pytest.raises(SystemExit) as exc:
+        main(["detect", MAP0, "--radius-method", "rays"])
+    assert exc.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
 def _write(tmp_path, name, data):
     p = tmp_path / name
     p.write_bytes(data)

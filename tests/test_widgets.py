@@ -159,6 +159,19 @@ def test_detection_explorer_radius_range_and_scale_from_the_picture():
     assert x.detection.gmf.scales == (1.0,) and x.radius_range.disabled
 
 
+def test_detection_explorer_measures_radii_at_the_edges_or_by_the_area():
+    from pbpf_lab.widgets import DetectionExplorer
+    x = DetectionExplorer("map2")
+    gmf, edges = x.detection.gmf, x.detection.obstacles_px[:, 2].copy()
+    assert x.radius_method.value == "edges" and np.all(x.detection.radii.edge_rays > 0)
+    x.radius_method.value = "area"
+    assert x.detection.gmf is gmf                          # the same filter, other radii
+    area = x.detection.obstacles_px[:, 2]
+    np.testing.assert_array_equal(area, x.detection.radii.area_radius_px)
+    assert not np.array_equal(area, edges) and np.abs(area - edges).max() < 0.5
+    assert x.scored.re_px < 0.2 and x.level == "ok"
+
+
 def test_detection_explorer_loads_an_image_and_reports_a_bad_one(monkeypatch):
     import datetime
 

@@ -28,6 +28,10 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
                         help="look for obstacles with radii from RMIN to RMAX px: a bank of as "
                              "many filters as the range needs (default: 90-102 %% of the "
                              "template's radius)")
+    parser.add_argument("--radius-method", choices=("edges", "area"), default="edges",
+                        help="measure each radius at the obstacle's edge along 64 rays "
+                             "(default; robust to a floor's grain) or from its support's area "
+                             "as the paper does (eq. 10)")
     scale = parser.add_mutually_exclusive_group()
     scale.add_argument("--metres-per-px", type=float, default=None, metavar="S",
                        help="scale in m/px (default: 1.74/640, the paper's camera)")
@@ -56,7 +60,8 @@ def image_source(args: argparse.Namespace):
 def detector_kwargs(args: argparse.Namespace) -> dict:
     """The keyword arguments of :func:`~pbpf_lab.detection.detect` (and
     :func:`~pbpf_lab.pipeline.run_pipeline`) the detector options ask for, checked before any
-    work: the template, background, scale and, in ``settings``, the radius range."""
+    work: the template, background, scale and, in ``settings``, the radius range and
+    method."""
     from ..detection import DetectionSettings, parse_radius_range
     from ..errors import SettingsError
     from ..scale import as_scale, from_points, parse_points
@@ -69,7 +74,8 @@ def detector_kwargs(args: argparse.Namespace) -> dict:
     radius_range = None if args.radius_range is None else parse_radius_range(args.radius_range)
     return dict(template=args.template, radius_px=args.radius, background=args.background,
                 metres_per_px=scale, obstacle_diameter_m=args.obstacle_diameter_m,
-                settings=DetectionSettings(radius_range_px=radius_range))
+                settings=DetectionSettings(radius_range_px=radius_range,
+                                           radius_method=args.radius_method))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -67,6 +67,9 @@ class DetectionExplorer(FigureWidget):
     map_name, noise, gradient, blur, rotations, threshold, bank, radius_range : ipywidgets
         The controls; setting a ``value`` from code redraws, as a drag does. At its first
         value ``radius_range`` (px) is the default bank's 90-102 % of the template's radius.
+    radius_method : ipywidgets.ToggleButtons
+        ``"edges"`` (the obstacle's edge along rays) or ``"area"`` (the paper's eq. 10):
+        :attr:`DetectionSettings.radius_method`; the filter stays, only the radii change.
     scale_from, scale_m, scale_points : ipywidgets
         The scale: ``"paper's camera"``, ``"obstacle diameter"`` (``scale_m`` m across) or
         ``"two points"`` (``scale_points`` "X1,Y1,X2,Y2" px, ``scale_m`` m apart).
@@ -124,6 +127,11 @@ class DetectionExplorer(FigureWidget):
                                description=f"bank of filters {settings.gmf.scales}")
         r0 = bundled_template().radius_px
         self._default_range = (round(0.9 * r0, 1), round(BANK_COVER[1] * r0, 1))
+        self.radius_method = w.ToggleButtons(
+            options=[("edges", "edges"), ("area (eq. 10)", "area")],
+            value=settings.radius_method, description="radius from", style=style,
+            tooltips=["the obstacle's edge along 64 rays (robust to a floor's grain)",
+                      "the support's area, r = sqrt(A / π), as the paper"])
         self.radius_range = w.FloatRangeSlider(
             value=self._default_range, min=round(0.5 * r0, 1), max=round(2.0 * r0, 1), step=0.1,
             description="radii (px)", style=style, layout=wide, continuous_update=False,
@@ -164,7 +172,8 @@ class DetectionExplorer(FigureWidget):
 
         scene_box = w.VBox([self.map_name, self.noise, self.gradient, self.blur])
         detector_box = w.VBox([self.rotations, self.threshold, self.bank, self.radius_range,
-                               w.HBox([self.upload, self.camera]), self.browser_camera])
+                               self.radius_method, w.HBox([self.upload, self.camera]),
+                               self.browser_camera])
         scale_box = w.HBox([self.scale_from, self.scale_m, self.scale_points])
         self.widget = w.VBox([w.HBox([scene_box, detector_box]), scale_box, self.picture,
                               self.status])
@@ -173,8 +182,8 @@ class DetectionExplorer(FigureWidget):
         self.map_name.observe(self._map_picked, names="value")
         self.bank.observe(self._redetect, names="value")
         self.radius_range.observe(self._redetect, names="value")
-        for c in (self.scale_from, self.scale_m, self.scale_points):
-            c.observe(self._new_threshold, names="value")  # the filter stays: only the scale
+        for c in (self.scale_from, self.scale_m, self.scale_points, self.radius_method):
+            c.observe(self._new_threshold, names="value")  # the filter stays: not the radii
         self.rotations.observe(self._redetect, names="value")
         self.threshold.observe(self._new_threshold, names="value")
         self.upload.observe(self._uploaded, names="value")
@@ -190,6 +199,7 @@ class DetectionExplorer(FigureWidget):
         rr = tuple(self.radius_range.value)
         wide = self.bank.value and rr != self._default_range
         return dataclasses.replace(self.settings, threshold=self.threshold.value,
+                                   radius_method=self.radius_method.value,
                                    radius_range_px=rr if wide else self.settings.radius_range_px,
                                    gmf=dataclasses.replace(self.settings.gmf, scales=scales))
 
