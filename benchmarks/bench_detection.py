@@ -19,7 +19,7 @@
 6. Speed at 640 x 480 (map3): filter synthesis, detection per frame with the filter cached
    (the default bank of filters, a single filter, banks for three radius ranges) and the two
    peers, against ``cv2.matchTemplate`` (TM_CCORR_NORMED, 40 x 40 template) on the same image
-   in the same run. Medians.
+   in the same run: each detector alternated with the baseline in rounds of its own. Medians.
 """
 
 from __future__ import annotations
@@ -248,7 +248,7 @@ def speed(repeats: int):
     m = paper_maps()[3]
     img = m.scene().image
     print(f"## Speed, 640 x 480 ({m.name}, {len(m.truth_px)} obstacles), median of {repeats} "
-          f"rounds, each timing the baseline and every variant in turn\n")
+          f"rounds, each detector alternated with the baseline in rounds of its own\n")
     tpl40 = np.ascontiguousarray(img[143 - 20:143 + 20, 395 - 20:395 + 20])
     tpl = bundled_template()
     default = DetectionSettings()
@@ -263,7 +263,7 @@ def speed(repeats: int):
     baseline = {"matchTemplate": lambda: cv2.matchTemplate(img, tpl40, cv2.TM_CCORR_NORMED)}
     # Frames and syntheses in separate rounds: a synthesis churns through tens of MB of
     # temporaries, and a frame timed right after it would pay for the cold caches.
-    parts = {k: {p: [] for p in ("correlate", "peaks", "radii", "dc")} for k in variants}
+    parts = {k: {p: [] for p in ("load", "correlate", "peaks", "radii", "dc")} for k in variants}
 
     def one_frame(k, st):
         d = detect(img, gmf=filters[k], settings=st)
@@ -271,16 +271,27 @@ def speed(repeats: int):
             v.append(d.timings_s[p])
 
     peers = _peers() or {}
-    t = interleaved_ms({**baseline, **{
-        f"{k}: frame": (lambda k=k, st=st: one_frame(k, st)) for k, st in variants.items()},
-        **{f"peer {k}": (lambda fn=fn: fn(img)) for k, fn in peers.items()}}, repeats)
-    t.update(interleaved_ms({**baseline, **{
+    # Each detector alternated with the baseline in rounds of its own: a stream runs one
+    # detector, and run in the same rounds the wider banks' scratch (10-20 MB) pushed the
+    # default's out of the cache before each of its frames (2.8x then, 2.5x alone).
+    t = {}
+    for k, st in variants.items():
+        r = interleaved_ms({**baseline, f"{k}: frame": lambda k=k, st=st: one_frame(k, st)},
+                           repeats)
+        t.update({key: v for key, v in r.items() if "frame" in str(key)})
+        t.setdefault("matchTemplate", []).append(r["matchTemplate"])
+    for k, fn in peers.items():
+        r = interleaved_ms({**baseline, f"peer {k}": lambda fn=fn: fn(img)}, repeats)
+        t.update({key: v for key, v in r.items() if "peer" in str(key)})
+    t.update({key: v for key, v in interleaved_ms({**baseline, **{
         f"{k}: synthesis": (lambda st=st: detect(img, tpl, settings=st))
-        for k, st in variants.items()}}, max(5, repeats // 5)))
+        for k, st in variants.items()}}, max(5, repeats // 5)).items() if "synthesis" in str(key)})
+    base_ms = t["matchTemplate"]
+    t["matchTemplate"] = float(np.median(base_ms))
     print("| step | ms (median) | / matchTemplate (median of per-round ratios) |")
     print("|---|---|---|")
-    print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline) | {t['matchTemplate']:.2f} "
-          "| 1.00 |")
+    print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline; {min(base_ms):.2f}-"
+          f"{max(base_ms):.2f} ms over the variants' rounds) | {t['matchTemplate']:.2f} | 1.00 |")
     for k, st in variants.items():
         syn, frame = f"{k}: synthesis", f"{k}: frame"
         print(f"| {k}: filter synthesis + first detection | {t[syn]:.1f} | {t[syn, 'ratio']:.1f} |")
