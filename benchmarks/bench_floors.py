@@ -27,7 +27,8 @@ LE and RE are the worst layout's (px).
 
 Detectors: pbpf_lab with the floor's statistics from the scene or from the empty floor, as it
 was (a plain Hann lag window of 30 px, the mask decided after a 2-px smoothing, no overlap
-test, no opening of the supports) and as it is; OpenCV's ``HoughCircles`` and scikit-image's
+test, no opening of the supports, the radius from the area) and as it is; as it is with
+the radius from the area (a table of its own); OpenCV's ``HoughCircles`` and scikit-image's
 ``match_template`` + ``peak_local_max`` with the settings of ``benchmarks/_peers.py`` (fixed
 on the bundled maps).
 """
@@ -61,9 +62,11 @@ FLOORS = [("brick", "periodic", "skimage"), ("grass", "random", "skimage"),
           ("parquet #3", "periodic", "Wood/parque3.pat"), ("burlap", "periodic",
                                                            "Fabric/burlap.pat")]
 # As it was: a plain Hann lag window of 30 px, the mask decided after a 2-px smoothing and
-# grown by 3 px (1 + the smoothing's 2), no overlap test, no opening of the supports.
+# grown by 3 px (1 + the smoothing's 2), no overlap test, no opening of the supports, the
+# radius from the support's area.
+AREA = DetectionSettings(radius_method="area")
 BEFORE = dataclasses.replace(
-    DetectionSettings(), max_overlap=1.0, opening_frac=0.0,
+    DetectionSettings(), max_overlap=1.0, opening_frac=0.0, radius_method="area",
     gmf=dataclasses.replace(DetectionSettings().gmf, lag_window="hann", max_lag_px=30.0,
                             mask_smooth_frac=0.0, mask_dilation_px=1))
 
@@ -122,7 +125,7 @@ def main() -> int:
           "| pbpf_lab | DC min | HoughCircles | match_template |")
     print("|---|---|---|---|---|---|---|---|---|")
     missing, seconds = [], {"pbpf_lab": [], "HoughCircles": [], "match_template": []}
-    worse = []
+    worse, by_radius = [], []
     for name, kind, where in FLOORS:
         gray = photo(where, name, args.patterns)
         if gray is None:
@@ -149,7 +152,8 @@ def main() -> int:
             for stats in ("scene", "empty floor"):
                 out = {}
                 dcs = []
-                for label, st in (("before", BEFORE), ("now", DetectionSettings())):
+                for label, st in (("before", BEFORE), ("now", DetectionSettings()),
+                                  ("by area", AREA)):
                     rows = []
                     for obs, img, empty in cases:
                         t = time.perf_counter()
@@ -162,6 +166,8 @@ def main() -> int:
                         rows.append((s.missed, s.false, s.le_px, s.re_px))
                     out[label] = rows
                 now = np.array(out["now"], dtype=float)
+                by_radius.append((name, contrast, stats, np.nanmax(
+                    np.array(out["by area"], float)[:, 3]), np.nanmax(now[:, 3])))
                 for peer, rows in peers.items():
                     p = np.array(rows, dtype=float)
                     ours, theirs = now[:, :2].sum(), p[:, :2].sum()
@@ -180,6 +186,13 @@ def main() -> int:
           f"neither worst LE nor worst RE larger): {', '.join(worse) if worse else 'none'}.")
     print("Wall time per frame, median (ms; the GMF's includes designing its filter): "
           + ", ".join(f"{k} {1e3 * np.median(v):.1f}" for k, v in seconds.items()) + "\n")
+    print("## The radius at the edges against the support's area (eq. 10), worst layout's RE px"
+          "\n")
+    print("| floor | contrast | floor statistics | by area | at the edges (default) |")
+    print("|---|---|---|---|---|")
+    for name, contrast, stats, area, edges in by_radius:
+        print(f"| {name} | {contrast} | {stats} | {area:.2f} | {edges:.2f} |")
+    print()
     return 0
 
 

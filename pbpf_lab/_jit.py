@@ -1,4 +1,5 @@
-"""numba set-up for the compiled kernels (:mod:`pbpf_lab.rollout`, :mod:`pbpf_lab.radius`).
+"""numba set-up for the compiled kernels (:mod:`pbpf_lab.rollout`, :mod:`pbpf_lab.radius`, the
+peaks of :mod:`pbpf_lab.correlation`, DC in :mod:`pbpf_lab.metrics`, and others).
 
 One place decides how they are compiled and cached. Compiled code is stored beside the
 module in ``__pycache__``, or, when the package is installed read-only, in the user's cache
