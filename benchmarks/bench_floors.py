@@ -9,12 +9,15 @@ Floors (real photographs, gray):
 
 - **brick** (periodic), **grass**, **gravel** (random): scikit-image's ``data.brick()``,
   ``data.grass()``, ``data.gravel()``, 512 x 512, bundled in its wheel.
-- **parquet** (periodic; GIMP's *Parque #1* and *#3*, 64 x 64) and **burlap** (a coarse woven
-  jute, periodic, 96 x 96): photographed patterns of Debian's ``gimp-data``
-  (``apt-get install gimp-data``), tiled; read from ``/usr/share/gimp/2.0/patterns`` or
-  ``--patterns``. Left out, and said so, when absent.
-- **tiles**, **carpet**: none is to be had here (scikit-image downloads its other textures
-  from the network at run time, which this machine cannot reach).
+- **parquet** (periodic; GIMP's *Parque #1* and *#3*, 64 x 64), **burlap** (a coarse woven
+  jute, periodic, 96 x 96), **tiles** (GIMP's *Terra*: interlocking pavers with dark joints,
+  periodic, 64 x 64), **flagstones** (*Stone 33*: irregular stones and their joints,
+  156 x 156), **granite** (*Granite #1*, polished, veined, 100 x 100) and **marble**
+  (*Marble #1*, 128 x 128): patterns of Debian's ``gimp-data`` (``apt-get install
+  gimp-data``), tiled; read from ``/usr/share/gimp/2.0/patterns`` or ``--patterns``. Left
+  out, and said so, when absent.
+- **carpet**: none is to be had here (scikit-image downloads its other textures from the
+  network at run time, which this machine cannot reach; GIMP has no carpet).
 
 Each photo becomes the floor's reflectance at two contrasts: ``std 0.06`` (mean 0.62,
 standard deviation 0.06, 1.5x the bundled carpet's) and ``photo`` (the photo's own relative
@@ -59,8 +62,10 @@ GIMP = Path("/usr/share/gimp/2.0/patterns")
 #: (name, kind, where): scikit-image's photos, then GIMP's patterns (sub-folder/file).
 FLOORS = [("brick", "periodic", "skimage"), ("grass", "random", "skimage"),
           ("gravel", "random", "skimage"), ("parquet #1", "periodic", "Wood/parque1.pat"),
-          ("parquet #3", "periodic", "Wood/parque3.pat"), ("burlap", "periodic",
-                                                           "Fabric/burlap.pat")]
+          ("parquet #3", "periodic", "Wood/parque3.pat"),
+          ("burlap", "periodic", "Fabric/burlap.pat"),
+          ("tiles", "periodic", "Stone/terra.pat"), ("flagstones", "random", "Stone/stone33.pat"),
+          ("granite", "random", "Stone/granite1.pat"), ("marble", "random", "Stone/marble1.pat")]
 # As it was: a plain Hann lag window of 30 px, the mask decided after a 2-px smoothing and
 # grown by 3 px (1 + the smoothing's 2), no overlap test, no opening of the supports, the
 # radius from the support's area.
@@ -181,7 +186,7 @@ def main() -> int:
     print()
     if missing:
         print(f"Not run (GIMP's patterns not found in {args.patterns}): {', '.join(missing)}.")
-    print("No photographed tiles or carpet could be had on this machine.")
+    print("No photographed carpet could be had on this machine.")
     print("Rows where pbpf_lab is not better than a peer (fewer missed + false, or as few and "
           f"neither worst LE nor worst RE larger): {', '.join(worse) if worse else 'none'}.")
     print("Wall time per frame, median (ms; the GMF's includes designing its filter): "
