@@ -160,6 +160,13 @@ class DetectionSettings:
         from the support's area as the paper does (eq. 10). Default "edges" (on photographed
         floors at their own contrast the worst RE 0.08-0.18 px against 0.21-0.61 px by
         area; on the bundled maps 0.088 against 0.057 px).
+    max_edge_spread : float
+        With ``radius_method="edges"``: a peak whose rays' edge radii spread (interquartile
+        range) over more than this fraction of its radius is dropped, for its edge is no
+        circle. Default 0.35: measured, true obstacles spread 0.007-0.25 (touching ones, on
+        stone, jute and grass floors at their photos' contrast), the dark blobs of a granite
+        floor at its photo's 56 % contrast that pass the threshold 0.54-0.73. An obstacle too
+        walled in for its rays is kept.
     taper_px : int
         Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
     radius_range_px : (float, float) or None
@@ -189,6 +196,7 @@ class DetectionSettings:
     give_back_overlap: bool = True
     opening_frac: float = 0.5
     radius_method: str = "edges"
+    max_edge_spread: float = 0.35
     taper_px: int = TAPER_PX
     radius_range_px: tuple | None = None
     max_overlap: float = 0.2
@@ -203,6 +211,7 @@ class DetectionSettings:
         checks.setting(self, "give_back_overlap", checks.boolean)
         checks.setting(self, "opening_frac", checks.in_range, 0, 1)
         checks.setting(self, "radius_method", checks.one_of, RADIUS_METHODS)
+        checks.setting(self, "max_edge_spread", checks.in_range, 0.0, 100.0)
         checks.setting(self, "taper_px", checks.integer, lo=0, hi=1000)
         checks.setting(self, "max_overlap", checks.in_range, 0.0, 1.0)
         if self.radius_range_px is not None:
@@ -505,10 +514,16 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     t0 = time.perf_counter()
     prior = r0 * scales
     radii = _measure(img, peaks.xy_px, prior, settings)
-    apart = _apart(peaks.xy_px, np.fmax(radii.radius_px, prior), settings.max_overlap)
-    if not apart.all():  # the dropped peaks took part in the split: measure again without
-        peaks = Peaks(peaks.xy_px[apart], peaks.ij[apart], peaks.values[apart], peaks.threshold)
-        scales, prior = scales[apart], prior[apart]
+    # A disk's edge is one radius from its centre every way: a blob of the floor is not.
+    with np.errstate(invalid="ignore"):
+        round_ = ~(radii.edge_spread_px > settings.max_edge_spread * radii.radius_px)
+    n_not_round = int((~round_).sum())
+    keep = round_.copy()
+    keep[keep] = _apart(peaks.xy_px[keep], np.fmax(radii.radius_px, prior)[keep],
+                        settings.max_overlap)
+    if not keep.all():  # the dropped peaks took part in the split: measure again without
+        peaks = Peaks(peaks.xy_px[keep], peaks.ij[keep], peaks.values[keep], peaks.threshold)
+        scales, prior = scales[keep], prior[keep]
         radii = _measure(img, peaks.xy_px, prior, settings)
     ok = np.isfinite(radii.radius_px)
     xy = radii.centroid_xy if settings.refine == "centroid" else peaks.xy_px
@@ -534,6 +549,9 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
                   f"(the strongest reaches {best:.2f})")
     if n_drop:
         reason += f"; {n_drop} peak(s) dropped: no support stands out from the floor there"
+    if n_not_round:
+        reason += (f"; {n_not_round} peak(s) dropped: their edge is no circle (its radius "
+                   f"varies by more than {settings.max_edge_spread:g} of it around them)")
     return Detection(obstacles_px=obstacles, metres_per_px=scale.metres_per_px,
                      image_shape=img.shape,
                      dc_per_obstacle=dc_per, dc=dc, peak_values=peaks.values[ok],

@@ -78,6 +78,9 @@ class Radii:
     edge_rays : ndarray, shape (n,)
         How many of the :data:`EDGE_RAYS` rays found the obstacle's edge (0 with
         ``method="area"``); :attr:`radius_px` is the edges' where at least a quarter did.
+    edge_spread_px : ndarray, shape (n,)
+        The interquartile range of those rays' radii, px (NaN where too few found an edge):
+        a disk's edge is at one radius from its centre in every direction.
     """
 
     radius_px: np.ndarray
@@ -87,6 +90,7 @@ class Radii:
     obstacle_level: np.ndarray
     area_radius_px: np.ndarray
     edge_rays: np.ndarray
+    edge_spread_px: np.ndarray
 
 
 @njit
@@ -374,6 +378,7 @@ def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_
     an edge) and the number that did; see the module docstring."""
     n = cx.shape[0]
     out = np.full(n, np.nan)
+    spread = np.full(n, np.nan)
     found = np.zeros(n, np.int64)
     rs = np.empty(n_rays)
     prof = np.empty(19)
@@ -432,7 +437,8 @@ def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_
             v = np.sort(rs[:nv])
             lo = int(trim * nv)
             out[j] = v[lo:nv - lo].mean()
-    return out, found
+            spread[j] = v[(3 * nv) // 4] - v[nv // 4]
+    return out, found, spread
 
 
 #: The opening is skipped where fewer than this fraction of the floor's pixels around an
@@ -535,7 +541,7 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
     radius, area = np.full(n, np.nan), np.full(n, np.nan)
     cen_x, cen_y = np.full(n, np.nan), np.full(n, np.nan)
     floor_lv, body_lv = np.full(n, np.nan), np.full(n, np.nan)
-    by_area, rays = np.full(n, np.nan), np.zeros(n, np.int64)
+    by_area, rays, spread = np.full(n, np.nan), np.zeros(n, np.int64), np.full(n, np.nan)
     if n:
         # Only the part of the image the windows cover is smoothed (with a margin the
         # Gaussian needs, so the result equals smoothing the whole image).
@@ -549,7 +555,7 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         crop = img[y0:y1, x0:x1]
         if crop.size == 0:  # every centre far outside the image
             return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv,
-                         by_area, rays)
+                         by_area, rays, spread)
         s = cv2.GaussianBlur(crop, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else crop
         s = np.ascontiguousarray(s)
         cx, cy = c[:, 0] - x0, c[:, 1] - y0
@@ -566,11 +572,11 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
                         int(iterations), radius, area, cen_x, cen_y)
         by_area = radius.copy()
         if method == "edges":
-            edges, rays = _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, by_area,
+            edges, rays, spread = _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, by_area,
                                       floor_lv, body_lv, EDGE_RAYS, MIN_EDGE_FRACTION,
                                       EDGE_TRIM)
             radius = np.where(np.isfinite(edges) & np.isfinite(by_area), edges, by_area)
         cen_x += x0
         cen_y += y0
     return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv, by_area,
-                 rays)
+                 rays, spread)

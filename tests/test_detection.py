@@ -333,3 +333,25 @@ def test_a_float32_frame_is_searched_without_a_copy_and_left_as_it_was():
     assert not np.shares_memory(as_gray(img), img) and as_gray(img, copy=False) is img
     u8 = (img * 255).astype(np.uint8)
     assert detect(u8).image.dtype == np.float32
+
+
+def test_a_peak_whose_edge_is_no_circle_is_dropped():
+    """A dark ellipse (26 x 14 px half-axes) answers the filter above the threshold, but its
+    rays find its edge from 14 to 26 px out: dropped, said in the reason; the disk beside it
+    stays. Without the test (a spread allowed up to 100 radii) or by area (no rays) both
+    are kept."""
+    import cv2
+    s = synthesize_scene([(80, 80, 19.8)], shape=(160, 260), settings=CLEAN, rng=1)
+    img = s.image.copy()
+    cv2.ellipse(img, (180, 80), (26, 14), 30, 0, 360, float(np.median(img[70:90, 70:90])), -1)
+    img = cv2.GaussianBlur(img, (0, 0), 0.7)
+    d = detect(img)
+    assert d.n_obstacles == 1 and abs(d.obstacles_px[0, 0] - 80) < 0.3
+    assert "1 peak(s) dropped: their edge is no circle" in d.reason
+    loose = detect(img, settings=DetectionSettings(max_edge_spread=100))
+    assert loose.n_obstacles == 2 and loose.peak_values[1] > 0.5
+    spread = loose.radii.edge_spread_px / loose.radii.radius_px
+    assert spread[0] < 0.02 and spread[1] > 0.35
+    assert detect(img, settings=DetectionSettings(radius_method="area")).n_obstacles == 2
+    with pytest.raises(SettingsError):
+        DetectionSettings(max_edge_spread=-1)
