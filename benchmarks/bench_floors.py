@@ -21,7 +21,8 @@ Floors (real photographs, gray):
 
 Each photo becomes the floor's reflectance at two contrasts: ``std 0.06`` (mean 0.62,
 standard deviation 0.06, 1.5x the bundled carpet's) and ``photo`` (the photo's own relative
-contrast, mean 0.62: brick 23 %, grass 33 %, gravel 31 % of the mean). The six maps' obstacles
+contrast, mean 0.62: brick 23 %, grass 33 %, gravel 31 %, tiles 18 %, flagstones 41 %, granite
+56 %, marble 3.5 % of the mean). The six maps' obstacles
 that fit a 480 x 512 px frame are composited over it as the bundled scenes are (eq. 2:
 markings at random rotations, light +-10 %, blur 0.7 px, noise 0.02), and the empty floor
 rendered apart with another noise seed. The table's centres are moved by a fraction of a pixel

@@ -157,8 +157,8 @@ class DetectionSettings:
     radius_method : {"edges", "area"}
         How each radius is measured (:func:`~pbpf_lab.radius.estimate_radii`): at the
         obstacle's edge along 64 rays (a floor's grain spoils only the rays it touches), or
-        from the support's area as the paper does (eq. 10). Default "edges" (on photographed
-        floors at their own contrast the worst RE 0.08-0.18 px against 0.21-0.61 px by
+        from the support's area as the paper does (eq. 10). Default "edges" (on ten photographed
+        floors at their own contrast the worst RE 0.07-0.29 px against 0.05-0.68 px by
         area; on the bundled maps 0.088 against 0.057 px).
     max_edge_spread : float
         With ``radius_method="edges"``: a peak whose rays' edge radii spread (interquartile
