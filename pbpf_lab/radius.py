@@ -514,8 +514,9 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         area's radius where too few rays find an edge; ``"area"``: ``sqrt(A / π)`` (eq. 10).
         Measured (``benchmarks/bench_floors.py``, ``bench_detection.py``): on ten
         photographed floors at their own contrast the worst layout's RE is 0.07-0.29 px
-        against 0.05-0.68 px by area, on walls 0.15 against 0.17 px; on the bundled maps it rises from
-        0.057 to 0.088 px (the edges sit 0.09 px inside the table's radii there).
+        against 0.05-0.68 px by area, on walls 0.15 against 0.17 px; on the bundled maps
+        it rises from 0.057 to 0.088 px (the edges sit 0.09 px inside the table's radii
+        there).
 
     Examples
     --------
