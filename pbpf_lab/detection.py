@@ -9,7 +9,8 @@
 4. :func:`pbpf_lab.correlation.find_peaks`: obstacle centres (eq. 8).
 5. :func:`pbpf_lab.radius.estimate_radii`: radii from the binarised support,
    ``r = sqrt(A / π)`` (eq. 9-10, with the erratum of docs/method.md §4; the paper prints
-   ``sqrt(A·π)``).
+   ``sqrt(A·π)``), or by default at each obstacle's edge along 64 rays; a peak whose edge is
+   no circle is dropped.
 6. :func:`pbpf_lab.metrics.discrimination_capability`: DC (eq. 12).
 
 Radii of touching obstacles are split between their peaks by the power diagram: see
