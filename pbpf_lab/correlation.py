@@ -58,10 +58,9 @@ def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
     inverse DFT, each in place. The plane returned is a fresh array. With a bank of two or
     more filters the per-scale planes are the filter's scratch arrays
     (:meth:`GMF.work_buffers`): read them before the next frame is correlated with the same
-    filter on the same thread. A frame's
-    cost is mostly moving 1.2 MB arrays in and out of the cache, so it touches as few as it
-    can: a product and inverse DFT in place take 0.6x the time of an inverse DFT into a
-    second array.
+    filter on the same thread. A frame's cost is mostly moving 1.2 MB arrays in and out of
+    the cache, so it touches as few as it can: a product and inverse DFT in place take 0.6x
+    the time of an inverse DFT into a second array.
     """
     f = np.ascontiguousarray(image, dtype=np.float32)
     bank = gmf.bank(f.shape)
