@@ -136,33 +136,15 @@ def _parabolic(m1, c0, p1):
 
 
 @njit
-def _peaks(c, over, d2, max_peaks, subpixel):
-    """The peaks of :func:`find_peaks`, compiled: of the pixels over the threshold (``over``,
-    ``(x, y)`` rows in raster order), those no lower than any of their (up to) eight
-    neighbours; the strongest ``max_peaks`` of them in a stable order, the greedy
-    suppression and the parabolas. Returns the kept rows, columns and sub-pixel x, y."""
+def _suppress(c, cand, d2, subpixel):
+    """Greedy suppression of the candidates (flat indices, strongest first): a peak closer
+    than ``sqrt(d2)`` to a kept one is dropped; then the parabolas. Returns the kept rows,
+    columns and sub-pixel x, y."""
     h, w = c.shape
-    cand = np.empty(over.shape[0], np.int64)
-    n = 0
-    for k in range(over.shape[0]):
-        q, r = over[k, 0], over[k, 1]
-        v = c[r, q]
-        is_max = True
-        for rr in range(max(r - 1, 0), min(r + 2, h)):
-            for qq in range(max(q - 1, 0), min(q + 2, w)):
-                if not v >= c[rr, qq]:
-                    is_max = False
-        if is_max:
-            cand[n] = r * w + q
-            n += 1
-    vals = np.empty(n)
-    for k in range(n):
-        vals[k] = -c[cand[k] // w, cand[k] % w]
-    order = np.argsort(vals, kind="mergesort")[:max_peaks]  # stable: raster order on ties
-    rows = np.empty(order.shape[0], np.int64)
-    cols = np.empty(order.shape[0], np.int64)
+    rows = np.empty(cand.shape[0], np.int64)
+    cols = np.empty(cand.shape[0], np.int64)
     kept = 0
-    for k in order:
+    for k in range(cand.shape[0]):
         r, q = cand[k] // w, cand[k] % w
         far = True
         for j in range(kept):
@@ -181,6 +163,27 @@ def _peaks(c, over, d2, max_peaks, subpixel):
                 x[k] += _parabolic(c[r, q - 1], c[r, q], c[r, q + 1])
                 y[k] += _parabolic(c[r - 1, q], c[r, q], c[r + 1, q])
     return rows, cols, x, y
+
+
+@njit
+def _local_maxima(c, over):
+    """Of the pixels over the threshold (``over``, ``(x, y)`` rows in raster order), the flat
+    indices of those no lower than any of their (up to) eight neighbours."""
+    h, w = c.shape
+    cand = np.empty(over.shape[0], np.int64)
+    n = 0
+    for k in range(over.shape[0]):
+        q, r = over[k, 0], over[k, 1]
+        v = c[r, q]
+        is_max = True
+        for rr in range(max(r - 1, 0), min(r + 2, h)):
+            for qq in range(max(q - 1, 0), min(q + 2, w)):
+                if not v >= c[rr, qq]:
+                    is_max = False
+        if is_max:
+            cand[n] = r * w + q
+            n += 1
+    return cand[:n]
 
 
 def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
@@ -208,10 +211,14 @@ def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
     [[5, 5], [15, 12]]
     """
     c = np.ascontiguousarray(plane, dtype=np.float32)
-    # The pixels over the threshold (few) by OpenCV's vectorised compare and scan.
+    # The pixels over the threshold (few) by OpenCV's vectorised compare and scan, then which
+    # of them are 3x3 local maxima (compiled: a loop over them).
     over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))
-    over = np.zeros((0, 2), np.int32) if over is None else over.reshape(-1, 2)
-    rows, cols, x, y = _peaks(c, over, float(min_distance_px) ** 2, int(max_peaks),
-                              bool(subpixel))
+    cand = _local_maxima(c, over.reshape(-1, 2)) if over is not None else np.zeros(0, np.int64)
+    if len(cand) == 0:
+        empty = np.zeros((0, 2))
+        return Peaks(empty, empty.astype(int), np.zeros(0), float(threshold))
+    order = np.argsort(-c.ravel()[cand], kind="stable")[:max_peaks]  # ties: raster order
+    rows, cols, x, y = _suppress(c, cand[order], float(min_distance_px) ** 2, bool(subpixel))
     vals = c[rows, cols].astype(np.float64)
     return Peaks(np.column_stack([x, y]), np.column_stack([rows, cols]), vals, float(threshold))

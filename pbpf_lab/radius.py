@@ -434,10 +434,15 @@ def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_
             nv += 1
         found[j] = nv
         if nv >= max(int(min_fraction * n_rays), 3):
-            v = np.sort(rs[:nv])
+            for a in range(1, nv):  # insertion sort: a few dozen values (np.sort takes
+                v, b = rs[a], a - 1  # numba seconds to compile)
+                while b >= 0 and rs[b] > v:
+                    rs[b + 1] = rs[b]
+                    b -= 1
+                rs[b + 1] = v
             lo = int(trim * nv)
-            out[j] = v[lo:nv - lo].mean()
-            spread[j] = v[(3 * nv) // 4] - v[nv // 4]
+            out[j] = rs[lo:nv - lo].mean()
+            spread[j] = rs[(3 * nv) // 4] - rs[nv // 4]
     return out, found, spread
 
 
