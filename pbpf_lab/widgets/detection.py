@@ -129,7 +129,7 @@ class DetectionExplorer(FigureWidget):
         self._default_range = (round(0.9 * r0, 1), round(BANK_COVER[1] * r0, 1))
         self.radius_method = w.ToggleButtons(
             options=[("edges", "edges"), ("area (eq. 10)", "area")],
-            value=settings.radius_method, description="radius from", style=style,
+            value=settings.radius_method, style={"button_width": "8em"},
             tooltips=["the obstacle's edge along 64 rays (robust to a floor's grain)",
                       "the support's area, r = sqrt(A / π), as the paper"])
         self.radius_range = w.FloatRangeSlider(
@@ -171,9 +171,13 @@ class DetectionExplorer(FigureWidget):
             ax.set_ylabel("y (px)")
 
         scene_box = w.VBox([self.map_name, self.noise, self.gradient, self.blur])
+        # A ToggleButtons' own description sits on a line of its own: a label beside it
+        # instead, right-aligned as the sliders' are.
+        radius_from = w.HTML('<div style="text-align: right; padding-right: 8px">radius from'
+                             '</div>', layout=w.Layout(width="7em"))
         detector_box = w.VBox([self.rotations, self.threshold, self.bank, self.radius_range,
-                               self.radius_method, w.HBox([self.upload, self.camera]),
-                               self.browser_camera])
+                               w.HBox([radius_from, self.radius_method]),
+                               w.HBox([self.upload, self.camera]), self.browser_camera])
         scale_box = w.HBox([self.scale_from, self.scale_m, self.scale_points])
         self.widget = w.VBox([w.HBox([scene_box, detector_box]), scale_box, self.picture,
                               self.status])
