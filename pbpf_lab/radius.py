@@ -295,6 +295,20 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
 
 
 @njit
+def _owns(j, px, py, cx, cy, radii, neigh_j, n_neigh_j):
+    """Whether pixel (px, py) is obstacle j's by the power diagram: its power distance
+    ``|p - c|² - r²`` is the smallest of j's and its neighbours' (ties on the radical line
+    go to the lower index)."""
+    pj = (px - cx[j]) ** 2 + (py - cy[j]) ** 2 - radii[j] ** 2
+    for m in range(n_neigh_j):
+        k = neigh_j[m]
+        pk = (px - cx[k]) ** 2 + (py - cy[k]) ** 2 - radii[k] ** 2
+        if (k < j and not pj < pk) or (k > j and not pj <= pk):
+            return False
+    return True
+
+
+@njit
 def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, iterations,
                     radius, area, cen_x, cen_y):
     """Split the supports by the power diagram with the current radii, count each share,
@@ -313,19 +327,7 @@ def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, ite
                 for c in range(cols):
                     if not masks[j, r, c]:
                         continue
-                    px, py = x0 + c, y0 + r
-                    # Power distances |p - c|² - r²: the pixel is j's if j's is the smallest.
-                    dx, dy = px - cx[j], py - cy[j]
-                    pj = dx * dx + dy * dy - radii[j] * radii[j]
-                    mine = True
-                    for m in range(n_neigh[j]):  # ties on the radical line go to the lower index
-                        k = neigh[j, m]
-                        dx, dy = px - cx[k], py - cy[k]
-                        pk = dx * dx + dy * dy - radii[k] * radii[k]
-                        if (k < j and not pj < pk) or (k > j and not pj <= pk):
-                            mine = False
-                            break
-                    own[r, c] = mine
+                    own[r, c] = _owns(j, x0 + c, y0 + r, cx, cy, radii, neigh[j], n_neigh[j])
             lab = np.zeros((rows, cols), np.int32)
             ir = min(max(int(round(cy[j])) - y0, 0), rows - 1)
             ic = min(max(int(round(cx[j])) - x0, 0), cols - 1)
@@ -375,7 +377,8 @@ def _bilinear(s, x, y):
 def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_lv, n_rays,
                 min_fraction, trim):
     """Per obstacle, the trimmed mean of its rays' edge radii (NaN where too few rays found
-    an edge) and the number that did; see the module docstring."""
+    an edge), the number that did and the interquartile range of their radii; see the
+    module docstring."""
     n = cx.shape[0]
     out = np.full(n, np.nan)
     spread = np.full(n, np.nan)
@@ -402,16 +405,8 @@ def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_
                 if not masks[j, ir, ic]:
                     leaves = True
                     break
-                qx, qy = ic + x0, ir + y0  # the pixel is j's by the split's power test?
-                pj = (qx - cx[j]) ** 2 + (qy - cy[j]) ** 2 - radii[j] ** 2
-                theirs = False
-                for m in range(n_neigh[j]):
-                    q = neigh[j, m]
-                    if (qx - cx[q]) ** 2 + (qy - cy[q]) ** 2 - radii[q] ** 2 < pj:
-                        theirs = True
-                        break
-                if theirs:
-                    break
+                if not _owns(j, ic + x0, ir + y0, cx, cy, radii, neigh[j], n_neigh[j]):
+                    break  # into a neighbour's share
                 t += 0.5
             if not leaves:
                 continue

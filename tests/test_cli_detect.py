@@ -50,9 +50,9 @@ def test_scale_from_the_picture_and_a_radius_range(capsys):
 
 
 def test_radius_method_area_is_the_papers_and_edges_the_default(capsys):
-    from pbpf_lab.detection import DetectionSettings, detect
+    from pbpf_lab.detection import RADIUS_METHODS, DetectionSettings, detect
     got = {}
-    for method in ("edges", "area"):
+    for method in RADIUS_METHODS:  # the command's choices, written out there
         args = ["detect", MAP0, "--json"] + (["--radius-method", method] if method == "area"
                                              else [])
         assert main(args) == 0

@@ -28,6 +28,7 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
                         help="look for obstacles with radii from RMIN to RMAX px: a bank of as "
                              "many filters as the range needs (default: 90-102 %% of the "
                              "template's radius)")
+    # radius.RADIUS_METHODS, written out: importing it would load numba for every --help.
     parser.add_argument("--radius-method", choices=("edges", "area"), default="edges",
                         help="measure each radius at the obstacle's edge along 64 rays "
                              "(default; robust to a floor's grain) or from its support's area "
