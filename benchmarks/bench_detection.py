@@ -274,19 +274,18 @@ def speed(repeats: int):
     # Each detector alternated with the baseline in rounds of its own: a stream runs one
     # detector, and run in the same rounds the wider banks' scratch (10-20 MB) pushed the
     # default's out of the cache before each of its frames (2.8x then, 2.5x alone).
-    t = {}
+    t, base_ms = {}, []
     for k, st in variants.items():
         r = interleaved_ms({**baseline, f"{k}: frame": lambda k=k, st=st: one_frame(k, st)},
                            repeats)
         t.update({key: v for key, v in r.items() if "frame" in str(key)})
-        t.setdefault("matchTemplate", []).append(r["matchTemplate"])
+        base_ms.append(r["matchTemplate"])
     for k, fn in peers.items():
         r = interleaved_ms({**baseline, f"peer {k}": lambda fn=fn: fn(img)}, repeats)
         t.update({key: v for key, v in r.items() if "peer" in str(key)})
     t.update({key: v for key, v in interleaved_ms({**baseline, **{
         f"{k}: synthesis": (lambda st=st: detect(img, tpl, settings=st))
         for k, st in variants.items()}}, max(5, repeats // 5)).items() if "synthesis" in str(key)})
-    base_ms = t["matchTemplate"]
     t["matchTemplate"] = float(np.median(base_ms))
     print("| step | ms (median) | / matchTemplate (median of per-round ratios) |")
     print("|---|---|---|")
