@@ -250,7 +250,9 @@ class Detection:
     gmf : GMF
         The filter, with its template and rotations (``gmf.template``).
     peaks : Peaks
-        Every peak over the threshold, before the radius step.
+        The peaks over the threshold the radii were measured for: those the overlap test or
+        the circle test (``max_edge_spread``) dropped are not among them; those without a
+        support (NaN radius) are.
     radii : Radii
         The radius step's details (areas, local levels).
     image : ndarray
