@@ -14,8 +14,12 @@ from __future__ import annotations
 import numba
 
 
-def njit(fn):
+def njit(fn=None, *, fastmath: bool = False):
     """``numba.njit(cache=True)(fn)``, or uncached when no cache folder is writable.
+
+    ``fastmath=True`` lets LLVM vectorise reductions (a running max, a sum) by assuming no
+    NaN or infinity: only for kernels whose inputs were checked finite. Use it as
+    ``@njit(fastmath=True)``.
 
     Examples
     --------
@@ -23,10 +27,12 @@ def njit(fn):
     >>> twice(21)
     42
     """
+    if fn is None:
+        return lambda f: njit(f, fastmath=fastmath)
     try:
-        return numba.njit(cache=True)(fn)
+        return numba.njit(cache=True, fastmath=fastmath)(fn)
     except RuntimeError:  # "cannot cache function ...: no locator available"
-        return numba.njit(cache=False)(fn)
+        return numba.njit(cache=False, fastmath=fastmath)(fn)
 
 
 def is_cached(kernel) -> bool:

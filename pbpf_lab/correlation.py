@@ -62,6 +62,52 @@ def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
     the cache, so it touches as few as it can: a product and inverse DFT in place take 0.6x
     the time of an inverse DFT into a second array.
     """
+    c = correlate_frame(image, gmf, taper_px=taper_px)
+    return c.plane, c.planes
+
+
+@dataclass(frozen=True, eq=False)
+class Correlation:
+    """One frame's correlation (:func:`correlate_frame`).
+
+    Attributes
+    ----------
+    plane : ndarray
+        The correlation plane (the bank's maximum), float32, a fresh array.
+    planes : list of ndarray
+        Each scale's plane (with a bank, the filter's scratch arrays: see
+        :func:`correlate_bank`).
+    tile_absmax : ndarray, shape (ceil(h / TILE_PX), ceil(w / TILE_PX))
+        The largest ``|c|`` of each :data:`TILE_PX` x :data:`TILE_PX` tile of the plane: DC's
+        background search (:func:`~pbpf_lab.metrics.discrimination_capability`) reads it
+        instead of the whole plane.
+    """
+
+    plane: np.ndarray
+    planes: list
+    tile_absmax: np.ndarray
+
+
+#: Side of the tiles of :attr:`Correlation.tile_absmax`, px.
+TILE_PX = 8
+
+
+def correlate_frame(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) -> Correlation:
+    """The correlation plane, the bank's planes and the plane's tile maxima of ``|c|``.
+
+    The tiles are taken as the plane is written (the bank's maximum and the tiles in one
+    compiled pass), so that DC need not read the 1.2 MB plane again, cold, at the end of a
+    frame: 0.5-0.6 ms of a 640 x 480 frame's 8.
+
+    Examples
+    --------
+    >>> from pbpf_lab.gmf import FloorStatistics, design_gmf
+    >>> from pbpf_lab.template import disk_template
+    >>> g = design_gmf(disk_template(4.0), FloorStatistics.white(0.6, 0.05, 0.01, (32, 40)))
+    >>> c = correlate_frame(np.full((32, 40), 0.6, np.float32), g)
+    >>> c.tile_absmax.shape
+    (4, 5)
+    """
     f = np.ascontiguousarray(image, dtype=np.float32)
     bank = gmf.bank(f.shape)
     (spectrum,) = gmf.work_buffers(f.shape)
@@ -70,15 +116,54 @@ def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
         cv2.dft(spectrum, spectrum)  # in place, as the inverse DFTs below
     else:
         cv2.dft(f, dst=spectrum)
+    h, w = f.shape
+    tiles = np.empty((-(-h // TILE_PX), -(-w // TILE_PX)), np.float32)
     if len(bank) == 1:
         plane = _filtered(spectrum, bank[0], np.empty_like(f))
-        return plane, [plane]
+        _abs_tiles(plane, tiles, TILE_PX)
+        return Correlation(plane, [plane], tiles)
     planes = [_filtered(spectrum, sp, out)
               for sp, out in zip(bank, gmf.work_buffers(f.shape, planes=len(bank)))]
-    plane = cv2.max(planes[0], planes[1])
-    for p in planes[2:]:
-        cv2.max(plane, p, dst=plane)
-    return plane, planes
+    plane = np.empty_like(f)
+    first = planes[0]
+    if len(planes) > 2:
+        cv2.max(planes[0], planes[1], dst=plane)
+        for p in planes[2:-1]:
+            cv2.max(plane, p, dst=plane)
+        first = plane
+    _max_abs_tiles(first, planes[-1], plane, tiles, TILE_PX)
+    return Correlation(plane, planes, tiles)
+
+
+@njit(fastmath=True)
+def _max_abs_tiles(a, b, out, tiles, t):
+    """``out = max(a, b)``, and each ``t`` x ``t`` tile's largest ``|out|`` into ``tiles``
+    (``out`` may be ``a``). fastmath: the planes are finite (the frame was checked)."""
+    h, w = a.shape
+    tiles[:] = 0.0
+    for r in range(h):
+        row = tiles[r // t]
+        for x in range(w):
+            out[r, x] = max(a[r, x], b[r, x])
+        for k in range(row.shape[0]):
+            m = row[k]
+            for x in range(k * t, min(k * t + t, w)):
+                m = max(m, abs(out[r, x]))
+            row[k] = m
+
+
+@njit(fastmath=True)
+def _abs_tiles(c, tiles, t):
+    """Each ``t`` x ``t`` tile's largest ``|c|`` into ``tiles``."""
+    h, w = c.shape
+    tiles[:] = 0.0
+    for r in range(h):
+        row = tiles[r // t]
+        for k in range(row.shape[0]):
+            m = row[k]
+            for x in range(k * t, min(k * t + t, w)):
+                m = max(m, abs(c[r, x]))
+            row[k] = m
 
 
 def _filtered(spectrum: np.ndarray, sp, out: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ import numpy as np
 
 from . import checks
 from ._jit import njit
-from .correlation import TAPER_PX, Peaks, correlate_bank, find_peaks
+from .correlation import TAPER_PX, TILE_PX, Peaks, correlate_frame, find_peaks
 from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
@@ -502,7 +502,8 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
         raise TemplateError(f"gmf must be a GMF, got {type(gmf).__name__}")
 
     t0 = time.perf_counter()
-    plane, planes = correlate_bank(img, gmf, taper_px=settings.taper_px)
+    corr = correlate_frame(img, gmf, taper_px=settings.taper_px)
+    plane, planes = corr.plane, corr.planes
     timings["correlate"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -535,7 +536,8 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     timings["radii"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    dc_per, dc = discrimination_capability(plane, obstacles)
+    dc_per, dc = discrimination_capability(plane, obstacles, tile_absmax=corr.tile_absmax,
+                                           tile_px=TILE_PX)
     timings["dc"] = time.perf_counter() - t0
 
     if obstacle_diameter_m is not None:

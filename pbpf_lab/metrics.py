@@ -39,11 +39,9 @@ def _circles(a, what: str) -> np.ndarray:
 
 
 @njit
-def _dc_terms(c, t, peak_radius_frac):
-    """``c_t`` of each target (the largest ``c`` within ``peak_radius_frac`` of its radius
-    from its centre, NaN if no pixel is) and ``c_b`` (the largest ``|c|`` at the pixels
-    whose centre lies outside every target's disk, 0 if none does): one pass over the
-    plane, each row's disks marked as spans."""
+def _dc_peaks(c, t, peak_radius_frac):
+    """``c_t`` of each target: the largest ``c`` within ``peak_radius_frac`` of its radius
+    from its centre (NaN if no pixel is)."""
     h, w = c.shape
     n = t.shape[0]
     ct = np.full(n, np.nan)
@@ -56,25 +54,64 @@ def _dc_terms(c, t, peak_radius_frac):
                 if (xx - x) ** 2 + (yy - y) ** 2 <= rc * rc:
                     if math.isnan(ct[k]) or c[yy, xx] > ct[k]:
                         ct[k] = c[yy, xx]
-    cb = 0.0
-    covered = np.zeros(w, np.bool_)
-    for yy in range(h):
-        covered[:] = False
-        for k in range(n):
+    return ct
+
+
+@njit
+def _background_max(c, t, y0, y1, x0, x1, cb, covered):
+    """The largest of ``cb`` and ``|c|`` over the pixels of rows ``y0:y1``, columns ``x0:x1``
+    whose centre lies outside every target's disk (each row's disks marked as spans)."""
+    w = c.shape[1]
+    for yy in range(y0, y1):
+        covered[x0:x1] = False
+        for k in range(t.shape[0]):
             dy, r = yy - t[k, 1], t[k, 2]
             if dy * dy <= r * r:
                 half = math.sqrt(r * r - dy * dy)
-                for xx in range(max(int(math.ceil(t[k, 0] - half)), 0),
-                                min(int(math.floor(t[k, 0] + half)), w - 1) + 1):
+                for xx in range(max(int(math.ceil(t[k, 0] - half)), x0),
+                                min(int(math.floor(t[k, 0] + half)), w - 1, x1 - 1) + 1):
                     covered[xx] = True
-        for xx in range(w):
+        for xx in range(x0, x1):
             a = abs(c[yy, xx])
             if a > cb and not covered[xx]:
                 cb = a
-    return ct, cb
+    return cb
 
 
-def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac: float = 0.5
+@njit
+def _background_max_tiled(c, t, tiles, tile):
+    """:func:`_background_max` of the whole plane from its tiles' largest ``|c|``: a tile
+    that no disk reaches gives its maximum as it is; the others are scanned pixel by pixel,
+    and only if their maximum could raise ``c_b``."""
+    h, w = c.shape
+    th, tw = tiles.shape
+    touched = np.zeros((th, tw), np.bool_)
+    for k in range(t.shape[0]):
+        x, y, r = t[k, 0], t[k, 1], t[k, 2]
+        if not r >= 0:  # NaN: no support, as in the plain scan
+            continue
+        # The disk's bounding box, a pixel wider each way than the spans can reach.
+        r0, r1 = max(int(math.floor(y - r)) - 1, 0), min(int(math.ceil(y + r)) + 1, h - 1)
+        c0, c1 = max(int(math.floor(x - r)) - 1, 0), min(int(math.ceil(x + r)) + 1, w - 1)
+        for tr in range(r0 // tile, r1 // tile + 1):
+            for tc in range(c0 // tile, c1 // tile + 1):
+                touched[tr, tc] = True
+    cb = 0.0
+    for tr in range(th):
+        for tc in range(tw):
+            if not touched[tr, tc] and tiles[tr, tc] > cb:
+                cb = tiles[tr, tc]
+    covered = np.zeros(w, np.bool_)
+    for tr in range(th):
+        for tc in range(tw):
+            if touched[tr, tc] and tiles[tr, tc] > cb:
+                cb = _background_max(c, t, tr * tile, min(tr * tile + tile, h), tc * tile,
+                                     min(tc * tile + tile, w), cb, covered)
+    return cb
+
+
+def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac: float = 0.5,
+                              tile_absmax: np.ndarray | None = None, tile_px: int = 8
                               ) -> tuple[np.ndarray, float]:
     """DC of each target and of the image (eq. 12), as defined in the module docstring.
 
@@ -86,6 +123,14 @@ def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac
         Targets ``(x, y, r)`` in px: their centres and supports.
     peak_radius_frac : float
         ``c_t`` is searched within this fraction of each radius from the centre.
+    tile_absmax : ndarray, optional
+        The largest ``|c|`` of each ``tile_px`` x ``tile_px`` tile of the plane, shape
+        ``(ceil(h / tile_px), ceil(w / tile_px))``
+        (:attr:`~pbpf_lab.correlation.Correlation.tile_absmax`). Given, ``c_b`` is found
+        from the tiles and the few pixels near the targets instead of the whole plane: the
+        same value, a fraction of the time.
+    tile_px : int
+        The tiles' side, px.
 
     Returns
     -------
@@ -108,7 +153,19 @@ def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac
     t = _circles(targets_px, "targets")
     if len(t) == 0:
         return np.zeros(0), float("nan")
-    ct, cb = _dc_terms(c, np.ascontiguousarray(t, dtype=np.float64), float(peak_radius_frac))
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    ct = _dc_peaks(c, t, float(peak_radius_frac))
+    if tile_absmax is None:
+        cb = _background_max(c, t, 0, c.shape[0], 0, c.shape[1], 0.0,
+                             np.zeros(c.shape[1], np.bool_))
+    else:
+        tiles = np.asarray(tile_absmax)
+        if not (isinstance(tile_px, int) and tile_px >= 1) or tiles.shape != (
+                -(-c.shape[0] // tile_px), -(-c.shape[1] // tile_px)):
+            raise InputError(f"tile_absmax of shape {tiles.shape} does not tile a "
+                             f"{c.shape[1]} x {c.shape[0]} plane by {tile_px!r} px")
+        cb = _background_max_tiled(c, t, np.ascontiguousarray(tiles, dtype=np.float32),
+                                   tile_px)
     with np.errstate(divide="ignore", invalid="ignore"):
         per = 1.0 - cb ** 2 / ct ** 2
     image = float(per[np.nanargmin(ct)]) if np.isfinite(ct).any() else float("nan")

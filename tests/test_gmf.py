@@ -5,7 +5,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import fft as sfft
 
-from pbpf_lab.correlation import border_taper, correlate, correlate_bank, find_peaks
+from pbpf_lab.correlation import (TILE_PX, border_taper, correlate, correlate_bank,
+                                  correlate_frame, find_peaks)
 from pbpf_lab.errors import SettingsError, TemplateError
 from pbpf_lab.gmf import (GMF, FloorStatistics, GMFSettings, _embed, _window_autocorrelation,
                           design_gmf, floor_statistics, noise_sigma)
@@ -155,6 +156,21 @@ def test_bank_planes_are_the_tapered_frame_through_each_filter():
     again, _ = correlate_bank(f, g, taper_px=30)
     assert not np.shares_memory(plane, again)
     np.testing.assert_array_equal(plane, again)
+
+
+@pytest.mark.parametrize("scales", [(1.0,), (0.9, 1.0), (0.85, 0.9, 0.95, 1.0)])
+def test_frame_tiles_are_the_planes_largest_magnitude_per_tile(scales):
+    """:func:`correlate_frame`'s tiles are ``max |c|`` over each TILE_PX-square tile of the
+    plane (the last row and column of tiles cut short), the plane the bank's maximum."""
+    shape = (45, 70)  # neither side a multiple of the tile
+    g = design_gmf(disk_template(4.0), FloorStatistics.white(0.6, 0.05, 0.02, shape), shape,
+                   GMFSettings(scales=scales))
+    f = np.random.default_rng(5).uniform(size=shape).astype(np.float32)
+    c = correlate_frame(f, g)
+    np.testing.assert_array_equal(c.plane, np.max(c.planes, axis=0))
+    want = [[np.abs(c.plane[i:i + TILE_PX, j:j + TILE_PX]).max()
+             for j in range(0, shape[1], TILE_PX)] for i in range(0, shape[0], TILE_PX)]
+    np.testing.assert_array_equal(c.tile_absmax, np.array(want, np.float32))
 
 
 def test_template_larger_than_image_and_bad_settings():

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from pbpf_lab.errors import InputError
 from pbpf_lab.metrics import (discrimination_capability, location_error, match_obstacles,
                               radius_error, score)
 
@@ -68,3 +69,45 @@ def test_dc_against_its_definition_on_random_planes():
                        .any() else np.nan for d, r in zip(d2, t[:, 2])], dtype=float)
         per, _ = discrimination_capability(c, t)
         np.testing.assert_allclose(per, 1 - cb ** 2 / ct ** 2, rtol=1e-6)
+
+
+def _tile_absmax(c, tile):
+    h, w = c.shape
+    return np.array([[np.abs(c[i:i + tile, j:j + tile]).max() for j in range(0, w, tile)]
+                     for i in range(0, h, tile)], dtype=np.float32)
+
+
+def test_dc_from_the_planes_tiles_equals_the_whole_plane_scan():
+    """With the tiles' largest |c| given, DC is the same number, to the bit, as the scan of
+    the whole plane: random planes and tile sides that do not divide them, targets on pixel
+    centres (the disks' edges through pixel centres), partly outside, overlapping, of radius
+    0 or without one (NaN), and a background whose maximum sits in a tile a disk touches."""
+    rng = np.random.default_rng(21)
+    for trial in range(200):
+        h, w = rng.integers(5, 70, size=2)
+        c = rng.normal(size=(h, w)).astype(np.float32)
+        n = int(rng.integers(1, 6))
+        t = np.column_stack([rng.uniform(-5, w + 5, n), rng.uniform(-5, h + 5, n),
+                             rng.uniform(0, 20, n)])
+        if trial % 3 == 0:
+            t = np.round(t)
+        if trial % 7 == 0:
+            t[0, 2] = np.nan
+        if trial % 11 == 0:  # the background's maximum right beside a disk
+            x, y, r = int(np.clip(t[-1, 0], 0, w - 1)), int(np.clip(t[-1, 1], 0, h - 1)), 3.0
+            t[-1, 2] = r
+            c[y, min(x + 4, w - 1)] = 50.0
+        for tile in (1, 3, 8):
+            plain = discrimination_capability(c, t)
+            tiled = discrimination_capability(c, t, tile_absmax=_tile_absmax(c, tile),
+                                              tile_px=tile)
+            np.testing.assert_array_equal(tiled[0], plain[0])
+            np.testing.assert_array_equal(tiled[1], plain[1])
+
+
+def test_dc_refuses_tiles_of_another_plane():
+    c = np.zeros((20, 30), np.float32)
+    with pytest.raises(InputError, match="does not tile"):
+        discrimination_capability(c, [(5, 5, 2)], tile_absmax=np.zeros((2, 3)), tile_px=8)
+    with pytest.raises(InputError, match="does not tile"):
+        discrimination_capability(c, [(5, 5, 2)], tile_absmax=np.zeros((3, 4)), tile_px=0)
