@@ -153,3 +153,16 @@ def generator(rng: Any, name: str = "rng") -> np.random.Generator:
     if isinstance(rng, (int, np.integer)) and rng < 0:
         raise SettingsError(f"{name} must be a seed >= 0, got {rng}")
     return np.random.default_rng(rng)
+
+
+def plane_tiles(tile_absmax: Any, shape: tuple[int, int], tile_px: Any,
+                error: Type[InputError] = InputError) -> np.ndarray:
+    """Return ``tile_absmax`` as a C-contiguous float32 array, or raise ``error`` unless it
+    tiles a plane of ``shape`` by ``tile_px`` px (shape ``(ceil(h / tile_px), ceil(w /
+    tile_px))``)."""
+    tiles = np.asarray(tile_absmax)
+    ok = isinstance(tile_px, (int, np.integer)) and not isinstance(tile_px, bool) and tile_px >= 1
+    if not ok or tiles.shape != (-(-shape[0] // tile_px), -(-shape[1] // tile_px)):
+        raise error(f"tile_absmax of shape {tiles.shape} does not tile a {shape[1]} x "
+                    f"{shape[0]} plane by {tile_px!r} px")
+    return np.ascontiguousarray(tiles, dtype=np.float32)

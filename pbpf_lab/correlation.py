@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from . import checks
 from ._jit import njit
 from .gmf import GMF, TAPER_PX, border_taper  # noqa: F401  (border_taper: re-exported)
 
@@ -271,8 +272,33 @@ def _local_maxima(c, over):
     return cand[:n]
 
 
+@njit
+def _local_maxima_in_tiles(c, threshold, tiles, t):
+    """:func:`_local_maxima` of the pixels over ``threshold``, found in the tiles whose
+    largest ``|c|`` exceeds it (no other tile can hold one), in raster order."""
+    h, w = c.shape
+    hot = tiles > threshold
+    n_over = 0
+    for tr in range(tiles.shape[0]):
+        for tc in range(tiles.shape[1]):
+            if hot[tr, tc]:
+                n_over += 1
+    over = np.empty((n_over * t * t, 2), np.int64)
+    n = 0
+    for r in range(h):
+        row = hot[r // t]
+        for tc in range(row.shape[0]):
+            if row[tc]:
+                for q in range(tc * t, min(tc * t + t, w)):
+                    if c[r, q] > threshold:
+                        over[n, 0], over[n, 1] = q, r
+                        n += 1
+    return _local_maxima(c, over[:n])
+
+
 def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
-               subpixel: bool = True, max_peaks: int = 1000) -> Peaks:
+               subpixel: bool = True, max_peaks: int = 1000,
+               tile_absmax: np.ndarray | None = None, tile_px: int = TILE_PX) -> Peaks:
     """Peaks of the correlation plane (eq. 8).
 
     Parameters
@@ -288,6 +314,11 @@ def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
         Refine each position by separable parabolic interpolation.
     max_peaks : int
         At most this many candidates (the strongest) enter the suppression.
+    tile_absmax : ndarray, optional
+        The plane's tile maxima of ``|c|`` (:attr:`Correlation.tile_absmax`): only the tiles
+        over the threshold are searched. The same peaks.
+    tile_px : int
+        The tiles' side, px.
 
     Examples
     --------
@@ -296,10 +327,16 @@ def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
     [[5, 5], [15, 12]]
     """
     c = np.ascontiguousarray(plane, dtype=np.float32)
-    # The pixels over the threshold (few) by OpenCV's vectorised compare and scan, then which
-    # of them are 3x3 local maxima (compiled: a loop over them).
-    over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))
-    cand = _local_maxima(c, over.reshape(-1, 2)) if over is not None else np.zeros(0, np.int64)
+    if tile_absmax is not None:
+        tiles = checks.plane_tiles(tile_absmax, c.shape, tile_px)
+        # OpenCV's compare below takes the threshold as float32: so does this search.
+        cand = _local_maxima_in_tiles(c, float(np.float32(threshold)), tiles, int(tile_px))
+    else:
+        # The pixels over the threshold (few) by OpenCV's vectorised compare and scan, then
+        # which of them are 3x3 local maxima (compiled: a loop over them).
+        over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))
+        cand = (_local_maxima(c, over.reshape(-1, 2)) if over is not None
+                else np.zeros(0, np.int64))
     if len(cand) == 0:
         empty = np.zeros((0, 2))
         return Peaks(empty, empty.astype(int), np.zeros(0), float(threshold))

@@ -509,7 +509,7 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     t0 = time.perf_counter()
     r0 = gmf.template.radius_px
     peaks = find_peaks(plane, settings.threshold, settings.min_separation * r0 * min(gmf.scales),
-                       subpixel=settings.refine == "parabolic")
+                       subpixel=settings.refine == "parabolic", tile_absmax=corr.tile_absmax)
     i, j = peaks.ij[:, 0], peaks.ij[:, 1]
     best = np.argmax([p[i, j] for p in planes], axis=0) if len(peaks) else np.zeros(0, int)
     scales = np.asarray(gmf.scales)[best]

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from . import checks
 from ._jit import njit
 from .errors import InputError
 
@@ -159,13 +160,8 @@ def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac
         cb = _background_max(c, t, 0, c.shape[0], 0, c.shape[1], 0.0,
                              np.zeros(c.shape[1], np.bool_))
     else:
-        tiles = np.asarray(tile_absmax)
-        if not (isinstance(tile_px, int) and tile_px >= 1) or tiles.shape != (
-                -(-c.shape[0] // tile_px), -(-c.shape[1] // tile_px)):
-            raise InputError(f"tile_absmax of shape {tiles.shape} does not tile a "
-                             f"{c.shape[1]} x {c.shape[0]} plane by {tile_px!r} px")
-        cb = _background_max_tiled(c, t, np.ascontiguousarray(tiles, dtype=np.float32),
-                                   tile_px)
+        tiles = checks.plane_tiles(tile_absmax, c.shape, tile_px)
+        cb = _background_max_tiled(c, t, tiles, int(tile_px))
     with np.errstate(divide="ignore", invalid="ignore"):
         per = 1.0 - cb ** 2 / ct ** 2
     image = float(per[np.nanargmin(ct)]) if np.isfinite(ct).any() else float("nan")

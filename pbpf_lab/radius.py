@@ -122,27 +122,44 @@ def _flood(mask, label, r0, c0, lab, stack):
     """Give label ``lab`` to the 4-connected component of ``mask`` holding pixel (r0, c0);
     return its pixel count and the sums of its rows and columns.
 
-    ``mask`` and ``label`` must be C-contiguous (they are read through flat views)."""
+    A scanline fill: each popped pixel's row is filled left and right as far as it goes,
+    and the rows above and below are searched for runs to push. ``mask`` and ``label`` must
+    be C-contiguous (they are read through flat views); ``stack`` must hold twice their
+    size (a run can be pushed from above and from below)."""
     h, w = mask.shape
     m, lf = mask.ravel(), label.ravel()
-    p = r0 * w + c0
-    lf[p] = lab
-    stack[0] = p
+    stack[0] = r0 * w + c0
     top = 0
     n, sr, sc = 0, 0.0, 0.0
     while top >= 0:
         p = stack[top]
         top -= 1
+        if lf[p] != 0:
+            continue  # its run was filled since it was pushed
         r = p // w
-        c = p - r * w
-        n += 1
-        sr += r
-        sc += c
-        for q, ok in ((p - 1, c > 0), (p + 1, c < w - 1), (p - w, r > 0), (p + w, r < h - 1)):
-            if ok and m[q] and lf[q] == 0:
-                lf[q] = lab
-                top += 1
-                stack[top] = q
+        row = r * w
+        xl = xr = p - row
+        while xl > 0 and m[row + xl - 1] and lf[row + xl - 1] == 0:
+            xl -= 1
+        while xr < w - 1 and m[row + xr + 1] and lf[row + xr + 1] == 0:
+            xr += 1
+        for x in range(xl, xr + 1):
+            lf[row + x] = lab
+        k = xr - xl + 1
+        n += k
+        sr += r * k
+        sc += 0.5 * (xl + xr) * k
+        for rr in (r - 1, r + 1):
+            if rr < 0 or rr >= h:
+                continue
+            q0 = rr * w
+            inside = False
+            for x in range(xl, xr + 1):
+                free = m[q0 + x] and lf[q0 + x] == 0
+                if free and not inside:
+                    top += 1
+                    stack[top] = q0 + x
+                inside = free
     return n, sr, sc
 
 
@@ -192,7 +209,7 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
     origin = np.full((n, 4), -1, np.int64)          # y0, x0, rows, cols of each window
     neigh = np.zeros((n, n), np.int64)
     n_neigh = np.zeros(n, np.int64)
-    stack = np.zeros(side * side + 1, np.int64)
+    stack = np.zeros(2 * side * side + 2, np.int64)
     buf_a = np.empty(side * side, np.float32)
     buf_c = np.empty(side * side, np.float32)
     borrowed = np.full(n, np.nan)
@@ -314,7 +331,7 @@ def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, ite
     """Split the supports by the power diagram with the current radii, count each share,
     give the caps back; the split is redone ``iterations`` times with the new radii."""
     n = cx.shape[0]
-    stack = np.zeros(masks.shape[1] * masks.shape[2] + 1, np.int64)
+    stack = np.zeros(2 * masks.shape[1] * masks.shape[2] + 2, np.int64)
     radii = prior.copy()
     for _ in range(max(1, iterations)):
         new = radii.copy()

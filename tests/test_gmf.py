@@ -7,7 +7,7 @@ from scipy import fft as sfft
 
 from pbpf_lab.correlation import (TILE_PX, border_taper, correlate, correlate_bank,
                                   correlate_frame, find_peaks)
-from pbpf_lab.errors import SettingsError, TemplateError
+from pbpf_lab.errors import InputError, SettingsError, TemplateError
 from pbpf_lab.gmf import (GMF, FloorStatistics, GMFSettings, _embed, _window_autocorrelation,
                           design_gmf, floor_statistics, noise_sigma)
 from pbpf_lab.maps import paper_map
@@ -200,6 +200,28 @@ def test_find_peaks_nms_and_subpixel():
     assert len(find_peaks(c.astype(np.float32), 2.0, 6.0)) == 0
     g = np.exp(-((xx - 20.3) ** 2 + (yy - 10.6) ** 2) / 8).astype(np.float32)
     np.testing.assert_allclose(find_peaks(g, 0.5, 6).xy_px[0], (20.3, 10.6), atol=0.06)
+
+
+def test_find_peaks_in_the_planes_tiles_finds_the_same_peaks():
+    """Searched only in the tiles whose largest |c| is over the threshold, the peaks are
+    those of the whole plane, in the same order: random smooth planes with flat tops (ties)
+    and negative dips, thresholds of either sign, tiles that do not divide the plane."""
+    rng = np.random.default_rng(8)
+    for trial in range(60):
+        h, w = rng.integers(6, 80, size=2)
+        c = cv2.GaussianBlur(rng.normal(size=(h, w)).astype(np.float32), (0, 0), 2.0)
+        c = np.round(c * 40) / 40  # plateaus: ties broken in raster order
+        thr = float(rng.choice([-0.05, 0.0, 0.02, 0.1]))
+        for tile in (1, 5, 8):
+            tiles = np.array([[np.abs(c[i:i + tile, j:j + tile]).max()
+                               for j in range(0, w, tile)] for i in range(0, h, tile)])
+            a = find_peaks(c, thr, 3.0)
+            b = find_peaks(c, thr, 3.0, tile_absmax=tiles, tile_px=tile)
+            np.testing.assert_array_equal(b.ij, a.ij)
+            np.testing.assert_array_equal(b.xy_px, a.xy_px)
+    with pytest.raises(InputError, match="does not tile"):
+        find_peaks(np.zeros((20, 30), np.float32), 0.5, 3.0, tile_absmax=np.zeros((2, 4)))
+
 
 
 @pytest.mark.parametrize("shape", [(48, 64), (47, 64), (48, 63), (31, 33)])
