@@ -355,3 +355,28 @@ def test_a_peak_whose_edge_is_no_circle_is_dropped():
     assert detect(img, settings=DetectionSettings(radius_method="area")).n_obstacles == 2
     with pytest.raises(SettingsError):
         DetectionSettings(max_edge_spread=-1)
+
+
+def test_flood_fills_the_4_connected_component_it_starts_in():
+    """radius._flood (a scanline fill) labels exactly the 4-connected component of the seed,
+    as scipy.ndimage.label finds it, and counts it and its row and column sums: random masks
+    of every density, thin shapes, one row or column."""
+    from scipy import ndimage
+
+    from pbpf_lab.radius import _flood
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        h, w = rng.integers(1, 40, size=2)
+        mask = rng.random((h, w)) < rng.uniform(0.2, 0.9)
+        seeds = np.argwhere(mask)
+        if not len(seeds):
+            continue
+        r0, c0 = seeds[rng.integers(len(seeds))]
+        label = np.zeros((h, w), np.int32)
+        n, sr, sc = _flood(mask, label, r0, c0, 7, np.zeros(2 * h * w + 2, np.int64))
+        comp, _ = ndimage.label(mask)  # 4-connected by default
+        want = comp == comp[r0, c0]
+        np.testing.assert_array_equal(label == 7, want)
+        assert not label[~want].any()
+        rows, cols = np.nonzero(want)
+        assert (n, sr, sc) == (len(rows), rows.sum(), cols.sum())
