@@ -210,6 +210,8 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
     neigh = np.zeros((n, n), np.int64)
     n_neigh = np.zeros(n, np.int64)
     stack = np.zeros(2 * side * side + 2, np.int64)
+    floor_buf = np.empty(side * side, np.bool_)
+    lab_buf = np.empty(side * side, np.int32)
     buf_a = np.empty(side * side, np.float32)
     buf_c = np.empty(side * side, np.float32)
     borrowed = np.full(n, np.nan)
@@ -291,17 +293,20 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
             continue
         rows, cols = y1 - y0, x1 - x0
         mask = masks[j, :rows, :cols]
+        floor = floor_buf[:rows * cols].reshape((rows, cols))
+        lab = lab_buf[:rows * cols].reshape((rows, cols))
         for r in range(rows):
             for c in range(cols):
                 v = s[y0 + r, x0 + c]
-                mask[r, c] = v > mid if bd > fl else v < mid
+                on = v > mid if bd > fl else v < mid
+                mask[r, c] = on
+                floor[r, c] = not on
+                lab[r, c] = 0
         # Fill holes (the marking): floor pieces, 4-connected, that do not reach the border.
-        floor = ~mask
-        lab = np.zeros((rows, cols), np.int32)
         for r in range(rows):
-            for c in range(cols):
-                on_border = r == 0 or c == 0 or r == rows - 1 or c == cols - 1
-                if on_border and floor[r, c] and lab[r, c] == 0:
+            step = 1 if r == 0 or r == rows - 1 else cols - 1  # the border's pixels only
+            for c in range(0, cols, step):
+                if floor[r, c] and lab[r, c] == 0:
                     _flood(floor, lab, r, c, 1, stack)
         for r in range(rows):
             for c in range(cols):
