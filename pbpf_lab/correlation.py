@@ -139,32 +139,42 @@ def correlate_frame(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) ->
 @njit(fastmath=True)
 def _max_abs_tiles(a, b, out, tiles, t):
     """``out = max(a, b)``, and each ``t`` x ``t`` tile's largest ``|out|`` into ``tiles``
-    (``out`` may be ``a``). fastmath: the planes are finite (the frame was checked)."""
+    (``out`` may be ``a``). Each column's running maximum over a band of ``t`` rows is kept
+    (an elementwise loop, vectorised), and reduced to the band's tiles once per band; at
+    the speed of ``cv2.max`` alone. fastmath: the planes are finite (the frame was checked)."""
     h, w = a.shape
-    tiles[:] = 0.0
+    col = np.zeros(w, np.float32)
     for r in range(h):
-        row = tiles[r // t]
         for x in range(w):
-            out[r, x] = max(a[r, x], b[r, x])
-        for k in range(row.shape[0]):
-            m = row[k]
-            for x in range(k * t, min(k * t + t, w)):
-                m = max(m, abs(out[r, x]))
-            row[k] = m
+            v = max(a[r, x], b[r, x])
+            out[r, x] = v
+            col[x] = max(col[x], abs(v))
+        if r % t == t - 1 or r == h - 1:
+            _band_to_tiles(col, tiles[r // t], t)
 
 
 @njit(fastmath=True)
 def _abs_tiles(c, tiles, t):
-    """Each ``t`` x ``t`` tile's largest ``|c|`` into ``tiles``."""
+    """Each ``t`` x ``t`` tile's largest ``|c|`` into ``tiles`` (as :func:`_max_abs_tiles`)."""
     h, w = c.shape
-    tiles[:] = 0.0
+    col = np.zeros(w, np.float32)
     for r in range(h):
-        row = tiles[r // t]
-        for k in range(row.shape[0]):
-            m = row[k]
-            for x in range(k * t, min(k * t + t, w)):
-                m = max(m, abs(c[r, x]))
-            row[k] = m
+        for x in range(w):
+            col[x] = max(col[x], abs(c[r, x]))
+        if r % t == t - 1 or r == h - 1:
+            _band_to_tiles(col, tiles[r // t], t)
+
+
+@njit(fastmath=True)
+def _band_to_tiles(col, row, t):
+    """A band's tiles from its columns' maxima; the columns are reset for the next band."""
+    w = col.shape[0]
+    for k in range(row.shape[0]):
+        m = np.float32(0.0)
+        for x in range(k * t, min(k * t + t, w)):
+            m = max(m, col[x])
+        row[k] = m
+    col[:] = 0.0
 
 
 def _filtered(spectrum: np.ndarray, sp, out: np.ndarray) -> np.ndarray:
