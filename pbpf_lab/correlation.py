@@ -123,8 +123,10 @@ def correlate_frame(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) ->
         plane = _filtered(spectrum, bank[0], np.empty_like(f))
         _abs_tiles(plane, tiles, TILE_PX)
         return Correlation(plane, [plane], tiles)
-    planes = [_filtered(spectrum, sp, out)
-              for sp, out in zip(bank, gmf.work_buffers(f.shape, planes=len(bank)))]
+    # The last filter's product and inverse DFT go into the spectrum's own array: one
+    # array fewer through the cache.
+    outs = gmf.work_buffers(f.shape, planes=len(bank) - 1) + (spectrum,)
+    planes = [_filtered(spectrum, sp, out) for sp, out in zip(bank, outs)]
     plane = np.empty_like(f)
     first = planes[0]
     if len(planes) > 2:
