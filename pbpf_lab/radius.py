@@ -295,23 +295,32 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
         mask = masks[j, :rows, :cols]
         floor = floor_buf[:rows * cols].reshape((rows, cols))
         lab = lab_buf[:rows * cols].reshape((rows, cols))
+        holes = False  # a floor pixel between two of the support's in its row
         for r in range(rows):
+            runs, prev = 0, False
             for c in range(cols):
                 v = s[y0 + r, x0 + c]
                 on = v > mid if bd > fl else v < mid
                 mask[r, c] = on
                 floor[r, c] = not on
                 lab[r, c] = 0
+                if on and not prev:
+                    runs += 1
+                prev = on
+            holes |= runs > 1
         # Fill holes (the marking): floor pieces, 4-connected, that do not reach the border.
-        for r in range(rows):
-            step = 1 if r == 0 or r == rows - 1 else cols - 1  # the border's pixels only
-            for c in range(0, cols, step):
-                if floor[r, c] and lab[r, c] == 0:
-                    _flood(floor, lab, r, c, 1, stack)
-        for r in range(rows):
-            for c in range(cols):
-                if lab[r, c] == 0:
-                    mask[r, c] = True
+        # Where every row holds at most one run of the support, each floor pixel reaches the
+        # box's side along its row: there is none.
+        if holes:
+            for r in range(rows):
+                step = 1 if r == 0 or r == rows - 1 else cols - 1  # the border's pixels only
+                for c in range(0, cols, step):
+                    if floor[r, c] and lab[r, c] == 0:
+                        _flood(floor, lab, r, c, 1, stack)
+            for r in range(rows):
+                for c in range(cols):
+                    if lab[r, c] == 0:
+                        mask[r, c] = True
         origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3] = y0, x0, rows, cols
     return masks, origin, neigh, n_neigh, grain
 
@@ -345,27 +354,49 @@ def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, ite
                 continue
             y0, x0, rows, cols = origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3]
             own = np.zeros((rows, cols), np.bool_)
+            # Counted as it is found; while every row holds one run of it, the rows are
+            # consecutive and each run overlaps the last, it is one 4-connected piece and
+            # needs no flood (a disk cut by straight lines always is).
+            cnt, sr, sc = 0, 0.0, 0.0
+            one_piece, last_row, last_a, last_b = True, -2, 0, 0
             for r in range(rows):
+                a, b, runs, prev = -1, -1, 0, False
                 for c in range(cols):
-                    if not masks[j, r, c]:
-                        continue
-                    own[r, c] = _owns(j, x0 + c, y0 + r, cx, cy, radii, neigh[j], n_neigh[j])
-            lab = np.zeros((rows, cols), np.int32)
-            ir = min(max(int(round(cy[j])) - y0, 0), rows - 1)
-            ic = min(max(int(round(cx[j])) - x0, 0), cols - 1)
-            if own[ir, ic]:
-                cnt, sr, sc = _flood(own, lab, ir, ic, 1, stack)
-            else:  # the centre pixel is not on the support: take the largest piece
-                cnt, sr, sc, nxt = 0, 0.0, 0.0, 1
-                for r in range(rows):
-                    for c in range(cols):
-                        if own[r, c] and lab[r, c] == 0:
-                            m_, a_, b_ = _flood(own, lab, r, c, nxt, stack)
-                            nxt += 1
-                            if m_ > cnt:
-                                cnt, sr, sc = m_, a_, b_
-                if cnt == 0:
+                    o = masks[j, r, c] and _owns(j, x0 + c, y0 + r, cx, cy, radii, neigh[j],
+                                                  n_neigh[j])
+                    own[r, c] = o
+                    if o:
+                        cnt += 1
+                        sr += r
+                        sc += c
+                        if not prev:
+                            runs += 1
+                            a = c
+                        b = c
+                    prev = o
+                if runs == 0:
                     continue
+                if runs > 1 or (last_row >= 0 and (last_row != r - 1 or a > last_b
+                                                   or b < last_a)):
+                    one_piece = False
+                last_row, last_a, last_b = r, a, b
+            if cnt == 0:
+                continue
+            if not one_piece:
+                lab = np.zeros((rows, cols), np.int32)
+                ir = min(max(int(round(cy[j])) - y0, 0), rows - 1)
+                ic = min(max(int(round(cx[j])) - x0, 0), cols - 1)
+                if own[ir, ic]:
+                    cnt, sr, sc = _flood(own, lab, ir, ic, 1, stack)
+                else:  # the centre pixel is not on the support: take the largest piece
+                    cnt, sr, sc, nxt = 0, 0.0, 0.0, 1
+                    for r in range(rows):
+                        for c in range(cols):
+                            if own[r, c] and lab[r, c] == 0:
+                                m_, a_, b_ = _flood(own, lab, r, c, nxt, stack)
+                                nxt += 1
+                                if m_ > cnt:
+                                    cnt, sr, sc = m_, a_, b_
             area[j] = cnt
             cen_x[j] = x0 + sc / cnt
             cen_y[j] = y0 + sr / cnt

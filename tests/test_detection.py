@@ -380,3 +380,96 @@ def test_flood_fills_the_4_connected_component_it_starts_in():
         assert not label[~want].any()
         rows, cols = np.nonzero(want)
         assert (n, sr, sc) == (len(rows), rows.sum(), cols.sum())
+
+
+def _owned(j, xx, yy, c, r):
+    """The power diagram's rule of radius._owns, written out with numpy (ties to the lower
+    index)."""
+    pj = (xx - c[j, 0]) ** 2 + (yy - c[j, 1]) ** 2 - r[j] ** 2
+    ok = np.ones(xx.shape, bool)
+    for k in range(len(c)):
+        if k != j:
+            pk = (xx - c[k, 0]) ** 2 + (yy - c[k, 1]) ** 2 - r[k] ** 2
+            ok &= (pj < pk) if k < j else (pj <= pk)
+    return ok
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_split_counts_the_piece_of_each_share_that_holds_its_centre(seed):
+    """radius._split_supports (one pass, no caps given back) counts, of each support's share
+    of its power cell, the 4-connected piece holding the centre pixel (the largest piece if
+    the centre is off the support), as scipy.ndimage.label finds it: touching disks alone
+    (one piece, no flood), with specks and cuts that break the share into pieces, and with
+    the centre pixel cleared."""
+    from scipy import ndimage
+
+    from pbpf_lab.radius import _split_supports
+    rng = np.random.default_rng(seed)
+    n, side, r0 = 3, 41, 12.0
+    c = np.array([[25.0, 25.0], [48.0, 26.0], [36.0, 45.0]]) + rng.uniform(-1, 1, (n, 2))
+    prior = r0 * rng.uniform(0.9, 1.1, n)
+    masks = np.zeros((n, side, side), bool)
+    origin = np.zeros((n, 4), np.int64)
+    yy, xx = np.mgrid[:side, :side]
+    for j in range(n):
+        y0, x0 = int(round(c[j, 1])) - side // 2, int(round(c[j, 0])) - side // 2
+        origin[j] = y0, x0, side, side
+        gx, gy = xx + x0, yy + y0
+        m = np.zeros((side, side), bool)
+        for k in range(n):
+            m |= (gx - c[k, 0]) ** 2 + (gy - c[k, 1]) ** 2 <= prior[k] ** 2
+        if seed % 3 >= 1:  # specks of floor grain, and a cut through the disk
+            m |= rng.random((side, side)) < 0.04
+            m[:, side // 2 + int(rng.integers(3, 8))] = False
+        if seed % 3 == 2:
+            m[side // 2, side // 2] = False
+        masks[j] = m
+    neigh = np.array([[k for k in range(n) if k != j] for j in range(n)], np.int64)
+    n_neigh = np.full(n, n - 1, np.int64)
+    radius, area, cen_x, cen_y = (np.full(n, np.nan) for _ in range(4))
+    _split_supports(masks, origin, neigh, n_neigh, c[:, 0].copy(), c[:, 1].copy(), prior,
+                    False, 1, radius, area, cen_x, cen_y)
+    for j in range(n):
+        y0, x0 = origin[j, :2]
+        share = masks[j] & _owned(j, xx + x0, yy + y0, c, prior)
+        lab, count = ndimage.label(share)
+        ir, ic = int(round(c[j, 1])) - y0, int(round(c[j, 0])) - x0
+        if share[ir, ic]:
+            piece = lab == lab[ir, ic]
+        else:
+            sizes = ndimage.sum(share, lab, range(1, count + 1))
+            piece = lab == 1 + int(np.argmax(sizes))
+        rows, cols = np.nonzero(piece)
+        assert area[j] == piece.sum()
+        assert cen_x[j] == pytest.approx(x0 + cols.mean()) and cen_y[j] == pytest.approx(
+            y0 + rows.mean())
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_supports_have_their_holes_filled_and_nothing_else(seed):
+    """radius._binarise_supports fills exactly the support's holes (floor pieces, 4-connected,
+    that do not reach its box's side), as scipy.ndimage.binary_fill_holes does: a lone disk
+    (one run per row: no flood is run), a disk with a marking and pits of floor inside it,
+    each with and without specks of dark floor grain around."""
+    from scipy import ndimage
+
+    from pbpf_lab.radius import _binarise_supports
+    rng = np.random.default_rng(seed)
+    h = w = 80
+    cx, cy, r = np.array([40.3]), np.array([39.6]), np.array([12.0])
+    yy, xx = np.mgrid[:h, :w]
+    d2 = (xx - cx[0]) ** 2 + (yy - cy[0]) ** 2
+    dark = d2 <= r[0] ** 2
+    if seed % 3:  # specks of dark grain on the floor
+        dark |= rng.random((h, w)) < 0.03
+    if seed % 2:  # a marking (a ring of floor) and pits of floor inside the disk
+        dark &= ~((d2 > 5 ** 2) & (d2 <= 6.5 ** 2) & (xx < 44))
+        dark &= ~((rng.random((h, w)) < 0.05) & (d2 < 10 ** 2))
+    s = np.where(dark, 0.2, 0.8).astype(np.float32)
+    near = (d2 <= (1.4 * r[0]) ** 2).astype(np.uint8)
+    floor_lv, body_lv = np.full(1, np.nan), np.full(1, np.nan)
+    masks, origin, *_ = _binarise_supports(s, near, cx, cy, r, 1.6, floor_lv, body_lv)
+    y0, x0, rows, cols = origin[0]
+    raw = s[y0:y0 + rows, x0:x0 + cols] < 0.5
+    np.testing.assert_array_equal(masks[0, :rows, :cols], ndimage.binary_fill_holes(raw))
+    assert (floor_lv[0], body_lv[0]) == (np.float32(0.8), np.float32(0.2))
