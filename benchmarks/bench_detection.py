@@ -1,6 +1,6 @@
 """Benchmark of the vision stage: quality on the bundled maps, a robustness sweep, speed.
 
-    PYTHONPATH=. python benchmarks/bench_detection.py [--repeats N]
+    PYTHONPATH=. python benchmarks/bench_detection.py [--repeats N] [--speed-only] [--memory-load]
 
 1. The six bundled maps (``pbpf_lab/data/mapN.png``, truth = the table's (x, y, r)):
    missed / false obstacles, LE and RE (px), image DC (weakest obstacle, detected supports),
@@ -20,12 +20,15 @@
    (the default bank of filters, a single filter, banks for three radius ranges) and the two
    peers, against ``cv2.matchTemplate`` (TM_CCORR_NORMED, 40 x 40 template) on the same image
    in the same run: each detector alternated with the baseline in rounds of its own. Medians.
+   ``--speed-only`` runs this section alone; ``--memory-load`` runs it with another process
+   streaming a 64 MB array through memory, as a neighbour on a shared machine would.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -303,20 +306,43 @@ def speed(repeats: int):
     print()
 
 
+def memory_load():
+    """A process that streams a 64 MB array through memory on the other core until stopped:
+    a neighbour on a shared machine. The speed section under it shows how much of each
+    detector's time is memory traffic (``matchTemplate``'s is mostly arithmetic)."""
+    code = ("import numpy as np\n"
+            "a = np.ones(8_000_000); b = np.empty_like(a)\n"
+            "while True:\n    np.copyto(b, a)\n")
+    return subprocess.Popen([sys.executable, "-c", code])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--skip-sweep", action="store_true")
     ap.add_argument("--layouts", type=int, default=20, help="layouts of the sizes section")
+    ap.add_argument("--speed-only", action="store_true", help="only the speed section")
+    ap.add_argument("--memory-load", action="store_true",
+                    help="time the speed section with another process streaming memory")
     args = ap.parse_args()
     cv2.setRNGSeed(0)
-    bundled()
-    if not args.skip_sweep:
-        sweep()
-    side_by_side()
-    walls()
-    sizes(args.layouts)
-    speed(args.repeats)
+    if not args.speed_only:
+        bundled()
+        if not args.skip_sweep:
+            sweep()
+        side_by_side()
+        walls()
+        sizes(args.layouts)
+    load = memory_load() if args.memory_load else None
+    try:
+        if load is not None:
+            time.sleep(1.0)  # let it start streaming
+            print("(with another process streaming a 64 MB array through memory)\n")
+        speed(args.repeats)
+    finally:
+        if load is not None:
+            load.kill()
+            load.wait()
     return 0
 
 
