@@ -10,6 +10,11 @@ its two neighbours along each axis.
 With a bank of filters (one per template scale) the plane is the maximum of their planes,
 each normalised by the peak a clean obstacle of its size gives.
 
+As the plane is written, each :data:`TILE_PX` x :data:`TILE_PX` tile's largest ``|c|`` is kept
+(:func:`correlate_frame`): the peaks are then searched only in the tiles over the threshold,
+and DC's background (:func:`~pbpf_lab.metrics.discrimination_capability`) is read from the
+tiles, so neither reads the whole plane again. Same results as the whole-plane searches.
+
 Peaks are taken on ``c`` itself, not on ``|c|²``: the filter's numerator is the obstacle's
 signed contrast, so a true obstacle gives a *positive* peak, and an object of opposite
 polarity (a bright patch where obstacles are dark) a negative one, which is no obstacle. For
