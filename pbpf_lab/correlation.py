@@ -102,8 +102,8 @@ def correlate_frame(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) ->
     """The correlation plane, the bank's planes and the plane's tile maxima of ``|c|``.
 
     The tiles are taken as the plane is written (the bank's maximum and the tiles in one
-    compiled pass), so that DC need not read the 1.2 MB plane again, cold, at the end of a
-    frame: 0.5-0.6 ms of a 640 x 480 frame's 8.
+    compiled pass), so that DC and the peaks need not read the 1.2 MB plane again, cold:
+    0.5-0.6 ms less per 640 x 480 frame.
 
     Examples
     --------

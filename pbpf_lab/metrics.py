@@ -131,7 +131,8 @@ def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac
         from the tiles and the few pixels near the targets instead of the whole plane: the
         same value, a fraction of the time.
     tile_px : int
-        The tiles' side, px.
+        The tiles' side, px (:data:`pbpf_lab.correlation.TILE_PX`, which this module does not
+        import: it would load the filter's design with it).
 
     Returns
     -------

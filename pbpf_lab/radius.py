@@ -30,7 +30,8 @@ walled in by its neighbours) the area's radius stands. ``method="area"`` is the 
 Steps 1-3 and the rays are plain loops over each window's pixels compiled with numba: the
 per-pixel work (medians, two flood fills, the ownership test, the rays' profiles) is the same
 a reader would write by hand, and compiled it costs a fraction of a millisecond for a dozen
-obstacles.
+obstacles. Each flood is skipped where it cannot change anything: a support with at most one
+run per row has no hole, and a share whose runs, one per row, overlap row to row is one piece.
 """
 
 from __future__ import annotations
@@ -293,8 +294,6 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
             continue
         rows, cols = y1 - y0, x1 - x0
         mask = masks[j, :rows, :cols]
-        floor = floor_buf[:rows * cols].reshape((rows, cols))
-        lab = lab_buf[:rows * cols].reshape((rows, cols))
         holes = False  # a floor pixel between two of the support's in its row
         for r in range(rows):
             runs, prev = 0, False
@@ -302,8 +301,6 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
                 v = s[y0 + r, x0 + c]
                 on = v > mid if bd > fl else v < mid
                 mask[r, c] = on
-                floor[r, c] = not on
-                lab[r, c] = 0
                 if on and not prev:
                     runs += 1
                 prev = on
@@ -312,6 +309,12 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
         # Where every row holds at most one run of the support, each floor pixel reaches the
         # box's side along its row: there is none.
         if holes:
+            floor = floor_buf[:rows * cols].reshape((rows, cols))
+            lab = lab_buf[:rows * cols].reshape((rows, cols))
+            for r in range(rows):
+                for c in range(cols):
+                    floor[r, c] = not mask[r, c]
+                    lab[r, c] = 0
             for r in range(rows):
                 step = 1 if r == 0 or r == rows - 1 else cols - 1  # the border's pixels only
                 for c in range(0, cols, step):

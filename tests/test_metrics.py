@@ -105,6 +105,14 @@ def test_dc_from_the_planes_tiles_equals_the_whole_plane_scan():
             np.testing.assert_array_equal(tiled[1], plain[1])
 
 
+def test_dc_tiles_default_to_the_correlations_side():
+    import inspect
+
+    from pbpf_lab.correlation import TILE_PX
+    default = inspect.signature(discrimination_capability).parameters["tile_px"].default
+    assert default == TILE_PX
+
+
 def test_dc_refuses_tiles_of_another_plane():
     c = np.zeros((20, 30), np.float32)
     with pytest.raises(InputError, match="does not tile"):
