@@ -24,7 +24,8 @@ import numpy as np
 
 from pbpf_lab.experiment import run_experiment
 from pbpf_lab.maps import MAP_NAMES, paper_map
-from pbpf_lab.tracking import CommandSettings, RobotSettings, path_to_commands, simulate
+from pbpf_lab.commands import CommandSettings, path_to_commands
+from pbpf_lab.robot import RobotSettings, simulate
 
 ROBOT_RADIUS_M = 0.03
 WHEEL_NOISE = 0.02          # the demo's (pbpf_lab.cli.demo.DEMO_WHEEL_NOISE)

@@ -166,3 +166,16 @@ def plane_tiles(tile_absmax: Any, shape: tuple[int, int], tile_px: Any,
         raise error(f"tile_absmax of shape {tiles.shape} does not tile a {shape[1]} x "
                     f"{shape[0]} plane by {tile_px!r} px")
     return np.ascontiguousarray(tiles, dtype=np.float32)
+
+
+def path_points(path_m: Any, error: Type[InputError] = InputError) -> np.ndarray:
+    """``path_m`` as a float array of shape (n, 2), n >= 1, every point finite; else ``error``."""
+    try:
+        p = np.asarray(path_m, dtype=float)
+    except (TypeError, ValueError):
+        raise error("path must be a list of (x, y) points in metres") from None
+    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 1:
+        raise error(f"path must have shape (n, 2) with n >= 1, got {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise error("path contains NaN or infinite points")
+    return p

@@ -6,7 +6,8 @@
 2. **Path planning** (:func:`pbpf_lab.experiment.run_experiment`): the PBPF run ``runs``
    times with seeds ``seed, seed + 1, ...`` (eq. 4-6, 11), the shortest successful run kept
    and replayed with its history recorded, the optimum beside it.
-3. **Path tracking** (:mod:`pbpf_lab.tracking`): the best path, simplified within its
+3. **Path tracking** (:mod:`pbpf_lab.shortcut`, :mod:`pbpf_lab.commands`,
+   :mod:`pbpf_lab.robot`): the best path, simplified within its
    clearance into few shortcuts, becomes rotate-and-advance commands, executed by a
    differential-drive robot; its trajectory is checked against the real obstacles (whether
    the robot touched one, and its smallest clearance).
@@ -35,8 +36,8 @@ from .experiment import MAX_RUNS, ExperimentResult, Progress, run_experiment
 from .metrics import Score, score
 from .pbpf import Plan, PBPFSettings
 from .scale import ImageScale
-from .tracking import (CommandSettings, Commands, RobotSettings, Trajectory, path_to_commands,
-                       simulate)
+from .commands import CommandSettings, Commands, path_to_commands
+from .robot import RobotSettings, Trajectory, simulate
 from .workspace import METRES_PER_PX, check_mission
 
 

@@ -23,7 +23,7 @@ from pbpf_lab.maps import paper_map  # noqa: E402
 from pbpf_lab.output import write_bytes  # noqa: E402
 from pbpf_lab.pipeline import PipelineSettings, run_pipeline  # noqa: E402
 from pbpf_lab.figures import figure_png  # noqa: E402
-from pbpf_lab.tracking import RobotSettings  # noqa: E402
+from pbpf_lab.robot import RobotSettings  # noqa: E402
 
 
 def main() -> int:

@@ -12,7 +12,8 @@ from pbpf_lab.errors import ImageError, MissionError, OutputExistsError
 from pbpf_lab.maps import data_path, paper_map
 from pbpf_lab.pipeline import PipelineSettings, run_pipeline
 from pbpf_lab.report import read_report, write_pipeline_report
-from pbpf_lab.tracking import distance_to_polyline, replay
+from pbpf_lab.commands import replay
+from pbpf_lab.robot import distance_to_polyline
 
 M0 = paper_map("map0")
 FIGURES = {"detection.png", "template.png", "correlation.png", "field_path.png",

@@ -16,7 +16,8 @@ from pbpf_lab.pbpf import PBPFSettings
 from pbpf_lab.pipeline import PipelineSettings
 from pbpf_lab.rollout import RolloutSettings
 from pbpf_lab.scene import SceneSettings
-from pbpf_lab.tracking import CommandSettings, RobotSettings
+from pbpf_lab.commands import CommandSettings
+from pbpf_lab.robot import RobotSettings
 
 CLASSES = [SceneSettings, RobotSettings, CommandSettings, DetectionSettings, GMFSettings,
            RolloutSettings, PBGASettings, PBPFSettings, FieldParams, PipelineSettings]

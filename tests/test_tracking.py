@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from pbpf_lab.errors import InputError, SettingsError
-from pbpf_lab.tracking import (CommandSettings, RobotSettings, distance_to_polyline,
-                               heading_deg, path_to_commands, replay, simplify_path,
-                               simulate, wrap_deg)
+from pbpf_lab.commands import CommandSettings, heading_deg, path_to_commands, replay, wrap_deg
+from pbpf_lab.robot import RobotSettings, distance_to_polyline, simulate
+from pbpf_lab.shortcut import simplify_path
 
 
 def test_heading_convention_is_ccw_as_seen_from_the_camera():
@@ -165,7 +165,7 @@ def _rolled_out_path(seed):
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), margin=st.sampled_from([0.0, 0.004, 0.007, 0.02]))
 def test_shortcuts_keep_the_margin_or_the_paths_clearance(seed, margin):
-    from pbpf_lab.tracking import shortcut_path
+    from pbpf_lab.shortcut import shortcut_path
     ws, r = _rolled_out_path(seed)
     path = r.path_m
     v = shortcut_path(path, ws, 0.03, margin)
@@ -183,7 +183,7 @@ def test_shortcuts_keep_the_margin_or_the_paths_clearance(seed, margin):
 
 def test_the_shortcuts_go_round_each_obstacle_on_the_paths_side():
     # The optimum goes below this obstacle; a path above it stays above when pulled tight.
-    from pbpf_lab.tracking import _winding_numbers, shortcut_path
+    from pbpf_lab.shortcut import _winding_numbers, shortcut_path
     from pbpf_lab.workspace import Workspace
     ws = Workspace([(0.5, 0.45, 0.05), (0.8, 0.2, 0.04)])
     above = [(0.1, 0.5), (0.3, 0.3), (0.5, 0.31), (0.62, 0.33), (0.7, 0.4), (0.9, 0.5)]

@@ -16,7 +16,8 @@ from pbpf_lab.errors import InputError, ServerError, SettingsError
 from pbpf_lab.field import FieldParams, field_grid, potential
 from pbpf_lab.maps import paper_map
 from pbpf_lab.pbpf import PBPFSettings, plan
-from pbpf_lab.tracking import RobotSettings, path_to_commands, simulate
+from pbpf_lab.commands import path_to_commands
+from pbpf_lab.robot import RobotSettings, simulate
 from pbpf_lab.viewer import PotentialViewer, ViewerSettings, build_scene
 from pbpf_lab.viewer.geometry import grid_faces, keyframe_indices, pose_matrices, ribbon
 from pbpf_lab.viewer.scene import robot_animation
@@ -248,7 +249,7 @@ def test_a_non_plan_is_an_input_error(mission):
 
 
 def test_neither_the_core_nor_the_2d_faces_import_meshcat():
-    code = ("import sys, pbpf_lab.pbpf, pbpf_lab.tracking, pbpf_lab.pipeline, pbpf_lab.widgets,"
+    code = ("import sys, pbpf_lab.pbpf, pbpf_lab.robot, pbpf_lab.pipeline, pbpf_lab.widgets,"
             " pbpf_lab.figures.planning; print('meshcat' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)

@@ -55,7 +55,8 @@ def settings_from(args, wheel_noise: float = 0.0, detection=None):
     """The :class:`~pbpf_lab.pipeline.PipelineSettings` the command line asks for."""
     from ..detection import DetectionSettings
     from ..pipeline import PipelineSettings
-    from ..tracking import CommandSettings, RobotSettings
+    from ..commands import CommandSettings
+    from ..robot import RobotSettings
     noise = wheel_noise if args.wheel_noise is None else args.wheel_noise
     every = 0.0 if args.open_loop else RELOCALIZE_EVERY_M
     return PipelineSettings(runs=args.runs, seed=args.seed,

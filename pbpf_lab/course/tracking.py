@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..tracking import (Command, Commands, CommandSettings, RobotSettings, heading_deg, replay,
-                        simulate, wrap_deg)
+from ..commands import Command, Commands, CommandSettings, heading_deg, replay, wrap_deg
+from ..robot import RobotSettings, simulate
 from .grading import Case, Report, case, close, run_check
 
 

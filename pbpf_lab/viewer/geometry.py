@@ -10,7 +10,7 @@ right-handed with z up::
 
 so seen from above (looking down -Z, X to the right) the scene is the camera's image and the
 2D figures. A heading ``h`` (degrees, counter-clockwise as seen from the camera,
-:mod:`pbpf_lab.tracking`) points along ``(cos h, -sin h)`` in the image and along
+:mod:`pbpf_lab.commands`) points along ``(cos h, -sin h)`` in the image and along
 ``(cos h, sin h)`` in the scene: it is a rotation by ``+h`` about +Z, with no sign change.
 
 Heights
@@ -381,7 +381,7 @@ def build_scene(plan, trajectory=None, settings: ViewerSettings = ViewerSettings
     ----------
     plan : pbpf_lab.pbpf.Plan
         Its workspace, mission, best field and path, and the optimal path.
-    trajectory : pbpf_lab.tracking.Trajectory, optional
+    trajectory : pbpf_lab.robot.Trajectory, optional
         What the robot did; animated.
     settings : ViewerSettings
     params : FieldParams, optional
@@ -398,12 +398,12 @@ def build_scene(plan, trajectory=None, settings: ViewerSettings = ViewerSettings
     ((192, 3), True, 1)
     """
     from ..pbpf import Plan
-    from ..tracking import Trajectory
+    from ..robot import Trajectory
 
     if not isinstance(plan, Plan):
         raise InputError(f"expected a Plan (pbpf_lab.pbpf.plan), got {type(plan).__name__}")
     if trajectory is not None and not isinstance(trajectory, Trajectory):
-        raise InputError("trajectory must be a Trajectory (pbpf_lab.tracking.simulate), "
+        raise InputError("trajectory must be a Trajectory (pbpf_lab.robot.simulate), "
                          f"got {type(trajectory).__name__}")
     if not isinstance(settings, ViewerSettings):
         raise SettingsError(f"settings must be a ViewerSettings, got {type(settings).__name__}")
@@ -437,7 +437,7 @@ def field_scene(workspace: Workspace, start_m, goal_m, params: FieldParams,
     optimal_m : array-like, shape (m, 2), optional
         The shortest path, draped the same way.
     via_points_m : array-like, shape (v, 2)
-    trajectory : pbpf_lab.tracking.Trajectory, optional
+    trajectory : pbpf_lab.robot.Trajectory, optional
         What the robot did; animated. Without it the robot stands at the start.
     settings : ViewerSettings
 

@@ -35,7 +35,7 @@ class PotentialViewer:
     plan : pbpf_lab.pbpf.Plan
         What to show: its field (the best gains, toward the goal), its path (reached or
         trapped: a trapped path ends at a red marker), the optimal path, the via-points.
-    trajectory : pbpf_lab.tracking.Trajectory, optional
+    trajectory : pbpf_lab.robot.Trajectory, optional
         The robot's execution, animated (play, pause and scrub under *Animations* in the
         viewer's menu). Without it the robot stands at the start, facing the path.
     settings : ViewerSettings

@@ -237,7 +237,8 @@ class LabApp:
     def _show_3d(self, seed: int) -> None:
         import ipywidgets as w
 
-        from ..tracking import RobotSettings, path_to_commands, simulate
+        from ..commands import path_to_commands
+        from ..robot import RobotSettings, simulate
         from ..viewer import PotentialViewer  # meshcat: imported when first needed
         self.trajectory = None
         ws = self.plan.workspace
