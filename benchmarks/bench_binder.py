@@ -62,8 +62,7 @@ def run(cmd, cwd, env, what):
 
 def clear_numba_cache(tree: Path) -> int:
     gone = 0
-    for f in [*tree.joinpath("pbpf_lab").rglob("*.nbi"), *tree.joinpath("pbpf_lab").rglob(
-            "*.nbc")]:
+    for f in [*tree.joinpath("pbpf_lab").rglob("*.nbi"), *tree.joinpath("pbpf_lab").rglob("*.nbc")]:
         f.unlink()
         gone += 1
     return gone
@@ -85,23 +84,37 @@ def main() -> int:
     tree = args.keep or Path(tempfile.mkdtemp(prefix="bench-binder-"))
     tree.mkdir(parents=True, exist_ok=True)
     try:
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "HEAD"],
-                                 capture_output=True, check=True).stdout
+        archive = subprocess.run(
+            ["git", "-C", str(ROOT), "archive", "--format=tar", "HEAD"],
+            capture_output=True,
+            check=True,
+        ).stdout
         subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
-        env = {k: v for k, v in os.environ.items()
-               if k not in ("PYTHONPATH", "NUMBA_CPU_NAME", "NUMBA_CACHE_DIR", "VIRTUAL_ENV")}
+        env = {
+            k: v
+            for k, v in os.environ.items()
+            if k not in ("PYTHONPATH", "NUMBA_CPU_NAME", "NUMBA_CACHE_DIR", "VIRTUAL_ENV")
+        }
         env["PATH"] = f"{tree / '.venv' / 'bin'}{os.pathsep}{env.get('PATH', '')}"
         runtime = (tree / "binder" / "runtime.txt").read_text().strip()
         print("## A Binder-like fresh environment\n")
-        print(f"binder/runtime.txt: {runtime}; this run: Python "
-              f"{sys.version_info.major}.{sys.version_info.minor} ({sys.executable})")
+        print(
+            f"binder/runtime.txt: {runtime}; this run: Python "
+            f"{sys.version_info.major}.{sys.version_info.minor} ({sys.executable})"
+        )
         venv_s, _ = run([sys.executable, "-m", "venv", str(tree / ".venv")], tree, env, "venv")
-        pip_s, _ = run([str(tree / ".venv" / "bin" / "pip"), "install", "-q", "-r",
-                        "binder/requirements.txt"], tree, env, "pip install")
+        pip_s, _ = run(
+            [str(tree / ".venv" / "bin" / "pip"), "install", "-q", "-r", "binder/requirements.txt"],
+            tree,
+            env,
+            "pip install",
+        )
         post_s, post_out = run(["bash", "binder/postBuild"], tree, env, "postBuild")
-        print(f"venv {venv_s:.1f} s; pip install -r binder/requirements.txt {pip_s:.1f} s "
-              f"(pip's cache warm); binder/postBuild {post_s:.1f} s: "
-              f"{post_out.strip().splitlines()[-1]}\n")
+        print(
+            f"venv {venv_s:.1f} s; pip install -r binder/requirements.txt {pip_s:.1f} s "
+            f"(pip's cache warm); binder/postBuild {post_s:.1f} s: "
+            f"{post_out.strip().splitlines()[-1]}\n"
+        )
 
         rows = {"warm": [], "another CPU": [], "cold": [], "warm plan": [], "cold plan": []}
         for _ in range(args.runs):
@@ -115,29 +128,35 @@ def main() -> int:
             clear_numba_cache(tree)
             rows["cold plan"].append(first(tree, env, "plan", via_start=True))
             clear_numba_cache(tree)
-            run(["bash", "binder/postBuild"], tree, env, "postBuild")   # warm again
+            run(["bash", "binder/postBuild"], tree, env, "postBuild")  # warm again
 
         print(f"First call in a fresh process, median of {args.runs} (each run a new process):\n")
-        print("| what | imports, s | first call, s | min-max | / cold (median of per-run "
-              "ratios) | target | |")
+        print(
+            "| what | imports, s | first call, s | min-max | / cold (median of per-run "
+            "ratios) | target | |"
+        )
         print("|---|---|---|---|---|---|---|")
         ok = True
         for name, key, cold, target in (
-                ("first detection, warmed by postBuild", "warm", "cold", 1.0),
-                ("first detection, cache built for another CPU", "another CPU", "cold", None),
-                ("first detection, cold (no warm-up)", "cold", "cold", None),
-                ("first plan, warmed by postBuild", "warm plan", "cold plan", None),
-                ("first plan, cold (no warm-up)", "cold plan", "cold plan", None)):
+            ("first detection, warmed by postBuild", "warm", "cold", 1.0),
+            ("first detection, cache built for another CPU", "another CPU", "cold", None),
+            ("first detection, cold (no warm-up)", "cold", "cold", None),
+            ("first plan, warmed by postBuild", "warm plan", "cold plan", None),
+            ("first plan, cold (no warm-up)", "cold plan", "cold plan", None),
+        ):
             first_s = [r["first_s"] for r in rows[key]]
             imports = statistics.median(r["imports_s"] for r in rows[key])
-            ratio = statistics.median(a["first_s"] / b["first_s"]
-                                      for a, b in zip(rows[key], rows[cold]))
+            ratio = statistics.median(
+                a["first_s"] / b["first_s"] for a, b in zip(rows[key], rows[cold])
+            )
             med = statistics.median(first_s)
             verdict = "" if target is None else "PASS" if med <= target else "FAIL"
             ok &= target is None or med <= target
-            print(f"| {name} | {imports:.2f} | {med:.3f} | {min(first_s):.3f}-"
-                  f"{max(first_s):.3f} | {ratio:.2f} | "
-                  f"{'' if target is None else '<= %g s' % target} | {verdict} |")
+            print(
+                f"| {name} | {imports:.2f} | {med:.3f} | {min(first_s):.3f}-"
+                f"{max(first_s):.3f} | {ratio:.2f} | "
+                f"{'' if target is None else '<= %g s' % target} | {verdict} |"
+            )
         return 0 if ok else 1
     finally:
         if args.keep is None:

@@ -46,10 +46,12 @@ VBox([echo, echo_picture, HTML("baseline: a picture swapped, nothing computed")]
 
 def add_baseline(folder: Path) -> None:
     import nbformat
+
     path = folder / "01_walkthrough.ipynb"
     nb = nbformat.read(path, as_version=4)
     nb.cells.append(nbformat.v4.new_code_cell(BASELINE_CELL))
     nbformat.write(nb, path)
+
 
 MARK = """([cellText, label, mark]) => {
   const cell = [...document.querySelectorAll('.jp-CodeCell')]
@@ -67,10 +69,14 @@ KEYDOWN = """window.__keydown = null;
   window.addEventListener('keydown', () => { window.__keydown = performance.now(); },
                           {capture: true, once: true});"""
 
-WATCH = """sel => { const img = document.querySelector(sel); window.__changed = null;
+WATCH = (
+    """sel => { const img = document.querySelector(sel); window.__changed = null;
   const obs = new MutationObserver(() => { window.__changed = performance.now();
                                            obs.disconnect(); });
-  obs.observe(img, {attributes: true, attributeFilter: ['src']}); """ + KEYDOWN + "}"
+  obs.observe(img, {attributes: true, attributeFilter: ['src']}); """
+    + KEYDOWN
+    + "}"
+)
 
 
 def press_times(page, mark, presses, keys=("ArrowRight", "ArrowLeft")):
@@ -109,8 +115,10 @@ def main() -> int:
             open_notebook(page, lab, "01_walkthrough.ipynb")
             loaded = lab.ready_s + time.perf_counter() - t0
             print("## 1. pbpf-lab lab\n")
-            print(f"URL printed after {lab.ready_s:.1f} s; walk-through loaded, kernel idle, "
-                  f"after {loaded:.1f} s (target <= 20 s): {'PASS' if loaded <= 20 else 'FAIL'}")
+            print(
+                f"URL printed after {lab.ready_s:.1f} s; walk-through loaded, kernel idle, "
+                f"after {loaded:.1f} s (target <= 20 s): {'PASS' if loaded <= 20 else 'FAIL'}"
+            )
             ok &= loaded <= 20
             first = run_all(page)
             page.reload()
@@ -120,17 +128,23 @@ def main() -> int:
             page.click(".jp-Dialog-button.jp-mod-accept")
             warm = run_all(page)
             print("\n## 2. Run All of the walk-through\n")
-            print(f"first {first:.1f} s (cold kernel caches), again after a kernel restart "
-                  f"{warm:.1f} s (target <= 30 s): {'PASS' if warm <= 30 else 'FAIL'}")
+            print(
+                f"first {first:.1f} s (cold kernel caches), again after a kernel restart "
+                f"{warm:.1f} s (target <= 30 s): {'PASS' if warm <= 30 else 'FAIL'}"
+            )
             ok &= warm <= 30
 
             print(f"\n## 3. Key press to new picture, median of {args.presses}\n")
-            print("| slider | felt in the page, ms (median) | min-max | / baseline (median of "
-                  "per-round ratios) | kernel frame, ms (median) | target | |")
+            print(
+                "| slider | felt in the page, ms (median) | min-max | / baseline (median of "
+                "per-round ratios) | kernel frame, ms (median) | target | |"
+            )
             print("|---|---|---|---|---|---|---|")
-            sliders = (("echo = FloatSlider", "echo", "echo", None),
-                       ("explorer = FieldExplorer", "kr", "kr", 100),
-                       ("DetectionExplorer(\"map0\")", "threshold", "thr", 150))
+            sliders = (
+                ("echo = FloatSlider", "echo", "echo", None),
+                ("explorer = FieldExplorer", "kr", "kr", 100),
+                ('DetectionExplorer("map0")', "threshold", "thr", 150),
+            )
             for cell, label, mark, _ in sliders:
                 page.evaluate(MARK, [cell, label, mark])
                 page.locator(f"[data-bench={mark}]").scroll_into_view_if_needed()
@@ -140,7 +154,7 @@ def main() -> int:
             for r in range(args.presses):  # rounds: the baseline beside each candidate
                 for _, _, mark, _ in sliders:
                     page.locator(f"[data-bench={mark}]").scroll_into_view_if_needed()
-                    f, k = press_times(page, mark, 1, keys=("ArrowRight", "ArrowLeft")[r % 2:])
+                    f, k = press_times(page, mark, 1, keys=("ArrowRight", "ArrowLeft")[r % 2 :])
                     felt[mark] += f
                     kernel[mark] += k
             base = felt["echo"]
@@ -150,9 +164,11 @@ def main() -> int:
                 kmed = statistics.median(kernel[mark]) if kernel[mark] else float("nan")
                 verdict = "" if target is None else "PASS" if med <= target else "FAIL"
                 ok &= target is None or med <= target
-                print(f"| {label} | {med:.0f} | {min(felt[mark]):.0f}-{max(felt[mark]):.0f} | "
-                      f"{ratio:.2f} | {kmed:.0f} | {'' if target is None else '<= %d' % target}"
-                      f" | {verdict} |")
+                print(
+                    f"| {label} | {med:.0f} | {min(felt[mark]):.0f}-{max(felt[mark]):.0f} | "
+                    f"{ratio:.2f} | {kmed:.0f} | {'' if target is None else '<= %d' % target}"
+                    f" | {verdict} |"
+                )
             browser.close()
     finally:
         lab.stop()

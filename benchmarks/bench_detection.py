@@ -60,30 +60,39 @@ def run_maps(images, settings=DetectionSettings()):
 
 def bundled(settings=DetectionSettings()):
     print("## Bundled maps (truth: the table's x, y, r)\n")
-    print("| map | obstacles | missed | false | LE px | RE px | DC (detected) "
-          "| DC (true supports) |")
+    print(
+        "| map | obstacles | missed | false | LE px | RE px | DC (detected) | DC (true supports) |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     rows = run_maps([(m, m.scene()) for m in paper_maps()], settings)
     for name, n, mi, fa, le, re, dc, dct in rows:
         print(f"| {name} | {n} | {mi} | {fa} | {le:.3f} | {re:.3f} | {dc:.3f} | {dct:.3f} |")
     r = np.array([row[2:] for row in rows], dtype=float)
-    print(f"| all | {sum(row[1] for row in rows)} | {int(r[:, 0].sum())} | {int(r[:, 1].sum())} "
-          f"| {r[:, 2].mean():.3f} (max {r[:, 2].max():.3f}) | {r[:, 3].mean():.3f} "
-          f"(max {r[:, 3].max():.3f}) | {r[:, 4].mean():.3f} (min {r[:, 4].min():.3f}) "
-          f"| {r[:, 5].mean():.3f} (min {r[:, 5].min():.3f}) |")
-    print(f"| paper | | | | {PAPER['LE_px_mean']} ± {PAPER['LE_px_std']} | {PAPER['RE_px_mean']} ± "
-          f"{PAPER['RE_px_std']} | {PAPER['DC_mean']} ± {PAPER['DC_std']} | |\n")
+    print(
+        f"| all | {sum(row[1] for row in rows)} | {int(r[:, 0].sum())} | {int(r[:, 1].sum())} "
+        f"| {r[:, 2].mean():.3f} (max {r[:, 2].max():.3f}) | {r[:, 3].mean():.3f} "
+        f"(max {r[:, 3].max():.3f}) | {r[:, 4].mean():.3f} (min {r[:, 4].min():.3f}) "
+        f"| {r[:, 5].mean():.3f} (min {r[:, 5].min():.3f}) |"
+    )
+    print(
+        f"| paper | | | | {PAPER['LE_px_mean']} ± {PAPER['LE_px_std']} | {PAPER['RE_px_mean']} ± "
+        f"{PAPER['RE_px_std']} | {PAPER['DC_mean']} ± {PAPER['DC_std']} | |\n"
+    )
 
 
 def sweep():
     base = SceneSettings()
-    cases = ([("noise sigma", v, dict(noise_sigma=v)) for v in (0.02, 0.05, 0.10, 0.15)]
-             + [("gradient +-", v, dict(gradient=v)) for v in (0.0, 0.10, 0.20)]
-             + [("blur sigma px", v, dict(blur_sigma_px=v)) for v in (0.0, 0.7, 1.0, 1.5)])
-    print("## Sweep (6 maps per row, 68 obstacles; bundled template; "
-          "others at the bundled values)\n")
-    print("| factor | value | missed | false | LE px mean (max) | RE px mean (max) "
-          "| DC mean (min) |")
+    cases = (
+        [("noise sigma", v, dict(noise_sigma=v)) for v in (0.02, 0.05, 0.10, 0.15)]
+        + [("gradient +-", v, dict(gradient=v)) for v in (0.0, 0.10, 0.20)]
+        + [("blur sigma px", v, dict(blur_sigma_px=v)) for v in (0.0, 0.7, 1.0, 1.5)]
+    )
+    print(
+        "## Sweep (6 maps per row, 68 obstacles; bundled template; others at the bundled values)\n"
+    )
+    print(
+        "| factor | value | missed | false | LE px mean (max) | RE px mean (max) | DC mean (min) |"
+    )
     print("|---|---|---|---|---|---|---|")
     for name, value, change in cases:
         st = dataclasses.replace(base, **change)
@@ -93,10 +102,15 @@ def sweep():
         for col, worst in ((2, np.nanmax), (3, np.nanmax), (4, np.nanmin)):
             v = r[:, col][np.isfinite(r[:, col])]
             cells.append(f"{v.mean():.3f} ({worst(v):.3f})" if len(v) else "- (nothing matched)")
-        print(f"| {name} | {value:g} | {int(r[:, 0].sum())} | {int(r[:, 1].sum())} | "
-              + " | ".join(cells) + " |")
-    print(f"| paper (real photos) | | | | {PAPER['LE_px_mean']} | {PAPER['RE_px_mean']} "
-          f"| {PAPER['DC_mean']} |\n")
+        print(
+            f"| {name} | {value:g} | {int(r[:, 0].sum())} | {int(r[:, 1].sum())} | "
+            + " | ".join(cells)
+            + " |"
+        )
+    print(
+        f"| paper (real photos) | | | | {PAPER['LE_px_mean']} | {PAPER['RE_px_mean']} "
+        f"| {PAPER['DC_mean']} |\n"
+    )
 
 
 def _peers():
@@ -107,10 +121,14 @@ def _peers():
         print("(scikit-image is not installed: `pip install -e '.[bench]'` for the peers)\n")
         return None
     from _peers import hough, ncc
+
     tpl = bundled_template()
-    return {"HoughCircles": lambda img, rr=None: hough(
-                img, rr or (0.85 * tpl.radius_px, 1.1 * tpl.radius_px)),
-            "match_template": lambda img, rr=None: ncc(img, tpl)}
+    return {
+        "HoughCircles": lambda img, rr=None: hough(
+            img, rr or (0.85 * tpl.radius_px, 1.1 * tpl.radius_px)
+        ),
+        "match_template": lambda img, rr=None: ncc(img, tpl),
+    }
 
 
 def _cell(rows) -> str:
@@ -118,8 +136,10 @@ def _cell(rows) -> str:
     fin = [r[:, c][np.isfinite(r[:, c])] for c in (2, 3)]
     worst = [f"{v.max():.3f}" if len(v) else "-" for v in fin]
     mean = [f"{v.mean():.3f}" if len(v) else "-" for v in fin]
-    return (f"{int(r[:, 0].sum())} | {int(r[:, 1].sum())} | {mean[0]} ({worst[0]}) "
-            f"| {mean[1]} ({worst[1]})")
+    return (
+        f"{int(r[:, 0].sum())} | {int(r[:, 1].sum())} | {mean[0]} ({worst[0]}) "
+        f"| {mean[1]} ({worst[1]})"
+    )
 
 
 def side_by_side():
@@ -158,24 +178,32 @@ def wall_layout(gap_px: float, r: float = R0) -> np.ndarray:
 
 def walls():
     import itertools
+
     peers = _peers() or {}
     no_overlap = dataclasses.replace(DetectionSettings(), max_overlap=1.0)
-    print("## Walls of touching obstacles (per gap: 18 scenes, noise 0.02/0.05/0.1 x light "
-          "0/0.1/0.2 x blur 0.7/1.0 px; 23 obstacles each)\n")
+    print(
+        "## Walls of touching obstacles (per gap: 18 scenes, noise 0.02/0.05/0.1 x light "
+        "0/0.1/0.2 x blur 0.7/1.0 px; 23 obstacles each)\n"
+    )
     print("| gap px | detector | missed | false | LE px mean (max) | RE px mean (max) |")
     print("|---|---|---|---|---|---|")
     for gap in (0.0, 0.25, 0.5, 1.0):
-        rows = {"pbpf_lab": [], "pbpf_lab without the overlap test": [],
-                **{k: [] for k in peers}}
+        rows = {"pbpf_lab": [], "pbpf_lab without the overlap test": [], **{k: [] for k in peers}}
         obs = wall_layout(gap)
-        for k, (noise, light, blur) in enumerate(itertools.product(
-                (0.02, 0.05, 0.1), (0.0, 0.1, 0.2), (0.7, 1.0))):
-            img = synthesize_scene(obs, (480, 640), rng=900 + k, settings=SceneSettings(
-                noise_sigma=noise, gradient=light, blur_sigma_px=blur)).image
-            found = {"pbpf_lab": detect(img).obstacles_px,
-                     "pbpf_lab without the overlap test": detect(
-                         img, settings=no_overlap).obstacles_px,
-                     **{n: fn(img) for n, fn in peers.items()}}
+        for k, (noise, light, blur) in enumerate(
+            itertools.product((0.02, 0.05, 0.1), (0.0, 0.1, 0.2), (0.7, 1.0))
+        ):
+            img = synthesize_scene(
+                obs,
+                (480, 640),
+                rng=900 + k,
+                settings=SceneSettings(noise_sigma=noise, gradient=light, blur_sigma_px=blur),
+            ).image
+            found = {
+                "pbpf_lab": detect(img).obstacles_px,
+                "pbpf_lab without the overlap test": detect(img, settings=no_overlap).obstacles_px,
+                **{n: fn(img) for n, fn in peers.items()},
+            }
             for n, f in found.items():
                 s = score(f, obs)
                 rows[n].append((s.missed, s.false, s.le_px, s.re_px))
@@ -208,12 +236,16 @@ def sizes(layouts: int = 20):
     peers = _peers() or {}
     rr = (0.8 * R0, 1.6 * R0)
     wide = DetectionSettings(radius_range_px=rr)
-    print(f"## Sizes 0.8x-1.6x the template's radius ({layouts} layouts of 12; the bundled "
-          "camera)\n")
+    print(
+        f"## Sizes 0.8x-1.6x the template's radius ({layouts} layouts of 12; the bundled camera)\n"
+    )
     print("| detector | missed | false | LE px mean (max) | RE px mean (max) |")
     print("|---|---|---|---|---|")
-    rows = {"pbpf_lab, default bank (90-102 %)": [],
-            f"pbpf_lab --radius-range {rr[0]:.2f}:{rr[1]:.2f}": [], **{k: [] for k in peers}}
+    rows = {
+        "pbpf_lab, default bank (90-102 %)": [],
+        f"pbpf_lab --radius-range {rr[0]:.2f}:{rr[1]:.2f}": [],
+        **{k: [] for k in peers},
+    }
     for seed in range(layouts):
         obs = size_layout(seed)
         img = synthesize_scene(obs, (480, 640), rng=seed).image
@@ -250,9 +282,11 @@ def interleaved_ms(fns: dict, repeats: int) -> dict:
 def speed(repeats: int):
     m = paper_maps()[3]
     img = m.scene().image
-    print(f"## Speed, 640 x 480 ({m.name}, {len(m.truth_px)} obstacles), median of {repeats} "
-          f"rounds, each detector alternated with the baseline in rounds of its own\n")
-    tpl40 = np.ascontiguousarray(img[143 - 20:143 + 20, 395 - 20:395 + 20])
+    print(
+        f"## Speed, 640 x 480 ({m.name}, {len(m.truth_px)} obstacles), median of {repeats} "
+        f"rounds, each detector alternated with the baseline in rounds of its own\n"
+    )
+    tpl40 = np.ascontiguousarray(img[143 - 20 : 143 + 20, 395 - 20 : 395 + 20])
     tpl = bundled_template()
     default = DetectionSettings()
     single = DetectionSettings(gmf=dataclasses.replace(default.gmf, scales=(1.0,)))
@@ -279,28 +313,49 @@ def speed(repeats: int):
     # default's out of the cache before each of its frames (2.8x then, 2.5x alone).
     t, base_ms = {}, []
     for k, st in variants.items():
-        r = interleaved_ms({**baseline, f"{k}: frame": lambda k=k, st=st: one_frame(k, st)},
-                           repeats)
+        r = interleaved_ms(
+            {**baseline, f"{k}: frame": lambda k=k, st=st: one_frame(k, st)}, repeats
+        )
         t.update({key: v for key, v in r.items() if "frame" in str(key)})
         base_ms.append(r["matchTemplate"])
     for k, fn in peers.items():
         r = interleaved_ms({**baseline, f"peer {k}": lambda fn=fn: fn(img)}, repeats)
         t.update({key: v for key, v in r.items() if "peer" in str(key)})
-    t.update({key: v for key, v in interleaved_ms({**baseline, **{
-        f"{k}: synthesis": (lambda st=st: detect(img, tpl, settings=st))
-        for k, st in variants.items()}}, max(5, repeats // 5)).items() if "synthesis" in str(key)})
+    t.update(
+        {
+            key: v
+            for key, v in interleaved_ms(
+                {
+                    **baseline,
+                    **{
+                        f"{k}: synthesis": (lambda st=st: detect(img, tpl, settings=st))
+                        for k, st in variants.items()
+                    },
+                },
+                max(5, repeats // 5),
+            ).items()
+            if "synthesis" in str(key)
+        }
+    )
     t["matchTemplate"] = float(np.median(base_ms))
     print("| step | ms (median) | / matchTemplate (median of per-round ratios) |")
     print("|---|---|---|")
-    print(f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline; {min(base_ms):.2f}-"
-          f"{max(base_ms):.2f} ms over the variants' rounds) | {t['matchTemplate']:.2f} | 1.00 |")
+    print(
+        f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline; {min(base_ms):.2f}-"
+        f"{max(base_ms):.2f} ms over the variants' rounds) | {t['matchTemplate']:.2f} | 1.00 |"
+    )
     for k, st in variants.items():
         syn, frame = f"{k}: synthesis", f"{k}: frame"
         print(f"| {k}: filter synthesis + first detection | {t[syn]:.1f} | {t[syn, 'ratio']:.1f} |")
-        print(f"| {k}: detection per frame, filter cached | {t[frame]:.2f} | "
-              f"{t[frame, 'ratio']:.2f} |")
-        print("| &nbsp;&nbsp;of which " + ", ".join(
-            f"{p} {1e3 * np.median(v):.2f}" for p, v in parts[k].items()) + " | | |")
+        print(
+            f"| {k}: detection per frame, filter cached | {t[frame]:.2f} | "
+            f"{t[frame, 'ratio']:.2f} |"
+        )
+        print(
+            "| &nbsp;&nbsp;of which "
+            + ", ".join(f"{p} {1e3 * np.median(v):.2f}" for p, v in parts[k].items())
+            + " | | |"
+        )
     for k in peers:
         print(f"| peer: {k}, per frame | {t['peer ' + k]:.2f} | {t['peer ' + k, 'ratio']:.2f} |")
     print()
@@ -310,9 +365,11 @@ def memory_load():
     """A process that streams a 64 MB array through memory on the other core until stopped:
     a neighbour on a shared machine. The speed section under it shows how much of each
     detector's time is memory traffic (``matchTemplate``'s is mostly arithmetic)."""
-    code = ("import numpy as np\n"
-            "a = np.ones(8_000_000); b = np.empty_like(a)\n"
-            "while True:\n    np.copyto(b, a)\n")
+    code = (
+        "import numpy as np\n"
+        "a = np.ones(8_000_000); b = np.empty_like(a)\n"
+        "while True:\n    np.copyto(b, a)\n"
+    )
     return subprocess.Popen([sys.executable, "-c", code])
 
 
@@ -322,8 +379,11 @@ def main() -> int:
     ap.add_argument("--skip-sweep", action="store_true")
     ap.add_argument("--layouts", type=int, default=20, help="layouts of the sizes section")
     ap.add_argument("--speed-only", action="store_true", help="only the speed section")
-    ap.add_argument("--memory-load", action="store_true",
-                    help="time the speed section with another process streaming memory")
+    ap.add_argument(
+        "--memory-load",
+        action="store_true",
+        help="time the speed section with another process streaming memory",
+    )
     args = ap.parse_args()
     cv2.setRNGSeed(0)
     if not args.speed_only:

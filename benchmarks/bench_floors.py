@@ -52,6 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _peers import hough, ncc  # noqa: E402
+
 from pbpf_lab.detection import DetectionSettings, detect  # noqa: E402
 from pbpf_lab.maps import paper_maps  # noqa: E402
 from pbpf_lab.metrics import score  # noqa: E402
@@ -61,20 +62,35 @@ from pbpf_lab.template import bundled_template  # noqa: E402
 SHAPE = (480, 512)
 GIMP = Path("/usr/share/gimp/2.0/patterns")
 #: (name, kind, where): scikit-image's photos, then GIMP's patterns (sub-folder/file).
-FLOORS = [("brick", "periodic", "skimage"), ("grass", "random", "skimage"),
-          ("gravel", "random", "skimage"), ("parquet #1", "periodic", "Wood/parque1.pat"),
-          ("parquet #3", "periodic", "Wood/parque3.pat"),
-          ("burlap", "periodic", "Fabric/burlap.pat"),
-          ("tiles", "periodic", "Stone/terra.pat"), ("flagstones", "random", "Stone/stone33.pat"),
-          ("granite", "random", "Stone/granite1.pat"), ("marble", "random", "Stone/marble1.pat")]
+FLOORS = [
+    ("brick", "periodic", "skimage"),
+    ("grass", "random", "skimage"),
+    ("gravel", "random", "skimage"),
+    ("parquet #1", "periodic", "Wood/parque1.pat"),
+    ("parquet #3", "periodic", "Wood/parque3.pat"),
+    ("burlap", "periodic", "Fabric/burlap.pat"),
+    ("tiles", "periodic", "Stone/terra.pat"),
+    ("flagstones", "random", "Stone/stone33.pat"),
+    ("granite", "random", "Stone/granite1.pat"),
+    ("marble", "random", "Stone/marble1.pat"),
+]
 # As it was: a plain Hann lag window of 30 px, the mask decided after a 2-px smoothing and
 # grown by 3 px (1 + the smoothing's 2), no overlap test, no opening of the supports, the
 # radius from the support's area.
 AREA = DetectionSettings(radius_method="area")
 BEFORE = dataclasses.replace(
-    DetectionSettings(), max_overlap=1.0, opening_frac=0.0, radius_method="area",
-    gmf=dataclasses.replace(DetectionSettings().gmf, lag_window="hann", max_lag_px=30.0,
-                            mask_smooth_frac=0.0, mask_dilation_px=1))
+    DetectionSettings(),
+    max_overlap=1.0,
+    opening_frac=0.0,
+    radius_method="area",
+    gmf=dataclasses.replace(
+        DetectionSettings().gmf,
+        lag_window="hann",
+        max_lag_px=30.0,
+        mask_smooth_frac=0.0,
+        mask_dilation_px=1,
+    ),
+)
 
 
 def read_gimp_pattern(path: Path) -> np.ndarray:
@@ -83,7 +99,7 @@ def read_gimp_pattern(path: Path) -> np.ndarray:
     header, _, w, h, depth = struct.unpack(">5I", data[:20])
     if data[20:24] != b"GPAT":
         raise ValueError(f"{path} is not a GIMP pattern")
-    px = np.frombuffer(data[header:header + w * h * depth], np.uint8).reshape(h, w, depth)
+    px = np.frombuffer(data[header : header + w * h * depth], np.uint8).reshape(h, w, depth)
     px = px.astype(float) / 255
     return px[..., :3] @ [0.299, 0.587, 0.114] if depth >= 3 else px[..., 0]
 
@@ -91,6 +107,7 @@ def read_gimp_pattern(path: Path) -> np.ndarray:
 def photo(where: str, name: str, patterns: Path) -> np.ndarray | None:
     if where == "skimage":
         from skimage import data
+
         return getattr(data, name)().astype(float) / 255
     path = patterns / where
     return read_gimp_pattern(path) if path.exists() else None
@@ -121,14 +138,17 @@ def cell(rows) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--patterns", type=Path, default=GIMP,
-                    help="GIMP's patterns folder (Debian's gimp-data)")
+    ap.add_argument(
+        "--patterns", type=Path, default=GIMP, help="GIMP's patterns folder (Debian's gimp-data)"
+    )
     args = ap.parse_args()
     tpl = bundled_template()
     r0 = tpl.radius_px
     print("## Photographed floors (six layouts per row; cells: missed/false, worst LE/RE px)\n")
-    print("| floor | kind | contrast | floor statistics | pbpf_lab before (Hann lag window) "
-          "| pbpf_lab | DC min | HoughCircles | match_template |")
+    print(
+        "| floor | kind | contrast | floor statistics | pbpf_lab before (Hann lag window) "
+        "| pbpf_lab | DC min | HoughCircles | match_template |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     missing, seconds = [], {"pbpf_lab": [], "HoughCircles": [], "match_template": []}
     worse, by_radius = [], []
@@ -145,8 +165,10 @@ def main() -> int:
                 empty = synthesize_scene([], SHAPE, rng=800 + k, floor=fl).image
                 cases.append((obs, scene.image, empty))
             peers = {}
-            for peer, fn in (("HoughCircles", lambda im: hough(im, (0.85 * r0, 1.1 * r0))),
-                             ("match_template", lambda im: ncc(im, tpl))):
+            for peer, fn in (
+                ("HoughCircles", lambda im: hough(im, (0.85 * r0, 1.1 * r0))),
+                ("match_template", lambda im: ncc(im, tpl)),
+            ):
                 rows = []
                 for obs, img, _ in cases:
                     t = time.perf_counter()
@@ -158,13 +180,17 @@ def main() -> int:
             for stats in ("scene", "empty floor"):
                 out = {}
                 dcs = []
-                for label, st in (("before", BEFORE), ("now", DetectionSettings()),
-                                  ("by area", AREA)):
+                for label, st in (
+                    ("before", BEFORE),
+                    ("now", DetectionSettings()),
+                    ("by area", AREA),
+                ):
                     rows = []
                     for obs, img, empty in cases:
                         t = time.perf_counter()
-                        d = detect(img, background=empty if stats == "empty floor" else None,
-                                   settings=st)
+                        d = detect(
+                            img, background=empty if stats == "empty floor" else None, settings=st
+                        )
                         if label == "now":
                             seconds["pbpf_lab"].append(time.perf_counter() - t)
                             dcs.append(d.dc)
@@ -172,28 +198,45 @@ def main() -> int:
                         rows.append((s.missed, s.false, s.le_px, s.re_px))
                     out[label] = rows
                 now = np.array(out["now"], dtype=float)
-                by_radius.append((name, contrast, stats, np.nanmax(
-                    np.array(out["by area"], float)[:, 3]), np.nanmax(now[:, 3])))
+                by_radius.append(
+                    (
+                        name,
+                        contrast,
+                        stats,
+                        np.nanmax(np.array(out["by area"], float)[:, 3]),
+                        np.nanmax(now[:, 3]),
+                    )
+                )
                 for peer, rows in peers.items():
                     p = np.array(rows, dtype=float)
                     ours, theirs = now[:, :2].sum(), p[:, :2].sum()
-                    if ours > theirs or (ours == theirs and (
+                    if ours > theirs or (
+                        ours == theirs
+                        and (
                             np.nanmax(now[:, 2]) > np.nanmax(p[:, 2])
-                            or np.nanmax(now[:, 3]) > np.nanmax(p[:, 3]))):
+                            or np.nanmax(now[:, 3]) > np.nanmax(p[:, 3])
+                        )
+                    ):
                         worse.append(f"{name} {contrast} {stats} vs {peer}")
-                print(f"| {name} | {kind} | {contrast} | {stats} | {cell(out['before'])} "
-                      f"| {cell(out['now'])} | {np.nanmin(dcs):.3f} "
-                      f"| {cell(peers['HoughCircles'])} | {cell(peers['match_template'])} |")
+                print(
+                    f"| {name} | {kind} | {contrast} | {stats} | {cell(out['before'])} "
+                    f"| {cell(out['now'])} | {np.nanmin(dcs):.3f} "
+                    f"| {cell(peers['HoughCircles'])} | {cell(peers['match_template'])} |"
+                )
     print()
     if missing:
         print(f"Not run (GIMP's patterns not found in {args.patterns}): {', '.join(missing)}.")
     print("No photographed carpet could be had on this machine.")
-    print("Rows where pbpf_lab is not better than a peer (fewer missed + false, or as few and "
-          f"neither worst LE nor worst RE larger): {', '.join(worse) if worse else 'none'}.")
-    print("Wall time per frame, median (ms; the GMF's includes designing its filter): "
-          + ", ".join(f"{k} {1e3 * np.median(v):.1f}" for k, v in seconds.items()) + "\n")
-    print("## The radius at the edges against the support's area (eq. 10), worst layout's RE px"
-          "\n")
+    print(
+        "Rows where pbpf_lab is not better than a peer (fewer missed + false, or as few and "
+        f"neither worst LE nor worst RE larger): {', '.join(worse) if worse else 'none'}."
+    )
+    print(
+        "Wall time per frame, median (ms; the GMF's includes designing its filter): "
+        + ", ".join(f"{k} {1e3 * np.median(v):.1f}" for k, v in seconds.items())
+        + "\n"
+    )
+    print("## The radius at the edges against the support's area (eq. 10), worst layout's RE px\n")
     print("| floor | contrast | floor statistics | by area | at the edges (default) |")
     print("|---|---|---|---|---|")
     for name, contrast, stats, area, edges in by_radius:

@@ -25,14 +25,16 @@ ROOT = Path(__file__).resolve().parents[1]
 def run_once(path: Path, test_mode: bool) -> float:
     import nbclient
     import nbformat
+
     nb = nbformat.read(path, as_version=4)
     old = os.environ.get("PBPF_LAB_TEST_MODE")
     os.environ["PBPF_LAB_TEST_MODE"] = "1" if test_mode else "0"
     try:
         with tempfile.TemporaryDirectory() as work:
             t0 = time.perf_counter()
-            nbclient.NotebookClient(nb, timeout=1800, kernel_name="python3",
-                                    resources={"metadata": {"path": work}}).execute()
+            nbclient.NotebookClient(
+                nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": work}}
+            ).execute()
             return time.perf_counter() - t0
     finally:
         if old is None:
@@ -48,13 +50,22 @@ def main(argv=None) -> int:
     p.add_argument("--modes", default="test,full")
     args = p.parse_args(argv)
     from pbpf_lab.course.release import is_assignment
-    books = ([Path(n) for n in args.notebooks] if args.notebooks else
-             [q for q in sorted((ROOT / "notebooks").glob("*.ipynb"))
-              if is_assignment(json.loads(q.read_text()))])
+
+    books = (
+        [Path(n) for n in args.notebooks]
+        if args.notebooks
+        else [
+            q
+            for q in sorted((ROOT / "notebooks").glob("*.ipynb"))
+            if is_assignment(json.loads(q.read_text()))
+        ]
+    )
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     run_once(books[0], True)  # warm numba's cache and the imports once, untimed
-    print(f"Median wall time of {args.rounds} run(s) per notebook and mode, kernel start "
-          "included (nbclient, as the tests run them).\n")
+    print(
+        f"Median wall time of {args.rounds} run(s) per notebook and mode, kernel start "
+        "included (nbclient, as the tests run them).\n"
+    )
     print("| notebook | " + " | ".join(f"{m} mode (s)" for m in modes) + " |")
     print("|---|" + "---|" * len(modes))
     for book in books:

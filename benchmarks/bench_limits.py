@@ -49,29 +49,38 @@ def make_inputs(d: Path, port: int) -> list[tuple[str, list[str], set[int], str]
     """(name, argv, exit codes allowed, output the case may leave) per case."""
     jpg = bytearray(cv2.imencode(".jpg", np.zeros((48, 64), np.uint8))[1].tobytes())
     sof = jpg.index(b"\xff\xc0")
-    jpg[sof + 5:sof + 9] = struct.pack(">HH", 30000, 30000)
+    jpg[sof + 5 : sof + 9] = struct.pack(">HH", 30000, 30000)
     (d / "bomb.jpg").write_bytes(bytes(jpg))
     png = bytearray(data_path("map0.png").read_bytes())
     i = png.index(b"IDAT")
-    png[i + 10:i + 30] = bytes(20)
+    png[i + 10 : i + 30] = bytes(20)
     (d / "corrupt.png").write_bytes(bytes(png))
     rng = np.random.default_rng(5)
     xy = rng.uniform([0.1, 0.1], [1.64, 1.2], (3 * MAX_OBSTACLES, 2))
     for p in ((1.305, 0.653), (0.326, 0.653)):
         xy = xy[np.hypot(*(xy - p).T) > 0.05]
     r = np.full((len(xy), 1), 0.004)
-    (d / "many.json").write_text(json.dumps({"obstacles_m": np.hstack([xy, r])[:MAX_OBSTACLES]
-                                             .tolist()}))
-    (d / "toomany.json").write_text(json.dumps({"obstacles_m": np.hstack(
-        [np.tile(xy[:1], (10_000, 1)), np.full((10_000, 1), 0.004)]).tolist()}))
+    (d / "many.json").write_text(
+        json.dumps({"obstacles_m": np.hstack([xy, r])[:MAX_OBSTACLES].tolist()})
+    )
+    (d / "toomany.json").write_text(
+        json.dumps(
+            {
+                "obstacles_m": np.hstack(
+                    [np.tile(xy[:1], (10_000, 1)), np.full((10_000, 1), 0.004)]
+                ).tolist()
+            }
+        )
+    )
     (d / "bigint.json").write_text("[[" + "1" * 400 + ", 1, 1]]")
     (d / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
-    (d / "abc.json").write_text('{"obstacles": [], "image": {"width": 640, "height": 480}, '
-                                '"metres_per_px": "abc"}')
+    (d / "abc.json").write_text(
+        '{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": "abc"}'
+    )
     os.mkfifo(d / "fifo.json")
     (d / "report.json").write_text("{}")
     shutil.copy(data_path("floor.png"), d / os.fsdecode(b"floor\xff.png"))
-    side = int(MAX_IMAGE_PIXELS ** 0.5)
+    side = int(MAX_IMAGE_PIXELS**0.5)
     big = np.full((side, side), 160, np.uint8)
     big = (big + np.random.default_rng(0).normal(0, 5, big.shape)).clip(0, 255).astype(np.uint8)
     for k in range(6):
@@ -86,9 +95,12 @@ def make_inputs(d: Path, port: int) -> list[tuple[str, list[str], set[int], str]
         ("1 JPEG claiming 30000 x 30000 px", ["detect", "bomb.jpg"], bad, ""),
         ("1 ... as --background", ["detect", MAP0, "--background", "bomb.jpg"], bad, ""),
         ("1 ... through run", ["run", "bomb.jpg", *M, "--out", "out"], bad, ""),
-        (f"2 {MAX_OBSTACLES} obstacles, cluttered floor", ["plan", "--obstacles", "many.json",
-                                                          *M, "--robot-radius", "0.003"],
-         {0, 1}, ""),
+        (
+            f"2 {MAX_OBSTACLES} obstacles, cluttered floor",
+            ["plan", "--obstacles", "many.json", *M, "--robot-radius", "0.003"],
+            {0, 1},
+            "",
+        ),
         ("2 10^4 obstacles", ["plan", "--obstacles", "toomany.json", *M], bad, ""),
         ("2 --obstacles /dev/zero", ["plan", "--obstacles", "/dev/zero", *M], bad, ""),
         ("2 --obstacles FIFO", ["plan", "--obstacles", "fifo.json", *M], bad, ""),
@@ -96,35 +108,84 @@ def make_inputs(d: Path, port: int) -> list[tuple[str, list[str], set[int], str]
         ("2 nesting 100000 deep", ["plan", "--obstacles", "deep.json", *M], bad, ""),
         ("2 metres_per_px 'abc'", ["plan", "--obstacles", "abc.json", *M], bad, ""),
         ("3 start == goal, plan", ["plan", "--map", "map0", "--goal", "1.305,0.653"], bad, ""),
-        ("3 start == goal, run", ["run", MAP0, "--start", "0.2,0.2", "--goal", "0.2,0.2",
-                                  "--out", "out"], bad, ""),
+        (
+            "3 start == goal, run",
+            ["run", MAP0, "--start", "0.2,0.2", "--goal", "0.2,0.2", "--out", "out"],
+            bad,
+            "",
+        ),
         ("4 run --out /proc/x", ["run", MAP0, *M, "--out", "/proc/x"], bad, ""),
         ("4 run --out /sys/x", ["run", MAP0, *M, "--out", "/sys/x"], bad, ""),
         ("4 run --out report.json/sub", ["run", MAP0, *M, "--out", "report.json/sub"], bad, ""),
         ("4 run --out . --force", ["run", MAP0, *M, "--out", ".", "--force"], bad, ""),
-        ("4 plan --figure /proc/x.png", ["plan", "--map", "map0", "--figure", "/proc/x.png"],
-         bad, ""),
+        (
+            "4 plan --figure /proc/x.png",
+            ["plan", "--map", "map0", "--figure", "/proc/x.png"],
+            bad,
+            "",
+        ),
         ("4 reproduce --out /proc/t2", ["reproduce", "--out", "/proc/t2"], bad, ""),
-        ("5 run on a non-UTF-8 file name", ["run", os.fsdecode(b"floor\xff.png"), "--start",
-                                            "0.2,0.2", "--goal", "1.5,1.1", "--out", "out"],
-         zero_, "out"),
-        ("6 run --metres-per-px 0", ["run", MAP0, *M, "--metres-per-px", "0", "--out", "out"],
-         bad, ""),
+        (
+            "5 run on a non-UTF-8 file name",
+            [
+                "run",
+                os.fsdecode(b"floor\xff.png"),
+                "--start",
+                "0.2,0.2",
+                "--goal",
+                "1.5,1.1",
+                "--out",
+                "out",
+            ],
+            zero_,
+            "out",
+        ),
+        (
+            "6 run --metres-per-px 0",
+            ["run", MAP0, *M, "--metres-per-px", "0", "--out", "out"],
+            bad,
+            "",
+        ),
         ("7 plan --runs 10^12", ["plan", "--map", "map0", "--runs", "1000000000000"], bad, ""),
-        ("8 --camera 99999999999999999999", ["detect", "--camera", "99999999999999999999"],
-         bad, ""),
+        (
+            "8 --camera 99999999999999999999",
+            ["detect", "--camera", "99999999999999999999"],
+            bad,
+            "",
+        ),
         ("8 a camera URL that never answers", ["detect", "--camera", url], bad, ""),
         ("9 --force over a file", ["run", MAP0, *M, "--out", "report.json", "--force"], bad, ""),
         ("10 libpng's complaint (corrupt PNG)", ["detect", "corrupt.png"], bad, ""),
         ("10 --metres-per-px 1e308", ["detect", MAP0, "--metres-per-px", "1e308"], bad, ""),
-        ("11 detect --json --metres-per-px 1e308", ["detect", MAP0, "--json",
-                                                    "--metres-per-px", "1e308"], bad, ""),
-        (f"largest image ({MAX_IMAGE_PIXELS / 1e6:g} MP): whole run",
-         ["run", "largest.png", "--start", "0.5,0.5", "--goal", "5,5", "--radius", "20",
-          "--out", "out"], {0, 1}, "out"),
-        (f"largest image, all zeros ({(d / 'largest_zeros.png').stat().st_size} bytes)",
-         ["run", "largest_zeros.png", "--start", "0.5,0.5", "--goal", "5,5", "--out", "out"],
-         {0, 1}, "out"),
+        (
+            "11 detect --json --metres-per-px 1e308",
+            ["detect", MAP0, "--json", "--metres-per-px", "1e308"],
+            bad,
+            "",
+        ),
+        (
+            f"largest image ({MAX_IMAGE_PIXELS / 1e6:g} MP): whole run",
+            [
+                "run",
+                "largest.png",
+                "--start",
+                "0.5,0.5",
+                "--goal",
+                "5,5",
+                "--radius",
+                "20",
+                "--out",
+                "out",
+            ],
+            {0, 1},
+            "out",
+        ),
+        (
+            f"largest image, all zeros ({(d / 'largest_zeros.png').stat().st_size} bytes)",
+            ["run", "largest_zeros.png", "--start", "0.5,0.5", "--goal", "5,5", "--out", "out"],
+            {0, 1},
+            "out",
+        ),
     ]
 
 
@@ -141,17 +202,20 @@ def silent_server() -> tuple[socket.socket, list]:
                 held.append(server.accept())
             except OSError:
                 return
+
     threading.Thread(target=accept, daemon=True).start()
     return server, held
 
 
 def run_case(argv: list[str], cwd: Path) -> tuple[int, str, float, int]:
     cmd = f"ulimit -v {LIMIT_KB} && exec {sys.executable} -m pbpf_lab " + " ".join(
-        "'" + a.replace("'", "'\\''") + "'" for a in argv)
+        "'" + a.replace("'", "'\\''") + "'" for a in argv
+    )
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     t0 = time.perf_counter()
-    p = subprocess.Popen(["bash", "-c", cmd], cwd=cwd, env=env, stdout=subprocess.DEVNULL,
-                         stderr=subprocess.PIPE)
+    p = subprocess.Popen(
+        ["bash", "-c", cmd], cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
     err = p.stderr.read().decode("utf-8", "replace")
     _, status, usage = os.wait4(p.pid, 0)
     p.returncode = os.waitstatus_to_exitcode(status)
@@ -161,8 +225,9 @@ def run_case(argv: list[str], cwd: Path) -> tuple[int, str, float, int]:
 PROGRESS = {"drawing the report ...", "detecting obstacles ..."}
 
 
-def problems(code: int, err: str, allowed: set[int], before: set[str], after: set[str],
-             output: str) -> list[str]:
+def problems(
+    code: int, err: str, allowed: set[int], before: set[str], after: set[str], output: str
+) -> list[str]:
     out = []
     lines = [t.strip() for t in err.replace("\r", "\n").splitlines()]
     lines = [t for t in lines if t and t not in PROGRESS and not re.search(r"\d+/\d+ \[", t)]
@@ -196,9 +261,11 @@ def main() -> int:
                 results.setdefault(name, []).append((code, seconds, rss, bad, err))
     server.close()
     base = statistics.median(s for _, s, _, _, _ in results[cases[0][0]])
-    print(f"{rounds} rounds, each case a fresh process under ulimit -v {LIMIT_KB} kB (4 GiB); "
-          f"median wall time, worst time, largest resident memory; x base = median over the "
-          f"baseline's ({base:.2f} s)\n")
+    print(
+        f"{rounds} rounds, each case a fresh process under ulimit -v {LIMIT_KB} kB (4 GiB); "
+        f"median wall time, worst time, largest resident memory; x base = median over the "
+        f"baseline's ({base:.2f} s)\n"
+    )
     print("| case | exit | median s | worst s | x base | max RSS MB | checks |")
     print("|---|---|---|---|---|---|---|")
     ok = True
@@ -208,9 +275,11 @@ def main() -> int:
         rss = max(r for _, _, r, _, _ in runs) / 1024
         bad = sorted({b for *_, bs, _ in runs for b in bs})
         ok &= not bad and max(times) <= TARGET_S
-        print(f"| {name} | {','.join(map(str, codes))} | {statistics.median(times):.2f} | "
-              f"{max(times):.2f} | {statistics.median(times) / base:.1f} | {rss:.0f} | "
-              f"{'; '.join(bad) or 'ok'} |")
+        print(
+            f"| {name} | {','.join(map(str, codes))} | {statistics.median(times):.2f} | "
+            f"{max(times):.2f} | {statistics.median(times) / base:.1f} | {rss:.0f} | "
+            f"{'; '.join(bad) or 'ok'} |"
+        )
     print(f"\nevery case ok, within {TARGET_S:g} s and 4 GiB: {ok}")
     return 0
 

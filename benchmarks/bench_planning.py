@@ -49,14 +49,18 @@ def bench_plan_speed(repeats):
     for m in paper_maps():
         ws = m.workspace()
         opt = optimal_path(ws, m.start_m, m.goal_m)
-        seeds = iter(range(10 ** 6))
-        t = timed(lambda: plan(ws, m.start_m, m.goal_m, rng=next(seeds), record=False,
-                               optimal=opt), repeats)
+        seeds = iter(range(10**6))
+        t = timed(
+            lambda: plan(ws, m.start_m, m.goal_m, rng=next(seeds), record=False, optimal=opt),
+            repeats,
+        )
         n = PBPFSettings().ga.evaluations(len(PBPFSettings().encoding().genes))
         worst = max(worst, t)
         print(f"| {m.name} | {t:.3f} | {n} | {1000 * t / n:.3f} |")
-    print(f"\nslowest map median: {worst:.3f} s (target <= 0.5 s): "
-          f"{'PASS' if worst <= 0.5 else 'FAIL'}\n")
+    print(
+        f"\nslowest map median: {worst:.3f} s (target <= 0.5 s): "
+        f"{'PASS' if worst <= 0.5 else 'FAIL'}\n"
+    )
     return worst <= 0.5
 
 
@@ -66,24 +70,47 @@ def kernel_args(ws, start, goal, genes, settings, as_lists):
     ka, kr, rho0 = genes[0], genes[1], genes[2]
     via = genes[3:].reshape(-1, 2)
     n = ro.max_steps + len(via) + 3
-    conv = (lambda a: [float(v) for v in a]) if as_lists else \
-        (lambda a: np.array(a, dtype=float))
-    return (conv(obs[:, 0]), conv(obs[:, 1]), conv(obs[:, 2] + ro.robot_radius_m), len(obs),
-            conv(list(via[:, 0]) + [goal[0]]), conv(list(via[:, 1]) + [goal[1]]),
-            len(via) + 1, float(start[0]), float(start[1]), float(ka), float(kr), float(rho0),
-            ro.step_m, ro.max_steps, float(ws.width_m), float(ws.height_m), ro.trap_window,
-            ro.trap_progress, ro.capture_m, ro.max_virtual, ro.virtual_rho0_m,
-            conv(np.zeros(n)), conv(np.zeros(n)), conv(np.zeros(max(ro.max_virtual, 1))),
-            conv(np.zeros(max(ro.max_virtual, 1))))
+    conv = (lambda a: [float(v) for v in a]) if as_lists else (lambda a: np.array(a, dtype=float))
+    return (
+        conv(obs[:, 0]),
+        conv(obs[:, 1]),
+        conv(obs[:, 2] + ro.robot_radius_m),
+        len(obs),
+        conv(list(via[:, 0]) + [goal[0]]),
+        conv(list(via[:, 1]) + [goal[1]]),
+        len(via) + 1,
+        float(start[0]),
+        float(start[1]),
+        float(ka),
+        float(kr),
+        float(rho0),
+        ro.step_m,
+        ro.max_steps,
+        float(ws.width_m),
+        float(ws.height_m),
+        ro.trap_window,
+        ro.trap_progress,
+        ro.capture_m,
+        ro.max_virtual,
+        ro.virtual_rho0_m,
+        conv(np.zeros(n)),
+        conv(np.zeros(n)),
+        conv(np.zeros(max(ro.max_virtual, 1))),
+        conv(np.zeros(max(ro.max_virtual, 1))),
+    )
 
 
 def bench_rollout_speed(n_paths):
     print("## 2. The rollout: numba against the same loop interpreted (same paths)\n")
-    print("Paths: the population of every generation of one recorded default plan per map "
-          f"({n_paths} per map), run by `_rollout_core` compiled and by its `.py_func`"
-          " (the interpreted loop), on numpy arrays and on Python lists.\n")
-    print("| map | steps/path | numba us/path | python(lists) us/path | "
-          "python(numpy) us/path | speed-up vs lists | vs numpy |")
+    print(
+        "Paths: the population of every generation of one recorded default plan per map "
+        f"({n_paths} per map), run by `_rollout_core` compiled and by its `.py_func`"
+        " (the interpreted loop), on numpy arrays and on Python lists.\n"
+    )
+    print(
+        "| map | steps/path | numba us/path | python(lists) us/path | "
+        "python(numpy) us/path | speed-up vs lists | vs numpy |"
+    )
     print("|---|---|---|---|---|---|---|")
     settings = PBPFSettings()
     ratios = []
@@ -96,18 +123,24 @@ def bench_rollout_speed(n_paths):
         out_fast = [_rollout_core_jit(*a) for a in fast]
         out_slow = [_rollout_core(*a) for a in lists]
         # Same paths: same point counts, outcomes and lengths.
-        assert all(a[:2] == b[:2] and math.isclose(a[4], b[4], rel_tol=1e-9, abs_tol=1e-12)
-                   for a, b in zip(out_fast, out_slow))
+        assert all(
+            a[:2] == b[:2] and math.isclose(a[4], b[4], rel_tol=1e-9, abs_tol=1e-12)
+            for a, b in zip(out_fast, out_slow)
+        )
         steps = statistics.mean(o[0] - 1 for o in out_fast)
         t_jit = timed(lambda: [_rollout_core_jit(*a) for a in fast], 5) / len(fast)
         t_py = timed(lambda: [_rollout_core(*a) for a in lists], 3) / len(fast)
         t_np = timed(lambda: [_rollout_core(*a) for a in fast], 1) / len(fast)
         ratios.append(t_py / t_jit)
-        print(f"| {m.name} | {steps:.0f} | {1e6 * t_jit:.1f} | {1e6 * t_py:.0f} | "
-              f"{1e6 * t_np:.0f} | {t_py / t_jit:.0f}x | {t_np / t_jit:.0f}x |")
+        print(
+            f"| {m.name} | {steps:.0f} | {1e6 * t_jit:.1f} | {1e6 * t_py:.0f} | "
+            f"{1e6 * t_np:.0f} | {t_py / t_jit:.0f}x | {t_np / t_jit:.0f}x |"
+        )
     worst = min(ratios)
-    print(f"\nsmallest speed-up (against the faster interpreted variant, lists): {worst:.0f}x "
-          f"(target >= 20x): {'PASS' if worst >= 20 else 'FAIL'}\n")
+    print(
+        f"\nsmallest speed-up (against the faster interpreted variant, lists): {worst:.0f}x "
+        f"(target >= 20x): {'PASS' if worst >= 20 else 'FAIL'}\n"
+    )
     return worst >= 20
 
 
@@ -118,11 +151,15 @@ def bench_reproduce(runs):
     seconds = time.perf_counter() - t0
     ok_time = seconds <= 60
     print(to_markdown(rows))
-    print(f"reproduce wall time: {seconds:.1f} s for {len(rows) * runs} runs "
-          f"(target <= 60 s): {'PASS' if ok_time else 'FAIL'}\n")
+    print(
+        f"reproduce wall time: {seconds:.1f} s for {len(rows) * runs} runs "
+        f"(target <= 60 s): {'PASS' if ok_time else 'FAIL'}\n"
+    )
     print("Targets per map, default variant `via`:\n")
-    print("| map | best reached | min clearance (m) | best <= paper best | "
-          "mean <= paper mean | best/optimal | mean/optimal |")
+    print(
+        "| map | best reached | min clearance (m) | best <= paper best | "
+        "mean <= paper mean | best/optimal | mean/optimal |"
+    )
     print("|---|---|---|---|---|---|---|")
     all_ok = ok_time
     for r in rows:
@@ -130,15 +167,20 @@ def bench_reproduce(runs):
             continue
         best = r.result.best_run
         v = r.values()
-        clear = r.result.workspace.path_clearance_m(best.path_m,
-                                                    r.result.settings.robot_radius_m)
-        checks = (best.reached, clear >= -1e-12, v["best_m"] <= v["paper_best_m"],
-                  v["mean_m"] <= v["paper_mean_m"])
+        clear = r.result.workspace.path_clearance_m(best.path_m, r.result.settings.robot_radius_m)
+        checks = (
+            best.reached,
+            clear >= -1e-12,
+            v["best_m"] <= v["paper_best_m"],
+            v["mean_m"] <= v["paper_mean_m"],
+        )
         all_ok &= all(checks)
-        print(f"| {r.map} | {'yes' if checks[0] else 'NO'} | {clear:.4f} | "
-              f"{'yes' if checks[2] else 'NO'} ({v['best_m']:.3f} vs {v['paper_best_m']:.3f}) |"
-              f" {'yes' if checks[3] else 'NO'} ({v['mean_m']:.3f} vs {v['paper_mean_m']:.3f})"
-              f" | {v['best_over_optimal']:.3f} | {v['mean_over_optimal']:.3f} |")
+        print(
+            f"| {r.map} | {'yes' if checks[0] else 'NO'} | {clear:.4f} | "
+            f"{'yes' if checks[2] else 'NO'} ({v['best_m']:.3f} vs {v['paper_best_m']:.3f}) |"
+            f" {'yes' if checks[3] else 'NO'} ({v['mean_m']:.3f} vs {v['paper_mean_m']:.3f})"
+            f" | {v['best_over_optimal']:.3f} | {v['mean_over_optimal']:.3f} |"
+        )
     print()
     return all_ok
 
@@ -150,8 +192,10 @@ def bench_slider(repeats):
 
     m = paper_maps()[3]
     ws = m.workspace()
-    print(f"## 5. The field under a slider ({m.name}, {ws.n_obstacles} obstacles, 200 x 150 grid), "
-          f"median of {repeats} rounds, each timing every variant in turn\n")
+    print(
+        f"## 5. The field under a slider ({m.name}, {ws.n_obstacles} obstacles, 200 x 150 grid), "
+        f"median of {repeats} rounds, each timing every variant in turn\n"
+    )
     # The app's own widget, its kr slider swept over the range the GA searches: every frame
     # has new gains, and a frame is everything a drag costs (field, path, draw, JPEG).
     explorer = FieldExplorer(ws, m.start_m, m.goal_m)
@@ -180,8 +224,10 @@ def bench_slider(repeats):
     for k, v in times.items():
         print(f"| {k} | {1e3 * np.median(v):.2f} | {np.median(np.array(v) / base):.2f} |")
     ms = 1e3 * float(np.median(times[list(variants)[-1]]))
-    print(f"\none slider frame: {ms:.1f} ms, {1000 / ms:.0f} frames/s (target <= 100 ms, "
-          f"the limit of a response that feels instant): {'PASS' if ms <= 100 else 'FAIL'}\n")
+    print(
+        f"\none slider frame: {ms:.1f} ms, {1000 / ms:.0f} frames/s (target <= 100 ms, "
+        f"the limit of a response that feels instant): {'PASS' if ms <= 100 else 'FAIL'}\n"
+    )
     return ms <= 100
 
 

@@ -22,22 +22,24 @@ import sys
 
 import numpy as np
 
+from pbpf_lab.commands import CommandSettings, path_to_commands
 from pbpf_lab.experiment import run_experiment
 from pbpf_lab.maps import MAP_NAMES, paper_map
-from pbpf_lab.commands import CommandSettings, path_to_commands
 from pbpf_lab.robot import RobotSettings, simulate
 
 ROBOT_RADIUS_M = 0.03
-WHEEL_NOISE = 0.02          # the demo's (pbpf_lab.cli.demo.DEMO_WHEEL_NOISE)
-RELOCALIZE_EVERY_M = 0.03   # pbpf_lab.cli.run.RELOCALIZE_EVERY_M
+WHEEL_NOISE = 0.02  # the demo's (pbpf_lab.cli.demo.DEMO_WHEEL_NOISE)
+RELOCALIZE_EVERY_M = 0.03  # pbpf_lab.cli.run.RELOCALIZE_EVERY_M
 ROBOT_SEEDS = 20
 
 
 def executed(cmds, ws, feedback: bool) -> tuple[int, float, float]:
-    s = RobotSettings(wheel_noise=WHEEL_NOISE,
-                      relocalize_every_m=RELOCALIZE_EVERY_M if feedback else 0.0)
-    clear = np.array([simulate(cmds, s, rng=k).clearance_m(ws, ROBOT_RADIUS_M)
-                      for k in range(ROBOT_SEEDS)])
+    s = RobotSettings(
+        wheel_noise=WHEEL_NOISE, relocalize_every_m=RELOCALIZE_EVERY_M if feedback else 0.0
+    )
+    clear = np.array(
+        [simulate(cmds, s, rng=k).clearance_m(ws, ROBOT_RADIUS_M) for k in range(ROBOT_SEEDS)]
+    )
     return int((clear < 0).sum()), float(np.median(clear)), float(clear.min())
 
 
@@ -51,26 +53,47 @@ def main() -> int:
         old = path_to_commands(path, CommandSettings(shortcut=False))
         new = path_to_commands(path, CommandSettings(), ws, ROBOT_RADIUS_M)
         opt = path_to_commands(ex.optimal.path_m)
-        rows.append((name, len(old), old.rotation_deg, len(new), new.rotation_deg,
-                     opt.rotation_deg, new.path_length_m, new.distance_m,
-                     1000 * ws.path_clearance_m(new.vertices_m, ROBOT_RADIUS_M),
-                     executed(old, ws, False), executed(new, ws, False),
-                     executed(new, ws, True)))
+        rows.append(
+            (
+                name,
+                len(old),
+                old.rotation_deg,
+                len(new),
+                new.rotation_deg,
+                opt.rotation_deg,
+                new.path_length_m,
+                new.distance_m,
+                1000 * ws.path_clearance_m(new.vertices_m, ROBOT_RADIUS_M),
+                executed(old, ws, False),
+                executed(new, ws, False),
+                executed(new, ws, True),
+            )
+        )
     n = ROBOT_SEEDS
-    print(f"Table 2 missions, best of 30 runs; robot radius {ROBOT_RADIUS_M} m, "
-          f"{100 * WHEEL_NOISE:g} % wheel noise, {n} robot seeds; clearances in mm\n")
-    print("| map | old cmds | old turn° | new cmds | new turn° | optimum turn° | new/opt turn "
-          "| path m (eq. 11) | commanded m | commanded clearance | old, open loop: touched, "
-          "median, worst | new, open loop | new, camera feedback |")
+    print(
+        f"Table 2 missions, best of 30 runs; robot radius {ROBOT_RADIUS_M} m, "
+        f"{100 * WHEEL_NOISE:g} % wheel noise, {n} robot seeds; clearances in mm\n"
+    )
+    print(
+        "| map | old cmds | old turn° | new cmds | new turn° | optimum turn° | new/opt turn "
+        "| path m (eq. 11) | commanded m | commanded clearance | old, open loop: touched, "
+        "median, worst | new, open loop | new, camera feedback |"
+    )
     print("|---|" + "---|" * 12)
-    for (name, no, to, nn, tn, topt, lp, lc, cc, eo, en, ef) in rows:
+    for name, no, to, nn, tn, topt, lp, lc, cc, eo, en, ef in rows:
+
         def ex_(e):
             return f"{e[0]}/{n}, {1000 * e[1]:.1f}, {1000 * e[2]:.1f}"
-        print(f"| {name} | {no} | {to:.0f} | {nn} | {tn:.0f} | {topt:.0f} | {tn / topt:.2f} "
-              f"| {lp:.3f} | {lc:.3f} | {cc:.1f} | {ex_(eo)} | {ex_(en)} | {ex_(ef)} |")
+
+        print(
+            f"| {name} | {no} | {to:.0f} | {nn} | {tn:.0f} | {topt:.0f} | {tn / topt:.2f} "
+            f"| {lp:.3f} | {lc:.3f} | {cc:.1f} | {ex_(eo)} | {ex_(en)} | {ex_(ef)} |"
+        )
     ok = all(r[3] <= 20 and r[4] <= 1.3 * r[5] and r[11][0] == 0 for r in rows)
-    print(f"\ntargets (<= 20 commands, turning <= 1.3 x the optimum's, no touch with camera "
-          f"feedback) met on every map: {ok}")
+    print(
+        f"\ntargets (<= 20 commands, turning <= 1.3 x the optimum's, no touch with camera "
+        f"feedback) met on every map: {ok}"
+    )
     return 0
 
 

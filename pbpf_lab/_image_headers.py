@@ -65,10 +65,11 @@ class Declared:
 def _u(data: bytes, at: int, n: int, order: str = "big", signed: bool = False) -> int:
     if at < 0 or at + n > len(data):
         raise Malformed("the header is cut short")
-    return int.from_bytes(data[at:at + n], order, signed=signed)
+    return int.from_bytes(data[at : at + n], order, signed=signed)
 
 
 # --- PNG, BMP, GIF, QOI, Sun raster: fixed headers -----------------------------------------
+
 
 def _png(d: bytes) -> Declared:
     if d[12:16] != b"IHDR":
@@ -113,9 +114,9 @@ def _jpeg(d: bytes) -> Declared:
         if _u(d, i, 1) != 0xFF:
             raise Malformed("a JPEG marker is corrupt")
         m = _u(d, i + 1, 1)
-        if m == 0xFF:                                   # fill byte
+        if m == 0xFF:  # fill byte
             i += 1
-        elif m in (0x01, 0xD8) or 0xD0 <= m <= 0xD7:    # markers without a length
+        elif m in (0x01, 0xD8) or 0xD0 <= m <= 0xD7:  # markers without a length
             i += 2
         elif m in (0xD9, 0xDA):
             raise Malformed("a JPEG without a frame header")
@@ -124,14 +125,15 @@ def _jpeg(d: bytes) -> Declared:
             # A scan marker cannot appear inside entropy-coded data (0xFF there is always
             # followed by 0x00 or a restart marker): this counts the scans, or more.
             return Declared("JPEG", w, h, nf, scans=max(1, d.count(b"\xff\xda")))
-        else:                                           # APPn, DQT, DHT, COM ...: skip
+        else:  # APPn, DQT, DHT, COM ...: skip
             i += 2 + _u(d, i + 2, 2)
 
 
 # --- JPEG 2000 ----------------------------------------------------------------------------
 
+
 def _j2k_codestream(d: bytes, at: int, fmt: str) -> Declared:
-    if d[at:at + 4] != b"\xff\x4f\xff\x51":
+    if d[at : at + 4] != b"\xff\x4f\xff\x51":
         raise Malformed("a JPEG 2000 codestream must start with SOC and SIZ")
     s = at + 4
     xsiz, ysiz, xo, yo = (_u(d, s + 4 + 4 * k, 4) for k in range(4))
@@ -148,7 +150,7 @@ def _boxes(d: bytes, start: int, end: int):
     # ISO base media / JP2 boxes: (type, content start, content end).
     i = start
     while i + 8 <= end:
-        size, kind = _u(d, i, 4), d[i + 4:i + 8]
+        size, kind = _u(d, i, 4), d[i + 4 : i + 8]
         head = 8
         if size == 1:
             size, head = _u(d, i + 8, 8), 16
@@ -169,8 +171,24 @@ def _jp2(d: bytes) -> Declared:
 
 # --- TIFF ----------------------------------------------------------------------------------
 
-_TIFF_SIZES = {1: 1, 2: 1, 3: 2, 4: 4, 5: 8, 6: 1, 7: 1, 8: 2, 9: 4, 10: 8, 11: 4, 12: 8,
-               13: 4, 16: 8, 17: 8, 18: 8}
+_TIFF_SIZES = {
+    1: 1,
+    2: 1,
+    3: 2,
+    4: 4,
+    5: 8,
+    6: 1,
+    7: 1,
+    8: 2,
+    9: 4,
+    10: 8,
+    11: 4,
+    12: 8,
+    13: 4,
+    16: 8,
+    17: 8,
+    18: 8,
+}
 
 
 def _tiff(d: bytes) -> Declared:
@@ -208,13 +226,13 @@ def _tiff(d: bytes) -> Declared:
 
 # --- WebP ----------------------------------------------------------------------------------
 
+
 def _webp(d: bytes) -> Declared:
     chunk = d[12:16]
     if chunk == b"VP8 ":
         if d[23:26] != b"\x9d\x01\x2a":
             raise Malformed("a lossy WebP frame without its start code")
-        return Declared("WebP", _u(d, 26, 2, "little") & 0x3FFF,
-                        _u(d, 28, 2, "little") & 0x3FFF, 3)
+        return Declared("WebP", _u(d, 26, 2, "little") & 0x3FFF, _u(d, 28, 2, "little") & 0x3FFF, 3)
     if chunk == b"VP8L":
         bits = _u(d, 21, 4, "little")
         return Declared("WebP", (bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1, 4)
@@ -243,8 +261,9 @@ def _pnm(d: bytes) -> Declared:
         fields = dict(re.findall(rb"^\s*(WIDTH|HEIGHT|DEPTH)\s+(\d+)", head, re.M))
         if b"WIDTH" not in fields or b"HEIGHT" not in fields:
             raise Malformed("a PAM header without its width and height")
-        return Declared("PAM", int(fields[b"WIDTH"]), int(fields[b"HEIGHT"]),
-                        int(fields.get(b"DEPTH", b"1")))
+        return Declared(
+            "PAM", int(fields[b"WIDTH"]), int(fields[b"HEIGHT"]), int(fields.get(b"DEPTH", b"1"))
+        )
     if kind in (b"F", b"f"):
         w, h = _tokens(d, 2, 2)
         return Declared("PFM", w, h, 3 if kind == b"F" else 1)
@@ -262,6 +281,7 @@ def _hdr(d: bytes) -> Declared:
 
 # --- OpenEXR -------------------------------------------------------------------------------
 
+
 def _exr(d: bytes) -> Declared:
     i, window, channels, tile = 8, None, 0, 0
     while True:
@@ -269,7 +289,7 @@ def _exr(d: bytes) -> Declared:
         if name_end < 0:
             raise Malformed("an OpenEXR header is cut short")
         if name_end == i:
-            break                                       # the header's end
+            break  # the header's end
         type_end = d.find(b"\0", name_end + 1, name_end + 257)
         if type_end < 0:
             raise Malformed("an OpenEXR header is cut short")
@@ -285,7 +305,7 @@ def _exr(d: bytes) -> Declared:
                 k = d.find(b"\0", j, v + size)
                 if k < 0:
                     raise Malformed("an OpenEXR channel list is cut short")
-                j = k + 17                              # the name, then 16 bytes of layout
+                j = k + 17  # the name, then 16 bytes of layout
                 channels += 1
         elif name == b"tiles":
             tile = _u(d, v, 4, "little") * _u(d, v + 4, 4, "little")
@@ -293,16 +313,19 @@ def _exr(d: bytes) -> Declared:
     if window is None:
         raise Malformed("an OpenEXR header without its data window")
     x0, y0, x1, y1 = window
-    return Declared("OpenEXR", max(0, x1 - x0 + 1), max(0, y1 - y0 + 1), channels,
-                    buffer_px=tile)
+    return Declared("OpenEXR", max(0, x1 - x0 + 1), max(0, y1 - y0 + 1), channels, buffer_px=tile)
 
 
 # --- AVIF, JPEG XL: containers of a codestream -------------------------------------------
 
+
 def _avif(d: bytes) -> Declared:
     # ispe gives the container's claim; the AV1 frames inside may be larger.
-    sizes = [(_u(d, m.start() + 8, 4), _u(d, m.start() + 12, 4))
-             for m in re.finditer(rb"ispe", d[:1 << 20]) if m.start() + 16 <= len(d)]
+    sizes = [
+        (_u(d, m.start() + 8, 4), _u(d, m.start() + 12, 4))
+        for m in re.finditer(rb"ispe", d[: 1 << 20])
+        if m.start() + 16 <= len(d)
+    ]
     w, h = max(sizes, key=lambda s: s[0] * s[1], default=(1, 1))
     return Declared("AVIF", w, h, 4, bounded=False)
 
@@ -319,9 +342,10 @@ _AVIF_BRANDS = (b"avif", b"avis")
 def _is_avif(d: bytes) -> bool:
     if len(d) < 12 or d[4:8] != b"ftyp":
         return False
-    box = d[8:min(len(d), _u(d, 0, 4))]
-    return box[:4] in _AVIF_BRANDS or any(box[k:k + 4] in _AVIF_BRANDS
-                                          for k in range(8, len(box) - 3, 4))
+    box = d[8 : min(len(d), _u(d, 0, 4))]
+    return box[:4] in _AVIF_BRANDS or any(
+        box[k : k + 4] in _AVIF_BRANDS for k in range(8, len(box) - 3, 4)
+    )
 
 
 _FORMATS = (
@@ -329,8 +353,10 @@ _FORMATS = (
     (lambda d: d.startswith(b"BM"), _bmp),
     (lambda d: d.startswith(b"\xff\xd8\xff"), _jpeg),
     (lambda d: d.startswith(b"\x00\x00\x00\x0cjP  \r\n\x87\n"), _jp2),
-    (lambda d: d.startswith(b"\xff\x4f\xff\x51"),
-     lambda d: _j2k_codestream(d, 0, "JPEG 2000 codestream")),
+    (
+        lambda d: d.startswith(b"\xff\x4f\xff\x51"),
+        lambda d: _j2k_codestream(d, 0, "JPEG 2000 codestream"),
+    ),
     (lambda d: d[:4] in (b"II*\0", b"MM\0*", b"II+\0", b"MM\0+"), _tiff),
     (lambda d: d[:4] == b"RIFF" and d[8:12] == b"WEBP", _webp),
     (lambda d: d[:6] in (b"GIF87a", b"GIF89a"), _gif),
@@ -344,8 +370,23 @@ _FORMATS = (
 )
 
 #: The formats :func:`declared` knows, for messages.
-FORMAT_NAMES = ("PNG", "BMP", "JPEG", "JPEG 2000", "TIFF", "WebP", "GIF", "PBM/PGM/PPM/PAM",
-                "PFM", "Sun raster", "Radiance HDR", "OpenEXR", "QOI", "AVIF", "JPEG XL")
+FORMAT_NAMES = (
+    "PNG",
+    "BMP",
+    "JPEG",
+    "JPEG 2000",
+    "TIFF",
+    "WebP",
+    "GIF",
+    "PBM/PGM/PPM/PAM",
+    "PFM",
+    "Sun raster",
+    "Radiance HDR",
+    "OpenEXR",
+    "QOI",
+    "AVIF",
+    "JPEG XL",
+)
 
 
 def declared(data: bytes) -> Declared:

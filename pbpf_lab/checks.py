@@ -12,14 +12,15 @@ from __future__ import annotations
 import math
 import os
 import stat
-from typing import Any, Callable, Sequence, Type
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from .errors import InputError, SettingsError
 
 
-def finite(name: str, value: float, error: Type[InputError] = SettingsError) -> float:
+def finite(name: str, value: float, error: type[InputError] = SettingsError) -> float:
     """Return ``value`` as a float, or raise ``error`` if it is not a finite number."""
     try:
         x = float(value)
@@ -30,7 +31,7 @@ def finite(name: str, value: float, error: Type[InputError] = SettingsError) -> 
     return x
 
 
-def positive(name: str, value: float, error: Type[InputError] = SettingsError) -> float:
+def positive(name: str, value: float, error: type[InputError] = SettingsError) -> float:
     """Return ``value`` as a float, or raise ``error`` unless it is finite and > 0."""
     x = finite(name, value, error)
     if x <= 0:
@@ -38,7 +39,7 @@ def positive(name: str, value: float, error: Type[InputError] = SettingsError) -
     return x
 
 
-def non_negative(name: str, value: float, error: Type[InputError] = SettingsError) -> float:
+def non_negative(name: str, value: float, error: type[InputError] = SettingsError) -> float:
     """Return ``value`` as a float, or raise ``error`` unless it is finite and >= 0."""
     x = finite(name, value, error)
     if x < 0:
@@ -46,8 +47,9 @@ def non_negative(name: str, value: float, error: Type[InputError] = SettingsErro
     return x
 
 
-def in_range(name: str, value: float, lo: float, hi: float,
-             error: Type[InputError] = SettingsError) -> float:
+def in_range(
+    name: str, value: float, lo: float, hi: float, error: type[InputError] = SettingsError
+) -> float:
     """Return ``value`` as a float, or raise ``error`` unless ``lo <= value <= hi``."""
     x = finite(name, value, error)
     if not lo <= x <= hi:
@@ -55,11 +57,19 @@ def in_range(name: str, value: float, lo: float, hi: float,
     return x
 
 
-def integer(name: str, value: int, lo: int = 0, hi: int | None = None,
-            error: Type[InputError] = SettingsError) -> int:
+def integer(
+    name: str,
+    value: int,
+    lo: int = 0,
+    hi: int | None = None,
+    error: type[InputError] = SettingsError,
+) -> int:
     """Return ``value`` as an int, or raise ``error`` unless it is an integer in ``[lo, hi]``."""
-    if isinstance(value, bool) or not isinstance(value, (int,)) and not (
-            hasattr(value, "__index__")):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int,))
+        and not (hasattr(value, "__index__"))
+    ):
         raise error(f"{name} must be an integer, got {value!r}")
     n = int(value)
     if n < lo or (hi is not None and n > hi):
@@ -68,15 +78,16 @@ def integer(name: str, value: int, lo: int = 0, hi: int | None = None,
     return n
 
 
-def boolean(name: str, value: bool, error: Type[InputError] = SettingsError) -> bool:
+def boolean(name: str, value: bool, error: type[InputError] = SettingsError) -> bool:
     """Return ``value``, or raise ``error`` unless it is ``True`` or ``False`` (numpy's too)."""
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     raise error(f"{name} must be True or False, got {value!r}")
 
 
-def one_of(name: str, value: str, choices: Sequence[str],
-           error: Type[InputError] = SettingsError) -> str:
+def one_of(
+    name: str, value: str, choices: Sequence[str], error: type[InputError] = SettingsError
+) -> str:
     """Return ``value``, or raise ``error`` unless it is one of ``choices``."""
     if not isinstance(value, str) or value not in choices:
         raise error(f"{name} must be one of {', '.join(choices)}; got {value!r}")
@@ -104,8 +115,9 @@ def setting(obj: Any, name: str, check: Callable[..., Any], *args: Any, **kwargs
     object.__setattr__(obj, name, check(name, getattr(obj, name), *args, **kwargs))
 
 
-def read_regular_file(path: str | os.PathLike, max_bytes: int, error: Type[InputError],
-                      what: str = "file") -> bytes:
+def read_regular_file(
+    path: str | os.PathLike, max_bytes: int, error: type[InputError], what: str = "file"
+) -> bytes:
     """The bytes of a regular file of at most ``max_bytes``, or ``error`` saying why not.
 
     A FIFO would block for ever and ``/dev/zero`` never ends, so anything but a regular file
@@ -125,8 +137,9 @@ def read_regular_file(path: str | os.PathLike, max_bytes: int, error: Type[Input
         os.close(fd)
         if not stat.S_ISREG(st.st_mode):
             raise error(f"not a file: {shown} (the {what} must be a regular file)")
-        raise error(f"{what} {shown} is too large: {st.st_size} bytes, over the limit "
-                    f"of {max_bytes}")
+        raise error(
+            f"{what} {shown} is too large: {st.st_size} bytes, over the limit of {max_bytes}"
+        )
     with os.fdopen(fd, "rb") as fh:
         try:
             data = fh.read(max_bytes + 1)
@@ -146,29 +159,37 @@ def generator(rng: Any, name: str = "rng") -> np.random.Generator:
     >>> float(generator(0).random()) == float(np.random.default_rng(0).random())
     True
     """
-    if isinstance(rng, bool) or not (rng is None or isinstance(
-            rng, (int, np.integer, np.random.Generator, np.random.SeedSequence))):
-        raise SettingsError(f"{name} must be None, a seed (an integer >= 0) or a "
-                            f"numpy.random.Generator, got {rng!r}")
+    if isinstance(rng, bool) or not (
+        rng is None
+        or isinstance(rng, (int, np.integer, np.random.Generator, np.random.SeedSequence))
+    ):
+        raise SettingsError(
+            f"{name} must be None, a seed (an integer >= 0) or a "
+            f"numpy.random.Generator, got {rng!r}"
+        )
     if isinstance(rng, (int, np.integer)) and rng < 0:
         raise SettingsError(f"{name} must be a seed >= 0, got {rng}")
     return np.random.default_rng(rng)
 
 
-def plane_tiles(tile_absmax: Any, shape: tuple[int, int], tile_px: Any,
-                error: Type[InputError] = InputError) -> np.ndarray:
+def plane_tiles(
+    tile_absmax: Any, shape: tuple[int, int], tile_px: Any, error: type[InputError] = InputError
+) -> np.ndarray:
     """Return ``tile_absmax`` as a C-contiguous float32 array, or raise ``error`` unless it
     tiles a plane of ``shape`` by ``tile_px`` px (shape ``(ceil(h / tile_px), ceil(w /
-    tile_px))``)."""
+    tile_px))``).
+    """
     tiles = np.asarray(tile_absmax)
     ok = isinstance(tile_px, (int, np.integer)) and not isinstance(tile_px, bool) and tile_px >= 1
     if not ok or tiles.shape != (-(-shape[0] // tile_px), -(-shape[1] // tile_px)):
-        raise error(f"tile_absmax of shape {tiles.shape} does not tile a {shape[1]} x "
-                    f"{shape[0]} plane by {tile_px!r} px")
+        raise error(
+            f"tile_absmax of shape {tiles.shape} does not tile a {shape[1]} x "
+            f"{shape[0]} plane by {tile_px!r} px"
+        )
     return np.ascontiguousarray(tiles, dtype=np.float32)
 
 
-def path_points(path_m: Any, error: Type[InputError] = InputError) -> np.ndarray:
+def path_points(path_m: Any, error: type[InputError] = InputError) -> np.ndarray:
     """``path_m`` as a float array of shape (n, 2), n >= 1, every point finite; else ``error``."""
     try:
         p = np.asarray(path_m, dtype=float)

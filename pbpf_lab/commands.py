@@ -21,8 +21,9 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -52,10 +53,12 @@ def wrap_deg(angle: float) -> float:
         a += 360.0
     return a - 180.0
 
+
 @dataclass(frozen=True)
 class Command:
     """One motion command: ``op`` is ``"rotate"`` (``value`` in deg, CCW positive) or
-    ``"advance"`` (``value`` in m, forward)."""
+    ``"advance"`` (``value`` in m, forward).
+    """
 
     op: Op
     value: float
@@ -156,7 +159,7 @@ class Commands:
         """JSON-ready form: the frame convention, the start and the command list."""
         return {
             "frame": "image frame in metres (origin top-left, x right, y down); headings in "
-                     "degrees as seen from the camera, 0 along +x, counter-clockwise positive",
+            "degrees as seen from the camera, 0 along +x, counter-clockwise positive",
             "start_m": list(self.start_m),
             "initial_heading_deg": self.initial_heading_deg,
             "distance_m": self.distance_m,
@@ -176,9 +179,12 @@ class Commands:
         return buf.getvalue()
 
 
-def path_to_commands(path_m: Sequence[Sequence[float]],
-                     settings: CommandSettings = CommandSettings(), workspace=None,
-                     robot_radius_m: float = 0.03) -> Commands:
+def path_to_commands(
+    path_m: Sequence[Sequence[float]],
+    settings: CommandSettings = CommandSettings(),
+    workspace=None,
+    robot_radius_m: float = 0.03,
+) -> Commands:
     """Turn a path into rotate-then-advance commands (docs/method.md §8).
 
     Parameters
@@ -215,8 +221,9 @@ def path_to_commands(path_m: Sequence[Sequence[float]],
         raise SettingsError("settings must be a CommandSettings")
     path = checks.path_points(path_m)
     if workspace is not None and settings.shortcut:
-        vertices = shortcut_path(path, workspace, robot_radius_m, settings.margin_m,
-                                 settings.max_turn_deg)
+        vertices = shortcut_path(
+            path, workspace, robot_radius_m, settings.margin_m, settings.max_turn_deg
+        )
     else:
         vertices = simplify_path(path, settings.merge_tol_m)
     out: list[Command] = []

@@ -56,8 +56,9 @@ def correlate(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) -> np.nd
     return correlate_bank(image, gmf, taper_px=taper_px)[0]
 
 
-def correlate_bank(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
-                   ) -> tuple[np.ndarray, list[np.ndarray]]:
+def correlate_bank(
+    image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
+) -> tuple[np.ndarray, list[np.ndarray]]:
     """The correlation plane and the bank's plane for each scale (see :func:`correlate`).
 
     One forward DFT of the tapered frame, then per filter one spectrum product and one
@@ -148,7 +149,8 @@ def _max_abs_tiles(a, b, out, tiles, t):
     """``out = max(a, b)``, and each ``t`` x ``t`` tile's largest ``|out|`` into ``tiles``
     (``out`` may be ``a``). Each column's running maximum over a band of ``t`` rows is kept
     (an elementwise loop, vectorised), and reduced to the band's tiles once per band; at
-    the speed of ``cv2.max`` alone. fastmath: the planes are finite (the frame was checked)."""
+    the speed of ``cv2.max`` alone. fastmath: the planes are finite (the frame was checked).
+    """
     h, w = a.shape
     col = np.zeros(w, np.float32)
     for r in range(h):
@@ -186,7 +188,8 @@ def _band_to_tiles(col, row, t):
 
 def _filtered(spectrum: np.ndarray, sp, out: np.ndarray) -> np.ndarray:
     """One filter's plane into ``out``: the spectrum product, then an unscaled inverse DFT
-    in place (the filter holds 1/P)."""
+    in place (the filter holds 1/P).
+    """
     if sp.gain is not None:  # a zero-phase filter: a real gain per spectral slot
         cv2.multiply(spectrum, sp.gain, dst=out)
     else:
@@ -197,12 +200,17 @@ def _filtered(spectrum: np.ndarray, sp, out: np.ndarray) -> np.ndarray:
 
 def _taper(f: np.ndarray, win: np.ndarray, taper_px: int, *, out: np.ndarray) -> None:
     """``out = (f - mean(f)) · win``, the window applied only on its border band (inside it
-    the window is 1): one pass over the frame instead of two."""
+    the window is 1): one pass over the frame instead of two.
+    """
     cv2.subtract(f, cv2.mean(f)[0], dst=out)
     h, w = f.shape
     kh, kw = min(int(taper_px), h // 2), min(int(taper_px), w // 2)  # as border_taper
-    for rows, cols in ((slice(0, kh), slice(None)), (slice(h - kh, h), slice(None)),
-                       (slice(kh, h - kh), slice(0, kw)), (slice(kh, h - kh), slice(w - kw, w))):
+    for rows, cols in (
+        (slice(0, kh), slice(None)),
+        (slice(h - kh, h), slice(None)),
+        (slice(kh, h - kh), slice(0, kw)),
+        (slice(kh, h - kh), slice(w - kw, w)),
+    ):
         out[rows, cols] *= win[rows, cols]
 
 
@@ -242,7 +250,8 @@ def _parabolic(m1, c0, p1):
 def _suppress(c, cand, d2, subpixel):
     """Greedy suppression of the candidates (flat indices, strongest first): a peak closer
     than ``sqrt(d2)`` to a kept one is dropped; then the parabolas. Returns the kept rows,
-    columns and sub-pixel x, y."""
+    columns and sub-pixel x, y.
+    """
     h, w = c.shape
     rows = np.empty(cand.shape[0], np.int64)
     cols = np.empty(cand.shape[0], np.int64)
@@ -271,7 +280,8 @@ def _suppress(c, cand, d2, subpixel):
 @njit
 def _local_maxima(c, over):
     """Of the pixels over the threshold (``over``, ``(x, y)`` rows in raster order), the flat
-    indices of those no lower than any of their (up to) eight neighbours."""
+    indices of those no lower than any of their (up to) eight neighbours.
+    """
     h, w = c.shape
     cand = np.empty(over.shape[0], np.int64)
     n = 0
@@ -292,7 +302,8 @@ def _local_maxima(c, over):
 @njit
 def _local_maxima_in_tiles(c, threshold, tiles, t):
     """:func:`_local_maxima` of the pixels over ``threshold``, found in the tiles whose
-    largest ``|c|`` exceeds it (no other tile can hold one), in raster order."""
+    largest ``|c|`` exceeds it (no other tile can hold one), in raster order.
+    """
     h, w = c.shape
     hot = tiles > threshold
     n_over = 0
@@ -313,9 +324,16 @@ def _local_maxima_in_tiles(c, threshold, tiles, t):
     return _local_maxima(c, over[:n])
 
 
-def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
-               subpixel: bool = True, max_peaks: int = 1000,
-               tile_absmax: np.ndarray | None = None, tile_px: int = TILE_PX) -> Peaks:
+def find_peaks(
+    plane: np.ndarray,
+    threshold: float,
+    min_distance_px: float,
+    *,
+    subpixel: bool = True,
+    max_peaks: int = 1000,
+    tile_absmax: np.ndarray | None = None,
+    tile_px: int = TILE_PX,
+) -> Peaks:
     """Peaks of the correlation plane (eq. 8).
 
     Parameters
@@ -352,8 +370,7 @@ def find_peaks(plane: np.ndarray, threshold: float, min_distance_px: float, *,
         # The pixels over the threshold (few) by OpenCV's vectorised compare and scan, then
         # which of them are 3x3 local maxima (compiled: a loop over them).
         over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))
-        cand = (_local_maxima(c, over.reshape(-1, 2)) if over is not None
-                else np.zeros(0, np.int64))
+        cand = _local_maxima(c, over.reshape(-1, 2)) if over is not None else np.zeros(0, np.int64)
     if len(cand) == 0:
         empty = np.zeros((0, 2))
         return Peaks(empty, empty.astype(int), np.zeros(0), float(threshold))

@@ -57,8 +57,9 @@ BANK_STEP = 0.92
 BANK_COVER = (0.94, 1.02)
 
 
-def bank_for_range(radius_range_px: tuple[float, float], template_radius_px: float
-                   ) -> tuple[float, ...]:
+def bank_for_range(
+    radius_range_px: tuple[float, float], template_radius_px: float
+) -> tuple[float, ...]:
     """The template scales of a filter bank that spans ``radius_range_px = (r_min, r_max)``:
     the largest filter answers ``r_max`` at the top of its cover, each next one is
     :data:`BANK_STEP` times smaller, until one covers ``r_min``. As many filters as the range
@@ -82,14 +83,18 @@ def bank_for_range(radius_range_px: tuple[float, float], template_radius_px: flo
     while BANK_COVER[0] * scales[-1] > r_min / template_radius_px * (1 + 1e-9):
         scales.append(scales[-1] * BANK_STEP)
         if len(scales) > 16:
-            raise SettingsError(f"radius range {r_min:g}:{r_max:g} px needs more than 16 "
-                                f"filters for a template of {template_radius_px:.1f} px; "
-                                "narrow it, or use a template nearer its middle")
+            raise SettingsError(
+                f"radius range {r_min:g}:{r_max:g} px needs more than 16 "
+                f"filters for a template of {template_radius_px:.1f} px; "
+                "narrow it, or use a template nearer its middle"
+            )
     scales = tuple(round(v, 4) for v in reversed(scales))
     if scales[0] < 0.25 or scales[-1] > 4.0:
-        raise SettingsError(f"radius range {r_min:g}:{r_max:g} px needs filters from "
-                            f"{scales[0]:.2g}x to {scales[-1]:.2g}x the template's "
-                            f"{template_radius_px:.1f} px radius; at most 0.25x-4x")
+        raise SettingsError(
+            f"radius range {r_min:g}:{r_max:g} px needs filters from "
+            f"{scales[0]:.2g}x to {scales[-1]:.2g}x the template's "
+            f"{template_radius_px:.1f} px radius; at most 0.25x-4x"
+        )
     return scales
 
 
@@ -116,8 +121,9 @@ def _check_range(value) -> tuple[float, float]:
     try:
         r_min, r_max = value
     except (TypeError, ValueError):
-        raise SettingsError(f"radius_range_px must be (r_min, r_max) in px, "
-                            f"got {value!r}") from None
+        raise SettingsError(
+            f"radius_range_px must be (r_min, r_max) in px, got {value!r}"
+        ) from None
     r_min, r_max = (checks.finite("radius range", v) for v in (r_min, r_max))
     if not 0 < r_min < r_max:
         raise SettingsError(f"radius range must have 0 < RMIN < RMAX, got {r_min:g}:{r_max:g}")
@@ -225,6 +231,7 @@ class DetectionSettings:
 # The whole stage
 # --------------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True, eq=False)
 class Detection:
     """What :func:`detect` found, and how.
@@ -313,7 +320,8 @@ class Detection:
 
     def workspace(self) -> Workspace:
         """The detected obstacles as a :class:`~pbpf_lab.workspace.Workspace` (metres), the
-        image's footprint as its bounds."""
+        image's footprint as its bounds.
+        """
         h, w = self.image_shape
         return Workspace.from_px(self.obstacles_px, self.metres_per_px, (w, h))
 
@@ -321,13 +329,24 @@ class Detection:
         """The ``pbpf-lab detect --json`` shape (readable by ``Workspace.from_json``)."""
         h, w = self.image_shape
         s = self.metres_per_px
-        obs = [{"x_px": float(x), "y_px": float(y), "r_px": float(r),
-                "x_m": float(x * s), "y_m": float(y * s), "r_m": float(r * s),
-                "dc": float(dc)}
-               for (x, y, r), dc in zip(self.obstacles_px, self.dc_per_obstacle)]
+        obs = [
+            {
+                "x_px": float(x),
+                "y_px": float(y),
+                "r_px": float(r),
+                "x_m": float(x * s),
+                "y_m": float(y * s),
+                "r_m": float(r * s),
+                "dc": float(dc),
+            }
+            for (x, y, r), dc in zip(self.obstacles_px, self.dc_per_obstacle)
+        ]
         return {
-            "image": {"path": None if self.image_path is None else printable(self.image_path),
-                      "width": int(w), "height": int(h)},
+            "image": {
+                "path": None if self.image_path is None else printable(self.image_path),
+                "width": int(w),
+                "height": int(h),
+            },
             "metres_per_px": float(s),
             "scale": self.scale.to_dict(),
             "obstacles": obs,
@@ -335,16 +354,23 @@ class Detection:
             "seconds": float(self.seconds),
             "outcome": self.outcome,
             "reason": self.reason,
-            "template": {"source": self.template.source, "radius_px": self.template.radius_px,
-                         "rotations_deg": list(self.template.angles_deg)},
-            "floor": {"source": self.gmf.floor.source, "mean": self.gmf.floor.mean,
-                      "noise_sigma": self.gmf.floor.noise_sigma},
+            "template": {
+                "source": self.template.source,
+                "radius_px": self.template.radius_px,
+                "rotations_deg": list(self.template.angles_deg),
+            },
+            "floor": {
+                "source": self.gmf.floor.source,
+                "mean": self.gmf.floor.mean,
+                "noise_sigma": self.gmf.floor.noise_sigma,
+            },
             "timings_s": {k: float(v) for k, v in self.timings_s.items()},
         }
 
     def plot(self, ax=None, truth_px=None, **kwargs):
         """Draw the scene with the detected (and, if given, true) circles; returns the Figure."""
         from .figures import vision
+
         return vision.plot_detection(self, ax=ax, truth_px=truth_px, **kwargs)
 
 
@@ -378,8 +404,10 @@ def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
         r = checks.positive("radius_px", radius_px, SettingsError)
         side = 2 * (math.ceil(r) + 2) + 1  # disk_template's size: refused before it is built
         if side > min(image.shape):
-            raise TemplateError(f"a disk of radius {r:g} px ({side} x {side} px) is larger "
-                                f"than the {image.shape[1]} x {image.shape[0]} px image")
+            raise TemplateError(
+                f"a disk of radius {r:g} px ({side} x {side} px) is larger "
+                f"than the {image.shape[1]} x {image.shape[0]} px image"
+            )
         floor, body = estimate_levels(image)
         if abs(body - floor) < 1e-3:
             body = floor - 0.1
@@ -393,25 +421,36 @@ def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMF
         return settings.gmf
     r_min, r_max = settings.radius_range_px
     if 2 * r_max > min(shape):
-        raise SettingsError(f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
-                            f"is larger than the {shape[1]} x {shape[0]} px image")
+        raise SettingsError(
+            f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
+            f"is larger than the {shape[1]} x {shape[0]} px image"
+        )
     return replace(settings.gmf, scales=bank_for_range((r_min, r_max), template.radius_px))
 
 
 def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
-    return estimate_radii(img, xy, prior, smooth_sigma_px=settings.smooth_sigma_px,
-                          window_frac=settings.window_frac,
-                          give_back_overlap=settings.give_back_overlap,
-                          opening_frac=settings.opening_frac, method=settings.radius_method)
+    return estimate_radii(
+        img,
+        xy,
+        prior,
+        smooth_sigma_px=settings.smooth_sigma_px,
+        window_frac=settings.window_frac,
+        give_back_overlap=settings.give_back_overlap,
+        opening_frac=settings.opening_frac,
+        method=settings.radius_method,
+    )
 
 
 def _apart(xy: np.ndarray, radius: np.ndarray, max_overlap: float) -> np.ndarray:
     """Which obstacles to keep, strongest first, so that no two kept ones are closer than
-    ``(1 - max_overlap)`` times the sum of their radii (NaN radii: never in the way)."""
-    return _apart_kernel(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
-                         np.ascontiguousarray(xy[:, 1], dtype=np.float64),
-                         np.nan_to_num(np.asarray(radius, dtype=np.float64), nan=0.0),
-                         1.0 - float(max_overlap))
+    ``(1 - max_overlap)`` times the sum of their radii (NaN radii: never in the way).
+    """
+    return _apart_kernel(
+        np.ascontiguousarray(xy[:, 0], dtype=np.float64),
+        np.ascontiguousarray(xy[:, 1], dtype=np.float64),
+        np.nan_to_num(np.asarray(radius, dtype=np.float64), nan=0.0),
+        1.0 - float(max_overlap),
+    )
 
 
 @njit
@@ -425,11 +464,17 @@ def _apart_kernel(x, y, r, factor):
     return keep
 
 
-def detect(image, template=None, *, radius_px: float | None = None, background=None,
-           metres_per_px: float | ImageScale = METRES_PER_PX,
-           obstacle_diameter_m: float | None = None,
-           settings: DetectionSettings = DetectionSettings(),
-           gmf: GMF | None = None) -> Detection:
+def detect(
+    image,
+    template=None,
+    *,
+    radius_px: float | None = None,
+    background=None,
+    metres_per_px: float | ImageScale = METRES_PER_PX,
+    obstacle_diameter_m: float | None = None,
+    settings: DetectionSettings = DetectionSettings(),
+    gmf: GMF | None = None,
+) -> Detection:
     """Find the circular obstacles in an overhead image (the paper's vision stage).
 
     Parameters
@@ -508,8 +553,13 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
 
     t0 = time.perf_counter()
     r0 = gmf.template.radius_px
-    peaks = find_peaks(plane, settings.threshold, settings.min_separation * r0 * min(gmf.scales),
-                       subpixel=settings.refine == "parabolic", tile_absmax=corr.tile_absmax)
+    peaks = find_peaks(
+        plane,
+        settings.threshold,
+        settings.min_separation * r0 * min(gmf.scales),
+        subpixel=settings.refine == "parabolic",
+        tile_absmax=corr.tile_absmax,
+    )
     i, j = peaks.ij[:, 0], peaks.ij[:, 1]
     best = np.argmax([p[i, j] for p in planes], axis=0) if len(peaks) else np.zeros(0, int)
     scales = np.asarray(gmf.scales)[best]
@@ -523,8 +573,9 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
         round_ = ~(radii.edge_spread_px > settings.max_edge_spread * radii.radius_px)
     n_not_round = int((~round_).sum())
     keep = round_.copy()
-    keep[keep] = _apart(peaks.xy_px[keep], np.fmax(radii.radius_px, prior)[keep],
-                        settings.max_overlap)
+    keep[keep] = _apart(
+        peaks.xy_px[keep], np.fmax(radii.radius_px, prior)[keep], settings.max_overlap
+    )
     if not keep.all():  # the dropped peaks took part in the split: measure again without
         peaks = Peaks(peaks.xy_px[keep], peaks.ij[keep], peaks.values[keep], peaks.threshold)
         scales, prior = scales[keep], prior[keep]
@@ -536,8 +587,9 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     timings["radii"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    dc_per, dc = discrimination_capability(plane, obstacles, tile_absmax=corr.tile_absmax,
-                                           tile_px=TILE_PX)
+    dc_per, dc = discrimination_capability(
+        plane, obstacles, tile_absmax=corr.tile_absmax, tile_px=TILE_PX
+    )
     timings["dc"] = time.perf_counter() - t0
 
     if obstacle_diameter_m is not None:
@@ -545,22 +597,41 @@ def detect(image, template=None, *, radius_px: float | None = None, background=N
     n_drop = int((~ok).sum())
     if len(obstacles):
         outcome = "detected"
-        reason = (f"{len(obstacles)} correlation peak(s) above {settings.threshold:g} of a clean "
-                  f"obstacle's peak")
+        reason = (
+            f"{len(obstacles)} correlation peak(s) above {settings.threshold:g} of a clean "
+            f"obstacle's peak"
+        )
     else:
         outcome = "none"
         best = float(plane.max()) if plane.size else 0.0
-        reason = (f"no correlation peak above {settings.threshold:g} of a clean obstacle's peak "
-                  f"(the strongest reaches {best:.2f})")
+        reason = (
+            f"no correlation peak above {settings.threshold:g} of a clean obstacle's peak "
+            f"(the strongest reaches {best:.2f})"
+        )
     if n_drop:
         reason += f"; {n_drop} peak(s) dropped: no support stands out from the floor there"
     if n_not_round:
-        reason += (f"; {n_not_round} peak(s) dropped: their edge is no circle (its radius "
-                   f"varies by more than {settings.max_edge_spread:g} of it around them)")
-    return Detection(obstacles_px=obstacles, metres_per_px=scale.metres_per_px,
-                     image_shape=img.shape,
-                     dc_per_obstacle=dc_per, dc=dc, peak_values=peaks.values[ok],
-                     scales=scales[ok],
-                     plane=plane, gmf=gmf, peaks=peaks, radii=radii, image=img,
-                     outcome=outcome, reason=reason, seconds=time.perf_counter() - t_start,
-                     timings_s=timings, image_path=path, scale=scale)
+        reason += (
+            f"; {n_not_round} peak(s) dropped: their edge is no circle (its radius "
+            f"varies by more than {settings.max_edge_spread:g} of it around them)"
+        )
+    return Detection(
+        obstacles_px=obstacles,
+        metres_per_px=scale.metres_per_px,
+        image_shape=img.shape,
+        dc_per_obstacle=dc_per,
+        dc=dc,
+        peak_values=peaks.values[ok],
+        scales=scales[ok],
+        plane=plane,
+        gmf=gmf,
+        peaks=peaks,
+        radii=radii,
+        image=img,
+        outcome=outcome,
+        reason=reason,
+        seconds=time.perf_counter() - t_start,
+        timings_s=timings,
+        image_path=path,
+        scale=scale,
+    )

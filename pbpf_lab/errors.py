@@ -51,7 +51,8 @@ class OutputExistsError(PbpfLabError, FileExistsError):
 
 class OutputError(PbpfLabError, OSError):
     """An output cannot be written where asked: the path runs through a file, its folder is
-    not writable, or it names a folder that must not be replaced (the current one)."""
+    not writable, or it names a folder that must not be replaced (the current one).
+    """
 
 
 class ServerError(PbpfLabError, OSError):

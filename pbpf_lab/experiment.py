@@ -24,16 +24,16 @@ import multiprocessing
 import os
 import threading
 import time
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
 from . import checks
 from .errors import SettingsError
 from .optimal import OptimalPath, optimal_path
-from .pbpf import Plan, PBPFSettings, plan
+from .pbpf import PBPFSettings, Plan, plan
 from .rollout import Outcome, warm_up
 from .workspace import Workspace, check_mission
 
@@ -66,9 +66,16 @@ class RunResult:
 
     def to_dict(self) -> dict:
         """JSON-ready summary (no path)."""
-        return {"seed": self.seed, "ka": self.ka, "kr": self.kr, "length_m": self.length_m,
-                "outcome": self.outcome.value, "genes": dict(self.genes),
-                "reason": self.reason, "seconds": self.seconds}
+        return {
+            "seed": self.seed,
+            "ka": self.ka,
+            "kr": self.kr,
+            "length_m": self.length_m,
+            "outcome": self.outcome.value,
+            "genes": dict(self.genes),
+            "reason": self.reason,
+            "seconds": self.seconds,
+        }
 
 
 @dataclass(frozen=True)
@@ -84,15 +91,18 @@ class Stats:
     n_runs: int
 
     @classmethod
-    def of(cls, runs: Sequence[RunResult]) -> "Stats":
+    def of(cls, runs: Sequence[RunResult]) -> Stats:
         ok = np.array([r.length_m for r in runs if r.reached])
         nan = float("nan")
-        return cls(best_m=float(ok.min()) if len(ok) else nan,
-                   mean_m=float(ok.mean()) if len(ok) else nan,
-                   worst_m=float(ok.max()) if len(ok) else nan,
-                   std_m=float(ok.std(ddof=1)) if len(ok) > 1 else nan,
-                   success_rate=len(ok) / len(runs) if runs else nan,
-                   n_reached=len(ok), n_runs=len(runs))
+        return cls(
+            best_m=float(ok.min()) if len(ok) else nan,
+            mean_m=float(ok.mean()) if len(ok) else nan,
+            worst_m=float(ok.max()) if len(ok) else nan,
+            std_m=float(ok.std(ddof=1)) if len(ok) > 1 else nan,
+            success_rate=len(ok) / len(runs) if runs else nan,
+            n_reached=len(ok),
+            n_runs=len(runs),
+        )
 
     def to_dict(self) -> dict:
         """JSON-ready (``nan`` becomes ``None``)."""
@@ -141,8 +151,9 @@ class ExperimentResult:
 
     def ratio_to_optimal(self, which: str = "best") -> float:
         """``best``, ``mean`` or ``worst`` length over the optimal length (``nan`` if undefined)."""
-        value = {"best": self.stats.best_m, "mean": self.stats.mean_m,
-                 "worst": self.stats.worst_m}[which]
+        value = {"best": self.stats.best_m, "mean": self.stats.mean_m, "worst": self.stats.worst_m}[
+            which
+        ]
         if not self.optimal.reached or not math.isfinite(value):
             return float("nan")
         return value / self.optimal.length_m
@@ -150,26 +161,43 @@ class ExperimentResult:
     def replay(self, seed: int | None = None, record: bool = True) -> Plan:
         """Re-run one seed (default: the best run's) in this process, recording its history."""
         seed = self.best_run.seed if seed is None else seed
-        return plan(self.workspace, self.start_m, self.goal_m, self.settings, rng=seed,
-                    record=record, optimal=self.optimal)
+        return plan(
+            self.workspace,
+            self.start_m,
+            self.goal_m,
+            self.settings,
+            rng=seed,
+            record=record,
+            optimal=self.optimal,
+        )
 
     def to_dict(self) -> dict:
         """The ``pbpf-lab plan --json`` shape, without ``map``."""
         best = self.best_run
         return {
-            "start_m": list(self.start_m), "goal_m": list(self.goal_m),
+            "start_m": list(self.start_m),
+            "goal_m": list(self.goal_m),
             "robot_radius_m": self.settings.robot_radius_m,
             "obstacles_m": self.workspace.obstacles_m.tolist(),
-            "width_m": self.workspace.width_m, "height_m": self.workspace.height_m,
+            "width_m": self.workspace.width_m,
+            "height_m": self.workspace.height_m,
             "settings": self.settings.to_dict(),
             "runs": [r.to_dict() for r in self.runs],
-            "best": {"seed": best.seed, "ka": best.ka, "kr": best.kr,
-                     "length_m": best.length_m, "outcome": best.outcome.value,
-                     "genes": dict(best.genes), "reason": best.reason,
-                     "ratio_to_optimal": _json_number(
-                         best.length_m / self.optimal.length_m
-                         if best.reached and self.optimal.reached else float("nan")),
-                     "path_m": best.path_m.tolist()},
+            "best": {
+                "seed": best.seed,
+                "ka": best.ka,
+                "kr": best.kr,
+                "length_m": best.length_m,
+                "outcome": best.outcome.value,
+                "genes": dict(best.genes),
+                "reason": best.reason,
+                "ratio_to_optimal": _json_number(
+                    best.length_m / self.optimal.length_m
+                    if best.reached and self.optimal.reached
+                    else float("nan")
+                ),
+                "path_m": best.path_m.tolist(),
+            },
             "stats": self.stats.to_dict(),
             "optimal_m": _json_number(self.optimal.length_m),
             "optimal_in_bounds": self.optimal.in_bounds,
@@ -179,16 +207,26 @@ class ExperimentResult:
     def plot(self, ax=None, **kwargs):
         """Draw every run's path; see :func:`pbpf_lab.figures.planning.plot_experiment`."""
         from .figures import planning
+
         return planning.plot_experiment(self, ax=ax, **kwargs)
 
 
-def _one_run(workspace: Workspace, start, goal, settings: PBPFSettings, seed: int,
-             optimal: OptimalPath) -> RunResult:
+def _one_run(
+    workspace: Workspace, start, goal, settings: PBPFSettings, seed: int, optimal: OptimalPath
+) -> RunResult:
     # Module level so process pools and Dask can pickle it by reference.
     p = plan(workspace, start, goal, settings, rng=seed, record=False, optimal=optimal)
-    return RunResult(seed=seed, genes=p.genes, length_m=p.length_m, outcome=p.outcome,
-                     reason=p.reason, path_m=p.path_m, remaining_m=p.path.remaining_m,
-                     n_evaluations=p.n_evaluations, seconds=p.seconds)
+    return RunResult(
+        seed=seed,
+        genes=p.genes,
+        length_m=p.length_m,
+        outcome=p.outcome,
+        reason=p.reason,
+        path_m=p.path_m,
+        remaining_m=p.path.remaining_m,
+        n_evaluations=p.n_evaluations,
+        seconds=p.seconds,
+    )
 
 
 #: Most runs one experiment makes (``plan --runs 1e12`` queued every run at once).
@@ -197,7 +235,8 @@ MAX_RUNS = 10_000
 
 def max_workers() -> int:
     """The most processes a local pool may have: four per core (at least 4). Beyond that
-    runs only wait for a core, and each process costs its own memory."""
+    runs only wait for a core, and each process costs its own memory.
+    """
     return max(4, 4 * (os.cpu_count() or 1))
 
 
@@ -213,8 +252,11 @@ def local_executor(workers: int | None = None) -> ProcessPoolExecutor:
 
     Reuse it across several :func:`run_experiments` calls to pay the start-up once.
     """
-    workers = ((os.cpu_count() or 1) if workers is None
-               else checks.integer("workers", workers, lo=1, hi=max_workers()))
+    workers = (
+        (os.cpu_count() or 1)
+        if workers is None
+        else checks.integer("workers", workers, lo=1, hi=max_workers())
+    )
     ctx = _pool_context()
     if ctx.get_start_method() == "fork":
         warm_up()  # compile once here; the forked workers inherit it
@@ -246,8 +288,9 @@ class Mission:
             raise SettingsError("settings must be a PBPFSettings")
         if not isinstance(self.workspace, Workspace):
             object.__setattr__(self, "workspace", Workspace(self.workspace))
-        start, goal = check_mission(self.workspace, self.start_m, self.goal_m,
-                                    self.settings.robot_radius_m)
+        start, goal = check_mission(
+            self.workspace, self.start_m, self.goal_m, self.settings.robot_radius_m
+        )
         object.__setattr__(self, "start_m", start)
         object.__setattr__(self, "goal_m", goal)
 
@@ -255,9 +298,14 @@ class Mission:
 Progress = Callable[[int, int, RunResult], None]
 
 
-def run_experiments(missions: Sequence[Mission | tuple], runs: int = 30, seed: int = 0,
-                    executor: Executor | None = None, progress: Progress | None = None,
-                    workers: int | None = None) -> list[ExperimentResult]:
+def run_experiments(
+    missions: Sequence[Mission | tuple],
+    runs: int = 30,
+    seed: int = 0,
+    executor: Executor | None = None,
+    progress: Progress | None = None,
+    workers: int | None = None,
+) -> list[ExperimentResult]:
     """Run several experiments at once (all their runs share the executor's queue).
 
     ``missions`` is a sequence of :class:`Mission` (or of ``(workspace, start_m, goal_m,
@@ -271,9 +319,15 @@ def run_experiments(missions: Sequence[Mission | tuple], runs: int = 30, seed: i
     prepared = []
     for m in missions:
         m = m if isinstance(m, Mission) else Mission(*m)
-        prepared.append((m.workspace, m.start_m, m.goal_m, m.settings,
-                         optimal_path(m.workspace, m.start_m, m.goal_m,
-                                      m.settings.robot_radius_m)))
+        prepared.append(
+            (
+                m.workspace,
+                m.start_m,
+                m.goal_m,
+                m.settings,
+                optimal_path(m.workspace, m.start_m, m.goal_m, m.settings.robot_radius_m),
+            )
+        )
     t0 = time.perf_counter()
     total = runs * len(prepared)
     results: dict[tuple[int, int], RunResult] = {}
@@ -313,16 +367,33 @@ def run_experiments(missions: Sequence[Mission | tuple], runs: int = 30, seed: i
     out = []
     for k, (ws, start, goal, settings, opt) in enumerate(prepared):
         rs = tuple(results[(k, i)] for i in range(runs))
-        out.append(ExperimentResult(runs=rs, stats=Stats.of(rs), optimal=opt, settings=settings,
-                                    workspace=ws, start_m=start, goal_m=goal, seed=seed,
-                                    seconds=seconds))
+        out.append(
+            ExperimentResult(
+                runs=rs,
+                stats=Stats.of(rs),
+                optimal=opt,
+                settings=settings,
+                workspace=ws,
+                start_m=start,
+                goal_m=goal,
+                seed=seed,
+                seconds=seconds,
+            )
+        )
     return out
 
 
-def run_experiment(workspace: Workspace, start_m, goal_m,
-                   settings: PBPFSettings = PBPFSettings(), runs: int = 30, seed: int = 0,
-                   executor: Executor | None = None, progress: Progress | None = None,
-                   workers: int | None = None) -> ExperimentResult:
+def run_experiment(
+    workspace: Workspace,
+    start_m,
+    goal_m,
+    settings: PBPFSettings = PBPFSettings(),
+    runs: int = 30,
+    seed: int = 0,
+    executor: Executor | None = None,
+    progress: Progress | None = None,
+    workers: int | None = None,
+) -> ExperimentResult:
     """Run the planner ``runs`` times with seeds ``seed, seed + 1, ...``.
 
     Parameters
@@ -356,5 +427,6 @@ def run_experiment(workspace: Workspace, start_m, goal_m,
     >>> [r.seed for r in ex.runs], ex.stats.success_rate
     ([0, 1], 1.0)
     """
-    return run_experiments([Mission(workspace, start_m, goal_m, settings)], runs, seed,
-                           executor, progress, workers)[0]
+    return run_experiments(
+        [Mission(workspace, start_m, goal_m, settings)], runs, seed, executor, progress, workers
+    )[0]

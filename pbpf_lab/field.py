@@ -79,8 +79,7 @@ def obstacle_array(obstacles: Workspace | np.ndarray | list) -> np.ndarray:
     return arr
 
 
-def _terms(q_m, obstacles, goal_m, params: FieldParams, robot_radius_m: float,
-           want_force: bool):
+def _terms(q_m, obstacles, goal_m, params: FieldParams, robot_radius_m: float, want_force: bool):
     # One pass for both U and F. The loop runs over the obstacles (a dozen), each step on
     # whole contiguous arrays of points: several times faster than broadcasting to
     # (points, obstacles) arrays and reducing over the short trailing axis.
@@ -120,8 +119,9 @@ def _terms(q_m, obstacles, goal_m, params: FieldParams, robot_radius_m: float,
     return u_att, u_rep, f_att, f_rep
 
 
-def potential_terms(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
-                    robot_radius_m: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
+def potential_terms(
+    q_m, obstacles, goal_m, params: FieldParams = FieldParams(), robot_radius_m: float = 0.03
+) -> tuple[np.ndarray, np.ndarray]:
     """Attractive and repulsive parts of ``U`` (eq. 4) at points ``q_m``.
 
     Parameters
@@ -152,8 +152,9 @@ def potential_terms(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
     return u_att, u_rep
 
 
-def potential(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
-              robot_radius_m: float = 0.03) -> np.ndarray:
+def potential(
+    q_m, obstacles, goal_m, params: FieldParams = FieldParams(), robot_radius_m: float = 0.03
+) -> np.ndarray:
     """Total potential ``U`` (eq. 4) at points ``q_m`` (shape ``(..., 2)``); ``+inf`` inside.
 
     References
@@ -171,8 +172,9 @@ def potential(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
     return u_att + u_rep
 
 
-def force_terms(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
-                robot_radius_m: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
+def force_terms(
+    q_m, obstacles, goal_m, params: FieldParams = FieldParams(), robot_radius_m: float = 0.03
+) -> tuple[np.ndarray, np.ndarray]:
     """Attractive and repulsive forces ``-grad U`` (eq. 5) at points ``q_m``, shape ``(..., 2)``.
 
     The repulsive force is ``NaN`` inside an inflated obstacle, where ``U`` is infinite.
@@ -181,8 +183,9 @@ def force_terms(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
     return f_att, f_rep
 
 
-def force(q_m, obstacles, goal_m, params: FieldParams = FieldParams(),
-          robot_radius_m: float = 0.03) -> np.ndarray:
+def force(
+    q_m, obstacles, goal_m, params: FieldParams = FieldParams(), robot_radius_m: float = 0.03
+) -> np.ndarray:
     """Total force ``F = -grad U`` (eq. 5) at points ``q_m``, shape ``(..., 2)``.
 
     References
@@ -235,9 +238,15 @@ class FieldGrid:
         return np.minimum(self.potential, cap)
 
 
-def field_grid(obstacles, goal_m, params: FieldParams = FieldParams(),
-               robot_radius_m: float = 0.03, shape: tuple[int, int] = (150, 200),
-               width_m: float | None = None, height_m: float | None = None) -> FieldGrid:
+def field_grid(
+    obstacles,
+    goal_m,
+    params: FieldParams = FieldParams(),
+    robot_radius_m: float = 0.03,
+    shape: tuple[int, int] = (150, 200),
+    width_m: float | None = None,
+    height_m: float | None = None,
+) -> FieldGrid:
     """Sample ``U`` and ``F`` on a ``shape = (ny, nx)`` grid covering the workspace.
 
     The bounds are the workspace's when ``obstacles`` is a :class:`Workspace`, else
@@ -291,5 +300,12 @@ def field_grid(obstacles, goal_m, params: FieldParams = FieldParams(),
     u_rep[inside] = np.inf
     f_rep = np.stack([fx, fy], axis=-1) * params.kr
     f_rep[inside] = np.nan
-    return FieldGrid(x_m=x, y_m=y, attractive=u_att, repulsive=u_rep, potential=u_att + u_rep,
-                     force=f_att + f_rep, free=~inside)
+    return FieldGrid(
+        x_m=x,
+        y_m=y,
+        attractive=u_att,
+        repulsive=u_rep,
+        potential=u_att + u_rep,
+        force=f_att + f_rep,
+        free=~inside,
+    )

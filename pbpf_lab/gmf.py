@@ -157,8 +157,9 @@ class GMFSettings:
         try:
             scales = tuple(float(z) for z in self.scales)
         except (TypeError, ValueError):
-            raise SettingsError(f"scales must be a sequence of numbers, "
-                                f"got {self.scales!r}") from None
+            raise SettingsError(
+                f"scales must be a sequence of numbers, got {self.scales!r}"
+            ) from None
         if not scales or len(scales) > 16:
             raise SettingsError("scales must hold between 1 and 16 magnifications")
         for z in scales:
@@ -170,7 +171,8 @@ class GMFSettings:
 def noise_sigma(image: np.ndarray) -> float:
     """Robust estimate of white-noise sigma: median absolute response of Immerkær's kernel
     (norm 6) scaled to a Gaussian's sigma (1.4826 · MAD). Edges are a minority and a median
-    ignores them; smooth texture and illumination ramps hardly respond."""
+    ignores them; smooth texture and illumination ramps hardly respond.
+    """
     img = np.asarray(image, dtype=np.float32)
     if min(img.shape) < 3:
         return 0.0
@@ -214,16 +216,18 @@ class FloorStatistics:
         return float(self.autocov[0, 0])
 
     @classmethod
-    def white(cls, mean: float, sigma: float, noise_sigma: float, shape: tuple[int, int]
-              ) -> "FloorStatistics":
+    def white(
+        cls, mean: float, sigma: float, noise_sigma: float, shape: tuple[int, int]
+    ) -> FloorStatistics:
         """A white (spatially uncorrelated) floor of standard deviation ``sigma``."""
         c = np.zeros(shape)
-        c[0, 0] = sigma ** 2
+        c[0, 0] = sigma**2
         return cls(mean, c, noise_sigma, 1.0, "model")
 
     def on_grid(self, shape: tuple[int, int]) -> np.ndarray:
         """``C_b`` on another DFT grid: lags shorter than half of both grids are kept, the
-        rest set to 0 (a floor's correlation is short next to the image)."""
+        rest set to 0 (a floor's correlation is short next to the image).
+        """
         if tuple(shape) == self.autocov.shape:
             return self.autocov
         out = np.zeros(shape)
@@ -235,9 +239,13 @@ class FloorStatistics:
         return out
 
 
-def floor_statistics(image: np.ndarray, template: Template | None = None, *,
-                     empty: bool = False, settings: GMFSettings = GMFSettings()
-                     ) -> FloorStatistics:
+def floor_statistics(
+    image: np.ndarray,
+    template: Template | None = None,
+    *,
+    empty: bool = False,
+    settings: GMFSettings = GMFSettings(),
+) -> FloorStatistics:
     """Estimate ``m_b``, ``C_b`` and ``σ_n`` from an image.
 
     Parameters
@@ -280,8 +288,10 @@ def floor_statistics(image: np.ndarray, template: Template | None = None, *,
             far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
         keep = ~far
         if keep.mean() < 0.05:
-            raise ImageError("too little floor is visible to estimate its statistics "
-                             "(less than 5 % of the image); pass an empty-floor background")
+            raise ImageError(
+                "too little floor is visible to estimate its statistics "
+                "(less than 5 % of the image); pass an empty-floor background"
+            )
     frac = float(keep.mean())
     m_b = float(img[keep].mean())
     resid = img - m_b
@@ -290,7 +300,7 @@ def floor_statistics(image: np.ndarray, template: Template | None = None, *,
     x = np.where(keep, resid, 0.0)
     p = np.abs(sfft.rfft2(x)) ** 2
     c = sfft.irfft2(p, s=img.shape) / (img.size * frac)
-    c[0, 0] = max(c[0, 0] - sigma_n ** 2, 0.0)
+    c[0, 0] = max(c[0, 0] - sigma_n**2, 0.0)
     return FloorStatistics(m_b, c, sigma_n, frac, "background" if empty else "scene")
 
 
@@ -337,8 +347,9 @@ def _window_autocorrelation(support: np.ndarray, shape: tuple[int, int]) -> np.n
     return out
 
 
-def _lag_window(shape: tuple[int, int], max_lag: float, kind: str = "hann-autocorrelation"
-                ) -> np.ndarray:
+def _lag_window(
+    shape: tuple[int, int], max_lag: float, kind: str = "hann-autocorrelation"
+) -> np.ndarray:
     """Lag window on the circular lags of ``shape``: 1 at lag 0, 0 from ``max_lag`` on.
 
     ``"hann-autocorrelation"`` (the default) is the autocorrelation of a radial Hann window
@@ -360,7 +371,7 @@ def _lag_window(shape: tuple[int, int], max_lag: float, kind: str = "hann-autoco
     if kind == "hann":
         block = 0.5 + 0.5 * np.cos(np.pi * dist / max_lag)
     else:
-        n = 4 * k + 4      # room for the linear (not circular) autocorrelation
+        n = 4 * k + 4  # room for the linear (not circular) autocorrelation
         f = np.fft.fftfreq(n, 1.0 / n)
         half = max_lag / 2
         r = np.hypot(f[:, None], f[None, :])
@@ -375,7 +386,8 @@ def _lag_window(shape: tuple[int, int], max_lag: float, kind: str = "hann-autoco
 
 def border_taper(shape: tuple[int, int], width_px: int = TAPER_PX) -> np.ndarray:
     """A window that is 1 inside and falls to 0 at the border as a raised cosine over
-    ``width_px`` pixels (float32)."""
+    ``width_px`` pixels (float32).
+    """
     h, w = shape
 
     def ramp(n: int) -> np.ndarray:
@@ -384,7 +396,7 @@ def border_taper(shape: tuple[int, int], width_px: int = TAPER_PX) -> np.ndarray
         if k > 0:
             edge = 0.5 - 0.5 * np.cos(np.pi * (np.arange(k) + 0.5) / k)
             r[:k] = edge
-            r[n - k:] = edge[::-1]
+            r[n - k :] = edge[::-1]
         return r
 
     return np.outer(ramp(h), ramp(w)).astype(np.float32)
@@ -427,20 +439,21 @@ def _embed(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Spectrum:
-    scale: float               # the template's magnification for this filter
+    scale: float  # the template's magnification for this filter
     packed: np.ndarray | None  # H / (P · expected_peak), OpenCV CCS layout, float32 ...
-    gain: np.ndarray | None    # ... or, when H is real, the same as a gain per CCS slot
-    half: np.ndarray           # H on the rfft half-grid, complex128 (for teaching and tests)
-    denominator: np.ndarray    # D_b + N + regulariser on the half-grid
-    expected_peak: float       # raw c at a clean obstacle's centre (template on the mean floor)
-    seconds: float             # time to synthesise it
+    gain: np.ndarray | None  # ... or, when H is real, the same as a gain per CCS slot
+    half: np.ndarray  # H on the rfft half-grid, complex128 (for teaching and tests)
+    denominator: np.ndarray  # D_b + N + regulariser on the half-grid
+    expected_peak: float  # raw c at a clean obstacle's centre (template on the mean floor)
+    seconds: float  # time to synthesise it
 
 
 @dataclass(frozen=True, eq=False)
 class GMF:
     """A designed GMF (or a bank of them, one per template scale): its template, floor
     statistics and settings, with the spectra cached per image size. Build it with
-    :func:`design_gmf`."""
+    :func:`design_gmf`.
+    """
 
     template: Template
     floor: FloorStatistics
@@ -468,7 +481,8 @@ class GMF:
         """The raw correlation value at the centre of a clean obstacle (the template itself on
         the mean floor, no noise): ``(1/P) Σ |T_c|² / (D_b + N)``. The plane that
         :func:`~pbpf_lab.correlation.correlate` returns is divided by it, so there a clean
-        obstacle answers 1."""
+        obstacle answers 1.
+        """
         return self.spectrum(shape, scale).expected_peak
 
     def kernel(self, shape: tuple[int, int], scale: float = 1.0) -> np.ndarray:
@@ -483,17 +497,19 @@ class GMF:
         t0 = time.perf_counter()
         t = self.template.scaled(scale).blurred(self.settings.design_blur_px)
         if t.size_px > shape[0] or t.size_px > shape[1]:
-            raise TemplateError(f"template ({t.size_px} x {t.size_px} px) is larger than the "
-                                f"image ({shape[1]} x {shape[0]} px)")
+            raise TemplateError(
+                f"template ({t.size_px} x {t.size_px} px) is larger than the "
+                f"image ({shape[1]} x {shape[0]} px)"
+            )
         npix = shape[0] * shape[1]
         m_b = self.floor.mean
-        contrast = _embed(t.image - m_b * t.support, shape)   # t̄ - m_b w̄: T + m_b W̄ off DC
+        contrast = _embed(t.image - m_b * t.support, shape)  # t̄ - m_b w̄: T + m_b W̄ off DC
         tc = sfft.rfft2(contrast)
         c_b = self._lagged_autocov(shape)
         d_b = sfft.rfft2(c_b * _window_autocorrelation(t.support, shape)).real
-        np.maximum(d_b, 0.0, out=d_b)                         # an expected power is >= 0
+        np.maximum(d_b, 0.0, out=d_b)  # an expected power is >= 0
         sigma_n = max(self.floor.noise_sigma, self.settings.min_noise_sigma)
-        denom = d_b + npix * sigma_n ** 2
+        denom = d_b + npix * sigma_n**2
         denom += self.settings.regularisation * float(d_b.mean()) + 1e-30
         half = np.conj(tc) / denom
         if self.settings.zero_dc:
@@ -512,21 +528,23 @@ class GMF:
             gain = ccs_real_gain(half.real / (npix * expected), shape)
         else:
             h = sfft.irfft2(half, s=shape) / (npix * expected)
-            packed = cv2.dft(h.astype(np.float32))            # CCS layout of the same H
-        return _Spectrum(float(scale), packed, gain, half, denom, expected,
-                         time.perf_counter() - t0)
+            packed = cv2.dft(h.astype(np.float32))  # CCS layout of the same H
+        return _Spectrum(
+            float(scale), packed, gain, half, denom, expected, time.perf_counter() - t0
+        )
 
-    def work_buffers(self, shape: tuple[int, int], planes: int = 0
-                     ) -> tuple[np.ndarray, ...]:
+    def work_buffers(self, shape: tuple[int, int], planes: int = 0) -> tuple[np.ndarray, ...]:
         """Scratch float32 arrays of ``shape`` for a frame's correlation, kept per size and
         per thread: one for the tapered frame and then its spectrum, or with ``planes=n`` the
         bank's ``n`` per-scale planes. A fresh 1.2 MB array costs page faults on every frame:
-        reusing them makes a frame about 1.5x faster."""
+        reusing them makes a frame about 1.5x faster.
+        """
         key = ("work", tuple(shape), int(planes), threading.get_ident())
         bufs = self._scratch.get(key)
         if bufs is None:
-            bufs = self._scratch[key] = tuple(np.empty(shape, np.float32)
-                                              for _ in range(planes or 1))
+            bufs = self._scratch[key] = tuple(
+                np.empty(shape, np.float32) for _ in range(planes or 1)
+            )
         return bufs
 
     def border_window(self, shape: tuple[int, int], width_px: int) -> np.ndarray:
@@ -542,14 +560,17 @@ class GMF:
         if key not in self._cache:
             c_b = self.floor.on_grid(shape)
             if self.settings.max_lag_px > 0:
-                c_b = c_b * _lag_window(shape, self.settings.max_lag_px,
-                                        self.settings.lag_window)
+                c_b = c_b * _lag_window(shape, self.settings.max_lag_px, self.settings.lag_window)
             self._cache[key] = c_b
         return self._cache[key]
 
 
-def design_gmf(template: Template, floor: FloorStatistics, shape: tuple[int, int] | None = None,
-               settings: GMFSettings = GMFSettings()) -> GMF:
+def design_gmf(
+    template: Template,
+    floor: FloorStatistics,
+    shape: tuple[int, int] | None = None,
+    settings: GMFSettings = GMFSettings(),
+) -> GMF:
     """Design the GMF of eq. (3) for ``template`` on a floor with statistics ``floor``.
 
     ``shape`` (``(height, width)``, default the floor statistics' grid) is synthesised at once;

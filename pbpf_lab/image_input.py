@@ -31,7 +31,7 @@ import os
 import subprocess
 import sys
 import tempfile
-from typing import Iterator
+from collections.abc import Iterator
 
 import cv2
 import numpy as np
@@ -66,8 +66,10 @@ CAMERA_TIMEOUT_S = 4.0
 
 def _check_pixels(width: int, height: int, what: str) -> None:
     if width * height > MAX_IMAGE_PIXELS:
-        raise ImageError(f"{what} is too large: {width} x {height} px is over the limit of "
-                         f"{MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)")
+        raise ImageError(
+            f"{what} is too large: {width} x {height} px is over the limit of "
+            f"{MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)"
+        )
 
 
 def check_declared(data: bytes, name: str = "image") -> _image_headers.Declared:
@@ -101,25 +103,32 @@ def check_declared(data: bytes, name: str = "image") -> _image_headers.Declared:
         raise ImageError(f"cannot decode {name}: {exc}") from None
     what = f"{d.format} image {name}"
     if d.width <= 0 or d.height <= 0:
-        raise ImageError(f"cannot decode {name}: its {d.format} header declares "
-                         f"{d.width} x {d.height} px")
+        raise ImageError(
+            f"cannot decode {name}: its {d.format} header declares {d.width} x {d.height} px"
+        )
     _check_pixels(d.width, d.height, f"image {name}")
     if d.channels > MAX_CHANNELS:
-        raise ImageError(f"{what} declares {d.channels} channels; at most {MAX_CHANNELS} are "
-                         "read (gray, colour, alpha)")
+        raise ImageError(
+            f"{what} declares {d.channels} channels; at most {MAX_CHANNELS} are "
+            "read (gray, colour, alpha)"
+        )
     if d.buffer_px > MAX_IMAGE_PIXELS:
-        raise ImageError(f"{what} declares a tile of {d.buffer_px} px, over the limit of "
-                         f"{MAX_IMAGE_PIXELS} px")
+        raise ImageError(
+            f"{what} declares a tile of {d.buffer_px} px, over the limit of {MAX_IMAGE_PIXELS} px"
+        )
     if d.tiles > MAX_TILES:
         raise ImageError(f"{what} declares {d.tiles} tiles, over the limit of {MAX_TILES}")
     if d.scans > MAX_JPEG_SCANS:
-        raise ImageError(f"{what} holds {d.scans} scans, over the limit of {MAX_JPEG_SCANS} "
-                         "(a progressive JPEG made to decode for minutes)")
+        raise ImageError(
+            f"{what} holds {d.scans} scans, over the limit of {MAX_JPEG_SCANS} "
+            "(a progressive JPEG made to decode for minutes)"
+        )
     return d
 
 
-def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB", *,
-            copy: bool = True) -> np.ndarray:
+def as_gray(
+    image: np.ndarray, what: str = "image", colour_order: str = "RGB", *, copy: bool = True
+) -> np.ndarray:
     """Validate an image array and return it as float32 gray.
 
     Integer arrays are scaled by their type's maximum (``uint8`` by 255, ``uint16`` by
@@ -163,8 +172,12 @@ def as_gray(image: np.ndarray, what: str = "image", colour_order: str = "RGB", *
         if not all(np.isfinite(cv2.sumElems(out))):
             raise ImageError(f"{what} contains NaN or infinite values")
     if out.ndim == 3:
-        code = {("RGB", 3): cv2.COLOR_RGB2GRAY, ("RGB", 4): cv2.COLOR_RGBA2GRAY,
-                ("BGR", 3): cv2.COLOR_BGR2GRAY, ("BGR", 4): cv2.COLOR_BGRA2GRAY}
+        code = {
+            ("RGB", 3): cv2.COLOR_RGB2GRAY,
+            ("RGB", 4): cv2.COLOR_RGBA2GRAY,
+            ("BGR", 3): cv2.COLOR_BGR2GRAY,
+            ("BGR", 4): cv2.COLOR_BGRA2GRAY,
+        }
         out = cv2.cvtColor(np.ascontiguousarray(out), code[(colour_order, out.shape[2])])
     return np.ascontiguousarray(out)
 
@@ -223,8 +236,7 @@ def decode_image(data: bytes, name: str = "image") -> np.ndarray:
         arr, said = _decode_in_child(data, name, declared.format)
     if arr is None or arr.size == 0:
         why = f" ({said[-1].strip()[:120]})" if said else ""
-        raise ImageError(f"cannot decode {name}: not an image, or corrupt or "
-                         f"truncated{why}")
+        raise ImageError(f"cannot decode {name}: not an image, or corrupt or truncated{why}")
     _check_pixels(arr.shape[1], arr.shape[0], f"image {name}")
     return as_gray(arr, what=f"image {name}", colour_order="BGR")
 
@@ -251,32 +263,44 @@ np.save(sys.stdout.buffer, arr, allow_pickle=False)
 """
 
 
-def _decode_in_child(data: bytes, name: str, fmt: str,
-                     memory_bytes: int | None = None) -> tuple[np.ndarray, list[str]]:
+def _decode_in_child(
+    data: bytes, name: str, fmt: str, memory_bytes: int | None = None
+) -> tuple[np.ndarray, list[str]]:
     """Decode in a child process limited to ``memory_bytes`` of address space (default
     :data:`CHILD_MEMORY_BYTES`) and :data:`CHILD_SECONDS`; the array and what the child said
-    on stderr, or :class:`ImageError`."""
+    on stderr, or :class:`ImageError`.
+    """
     try:
         import resource  # noqa: F401  (POSIX only: without it the child cannot be bounded)
     except ImportError:
-        raise ImageError(f"cannot decode {name}: {fmt} images are read only where their "
-                         "decoder can be bounded (POSIX systems)") from None
+        raise ImageError(
+            f"cannot decode {name}: {fmt} images are read only where their "
+            "decoder can be bounded (POSIX systems)"
+        ) from None
     budget = CHILD_MEMORY_BYTES if memory_bytes is None else memory_bytes
     try:
-        r = subprocess.run([sys.executable, "-c", _CHILD, str(int(budget)),
-                            str(MAX_IMAGE_PIXELS)], input=data, capture_output=True,
-                           timeout=CHILD_SECONDS)
+        r = subprocess.run(
+            [sys.executable, "-c", _CHILD, str(int(budget)), str(MAX_IMAGE_PIXELS)],
+            input=data,
+            capture_output=True,
+            timeout=CHILD_SECONDS,
+        )
     except subprocess.TimeoutExpired:
-        raise ImageError(f"cannot decode {name}: its {fmt} decoder ran over "
-                         f"{CHILD_SECONDS:g} s") from None
+        raise ImageError(
+            f"cannot decode {name}: its {fmt} decoder ran over {CHILD_SECONDS:g} s"
+        ) from None
     said = r.stderr.decode("utf-8", "replace").splitlines()
     if r.returncode == 4:
-        raise ImageError(f"image {name} is too large: its {fmt} codestream decodes to over "
-                         f"{MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)")
+        raise ImageError(
+            f"image {name} is too large: its {fmt} codestream decodes to over "
+            f"{MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)"
+        )
     if r.returncode != 0:
         # A decoder refused by the limit fails as a corrupt file does (or is killed).
-        raise ImageError(f"cannot decode {name}: corrupt or truncated, or its {fmt} decoder "
-                         f"needed more than {budget / 2**20:.0f} MB")
+        raise ImageError(
+            f"cannot decode {name}: corrupt or truncated, or its {fmt} decoder "
+            f"needed more than {budget / 2**20:.0f} MB"
+        )
     return np.load(io.BytesIO(r.stdout), allow_pickle=False), said
 
 
@@ -316,8 +340,7 @@ def captured_stderr() -> Iterator[list[str]]:
             os.dup2(saved, 2)
             os.close(saved)
             tmp.seek(0)
-            lines.extend(t for t in tmp.read().decode("utf-8", "replace").splitlines()
-                         if t.strip())
+            lines.extend(t for t in tmp.read().decode("utf-8", "replace").splitlines() if t.strip())
 
 
 #: Largest camera index OpenCV takes (a C int).
@@ -341,20 +364,24 @@ def capture_frame(device: int | str = 0) -> np.ndarray:
     if isinstance(device, bool) or not isinstance(device, (int, np.integer, str)):
         raise CameraError(f"a camera is an index or a video file or URL, got {device!r}")
     if not isinstance(device, str) and not 0 <= int(device) <= _MAX_CAMERA_INDEX:
-        raise CameraError(f"no camera at {int(device)}: an index is between 0 and "
-                          f"{_MAX_CAMERA_INDEX}")
+        raise CameraError(
+            f"no camera at {int(device)}: an index is between 0 and {_MAX_CAMERA_INDEX}"
+        )
     ms = int(CAMERA_TIMEOUT_S * 1000)
     with quiet_opencv(), captured_stderr():
         try:
             if isinstance(device, str):
-                cap = cv2.VideoCapture(device, cv2.CAP_ANY,
-                                       [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms,
-                                        cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms])
+                cap = cv2.VideoCapture(
+                    device,
+                    cv2.CAP_ANY,
+                    [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms],
+                )
             else:
                 cap = cv2.VideoCapture(int(device))
         except cv2.error as exc:
-            raise CameraError(f"no camera at {device!r}: {str(exc).strip().splitlines()[-1]}"
-                              ) from None
+            raise CameraError(
+                f"no camera at {device!r}: {str(exc).strip().splitlines()[-1]}"
+            ) from None
         try:
             if not cap.isOpened():
                 raise CameraError(f"no camera at {device!r}: OpenCV could not open it")

@@ -75,16 +75,28 @@ class PaperMap:
         ``render(rng=BUNDLED_SEEDS[name])`` with default settings is the bundled image.
         """
         from .scene import SceneSettings, synthesize_scene
+
         w, h = self.image_size_px
-        return synthesize_scene(self.obstacles_px, (h, w), settings=settings or SceneSettings(),
-                                rng=rng, metres_per_px=self.metres_per_px)
+        return synthesize_scene(
+            self.obstacles_px,
+            (h, w),
+            settings=settings or SceneSettings(),
+            rng=rng,
+            metres_per_px=self.metres_per_px,
+        )
 
     def scene(self):
         """The bundled image (``data/<name>.png``) as a :class:`~pbpf_lab.scene.Scene` with its
-        true obstacles."""
+        true obstacles.
+        """
         from .scene import Scene, load_image
-        return Scene(load_image(self.image_path), self.metres_per_px, self.obstacles_px,
-                     seed=BUNDLED_SEEDS[self.name])
+
+        return Scene(
+            load_image(self.image_path),
+            self.metres_per_px,
+            self.obstacles_px,
+            seed=BUNDLED_SEEDS[self.name],
+        )
 
 
 @lru_cache(maxsize=1)
@@ -109,11 +121,15 @@ def paper_map(name: str) -> PaperMap:
     obs.setflags(write=False)
     p = m["paper_result"]
     return PaperMap(
-        name=name, obstacles_px=obs,
-        start_m=tuple(m["mission_m"]["start"]), goal_m=tuple(m["mission_m"]["goal"]),
+        name=name,
+        obstacles_px=obs,
+        start_m=tuple(m["mission_m"]["start"]),
+        goal_m=tuple(m["mission_m"]["goal"]),
         paper=PaperResult(**{k: p[k] for k in PaperResult.__dataclass_fields__}),
-        source=m["source"], metres_per_px=float(_tables()["metres_per_px"]),
-        image_size_px=tuple(_tables()["image_size_px"]))
+        source=m["source"],
+        metres_per_px=float(_tables()["metres_per_px"]),
+        image_size_px=tuple(_tables()["image_size_px"]),
+    )
 
 
 def paper_maps() -> tuple[PaperMap, ...]:

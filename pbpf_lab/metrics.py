@@ -42,7 +42,8 @@ def _circles(a, what: str) -> np.ndarray:
 @njit
 def _dc_peaks(c, t, peak_radius_frac):
     """``c_t`` of each target: the largest ``c`` within ``peak_radius_frac`` of its radius
-    from its centre (NaN if no pixel is)."""
+    from its centre (NaN if no pixel is).
+    """
     h, w = c.shape
     n = t.shape[0]
     ct = np.full(n, np.nan)
@@ -50,8 +51,7 @@ def _dc_peaks(c, t, peak_radius_frac):
         x, y = t[k, 0], t[k, 1]
         rc = max(peak_radius_frac * t[k, 2], 1.0)
         for yy in range(max(int(math.floor(y - rc)), 0), min(int(math.ceil(y + rc)) + 1, h)):
-            for xx in range(max(int(math.floor(x - rc)), 0),
-                            min(int(math.ceil(x + rc)) + 1, w)):
+            for xx in range(max(int(math.floor(x - rc)), 0), min(int(math.ceil(x + rc)) + 1, w)):
                 if (xx - x) ** 2 + (yy - y) ** 2 <= rc * rc:
                     if math.isnan(ct[k]) or c[yy, xx] > ct[k]:
                         ct[k] = c[yy, xx]
@@ -61,7 +61,8 @@ def _dc_peaks(c, t, peak_radius_frac):
 @njit
 def _background_max(c, t, y0, y1, x0, x1, cb, covered):
     """The largest of ``cb`` and ``|c|`` over the pixels of rows ``y0:y1``, columns ``x0:x1``
-    whose centre lies outside every target's disk (each row's disks marked as spans)."""
+    whose centre lies outside every target's disk (each row's disks marked as spans).
+    """
     w = c.shape[1]
     for yy in range(y0, y1):
         covered[x0:x1] = False
@@ -69,8 +70,10 @@ def _background_max(c, t, y0, y1, x0, x1, cb, covered):
             dy, r = yy - t[k, 1], t[k, 2]
             if dy * dy <= r * r:
                 half = math.sqrt(r * r - dy * dy)
-                for xx in range(max(int(math.ceil(t[k, 0] - half)), x0),
-                                min(int(math.floor(t[k, 0] + half)), w - 1, x1 - 1) + 1):
+                for xx in range(
+                    max(int(math.ceil(t[k, 0] - half)), x0),
+                    min(int(math.floor(t[k, 0] + half)), w - 1, x1 - 1) + 1,
+                ):
                     covered[xx] = True
         for xx in range(x0, x1):
             a = abs(c[yy, xx])
@@ -83,7 +86,8 @@ def _background_max(c, t, y0, y1, x0, x1, cb, covered):
 def _background_max_tiled(c, t, tiles, tile):
     """:func:`_background_max` of the whole plane from its tiles' largest ``|c|``: a tile
     that no disk reaches gives its maximum as it is; the others are scanned pixel by pixel,
-    and only if their maximum could raise ``c_b``."""
+    and only if their maximum could raise ``c_b``.
+    """
     h, w = c.shape
     th, tw = tiles.shape
     touched = np.zeros((th, tw), np.bool_)
@@ -106,14 +110,27 @@ def _background_max_tiled(c, t, tiles, tile):
     for tr in range(th):
         for tc in range(tw):
             if touched[tr, tc] and tiles[tr, tc] > cb:
-                cb = _background_max(c, t, tr * tile, min(tr * tile + tile, h), tc * tile,
-                                     min(tc * tile + tile, w), cb, covered)
+                cb = _background_max(
+                    c,
+                    t,
+                    tr * tile,
+                    min(tr * tile + tile, h),
+                    tc * tile,
+                    min(tc * tile + tile, w),
+                    cb,
+                    covered,
+                )
     return cb
 
 
-def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac: float = 0.5,
-                              tile_absmax: np.ndarray | None = None, tile_px: int = 8
-                              ) -> tuple[np.ndarray, float]:
+def discrimination_capability(
+    plane: np.ndarray,
+    targets_px,
+    *,
+    peak_radius_frac: float = 0.5,
+    tile_absmax: np.ndarray | None = None,
+    tile_px: int = 8,
+) -> tuple[np.ndarray, float]:
     """DC of each target and of the image (eq. 12), as defined in the module docstring.
 
     Parameters
@@ -158,13 +175,14 @@ def discrimination_capability(plane: np.ndarray, targets_px, *, peak_radius_frac
     t = np.ascontiguousarray(t, dtype=np.float64)
     ct = _dc_peaks(c, t, float(peak_radius_frac))
     if tile_absmax is None:
-        cb = _background_max(c, t, 0, c.shape[0], 0, c.shape[1], 0.0,
-                             np.zeros(c.shape[1], np.bool_))
+        cb = _background_max(
+            c, t, 0, c.shape[0], 0, c.shape[1], 0.0, np.zeros(c.shape[1], np.bool_)
+        )
     else:
         tiles = checks.plane_tiles(tile_absmax, c.shape, tile_px)
         cb = _background_max_tiled(c, t, tiles, int(tile_px))
     with np.errstate(divide="ignore", invalid="ignore"):
-        per = 1.0 - cb ** 2 / ct ** 2
+        per = 1.0 - cb**2 / ct**2
     image = float(per[np.nanargmin(ct)]) if np.isfinite(ct).any() else float("nan")
     return per, image
 
@@ -215,9 +233,13 @@ def match_obstacles(detected_px, truth_px, gate_px: float | None = None) -> Matc
     ti, di = linear_sum_assignment(cost)
     ok = dist[ti, di] <= gate_px
     ti, di = ti[ok], di[ok]
-    return Matching(np.column_stack([ti, di]).astype(int),
-                    np.setdiff1d(np.arange(len(t)), ti), np.setdiff1d(np.arange(len(d)), di),
-                    dist[ti, di], np.abs(t[ti, 2] - d[di, 2]))
+    return Matching(
+        np.column_stack([ti, di]).astype(int),
+        np.setdiff1d(np.arange(len(t)), ti),
+        np.setdiff1d(np.arange(len(d)), di),
+        dist[ti, di],
+        np.abs(t[ti, 2] - d[di, 2]),
+    )
 
 
 def location_error(detected_px, truth_px, gate_px: float | None = None) -> float:
@@ -270,12 +292,15 @@ class Score:
 
     def to_dict(self) -> dict:
         """JSON-ready summary (no arrays)."""
-        return {k: getattr(self, k) for k in
-                ("n_true", "n_detected", "missed", "false", "le_px", "re_px", "dc")}
+        return {
+            k: getattr(self, k)
+            for k in ("n_true", "n_detected", "missed", "false", "le_px", "re_px", "dc")
+        }
 
 
-def score(detected_px, truth_px, plane: np.ndarray | None = None,
-          gate_px: float | None = None) -> Score:
+def score(
+    detected_px, truth_px, plane: np.ndarray | None = None, gate_px: float | None = None
+) -> Score:
     """Score detections against the truth (eq. 12-14).
 
     Examples

@@ -92,6 +92,7 @@ class OptimalPath:
     def plot(self, workspace: Workspace | None = None, ax=None, **kwargs):
         """Draw the optimum; see :func:`pbpf_lab.figures.planning.plot_optimal`."""
         from .figures import planning
+
         return planning.plot_optimal(self, workspace=workspace, ax=ax, **kwargs)
 
 
@@ -101,7 +102,7 @@ def _grid(circles, x0, y0, h, nx, ny):
     # every disk whose bounding box (padded by a hair) meets it.
     n = circles.shape[0]
     count = np.zeros(nx * ny + 1, np.int64)
-    for rep in range(2):                                   # count, then fill
+    for rep in range(2):  # count, then fill
         if rep == 1:
             for c in range(nx * ny):
                 count[c + 1] += count[c]
@@ -131,7 +132,7 @@ def _segments_free_kernel(seg, circles, eps, x0, y0, h, nx, ny, start, items, ou
     # crossed by segment k. Each segment walks the grid cells it passes through, in order
     # (Amanatides and Woo, 1987), testing only their disks, and stops at the first that
     # blocks it.
-    seen = np.full(circles.shape[0], -1, np.int64)       # last segment each disk was tested on
+    seen = np.full(circles.shape[0], -1, np.int64)  # last segment each disk was tested on
     x1, y1 = x0 + nx * h, y0 + ny * h
     for k in range(seg.shape[0]):
         ax, ay = seg[k, 0], seg[k, 1]
@@ -149,7 +150,7 @@ def _segments_free_kernel(seg, circles, eps, x0, y0, h, nx, ny, start, items, ou
                 t1 = min(t1, q_ / p_)
         out[k] = True
         if t0 > t1:
-            continue                                      # outside every disk's cell
+            continue  # outside every disk's cell
         px, py = ax + t0 * dx, ay + t0 * dy
         ix = min(nx - 1, max(0, int((px - x0) / h)))
         iy = min(ny - 1, max(0, int((py - y0) / h)))
@@ -201,8 +202,11 @@ def _segments_free(p: np.ndarray, q: np.ndarray, circles: np.ndarray) -> np.ndar
     lo = (circles[:, :2] - circles[:, 2:3]).min(axis=0) - 1e-6
     hi = (circles[:, :2] + circles[:, 2:3]).max(axis=0) + 1e-6
     # Cells about the size of a disk, no more than about four per disk.
-    side = max(float(np.median(circles[:, 2])) * 2,
-               float(np.sqrt(np.prod(hi - lo) / (4 * len(circles)))), 1e-9)
+    side = max(
+        float(np.median(circles[:, 2])) * 2,
+        float(np.sqrt(np.prod(hi - lo) / (4 * len(circles)))),
+        1e-9,
+    )
     nx, ny = (int(v) for v in np.clip(np.ceil((hi - lo) / side), 1, 4096))
     side = float(max((hi - lo)[0] / nx, (hi - lo)[1] / ny))
     start, items = _grid(circles, lo[0], lo[1], side, nx, ny)
@@ -222,14 +226,13 @@ def _covered_intervals(circles: np.ndarray) -> list[list[tuple[float, float]]]:
     overlap = (d < r[:, None] + r[None, :]) & ~np.eye(len(circles), dtype=bool)
     for i, j in zip(*np.nonzero(overlap)):
         dij, ri, rj = float(d[i, j]), float(r[i]), float(r[j])
-        if dij + ri <= rj:          # circle i lies inside disk j: all of it is covered
+        if dij + ri <= rj:  # circle i lies inside disk j: all of it is covered
             out[i].append((0.0, 2 * math.pi))
-        elif dij + rj <= ri:        # disk j lies inside circle i: its boundary is untouched
+        elif dij + rj <= ri:  # disk j lies inside circle i: its boundary is untouched
             continue
         else:
             c = (dij * dij + ri * ri - rj * rj) / (2.0 * dij * ri)
-            out[i].append((math.atan2(y[j] - y[i], x[j] - x[i]),
-                           math.acos(min(1.0, max(-1.0, c)))))
+            out[i].append((math.atan2(y[j] - y[i], x[j] - x[i]), math.acos(min(1.0, max(-1.0, c)))))
     return out
 
 
@@ -253,16 +256,25 @@ def _tangent_pairs(circles: np.ndarray, start: np.ndarray, goal: np.ndarray) -> 
     x, y, r = circles[:, 0], circles[:, 1], circles[:, 2]
     idx = np.arange(len(circles), dtype=float)
     parts = []
-    for tag, p in ((-1.0, start), (-2.0, goal)):    # two tangents from a point to a circle
+    for tag, p in ((-1.0, start), (-2.0, goal)):  # two tangents from a point to a circle
         d = np.hypot(p[0] - x, p[1] - y)
         ok = d > r
         base = np.arctan2(p[1] - y[ok], p[0] - x[ok])
         alpha = np.arccos(r[ok] / d[ok])
         for sgn in (1.0, -1.0):
             a = base + sgn * alpha
-            parts.append(np.column_stack([np.full(ok.sum(), tag), np.full(ok.sum(), p[0]),
-                                          np.full(ok.sum(), p[1]), idx[ok],
-                                          x[ok] + r[ok] * np.cos(a), y[ok] + r[ok] * np.sin(a)]))
+            parts.append(
+                np.column_stack(
+                    [
+                        np.full(ok.sum(), tag),
+                        np.full(ok.sum(), p[0]),
+                        np.full(ok.sum(), p[1]),
+                        idx[ok],
+                        x[ok] + r[ok] * np.cos(a),
+                        y[ok] + r[ok] * np.sin(a),
+                    ]
+                )
+            )
     i, j = np.triu_indices(len(circles), 1)
     dx, dy = x[j] - x[i], y[j] - y[i]
     d = np.hypot(dx, dy)
@@ -277,9 +289,18 @@ def _tangent_pairs(circles: np.ndarray, start: np.ndarray, goal: np.ndarray) -> 
             a = base[ok] + sgn * beta
             ca, sa = np.cos(a), np.sin(a)
             k = -1.0 if inner else 1.0
-            parts.append(np.column_stack([ii.astype(float), x[ii] + r[ii] * ca,
-                                          y[ii] + r[ii] * sa, jj.astype(float),
-                                          x[jj] + k * r[jj] * ca, y[jj] + k * r[jj] * sa]))
+            parts.append(
+                np.column_stack(
+                    [
+                        ii.astype(float),
+                        x[ii] + r[ii] * ca,
+                        y[ii] + r[ii] * sa,
+                        jj.astype(float),
+                        x[jj] + k * r[jj] * ca,
+                        y[jj] + k * r[jj] * sa,
+                    ]
+                )
+            )
     parts.append(np.array([[-1.0, start[0], start[1], -2.0, goal[0], goal[1]]]))
     return np.concatenate(parts)
 
@@ -287,13 +308,14 @@ def _tangent_pairs(circles: np.ndarray, start: np.ndarray, goal: np.ndarray) -> 
 @dataclass(frozen=True, eq=False)
 class _Graph:
     """The tangent graph: node 0 the start, 1 the goal, then the free tangent points; each
-    pair of nodes joined by its shortest free piece (a tangent segment or an arc)."""
+    pair of nodes joined by its shortest free piece (a tangent segment or an arc).
+    """
 
     matrix: csr_matrix
-    pairs: np.ndarray        # (e,) sorted keys lo * n_nodes + hi of the kept pieces
-    kind: np.ndarray         # (e,) 0 segment, 1 arc
-    a: np.ndarray            # (e,) the node the piece is stored from
-    geom: np.ndarray         # (e, 4): segment (xa, ya, xb, yb) or arc (circle, t0, span, 0)
+    pairs: np.ndarray  # (e,) sorted keys lo * n_nodes + hi of the kept pieces
+    kind: np.ndarray  # (e,) 0 segment, 1 arc
+    a: np.ndarray  # (e,) the node the piece is stored from
+    geom: np.ndarray  # (e, 4): segment (xa, ya, xb, yb) or arc (circle, t0, span, 0)
     n_nodes: int
 
     def piece(self, u: int, v: int) -> tuple:
@@ -305,8 +327,9 @@ class _Graph:
         return ("arc", int(g[0]), float(g[1]), float(g[2]), int(self.a[e]))
 
 
-def _covered_points(circle: np.ndarray, theta: np.ndarray,
-                    covered: list[list[tuple[float, float]]]) -> np.ndarray:
+def _covered_points(
+    circle: np.ndarray, theta: np.ndarray, covered: list[list[tuple[float, float]]]
+) -> np.ndarray:
     # Whether each point (on circle[k] at angle theta[k]; -1/-2 for start/goal) lies strictly
     # inside an arc of its circle that another disk covers.
     out = np.zeros(len(circle), dtype=bool)
@@ -327,15 +350,17 @@ def _covered_points(circle: np.ndarray, theta: np.ndarray,
     return out
 
 
-def _tangent_graph(segs: np.ndarray, circles: np.ndarray,
-                   covered: list[list[tuple[float, float]]]) -> _Graph:
+def _tangent_graph(
+    segs: np.ndarray, circles: np.ndarray, covered: list[list[tuple[float, float]]]
+) -> _Graph:
     m = len(segs)
-    ends = np.concatenate([segs[:, :3], segs[:, 3:]])          # (2m, 3): circle, x, y
+    ends = np.concatenate([segs[:, :3], segs[:, 3:]])  # (2m, 3): circle, x, y
     circle = ends[:, 0].astype(np.int64)
     on = circle >= 0
     theta = np.zeros(2 * m)
-    theta[on] = np.arctan2(ends[on, 2] - circles[circle[on], 1],
-                           ends[on, 1] - circles[circle[on], 0])
+    theta[on] = np.arctan2(
+        ends[on, 2] - circles[circle[on], 1], ends[on, 1] - circles[circle[on], 0]
+    )
     # A segment whose tangent point another disk covers does not touch the free boundary.
     bad = _covered_points(circle, theta, covered)
     keep = ~(bad[:m] | bad[m:])
@@ -363,7 +388,7 @@ def _tangent_graph(segs: np.ndarray, circles: np.ndarray,
         heads = np.flatnonzero(start)
         nxt = np.arange(1, len(cs) + 1)
         last = np.r_[start[1:], True]
-        nxt[last] = heads[group[last]]                     # the last wraps to the first
+        nxt[last] = heads[group[last]]  # the last wraps to the first
         a, b = ids, ids[nxt]
         span = (ts[nxt] - ts) % (2 * math.pi)
         ok = a != b
@@ -386,13 +411,15 @@ def _tangent_graph(segs: np.ndarray, circles: np.ndarray,
     pair, w, lo, hi = pair[order], w[order], lo[order], hi[order]
     first = np.r_[True, pair[1:] != pair[:-1]]
     sel = order[first]
-    matrix = csr_matrix((np.maximum(w[first], 1e-15), (lo[first], hi[first])),
-                        shape=(n_nodes, n_nodes))
+    matrix = csr_matrix(
+        (np.maximum(w[first], 1e-15), (lo[first], hi[first])), shape=(n_nodes, n_nodes)
+    )
     return _Graph(matrix, pair[first], kinds[sel], from_[sel], geom[sel], n_nodes)
 
 
-def optimal_path(workspace: Workspace, start_m, goal_m, robot_radius_m: float = 0.03,
-                 sample_m: float = 0.005) -> OptimalPath:
+def optimal_path(
+    workspace: Workspace, start_m, goal_m, robot_radius_m: float = 0.03, sample_m: float = 0.005
+) -> OptimalPath:
     """The shortest path of a disk robot of radius ``robot_radius_m`` among the obstacles.
 
     Parameters
@@ -435,8 +462,12 @@ def optimal_path(workspace: Workspace, start_m, goal_m, robot_radius_m: float = 
         return OptimalPath(
             OptimalOutcome.UNREACHABLE,
             f"no collision-free path exists for a robot of radius {robot_radius_m:g} m: the "
-            "goal (or the start) is enclosed by obstacles", math.inf, np.zeros((0, 2)),
-            False, robot_radius_m)
+            "goal (or the start) is enclosed by obstacles",
+            math.inf,
+            np.zeros((0, 2)),
+            False,
+            robot_radius_m,
+        )
 
     # Walk back from the goal (node 1) and sample each piece in travel order.
     chain = []
@@ -464,17 +495,26 @@ def optimal_path(workspace: Workspace, start_m, goal_m, robot_radius_m: float = 
             if a != u:  # the arc was stored from its other end: walk it backwards
                 ang = ang[::-1]
             pts.extend(np.column_stack([cx + r * np.cos(ang[1:]), cy + r * np.sin(ang[1:])]))
-            pieces.append(("arc", (float(cx), float(cy)), float(r), float(ang[0]),
-                           float(ang[-1] - ang[0])))
+            pieces.append(
+                ("arc", (float(cx), float(cy)), float(r), float(ang[0]), float(ang[-1] - ang[0]))
+            )
     path = np.array(pts)
     inside = bool(np.all((path >= 0) & (path <= [workspace.width_m, workspace.height_m])))
     length = float(dist[1])
     straight = len(chain) == 1 and chain[0][2][0] == "line"
-    how = "the straight line" if straight else \
-        f"{sum(g[0] == 'line' for *_, g in chain)} tangent segments and " \
+    how = (
+        "the straight line"
+        if straight
+        else f"{sum(g[0] == 'line' for *_, g in chain)} tangent segments and "
         f"{sum(g[0] == 'arc' for *_, g in chain)} arcs"
+    )
     where = "inside" if inside else "partly outside"
     return OptimalPath(
         OptimalOutcome.REACHED,
         f"shortest path {length:.3f} m ({how}), {where} the workspace bounds",
-        float(length), path, inside, robot_radius_m, tuple(pieces))
+        float(length),
+        path,
+        inside,
+        robot_radius_m,
+        tuple(pieces),
+    )

@@ -26,8 +26,8 @@ import os
 import re
 import secrets
 import shutil
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Callable, Iterator
 
 from .errors import OutputError, OutputExistsError
 
@@ -86,10 +86,15 @@ def _alive(pid: int) -> bool:
 
 def remove_stale_siblings(path: str | os.PathLike) -> list[Path]:
     """Remove the temporary siblings of ``path`` left by processes that no longer run (a
-    run killed with SIGKILL); return what was removed."""
+    run killed with SIGKILL); return what was removed.
+    """
     path = Path(path)
-    pattern = re.compile(re.escape(f".{path.name}.") + r"(\d+)-[0-9a-f]{12}("
-                         + "|".join(re.escape(x) for x in _SUFFIXES) + ")$")
+    pattern = re.compile(
+        re.escape(f".{path.name}.")
+        + r"(\d+)-[0-9a-f]{12}("
+        + "|".join(re.escape(x) for x in _SUFFIXES)
+        + ")$"
+    )
     removed = []
     try:
         entries = list(os.scandir(path.parent))
@@ -167,8 +172,9 @@ def _check_writable_in(folder: Path, target: Path) -> None:
     try:
         fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     except OSError as exc:
-        raise OutputError(f"cannot write {shown}: {printable(folder)} is not writable "
-                          f"({exc.strerror or exc})") from None
+        raise OutputError(
+            f"cannot write {shown}: {printable(folder)} is not writable ({exc.strerror or exc})"
+        ) from None
     os.close(fd)
     os.unlink(probe)
 
@@ -196,8 +202,10 @@ def check_output_free(path: str | os.PathLike, force: bool = False) -> None:
         real, here = p.resolve(), Path.cwd().resolve()
         home = Path(os.path.expanduser("~")).resolve()
         if real in (here, home) or real in here.parents or real.parent == real:
-            raise OutputError(f"refusing to replace {shown}: it is the current folder, one "
-                              "above it, the home folder or a root")
+            raise OutputError(
+                f"refusing to replace {shown}: it is the current folder, one "
+                "above it, the home folder or a root"
+            )
     ancestor, _ = _existing_ancestor(p.parent)
     _check_writable_in(ancestor, p)
 
@@ -214,14 +222,16 @@ def check_output_file(path: str | os.PathLike) -> None:
     if p.is_dir():
         raise OutputError(f"cannot write {printable(p)}: it is a folder")
     if not os.path.lexists(p.parent):
-        raise OutputError(f"cannot write {printable(p)}: folder {printable(p.parent)} does "
-                          "not exist")
+        raise OutputError(
+            f"cannot write {printable(p)}: folder {printable(p.parent)} does not exist"
+        )
     _check_writable_in(p.parent, p)
 
 
 @contextlib.contextmanager
-def staged_directory(path: str | Path, force: bool = False,
-                     before_commit: Callable[[], None] | None = None) -> Iterator[Path]:
+def staged_directory(
+    path: str | Path, force: bool = False, before_commit: Callable[[], None] | None = None
+) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; on success it becomes ``path``.
 
     On any exception (KeyboardInterrupt included) the temporary folder is removed, and so

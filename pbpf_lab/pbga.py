@@ -33,8 +33,8 @@ Fitness functions work on batches: ``fitness(genes) -> values`` with ``genes`` o
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -74,8 +74,9 @@ class Gene:
         if not lo < hi:
             raise SettingsError(f"gene {self.name}: need lo < hi, got [{lo:g}, {hi:g}]")
         if self.scale not in ("linear", "log"):
-            raise SettingsError(f"gene {self.name}: scale must be 'linear' or 'log', "
-                                f"got {self.scale!r}")
+            raise SettingsError(
+                f"gene {self.name}: scale must be 'linear' or 'log', got {self.scale!r}"
+            )
         if self.scale == "log" and lo <= 0:
             raise SettingsError(f"gene {self.name}: a log-scaled range needs lo > 0")
         object.__setattr__(self, "lo", lo)
@@ -84,7 +85,7 @@ class Gene:
 
     def decode(self, k: np.ndarray) -> np.ndarray:
         """Values of integer levels ``k`` (``0 .. 2^bits - 1``)."""
-        u = np.asarray(k, dtype=float) / (2 ** self.bits - 1)
+        u = np.asarray(k, dtype=float) / (2**self.bits - 1)
         if self.scale == "log":
             return self.lo * (self.hi / self.lo) ** u
         return self.lo + (self.hi - self.lo) * u
@@ -92,9 +93,12 @@ class Gene:
     def encode(self, value: np.ndarray) -> np.ndarray:
         """Nearest integer levels of ``value`` (clipped to the range)."""
         v = np.clip(np.asarray(value, dtype=float), self.lo, self.hi)
-        u = (np.log(v / self.lo) / math.log(self.hi / self.lo) if self.scale == "log"
-             else (v - self.lo) / (self.hi - self.lo))
-        return np.rint(u * (2 ** self.bits - 1)).astype(np.int64)
+        u = (
+            np.log(v / self.lo) / math.log(self.hi / self.lo)
+            if self.scale == "log"
+            else (v - self.lo) / (self.hi - self.lo)
+        )
+        return np.rint(u * (2**self.bits - 1)).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -204,8 +208,7 @@ class PBGASettings:
 
     def evaluations(self, n_segments: int) -> int:
         """Fitness evaluations one run costs with ``n_segments`` segments."""
-        per_gen = (self.population - self.elite
-                   + self.population * n_segments * (self.clones - 1))
+        per_gen = self.population - self.elite + self.population * n_segments * (self.clones - 1)
         return self.population + self.generations * per_gen
 
 
@@ -251,8 +254,9 @@ class Evolution:
         return {n: float(v) for n, v in zip(self.names, self.best_genes)}
 
 
-def _mutate_segments(bits: np.ndarray, seg_of: np.ndarray, encoding: "Encoding",
-                     rate: float, rng: np.random.Generator) -> None:
+def _mutate_segments(
+    bits: np.ndarray, seg_of: np.ndarray, encoding: Encoding, rate: float, rng: np.random.Generator
+) -> None:
     # In place: row i gets each bit of its segment seg_of[i] flipped with probability
     # `rate`, and at least one (a clone identical to its parent would be a wasted test).
     starts = np.array([sl.start for sl in encoding.segments])
@@ -268,9 +272,15 @@ def _mutate_segments(bits: np.ndarray, seg_of: np.ndarray, encoding: "Encoding",
     bits ^= flips.astype(np.uint8)
 
 
-def bacterial_mutation(bits: np.ndarray, fitness_values: np.ndarray, fitness: Fitness,
-                       encoding: Encoding, clones: int = 4, mutation_rate: float = 0.3,
-                       rng=None) -> tuple[np.ndarray, np.ndarray, int]:
+def bacterial_mutation(
+    bits: np.ndarray,
+    fitness_values: np.ndarray,
+    fitness: Fitness,
+    encoding: Encoding,
+    clones: int = 4,
+    mutation_rate: float = 0.3,
+    rng=None,
+) -> tuple[np.ndarray, np.ndarray, int]:
     """Bacterial mutation (Nawa and Furuhashi) of every bacterium; returns new bits, fitness.
 
     For each bacterium: ``clones`` copies; for each segment in a random order, mutate it in
@@ -306,8 +316,7 @@ def bacterial_mutation(bits: np.ndarray, fitness_values: np.ndarray, fitness: Fi
     for step in range(len(segments)):
         # clones-1 mutated copies of every bacterium, mutated on its step-th segment.
         trial = np.repeat(bits, clones - 1, axis=0)
-        _mutate_segments(trial, np.repeat(order[:, step], clones - 1), encoding,
-                         mutation_rate, rng)
+        _mutate_segments(trial, np.repeat(order[:, step], clones - 1), encoding, mutation_rate, rng)
         values = np.asarray(fitness(encoding.decode(trial)), dtype=float).reshape(-1)
         n_eval += len(values)
         values = values.reshape(m, clones - 1)
@@ -319,8 +328,9 @@ def bacterial_mutation(bits: np.ndarray, fitness_values: np.ndarray, fitness: Fi
     return bits, fit, n_eval
 
 
-def crossover(parents: np.ndarray, n_children: int, rate: float,
-              rng: np.random.Generator) -> np.ndarray:
+def crossover(
+    parents: np.ndarray, n_children: int, rate: float, rng: np.random.Generator
+) -> np.ndarray:
     """One-point crossover of random parent pairs: ``n_children`` chromosomes."""
     p, n_bits = parents.shape
     a = parents[rng.integers(0, p, n_children)]
@@ -331,9 +341,15 @@ def crossover(parents: np.ndarray, n_children: int, rate: float,
     return np.where(take_b, b, a).astype(np.uint8)
 
 
-def evolve(fitness: Fitness, encoding: Encoding, settings: PBGASettings = PBGASettings(),
-           rng=None, record: bool = True, describe: Callable[[np.ndarray], object] | None = None,
-           initial: Sequence[Sequence[float]] | None = None) -> Evolution:
+def evolve(
+    fitness: Fitness,
+    encoding: Encoding,
+    settings: PBGASettings = PBGASettings(),
+    rng=None,
+    record: bool = True,
+    describe: Callable[[np.ndarray], object] | None = None,
+    initial: Sequence[Sequence[float]] | None = None,
+) -> Evolution:
     """Minimise ``fitness`` over chromosomes of ``encoding`` with the PBGA.
 
     Parameters
@@ -389,10 +405,16 @@ def evolve(fitness: Fitness, encoding: Encoding, settings: PBGASettings = PBGASe
         best_trace.append(float(fit[b]))
         if record:
             genes = encoding.decode(bits)
-            history.append(Generation(
-                index=index, genes=genes, fitness=fit.copy(), best_genes=genes[b].copy(),
-                best_fitness=float(fit[b]),
-                detail=None if describe is None else describe(genes[b].copy())))
+            history.append(
+                Generation(
+                    index=index,
+                    genes=genes,
+                    fitness=fit.copy(),
+                    best_genes=genes[b].copy(),
+                    best_fitness=float(fit[b]),
+                    detail=None if describe is None else describe(genes[b].copy()),
+                )
+            )
 
     keep(0)
     n_parents = max(1, math.ceil(s.selection * s.population))
@@ -405,11 +427,18 @@ def evolve(fitness: Fitness, encoding: Encoding, settings: PBGASettings = PBGASe
         n_eval += len(child_fit)
         bits = np.concatenate([elite_bits, children])
         fit = np.concatenate([elite_fit, child_fit])
-        bits, fit, k = bacterial_mutation(bits, fit, fitness, encoding, s.clones,
-                                          s.mutation_rate, rng)
+        bits, fit, k = bacterial_mutation(
+            bits, fit, fitness, encoding, s.clones, s.mutation_rate, rng
+        )
         n_eval += k
         keep(g)
     b = int(np.argmin(fit))
-    return Evolution(best_genes=encoding.decode(bits[b:b + 1])[0], best_fitness=float(fit[b]),
-                     best_bits=bits[b].copy(), names=encoding.names, history=tuple(history),
-                     n_evaluations=n_eval, best_fitness_per_generation=np.array(best_trace))
+    return Evolution(
+        best_genes=encoding.decode(bits[b : b + 1])[0],
+        best_fitness=float(fit[b]),
+        best_bits=bits[b].copy(),
+        names=encoding.names,
+        history=tuple(history),
+        n_evaluations=n_eval,
+        best_fitness_per_generation=np.array(best_trace),
+    )

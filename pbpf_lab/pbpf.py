@@ -36,8 +36,15 @@ from .errors import SettingsError
 from .field import FieldParams
 from .optimal import OptimalPath, optimal_path
 from .pbga import Encoding, Evolution, Gene, Generation, PBGASettings, evolve
-from .rollout import (CODE_REACHED, Outcome, PathResult, RolloutSettings, rollout,
-                      rollout_batch, warm_up)
+from .rollout import (
+    CODE_REACHED,
+    Outcome,
+    PathResult,
+    RolloutSettings,
+    rollout,
+    rollout_batch,
+    warm_up,
+)
 from .workspace import Workspace, check_mission
 
 #: The gene sets :class:`PBPFSettings` accepts.
@@ -123,22 +130,27 @@ class PBPFSettings:
     def encoding(self, workspace: Workspace | None = None) -> Encoding:
         """The chromosome layout; via-points span ``workspace``'s bounds (default the paper's)."""
         ws = workspace if workspace is not None else Workspace([])
-        genes = [Gene("ka", *self.ka_range, bits=self.bits, scale="log"),
-                 Gene("kr", *self.kr_range, bits=self.bits, scale="log")]
+        genes = [
+            Gene("ka", *self.ka_range, bits=self.bits, scale="log"),
+            Gene("kr", *self.kr_range, bits=self.bits, scale="log"),
+        ]
         if self.genes in ("rho", "via"):
             genes.append(Gene("rho0_m", *self.rho0_range_m, bits=self.bits))
         if self.genes == "via":
             for i in range(1, self.n_via + 1):
-                genes += [Gene(f"via{i}_x_m", 0.0, ws.width_m, bits=self.bits),
-                          Gene(f"via{i}_y_m", 0.0, ws.height_m, bits=self.bits)]
+                genes += [
+                    Gene(f"via{i}_x_m", 0.0, ws.width_m, bits=self.bits),
+                    Gene(f"via{i}_y_m", 0.0, ws.height_m, bits=self.bits),
+                ]
         return Encoding(tuple(genes))
 
     def to_dict(self) -> dict:
         """JSON-ready form (every field, nested settings included)."""
         from dataclasses import asdict
+
         return asdict(self)
 
-    def with_(self, **changes) -> "PBPFSettings":
+    def with_(self, **changes) -> PBPFSettings:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return replace(self, **changes)
 
@@ -224,11 +236,13 @@ class Plan:
     def plot(self, ax=None, **kwargs):
         """Draw the plan; see :func:`pbpf_lab.figures.planning.plot_plan`."""
         from .figures import planning
+
         return planning.plot_plan(self, ax=ax, **kwargs)
 
     def plot_history(self, **kwargs):
         """Draw the evolution; see :func:`pbpf_lab.figures.planning.plot_history`."""
         from .figures import planning
+
         return planning.plot_history(self, **kwargs)
 
 
@@ -242,8 +256,9 @@ def fitness_function(workspace: Workspace, start_m, goal_m, settings: PBPFSettin
 
     def fitness(genes: np.ndarray) -> np.ndarray:
         ka, kr, rho0, via = _split(genes, settings)
-        length, code, remaining = rollout_batch(workspace, start_m, goal_m, ka, kr, rho0, via,
-                                                settings.rollout)
+        length, code, remaining = rollout_batch(
+            workspace, start_m, goal_m, ka, kr, rho0, via, settings.rollout
+        )
         return np.where(code == CODE_REACHED, length, penalty + remaining)
 
     return fitness
@@ -252,12 +267,20 @@ def fitness_function(workspace: Workspace, start_m, goal_m, settings: PBPFSettin
 def path_of(workspace: Workspace, start_m, goal_m, genes, settings: PBPFSettings) -> PathResult:
     """The full path of one gene vector (as decoded by ``settings.encoding()``)."""
     ka, kr, rho0, via = _split(np.asarray(genes, dtype=float), settings)
-    return rollout(workspace, start_m, goal_m, FieldParams(ka[0], kr[0], rho0[0]),
-                   settings.rollout, via[0])
+    return rollout(
+        workspace, start_m, goal_m, FieldParams(ka[0], kr[0], rho0[0]), settings.rollout, via[0]
+    )
 
 
-def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSettings(),
-         rng=None, record: bool = True, optimal: OptimalPath | None = None) -> Plan:
+def plan(
+    workspace: Workspace,
+    start_m,
+    goal_m,
+    settings: PBPFSettings = PBPFSettings(),
+    rng=None,
+    record: bool = True,
+    optimal: OptimalPath | None = None,
+) -> Plan:
     """Plan a path with the PBPF: evolve the field, return its best path.
 
     Parameters
@@ -312,8 +335,9 @@ def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSet
     def describe(genes):
         return path_of(workspace, start, goal, genes, settings)
 
-    evo: Evolution = evolve(fitness, encoding, settings.ga, rng=rng, record=record,
-                            describe=describe)
+    evo: Evolution = evolve(
+        fitness, encoding, settings.ga, rng=rng, record=record, describe=describe
+    )
     best = path_of(workspace, start, goal, evo.best_genes, settings)
     ka, kr, rho0, via = _split(evo.best_genes, settings)
     outcome = best.outcome
@@ -322,14 +346,26 @@ def plan(workspace: Workspace, start_m, goal_m, settings: PBPFSettings = PBPFSet
         outcome = Outcome.UNREACHABLE
         reason = f"{optimal.reason}; the best field's path: {best.reason}"
     elif best.reached:
-        reason = (f"{best.reason}; {best.length_m / optimal.length_m:.3f} x the optimum "
-                  f"{optimal.length_m:.3f} m")  # start != goal (check_mission), so > 0
+        reason = (
+            f"{best.reason}; {best.length_m / optimal.length_m:.3f} x the optimum "
+            f"{optimal.length_m:.3f} m"
+        )  # start != goal (check_mission), so > 0
     else:
         reason = f"{best.reason}; a collision-free path of {optimal.length_m:.3f} m exists"
     return Plan(
-        outcome=outcome, reason=reason, genes=evo.best_dict(),
+        outcome=outcome,
+        reason=reason,
+        genes=evo.best_dict(),
         params=FieldParams(float(ka[0]), float(kr[0]), float(rho0[0])),
-        via_points_m=via[0], path=best, optimal=optimal, history=evo.history,
+        via_points_m=via[0],
+        path=best,
+        optimal=optimal,
+        history=evo.history,
         fitness_per_generation=evo.best_fitness_per_generation,
-        n_evaluations=evo.n_evaluations, seconds=time.perf_counter() - t0,
-        settings=settings, workspace=workspace, start_m=start, goal_m=goal)
+        n_evaluations=evo.n_evaluations,
+        seconds=time.perf_counter() - t0,
+        settings=settings,
+        workspace=workspace,
+        start_m=start,
+        goal_m=goal,
+    )

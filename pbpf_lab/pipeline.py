@@ -24,20 +24,20 @@ import dataclasses
 import functools
 import platform
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Iterator
 
 import numpy as np
 
 from . import __version__, checks
+from .commands import Commands, CommandSettings, path_to_commands
 from .detection import Detection, DetectionSettings, detect
 from .errors import PbpfLabError, SettingsError
 from .experiment import MAX_RUNS, ExperimentResult, Progress, run_experiment
 from .metrics import Score, score
-from .pbpf import Plan, PBPFSettings
-from .scale import ImageScale
-from .commands import CommandSettings, Commands, path_to_commands
+from .pbpf import PBPFSettings, Plan
 from .robot import RobotSettings, Trajectory, simulate
+from .scale import ImageScale
 from .workspace import METRES_PER_PX, check_mission
 
 
@@ -73,16 +73,24 @@ class PipelineSettings:
     def __post_init__(self) -> None:
         checks.setting(self, "runs", checks.integer, lo=1, hi=MAX_RUNS)
         checks.setting(self, "seed", checks.integer, lo=0)
-        for name, kind in (("detection", DetectionSettings), ("planner", PBPFSettings),
-                           ("commands", CommandSettings), ("robot", RobotSettings)):
+        for name, kind in (
+            ("detection", DetectionSettings),
+            ("planner", PBPFSettings),
+            ("commands", CommandSettings),
+            ("robot", RobotSettings),
+        ):
             if not isinstance(getattr(self, name), kind):
                 raise SettingsError(f"{name} must be a {kind.__name__}")
 
     def to_dict(self) -> dict:
-        return {"detection": dataclasses.asdict(self.detection),
-                "planner": self.planner.to_dict(), "runs": self.runs, "seed": self.seed,
-                "commands": dataclasses.asdict(self.commands),
-                "robot": dataclasses.asdict(self.robot)}
+        return {
+            "detection": dataclasses.asdict(self.detection),
+            "planner": self.planner.to_dict(),
+            "runs": self.runs,
+            "seed": self.seed,
+            "commands": dataclasses.asdict(self.commands),
+            "robot": dataclasses.asdict(self.robot),
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,21 +139,25 @@ class PipelineResult:
     @functools.cached_property  # the report and report.json ask for it several times
     def commanded_clearance_m(self) -> float:
         """How far the commanded polyline (the shortcuts) keeps from the obstacles inflated
-        by the robot's radius, m; ``nan`` without commands, ``inf`` without obstacles."""
+        by the robot's radius, m; ``nan`` without commands, ``inf`` without obstacles.
+        """
         if self.commands is None:
             return float("nan")
         return self.experiment.workspace.path_clearance_m(
-            self.commands.vertices_m, self.experiment.settings.robot_radius_m)
+            self.commands.vertices_m, self.experiment.settings.robot_radius_m
+        )
 
     @functools.cached_property  # every pose against every obstacle: once, not per caller
     def executed_clearance_m(self) -> float:
         """The smallest distance between the robot's disk and any obstacle along the executed
         trajectory, m: negative where it touched one; ``nan`` without a trajectory, ``inf``
-        without obstacles."""
+        without obstacles.
+        """
         if self.trajectory is None:
             return float("nan")
-        return self.trajectory.clearance_m(self.experiment.workspace,
-                                           self.experiment.settings.robot_radius_m)
+        return self.trajectory.clearance_m(
+            self.experiment.workspace, self.experiment.settings.robot_radius_m
+        )
 
     @property
     def touched(self) -> bool | None:
@@ -162,12 +174,20 @@ class PipelineResult:
             "detect": self.detection.to_dict(),
             "score": None if self.score is None else self.score.to_dict(),
             "plan": {"map": None, **self.experiment.to_dict()},
-            "commands": None if self.commands is None else {
-                **self.commands.to_dict(), "n_commands": len(self.commands),
-                "clearance_m": self.commanded_clearance_m},
-            "tracking": None if self.trajectory is None else {
-                **self.trajectory.to_dict(), "clearance_m": self.executed_clearance_m,
-                "touched": self.touched},
+            "commands": None
+            if self.commands is None
+            else {
+                **self.commands.to_dict(),
+                "n_commands": len(self.commands),
+                "clearance_m": self.commanded_clearance_m,
+            },
+            "tracking": None
+            if self.trajectory is None
+            else {
+                **self.trajectory.to_dict(),
+                "clearance_m": self.executed_clearance_m,
+                "touched": self.touched,
+            },
             "settings": self.settings.to_dict(),
             "versions": versions(),
             "seconds": self.seconds,
@@ -180,9 +200,15 @@ def versions() -> dict:
     import cv2
     import numba
     import scipy
-    return {"pbpf_lab": __version__, "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "opencv": cv2.__version__,
-            "numba": numba.__version__}
+
+    return {
+        "pbpf_lab": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "opencv": cv2.__version__,
+        "numba": numba.__version__,
+    }
 
 
 @contextlib.contextmanager
@@ -194,12 +220,22 @@ def _stage(name: str) -> Iterator[None]:
         raise type(exc)(f"{name}: {exc}") from None
 
 
-def run_pipeline(image, start_m, goal_m, *, template=None, radius_px: float | None = None,
-                 background=None, metres_per_px: "float | ImageScale" = METRES_PER_PX,
-                 obstacle_diameter_m: float | None = None,
-                 settings: PipelineSettings = PipelineSettings(), truth_px=None,
-                 executor=None, workers: int | None = None,
-                 progress: Progress | None = None) -> PipelineResult:
+def run_pipeline(
+    image,
+    start_m,
+    goal_m,
+    *,
+    template=None,
+    radius_px: float | None = None,
+    background=None,
+    metres_per_px: float | ImageScale = METRES_PER_PX,
+    obstacle_diameter_m: float | None = None,
+    settings: PipelineSettings = PipelineSettings(),
+    truth_px=None,
+    executor=None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+) -> PipelineResult:
     """Run the method end to end: image → obstacles → path → motion commands.
 
     Parameters
@@ -242,22 +278,37 @@ def run_pipeline(image, start_m, goal_m, *, template=None, radius_px: float | No
     if not isinstance(settings, PipelineSettings):
         raise SettingsError("settings must be a PipelineSettings")
     with _stage("detect"):
-        detection = detect(image, template, radius_px=radius_px, background=background,
-                           metres_per_px=metres_per_px,
-                           obstacle_diameter_m=obstacle_diameter_m, settings=settings.detection)
+        detection = detect(
+            image,
+            template,
+            radius_px=radius_px,
+            background=background,
+            metres_per_px=metres_per_px,
+            obstacle_diameter_m=obstacle_diameter_m,
+            settings=settings.detection,
+        )
         if truth_px is not None:
             truth_px = np.array(truth_px, dtype=float).reshape(-1, 3)
-        found = None if truth_px is None else score(detection.obstacles_px, truth_px,
-                                                    detection.plane)
+        found = (
+            None if truth_px is None else score(detection.obstacles_px, truth_px, detection.plane)
+        )
     timings["detect"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
     with _stage("plan"):
         workspace = detection.workspace()
         start, goal = check_mission(workspace, start_m, goal_m, settings.planner.robot_radius_m)
-        experiment = run_experiment(workspace, start, goal, settings.planner, runs=settings.runs,
-                                    seed=settings.seed, executor=executor, workers=workers,
-                                    progress=progress)
+        experiment = run_experiment(
+            workspace,
+            start,
+            goal,
+            settings.planner,
+            runs=settings.runs,
+            seed=settings.seed,
+            executor=executor,
+            workers=workers,
+            progress=progress,
+        )
         best = experiment.replay(record=True)  # the shortest run again, its history kept
     timings["plan"] = time.perf_counter() - t1
 
@@ -265,25 +316,46 @@ def run_pipeline(image, start_m, goal_m, *, template=None, radius_px: float | No
     commands = trajectory = None
     if best.reached:
         with _stage("track"):
-            commands = path_to_commands(best.path_m, settings.commands, workspace,
-                                        settings.planner.robot_radius_m)
+            commands = path_to_commands(
+                best.path_m, settings.commands, workspace, settings.planner.robot_radius_m
+            )
             trajectory = simulate(commands, settings.robot, rng=settings.seed)
         clear = trajectory.clearance_m(workspace, settings.planner.robot_radius_m)
-        touch = (f"touched an obstacle (by {-1000 * clear:.1f} mm)" if clear < 0 else
-                 "touched nothing" + (f", {1000 * clear:.1f} mm from the nearest obstacle at "
-                                      "the closest" if np.isfinite(clear) else ""))
-        how = ("with camera feedback" if settings.robot.feedback else "open loop")
-        reason = (f"{detection.n_obstacles} obstacles; best of {settings.runs} runs (seed "
-                  f"{experiment.best_run.seed}) {best.length_m:.3f} m, "
-                  f"{best.ratio_to_optimal:.3f} x the optimum; {len(commands)} commands "
-                  f"({commands.rotation_deg:.0f}° of turning); executed {how}, the robot "
-                  f"{touch} and ends {1000 * trajectory.final_error_m:.1f} mm from the goal")
+        touch = (
+            f"touched an obstacle (by {-1000 * clear:.1f} mm)"
+            if clear < 0
+            else "touched nothing"
+            + (
+                f", {1000 * clear:.1f} mm from the nearest obstacle at the closest"
+                if np.isfinite(clear)
+                else ""
+            )
+        )
+        how = "with camera feedback" if settings.robot.feedback else "open loop"
+        reason = (
+            f"{detection.n_obstacles} obstacles; best of {settings.runs} runs (seed "
+            f"{experiment.best_run.seed}) {best.length_m:.3f} m, "
+            f"{best.ratio_to_optimal:.3f} x the optimum; {len(commands)} commands "
+            f"({commands.rotation_deg:.0f}° of turning); executed {how}, the robot "
+            f"{touch} and ends {1000 * trajectory.final_error_m:.1f} mm from the goal"
+        )
     else:
-        reason = (f"{detection.n_obstacles} obstacles; no run of {settings.runs} reached the "
-                  f"goal, so no commands were made: {best.reason}")
+        reason = (
+            f"{detection.n_obstacles} obstacles; no run of {settings.runs} reached the "
+            f"goal, so no commands were made: {best.reason}"
+        )
     timings["track"] = time.perf_counter() - t2
-    return PipelineResult(outcome=best.outcome.value, reason=reason, detection=detection,
-                          experiment=experiment, plan=best, commands=commands,
-                          trajectory=trajectory, settings=settings, score=found,
-                          truth_px=truth_px, seconds=time.perf_counter() - t0, timings_s=timings)
-
+    return PipelineResult(
+        outcome=best.outcome.value,
+        reason=reason,
+        detection=detection,
+        experiment=experiment,
+        plan=best,
+        commands=commands,
+        trajectory=trajectory,
+        settings=settings,
+        score=found,
+        truth_px=truth_px,
+        seconds=time.perf_counter() - t0,
+        timings_s=timings,
+    )

@@ -98,7 +98,8 @@ class Radii:
 def _radius_with_caps(area, j, cx, cy, radii, neigh, n_neigh, give_back):
     """Solve ``π r² = area + Σ_k cap(r, a_k)``, ``a_k = (d_k² + r² - r_k²) / (2 d_k)`` the
     distance from the centre to the radical line with neighbour ``k``, by fixed-point
-    iteration (a cap grows slowly with r: a few steps converge)."""
+    iteration (a cap grows slowly with r: a few steps converge).
+    """
     r = max(math.sqrt(area / math.pi), 0.5)
     if not give_back or n_neigh == 0:
         return r
@@ -126,7 +127,8 @@ def _flood(mask, label, r0, c0, lab, stack):
     A scanline fill: each popped pixel's row is filled left and right as far as it goes,
     and the rows above and below are searched for runs to push. ``mask`` and ``label`` must
     be C-contiguous (they are read through flat views); ``stack`` must hold twice their
-    size (a run can be pushed from above and from below)."""
+    size (a run can be pushed from above and from below).
+    """
     h, w = mask.shape
     m, lf = mask.ravel(), label.ravel()
     stack[0] = r0 * w + c0
@@ -168,7 +170,8 @@ def _flood(mask, label, r0, c0, lab, stack):
 def _lower_median(values, n):
     """Median of ``values[:n]`` (the lower middle for an even count), by quickselect in place.
 
-    Written out rather than ``np.partition``, which numba takes eight seconds to compile."""
+    Written out rather than ``np.partition``, which numba takes eight seconds to compile.
+    """
     k = (n - 1) // 2
     lo, hi = 0, n - 1
     while lo < hi:
@@ -197,7 +200,8 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
     """Per obstacle: its local levels, its neighbours and its binarised support (holes
     filled) in a box of 1.25 prior radii; returns the masks, each box's origin and size, the
     neighbour lists, and the fraction of the window's floor pixels (away from every peak)
-    that the threshold takes for obstacle (the floor's grain)."""
+    that the threshold takes for obstacle (the floor's grain).
+    """
     n = cx.shape[0]
     h, w = s.shape
     # Every support box (below) must fit in a mask of this side, whatever window_frac is:
@@ -207,7 +211,7 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
         hw_max = max(hw_max, int(math.ceil(max(window_frac, 1.25) * prior[j])) + 2)
     side = 2 * hw_max + 1
     masks = np.zeros((n, side, side), np.bool_)
-    origin = np.full((n, 4), -1, np.int64)          # y0, x0, rows, cols of each window
+    origin = np.full((n, 4), -1, np.int64)  # y0, x0, rows, cols of each window
     neigh = np.zeros((n, n), np.int64)
     n_neigh = np.zeros(n, np.int64)
     stack = np.zeros(2 * side * side + 2, np.int64)
@@ -309,8 +313,8 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
         # Where every row holds at most one run of the support, each floor pixel reaches the
         # box's side along its row: there is none.
         if holes:
-            floor = floor_buf[:rows * cols].reshape((rows, cols))
-            lab = lab_buf[:rows * cols].reshape((rows, cols))
+            floor = floor_buf[: rows * cols].reshape((rows, cols))
+            lab = lab_buf[: rows * cols].reshape((rows, cols))
             for r in range(rows):
                 for c in range(cols):
                     floor[r, c] = not mask[r, c]
@@ -332,7 +336,8 @@ def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
 def _owns(j, px, py, cx, cy, radii, neigh_j, n_neigh_j):
     """Whether pixel (px, py) is obstacle j's by the power diagram: its power distance
     ``|p - c|² - r²`` is the smallest of j's and its neighbours' (ties on the radical line
-    go to the lower index)."""
+    go to the lower index).
+    """
     pj = (px - cx[j]) ** 2 + (py - cy[j]) ** 2 - radii[j] ** 2
     for m in range(n_neigh_j):
         k = neigh_j[m]
@@ -343,10 +348,12 @@ def _owns(j, px, py, cx, cy, radii, neigh_j, n_neigh_j):
 
 
 @njit
-def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, iterations,
-                    radius, area, cen_x, cen_y):
+def _split_supports(
+    masks, origin, neigh, n_neigh, cx, cy, prior, give_back, iterations, radius, area, cen_x, cen_y
+):
     """Split the supports by the power diagram with the current radii, count each share,
-    give the caps back; the split is redone ``iterations`` times with the new radii."""
+    give the caps back; the split is redone ``iterations`` times with the new radii.
+    """
     n = cx.shape[0]
     stack = np.zeros(2 * masks.shape[1] * masks.shape[2] + 2, np.int64)
     radii = prior.copy()
@@ -365,8 +372,9 @@ def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, ite
             for r in range(rows):
                 a, b, runs, prev = -1, -1, 0, False
                 for c in range(cols):
-                    o = masks[j, r, c] and _owns(j, x0 + c, y0 + r, cx, cy, radii, neigh[j],
-                                                  n_neigh[j])
+                    o = masks[j, r, c] and _owns(
+                        j, x0 + c, y0 + r, cx, cy, radii, neigh[j], n_neigh[j]
+                    )
                     own[r, c] = o
                     if o:
                         cnt += 1
@@ -379,8 +387,7 @@ def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, ite
                     prev = o
                 if runs == 0:
                     continue
-                if runs > 1 or (last_row >= 0 and (last_row != r - 1 or a > last_b
-                                                   or b < last_a)):
+                if runs > 1 or (last_row >= 0 and (last_row != r - 1 or a > last_b or b < last_a)):
                     one_piece = False
                 last_row, last_a, last_b = r, a, b
             if cnt == 0:
@@ -403,8 +410,9 @@ def _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, give_back, ite
             area[j] = cnt
             cen_x[j] = x0 + sc / cnt
             cen_y[j] = y0 + sr / cnt
-            new[j] = _radius_with_caps(float(cnt), j, cx, cy, radii, neigh[j], n_neigh[j],
-                                       give_back)
+            new[j] = _radius_with_caps(
+                float(cnt), j, cx, cy, radii, neigh[j], n_neigh[j], give_back
+            )
         radii = new
     for j in range(n):
         radius[j] = radii[j] if np.isfinite(area[j]) else np.nan
@@ -425,16 +433,19 @@ def _bilinear(s, x, y):
     y = min(max(y, 0.0), h - 1.001)
     i, j = int(y), int(x)
     fy, fx = y - i, x - j
-    return ((1 - fy) * ((1 - fx) * s[i, j] + fx * s[i, j + 1])
-            + fy * ((1 - fx) * s[i + 1, j] + fx * s[i + 1, j + 1]))
+    return (1 - fy) * ((1 - fx) * s[i, j] + fx * s[i, j + 1]) + fy * (
+        (1 - fx) * s[i + 1, j] + fx * s[i + 1, j + 1]
+    )
 
 
 @njit
-def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_lv, n_rays,
-                min_fraction, trim):
+def _edge_radii(
+    s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_lv, n_rays, min_fraction, trim
+):
     """Per obstacle, the trimmed mean of its rays' edge radii (NaN where too few rays found
     an edge), the number that did and the interquartile range of their radii; see the
-    module docstring."""
+    module docstring.
+    """
     n = cx.shape[0]
     out = np.full(n, np.nan)
     spread = np.full(n, np.nan)
@@ -469,8 +480,9 @@ def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_
             # The profile from 2.5 px inside to 2 px outside, every 0.25 px; its steepest rise.
             t0 = max(t - 2.5, 0.0)
             for m in range(19):
-                prof[m] = sign * _bilinear(s, cx[j] + (t0 + 0.25 * m) * dx,
-                                           cy[j] + (t0 + 0.25 * m) * dy)
+                prof[m] = sign * _bilinear(
+                    s, cx[j] + (t0 + 0.25 * m) * dx, cy[j] + (t0 + 0.25 * m) * dy
+                )
             best, bi = 0.0, -1
             for m in range(1, 17):
                 d = prof[m + 1] - prof[m - 1]
@@ -492,7 +504,7 @@ def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_
                     b -= 1
                 rs[b + 1] = v
             lo = int(trim * nv)
-            out[j] = rs[lo:nv - lo].mean()
+            out[j] = rs[lo : nv - lo].mean()
             spread[j] = rs[(3 * nv) // 4] - rs[nv // 4]
     return out, found, spread
 
@@ -503,13 +515,15 @@ def _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_
 GRAIN_FRACTION = 0.002
 
 
-def _open_supports(masks: np.ndarray, origin: np.ndarray, prior: np.ndarray,
-                   opening_frac: float, grain: np.ndarray) -> None:
+def _open_supports(
+    masks: np.ndarray, origin: np.ndarray, prior: np.ndarray, opening_frac: float, grain: np.ndarray
+) -> None:
     """Open each support (erode, then dilate) by a disk of ``opening_frac`` prior radii, in
     place, where the floor around it has grain (:data:`GRAIN_FRACTION`). A union of disks
     larger than that disk is left as it is; what a textured floor attaches to an obstacle's
     edge (dark grains of grass or gravel, narrower than the disk) is cut off. A support the
-    opening would empty is kept as it was."""
+    opening would empty is kept as it was.
+    """
     for j in range(len(masks)):
         y0, x0, rows, cols = origin[j]
         k = int(round(opening_frac * prior[j]))
@@ -518,8 +532,9 @@ def _open_supports(masks: np.ndarray, origin: np.ndarray, prior: np.ndarray,
         m = masks[j, :rows, :cols]
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
         # Padded with support outside the box, so the box's edge is not eroded away.
-        opened = cv2.morphologyEx(m.view(np.uint8), cv2.MORPH_OPEN, disk,
-                                  borderType=cv2.BORDER_REPLICATE)
+        opened = cv2.morphologyEx(
+            m.view(np.uint8), cv2.MORPH_OPEN, disk, borderType=cv2.BORDER_REPLICATE
+        )
         if opened.any():
             # The digital disk does not fit the digital edge everywhere: it takes a few
             # small pieces from every obstacle's edge (0.05 px of radius). Put back what it
@@ -535,10 +550,18 @@ def _open_supports(masks: np.ndarray, origin: np.ndarray, prior: np.ndarray,
 RADIUS_METHODS = ("edges", "area")
 
 
-def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *,
-                   smooth_sigma_px: float = 1.0, window_frac: float = 1.6,
-                   give_back_overlap: bool = True, iterations: int = 2,
-                   opening_frac: float = 0.5, method: str = "edges") -> Radii:
+def estimate_radii(
+    image: np.ndarray,
+    centres_xy: np.ndarray,
+    prior_radius_px,
+    *,
+    smooth_sigma_px: float = 1.0,
+    window_frac: float = 1.6,
+    give_back_overlap: bool = True,
+    iterations: int = 2,
+    opening_frac: float = 0.5,
+    method: str = "edges",
+) -> Radii:
     """Radius of each obstacle from its binarised support (eq. 9-10), split between touching
     neighbours by the power diagram, and by default measured at its edge along rays (see the
     module docstring).
@@ -611,29 +634,65 @@ def estimate_radii(image: np.ndarray, centres_xy: np.ndarray, prior_radius_px, *
         y1 = min(int(np.ceil((c[:, 1] + reach).max())) + margin + 1, h)
         crop = img[y0:y1, x0:x1]
         if crop.size == 0:  # every centre far outside the image
-            return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv,
-                         by_area, rays, spread)
+            return Radii(
+                radius,
+                area,
+                np.column_stack([cen_x, cen_y]),
+                floor_lv,
+                body_lv,
+                by_area,
+                rays,
+                spread,
+            )
         s = cv2.GaussianBlur(crop, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else crop
         s = np.ascontiguousarray(s)
         cx, cy = c[:, 0] - x0, c[:, 1] - y0
         # "Away from every peak" (the local floor) is drawn once for the whole crop.
         near = np.zeros(s.shape, np.uint8)
         for x, y, r in zip(cx.tolist(), cy.tolist(), prior.tolist()):
-            cv2.circle(near, (round(x * 16), round(y * 16)), round(1.4 * r * 16), 1,
-                       thickness=-1, shift=4)
+            cv2.circle(
+                near, (round(x * 16), round(y * 16)), round(1.4 * r * 16), 1, thickness=-1, shift=4
+            )
         masks, origin, neigh, n_neigh, grain = _binarise_supports(
-            s, near, cx, cy, prior, float(window_frac), floor_lv, body_lv)
+            s, near, cx, cy, prior, float(window_frac), floor_lv, body_lv
+        )
         if opening_frac > 0:
             _open_supports(masks, origin, prior, opening_frac, grain)
-        _split_supports(masks, origin, neigh, n_neigh, cx, cy, prior, bool(give_back_overlap),
-                        int(iterations), radius, area, cen_x, cen_y)
+        _split_supports(
+            masks,
+            origin,
+            neigh,
+            n_neigh,
+            cx,
+            cy,
+            prior,
+            bool(give_back_overlap),
+            int(iterations),
+            radius,
+            area,
+            cen_x,
+            cen_y,
+        )
         by_area = radius.copy()
         if method == "edges":
-            edges, rays, spread = _edge_radii(s, masks, origin, neigh, n_neigh, cx, cy, by_area,
-                                      floor_lv, body_lv, EDGE_RAYS, MIN_EDGE_FRACTION,
-                                      EDGE_TRIM)
+            edges, rays, spread = _edge_radii(
+                s,
+                masks,
+                origin,
+                neigh,
+                n_neigh,
+                cx,
+                cy,
+                by_area,
+                floor_lv,
+                body_lv,
+                EDGE_RAYS,
+                MIN_EDGE_FRACTION,
+                EDGE_TRIM,
+            )
             radius = np.where(np.isfinite(edges) & np.isfinite(by_area), edges, by_area)
         cen_x += x0
         cen_y += y0
-    return Radii(radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv, by_area,
-                 rays, spread)
+    return Radii(
+        radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv, by_area, rays, spread
+    )

@@ -73,8 +73,9 @@ class RobotSettings:
         checks.setting(self, "camera_heading_sigma_deg", checks.in_range, 0.0, 45.0)
         checks.setting(self, "arrive_tol_m", checks.in_range, 1e-4, 1.0)
         if self.relocalize_every_m and self.arrive_tol_m <= 3 * self.camera_sigma_m:
-            raise SettingsError("arrive_tol_m must exceed three camera_sigma_m, or a vertex "
-                                "may never seem reached")
+            raise SettingsError(
+                "arrive_tol_m must exceed three camera_sigma_m, or a vertex may never seem reached"
+            )
 
     @property
     def feedback(self) -> bool:
@@ -130,10 +131,15 @@ class Trajectory:
         return workspace.path_clearance_m(self.poses[:, :2], robot_radius_m)
 
     def to_dict(self, samples: bool = True) -> dict:
-        d = {"duration_s": self.duration_s, "final_error_m": self.final_error_m,
-             "max_error_m": self.max_error_m, "rms_error_m": self.rms_error_m,
-             "n_moves": self.n_moves, "feedback": self.settings.feedback,
-             "settings": self.settings.__dict__.copy()}
+        d = {
+            "duration_s": self.duration_s,
+            "final_error_m": self.final_error_m,
+            "max_error_m": self.max_error_m,
+            "rms_error_m": self.rms_error_m,
+            "n_moves": self.n_moves,
+            "feedback": self.settings.feedback,
+            "settings": self.settings.__dict__.copy(),
+        }
         if samples:
             d["t_s"] = self.t_s.tolist()
             d["poses"] = self.poses.tolist()
@@ -141,8 +147,10 @@ class Trajectory:
 
     def plot(self, ax=None, workspace=None, robot_radius_m: float = 0.03):
         """Draw the executed trajectory over the planned path (and the obstacles of
-        ``workspace``, inflated by ``robot_radius_m``, if given)."""
+        ``workspace``, inflated by ``robot_radius_m``, if given).
+        """
         from .figures.tracking import plot_trajectory
+
         return plot_trajectory(self, ax=ax, workspace=workspace, robot_radius_m=robot_radius_m)
 
 
@@ -159,8 +167,15 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
     return d.min(axis=1)
 
 
-def _move(state: list, op: str, value: float, s: RobotSettings, rng: np.random.Generator,
-          ts: list, poses: list) -> None:
+def _move(
+    state: list,
+    op: str,
+    value: float,
+    s: RobotSettings,
+    rng: np.random.Generator,
+    ts: list,
+    poses: list,
+) -> None:
     # One rotation or advance with the wheels' error drawn for it: both wheels at constant
     # speeds, so the motion is an exact circular arc, sampled every sample_dt_s.
     x, y, h, t = state
@@ -195,16 +210,24 @@ def _move(state: list, op: str, value: float, s: RobotSettings, rng: np.random.G
 _MAX_MOVES_PER_VERTEX = 1000
 
 
-def _drive_with_feedback(commands: Commands, s: RobotSettings, rng: np.random.Generator,
-                         state: list, ts: list, poses: list) -> int:
+def _drive_with_feedback(
+    commands: Commands,
+    s: RobotSettings,
+    rng: np.random.Generator,
+    state: list,
+    ts: list,
+    poses: list,
+) -> int:
     # Camera in the loop: before each motion the robot is located (with the camera's error),
     # turned toward its current vertex and advanced toward it by at most relocalize_every_m.
     moves = 0
     min_turn = commands.settings.min_rotation_deg
     for target in commands.vertices_m[1:]:
         for _ in range(_MAX_MOVES_PER_VERTEX):
-            mx, my = state[0] + rng.normal(0.0, s.camera_sigma_m), \
-                state[1] + rng.normal(0.0, s.camera_sigma_m)
+            mx, my = (
+                state[0] + rng.normal(0.0, s.camera_sigma_m),
+                state[1] + rng.normal(0.0, s.camera_sigma_m),
+            )
             mh = math.degrees(state[2]) + rng.normal(0.0, s.camera_heading_sigma_deg)
             left = math.hypot(target[0] - mx, target[1] - my)
             if left <= s.arrive_tol_m:
@@ -218,8 +241,11 @@ def _drive_with_feedback(commands: Commands, s: RobotSettings, rng: np.random.Ge
     return moves
 
 
-def simulate(commands: Commands, settings: RobotSettings = RobotSettings(),
-             rng: np.random.Generator | int | None = None) -> Trajectory:
+def simulate(
+    commands: Commands,
+    settings: RobotSettings = RobotSettings(),
+    rng: np.random.Generator | int | None = None,
+) -> Trajectory:
     """Execute commands on a differential-drive robot and measure the tracking error.
 
     Each motion sets both wheels to ``±wheel_speed_m_s`` for the time an ideal robot needs.
@@ -257,8 +283,12 @@ def simulate(commands: Commands, settings: RobotSettings = RobotSettings(),
     if not isinstance(commands, Commands):
         raise InputError("commands must be Commands (from path_to_commands)")
     s = settings
-    state = [commands.start_m[0], commands.start_m[1],
-             math.radians(commands.initial_heading_deg), 0.0]
+    state = [
+        commands.start_m[0],
+        commands.start_m[1],
+        math.radians(commands.initial_heading_deg),
+        0.0,
+    ]
     ts, poses = [0.0], [(state[0], state[1], commands.initial_heading_deg)]
     if s.feedback:
         moves = _drive_with_feedback(commands, s, rng, state, ts, poses)
@@ -271,7 +301,12 @@ def simulate(commands: Commands, settings: RobotSettings = RobotSettings(),
     path = commands.vertices_m
     err = distance_to_polyline(poses_a[:, :2], path)
     return Trajectory(
-        t_s=np.array(ts), poses=poses_a, path_m=path,
+        t_s=np.array(ts),
+        poses=poses_a,
+        path_m=path,
         final_error_m=float(math.hypot(x - path[-1, 0], y - path[-1, 1])),
-        max_error_m=float(err.max()), rms_error_m=float(np.sqrt(np.mean(err ** 2))),
-        settings=settings, n_moves=moves)
+        max_error_m=float(err.max()),
+        rms_error_m=float(np.sqrt(np.mean(err**2))),
+        settings=settings,
+        n_moves=moves,
+    )

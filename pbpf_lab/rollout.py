@@ -79,8 +79,13 @@ class Outcome(str, Enum):
 #: The kernel's integer outcome codes (plain ints: numba compiles them in as constants).
 CODE_REACHED, CODE_COLLIDED, CODE_LEFT_WORKSPACE, CODE_STUCK, CODE_OUT_OF_STEPS = range(5)
 #: The :class:`Outcome` of each code, by index.
-_CODES = (Outcome.REACHED, Outcome.COLLIDED, Outcome.LEFT_WORKSPACE, Outcome.STUCK,
-          Outcome.OUT_OF_STEPS)
+_CODES = (
+    Outcome.REACHED,
+    Outcome.COLLIDED,
+    Outcome.LEFT_WORKSPACE,
+    Outcome.STUCK,
+    Outcome.OUT_OF_STEPS,
+)
 
 
 #: Largest step budget and virtual-obstacle count :class:`RolloutSettings` accepts.
@@ -148,9 +153,33 @@ class RolloutSettings:
         return (self.max_steps + 1) * self.step_m
 
 
-def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
-                  step, max_steps, width, height, window, min_progress, capture,
-                  max_virtual, vrho0, px, py, vx, vy):
+def _rollout_core(
+    ox,
+    oy,
+    orad,
+    n_obs,
+    tx,
+    ty,
+    n_targets,
+    sx,
+    sy,
+    ka,
+    kr,
+    rho0,
+    step,
+    max_steps,
+    width,
+    height,
+    window,
+    min_progress,
+    capture,
+    max_virtual,
+    vrho0,
+    px,
+    py,
+    vx,
+    vy,
+):
     """Step from (sx, sy) through the field; write the path into px, py.
 
     ox, oy, orad: obstacle centres and *inflated* radii. tx, ty: the targets, via-points
@@ -159,12 +188,12 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
     """
     px[0] = sx
     py[0] = sy
-    n = 1            # points written
+    n = 1  # points written
     x = sx
     y = sy
-    k = 0            # current target
-    anchor = 0       # progress is measured from this point index on
-    nv = 0           # virtual obstacles dropped
+    k = 0  # current target
+    anchor = 0  # progress is measured from this point index on
+    nv = 0  # virtual obstacles dropped
     length = 0.0
     steps = 0
     while True:
@@ -175,7 +204,7 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
         dist = math.sqrt(ex * ex + ey * ey)
         final = k == n_targets - 1
         if not final and dist <= capture:
-            k += 1                     # via-point passed: attract to the next target
+            k += 1  # via-point passed: attract to the next target
             anchor = n - 1
             continue
         if steps >= max_steps:
@@ -195,7 +224,7 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
                 d2 = dx * dx + dy * dy
                 reach = orad[j] + rho0
                 if d2 >= reach * reach:
-                    continue               # out of range: skip the square root
+                    continue  # out of range: skip the square root
                 d = math.sqrt(d2)
                 rho = d - orad[j]
                 if rho <= 0.0:
@@ -230,7 +259,7 @@ def _rollout_core(ox, oy, orad, n_obs, tx, ty, n_targets, sx, sy, ka, kr, rho0,
             cy = oy[j] - y
             near = orad[j] + step
             if cx * cx + cy * cy >= near * near:
-                continue                   # farther than one step from the boundary
+                continue  # farther than one step from the boundary
             t = 0.0
             if seg2 > 0.0:
                 t = (cx * sgx + cy * sgy) / seg2
@@ -285,8 +314,28 @@ def jit_cache_dir() -> str | None:
 
 
 @_jit.njit
-def _rollout_batch(ox, oy, orad, sx, sy, gx, gy, ka, kr, rho0, via, step, max_steps,
-                   width, height, window, min_progress, capture, max_virtual, vrho0):
+def _rollout_batch(
+    ox,
+    oy,
+    orad,
+    sx,
+    sy,
+    gx,
+    gy,
+    ka,
+    kr,
+    rho0,
+    via,
+    step,
+    max_steps,
+    width,
+    height,
+    window,
+    min_progress,
+    capture,
+    max_virtual,
+    vrho0,
+):
     # One call for a whole batch of gene vectors: the GA's fitness, without Python overhead
     # per path. via has shape (m, k, 2). Returns length, outcome code, distance left to goal.
     m = ka.shape[0]
@@ -307,9 +356,32 @@ def _rollout_batch(ox, oy, orad, sx, sy, gx, gy, ka, kr, rho0, via, step, max_st
             tx[j] = via[i, j, 0]
             ty[j] = via[i, j, 1]
         n, code, nv, hit, length = _rollout_core_jit(
-            ox, oy, orad, ox.shape[0], tx, ty, k + 1, sx, sy, ka[i], kr[i], rho0[i],
-            step, max_steps, width, height, window, min_progress, capture,
-            max_virtual, vrho0, px, py, vx, vy)
+            ox,
+            oy,
+            orad,
+            ox.shape[0],
+            tx,
+            ty,
+            k + 1,
+            sx,
+            sy,
+            ka[i],
+            kr[i],
+            rho0[i],
+            step,
+            max_steps,
+            width,
+            height,
+            window,
+            min_progress,
+            capture,
+            max_virtual,
+            vrho0,
+            px,
+            py,
+            vx,
+            vy,
+        )
         lengths[i] = length
         outcomes[i] = code
         ex = px[n - 1] - gx
@@ -370,11 +442,21 @@ class PathResult:
         See :func:`pbpf_lab.figures.planning.plot_path`.
         """
         from .figures import planning
+
         return planning.plot_path(self, workspace=workspace, ax=ax, **kwargs)
 
 
-def _reason(outcome: Outcome, n: int, px, py, goal, settings: RolloutSettings, nv: int,
-            hit: int, length: float) -> str:
+def _reason(
+    outcome: Outcome,
+    n: int,
+    px,
+    py,
+    goal,
+    settings: RolloutSettings,
+    nv: int,
+    hit: int,
+    length: float,
+) -> str:
     x, y = px[n - 1], py[n - 1]
     at = f"({x:.3f}, {y:.3f}) m"
     left = math.hypot(x - goal[0], y - goal[1])
@@ -383,21 +465,33 @@ def _reason(outcome: Outcome, n: int, px, py, goal, settings: RolloutSettings, n
     if outcome is Outcome.REACHED:
         return f"reached the goal in {steps} steps, path length {length:.3f} m{virt}"
     if outcome is Outcome.COLLIDED:
-        return (f"the step after {at} would enter obstacle {hit} (inflated by the robot's "
-                f"radius {settings.robot_radius_m:g} m), after {steps} steps{virt}")
+        return (
+            f"the step after {at} would enter obstacle {hit} (inflated by the robot's "
+            f"radius {settings.robot_radius_m:g} m), after {steps} steps{virt}"
+        )
     if outcome is Outcome.LEFT_WORKSPACE:
         return f"the step after {at} would leave the workspace, after {steps} steps{virt}"
     if outcome is Outcome.STUCK:
-        return (f"stuck in a local minimum near {at}, {left:.3f} m from the goal: net "
-                f"progress over the last {settings.trap_window} steps was below "
-                f"{settings.trap_progress:.0%} of their length{virt}")
-    return (f"the step budget of {settings.max_steps} steps ran out at {at}, "
-            f"{left:.3f} m from the goal{virt}")
+        return (
+            f"stuck in a local minimum near {at}, {left:.3f} m from the goal: net "
+            f"progress over the last {settings.trap_window} steps was below "
+            f"{settings.trap_progress:.0%} of their length{virt}"
+        )
+    return (
+        f"the step budget of {settings.max_steps} steps ran out at {at}, "
+        f"{left:.3f} m from the goal{virt}"
+    )
 
 
-def rollout(workspace: Workspace | np.ndarray, start_m, goal_m,
-            params: FieldParams = FieldParams(), settings: RolloutSettings = RolloutSettings(),
-            via_points_m=None, compiled: bool = True) -> PathResult:
+def rollout(
+    workspace: Workspace | np.ndarray,
+    start_m,
+    goal_m,
+    params: FieldParams = FieldParams(),
+    settings: RolloutSettings = RolloutSettings(),
+    via_points_m=None,
+    compiled: bool = True,
+) -> PathResult:
     """Step a path from ``start_m`` to ``goal_m`` along the field's force.
 
     Parameters
@@ -453,22 +547,59 @@ def rollout(workspace: Workspace | np.ndarray, start_m, goal_m,
     vx, vy = np.empty(max(settings.max_virtual, 1)), np.empty(max(settings.max_virtual, 1))
     core = _rollout_core_jit if compiled else _rollout_core
     n, code, nv, hit, length = core(
-        ox, oy, orad, len(ox), tx, ty, len(tx), float(start[0]), float(start[1]),
-        params.ka, params.kr, params.rho0_m, settings.step_m, settings.max_steps,
-        float(ws.width_m), float(ws.height_m), settings.trap_window, settings.trap_progress,
-        settings.capture_m, settings.max_virtual, settings.virtual_rho0_m, px, py, vx, vy)
+        ox,
+        oy,
+        orad,
+        len(ox),
+        tx,
+        ty,
+        len(tx),
+        float(start[0]),
+        float(start[1]),
+        params.ka,
+        params.kr,
+        params.rho0_m,
+        settings.step_m,
+        settings.max_steps,
+        float(ws.width_m),
+        float(ws.height_m),
+        settings.trap_window,
+        settings.trap_progress,
+        settings.capture_m,
+        settings.max_virtual,
+        settings.virtual_rho0_m,
+        px,
+        py,
+        vx,
+        vy,
+    )
     outcome = _CODES[code]
     path = np.column_stack([px[:n], py[:n]])
     return PathResult(
         outcome=outcome,
         reason=_reason(outcome, n, px, py, goal, settings, nv, hit, length),
-        path_m=path, length_m=float(length), n_steps=n - 1, goal_m=goal, params=params,
-        settings=settings, virtual_obstacles_m=np.column_stack([vx[:nv], vy[:nv]]),
-        via_points_m=via, hit_obstacle=None if hit < 0 else int(hit))
+        path_m=path,
+        length_m=float(length),
+        n_steps=n - 1,
+        goal_m=goal,
+        params=params,
+        settings=settings,
+        virtual_obstacles_m=np.column_stack([vx[:nv], vy[:nv]]),
+        via_points_m=via,
+        hit_obstacle=None if hit < 0 else int(hit),
+    )
 
 
-def rollout_batch(workspace: Workspace, start_m, goal_m, ka, kr, rho0_m, via_points_m=None,
-                  settings: RolloutSettings = RolloutSettings()):
+def rollout_batch(
+    workspace: Workspace,
+    start_m,
+    goal_m,
+    ka,
+    kr,
+    rho0_m,
+    via_points_m=None,
+    settings: RolloutSettings = RolloutSettings(),
+):
     """Roll out many parameter sets at once; return ``(length_m, outcomes, remaining_m)``.
 
     The planner's fitness: one compiled call for a batch, no paths kept. The mission is
@@ -493,16 +624,34 @@ def rollout_batch(workspace: Workspace, start_m, goal_m, ka, kr, rho0_m, via_poi
     kr = np.array(kr, dtype=float).reshape(-1)
     rho0 = np.array(rho0_m, dtype=float).reshape(-1)
     m = ka.shape[0]
-    via = (np.zeros((m, 0, 2)) if via_points_m is None
-           else np.array(via_points_m, dtype=float).reshape(m, -1, 2))
+    via = (
+        np.zeros((m, 0, 2))
+        if via_points_m is None
+        else np.array(via_points_m, dtype=float).reshape(m, -1, 2)
+    )
     obs = workspace.obstacles_m
     return _rollout_batch(
-        np.array(obs[:, 0], dtype=float), np.array(obs[:, 1], dtype=float),
+        np.array(obs[:, 0], dtype=float),
+        np.array(obs[:, 1], dtype=float),
         np.array(obs[:, 2] + settings.robot_radius_m, dtype=float),
-        float(start_m[0]), float(start_m[1]), float(goal_m[0]), float(goal_m[1]),
-        ka, kr, rho0, via, settings.step_m, settings.max_steps, float(workspace.width_m),
-        float(workspace.height_m), settings.trap_window, settings.trap_progress,
-        settings.capture_m, settings.max_virtual, settings.virtual_rho0_m)
+        float(start_m[0]),
+        float(start_m[1]),
+        float(goal_m[0]),
+        float(goal_m[1]),
+        ka,
+        kr,
+        rho0,
+        via,
+        settings.step_m,
+        settings.max_steps,
+        float(workspace.width_m),
+        float(workspace.height_m),
+        settings.trap_window,
+        settings.trap_progress,
+        settings.capture_m,
+        settings.max_virtual,
+        settings.virtual_rho0_m,
+    )
 
 
 def outcome_of(code: int) -> Outcome:
@@ -514,5 +663,13 @@ def warm_up() -> None:
     """Compile (or load from the cache) the kernels now rather than on the first plan."""
     ws = Workspace([(0.5, 0.5, 0.05)], 1.0, 1.0)
     rollout(ws, (0.1, 0.1), (0.9, 0.9), settings=RolloutSettings(max_steps=10))
-    rollout_batch(ws, (0.1, 0.1), (0.9, 0.9), [1.0], [1e-3], [0.1],
-                  np.full((1, 1, 2), 0.5), RolloutSettings(max_steps=10))
+    rollout_batch(
+        ws,
+        (0.1, 0.1),
+        (0.9, 0.9),
+        [1.0],
+        [1e-3],
+        [0.1],
+        np.full((1, 1, 2), 0.5),
+        RolloutSettings(max_steps=10),
+    )

@@ -17,8 +17,8 @@ and the HTML report carry it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -58,9 +58,14 @@ class ImageScale:
         object.__setattr__(self, "metres_per_px", check_scale(self.metres_per_px, SettingsError))
         checks.setting(self, "source", checks.one_of, SOURCES)
         if not self.detail:
-            object.__setattr__(self, "detail", {
-                "default": "the default: the paper's camera, 1.74 m across 640 px",
-                "given": "given"}.get(self.source, self.source))
+            object.__setattr__(
+                self,
+                "detail",
+                {
+                    "default": "the default: the paper's camera, 1.74 m across 640 px",
+                    "given": "given",
+                }.get(self.source, self.source),
+            )
 
     def to_dict(self) -> dict:
         """JSON-ready form."""
@@ -72,7 +77,7 @@ def default_scale() -> ImageScale:
     return ImageScale(METRES_PER_PX, "default")
 
 
-def as_scale(value: "float | ImageScale | None") -> ImageScale:
+def as_scale(value: float | ImageScale | None) -> ImageScale:
     """An :class:`ImageScale` from a number (``"given"``), a scale, or None (the default)."""
     if value is None:
         return default_scale()
@@ -82,8 +87,7 @@ def as_scale(value: "float | ImageScale | None") -> ImageScale:
     return default_scale() if s == METRES_PER_PX else ImageScale(s, "given")
 
 
-def from_points(p1_px: Sequence[float], p2_px: Sequence[float], distance_m: float
-                ) -> ImageScale:
+def from_points(p1_px: Sequence[float], p2_px: Sequence[float], distance_m: float) -> ImageScale:
     """The scale from two image points (px) that lie ``distance_m`` metres apart.
 
     Raises
@@ -96,16 +100,22 @@ def from_points(p1_px: Sequence[float], p2_px: Sequence[float], distance_m: floa
     try:
         (x1, y1), (x2, y2) = p1_px, p2_px
     except (TypeError, ValueError):
-        raise SettingsError(f"scale points must be two (x, y) pairs in px, "
-                            f"got {p1_px!r}, {p2_px!r}") from None
+        raise SettingsError(
+            f"scale points must be two (x, y) pairs in px, got {p1_px!r}, {p2_px!r}"
+        ) from None
     x1, y1, x2, y2 = (checks.finite("scale point", v) for v in (x1, y1, x2, y2))
     d_px = math.hypot(x2 - x1, y2 - y1)
     if d_px < 1.0:
-        raise SettingsError(f"the two scale points ({x1:g}, {y1:g}) and ({x2:g}, {y2:g}) px "
-                            "are the same point (less than 1 px apart)")
-    return ImageScale(d_m / d_px, "two points",
-                      f"from two points {d_m:g} m apart: ({x1:g}, {y1:g}) and ({x2:g}, {y2:g}) "
-                      f"px, {d_px:.1f} px apart")
+        raise SettingsError(
+            f"the two scale points ({x1:g}, {y1:g}) and ({x2:g}, {y2:g}) px "
+            "are the same point (less than 1 px apart)"
+        )
+    return ImageScale(
+        d_m / d_px,
+        "two points",
+        f"from two points {d_m:g} m apart: ({x1:g}, {y1:g}) and ({x2:g}, {y2:g}) "
+        f"px, {d_px:.1f} px apart",
+    )
 
 
 def from_obstacle_diameter(radii_px: Sequence[float], diameter_m: float) -> ImageScale:
@@ -125,12 +135,17 @@ def from_obstacle_diameter(radii_px: Sequence[float], diameter_m: float) -> Imag
     r = np.asarray(radii_px, dtype=float).ravel()
     r = r[np.isfinite(r) & (r > 0)]
     if len(r) == 0:
-        raise SettingsError("no obstacle was detected, so none can give the scale from its "
-                            "diameter; give --metres-per-px or two scale points instead")
+        raise SettingsError(
+            "no obstacle was detected, so none can give the scale from its "
+            "diameter; give --metres-per-px or two scale points instead"
+        )
     med = float(np.median(r))
-    return ImageScale(d_m / (2 * med), "obstacle diameter",
-                      f"from the obstacles' known diameter, {d_m:g} m, and their median "
-                      f"detected radius, {med:.2f} px ({len(r)} obstacles)")
+    return ImageScale(
+        d_m / (2 * med),
+        "obstacle diameter",
+        f"from the obstacles' known diameter, {d_m:g} m, and their median "
+        f"detected radius, {med:.2f} px ({len(r)} obstacles)",
+    )
 
 
 def parse_points(text: str) -> tuple[tuple[float, float], tuple[float, float]]:

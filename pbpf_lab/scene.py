@@ -18,23 +18,30 @@ table's obstacle at x = 262 px is centred on column 262); square pixels.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Sequence
 
 import cv2
 import numpy as np
 
 from . import checks
 from .errors import ImageError, SettingsError
-# Image and camera input lives in its own module; these names stay importable from here.
-from .image_input import (MAX_IMAGE_PIXELS, as_gray, capture_frame,  # noqa: F401
-                          decode_image, load_image, quiet_opencv)
-from .workspace import METRES_PER_PX, SCALE_RANGE_M_PER_PX, Workspace
 
+# Image and camera input lives in its own module; these names stay importable from here.
+from .image_input import (  # noqa: F401
+    MAX_IMAGE_PIXELS,
+    as_gray,
+    capture_frame,
+    decode_image,
+    load_image,
+    quiet_opencv,
+)
+from .workspace import METRES_PER_PX, SCALE_RANGE_M_PER_PX, Workspace
 
 # --------------------------------------------------------------------------------------------
 # Scene
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, eq=False)
 class Scene:
@@ -63,7 +70,7 @@ class Scene:
     image: np.ndarray
     metres_per_px: float = METRES_PER_PX
     obstacles_px: np.ndarray | None = None
-    settings: "SceneSettings | None" = None
+    settings: SceneSettings | None = None
     seed: int | None = None
 
     def __post_init__(self) -> None:
@@ -100,6 +107,7 @@ class Scene:
     def plot(self, ax=None, **kwargs):
         """Draw the scene with its true obstacles; returns the matplotlib Figure."""
         from .figures import vision
+
         return vision.plot_scene(self, ax=ax, **kwargs)
 
 
@@ -111,6 +119,7 @@ def to_uint8(image: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # Synthesis (eq. 2)
 # --------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class SceneSettings:
@@ -184,7 +193,8 @@ class SceneSettings:
             raise SettingsError(
                 "marking_radius_frac + marking_offset_frac must be <= 0.9 so the marking "
                 "stays inside the obstacle, "
-                f"got {self.marking_radius_frac + self.marking_offset_frac:g}")
+                f"got {self.marking_radius_frac + self.marking_offset_frac:g}"
+            )
         checks.setting(self, "noise_sigma", checks.non_negative)
         checks.setting(self, "blur_sigma_px", checks.non_negative)
         checks.setting(self, "supersample", checks.integer, lo=1, hi=16)
@@ -197,20 +207,23 @@ class SceneSettings:
 def floor_texture(shape: tuple[int, int], settings: SceneSettings = SceneSettings()) -> np.ndarray:
     """The floor's reflectance ``b`` before lighting: band-limited Gaussian noise around
     ``floor_level`` (white noise from ``floor_seed`` smoothed by a Gaussian of
-    ``texture_length_px``, rescaled to ``texture_amplitude`` standard deviation)."""
+    ``texture_length_px``, rescaled to ``texture_amplitude`` standard deviation).
+    """
     rng = np.random.default_rng(settings.floor_seed)
     white = rng.standard_normal(shape).astype(np.float32)
     if settings.texture_amplitude == 0:
         return np.full(shape, settings.floor_level, dtype=np.float64)
-    smooth = cv2.GaussianBlur(white, (0, 0), settings.texture_length_px,
-                              borderType=cv2.BORDER_REFLECT).astype(np.float64)
+    smooth = cv2.GaussianBlur(
+        white, (0, 0), settings.texture_length_px, borderType=cv2.BORDER_REFLECT
+    ).astype(np.float64)
     smooth /= smooth.std() or 1.0
     return settings.floor_level + settings.texture_amplitude * smooth
 
 
 def illumination(shape: tuple[int, int], settings: SceneSettings = SceneSettings()) -> np.ndarray:
     """The light falling on the workspace: a linear ramp from ``1 - gradient`` to
-    ``1 + gradient`` across the image along ``gradient_angle_deg``."""
+    ``1 + gradient`` across the image along ``gradient_angle_deg``.
+    """
     h, w = shape
     a = np.deg2rad(settings.gradient_angle_deg)
     y, x = np.mgrid[0:h, 0:w].astype(np.float64)
@@ -220,10 +233,12 @@ def illumination(shape: tuple[int, int], settings: SceneSettings = SceneSettings
     return 1.0 + settings.gradient * ramp
 
 
-def _paint_obstacle(refl: np.ndarray, x: float, y: float, r: float, angle: float,
-                    st: SceneSettings) -> None:
+def _paint_obstacle(
+    refl: np.ndarray, x: float, y: float, r: float, angle: float, st: SceneSettings
+) -> None:
     """Composite one obstacle (top and marking) over ``refl`` in place, with partial
-    coverage at its edge from ``st.supersample``-fold supersampling."""
+    coverage at its edge from ``st.supersample``-fold supersampling.
+    """
     h, w = refl.shape
     x0, x1 = max(int(np.floor(x - r - 1)), 0), min(int(np.ceil(x + r + 1)) + 1, w)
     y0, y1 = max(int(np.floor(y - r - 1)), 0), min(int(np.ceil(y + r + 1)) + 1, h)
@@ -248,12 +263,15 @@ def _paint_obstacle(refl: np.ndarray, x: float, y: float, r: float, angle: float
     patch += val
 
 
-def synthesize_scene(obstacles_px: Sequence[Sequence[float]] | np.ndarray,
-                     shape: tuple[int, int] = (480, 640), *,
-                     settings: SceneSettings = SceneSettings(),
-                     rng: int | np.random.Generator | None = None,
-                     metres_per_px: float = METRES_PER_PX,
-                     floor: np.ndarray | None = None) -> Scene:
+def synthesize_scene(
+    obstacles_px: Sequence[Sequence[float]] | np.ndarray,
+    shape: tuple[int, int] = (480, 640),
+    *,
+    settings: SceneSettings = SceneSettings(),
+    rng: int | np.random.Generator | None = None,
+    metres_per_px: float = METRES_PER_PX,
+    floor: np.ndarray | None = None,
+) -> Scene:
     """Render a synthetic overhead view of circular obstacles on a textured floor (eq. 2).
 
     The floor ``b`` (:func:`floor_texture`, fixed by ``settings.floor_seed``) is hidden by
@@ -297,10 +315,14 @@ def synthesize_scene(obstacles_px: Sequence[Sequence[float]] | np.ndarray,
     except (TypeError, ValueError, IndexError):
         raise SettingsError(f"shape must be (height, width), got {shape!r}") from None
     if h < 1 or w < 1 or h * w > MAX_IMAGE_PIXELS:
-        raise SettingsError(f"shape must be positive and at most {MAX_IMAGE_PIXELS} px, "
-                            f"got {shape}")
-    obs = (np.asarray(obstacles_px, dtype=float).reshape(-1, 3) if len(obstacles_px)
-           else np.zeros((0, 3)))
+        raise SettingsError(
+            f"shape must be positive and at most {MAX_IMAGE_PIXELS} px, got {shape}"
+        )
+    obs = (
+        np.asarray(obstacles_px, dtype=float).reshape(-1, 3)
+        if len(obstacles_px)
+        else np.zeros((0, 3))
+    )
     if not np.all(np.isfinite(obs)) or np.any(obs[:, 2] <= 0):
         raise SettingsError("obstacles must be finite (x, y, r) rows with r > 0")
     seed = int(rng) if isinstance(rng, (int, np.integer)) else None

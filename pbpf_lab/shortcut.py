@@ -16,7 +16,7 @@ Positions are in the image frame, metres (origin top-left, x right, y down).
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -40,7 +40,7 @@ def simplify_path(path_m: Sequence[Sequence[float]], tol_m: float) -> np.ndarray
         a, b = p[anchor], p[j]
         ab = b - a
         n = math.hypot(ab[0], ab[1])
-        inner = p[anchor + 1:j]
+        inner = p[anchor + 1 : j]
         if n == 0.0:
             dev = np.hypot(inner[:, 0] - a[0], inner[:, 1] - a[1])
         else:
@@ -64,8 +64,9 @@ def simplify_path(path_m: Sequence[Sequence[float]], tol_m: float) -> np.ndarray
 _MAX_NODES = 300
 
 
-def _shortest_shortcuts(workspace, p: np.ndarray, robot_radius_m: float,
-                        margin_m: float) -> np.ndarray:
+def _shortest_shortcuts(
+    workspace, p: np.ndarray, robot_radius_m: float, margin_m: float
+) -> np.ndarray:
     # The shortest polyline through vertices of p (in order) whose every segment keeps the
     # margin, or no less than the part of p it replaces where p runs closer: dynamic
     # programming over the vertices, a "taut string" in the path's corridor. The next
@@ -78,11 +79,15 @@ def _shortest_shortcuts(workspace, p: np.ndarray, robot_radius_m: float,
     best[0] = 0.0
     for i in range(len(q) - 1):
         js = np.arange(i + 1, len(q))
-        need = np.minimum(margin_m, np.minimum.accumulate(seg[idx[i]:])[idx[js] - idx[i] - 1])
+        need = np.minimum(margin_m, np.minimum.accumulate(seg[idx[i] :])[idx[js] - idx[i] - 1])
         if idx[i + 1] - idx[i] > 1:
             need[0] = -np.inf  # neighbours in the subsample are always joined
-        ok = workspace.segment_clearances_m(np.repeat(q[i:i + 1], len(js), 0), q[js],
-                                            robot_radius_m) >= need - 1e-12
+        ok = (
+            workspace.segment_clearances_m(
+                np.repeat(q[i : i + 1], len(js), 0), q[js], robot_radius_m
+            )
+            >= need - 1e-12
+        )
         cost = best[i] + np.hypot(*(q[js] - q[i]).T)
         better = ok & (cost < best[js] - 1e-15)
         best[js[better]] = cost[better]
@@ -93,8 +98,9 @@ def _shortest_shortcuts(workspace, p: np.ndarray, robot_radius_m: float,
     return q[keep[::-1]]
 
 
-def _insert_tight_points(workspace, p: np.ndarray, robot_radius_m: float,
-                         margin_m: float) -> np.ndarray:
+def _insert_tight_points(
+    workspace, p: np.ndarray, robot_radius_m: float, margin_m: float
+) -> np.ndarray:
     # Where a segment passes closer than the margin to an obstacle between its ends, add the
     # segment's point nearest that obstacle as a vertex, so it can be pushed out.
     o = workspace.obstacles_m
@@ -118,8 +124,9 @@ def _insert_tight_points(workspace, p: np.ndarray, robot_radius_m: float,
 _PUSH = 1.5
 
 
-def _push_out(workspace, p: np.ndarray, robot_radius_m: float, margin_m: float,
-              rounds: int = 4) -> np.ndarray:
+def _push_out(
+    workspace, p: np.ndarray, robot_radius_m: float, margin_m: float, rounds: int = 4
+) -> np.ndarray:
     # Move interior vertices closer than the margin away from the obstacles nearest them, to
     # _PUSH margins, when the move leaves the vertex and its two segments no closer to any
     # obstacle than before (capped at the margin). Start and goal stay.
@@ -134,22 +141,26 @@ def _push_out(workspace, p: np.ndarray, robot_radius_m: float, margin_m: float,
                 continue
             gap = np.hypot(q[k, 0] - o[:, 0], q[k, 1] - o[:, 1]) - o[:, 2] - robot_radius_m
             near = gap < target
-            away = (q[k] - o[near, :2]) / np.maximum(
-                np.hypot(*(q[k] - o[near, :2]).T), 1e-12)[:, None]
+            away = (q[k] - o[near, :2]) / np.maximum(np.hypot(*(q[k] - o[near, :2]).T), 1e-12)[
+                :, None
+            ]
             lack = (target - gap[near])[:, None]
             # Away from all that crowd it, or from the nearest alone (between two obstacles
             # of a wall the sum points along the wall); the whole way or part of it.
             steps = [(away * lack).sum(0), (away * lack)[np.argmin(gap[near])]]
             cands = np.array([q[k] + f * s for s in steps for f in (1.0, 0.5, 0.25)])
             new_pt = workspace.clearances_m(cands, robot_radius_m)
-            old_seg = np.minimum(workspace.segment_clearances_m(
-                q[[k - 1, k]], q[[k, k + 1]], robot_radius_m), margin_m)
+            old_seg = np.minimum(
+                workspace.segment_clearances_m(q[[k - 1, k]], q[[k, k + 1]], robot_radius_m),
+                margin_m,
+            )
             best, best_clear = None, clear[k]
             for c, pc in zip(cands, new_pt):
                 if pc <= best_clear:
                     continue
                 new_seg = workspace.segment_clearances_m(
-                    np.array([q[k - 1], c]), np.array([c, q[k + 1]]), robot_radius_m)
+                    np.array([q[k - 1], c]), np.array([c, q[k + 1]]), robot_radius_m
+                )
                 if np.all(new_seg >= old_seg - 1e-12):
                     best, best_clear = c, pc
             if best is not None:
@@ -159,8 +170,9 @@ def _push_out(workspace, p: np.ndarray, robot_radius_m: float, margin_m: float,
     return q
 
 
-def _pull_taut(workspace, p: np.ndarray, robot_radius_m: float, margin_m: float,
-               sweeps: int = 30) -> np.ndarray:
+def _pull_taut(
+    workspace, p: np.ndarray, robot_radius_m: float, margin_m: float, sweeps: int = 30
+) -> np.ndarray:
     # Straighten the polyline: move each interior vertex toward the chord of its neighbours
     # (the whole way or part of it) while neither it nor its two segments come closer to an
     # obstacle than the margin, or than they already were. Corners then rest on the margin
@@ -176,14 +188,18 @@ def _pull_taut(workspace, p: np.ndarray, robot_radius_m: float, margin_m: float,
             if np.hypot(*to) < 1e-5:
                 continue
             floor_pt = min(margin_m, workspace.clearance_m(v, robot_radius_m))
-            floor_seg = np.minimum(margin_m, workspace.segment_clearances_m(
-                np.array([a, v]), np.array([v, b]), robot_radius_m))
+            floor_seg = np.minimum(
+                margin_m,
+                workspace.segment_clearances_m(np.array([a, v]), np.array([v, b]), robot_radius_m),
+            )
             for f in (1.0, 0.5, 0.25, 0.125):
                 c = v + f * to
-                segs = workspace.segment_clearances_m(np.array([a, c]), np.array([c, b]),
-                                                      robot_radius_m)
-                if (workspace.clearance_m(c, robot_radius_m) >= floor_pt - 1e-12
-                        and np.all(segs >= floor_seg - 1e-12)):
+                segs = workspace.segment_clearances_m(
+                    np.array([a, c]), np.array([c, b]), robot_radius_m
+                )
+                if workspace.clearance_m(c, robot_radius_m) >= floor_pt - 1e-12 and np.all(
+                    segs >= floor_seg - 1e-12
+                ):
                     q[k] = c
                     moved = max(moved, f * float(np.hypot(*to)))
                     break
@@ -213,13 +229,15 @@ def _circumscribed(pieces: tuple, max_turn_rad: float) -> np.ndarray:
         half = span / k / 2
         for i in range(k):
             a = a0 + (2 * i + 1) * half
-            pts.append((cx + r / math.cos(half) * math.cos(a),
-                        cy + r / math.cos(half) * math.sin(a)))
+            pts.append(
+                (cx + r / math.cos(half) * math.cos(a), cy + r / math.cos(half) * math.sin(a))
+            )
     return np.array(pts, dtype=float)
 
 
-def _taut_in_the_paths_class(workspace, p: np.ndarray, robot_radius_m: float,
-                             margin_m: float, max_turn_deg: float) -> np.ndarray | None:
+def _taut_in_the_paths_class(
+    workspace, p: np.ndarray, robot_radius_m: float, margin_m: float, max_turn_deg: float
+) -> np.ndarray | None:
     # The path pulled tight: the shortest path that keeps the margin from every inflated
     # obstacle and goes round each obstacle on the same side as the path (it winds round no
     # obstacle's centre together with the path). None where there is none: a gap the path
@@ -243,8 +261,13 @@ def _taut_in_the_paths_class(workspace, p: np.ndarray, robot_radius_m: float,
     return None
 
 
-def shortcut_path(path_m: Sequence[Sequence[float]], workspace, robot_radius_m: float = 0.03,
-                  margin_m: float = 0.007, max_turn_deg: float = 45.0) -> np.ndarray:
+def shortcut_path(
+    path_m: Sequence[Sequence[float]],
+    workspace,
+    robot_radius_m: float = 0.03,
+    margin_m: float = 0.007,
+    max_turn_deg: float = 45.0,
+) -> np.ndarray:
     """The path simplified within its clearance: few straight shortcuts that a robot can drive.
 
     **Pulled tight.** The path is replaced by the shortest way from its start to its goal

@@ -19,10 +19,10 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Mapping
 from concurrent.futures import Executor
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping
 
 from .experiment import ExperimentResult, Mission, Progress, run_experiments
 from .maps import MAP_NAMES, PaperResult, paper_map
@@ -30,12 +30,14 @@ from .pbpf import PBPFSettings
 from .rollout import RolloutSettings
 
 #: The variants Table 2 is reproduced with, by name, in order (read-only).
-VARIANTS: Mapping[str, PBPFSettings] = MappingProxyType({
-    "paper": PBPFSettings(genes="paper"),
-    "rho": PBPFSettings(genes="rho"),
-    "rho+escape": PBPFSettings(genes="rho", rollout=RolloutSettings(max_virtual=30)),
-    "via": PBPFSettings(),
-})
+VARIANTS: Mapping[str, PBPFSettings] = MappingProxyType(
+    {
+        "paper": PBPFSettings(genes="paper"),
+        "rho": PBPFSettings(genes="rho"),
+        "rho+escape": PBPFSettings(genes="rho", rollout=RolloutSettings(max_virtual=30)),
+        "via": PBPFSettings(),
+    }
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,27 +57,44 @@ class Row:
         g = best.genes if best.reached else {}
         nan = float("nan")
         return {
-            "map": self.map, "variant": self.variant, "runs": s.n_runs,
-            "success_rate": s.success_rate, "best_m": s.best_m, "mean_m": s.mean_m,
-            "worst_m": s.worst_m, "std_m": s.std_m, "optimal_m": opt,
-            "best_over_optimal": s.best_m / opt, "mean_over_optimal": s.mean_m / opt,
-            "paper_best_m": self.paper.best_m, "paper_mean_m": self.paper.mean_m,
-            "paper_worst_m": self.paper.worst_m, "paper_std_m": self.paper.std_m,
+            "map": self.map,
+            "variant": self.variant,
+            "runs": s.n_runs,
+            "success_rate": s.success_rate,
+            "best_m": s.best_m,
+            "mean_m": s.mean_m,
+            "worst_m": s.worst_m,
+            "std_m": s.std_m,
+            "optimal_m": opt,
+            "best_over_optimal": s.best_m / opt,
+            "mean_over_optimal": s.mean_m / opt,
+            "paper_best_m": self.paper.best_m,
+            "paper_mean_m": self.paper.mean_m,
+            "paper_worst_m": self.paper.worst_m,
+            "paper_std_m": self.paper.std_m,
             "best_over_paper": s.best_m / self.paper.best_m,
             "mean_over_paper": s.mean_m / self.paper.mean_m,
             "best_seed": best.seed if best.reached else None,
-            "ka": g.get("ka", nan), "kr": g.get("kr", nan),
+            "ka": g.get("ka", nan),
+            "kr": g.get("kr", nan),
             "kr_over_ka": g["kr"] / g["ka"] if g else nan,
             "rho0_m": g.get("rho0_m", self.result.settings.rho0_m if g else nan),
             "via_m": (f"{g['via1_x_m']:.3f};{g['via1_y_m']:.3f}" if "via1_x_m" in g else ""),
-            "failures": ",".join(sorted({r.outcome.value for r in self.result.runs
-                                         if not r.reached})),
+            "failures": ",".join(
+                sorted({r.outcome.value for r in self.result.runs if not r.reached})
+            ),
         }
 
 
-def reproduce_table2(runs: int = 30, seed: int = 0, variants: tuple[str, ...] | None = None,
-                     maps: tuple[str, ...] = MAP_NAMES, executor: Executor | None = None,
-                     progress: Progress | None = None, workers: int | None = None) -> list[Row]:
+def reproduce_table2(
+    runs: int = 30,
+    seed: int = 0,
+    variants: tuple[str, ...] | None = None,
+    maps: tuple[str, ...] = MAP_NAMES,
+    executor: Executor | None = None,
+    progress: Progress | None = None,
+    workers: int | None = None,
+) -> list[Row]:
     """Run every variant on every map, ``runs`` runs each (seeds ``seed + i``).
 
     All runs share one executor queue (default: a local process pool).
@@ -84,8 +103,10 @@ def reproduce_table2(runs: int = 30, seed: int = 0, variants: tuple[str, ...] | 
     unknown = [v for v in names if v not in VARIANTS]
     if unknown:
         from .errors import SettingsError
-        raise SettingsError(f"unknown variant(s) {', '.join(unknown)}; "
-                            f"known: {', '.join(VARIANTS)}")
+
+        raise SettingsError(
+            f"unknown variant(s) {', '.join(unknown)}; known: {', '.join(VARIANTS)}"
+        )
     jobs, keys = [], []
     for name in maps:
         m = paper_map(name)
@@ -112,9 +133,16 @@ def to_csv(rows: list[Row]) -> str:
     w = csv.DictWriter(out, fieldnames=fields, lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else
-                        (f"{v:.6g}" if isinstance(v, float) else v))
-                    for k, v in r.values().items()})
+        w.writerow(
+            {
+                k: (
+                    ""
+                    if isinstance(v, float) and math.isnan(v)
+                    else (f"{v:.6g}" if isinstance(v, float) else v)
+                )
+                for k, v in r.values().items()
+            }
+        )
     return out.getvalue()
 
 
@@ -126,13 +154,19 @@ def to_markdown(rows: list[Row], main: str = "via") -> str:
     variants = list(dict.fromkeys(r.variant for r in rows))
     main = main if main in variants else variants[-1]
     n = rows[0].result.stats.n_runs if rows else 0
-    lines = [f"Path lengths in metres over {n} runs per map and variant (statistics over "
-             "the runs that reached the goal; std is the sample standard deviation).", ""]
-    lines += [f"### Table 2, variant `{main}`, beside the paper and the optimum", "",
-              "| map | reached | best | mean | worst | std | paper best | paper mean | "
-              "paper worst | paper std | optimal | best/optimal | mean/optimal | "
-              "best/paper | mean/paper |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Path lengths in metres over {n} runs per map and variant (statistics over "
+        "the runs that reached the goal; std is the sample standard deviation).",
+        "",
+    ]
+    lines += [
+        f"### Table 2, variant `{main}`, beside the paper and the optimum",
+        "",
+        "| map | reached | best | mean | worst | std | paper best | paper mean | "
+        "paper worst | paper std | optimal | best/optimal | mean/optimal | "
+        "best/paper | mean/paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for name, vs in by_map.items():
         v = vs[main]
         lines.append(
@@ -141,11 +175,15 @@ def to_markdown(rows: list[Row], main: str = "via") -> str:
             f"{_f(v['paper_mean_m'])} | {_f(v['paper_worst_m'])} | {_f(v['paper_std_m'])} | "
             f"{_f(v['optimal_m'])} | {_f(v['best_over_optimal'])} | "
             f"{_f(v['mean_over_optimal'])} | {_f(v['best_over_paper'])} | "
-            f"{_f(v['mean_over_paper'])} |")
-    lines += ["", "### Which variant reaches the goal, and how long its paths are", "",
-              "| map | " + " | ".join(f"{v}: reached, best, mean" for v in variants)
-              + " | optimal |",
-              "|---|" + "---|" * len(variants) + "---|"]
+            f"{_f(v['mean_over_paper'])} |"
+        )
+    lines += [
+        "",
+        "### Which variant reaches the goal, and how long its paths are",
+        "",
+        "| map | " + " | ".join(f"{v}: reached, best, mean" for v in variants) + " | optimal |",
+        "|---|" + "---|" * len(variants) + "---|",
+    ]
     for name, vs in by_map.items():
         cells = []
         for v in variants:
@@ -154,17 +192,24 @@ def to_markdown(rows: list[Row], main: str = "via") -> str:
                 cells.append(f"{x['success_rate']:.0%}, {_f(x['best_m'])}, {_f(x['mean_m'])}")
             else:
                 cells.append(f"0% ({x['failures'] or '-'})")
-        lines.append(f"| {name} | " + " | ".join(cells)
-                     + f" | {_f(next(iter(vs.values()))['optimal_m'])} |")
-    lines += ["", "### Best gains found (variant, seed: ka, kr, kr/ka, rho0, via-point)", "",
-              "| map | variant | seed | ka | kr | kr/ka | rho0 (m) | via-point (m) |",
-              "|---|---|---|---|---|---|---|---|"]
+        lines.append(
+            f"| {name} | " + " | ".join(cells) + f" | {_f(next(iter(vs.values()))['optimal_m'])} |"
+        )
+    lines += [
+        "",
+        "### Best gains found (variant, seed: ka, kr, kr/ka, rho0, via-point)",
+        "",
+        "| map | variant | seed | ka | kr | kr/ka | rho0 (m) | via-point (m) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for name, vs in by_map.items():
         for v in variants:
             x = vs[v]
             if x["best_seed"] is None:
                 continue
-            lines.append(f"| {name} | {v} | {x['best_seed']} | {x['ka']:.4g} | {x['kr']:.4g} | "
-                         f"{x['kr_over_ka']:.3g} | {x['rho0_m']:.3f} | "
-                         f"{x['via_m'].replace(';', ', ') or '-'} |")
+            lines.append(
+                f"| {name} | {v} | {x['best_seed']} | {x['ka']:.4g} | {x['kr']:.4g} | "
+                f"{x['kr_over_ka']:.3g} | {x['rho0_m']:.3f} | "
+                f"{x['via_m'].replace(';', ', ') or '-'} |"
+            )
     return "\n".join(lines) + "\n"

@@ -90,9 +90,10 @@ class Template:
         """``obstacle_level - floor_level``: negative for dark obstacles on a light floor."""
         return self.obstacle_level - self.floor_level
 
-    def scaled(self, factor: float) -> "Template":
+    def scaled(self, factor: float) -> Template:
         """The same template magnified by ``factor`` about its centre (bilinear), for a bank
-        of filters that tolerates obstacles a little smaller or larger than the template."""
+        of filters that tolerates obstacles a little smaller or larger than the template.
+        """
         z = checks.positive("factor", factor, TemplateError)
         if z == 1.0:
             return self
@@ -102,41 +103,69 @@ class Template:
         m = np.array([[z, 0, k - z * k0], [0, z, k - z * k0]], dtype=np.float64)
 
         def warp(a):
-            return cv2.warpAffine(np.ascontiguousarray(a), m, (size, size), flags=cv2.INTER_LINEAR,
-                                  borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            return cv2.warpAffine(
+                np.ascontiguousarray(a),
+                m,
+                (size, size),
+                flags=cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
 
-        return Template(image=warp(self.image), support=np.clip(warp(self.support), 0, 1),
-                        rotations=np.stack([warp(r) for r in self.rotations]),
-                        angles_deg=self.angles_deg, floor_level=self.floor_level,
-                        obstacle_level=self.obstacle_level, source=f"{self.source} x{z:g}")
+        return Template(
+            image=warp(self.image),
+            support=np.clip(warp(self.support), 0, 1),
+            rotations=np.stack([warp(r) for r in self.rotations]),
+            angles_deg=self.angles_deg,
+            floor_level=self.floor_level,
+            obstacle_level=self.obstacle_level,
+            source=f"{self.source} x{z:g}",
+        )
 
-    def blurred(self, sigma_px: float) -> "Template":
+    def blurred(self, sigma_px: float) -> Template:
         """The same template seen through extra optical blur (a Gaussian of ``sigma_px``),
-        grown by a margin so the blur is not cut off."""
+        grown by a margin so the blur is not cut off.
+        """
         sigma = checks.non_negative("sigma_px", sigma_px, TemplateError)
         if sigma == 0.0:
             return self
         pad = int(np.ceil(3 * sigma))
 
         def blur(a):
-            return cv2.GaussianBlur(np.pad(np.asarray(a, np.float32), pad), (0, 0), sigma,
-                                    borderType=cv2.BORDER_CONSTANT)
+            return cv2.GaussianBlur(
+                np.pad(np.asarray(a, np.float32), pad),
+                (0, 0),
+                sigma,
+                borderType=cv2.BORDER_CONSTANT,
+            )
 
-        return Template(image=blur(self.image), support=np.clip(blur(self.support), 0, 1),
-                        rotations=np.stack([blur(r) for r in self.rotations]),
-                        angles_deg=self.angles_deg, floor_level=self.floor_level,
-                        obstacle_level=self.obstacle_level,
-                        source=f"{self.source} blur {sigma:g} px")
+        return Template(
+            image=blur(self.image),
+            support=np.clip(blur(self.support), 0, 1),
+            rotations=np.stack([blur(r) for r in self.rotations]),
+            angles_deg=self.angles_deg,
+            floor_level=self.floor_level,
+            obstacle_level=self.obstacle_level,
+            source=f"{self.source} blur {sigma:g} px",
+        )
 
     def plot(self, ax=None, **kwargs):
         """Draw the template, its support and its rotations; returns the matplotlib Figure."""
         from .figures import vision
+
         return vision.plot_template(self, ax=ax, **kwargs)
 
 
-def rotation_average(image: np.ndarray, support: np.ndarray, centre_xy: tuple[float, float],
-                     angles_deg=ROTATIONS_DEG, *, floor_level: float, obstacle_level: float,
-                     source: str = "array") -> Template:
+def rotation_average(
+    image: np.ndarray,
+    support: np.ndarray,
+    centre_xy: tuple[float, float],
+    angles_deg=ROTATIONS_DEG,
+    *,
+    floor_level: float,
+    obstacle_level: float,
+    source: str = "array",
+) -> Template:
     """Average ``image · support`` and ``support`` over rotations about ``centre_xy``.
 
     The output arrays are square, odd-sized, with ``centre_xy`` moved to their middle pixel
@@ -154,25 +183,48 @@ def rotation_average(image: np.ndarray, support: np.ndarray, centre_xy: tuple[fl
     for a in angles_deg:
         m = cv2.getRotationMatrix2D((float(cx), float(cy)), float(a), 1.0)
         m[:, 2] += (k - cx, k - cy)
-        rots.append(cv2.warpAffine(masked, m, (size, size), flags=cv2.INTER_LINEAR,
-                                   borderMode=cv2.BORDER_CONSTANT, borderValue=0))
-        sups.append(cv2.warpAffine(w, m, (size, size), flags=cv2.INTER_LINEAR,
-                                   borderMode=cv2.BORDER_CONSTANT, borderValue=0))
+        rots.append(
+            cv2.warpAffine(
+                masked,
+                m,
+                (size, size),
+                flags=cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
+        )
+        sups.append(
+            cv2.warpAffine(
+                w,
+                m,
+                (size, size),
+                flags=cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
+        )
     rots = np.stack(rots)
-    return Template(image=rots.mean(axis=0), support=np.clip(np.stack(sups).mean(axis=0), 0, 1),
-                    rotations=rots, angles_deg=tuple(float(a) for a in angles_deg),
-                    floor_level=float(floor_level), obstacle_level=float(obstacle_level),
-                    source=source)
+    return Template(
+        image=rots.mean(axis=0),
+        support=np.clip(np.stack(sups).mean(axis=0), 0, 1),
+        rotations=rots,
+        angles_deg=tuple(float(a) for a in angles_deg),
+        floor_level=float(floor_level),
+        obstacle_level=float(obstacle_level),
+        source=source,
+    )
 
 
 def _support_of_one_obstacle(img: np.ndarray) -> tuple[np.ndarray, float, float]:
     """Binary support of the obstacle nearest the centre, its floor and obstacle levels."""
     h, w = img.shape
     if h < 5 or w < 5:
-        raise TemplateError(f"template is too small ({w} x {h} px); "
-                            "it needs floor around the obstacle")
-    border = np.concatenate([img[:2].ravel(), img[-2:].ravel(),
-                             img[:, :2].ravel(), img[:, -2:].ravel()])
+        raise TemplateError(
+            f"template is too small ({w} x {h} px); it needs floor around the obstacle"
+        )
+    border = np.concatenate(
+        [img[:2].ravel(), img[-2:].ravel(), img[:, :2].ravel(), img[:, -2:].ravel()]
+    )
     floor = float(np.median(border))
     sigma = 1.4826 * float(np.median(np.abs(border - floor)))
     dev = np.abs(img - floor)
@@ -197,8 +249,9 @@ def _support_of_one_obstacle(img: np.ndarray) -> tuple[np.ndarray, float, float]
     pick = 1 + int(np.argmin([(y - cy) ** 2 + (x - cx) ** 2 for y, x in com]))
     mask = lab == pick
     if mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any():
-        raise TemplateError("the obstacle touches the template's border: "
-                            "crop it with floor around it")
+        raise TemplateError(
+            "the obstacle touches the template's border: crop it with floor around it"
+        )
     return mask, floor, body
 
 
@@ -232,6 +285,7 @@ def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
     (18, 12)
     """
     from .scene import load_image
+
     source = os.fspath(image) if isinstance(image, (str, os.PathLike)) else "array"
     try:
         img = load_image(image).astype(np.float64)
@@ -241,12 +295,25 @@ def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
         raise TemplateError("angles_deg must hold at least one angle")
     mask, floor, body = _support_of_one_obstacle(img)
     cy, cx = ndimage.center_of_mass(mask)
-    return rotation_average(img, mask.astype(np.float32), (cx, cy), angles_deg,
-                            floor_level=floor, obstacle_level=body, source=source)
+    return rotation_average(
+        img,
+        mask.astype(np.float32),
+        (cx, cy),
+        angles_deg,
+        floor_level=floor,
+        obstacle_level=body,
+        source=source,
+    )
 
 
-def disk_template(radius_px: float, *, obstacle_level: float = 0.25, floor_level: float = 0.62,
-                  angles_deg=ROTATIONS_DEG, supersample: int = 4) -> Template:
+def disk_template(
+    radius_px: float,
+    *,
+    obstacle_level: float = 0.25,
+    floor_level: float = 0.62,
+    angles_deg=ROTATIONS_DEG,
+    supersample: int = 4,
+) -> Template:
     """A uniform disk of ``radius_px`` and ``obstacle_level`` (edges anti-aliased).
 
     A disk is rotation invariant, so the average equals the disk; it is still computed the
@@ -271,14 +338,22 @@ def disk_template(radius_px: float, *, obstacle_level: float = 0.25, floor_level
     sub = (np.arange(size * supersample) + 0.5) / supersample - 0.5 - k
     inside = (sub[None, :] ** 2 + sub[:, None] ** 2) <= r * r
     cov = inside.reshape(size, supersample, size, supersample).mean(axis=(1, 3))
-    return rotation_average(np.full((size, size), obstacle_level, np.float32), cov, (k, k),
-                            angles_deg, floor_level=floor_level, obstacle_level=obstacle_level,
-                            source=f"disk r={r:g} px")
+    return rotation_average(
+        np.full((size, size), obstacle_level, np.float32),
+        cov,
+        (k, k),
+        angles_deg,
+        floor_level=floor_level,
+        obstacle_level=obstacle_level,
+        source=f"disk r={r:g} px",
+    )
 
 
 @lru_cache(maxsize=1)
 def bundled_template() -> Template:
     """The template shipped with the package: ``data/template.png``, one obstacle of the
-    bundled maps photographed by the same synthetic camera (same floor and lighting)."""
+    bundled maps photographed by the same synthetic camera (same floor and lighting).
+    """
     from .maps import data_path
+
     return replace(make_template(data_path("template.png")), source="bundled template.png")

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -53,15 +53,16 @@ def _obstacle_array(obstacles: Iterable[Sequence[float]], what: str) -> np.ndarr
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise WorkspaceError(f"{what} must be a list of [x, y, r] triples, got shape {arr.shape}")
     if len(arr) > MAX_OBSTACLES:
-        raise WorkspaceError(f"{what}: {len(arr)} obstacles are over the limit of "
-                             f"{MAX_OBSTACLES} (pbpf_lab.workspace.MAX_OBSTACLES)")
+        raise WorkspaceError(
+            f"{what}: {len(arr)} obstacles are over the limit of "
+            f"{MAX_OBSTACLES} (pbpf_lab.workspace.MAX_OBSTACLES)"
+        )
     if not np.all(np.isfinite(arr)):
         raise WorkspaceError(f"{what} contain NaN or infinite values")
     if np.any(arr[:, 2] <= 0):
         raise WorkspaceError(f"{what}: every radius must be > 0")
     if np.abs(arr).max() > MAX_EXTENT_M:
-        raise WorkspaceError(f"{what}: coordinates and radii must be within "
-                             f"{MAX_EXTENT_M:g} m")
+        raise WorkspaceError(f"{what}: coordinates and radii must be within {MAX_EXTENT_M:g} m")
     return arr
 
 
@@ -105,9 +106,12 @@ class Workspace:
         return len(self.obstacles_m)
 
     @classmethod
-    def from_px(cls, obstacles_px: Iterable[Sequence[float]],
-                metres_per_px: float = METRES_PER_PX,
-                image_size_px: tuple[int, int] = IMAGE_SIZE_PX) -> "Workspace":
+    def from_px(
+        cls,
+        obstacles_px: Iterable[Sequence[float]],
+        metres_per_px: float = METRES_PER_PX,
+        image_size_px: tuple[int, int] = IMAGE_SIZE_PX,
+    ) -> Workspace:
         """Build a workspace from obstacles ``(x_px, y_px, r_px)`` seen in an image.
 
         ``image_size_px`` is ``(width, height)``; the workspace is the image's footprint.
@@ -117,15 +121,16 @@ class Workspace:
         return cls(arr, image_size_px[0] * s, image_size_px[1] * s)
 
     @classmethod
-    def from_json(cls, path: str | Path) -> "Workspace":
+    def from_json(cls, path: str | Path) -> Workspace:
         """Read obstacles from a JSON file.
 
         Accepts what ``pbpf-lab detect --json`` prints (obstacles in metres, with the
         image size and scale), or ``{"obstacles_m": [[x, y, r], ...]}`` optionally with
         ``"width_m"`` and ``"height_m"``, or a bare list of ``[x, y, r]`` in metres.
         """
-        raw = checks.read_regular_file(path, MAX_OBSTACLES_FILE_BYTES, WorkspaceError,
-                                       "obstacles file")
+        raw = checks.read_regular_file(
+            path, MAX_OBSTACLES_FILE_BYTES, WorkspaceError, "obstacles file"
+        )
         shown = os.fsdecode(path)
         try:
             data = json.loads(raw.decode("utf-8"))
@@ -136,7 +141,7 @@ class Workspace:
         return cls.from_mapping(data, source=shown)
 
     @classmethod
-    def from_mapping(cls, data: object, source: str = "obstacles") -> "Workspace":
+    def from_mapping(cls, data: object, source: str = "obstacles") -> Workspace:
         """Build a workspace from decoded JSON (see :meth:`from_json` for the shapes)."""
         if isinstance(data, list):
             return cls(_obstacle_array(data, f"{source}: obstacles"))
@@ -153,9 +158,16 @@ class Workspace:
                 kw = {}
                 if "image" in data and "metres_per_px" in data:
                     s = check_scale(data["metres_per_px"])
-                    kw = {k: checks.integer(f"{source}: image {side}", data["image"][side],
-                                            lo=1, error=WorkspaceError) * s
-                          for k, side in (("width_m", "width"), ("height_m", "height"))}
+                    kw = {
+                        k: checks.integer(
+                            f"{source}: image {side}",
+                            data["image"][side],
+                            lo=1,
+                            error=WorkspaceError,
+                        )
+                        * s
+                        for k, side in (("width_m", "width"), ("height_m", "height"))
+                    }
                 return cls(obs, **kw)
         except (KeyError, TypeError) as exc:
             raise WorkspaceError(f"{source}: malformed obstacle entry ({exc})") from None
@@ -163,14 +175,18 @@ class Workspace:
 
     def to_dict(self) -> dict:
         """JSON-ready form, readable back by :meth:`from_mapping`."""
-        return {"obstacles_m": self.obstacles_m.tolist(),
-                "width_m": self.width_m, "height_m": self.height_m}
+        return {
+            "obstacles_m": self.obstacles_m.tolist(),
+            "width_m": self.width_m,
+            "height_m": self.height_m,
+        }
 
     def contains(self, point_m: Sequence[float], margin_m: float = 0.0) -> bool:
         """Whether ``point_m`` lies inside the bounds, at least ``margin_m`` from every edge."""
         x, y = point_m
-        return (margin_m <= x <= self.width_m - margin_m
-                and margin_m <= y <= self.height_m - margin_m)
+        return (
+            margin_m <= x <= self.width_m - margin_m and margin_m <= y <= self.height_m - margin_m
+        )
 
     def clearance_m(self, point_m: Sequence[float], robot_radius_m: float = 0.0) -> float:
         """Distance from a disk robot at ``point_m`` to the nearest obstacle's boundary.
@@ -185,20 +201,24 @@ class Workspace:
         o = self.obstacles_m
         if len(o) == 0:
             return np.full(len(p), np.inf)
-        return (np.hypot(p[:, None, 0] - o[None, :, 0], p[:, None, 1] - o[None, :, 1])
-                - o[None, :, 2] - robot_radius_m).min(axis=1)
+        return (
+            np.hypot(p[:, None, 0] - o[None, :, 0], p[:, None, 1] - o[None, :, 1])
+            - o[None, :, 2]
+            - robot_radius_m
+        ).min(axis=1)
 
     def segment_clearances_m(self, a_m, b_m, robot_radius_m: float = 0.0) -> np.ndarray:
         """Smallest distance from each segment ``a_m[k] -> b_m[k]`` (shapes ``(n, 2)``) to the
         boundary of any obstacle inflated by ``robot_radius_m``: negative where the segment
-        cuts into one, ``inf`` without obstacles. The whole segment is measured."""
+        cuts into one, ``inf`` without obstacles. The whole segment is measured.
+        """
         a = np.asarray(a_m, dtype=float).reshape(-1, 2)
         d = np.asarray(b_m, dtype=float).reshape(-1, 2) - a
         o = self.obstacles_m
         if len(o) == 0:
             return np.full(len(a), np.inf)
         dd = np.maximum((d * d).sum(1), 1e-300)
-        c = o[None, :, :2] - a[:, None, :]                       # (segments, obstacles, 2)
+        c = o[None, :, :2] - a[:, None, :]  # (segments, obstacles, 2)
         t = np.clip((c * d[:, None, :]).sum(-1) / dd[:, None], 0.0, 1.0)
         closest = c - t[..., None] * d[:, None, :]
         dist = np.hypot(closest[..., 0], closest[..., 1]) - o[None, :, 2] - robot_radius_m
@@ -235,8 +255,9 @@ def parse_point(text: str, what: str = "point") -> tuple[float, float]:
     return (x, y)
 
 
-def check_mission(workspace: Workspace, start_m: Sequence[float], goal_m: Sequence[float],
-                  robot_radius_m: float) -> tuple[tuple[float, float], tuple[float, float]]:
+def check_mission(
+    workspace: Workspace, start_m: Sequence[float], goal_m: Sequence[float], robot_radius_m: float
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """Validate a mission; return ``(start_m, goal_m)`` as float pairs.
 
     Raises
@@ -257,14 +278,18 @@ def check_mission(workspace: Workspace, start_m: Sequence[float], goal_m: Sequen
         if not workspace.contains((x, y)):
             raise MissionError(
                 f"{what} ({x:.3f}, {y:.3f}) m is outside the workspace "
-                f"[0, {workspace.width_m:.3f}] x [0, {workspace.height_m:.3f}] m")
+                f"[0, {workspace.width_m:.3f}] x [0, {workspace.height_m:.3f}] m"
+            )
         c = workspace.clearance_m((x, y), robot_radius_m)
         if c <= 0:
             raise MissionError(
                 f"{what} ({x:.3f}, {y:.3f}) m lies inside an obstacle inflated by the "
-                f"robot radius {robot_radius_m:.3f} m (clearance {c:.3f} m)")
+                f"robot radius {robot_radius_m:.3f} m (clearance {c:.3f} m)"
+            )
         out.append((x, y))
     if np.hypot(out[0][0] - out[1][0], out[0][1] - out[1][1]) < MIN_MISSION_M:
-        raise MissionError(f"start and goal are the same point ({out[0][0]:.3f}, "
-                           f"{out[0][1]:.3f}) m: there is no path to plan")
+        raise MissionError(
+            f"start and goal are the same point ({out[0][0]:.3f}, "
+            f"{out[0][1]:.3f}) m: there is no path to plan"
+        )
     return out[0], out[1]

@@ -43,13 +43,25 @@ def _png(image_u8: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
-def _meta(kind: str, seed: int, obstacles_px: np.ndarray, settings: SceneSettings,
-          size_px: tuple[int, int], **extra) -> dict:
+def _meta(
+    kind: str,
+    seed: int,
+    obstacles_px: np.ndarray,
+    settings: SceneSettings,
+    size_px: tuple[int, int],
+    **extra,
+) -> dict:
     obs = np.asarray(obstacles_px, dtype=float).reshape(-1, 3)
-    return {"kind": kind, "image_size_px": list(size_px), "metres_per_px": METRES_PER_PX,
-            "seed": seed, "settings": settings.to_dict(),
-            "obstacles_px": [{"x": x, "y": y, "r": r} for x, y, r in obs.tolist()],
-            "obstacles_m": (obs * METRES_PER_PX).tolist(), **extra}
+    return {
+        "kind": kind,
+        "image_size_px": list(size_px),
+        "metres_per_px": METRES_PER_PX,
+        "seed": seed,
+        "settings": settings.to_dict(),
+        "obstacles_px": [{"x": x, "y": y, "r": r} for x, y, r in obs.tolist()],
+        "obstacles_m": (obs * METRES_PER_PX).tolist(),
+        **extra,
+    }
 
 
 def renders() -> dict[str, tuple[np.ndarray, dict]]:
@@ -60,19 +72,33 @@ def renders() -> dict[str, tuple[np.ndarray, dict]]:
     for name in MAP_NAMES:
         m = paper_map(name)
         s = m.render(rng=BUNDLED_SEEDS[name], settings=st)
-        out[name] = (s.to_uint8(), _meta("map", BUNDLED_SEEDS[name], m.obstacles_px, st, (w, h),
-                                         map=name, source=m.source))
+        out[name] = (
+            s.to_uint8(),
+            _meta(
+                "map", BUNDLED_SEEDS[name], m.obstacles_px, st, (w, h), map=name, source=m.source
+            ),
+        )
     s = synthesize_scene([], (h, w), settings=st, rng=BUNDLED_SEEDS["floor"])
-    out["floor"] = (s.to_uint8(),
-                    _meta("floor", BUNDLED_SEEDS["floor"], np.zeros((0, 3)), st, (w, h)))
+    out["floor"] = (
+        s.to_uint8(),
+        _meta("floor", BUNDLED_SEEDS["floor"], np.zeros((0, 3)), st, (w, h)),
+    )
     cx, cy, k = w // 2, h // 2, TEMPLATE_SIZE_PX // 2
-    s = synthesize_scene([(cx, cy, TEMPLATE_RADIUS_PX)], (h, w), settings=st,
-                         rng=BUNDLED_SEEDS["template"])
-    crop = s.to_uint8()[cy - k:cy + k, cx - k:cx + k]
-    out["template"] = (crop, _meta("template", BUNDLED_SEEDS["template"],
-                                   [(k, k, TEMPLATE_RADIUS_PX)], st,
-                                   (TEMPLATE_SIZE_PX, TEMPLATE_SIZE_PX),
-                                   crop_of_frame_px=[cx - k, cy - k]))
+    s = synthesize_scene(
+        [(cx, cy, TEMPLATE_RADIUS_PX)], (h, w), settings=st, rng=BUNDLED_SEEDS["template"]
+    )
+    crop = s.to_uint8()[cy - k : cy + k, cx - k : cx + k]
+    out["template"] = (
+        crop,
+        _meta(
+            "template",
+            BUNDLED_SEEDS["template"],
+            [(k, k, TEMPLATE_RADIUS_PX)],
+            st,
+            (TEMPLATE_SIZE_PX, TEMPLATE_SIZE_PX),
+            crop_of_frame_px=[cx - k, cy - k],
+        ),
+    )
     return out
 
 

@@ -23,16 +23,20 @@ def main(out="docs/planning_traps.png"):
         for ax, genes in zip(row, ("paper", "via")):
             p = plan(ws, m.start_m, m.goal_m, PBPFSettings(genes=genes), rng=0, record=False)
             p.plot(ax=ax)
-            ax.set_title(f"{name}, genes '{genes}': {p.outcome.value}, {p.length_m:.3f} m "
-                         f"(optimal {p.optimal.length_m:.3f} m)", fontsize=10)
+            ax.set_title(
+                f"{name}, genes '{genes}': {p.outcome.value}, {p.length_m:.3f} m "
+                f"(optimal {p.optimal.length_m:.3f} m)",
+                fontsize=10,
+            )
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=72)
     # A palette of 128 colours keeps the committed image small (the field is smooth).
     from PIL import Image
+
     small = io.BytesIO()
     Image.open(io.BytesIO(buf.getvalue())).convert("RGB").quantize(
-        128, method=Image.Quantize.FASTOCTREE).save(
-        small, format="png", optimize=True)
+        128, method=Image.Quantize.FASTOCTREE
+    ).save(small, format="png", optimize=True)
     write_bytes(out, small.getvalue())
     return out
 

@@ -11,8 +11,9 @@ def segment_clearance(path, obstacles, robot_radius):
 
 
 def random_mission(rng, n_obs):
-    obs = np.column_stack([rng.uniform(0.2, 1.5, n_obs), rng.uniform(0.2, 1.1, n_obs),
-                           rng.uniform(0.03, 0.08, n_obs)])
+    obs = np.column_stack(
+        [rng.uniform(0.2, 1.5, n_obs), rng.uniform(0.2, 1.1, n_obs), rng.uniform(0.03, 0.08, n_obs)]
+    )
     ws = Workspace(obs)
     pts = []
     while len(pts) < 2:

@@ -26,15 +26,32 @@ def test_json_shape_and_round_trip(capsys, tmp_path):
 
 
 def test_table_and_options(capsys):
-    assert main(["detect", MAP0, "--radius", "19.8", "--metres-per-px", "0.01",
-                 "--background", str(data_path("floor.png"))]) == 0
+    assert (
+        main(
+            [
+                "detect",
+                MAP0,
+                "--radius",
+                "19.8",
+                "--metres-per-px",
+                "0.01",
+                "--background",
+                str(data_path("floor.png")),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "9 obstacle(s)" in out and "image DC" in out and "0.01 m/px" in out
 
 
 def test_scale_from_the_picture_and_a_radius_range(capsys):
-    assert main(["detect", MAP0, "--json", "--scale-points", "0,0,300,400",
-                 "--scale-distance-m", "1.5"]) == 0
+    assert (
+        main(
+            ["detect", MAP0, "--json", "--scale-points", "0,0,300,400", "--scale-distance-m", "1.5"]
+        )
+        == 0
+    )
     data = json.loads(capsys.readouterr().out)
     assert data["metres_per_px"] == pytest.approx(1.5 / 500)
     assert data["scale"]["source"] == "two points"
@@ -51,10 +68,12 @@ def test_scale_from_the_picture_and_a_radius_range(capsys):
 
 def test_radius_method_area_is_the_papers_and_edges_the_default(capsys):
     from pbpf_lab.detection import RADIUS_METHODS, DetectionSettings, detect
+
     got = {}
     for method in RADIUS_METHODS:  # the command's choices, written out there
-        args = ["detect", MAP0, "--json"] + (["--radius-method", method] if method == "area"
-                                             else [])
+        args = ["detect", MAP0, "--json"] + (
+            ["--radius-method", method] if method == "area" else []
+        )
         assert main(args) == 0
         got[method] = [o["r_px"] for o in json.loads(capsys.readouterr().out)["obstacles"]]
         lib = detect(MAP0, settings=DetectionSettings(radius_method=method))
@@ -71,25 +90,61 @@ def _write(tmp_path, name, data):
     return str(p)
 
 
-@pytest.mark.parametrize("case", ["missing", "empty", "text", "truncated", "huge",
-                                  "tpl_large", "tpl_flat", "radius", "scale", "range_empty",
-                                  "range_inverted", "range_text", "range_one", "range_huge",
-                                  "points_same", "points_three", "distance_zero",
-                                  "distance_alone", "diameter_zero", "diameter_no_obstacle"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "missing",
+        "empty",
+        "text",
+        "truncated",
+        "huge",
+        "tpl_large",
+        "tpl_flat",
+        "radius",
+        "scale",
+        "range_empty",
+        "range_inverted",
+        "range_text",
+        "range_one",
+        "range_huge",
+        "points_same",
+        "points_three",
+        "distance_zero",
+        "distance_alone",
+        "diameter_zero",
+        "diameter_no_obstacle",
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     import cv2
+
     good = data_path("map0.png").read_bytes()
     args = {
         "missing": [str(tmp_path / "nope.png")],
         "empty": [_write(tmp_path, "e.png", b"")],
         "text": [_write(tmp_path, "t.png", b"hello")],
         "truncated": [_write(tmp_path, "c.png", good[:5000])],
-        "huge": [_write(tmp_path, "h.png",
-                        good[:16] + (10 ** 5).to_bytes(4, "big") * 2 + good[24:])],
-        "tpl_large": [MAP0, "--template", _write(tmp_path, "big.png", cv2.imencode(
-            ".png", np.pad(np.zeros((600, 700), np.uint8), 40, constant_values=200))[1].tobytes())],
-        "tpl_flat": [MAP0, "--template", _write(tmp_path, "flat.png", cv2.imencode(
-            ".png", np.full((40, 40), 128, np.uint8))[1].tobytes())],
+        "huge": [_write(tmp_path, "h.png", good[:16] + (10**5).to_bytes(4, "big") * 2 + good[24:])],
+        "tpl_large": [
+            MAP0,
+            "--template",
+            _write(
+                tmp_path,
+                "big.png",
+                cv2.imencode(
+                    ".png", np.pad(np.zeros((600, 700), np.uint8), 40, constant_values=200)
+                )[1].tobytes(),
+            ),
+        ],
+        "tpl_flat": [
+            MAP0,
+            "--template",
+            _write(
+                tmp_path,
+                "flat.png",
+                cv2.imencode(".png", np.full((40, 40), 128, np.uint8))[1].tobytes(),
+            ),
+        ],
         "radius": [MAP0, "--radius", "-3"],
         "scale": [MAP0, "--metres-per-px", "nan"],
         "range_empty": [MAP0, "--radius-range", "20:20"],
@@ -120,6 +175,7 @@ def test_camera_frame_from_a_video_source(tmp_path, capsys):
     # OpenCV's VideoCapture takes a video file as it takes a camera: a clip of map0 stands
     # in for a camera looking at the workspace.
     import cv2
+
     frame = cv2.imread(MAP0)
     clip = str(tmp_path / "cam.avi")
     writer = cv2.VideoWriter(clip, cv2.VideoWriter_fourcc(*"MJPG"), 5, (640, 480))
@@ -132,11 +188,14 @@ def test_camera_frame_from_a_video_source(tmp_path, capsys):
     assert len(data["obstacles"]) == 9
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--camera", "97"], "no camera at 97"),
-    ([MAP0, "--camera", "0"], "one of the two"),
-    ([], "one of the two"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--camera", "97"], "no camera at 97"),
+        ([MAP0, "--camera", "0"], "one of the two"),
+        ([], "one of the two"),
+    ],
+)
 def test_camera_mistakes_are_one_line_and_exit_2(capsys, args, message):
     assert main(["detect", *args]) == 2
     err = capsys.readouterr().err

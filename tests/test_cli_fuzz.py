@@ -20,20 +20,24 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_cli_hostile import error_lines
 
 from pbpf_lab.cli import main
 from pbpf_lab.maps import data_path
 
-from test_cli_hostile import error_lines
 
 def fuzz(examples: int):
     """Hypothesis settings of these tests: the profile's (derandomized in CI), five times the
     examples with ``HYPOTHESIS_PROFILE=explore``."""
     if os.environ.get("HYPOTHESIS_PROFILE") == "explore":
         examples *= 5
-    return settings(deadline=None, max_examples=examples,
-                    suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                           HealthCheck.too_slow])
+    return settings(
+        deadline=None,
+        max_examples=examples,
+        suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+    )
+
+
 FAST = ["--population", "4", "--generations", "1"]
 
 
@@ -45,10 +49,10 @@ def garden(tmp_path_factory):
     good = data_path("map4.png").read_bytes()
     jpg = bytearray(cv2.imencode(".jpg", np.zeros((48, 64), np.uint8))[1].tobytes())
     sof = jpg.index(b"\xff\xc0")
-    jpg[sof + 5:sof + 9] = struct.pack(">HH", 30000, 30000)
+    jpg[sof + 5 : sof + 9] = struct.pack(">HH", 30000, 30000)
     files = {
         "bomb.jpg": bytes(jpg),
-        "cut.png": good[:len(good) // 2],
+        "cut.png": good[: len(good) // 2],
         "empty.png": b"",
         "text.png": b"not an image",
         "deep.json": b"[" * 50_000 + b"]" * 50_000,
@@ -66,25 +70,94 @@ def garden(tmp_path_factory):
 
 
 def hostile_values(garden: Path) -> list[str]:
-    files = ["bomb.jpg", "cut.png", "empty.png", "text.png", "deep.json", "bigint.json",
-             "many.json", "nan.json", "fifo", "folder", os.fsdecode(b"odd\xff.png"),
-             "missing.png"]
-    return ["nan", "inf", "-inf", "-1", "0", "1e308", "-1e308", "1e-320",
-            "99999999999999999999", "", " ", "abc", "²", "1,2,3", ",", "0.5,nan", "0.5,0.5",
-            "3,3", "1:1e9", "5:6", "1999", "0,0,1,1", "/dev/zero", "/proc/x", "/sys/x", "-",
-            *[str(garden / f) for f in files]]
+    files = [
+        "bomb.jpg",
+        "cut.png",
+        "empty.png",
+        "text.png",
+        "deep.json",
+        "bigint.json",
+        "many.json",
+        "nan.json",
+        "fifo",
+        "folder",
+        os.fsdecode(b"odd\xff.png"),
+        "missing.png",
+    ]
+    return [
+        "nan",
+        "inf",
+        "-inf",
+        "-1",
+        "0",
+        "1e308",
+        "-1e308",
+        "1e-320",
+        "99999999999999999999",
+        "",
+        " ",
+        "abc",
+        "²",
+        "1,2,3",
+        ",",
+        "0.5,nan",
+        "0.5,0.5",
+        "3,3",
+        "1:1e9",
+        "5:6",
+        "1999",
+        "0,0,1,1",
+        "/dev/zero",
+        "/proc/x",
+        "/sys/x",
+        "-",
+        *[str(garden / f) for f in files],
+    ]
 
 
 FLAGS = {  # the options each command takes a value for
-    "detect": ["--metres-per-px", "--radius", "--template", "--background", "--camera",
-               "--radius-range", "--obstacle-diameter-m", "--scale-points",
-               "--scale-distance-m"],
-    "plan": ["--start", "--goal", "--runs", "--seed", "--robot-radius", "--step",
-             "--max-steps", "--population", "--generations", "--escape", "--genes",
-             "--figure", "--obstacles", "--workers"],
-    "run": ["--start", "--goal", "--runs", "--seed", "--heading", "--wheel-noise",
-            "--metres-per-px", "--radius", "--background", "--out", "--workers",
-            "--radius-range", "--obstacle-diameter-m"],
+    "detect": [
+        "--metres-per-px",
+        "--radius",
+        "--template",
+        "--background",
+        "--camera",
+        "--radius-range",
+        "--obstacle-diameter-m",
+        "--scale-points",
+        "--scale-distance-m",
+    ],
+    "plan": [
+        "--start",
+        "--goal",
+        "--runs",
+        "--seed",
+        "--robot-radius",
+        "--step",
+        "--max-steps",
+        "--population",
+        "--generations",
+        "--escape",
+        "--genes",
+        "--figure",
+        "--obstacles",
+        "--workers",
+    ],
+    "run": [
+        "--start",
+        "--goal",
+        "--runs",
+        "--seed",
+        "--heading",
+        "--wheel-noise",
+        "--metres-per-px",
+        "--radius",
+        "--background",
+        "--out",
+        "--workers",
+        "--radius-range",
+        "--obstacle-diameter-m",
+    ],
 }
 
 
@@ -94,10 +167,29 @@ def base_commands(garden: Path, out: Path) -> dict:
         "detect": ["detect", img],
         "detect-json": ["detect", img, "--json"],
         "plan": ["plan", "--map", "map4", *FAST],
-        "plan-file": ["plan", "--obstacles", str(garden / "obstacles.json"), "--start",
-                      "0.3,0.65", "--goal", "1.5,0.65", *FAST, "--json"],
-        "run": ["run", img, "--start", "1.604,1.088", "--goal", "0.517,0.272", "--runs", "1",
-                "--out", str(out)],
+        "plan-file": [
+            "plan",
+            "--obstacles",
+            str(garden / "obstacles.json"),
+            "--start",
+            "0.3,0.65",
+            "--goal",
+            "1.5,0.65",
+            *FAST,
+            "--json",
+        ],
+        "run": [
+            "run",
+            img,
+            "--start",
+            "1.604,1.088",
+            "--goal",
+            "0.517,0.272",
+            "--runs",
+            "1",
+            "--out",
+            str(out),
+        ],
     }
 
 
@@ -169,12 +261,28 @@ def test_mutated_commands_end_cleanly(capfd, garden, data, monkeypatch):
     check(capfd, argv, garden, _outputs(argv, garden))
 
 
-SIGNATURES = [b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", b"BM", b"\xff\xd8\xff\xe0",
-              b"\xff\xd8\xff\xc0", b"II*\x00", b"MM\x00*", b"II+\x00",
-              b"RIFF\x00\x00\x00\x00WEBPVP8 ", b"GIF89a",
-              b"P5\n", b"P7\n", b"PF\n", b"\x59\xa6\x6a\x95", b"#?RADIANCE\n",
-              b"\x76\x2f\x31\x01", b"qoif", b"\x00\x00\x00\x0cjP  \r\n\x87\n",
-              b"\xff\x4f\xff\x51", b"\x00\x00\x00\x1cftypavif", b""]
+SIGNATURES = [
+    b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR",
+    b"BM",
+    b"\xff\xd8\xff\xe0",
+    b"\xff\xd8\xff\xc0",
+    b"II*\x00",
+    b"MM\x00*",
+    b"II+\x00",
+    b"RIFF\x00\x00\x00\x00WEBPVP8 ",
+    b"GIF89a",
+    b"P5\n",
+    b"P7\n",
+    b"PF\n",
+    b"\x59\xa6\x6a\x95",
+    b"#?RADIANCE\n",
+    b"\x76\x2f\x31\x01",
+    b"qoif",
+    b"\x00\x00\x00\x0cjP  \r\n\x87\n",
+    b"\xff\x4f\xff\x51",
+    b"\x00\x00\x00\x1cftypavif",
+    b"",
+]
 
 
 @fuzz(80)
@@ -188,10 +296,30 @@ def test_generated_image_files_end_cleanly(capfd, garden, head, body):
 
 json_values = st.recursive(
     st.none() | st.booleans() | st.floats(allow_nan=False) | st.integers() | st.text(max_size=5),
-    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(
-        st.sampled_from(["obstacles", "obstacles_m", "width_m", "height_m", "image", "width",
-                         "height", "metres_per_px", "x_m", "y_m", "r_m"]), inner, max_size=4),
-    max_leaves=12)
+    lambda inner: (
+        st.lists(inner, max_size=4)
+        | st.dictionaries(
+            st.sampled_from(
+                [
+                    "obstacles",
+                    "obstacles_m",
+                    "width_m",
+                    "height_m",
+                    "image",
+                    "width",
+                    "height",
+                    "metres_per_px",
+                    "x_m",
+                    "y_m",
+                    "r_m",
+                ]
+            ),
+            inner,
+            max_size=4,
+        )
+    ),
+    max_leaves=12,
+)
 
 
 @fuzz(60)
@@ -199,5 +327,9 @@ json_values = st.recursive(
 def test_generated_obstacle_files_end_cleanly(capfd, garden, doc):
     f = garden / "gen.json"
     f.write_text(json.dumps(doc))
-    check(capfd, ["plan", "--obstacles", str(f), "--start", "0.1,0.1", "--goal", "1.6,1.2",
-                  *FAST], garden, {"r"})
+    check(
+        capfd,
+        ["plan", "--obstacles", str(f), "--start", "0.1,0.1", "--goal", "1.6,1.2", *FAST],
+        garden,
+        {"r"},
+    )

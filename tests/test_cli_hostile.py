@@ -50,17 +50,17 @@ def refused(capsys, *argv, code=2, message=""):
 
 
 def leftovers(folder: Path) -> list[str]:
-    return sorted(p.name for p in folder.rglob(".*") if re.search(r"\.(partial|old|tmp)$",
-                                                                   p.name))
+    return sorted(p.name for p in folder.rglob(".*") if re.search(r"\.(partial|old|tmp)$", p.name))
 
 
 @pytest.fixture
 def bomb(tmp_path):
     # A real JPEG whose frame header claims 30000 x 30000 px (issue item 1).
     import cv2
+
     data = bytearray(cv2.imencode(".jpg", np.zeros((48, 64), np.uint8))[1].tobytes())
     sof = data.index(b"\xff\xc0")
-    data[sof + 5:sof + 9] = (30000).to_bytes(2, "big") * 2
+    data[sof + 5 : sof + 9] = (30000).to_bytes(2, "big") * 2
     p = tmp_path / "bomb.jpg"
     p.write_bytes(bytes(data))
     return str(p)
@@ -75,8 +75,13 @@ def no_work(monkeypatch):
 
     def work(*a, **k):
         raise AssertionError("the work started before the output was checked")
-    for mod, name in ((pipeline, "run_pipeline"), (experiment, "run_experiment"),
-                      (experiment, "run_experiments"), (table2, "reproduce_table2")):
+
+    for mod, name in (
+        (pipeline, "run_pipeline"),
+        (experiment, "run_experiment"),
+        (experiment, "run_experiments"),
+        (table2, "reproduce_table2"),
+    ):
         monkeypatch.setattr(mod, name, work)
 
 
@@ -89,14 +94,21 @@ def test_a_bomb_is_refused_before_decoding(capsys, bomb, tmp_path, monkeypatch):
 
 
 # 2. obstacle files without bounds
-@pytest.mark.parametrize("content, message", [
-    ("[[" + "1" * 400 + ", 1, 1]]", "numbers"),
-    ("[" * 100_000 + "]" * 100_000, "nested too deep"),
-    ('{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": "abc"}',
-     "metres_per_px must be a number"),
-    (json.dumps({"obstacles_m": [[0.5 + 0.001 * k, 0.3, 0.001] for k in range(1001)]}),
-     "over the limit of 1000"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("[[" + "1" * 400 + ", 1, 1]]", "numbers"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deep"),
+        (
+            '{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": "abc"}',
+            "metres_per_px must be a number",
+        ),
+        (
+            json.dumps({"obstacles_m": [[0.5 + 0.001 * k, 0.3, 0.001] for k in range(1001)]}),
+            "over the limit of 1000",
+        ),
+    ],
+)
 def test_obstacle_files_that_asked_for_too_much_are_refused(capsys, tmp_path, content, message):
     f = tmp_path / "o.json"
     f.write_text(content)
@@ -114,10 +126,10 @@ def test_a_cluttered_floor_of_hundreds_of_obstacles_is_planned(capsys, tmp_path)
     rng = np.random.default_rng(3)
     xy = rng.uniform([0.4, 0.1], [1.1, 1.2], (400, 2))
     f = tmp_path / "clutter.json"
-    f.write_text(json.dumps({"obstacles_m": np.column_stack([xy, np.full(400, 0.004)])
-                             .tolist()}))
-    code, out, err = cli(capsys, "plan", "--obstacles", str(f), *M, "--robot-radius", "0.004",
-                         *FAST, "--json")
+    f.write_text(json.dumps({"obstacles_m": np.column_stack([xy, np.full(400, 0.004)]).tolist()}))
+    code, out, err = cli(
+        capsys, "plan", "--obstacles", str(f), *M, "--robot-radius", "0.004", *FAST, "--json"
+    )
     assert code in (0, 1) and "Traceback" not in err and not error_lines(err)
     assert json.loads(out)["optimal_m"] > 0.979  # the straight line is 0.979 m
 
@@ -125,27 +137,50 @@ def test_a_cluttered_floor_of_hundreds_of_obstacles_is_planned(capsys, tmp_path)
 # 3. start == goal
 def test_start_equal_to_goal_is_refused(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    refused(capsys, "plan", "--map", "map4", "--start", "0.5,0.5", "--goal", "0.5,0.5",
-            message="same point")
-    refused(capsys, "run", MAP0, "--start", "0.2,0.2", "--goal", "0.2,0.2", "--runs", "1",
-            message="plan: start and goal are the same point")
+    refused(
+        capsys,
+        "plan",
+        "--map",
+        "map4",
+        "--start",
+        "0.5,0.5",
+        "--goal",
+        "0.5,0.5",
+        message="same point",
+    )
+    refused(
+        capsys,
+        "run",
+        MAP0,
+        "--start",
+        "0.2,0.2",
+        "--goal",
+        "0.2,0.2",
+        "--runs",
+        "1",
+        message="plan: start and goal are the same point",
+    )
 
 
 # 4. a bad output destination, refused before any work
-@pytest.mark.parametrize("argv, message", [
-    (["run", MAP0, *M, "--out", "/proc/x"], "not writable"),
-    (["run", MAP0, *M, "--out", "/sys/x"], "not writable"),
-    (["run", MAP0, *M, "--out", "FILE/sub"], "is not a folder"),
-    (["run", MAP0, *M, "--out", ".", "--force"], "refusing to replace"),
-    (["run", MAP0, *M, "--out", "FILE", "--force"], "not a folder"),
-    (["demo", "--out", "/proc/x"], "not writable"),
-    (["plan", "--map", "map0", "--figure", "/proc/x.png"], "not writable"),
-    (["plan", "--map", "map0", "--figure", "FILE/x.png"], "is not a folder"),
-    (["plan", "--map", "map0", "--figure", "nowhere/x.png"], "does not exist"),
-    (["reproduce", "--out", "/proc/t2"], "not writable"),
-])
-def test_bad_destinations_fail_before_the_work(capsys, tmp_path, monkeypatch, no_work,
-                                               argv, message):
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["run", MAP0, *M, "--out", "/proc/x"], "not writable"),
+        (["run", MAP0, *M, "--out", "/sys/x"], "not writable"),
+        (["run", MAP0, *M, "--out", "FILE/sub"], "is not a folder"),
+        (["run", MAP0, *M, "--out", ".", "--force"], "refusing to replace"),
+        (["run", MAP0, *M, "--out", "FILE", "--force"], "not a folder"),
+        (["demo", "--out", "/proc/x"], "not writable"),
+        (["plan", "--map", "map0", "--figure", "/proc/x.png"], "not writable"),
+        (["plan", "--map", "map0", "--figure", "FILE/x.png"], "is not a folder"),
+        (["plan", "--map", "map0", "--figure", "nowhere/x.png"], "does not exist"),
+        (["reproduce", "--out", "/proc/t2"], "not writable"),
+    ],
+)
+def test_bad_destinations_fail_before_the_work(
+    capsys, tmp_path, monkeypatch, no_work, argv, message
+):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "report.json").write_text("{}")
     argv = [a.replace("FILE", "report.json") for a in argv]
@@ -159,11 +194,23 @@ def test_an_odd_file_name_and_an_empty_floor_make_a_whole_strict_report(capsys, 
     odd = os.fsdecode(b"floor\xff.png")
     shutil.copy(data_path("floor.png"), tmp_path / odd)
     out = tmp_path / "r"
-    code, stdout, err = cli(capsys, "run", str(tmp_path / odd), "--start", "0.2,0.2",
-                            "--goal", "1.5,1.1", "--runs", "1", "--out", str(out))
+    code, stdout, err = cli(
+        capsys,
+        "run",
+        str(tmp_path / odd),
+        "--start",
+        "0.2,0.2",
+        "--goal",
+        "1.5,1.1",
+        "--runs",
+        "1",
+        "--out",
+        str(out),
+    )
     assert code == 0 and not error_lines(err), err
-    rep = json.loads((out / "report.json").read_text(),
-                     parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+    rep = json.loads(
+        (out / "report.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} is not JSON")
+    )
     assert rep["detect"]["obstacles"] == [] and rep["commands"]["clearance_m"] is None
     assert rep["tracking"]["touched"] is False and rep["tracking"]["clearance_m"] is None
     assert "floor\\xff.png" in rep["detect"]["image"]["path"]
@@ -174,20 +221,28 @@ def test_an_odd_file_name_and_an_empty_floor_make_a_whole_strict_report(capsys, 
 # 6. --metres-per-px 0 is not the default scale
 def test_a_zero_scale_is_refused(capsys):
     refused(capsys, "detect", MAP0, "--metres-per-px", "0", message="metres_per_px")
-    refused(capsys, "run", MAP0, *M, "--metres-per-px", "0", "--out", "/tmp/never",
-            message="metres_per_px")
+    refused(
+        capsys,
+        "run",
+        MAP0,
+        *M,
+        "--metres-per-px",
+        "0",
+        "--out",
+        "/tmp/never",
+        message="metres_per_px",
+    )
 
 
 # 7. a number of runs that would never end, a template that would fill memory
 def test_absurd_sizes_are_refused_at_once(capsys):
     refused(capsys, "detect", MAP0, "--radius", "1999", message="larger than the 640 x 480")
     refused(capsys, "plan", "--map", "map0", "--runs", "1000000000000", message="runs")
-    refused(capsys, "plan", "--map", "map0", "--population", "1000000000",
-            message="population")
-    refused(capsys, "plan", "--map", "map0", "--max-steps", "1000000000000",
-            message="max_steps")
-    refused(capsys, "plan", "--map", "map0", "--runs", "2", "--workers", "1000000",
-            message="workers")
+    refused(capsys, "plan", "--map", "map0", "--population", "1000000000", message="population")
+    refused(capsys, "plan", "--map", "map0", "--max-steps", "1000000000000", message="max_steps")
+    refused(
+        capsys, "plan", "--map", "map0", "--runs", "2", "--workers", "1000000", message="workers"
+    )
 
 
 # 8. a camera index OpenCV cannot take
@@ -201,8 +256,17 @@ def test_force_over_a_link_leaves_no_hidden_sibling(capsys, tmp_path):
     real = tmp_path / "real"
     real.mkdir()
     (tmp_path / "t2").symlink_to(real)
-    code, out, err = cli(capsys, "reproduce", "--runs", "1", "--variants", "paper",
-                         "--out", str(tmp_path / "t2"), "--force")
+    code, out, err = cli(
+        capsys,
+        "reproduce",
+        "--runs",
+        "1",
+        "--variants",
+        "paper",
+        "--out",
+        str(tmp_path / "t2"),
+        "--force",
+    )
     assert code == 0 and (tmp_path / "t2" / "table2.md").exists()
     assert sorted(os.listdir(tmp_path)) == ["real", "t2"] and leftovers(tmp_path) == []
 
@@ -211,11 +275,12 @@ def test_force_over_a_link_leaves_no_hidden_sibling(capsys, tmp_path):
 def _corrupt_png(tmp_path):
     data = bytearray(data_path("map0.png").read_bytes())
     idat = data.index(b"IDAT")
-    data[idat + 10:idat + 30] = bytes(20)
+    data[idat + 10 : idat + 30] = bytes(20)
     # Corrupt where libpng checks: the IDAT's CRC no longer matches its bytes.
-    n = int.from_bytes(data[idat - 4:idat], "big")
-    assert zlib.crc32(data[idat:idat + 4 + n]) != int.from_bytes(
-        data[idat + 4 + n:idat + 8 + n], "big")
+    n = int.from_bytes(data[idat - 4 : idat], "big")
+    assert zlib.crc32(data[idat : idat + 4 + n]) != int.from_bytes(
+        data[idat + 4 + n : idat + 8 + n], "big"
+    )
     p = tmp_path / "corrupt.png"
     p.write_bytes(bytes(data))
     return p
@@ -225,13 +290,23 @@ def test_library_messages_do_not_reach_stderr(tmp_path):
     # Through a real process: libpng writes to file descriptor 2 directly.
     png = _corrupt_png(tmp_path)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    for argv in (["detect", str(png)], ["detect", MAP0, "--metres-per-px", "1e308"],
-                 ["detect", MAP0, "--json", "--metres-per-px", "1e308"]):
-        r = subprocess.run([sys.executable, "-m", "pbpf_lab", *argv], capture_output=True,
-                           text=True, env=env, cwd=tmp_path, timeout=120)
+    for argv in (
+        ["detect", str(png)],
+        ["detect", MAP0, "--metres-per-px", "1e308"],
+        ["detect", MAP0, "--json", "--metres-per-px", "1e308"],
+    ):
+        r = subprocess.run(
+            [sys.executable, "-m", "pbpf_lab", *argv],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+            timeout=120,
+        )
         assert r.returncode == 2 and r.stdout == "", r
-        assert len(r.stderr.splitlines()) == 1 and r.stderr.startswith("pbpf-lab detect: error"), \
+        assert len(r.stderr.splitlines()) == 1 and r.stderr.startswith("pbpf-lab detect: error"), (
             r.stderr
+        )
 
 
 # 12. Ctrl-C while the report is drawn, even one Python swallows in a finalizer
@@ -261,6 +336,7 @@ def test_library_arguments_of_the_wrong_kind_raise_typed_errors():
     from pbpf_lab.errors import SettingsError
     from pbpf_lab.maps import paper_map
     from pbpf_lab.pbpf import plan
+
     m = paper_map("map4")
     for kw in (dict(rng="x"), dict(rng=-1), dict(settings=None)):
         with pytest.raises(SettingsError):
@@ -269,10 +345,12 @@ def test_library_arguments_of_the_wrong_kind_raise_typed_errors():
 
 def test_leftovers_of_a_killed_run_are_removed_by_the_next(capsys, tmp_path):
     # A run killed with SIGKILL cannot clean up: the next run beside it does.
-    r = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
     stale = tmp_path / f".t2.{r.stdout.strip()}-0123456789ab.partial"
     stale.mkdir()
-    code, out, err = cli(capsys, "reproduce", "--runs", "1", "--variants", "paper",
-                         "--out", str(tmp_path / "t2"))
+    code, out, err = cli(
+        capsys, "reproduce", "--runs", "1", "--variants", "paper", "--out", str(tmp_path / "t2")
+    )
     assert code == 0 and os.listdir(tmp_path) == ["t2"]

@@ -31,8 +31,8 @@ def test_the_notebooks_are_copied_and_an_edited_copy_is_kept(tmp_path):
     (folder / "app.ipynb").unlink()
     _, copied, kept = copy_notebooks(folder)
     assert copied == ["app.ipynb"] and kept == ["01_walkthrough.ipynb"]
-    assert walk.read_text() == "my edits"                  # never overwritten
-    assert not [p for p in folder.iterdir() if p.name.startswith(".")]   # no leftovers
+    assert walk.read_text() == "my edits"  # never overwritten
+    assert not [p for p in folder.iterdir() if p.name.startswith(".")]  # no leftovers
 
 
 def test_a_taken_port_is_refused_in_one_line(capsys, tmp_path, monkeypatch):
@@ -47,7 +47,7 @@ def test_a_taken_port_is_refused_in_one_line(capsys, tmp_path, monkeypatch):
             assert main([command, "--no-browser", "--port", str(port)]) == 2
             err = capsys.readouterr().err
             assert err.count("\n") == 1 and f"port {port} on 127.0.0.1 is taken" in err
-    assert list(tmp_path.iterdir()) == []                  # refused before copying anything
+    assert list(tmp_path.iterdir()) == []  # refused before copying anything
     with pytest.raises(SettingsError):
         pick_port(70000)
     assert 1024 <= pick_port(None) <= 65535
@@ -61,8 +61,13 @@ def test_an_unknown_notebook_is_refused(tmp_path, capsys):
 
 def _serve(args, cwd, timeout=90):
     exe = Path(sys.executable).with_name("pbpf-lab")
-    proc = subprocess.Popen([str(exe), *args, "--no-browser"], cwd=cwd, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [str(exe), *args, "--no-browser"],
+        cwd=cwd,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + timeout
     for line in proc.stdout:
         m = re.search(r"http://127\.0\.0\.1:(\d+)(/\S*)\?token=(\w+)", line)
@@ -94,7 +99,7 @@ def _stop(proc, port):
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0 and "stopped" in out
-    for _ in range(50):                       # the server is gone with the command
+    for _ in range(50):  # the server is gone with the command
         with socket.socket() as s:
             if s.connect_ex(("127.0.0.1", port)) != 0:
                 return
@@ -102,8 +107,9 @@ def _stop(proc, port):
     raise AssertionError(f"something still listens on {port}")
 
 
-@pytest.mark.skipif(not Path(sys.executable).with_name("pbpf-lab").exists(),
-                    reason="needs the installed command")
+@pytest.mark.skipif(
+    not Path(sys.executable).with_name("pbpf-lab").exists(), reason="needs the installed command"
+)
 def test_lab_serves_the_walkthrough_on_loopback_behind_a_token(tmp_path):
     proc, port, path, token = _serve(["lab", "--dir", "work"], tmp_path)
     try:
@@ -112,15 +118,16 @@ def test_lab_serves_the_walkthrough_on_loopback_behind_a_token(tmp_path):
         base = f"http://127.0.0.1:{port}"
         status, body = _get(f"{base}/api/contents/01_walkthrough.ipynb?token={token}")
         assert status == 200 and "walk-through" in body
-        assert _get(f"{base}/api/contents/01_walkthrough.ipynb")[0] == 403   # no token
+        assert _get(f"{base}/api/contents/01_walkthrough.ipynb")[0] == 403  # no token
         if subprocess.run(["which", "ss"], capture_output=True).returncode == 0:
             assert _listeners(port) == [f"127.0.0.1:{port}"]
     finally:
         _stop(proc, port)
 
 
-@pytest.mark.skipif(not Path(sys.executable).with_name("pbpf-lab").exists(),
-                    reason="needs the installed command")
+@pytest.mark.skipif(
+    not Path(sys.executable).with_name("pbpf-lab").exists(), reason="needs the installed command"
+)
 def test_app_serves_the_lab_without_code_cells(tmp_path):
     proc, port, path, token = _serve(["app"], tmp_path)
     try:
@@ -129,6 +136,6 @@ def test_app_serves_the_lab_without_code_cells(tmp_path):
         # Voila ran the notebook: the page holds the LabApp's widget view, not its code.
         assert status == 200 and "application/vnd.jupyter.widget-view+json" in body
         assert "LabApp(" not in body
-        assert _get(f"{base}/")[0] in (302, 403)           # to the login page: no token
+        assert _get(f"{base}/")[0] in (302, 403)  # to the login page: no token
     finally:
         _stop(proc, port)

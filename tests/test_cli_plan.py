@@ -53,14 +53,36 @@ def test_runs_use_consecutive_seeds_and_one_run_replays(capsys):
 
 
 def test_obstacles_file_from_detect(tmp_path, capsys):
-    detect = {"image": {"path": "x.png", "width": 640, "height": 480},
-              "metres_per_px": 1.74 / 640,
-              "obstacles": [{"x_px": 320, "y_px": 240, "r_px": 20, "x_m": 0.87, "y_m": 0.6525,
-                             "r_m": 0.054, "dc": 0.9}]}
+    detect = {
+        "image": {"path": "x.png", "width": 640, "height": 480},
+        "metres_per_px": 1.74 / 640,
+        "obstacles": [
+            {
+                "x_px": 320,
+                "y_px": 240,
+                "r_px": 20,
+                "x_m": 0.87,
+                "y_m": 0.6525,
+                "r_m": 0.054,
+                "dc": 0.9,
+            }
+        ],
+    }
     f = tmp_path / "obstacles.json"
     f.write_text(json.dumps(detect))
-    code, d = run_json(capsys, "--obstacles", str(f), "--start", "0.3,0.65",
-                       "--goal", "1.4,0.65", "--genes", "rho", "--robot-radius", "0.04")
+    code, d = run_json(
+        capsys,
+        "--obstacles",
+        str(f),
+        "--start",
+        "0.3,0.65",
+        "--goal",
+        "1.4,0.65",
+        "--genes",
+        "rho",
+        "--robot-radius",
+        "0.04",
+    )
     assert code == 0 and d["map"] is None and d["robot_radius_m"] == 0.04
     assert d["obstacles_m"] == [[0.87, 0.6525, 0.054]]
     assert d["best"]["outcome"] == "reached"
@@ -81,24 +103,27 @@ def test_a_plan_that_fails_exits_1_and_says_why(capsys):
     assert code == 1 and "stuck" in out and "local minimum" in out
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--map", "map0", "--robot-radius", "nan"], "robot_radius_m"),
-    (["--map", "map0", "--robot-radius", "-0.01"], "robot_radius_m"),
-    (["--map", "map0", "--step", "0"], "step_m"),
-    (["--map", "map0", "--step", "inf"], "step_m"),
-    (["--map", "map0", "--runs", "0"], "runs"),
-    (["--map", "map0", "--escape", "-1"], "max_virtual"),
-    (["--map", "map0", "--max-steps", "0"], "max_steps"),
-    (["--map", "map0", "--runs", "2", "--workers", "0"], "workers"),
-    (["--map", "map0", "--population", "1"], "population"),
-    (["--map", "map0", "--seed", "-3"], "seed"),
-    (["--map", "map0", "--start", "2.5,0.5"], "outside"),
-    (["--map", "map0", "--goal", "0.712,0.585"], "inside an obstacle"),
-    (["--map", "map0", "--start", "1,2,3"], "X,Y"),
-    (["--obstacles", "missing.json", "--start", "0.1,0.1", "--goal", "1,1"], "not found"),
-    (["--obstacles", "BAD", "--start", "0.1,0.1", "--goal", "1,1"], "malformed"),
-    (["--obstacles", "BAD", "--goal", "1,1"], "--start"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--map", "map0", "--robot-radius", "nan"], "robot_radius_m"),
+        (["--map", "map0", "--robot-radius", "-0.01"], "robot_radius_m"),
+        (["--map", "map0", "--step", "0"], "step_m"),
+        (["--map", "map0", "--step", "inf"], "step_m"),
+        (["--map", "map0", "--runs", "0"], "runs"),
+        (["--map", "map0", "--escape", "-1"], "max_virtual"),
+        (["--map", "map0", "--max-steps", "0"], "max_steps"),
+        (["--map", "map0", "--runs", "2", "--workers", "0"], "workers"),
+        (["--map", "map0", "--population", "1"], "population"),
+        (["--map", "map0", "--seed", "-3"], "seed"),
+        (["--map", "map0", "--start", "2.5,0.5"], "outside"),
+        (["--map", "map0", "--goal", "0.712,0.585"], "inside an obstacle"),
+        (["--map", "map0", "--start", "1,2,3"], "X,Y"),
+        (["--obstacles", "missing.json", "--start", "0.1,0.1", "--goal", "1,1"], "not found"),
+        (["--obstacles", "BAD", "--start", "0.1,0.1", "--goal", "1,1"], "malformed"),
+        (["--obstacles", "BAD", "--goal", "1,1"], "--start"),
+    ],
+)
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
     bad = tmp_path / "bad.json"
     bad.write_text('{"obstacles": [{"x_m": 1}]}')
@@ -129,7 +154,8 @@ def test_reproduce_writes_markdown_and_csv(tmp_path, capsys):
     for r in via:
         assert float(r["best_m"]) >= float(r["optimal_m"])
         assert float(r["best_over_paper"]) == pytest.approx(
-            float(r["best_m"]) / float(r["paper_best_m"]), rel=1e-5)
+            float(r["best_m"]) / float(r["paper_best_m"]), rel=1e-5
+        )
     # An existing folder is refused (before any computing) unless --force.
     assert main(["reproduce", "--runs", "1", "--out", str(out)]) == 2
     assert "--force" in capsys.readouterr().err

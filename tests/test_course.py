@@ -23,13 +23,16 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from course_planted import PLANTED
+
 from pbpf_lab.course import release
 
 ROOT = Path(__file__).resolve().parents[1]
-LABS = [p for p in sorted((ROOT / "notebooks").glob("*.ipynb"))
-        if release.is_assignment(json.loads(p.read_text()))]
+LABS = [
+    p
+    for p in sorted((ROOT / "notebooks").glob("*.ipynb"))
+    if release.is_assignment(json.loads(p.read_text()))
+]
 IDS = [p.stem for p in LABS]
 
 
@@ -90,8 +93,13 @@ def lab(request):
 
 
 def test_the_course_has_four_labs_and_the_table2_notebook():
-    assert IDS == ["02_lab_vision", "03_lab_field", "04_lab_evolution", "05_lab_tracking",
-                   "06_table2"]
+    assert IDS == [
+        "02_lab_vision",
+        "03_lab_field",
+        "04_lab_evolution",
+        "05_lab_tracking",
+        "06_table2",
+    ]
     assert set(PLANTED) == set(IDS)
 
 
@@ -119,8 +127,11 @@ def _planted(name):
     return [(name, gid) for gid in PLANTED[name]]
 
 
-@pytest.mark.parametrize("name,gid", [p for n in IDS for p in _planted(n)],
-                         ids=[f"{n}:{g}" for n in IDS for _, g in _planted(n)])
+@pytest.mark.parametrize(
+    "name,gid",
+    [p for n in IDS for p in _planted(n)],
+    ids=[f"{n}:{g}" for n in IDS for _, g in _planted(n)],
+)
 def test_a_planted_wrong_answer_fails_its_checks_and_only_those(name, gid, capsys):
     nb = json.loads((ROOT / "notebooks" / f"{name}.ipynb").read_text())
     wrong = PLANTED[name][gid]
@@ -153,12 +164,18 @@ def test_the_student_version_holds_no_solution_and_no_hidden_case(lab):
     name, nb = lab
     student = release.student_version(nb)
     text = json.dumps(student)
-    for marker in ("BEGIN SOLUTION", "END SOLUTION", "BEGIN HIDDEN TESTS", "hidden=True",
-                   "Model answer"):
+    for marker in (
+        "BEGIN SOLUTION",
+        "END SOLUTION",
+        "BEGIN HIDDEN TESTS",
+        "hidden=True",
+        "Model answer",
+    ):
         assert marker not in text, marker
     for cell in _solutions(student):
-        assert _src(cell).rstrip().endswith("# YOUR CODE HERE\n    raise NotImplementedError()"
-                                            ) or "YOUR ANSWER HERE" in _src(cell)
+        assert _src(cell).rstrip().endswith(
+            "# YOUR CODE HERE\n    raise NotImplementedError()"
+        ) or "YOUR ANSWER HERE" in _src(cell)
     assert all(not c.get("outputs") for c in _cells(student) if c["cell_type"] == "code")
 
 
@@ -166,21 +183,35 @@ def test_release_writes_student_versions_and_keeps_a_students_work(tmp_path):
     walk = ROOT / "notebooks" / "01_walkthrough.ipynb"
     assert release.student_notebook_bytes(walk) == walk.read_bytes()
     (tmp_path / "03_lab_field.ipynb").write_text("my work")
-    out = subprocess.run([sys.executable, "-m", "pbpf_lab.course.release", str(tmp_path)],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "pbpf_lab.course.release", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "03_lab_field.ipynb").read_text() == "my work"
     assert "kept" in out.stdout and "03_lab_field" in out.stdout
     vision = json.loads((tmp_path / "02_lab_vision.ipynb").read_text())
-    assert vision == json.loads(json.dumps(release.student_version(
-        json.loads((ROOT / "notebooks" / "02_lab_vision.ipynb").read_text()))))
-    bad = subprocess.run([sys.executable, "-m", "pbpf_lab.course.release"],
-                         capture_output=True, text=True, timeout=60)
+    assert vision == json.loads(
+        json.dumps(
+            release.student_version(
+                json.loads((ROOT / "notebooks" / "02_lab_vision.ipynb").read_text())
+            )
+        )
+    )
+    bad = subprocess.run(
+        [sys.executable, "-m", "pbpf_lab.course.release"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
 
 
 def test_pbpf_lab_lab_copies_the_labs_as_student_versions(tmp_path):
     from pbpf_lab.cli._jupyter import copy_notebooks
+
     folder, copied, _ = copy_notebooks(tmp_path)
     assert set(IDS) <= {Path(n).stem for n in copied}
     for p in LABS:
@@ -193,13 +224,22 @@ def test_pbpf_lab_lab_copies_the_labs_as_student_versions(tmp_path):
 # nbgrader itself
 # -------------------------------------------------------------------------------------------
 
+
 def _nbgrader(course: Path, *args: str) -> subprocess.CompletedProcess:
     # nbgrader runs `alembic` from PATH: the venv's scripts must be on it even when the tests
     # run as .venv/bin/python without the venv activated (as .ci/run does).
-    env = dict(os.environ, PATH=os.pathsep.join([str(Path(sys.executable).parent),
-                                                 os.environ.get("PATH", "")]))
-    return subprocess.run([sys.executable, "-m", "nbgrader", *args], cwd=course, env=env,
-                          capture_output=True, text=True, timeout=900)
+    env = dict(
+        os.environ,
+        PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]),
+    )
+    return subprocess.run(
+        [sys.executable, "-m", "nbgrader", *args],
+        cwd=course,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -212,7 +252,8 @@ def course(tmp_path_factory):
         "c = get_config()\n"
         f"c.CourseDirectory.root = {str(root)!r}\n"
         "c.CourseDirectory.course_id = 'pbpf-lab'\n"
-        "c.Execute.timeout = 300\n")
+        "c.Execute.timeout = 300\n"
+    )
     src = root / "source" / "labs"
     src.mkdir(parents=True)
     for p in LABS:
@@ -223,8 +264,9 @@ def course(tmp_path_factory):
         (root / "submitted" / student / "labs").mkdir(parents=True)
     for p in LABS:
         shutil.copy(p, root / "submitted" / "solution" / "labs" / p.name)
-        shutil.copy(root / "release" / "labs" / p.name,
-                    root / "submitted" / "stub" / "labs" / p.name)
+        shutil.copy(
+            root / "release" / "labs" / p.name, root / "submitted" / "stub" / "labs" / p.name
+        )
         nb = json.loads(p.read_text())
         for cell in _solutions(nb):
             cell["source"] = PLANTED[p.stem][_meta(cell)["grade_id"]]
@@ -236,6 +278,7 @@ def course(tmp_path_factory):
 
 def _scores(course: Path, student: str) -> dict[tuple[str, str], tuple[float, float]]:
     from nbgrader.api import Gradebook
+
     out = {}
     with Gradebook(f"sqlite:///{course / 'gradebook.db'}", "pbpf-lab") as gb:
         for p in LABS:
@@ -251,8 +294,9 @@ def test_nbgrader_releases_what_pbpf_lab_release_makes(course):
     for p in LABS:
         ours = release.student_version(json.loads(p.read_text()))
         theirs = json.loads((course / "release" / "labs" / p.name).read_text())
-        assert [(c["cell_type"], _src(c)) for c in _cells(theirs)] == \
-               [(c["cell_type"], _src(c)) for c in _cells(ours)], p.name
+        assert [(c["cell_type"], _src(c)) for c in _cells(theirs)] == [
+            (c["cell_type"], _src(c)) for c in _cells(ours)
+        ], p.name
 
 
 def test_autograded_the_instructors_copy_scores_full_marks(course):
@@ -279,9 +323,16 @@ def test_a_failed_check_tells_the_student_which_case_and_why(course):
     for p in LABS:
         nb = json.loads((course / "autograded" / "planted" / "labs" / p.name).read_text())
         for cell in _grade_cells(nb):
-            text = "".join(_text(o.get("data", {}).get("text/plain", "")) if "data" in o
-                           else o.get("evalue", "") for o in cell["outputs"])
-            html = "".join(_text(o.get("data", {}).get("text/html", ""))
-                           for o in cell["outputs"] if "data" in o)
+            text = "".join(
+                _text(o.get("data", {}).get("text/plain", ""))
+                if "data" in o
+                else o.get("evalue", "")
+                for o in cell["outputs"]
+            )
+            html = "".join(
+                _text(o.get("data", {}).get("text/html", ""))
+                for o in cell["outputs"]
+                if "data" in o
+            )
             assert re.search(r"cases fail\. First: .+: .+", text), (p.name, text)
             assert "FAIL" in text and "hint" in text.lower() and "<table>" in html

@@ -47,8 +47,9 @@ def test_a_non_function_and_a_judge_that_cannot_read_the_answer():
 
 
 def test_a_report_reads_as_text_and_as_a_table():
-    r = run_check("f<x>", lambda x: x, [case("same", (1,), 1), case("off", (1,), 2,
-                                                                   hint="add one")])
+    r = run_check(
+        "f<x>", lambda x: x, [case("same", (1,), 1), case("off", (1,), 2, hint="add one")]
+    )
     text, html = str(r), r._repr_html_()
     assert "1 of 2 cases pass" in text and "FAIL off" in text and "hint: add one" in text
     assert "f&lt;x&gt;" in html and html.count("<tr>") == 3 and "add one" in html
@@ -60,29 +61,48 @@ def test_a_report_reads_as_text_and_as_a_table():
 
 def test_test_mode_reads_the_variable():
     assert [in_test_mode({"PBPF_LAB_TEST_MODE": v}) for v in (" 1 ", "yes", "0", " ")] == [
-        True, True, False, False]
+        True,
+        True,
+        False,
+        False,
+    ]
     assert not in_test_mode({})
     # The repository's conftest sets it for every test run.
     assert in_test_mode() and size(30, 3) == 3
 
 
 def _nb(*sources, solution=True):
-    cells = [{"cell_type": "code", "source": s, "outputs": [{"x": 1}], "execution_count": 3,
-              "metadata": {"nbgrader": {"solution": solution, "grade": False,
-                                        "grade_id": f"c{i}", "locked": False}}}
-             for i, s in enumerate(sources)]
+    cells = [
+        {
+            "cell_type": "code",
+            "source": s,
+            "outputs": [{"x": 1}],
+            "execution_count": 3,
+            "metadata": {
+                "nbgrader": {
+                    "solution": solution,
+                    "grade": False,
+                    "grade_id": f"c{i}",
+                    "locked": False,
+                }
+            },
+        }
+        for i, s in enumerate(sources)
+    ]
     return {"cells": cells, "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
 
 
 def test_student_version_replaces_regions_indented_and_refuses_broken_ones():
     nb = _nb("def f():\n    x = 1\n    ### BEGIN SOLUTION\n    return x\n    ### END SOLUTION\n")
     out = student_version(nb)
-    assert out["cells"][0]["source"] == ("def f():\n    x = 1\n    # YOUR CODE HERE\n"
-                                         "    raise NotImplementedError()\n")
+    assert out["cells"][0]["source"] == (
+        "def f():\n    x = 1\n    # YOUR CODE HERE\n    raise NotImplementedError()\n"
+    )
     assert out["cells"][0]["outputs"] == [] and out["cells"][0]["execution_count"] is None
     assert nb["cells"][0]["outputs"] == [{"x": 1}]  # the instructor's copy is untouched
     assert student_version(_nb("x = 1"))["cells"][0]["source"] == (
-        "# YOUR CODE HERE\nraise NotImplementedError()")
+        "# YOUR CODE HERE\nraise NotImplementedError()"
+    )
     with pytest.raises(ValueError, match="nested"):
         student_version(_nb("### BEGIN SOLUTION\n### BEGIN SOLUTION\n### END SOLUTION"))
     with pytest.raises(ValueError, match="has no"):

@@ -4,10 +4,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pbpf_lab.detection import Detection, DetectionSettings, detect
-from pbpf_lab.radius import cap_area, estimate_radii
 from pbpf_lab.errors import ImageError, SettingsError, TemplateError
 from pbpf_lab.maps import data_path, paper_map
 from pbpf_lab.metrics import score
+from pbpf_lab.radius import cap_area, estimate_radii
 from pbpf_lab.scene import SceneSettings, synthesize_scene
 from pbpf_lab.workspace import Workspace
 
@@ -32,9 +32,9 @@ def test_overlapping_pair_radii_with_and_without_the_cap_given_back(d):
     np.testing.assert_allclose(full.radius_px, r, atol=0.3)
     half = estimate_radii(s.image, centres, r, give_back_overlap=False)
     a = d / 2
-    lost = cap_area(r, a) if d < 2 * r else 0.0   # each disk loses its cap beyond the axis
-    np.testing.assert_allclose(half.area_px, np.pi * r ** 2 - lost, rtol=0.015)
-    assert half.area_px.sum() == pytest.approx(2 * (np.pi * r ** 2 - lost), rel=0.005)
+    lost = cap_area(r, a) if d < 2 * r else 0.0  # each disk loses its cap beyond the axis
+    np.testing.assert_allclose(half.area_px, np.pi * r**2 - lost, rtol=0.015)
+    assert half.area_px.sum() == pytest.approx(2 * (np.pi * r**2 - lost), rel=0.005)
 
 
 @pytest.mark.parametrize("window_frac", [1.1, 1.2, 1.6, 3.0])
@@ -42,15 +42,17 @@ def test_radii_hold_for_every_window_the_settings_allow(window_frac):
     # The support box is 1.25 radii: a window narrower than that once let the compiled
     # kernel write past its mask (a heap corruption, or radii of truncated supports).
     r = 19.779
-    s = synthesize_scene([(60, 60, r), (96, 60, r), (60, 98, r)], shape=(150, 150),
-                         settings=CLEAN, rng=3)
+    s = synthesize_scene(
+        [(60, 60, r), (96, 60, r), (60, 98, r)], shape=(150, 150), settings=CLEAN, rng=3
+    )
     centres = np.array([[60, 60], [96, 60], [60, 98]])
     got = estimate_radii(s.image, centres, r, window_frac=window_frac)
     np.testing.assert_allclose(got.radius_px, r, atol=0.3)
 
 
-@pytest.mark.parametrize("kw", [{"window_frac": 0.0}, {"window_frac": float("nan")},
-                                {"smooth_sigma_px": -1.0}])
+@pytest.mark.parametrize(
+    "kw", [{"window_frac": 0.0}, {"window_frac": float("nan")}, {"smooth_sigma_px": -1.0}]
+)
 def test_radii_refuse_bad_settings(kw):
     with pytest.raises(SettingsError):
         estimate_radii(np.zeros((20, 20)), np.array([[10, 10]]), 5.0, **kw)
@@ -69,12 +71,14 @@ def test_bundled_map_meets_the_targets():
 def test_background_radius_and_template_variants_agree():
     m = paper_map("map0")
     base = detect(m.image_path)
-    for d in (detect(m.image_path, background=data_path("floor.png")),
-              detect(m.image_path, radius_px=19.8),
-              detect(m.image_path, data_path("template.png"))):
+    for d in (
+        detect(m.image_path, background=data_path("floor.png")),
+        detect(m.image_path, radius_px=19.8),
+        detect(m.image_path, data_path("template.png")),
+    ):
         s = score(d.obstacles_px, m.truth_px)
         assert (s.missed, s.false) == (0, 0) and s.le_px < 0.5 and s.re_px < 0.5
-    again = detect(base.image, gmf=base.gmf)                       # a stream: filter reused
+    again = detect(base.image, gmf=base.gmf)  # a stream: filter reused
     np.testing.assert_allclose(again.obstacles_px, base.obstacles_px)
     assert "design" not in again.timings_s
 
@@ -93,8 +97,9 @@ def test_a_block_of_touching_obstacles_is_found_without_false_ones(gap_px, noise
     # level), and a pocket amid four obstacles answers 1.4 radii from each, beyond the
     # suppression distance (only the overlap test removes it).
     obs = _block(gap_px)
-    s = synthesize_scene(obs, (250, 260), rng=3, settings=SceneSettings(
-        noise_sigma=noise, gradient=0.0))
+    s = synthesize_scene(
+        obs, (250, 260), rng=3, settings=SceneSettings(noise_sigma=noise, gradient=0.0)
+    )
     d = detect(s)
     sc = score(d.obstacles_px, obs)
     assert (sc.missed, sc.false) == (0, 0), d.obstacles_px.round(1).tolist()
@@ -103,6 +108,7 @@ def test_a_block_of_touching_obstacles_is_found_without_false_ones(gap_px, noise
 
 def test_the_overlap_test_drops_peaks_that_sink_into_stronger_ones():
     from pbpf_lab.detection import _apart
+
     xy = np.array([[0.0, 0.0], [30.0, 0.0], [28.0, 28.0], [0.0, 40.0]])
     r = np.array([20.0, 20.0, 20.0, np.nan])
     # 30 px < 0.8 * 40: dropped; 28 * sqrt(2) = 39.6 >= 32: kept; a NaN radius counts as 0.
@@ -142,13 +148,16 @@ def test_centroid_refinement_is_available():
     assert score(d.obstacles_px, m.truth_px).le_px < 0.5
 
 
-@pytest.mark.parametrize("kwargs, error", [
-    (dict(template=np.full((30, 30), 0.5)), TemplateError),              # no contrast
-    (dict(template=np.zeros((700, 700)) + np.pad(np.ones((600, 600)), 50)), TemplateError),
-    (dict(radius_px=-2), SettingsError),
-    (dict(radius_px=5, template=data_path("template.png")), SettingsError),
-    (dict(metres_per_px=0), SettingsError),
-])
+@pytest.mark.parametrize(
+    "kwargs, error",
+    [
+        (dict(template=np.full((30, 30), 0.5)), TemplateError),  # no contrast
+        (dict(template=np.zeros((700, 700)) + np.pad(np.ones((600, 600)), 50)), TemplateError),
+        (dict(radius_px=-2), SettingsError),
+        (dict(radius_px=5, template=data_path("template.png")), SettingsError),
+        (dict(metres_per_px=0), SettingsError),
+    ],
+)
 def test_bad_detect_inputs(kwargs, error):
     with pytest.raises(error):
         detect(paper_map("map0").image_path, **kwargs)
@@ -171,6 +180,7 @@ def test_bad_images_and_settings():
 def _layouts():
     """2-5 disks of 17.8-20.2 px (90-102 % of the bundled template's 19.8 px, the range the
     default bank is designed for), touching or apart, inside a 200 x 260 image."""
+
     @st.composite
     def layout(draw):
         n = draw(st.integers(2, 5))
@@ -189,7 +199,8 @@ def _layouts():
                 continue
             if all(np.hypot(x - u, y - v) >= r + s - 0.5 for u, v, s in disks):
                 disks.append((x, y, r))
-        return np.array(disks), draw(st.integers(0, 2 ** 16)), draw(st.floats(0.0, 0.04))
+        return np.array(disks), draw(st.integers(0, 2**16)), draw(st.floats(0.0, 0.04))
+
     return layout()
 
 
@@ -197,8 +208,9 @@ def _layouts():
 @given(_layouts())
 def test_random_layouts_are_found_with_small_errors(case):
     disks, seed, noise = case
-    s = synthesize_scene(disks, shape=(200, 260), settings=SceneSettings(noise_sigma=noise),
-                         rng=seed)
+    s = synthesize_scene(
+        disks, shape=(200, 260), settings=SceneSettings(noise_sigma=noise), rng=seed
+    )
     d = detect(s)
     sc = score(d.obstacles_px, disks, d.plane)
     assert (sc.missed, sc.false) == (0, 0), (disks.tolist(), d.obstacles_px.tolist())
@@ -210,24 +222,37 @@ def test_random_layouts_are_found_with_small_errors(case):
 @given(st.floats(5.0, 60.0), st.floats(1.01, 3.0), st.floats(8.0, 40.0))
 def test_the_bank_for_a_range_covers_every_radius_in_it(r_min, ratio, r0):
     from pbpf_lab.detection import BANK_COVER, BANK_STEP, bank_for_range
+
     r_max = r_min * ratio
     try:
         scales = bank_for_range((r_min, r_max), r0)
     except SettingsError:  # beyond 0.25x-4x the template: refused, not approximated
         # the smallest filter covers r_min from at most BANK_STEP below where it must
-        assert (r_min / r0 < 0.25 * BANK_COVER[0] / BANK_STEP * 1.001
-                or r_max / r0 > 4.0 * BANK_COVER[1])
+        assert (
+            r_min / r0 < 0.25 * BANK_COVER[0] / BANK_STEP * 1.001
+            or r_max / r0 > 4.0 * BANK_COVER[1]
+        )
         return
     assert list(scales) == sorted(scales) and len(scales) <= 16
     for r in np.linspace(r_min, r_max, 50):
-        assert any(BANK_COVER[0] * z * r0 * (1 - 1e-3) <= r <= BANK_COVER[1] * z * r0 * (1 + 1e-3)
-                   for z in scales), (r, scales)
+        assert any(
+            BANK_COVER[0] * z * r0 * (1 - 1e-3) <= r <= BANK_COVER[1] * z * r0 * (1 + 1e-3)
+            for z in scales
+        ), (r, scales)
 
 
 def test_a_radius_range_finds_obstacles_from_0_8_to_1_6_template_radii():
     r0 = 19.8
-    obs = np.array([(60, 60, 0.8 * r0), (60 + 2.4 * r0, 60, 1.6 * r0), (200, 150, 1.6 * r0),
-                    (200 + 2.4 * r0, 150, 0.8 * r0), (70, 160, 1.2 * r0), (118, 160, 1.2 * r0)])
+    obs = np.array(
+        [
+            (60, 60, 0.8 * r0),
+            (60 + 2.4 * r0, 60, 1.6 * r0),
+            (200, 150, 1.6 * r0),
+            (200 + 2.4 * r0, 150, 0.8 * r0),
+            (70, 160, 1.2 * r0),
+            (118, 160, 1.2 * r0),
+        ]
+    )
     s = synthesize_scene(obs, (240, 320), rng=5)
     wide = detect(s, settings=DetectionSettings(radius_range_px=(0.8 * r0, 1.6 * r0)))
     sc = score(wide.obstacles_px, obs)
@@ -237,12 +262,21 @@ def test_a_radius_range_finds_obstacles_from_0_8_to_1_6_template_radii():
     assert narrow.missed + narrow.false > 0 or narrow.le_px > 1
 
 
-@pytest.mark.parametrize("text, message", [("5", "RMIN:RMAX"), ("a:30", "number"),
-                                           ("30:10", "RMIN < RMAX"), ("10:10", "RMIN < RMAX"),
-                                           (":", "number"), ("nan:5", "finite"),
-                                           ("0:5", "RMIN < RMAX")])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("5", "RMIN:RMAX"),
+        ("a:30", "number"),
+        ("30:10", "RMIN < RMAX"),
+        ("10:10", "RMIN < RMAX"),
+        (":", "number"),
+        ("nan:5", "finite"),
+        ("0:5", "RMIN < RMAX"),
+    ],
+)
 def test_bad_radius_ranges_are_refused(text, message):
     from pbpf_lab.detection import parse_radius_range
+
     with pytest.raises(SettingsError, match=message):
         parse_radius_range(text)
 
@@ -252,28 +286,28 @@ def test_radius_range_settings_are_checked_and_larger_than_the_image_is_refused(
         DetectionSettings(radius_range_px=(20, 10))
     with pytest.raises(SettingsError):
         DetectionSettings(radius_range_px="15:30")
-    with pytest.raises(SettingsError, match="finite"):     # said as it is, not as a shape
+    with pytest.raises(SettingsError, match="finite"):  # said as it is, not as a shape
         DetectionSettings(radius_range_px=(np.nan, 30))
     assert DetectionSettings(radius_range_px=[15, 30]).radius_range_px == (15.0, 30.0)
     with pytest.raises(SettingsError, match="larger than"):
         detect(np.full((60, 80), 0.6), settings=DetectionSettings(radius_range_px=(10, 35)))
     with pytest.raises(SettingsError, match="0.25x-4x"):
-        detect(paper_map("map0").image_path,
-               settings=DetectionSettings(radius_range_px=(2, 6)))
+        detect(paper_map("map0").image_path, settings=DetectionSettings(radius_range_px=(2, 6)))
 
 
 def test_opening_cuts_dark_grains_off_an_obstacles_edge_but_keeps_touching_ones_whole():
     r = 19.8
-    s = synthesize_scene([(60, 60, r), (60 + 2 * r, 60, r)], shape=(120, 160), settings=CLEAN,
-                         rng=2)
+    s = synthesize_scene(
+        [(60, 60, r), (60 + 2 * r, 60, r)], shape=(120, 160), settings=CLEAN, rng=2
+    )
     img = s.image.copy()
-    img[56:60, 22:42] = 0.25                  # dark grains 4 px wide reaching 18 px out
-    img[20:42, 58:62] = 0.25                  # of the left obstacle's edge, left and up
+    img[56:60, 22:42] = 0.25  # dark grains 4 px wide reaching 18 px out
+    img[20:42, 58:62] = 0.25  # of the left obstacle's edge, left and up
     centres = np.array([[60, 60], [60 + 2 * r, 60]])
     opened = estimate_radii(img, centres, r, method="area")
     np.testing.assert_allclose(opened.radius_px, r, atol=0.3)
     raw = estimate_radii(img, centres, r, opening_frac=0.0, method="area")
-    assert raw.radius_px[0] > r + 0.4          # without the opening the grains count
+    assert raw.radius_px[0] > r + 0.4  # without the opening the grains count
     np.testing.assert_allclose(raw.radius_px[1], r, atol=0.3)  # the split moves a little
     # At the edges the grains spoil only the rays they cross: right with or without opening.
     for opening in (0.5, 0.0):
@@ -304,13 +338,15 @@ def test_edge_radii_of_lone_and_touching_disks_at_random_sizes_and_positions(see
 
 def test_an_obstacle_walled_in_by_its_neighbours_keeps_its_area_radius():
     r = 19.8  # six neighbours 1.5 radii away hide every bit of the middle one's edge
-    obs = [(100, 100, r)] + [(100 + 1.5 * r * np.cos(a), 100 + 1.5 * r * np.sin(a), r)
-                             for a in np.radians(np.arange(0, 360, 60))]
+    obs = [(100, 100, r)] + [
+        (100 + 1.5 * r * np.cos(a), 100 + 1.5 * r * np.sin(a), r)
+        for a in np.radians(np.arange(0, 360, 60))
+    ]
     s = synthesize_scene(obs, shape=(200, 200), settings=CLEAN, rng=4)
     got = estimate_radii(s.image, np.array(obs)[:, :2], r)
-    assert got.edge_rays[0] < 16                          # too few rays on an edge
+    assert got.edge_rays[0] < 16  # too few rays on an edge
     assert got.radius_px[0] == got.area_radius_px[0]
-    assert np.all(got.edge_rays[1:] >= 16)                # the ring's outer edges are seen
+    assert np.all(got.edge_rays[1:] >= 16)  # the ring's outer edges are seen
     np.testing.assert_allclose(got.radius_px[1:], r, atol=0.3)
     area = estimate_radii(s.image, np.array(obs)[:, :2], r, method="area")
     np.testing.assert_array_equal(area.radius_px, area.area_radius_px)
@@ -323,13 +359,14 @@ def test_an_obstacle_walled_in_by_its_neighbours_keeps_its_area_radius():
 
 def test_a_float32_frame_is_searched_without_a_copy_and_left_as_it_was():
     from pbpf_lab.image_input import as_gray, load_image
+
     img = paper_map("map0").scene().image
     assert img.dtype == np.float32 and img.flags.c_contiguous
     before = img.copy()
     d = detect(img)
-    assert np.shares_memory(d.image, img)               # a stream's frame is not copied
-    np.testing.assert_array_equal(img, before)          # ... nor written to
-    assert not np.shares_memory(load_image(img), img)   # the readers copy unless asked
+    assert np.shares_memory(d.image, img)  # a stream's frame is not copied
+    np.testing.assert_array_equal(img, before)  # ... nor written to
+    assert not np.shares_memory(load_image(img), img)  # the readers copy unless asked
     assert not np.shares_memory(as_gray(img), img) and as_gray(img, copy=False) is img
     u8 = (img * 255).astype(np.uint8)
     assert detect(u8).image.dtype == np.float32
@@ -341,6 +378,7 @@ def test_a_peak_whose_edge_is_no_circle_is_dropped():
     stays. Without the test (a spread allowed up to 100 radii) or by area (no rays) both
     are kept."""
     import cv2
+
     s = synthesize_scene([(80, 80, 19.8)], shape=(160, 260), settings=CLEAN, rng=1)
     img = s.image.copy()
     cv2.ellipse(img, (180, 80), (26, 14), 30, 0, 360, float(np.median(img[70:90, 70:90])), -1)
@@ -364,6 +402,7 @@ def test_flood_fills_the_4_connected_component_it_starts_in():
     from scipy import ndimage
 
     from pbpf_lab.radius import _flood
+
     rng = np.random.default_rng(4)
     for _ in range(300):
         h, w = rng.integers(1, 40, size=2)
@@ -404,6 +443,7 @@ def test_split_counts_the_piece_of_each_share_that_holds_its_centre(seed):
     from scipy import ndimage
 
     from pbpf_lab.radius import _split_supports
+
     rng = np.random.default_rng(seed)
     n, side, r0 = 3, 41, 12.0
     c = np.array([[25.0, 25.0], [48.0, 26.0], [36.0, 45.0]]) + rng.uniform(-1, 1, (n, 2))
@@ -427,8 +467,21 @@ def test_split_counts_the_piece_of_each_share_that_holds_its_centre(seed):
     neigh = np.array([[k for k in range(n) if k != j] for j in range(n)], np.int64)
     n_neigh = np.full(n, n - 1, np.int64)
     radius, area, cen_x, cen_y = (np.full(n, np.nan) for _ in range(4))
-    _split_supports(masks, origin, neigh, n_neigh, c[:, 0].copy(), c[:, 1].copy(), prior,
-                    False, 1, radius, area, cen_x, cen_y)
+    _split_supports(
+        masks,
+        origin,
+        neigh,
+        n_neigh,
+        c[:, 0].copy(),
+        c[:, 1].copy(),
+        prior,
+        False,
+        1,
+        radius,
+        area,
+        cen_x,
+        cen_y,
+    )
     for j in range(n):
         y0, x0 = origin[j, :2]
         share = masks[j] & _owned(j, xx + x0, yy + y0, c, prior)
@@ -442,7 +495,8 @@ def test_split_counts_the_piece_of_each_share_that_holds_its_centre(seed):
         rows, cols = np.nonzero(piece)
         assert area[j] == piece.sum()
         assert cen_x[j] == pytest.approx(x0 + cols.mean()) and cen_y[j] == pytest.approx(
-            y0 + rows.mean())
+            y0 + rows.mean()
+        )
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -454,6 +508,7 @@ def test_supports_have_their_holes_filled_and_nothing_else(seed):
     from scipy import ndimage
 
     from pbpf_lab.radius import _binarise_supports
+
     rng = np.random.default_rng(seed)
     h = w = 80
     cx, cy, r = np.array([40.3]), np.array([39.6]), np.array([12.0])
@@ -463,13 +518,13 @@ def test_supports_have_their_holes_filled_and_nothing_else(seed):
     if seed % 3:  # specks of dark grain on the floor
         dark |= rng.random((h, w)) < 0.03
     if seed % 2:  # a marking (a ring of floor) and pits of floor inside the disk
-        dark &= ~((d2 > 5 ** 2) & (d2 <= 6.5 ** 2) & (xx < 44))
-        dark &= ~((rng.random((h, w)) < 0.05) & (d2 < 10 ** 2))
+        dark &= ~((d2 > 5**2) & (d2 <= 6.5**2) & (xx < 44))
+        dark &= ~((rng.random((h, w)) < 0.05) & (d2 < 10**2))
     s = np.where(dark, 0.2, 0.8).astype(np.float32)
     near = (d2 <= (1.4 * r[0]) ** 2).astype(np.uint8)
     floor_lv, body_lv = np.full(1, np.nan), np.full(1, np.nan)
     masks, origin, *_ = _binarise_supports(s, near, cx, cy, r, 1.6, floor_lv, body_lv)
     y0, x0, rows, cols = origin[0]
-    raw = s[y0:y0 + rows, x0:x0 + cols] < 0.5
+    raw = s[y0 : y0 + rows, x0 : x0 + cols] < 0.5
     np.testing.assert_array_equal(masks[0, :rows, :cols], ndimage.binary_fill_holes(raw))
     assert (floor_lv[0], body_lv[0]) == (np.float32(0.8), np.float32(0.2))

@@ -26,21 +26,30 @@ def test_ci_runs_the_readme_test_command_as_written():
 
 def test_notebooks_are_committed_without_outputs():
     import json
+
     books = sorted((ROOT / "notebooks").glob("*.ipynb"))
     assert books
-    saved = [nb.name for nb in books
-             if any(c.get("outputs") or c.get("execution_count")
-                    for c in json.loads(nb.read_text())["cells"] if c["cell_type"] == "code")]
+    saved = [
+        nb.name
+        for nb in books
+        if any(
+            c.get("outputs") or c.get("execution_count")
+            for c in json.loads(nb.read_text())["cells"]
+            if c["cell_type"] == "code"
+        )
+    ]
     assert not saved, (
         f"{', '.join(saved)} saved with outputs (JupyterLab saves them): clear them with "
         "`jupyter nbconvert --clear-output --inplace notebooks/*.ipynb`, and let "
-        "`pre-commit install` (.pre-commit-config.yaml, nbstripout) do it at every commit")
+        "`pre-commit install` (.pre-commit-config.yaml, nbstripout) do it at every commit"
+    )
 
 
 def test_binder_installs_every_runtime_dependency():
     # postBuild installs the package with --no-deps: Binder has only what requirements.txt
     # lists, so a dependency added to pyproject.toml alone would break the Binder demo.
     import pytest
+
     tomllib = pytest.importorskip("tomllib", reason="tomllib is in the standard library from 3.11")
     deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     binder = (ROOT / "binder" / "requirements.txt").read_text().splitlines()

@@ -15,20 +15,20 @@ def test_potential_by_hand_one_obstacle():
     # Robot radius 0.02, obstacle radius 0.05 at the origin, robot at (0.1, 0): rho = 0.03.
     p = FieldParams(ka=2.0, kr=0.5, rho0_m=0.1)
     ua, ur = potential_terms([0.1, 0.0], [(0.0, 0.0, 0.05)], (0.4, 0.4), p, 0.02)
-    assert ua == pytest.approx(0.5 * 2.0 * (0.3 ** 2 + 0.4 ** 2))
+    assert ua == pytest.approx(0.5 * 2.0 * (0.3**2 + 0.4**2))
     assert ur == pytest.approx(0.5 * 0.5 * (1 / 0.03 - 1 / 0.1) ** 2)
     # Repulsive force: kr (1/rho - 1/rho0) / rho^2 along +x, away from the centre.
     fa, fr = force_terms([0.1, 0.0], [(0.0, 0.0, 0.05)], (0.4, 0.4), p, 0.02)
     np.testing.assert_allclose(fa, [2.0 * 0.3, 2.0 * 0.4])
-    np.testing.assert_allclose(fr, [0.5 * (1 / 0.03 - 1 / 0.1) / 0.03 ** 2, 0.0])
+    np.testing.assert_allclose(fr, [0.5 * (1 / 0.03 - 1 / 0.1) / 0.03**2, 0.0])
 
 
 def test_no_repulsion_beyond_range_and_infinite_inside():
     p = FieldParams(ka=1.0, kr=1.0, rho0_m=0.1)
     obs = [(0.0, 0.0, 0.05)]
-    assert potential_terms([0.2, 0.0], obs, (1, 1), p, 0.03)[1] == 0.0     # rho = 0.12
+    assert potential_terms([0.2, 0.0], obs, (1, 1), p, 0.03)[1] == 0.0  # rho = 0.12
     np.testing.assert_array_equal(force_terms([0.2, 0.0], obs, (1, 1), p, 0.03)[1], [0, 0])
-    assert potential([0.07, 0.0], obs, (1, 1), p, 0.03) == np.inf         # rho = -0.01
+    assert potential([0.07, 0.0], obs, (1, 1), p, 0.03) == np.inf  # rho = -0.01
     assert np.all(np.isnan(force([0.07, 0.0], obs, (1, 1), p, 0.03)))
 
 
@@ -39,12 +39,17 @@ def _free_points(draw_obs, pts, r_robot, margin):
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), ka=st.floats(0.05, 10), kr=st.floats(1e-6, 1e-1),
-       rho0=st.floats(0.02, 0.4))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    ka=st.floats(0.05, 10),
+    kr=st.floats(1e-6, 1e-1),
+    rho0=st.floats(0.02, 0.4),
+)
 def test_analytic_force_matches_finite_differences(seed, ka, kr, rho0):
     rng = np.random.default_rng(seed)
-    obs = np.column_stack([rng.uniform(0, 1.7, 8), rng.uniform(0, 1.3, 8),
-                           rng.uniform(0.02, 0.08, 8)])
+    obs = np.column_stack(
+        [rng.uniform(0, 1.7, 8), rng.uniform(0, 1.3, 8), rng.uniform(0.02, 0.08, 8)]
+    )
     pts = np.column_stack([rng.uniform(0, 1.7, 200), rng.uniform(0, 1.3, 200)])
     # Stay 1 cm clear of the inflated boundaries, where U is steep and FD unreliable.
     pts = pts[_free_points(obs, pts, 0.03, 0.01)][:20]
@@ -52,9 +57,13 @@ def test_analytic_force_matches_finite_differences(seed, ka, kr, rho0):
     goal = (0.9, 0.6)
     h = 1e-6
     ex, ey = np.array([h, 0.0]), np.array([0.0, h])
-    fd = -np.stack([potential(pts + ex, obs, goal, p) - potential(pts - ex, obs, goal, p),
-                    potential(pts + ey, obs, goal, p) - potential(pts - ey, obs, goal, p)],
-                   axis=-1) / (2 * h)
+    fd = -np.stack(
+        [
+            potential(pts + ex, obs, goal, p) - potential(pts - ex, obs, goal, p),
+            potential(pts + ey, obs, goal, p) - potential(pts - ey, obs, goal, p),
+        ],
+        axis=-1,
+    ) / (2 * h)
     f = force(pts, obs, goal, p)
     scale = np.maximum(np.abs(f).max(axis=-1, keepdims=True), 1.0)
     np.testing.assert_allclose(f / scale, fd / scale, atol=1e-5)
@@ -80,8 +89,9 @@ def test_grid_matches_pointwise_field(rho0):
     u = potential(q, ws, m.goal_m, p, 0.03)
     np.testing.assert_array_equal(np.isinf(u), ~g.free)
     np.testing.assert_allclose(g.potential[g.free], u[g.free], rtol=1e-12)
-    np.testing.assert_allclose(g.force[g.free], force(q, ws, m.goal_m, p, 0.03)[g.free],
-                               rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(
+        g.force[g.free], force(q, ws, m.goal_m, p, 0.03)[g.free], rtol=1e-10, atol=1e-12
+    )
     assert np.all(np.isnan(g.force[~g.free]))
     # A cell is blocked exactly when its centre lies inside an inflated obstacle.
     assert (~g.free).sum() > 0
@@ -89,8 +99,17 @@ def test_grid_matches_pointwise_field(rho0):
     assert np.all(np.isfinite(c)) and c.max() == pytest.approx(g.attractive.max())
 
 
-@pytest.mark.parametrize("bad", [dict(ka=0), dict(ka=-1), dict(kr=-1e-3), dict(kr=math.nan),
-                                 dict(rho0_m=0), dict(rho0_m=math.inf)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(ka=0),
+        dict(ka=-1),
+        dict(kr=-1e-3),
+        dict(kr=math.nan),
+        dict(rho0_m=0),
+        dict(rho0_m=math.inf),
+    ],
+)
 def test_bad_params_raise_settings_error(bad):
     with pytest.raises(SettingsError):
         FieldParams(**bad)
@@ -107,4 +126,5 @@ def test_docstring_examples_run():
     import doctest
 
     import pbpf_lab.field
+
     assert doctest.testmod(pbpf_lab.field).failed == 0

@@ -10,6 +10,7 @@ IPython = pytest.importorskip("IPython")
 
 def _formats(obj):
     from IPython.core.formatters import DisplayFormatter
+
     data, _ = DisplayFormatter().format(obj)
     return data
 
@@ -29,9 +30,11 @@ def test_result_plots_are_lab_figures(draw, tmp_path):
         fig = m.scene().plot()
     elif draw == "template":
         from pbpf_lab.template import bundled_template
+
         fig = bundled_template().plot()
     else:
         from pbpf_lab.detection import detect
+
         fig = detect(m.image_path).plot(truth_px=m.truth_px)
     assert isinstance(fig, LabFigure)
     assert "image/png" in _formats(fig)
@@ -41,6 +44,7 @@ def test_result_plots_are_lab_figures(draw, tmp_path):
 
 def test_a_given_axes_draws_on_its_own_figure():
     from matplotlib.figure import Figure
+
     outer = Figure()
     ax = outer.add_subplot()
     fig, got = new_axes(ax)

@@ -22,6 +22,7 @@ BIG = 30_000  # 900 MP declared: far over the limit, a few hundred bytes on disk
 
 # --- crafted headers, one per format --------------------------------------------------------
 
+
 def _png_chunk(kind, body):
     return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
 
@@ -38,10 +39,21 @@ def bmp(w, h):
 
 def jpeg(w, h, components=3, scans=1):
     sof = struct.pack(">BHHB", 8, h, w, components) + b"".join(
-        bytes([k + 1, 0x11, 0]) for k in range(components))
+        bytes([k + 1, 0x11, 0]) for k in range(components)
+    )
     sos = b"\xff\xda" + struct.pack(">HB", 8, 1) + b"\x01\x00\x00\x3f\x00"
-    return (b"\xff\xd8" + b"\xff\xe0" + struct.pack(">H", 16) + b"JFIF\0\x01\x01" + bytes(7)
-            + b"\xff\xc2" + struct.pack(">H", 2 + len(sof)) + sof + sos * scans + b"\xff\xd9")
+    return (
+        b"\xff\xd8"
+        + b"\xff\xe0"
+        + struct.pack(">H", 16)
+        + b"JFIF\0\x01\x01"
+        + bytes(7)
+        + b"\xff\xc2"
+        + struct.pack(">H", 2 + len(sof))
+        + sof
+        + sos * scans
+        + b"\xff\xd9"
+    )
 
 
 def j2k(w, h, components=3, tile=None):
@@ -54,14 +66,26 @@ def j2k(w, h, components=3, tile=None):
 def jp2(w, h, **kw):
     def box(kind, body):
         return struct.pack(">I", 8 + len(body)) + kind + body
+
     ihdr = box(b"ihdr", struct.pack(">IIHBBBB", h, w, 3, 7, 7, 0, 0))
-    return (b"\x00\x00\x00\x0cjP  \r\n\x87\n" + box(b"ftyp", b"jp2 \0\0\0\0jp2 ")
-            + box(b"jp2h", ihdr) + box(b"jp2c", j2k(w, h, **kw)))
+    return (
+        b"\x00\x00\x00\x0cjP  \r\n\x87\n"
+        + box(b"ftyp", b"jp2 \0\0\0\0jp2 ")
+        + box(b"jp2h", ihdr)
+        + box(b"jp2c", j2k(w, h, **kw))
+    )
 
 
 def tiff(w, h, samples=1, tile=None, strip_count=1):
-    tags = [(256, 4, 1, w), (257, 4, 1, h), (258, 3, 1, 8), (259, 3, 1, 1), (262, 3, 1, 1),
-            (273, 4, strip_count, 8), (277, 3, 1, samples)]
+    tags = [
+        (256, 4, 1, w),
+        (257, 4, 1, h),
+        (258, 3, 1, 8),
+        (259, 3, 1, 1),
+        (262, 3, 1, 1),
+        (273, 4, strip_count, 8),
+        (277, 3, 1, samples),
+    ]
     if tile:
         tags += [(322, 4, 1, tile[0]), (323, 4, 1, tile[1])]
     ifd = struct.pack("<H", len(tags)) + b"".join(struct.pack("<HHII", *t) for t in tags)
@@ -76,8 +100,13 @@ def bigtiff(w, h):
 
 def webp(w, h, kind):
     if kind == "VP8X":
-        body = b"VP8X" + struct.pack("<I", 10) + bytes(4) + (w - 1).to_bytes(3, "little") + (
-            h - 1).to_bytes(3, "little")
+        body = (
+            b"VP8X"
+            + struct.pack("<I", 10)
+            + bytes(4)
+            + (w - 1).to_bytes(3, "little")
+            + (h - 1).to_bytes(3, "little")
+        )
     elif kind == "VP8L":
         bits = (w - 1) | (h - 1) << 14
         body = b"VP8L" + struct.pack("<I", 5) + b"\x2f" + struct.pack("<I", bits)
@@ -114,29 +143,50 @@ def hdr(w, h):
 def exr(w, h, channels=("B", "G", "R")):
     def attr(name, kind, value):
         return name + b"\0" + kind + b"\0" + struct.pack("<I", len(value)) + value
-    chlist = b"".join(c.encode() + b"\0" + struct.pack("<iBxxxii", 1, 0, 1, 1)
-                      for c in channels) + b"\0"
+
+    chlist = (
+        b"".join(c.encode() + b"\0" + struct.pack("<iBxxxii", 1, 0, 1, 1) for c in channels) + b"\0"
+    )
     box = struct.pack("<4i", 0, 0, w - 1, h - 1)
-    return (b"\x76\x2f\x31\x01" + struct.pack("<I", 2) + attr(b"channels", b"chlist", chlist)
-            + attr(b"compression", b"compression", b"\0")
-            + attr(b"dataWindow", b"box2i", box) + attr(b"displayWindow", b"box2i", box)
-            + attr(b"lineOrder", b"lineOrder", b"\0")
-            + attr(b"pixelAspectRatio", b"float", struct.pack("<f", 1))
-            + attr(b"screenWindowCenter", b"v2f", struct.pack("<ff", 0, 0))
-            + attr(b"screenWindowWidth", b"float", struct.pack("<f", 1)) + b"\0")
+    return (
+        b"\x76\x2f\x31\x01"
+        + struct.pack("<I", 2)
+        + attr(b"channels", b"chlist", chlist)
+        + attr(b"compression", b"compression", b"\0")
+        + attr(b"dataWindow", b"box2i", box)
+        + attr(b"displayWindow", b"box2i", box)
+        + attr(b"lineOrder", b"lineOrder", b"\0")
+        + attr(b"pixelAspectRatio", b"float", struct.pack("<f", 1))
+        + attr(b"screenWindowCenter", b"v2f", struct.pack("<ff", 0, 0))
+        + attr(b"screenWindowWidth", b"float", struct.pack("<f", 1))
+        + b"\0"
+    )
 
 
 def qoi(w, h):
     return b"qoif" + struct.pack(">IIBB", w, h, 3, 0) + bytes(7) + b"\x01"
 
 
-CRAFTED = {"PNG": png, "BMP": bmp, "JPEG": jpeg, "JPEG 2000": jp2,
-           "JPEG 2000 codestream": j2k, "TIFF": tiff, "BigTIFF": bigtiff,
-           "WebP VP8": lambda w, h: webp(w, h, "VP8 "),
-           "WebP VP8L": lambda w, h: webp(w, h, "VP8L"),
-           "WebP VP8X": lambda w, h: webp(w, h, "VP8X"),
-           "GIF": gif, "PGM": pnm, "PAM": pam, "PFM": pfm, "Sun raster": sun, "HDR": hdr,
-           "OpenEXR": exr, "QOI": qoi}
+CRAFTED = {
+    "PNG": png,
+    "BMP": bmp,
+    "JPEG": jpeg,
+    "JPEG 2000": jp2,
+    "JPEG 2000 codestream": j2k,
+    "TIFF": tiff,
+    "BigTIFF": bigtiff,
+    "WebP VP8": lambda w, h: webp(w, h, "VP8 "),
+    "WebP VP8L": lambda w, h: webp(w, h, "VP8L"),
+    "WebP VP8X": lambda w, h: webp(w, h, "VP8X"),
+    "GIF": gif,
+    "PGM": pnm,
+    "PAM": pam,
+    "PFM": pfm,
+    "Sun raster": sun,
+    "HDR": hdr,
+    "OpenEXR": exr,
+    "QOI": qoi,
+}
 #: The largest sides each format's header can hold (VP8 and VP8L: 14 bits; GIF: 16).
 SMALL_SIDES = {"WebP VP8": 16383, "WebP VP8L": 16384, "GIF": 65535}
 
@@ -144,8 +194,10 @@ SMALL_SIDES = {"WebP VP8": 16383, "WebP VP8L": 16384, "GIF": 65535}
 @pytest.fixture
 def no_decoding(monkeypatch):
     """Fail the test if anything reaches OpenCV's decoder."""
+
     def tripwire(*args, **kwargs):
         raise AssertionError("cv2.imdecode was called")
+
     monkeypatch.setattr(cv2, "imdecode", tripwire)
 
 
@@ -181,8 +233,21 @@ def _encoded(ext, w, h, **kw):
     return buf.tobytes()
 
 
-READABLE = [".png", ".bmp", ".jpg", ".jp2", ".tif", ".webp", ".pgm", ".ppm", ".pam", ".pfm",
-            ".ras", ".hdr", ".gif"]
+READABLE = [
+    ".png",
+    ".bmp",
+    ".jpg",
+    ".jp2",
+    ".tif",
+    ".webp",
+    ".pgm",
+    ".ppm",
+    ".pam",
+    ".pfm",
+    ".ras",
+    ".hdr",
+    ".gif",
+]
 
 
 @pytest.mark.parametrize("ext", READABLE)
@@ -201,7 +266,7 @@ def test_the_issues_jpeg_bomb_is_refused_unread(no_decoding):
     # it whole (1.9 GB, 4-6 s) before the size check saw it.
     data = bytearray(_encoded(".jpg", 64, 48))
     sof = data.index(b"\xff\xc0")
-    data[sof + 5:sof + 9] = struct.pack(">HH", BIG, BIG)
+    data[sof + 5 : sof + 9] = struct.pack(">HH", BIG, BIG)
     with pytest.raises(ImageError, match="30000 x 30000 px is over the limit"):
         decode_image(bytes(data), "bomb.jpg")
 
@@ -216,25 +281,38 @@ def test_the_frame_header_after_an_exif_thumbnail_is_the_one_read():
     assert (declared(bytes(data)).width, declared(bytes(data)).height) == (BIG, BIG)
 
 
-@pytest.mark.parametrize("data, message", [
-    (pam(64, 64, depth=1000), "1000 channels"),
-    (tiff(64, 64, samples=500), "500 channels"),
-    (jp2(64, 64, components=1000), "1000 channels"),
-    (jpeg(64, 64, components=200), "200 channels"),
-    (exr(64, 64, channels=[f"c{k}" for k in range(40)]), "40 channels"),
-    (jp2(2000, 2000, tile=(1, 1)), "4000000 tiles"),
-    (tiff(64, 64, tile=(100_000, 100_000)), "tile of 10000000000 px"),
-    (jpeg(640, 480, scans=5000), "5000 scans"),
-    (tiff(64, 64, strip_count=2**30), "more data than the file holds"),
-])
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        (pam(64, 64, depth=1000), "1000 channels"),
+        (tiff(64, 64, samples=500), "500 channels"),
+        (jp2(64, 64, components=1000), "1000 channels"),
+        (jpeg(64, 64, components=200), "200 channels"),
+        (exr(64, 64, channels=[f"c{k}" for k in range(40)]), "40 channels"),
+        (jp2(2000, 2000, tile=(1, 1)), "4000000 tiles"),
+        (tiff(64, 64, tile=(100_000, 100_000)), "tile of 10000000000 px"),
+        (jpeg(640, 480, scans=5000), "5000 scans"),
+        (tiff(64, 64, strip_count=2**30), "more data than the file holds"),
+    ],
+)
 def test_bombs_of_other_kinds_are_refused_unread(no_decoding, data, message):
     with pytest.raises(ImageError, match=message):
         decode_image(data, "x")
 
 
-@pytest.mark.parametrize("data", [
-    b"hello", b"\x89PNG\r\n\x1a\n", b"\xff\xd8\xff\xe0\x00", b"II*\x00\xff\xff\xff\x00",
-    b"P5\nxx yy\n", b"RIFF\0\0\0\0WEBPABCD", b"#?RADIANCE\nno resolution", bytes(100)])
+@pytest.mark.parametrize(
+    "data",
+    [
+        b"hello",
+        b"\x89PNG\r\n\x1a\n",
+        b"\xff\xd8\xff\xe0\x00",
+        b"II*\x00\xff\xff\xff\x00",
+        b"P5\nxx yy\n",
+        b"RIFF\0\0\0\0WEBPABCD",
+        b"#?RADIANCE\nno resolution",
+        bytes(100),
+    ],
+)
 def test_malformed_headers_are_one_line_refusals(no_decoding, data):
     with pytest.raises(ImageError, match="cannot decode x: ") as exc:
         decode_image(data, "x")
@@ -244,7 +322,7 @@ def test_malformed_headers_are_one_line_refusals(no_decoding, data):
 def test_a_library_complaint_ends_the_message_and_stays_off_the_terminal(capfd):
     data = bytearray(_encoded(".png", 64, 48))
     idat = data.index(b"IDAT")
-    data[idat + 10:idat + 20] = bytes(10)  # the image data, and its CRC, broken
+    data[idat + 10 : idat + 20] = bytes(10)  # the image data, and its CRC, broken
     with pytest.raises(ImageError, match=r"cannot decode x.png: .*\(libpng"):
         decode_image(bytes(data), "x.png")
     assert capfd.readouterr().err == ""

@@ -27,15 +27,24 @@ def _scene(kr=1e-5, ka=1.0, rho0=0.2, ws=None, via=(), settings=SMALL):
     ws = MAP.workspace() if ws is None else ws
     p = FieldParams(ka=ka, kr=kr, rho0_m=rho0)
     path = rollout(ws, MAP.start_m, MAP.goal_m, p, via_points_m=np.reshape(via, (-1, 2)))
-    return field_scene(ws, MAP.start_m, MAP.goal_m, p, 0.03, path.path_m, reached=path.reached,
-                       via_points_m=via, settings=settings)
+    return field_scene(
+        ws,
+        MAP.start_m,
+        MAP.goal_m,
+        p,
+        0.03,
+        path.path_m,
+        reached=path.reached,
+        via_points_m=via,
+        settings=settings,
+    )
 
 
 def _unpack(buffer: bytes) -> list[dict]:
     out, i = [], 0
     while i < len(buffer):
         (n,) = struct.unpack_from("<I", buffer, i)
-        out.append(umsgpack.unpackb(buffer[i + 4:i + 4 + n]))
+        out.append(umsgpack.unpackb(buffer[i + 4 : i + 4 + n]))
         i += 4 + n
     assert i == len(buffer)
     return out
@@ -59,7 +68,7 @@ def test_the_whole_scene_goes_once_then_only_the_heights_and_the_moving_parts():
     assert view._scene_seq == 1 and view._frame == {}
 
     view.follow(_scene(4e-5), "caption", {"kr": 4e-5})
-    assert view._scene_seq == 1                          # no second whole scene
+    assert view._scene_seq == 1  # no second whole scene
     frame = view._frame
     assert frame["seq"] == view.frames == 1 and frame["meta"] == {"kr": 4e-5}
     moved = _by_path(_unpack(frame["commands"]))
@@ -80,8 +89,11 @@ def test_the_heights_sent_are_the_capped_potential_of_eq_4():
     view = SceneView(_scene(1e-5))
     ws = MAP.workspace()
     for _ in range(3):
-        p = FieldParams(ka=float(rng.uniform(0.5, 3)), kr=float(10 ** rng.uniform(-6, -3)),
-                        rho0_m=float(rng.uniform(0.05, 0.4)))
+        p = FieldParams(
+            ka=float(rng.uniform(0.5, 3)),
+            kr=float(10 ** rng.uniform(-6, -3)),
+            rho0_m=float(rng.uniform(0.05, 0.4)),
+        )
         scene = _scene(p.kr, p.ka, p.rho0_m)
         view.follow(scene)
         z = np.frombuffer(view._frame["heights"], np.float32)
@@ -105,14 +117,16 @@ def test_the_colour_table_picks_the_colours_of_the_static_surface():
 
 
 def test_markers_come_and_go_with_the_via_point_and_the_trap():
-    view = SceneView(_scene(1e-5))                       # map0's trap: stuck in the U
+    view = SceneView(_scene(1e-5))  # map0's trap: stuck in the U
     stuck = _by_path(_unpack(view._commands))
     assert ("set_object", "/meshcat/pbpf/trap") in stuck
-    view.follow(_scene(1e-5, via=[(0.98, 0.37)]))        # a via-point steers round it
+    view.follow(_scene(1e-5, via=[(0.98, 0.37)]))  # a via-point steers round it
     moved = _by_path(_unpack(view._frame["commands"]))
     assert ("set_object", "/meshcat/pbpf/via/0") in moved
-    assert ("delete", "/meshcat/pbpf/trap") in moved and ("set_object",
-                                                           "/meshcat/pbpf/trap") not in moved
+    assert ("delete", "/meshcat/pbpf/trap") in moved and (
+        "set_object",
+        "/meshcat/pbpf/trap",
+    ) not in moved
     view.follow(_scene(1e-5))
     moved = _by_path(_unpack(view._frame["commands"]))
     assert ("set_object", "/meshcat/pbpf/via/0") not in moved
@@ -129,12 +143,11 @@ def test_other_obstacles_send_the_whole_scene_again():
 def test_the_page_gets_meshcats_viewer_when_it_asks(monkeypatch):
     view = SceneView()
     sent = []
-    monkeypatch.setattr(view, "send", lambda content, buffers=None: sent.append((content,
-                                                                                  buffers)))
+    monkeypatch.setattr(view, "send", lambda content, buffers=None: sent.append((content, buffers)))
     view._message(view, {"type": "something else"}, [])
     assert sent == []
     view._message(view, {"type": "viewer_js"}, [])
-    (content, (script,)), = sent
+    ((content, (script,)),) = sent
     assert content == {"type": "viewer_js"}
     assert script.startswith(b"(function (define, exports, module)")
     assert b"handle_command_bytearray" in script and len(script) > 500_000
@@ -147,8 +160,10 @@ def test_a_view_refuses_what_is_not_a_scene():
 
 # -- the field's sliders in 3D ----------------------------------------------------------------
 
+
 def test_the_field_explorer_sends_3d_frames_only_while_its_3d_view_is_open():
     from pbpf_lab.widgets import FieldExplorer
+
     x = FieldExplorer.for_map("map0")
     assert x.scene3d is None and x.show_3d.value is False
     x.show_3d.value = True
@@ -160,38 +175,40 @@ def test_the_field_explorer_sends_3d_frames_only_while_its_3d_view_is_open():
     z = np.frombuffer(x.scene3d._frame["heights"], np.float32)
     np.testing.assert_allclose(z, x.scene_3d().surface.vertices[:, 2], rtol=1e-6)
     x.via_x.value, x.via_y.value = 0.98, 0.37
-    x.via.value = True                                   # the via-point shows in 3D too
+    x.via.value = True  # the via-point shows in 3D too
     moved = _by_path(_unpack(x.scene3d._frame["commands"]))
     assert ("set_object", "/meshcat/pbpf/via/0") in moved
     x.show_3d.value = False
     frames = x.scene3d.frames
-    x.kr.value = 3e-5                                    # closed: nothing computed or sent
+    x.kr.value = 3e-5  # closed: nothing computed or sent
     assert x.scene3d.frames == frames and x.scene3d.layout.display == "none"
-    x.show_3d.value = True                               # open again: the same view, followed
+    x.show_3d.value = True  # open again: the same view, followed
     assert x._box3d.children == (x.scene3d,) and x.scene3d.layout.display is None
     assert x.scene3d.frames == frames + 1 and x.scene3d._frame["meta"]["kr"] == 3e-5
 
 
 def test_the_lab_keeps_one_3d_view_that_follows_the_mission():
     from pbpf_lab.widgets import LabApp
+
     app = LabApp("map0")
     app.tabs.selected_index = 1
     view = app.field.scene3d
     assert view is not None and app.field.show_3d.value
-    app.goal.value = "1.50,0.30"                         # a new mission: a new field ...
-    assert app.field.scene3d is view                     # ... in the same 3D view
+    app.goal.value = "1.50,0.30"  # a new mission: a new field ...
+    assert app.field.scene3d is view  # ... in the same 3D view
     goal = _by_path(_unpack(view._frame["commands"]))[("set_transform", "/meshcat/pbpf/goal")]
-    np.testing.assert_allclose(np.reshape(goal["matrix"], (4, 4), order="F")[:2, 3],
-                               [1.5, -0.3], atol=1e-6)
-    assert view._scene_seq == 1                          # same obstacles: heights only
+    np.testing.assert_allclose(
+        np.reshape(goal["matrix"], (4, 4), order="F")[:2, 3], [1.5, -0.3], atol=1e-6
+    )
+    assert view._scene_seq == 1  # same obstacles: heights only
     # The page keeps the same view: the field's 2D panel is replaced, the 3D box is not.
     assert app._field_box.children == (app._field_2d, app._field_3d)
     assert app._field_2d.children == (app.field.panel,) and app._field_3d.children == (view,)
-    app.start.value = "not,a number"                     # a refused mission: the last good
-    assert app._field_3d.children == (view,) and view.layout.display is None   # field stays
+    app.start.value = "not,a number"  # a refused mission: the last good
+    assert app._field_3d.children == (view,) and view.layout.display is None  # field stays
     app.start.value = "1.305,0.653"
-    app.field.show_3d.value = False                      # unticked by the student ...
-    app.goal.value = "1.40,0.30"                         # ... stays unticked for a new field
+    app.field.show_3d.value = False  # unticked by the student ...
+    app.goal.value = "1.40,0.30"  # ... stays unticked for a new field
     assert app.field.scene3d is view and not app.field.show_3d.value
     assert view.layout.display == "none"
 
@@ -203,14 +220,15 @@ def test_in_a_kernel_the_3d_frame_follows_the_picture_and_coalesces():
     import asyncio
 
     from pbpf_lab.widgets import FieldExplorer
+
     x = FieldExplorer.for_map("map0", view3d=True)
     frames = x.scene3d.frames
 
     async def drag():
         x.kr.value = 2e-5
         x.kr.value = 3e-5
-        assert x.scene3d.frames == frames                    # no 3D frame yet, but the
-        assert x.params.kr == 3e-5 and "kr/ka = 3.00e-05" in x.status.value   # picture is
+        assert x.scene3d.frames == frames  # no 3D frame yet, but the
+        assert x.params.kr == 3e-5 and "kr/ka = 3.00e-05" in x.status.value  # picture is
         await asyncio.sleep(0)
         return x.scene3d.frames
 

@@ -26,8 +26,9 @@ DRAWS = re.compile(r"(\.plot\w*\(|\bplot_\w+\()")
 def executed(request, tmp_path_factory):
     nb = nbformat.read(request.param, as_version=4)
     work = tmp_path_factory.mktemp(request.param.stem)
-    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
-                            resources={"metadata": {"path": str(work)}}).execute()
+    nbclient.NotebookClient(
+        nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(work)}}
+    ).execute()
     nb.path = request.param.name
     return nb
 
@@ -37,8 +38,11 @@ def _code_cells(nb):
 
 
 def test_every_drawing_cell_shows_a_picture(executed):
-    drawing = [c for c in _code_cells(executed)
-               if c.source.strip() and DRAWS.search(c.source.strip().splitlines()[-1])]
+    drawing = [
+        c
+        for c in _code_cells(executed)
+        if c.source.strip() and DRAWS.search(c.source.strip().splitlines()[-1])
+    ]
     if executed.path == "01_walkthrough.ipynb":
         assert len(drawing) >= 8, "the walk-through draws 8 figures: the pattern is stale"
     for cell in drawing:
@@ -60,16 +64,29 @@ def test_no_cell_writes_an_error_or_a_warning(executed):
         for out in cell.outputs:
             assert out.output_type != "error", cell.source
             if out.output_type == "stream":
-                assert out.name != "stderr" or not re.search(r"Warning|Traceback", out.text), \
-                    (cell.source, out.text)
+                assert out.name != "stderr" or not re.search(r"Warning|Traceback", out.text), (
+                    cell.source,
+                    out.text,
+                )
 
 
 def test_widgets_come_with_their_view(executed):
     # A widget cell's output is a view of a live model: the JupyterLab page renders it from
     # the model's id. A bare repr (text only) means the widget never reached the page.
-    views = [o for c in _code_cells(executed) for o in c.outputs
-             if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
+    views = [
+        o
+        for c in _code_cells(executed)
+        for o in c.outputs
+        if "application/vnd.jupyter.widget-view+json" in o.get("data", {})
+    ]
     sources = [c.source for c in _code_cells(executed)]
-    expected = sum(bool(re.search(r"^(explorer|\w+Explorer\(|EvolutionPlayer\(|LabApp\()",
-                                  s.strip().splitlines()[-1])) for s in sources if s.strip())
+    expected = sum(
+        bool(
+            re.search(
+                r"^(explorer|\w+Explorer\(|EvolutionPlayer\(|LabApp\()", s.strip().splitlines()[-1]
+            )
+        )
+        for s in sources
+        if s.strip()
+    )
     assert len(views) == expected

@@ -43,8 +43,14 @@ def test_a_wall_of_touching_disks_is_gone_round_not_through():
     ws = Workspace([(0.8, y, 0.054) for y in (0.5, 0.614, 0.728)])
     opt = optimal_path(ws, (0.5, 0.614), (1.1, 0.614), 0.03)
     assert opt.reached
-    d = np.hypot(opt.path_m[:, None, 0] - ws.obstacles_m[:, 0],
-                 opt.path_m[:, None, 1] - ws.obstacles_m[:, 1]) - ws.obstacles_m[:, 2] - 0.03
+    d = (
+        np.hypot(
+            opt.path_m[:, None, 0] - ws.obstacles_m[:, 0],
+            opt.path_m[:, None, 1] - ws.obstacles_m[:, 1],
+        )
+        - ws.obstacles_m[:, 2]
+        - 0.03
+    )
     assert d.min() >= -1e-9
     # Round either end: at least the distance to the end disk's far tangent.
     assert opt.length_m > 2 * math.hypot(0.3, 0.114 + 0.084) - 1e-9
@@ -77,11 +83,12 @@ def polygon_graph_length(ws, start, goal, robot_radius, n=48):
 
 
 @settings(max_examples=12, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), n_obs=st.integers(1, 10))
+@given(seed=st.integers(0, 2**32 - 1), n_obs=st.integers(1, 10))
 def test_matches_an_independent_polygon_visibility_graph(seed, n_obs):
     rng = np.random.default_rng(seed)
-    obs = np.column_stack([rng.uniform(0.3, 1.4, n_obs), rng.uniform(0.2, 1.1, n_obs),
-                           rng.uniform(0.03, 0.1, n_obs)])
+    obs = np.column_stack(
+        [rng.uniform(0.3, 1.4, n_obs), rng.uniform(0.2, 1.1, n_obs), rng.uniform(0.03, 0.1, n_obs)]
+    )
     ws = Workspace(obs)
     start, goal = (0.1, rng.uniform(0.1, 1.2)), (1.64, rng.uniform(0.1, 1.2))
     if ws.clearance_m(start, 0.03) <= 0 or ws.clearance_m(goal, 0.03) <= 0:
@@ -110,8 +117,13 @@ def test_never_longer_than_a_collision_free_pbpf_path(name):
     reached = 0
     for kr in np.logspace(-8, -2, 13):
         for rho0 in (0.05, 0.2, 0.4):
-            r = rollout(ws, m.start_m, m.goal_m, FieldParams(1.0, kr, rho0),
-                        via_points_m=[(0.9, 0.3)] if name in ("map0", "map5") else None)
+            r = rollout(
+                ws,
+                m.start_m,
+                m.goal_m,
+                FieldParams(1.0, kr, rho0),
+                via_points_m=[(0.9, 0.3)] if name in ("map0", "map5") else None,
+            )
             if r.reached:
                 reached += 1
                 assert opt.length_m <= r.length_m
@@ -147,6 +159,7 @@ def test_docstring_examples_run():
     import doctest
 
     import pbpf_lab.optimal
+
     assert doctest.testmod(pbpf_lab.optimal).failed == 0
 
 
@@ -154,6 +167,7 @@ def test_docstring_examples_run():
 @given(seed=st.integers(0, 2**32 - 1))
 def test_the_compiled_segment_test_matches_the_whole_array_formula(seed):
     from pbpf_lab.optimal import _EPS, _segments_free
+
     rng = np.random.default_rng(seed)
     circles = np.column_stack([rng.uniform(0, 1, (40, 2)), rng.uniform(0.001, 0.1, 40)])
     p, q = rng.uniform(-0.1, 1.1, (500, 2)), rng.uniform(-0.1, 1.1, (500, 2))
@@ -171,12 +185,13 @@ def test_the_compiled_segment_test_matches_the_whole_array_formula(seed):
 def test_a_cluttered_floor_of_the_most_obstacles_accepted():
     # MAX_OBSTACLES disks: the whole-array test asked for 30 GB here.
     from pbpf_lab.workspace import MAX_OBSTACLES
+
     rng = np.random.default_rng(5)
     xy = rng.uniform([0.1, 0.1], [1.64, 1.2], (MAX_OBSTACLES, 2))
     xy = xy[np.hypot(*(xy - [0.03, 0.03]).T) > 0.05]
     ws = Workspace(np.column_stack([xy, np.full(len(xy), 0.004)]))
     opt = optimal_path(ws, (0.03, 0.03), (1.71, 1.27), robot_radius_m=0.003)
-    sagitta = 0.005 ** 2 / (8 * 0.007)  # an arc sampled every 5 mm, as chords
+    sagitta = 0.005**2 / (8 * 0.007)  # an arc sampled every 5 mm, as chords
     assert opt.reached and ws.path_clearance_m(opt.path_m, 0.003) >= -sagitta
     straight = np.hypot(1.68, 1.24)
     assert straight <= opt.length_m < 1.5 * straight

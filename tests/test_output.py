@@ -56,13 +56,20 @@ def test_outputs_get_the_users_usual_permissions(tmp_path):
 
 # --- where outputs go, checked before any work ---------------------------------------------
 
-@pytest.mark.parametrize("target, message", [
-    ("/proc/x", "not writable"), ("/sys/x", "not writable"),
-    ("FILE/sub", "is not a folder"), ("FILE/a/b", "is not a folder"),
-])
+
+@pytest.mark.parametrize(
+    "target, message",
+    [
+        ("/proc/x", "not writable"),
+        ("/sys/x", "not writable"),
+        ("FILE/sub", "is not a folder"),
+        ("FILE/a/b", "is not a folder"),
+    ],
+)
 def test_unwritable_destinations_are_refused_before_work(tmp_path, target, message):
     from pbpf_lab.errors import OutputError
     from pbpf_lab.output import check_output_file, check_output_free
+
     (tmp_path / "report.json").write_text("{}")
     target = target.replace("FILE", str(tmp_path / "report.json"))
     with pytest.raises(OutputError, match=message):
@@ -75,6 +82,7 @@ def test_unwritable_destinations_are_refused_before_work(tmp_path, target, messa
 def test_folders_that_must_not_be_replaced(tmp_path, monkeypatch):
     from pbpf_lab.errors import OutputError
     from pbpf_lab.output import check_output_free
+
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.chdir(work)
@@ -100,8 +108,10 @@ def test_replacing_a_linked_folder_leaves_no_old_sibling(tmp_path):
 def test_siblings_of_killed_runs_are_removed_by_the_next_write(tmp_path):
     import subprocess
     import sys
-    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
-                          capture_output=True, text=True).stdout.strip()
+
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    ).stdout.strip()
     stale = tmp_path / f".report.{gone}-0123456789ab.partial"
     stale.mkdir()
     (stale / "half.png").write_bytes(b"x")
@@ -124,8 +134,11 @@ def test_json_is_strict_and_names_always_print():
     import json
 
     from pbpf_lab.output import json_text, printable
+
     text = json_text({"clearance_m": float("inf"), "std": [float("nan"), 1.0]})
     assert json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in JSON")) == {
-        "clearance_m": None, "std": [None, 1.0]}
+        "clearance_m": None,
+        "std": [None, 1.0],
+    }
     odd = b"map\xff\xfe.png".decode("utf-8", "surrogateescape")
-    assert printable(odd) == "map\\xff\\xfe.png"      # ASCII: prints in any locale
+    assert printable(odd) == "map\\xff\\xfe.png"  # ASCII: prints in any locale

@@ -6,8 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pbpf_lab.errors import SettingsError
-from pbpf_lab.pbga import (Encoding, Gene, PBGASettings, bacterial_mutation, crossover,
-                           evolve)
+from pbpf_lab.pbga import Encoding, Gene, PBGASettings, bacterial_mutation, crossover, evolve
 
 
 def test_gene_levels_by_hand():
@@ -15,8 +14,9 @@ def test_gene_levels_by_hand():
     np.testing.assert_allclose(lin.decode([0, 1, 2, 3]), [-1.0, 0.0, 1.0, 2.0])
     log = Gene("k", 1e-3, 1e3, bits=3, scale="log")
     np.testing.assert_allclose(log.decode([0, 7]), [1e-3, 1e3])
-    np.testing.assert_allclose(log.decode(np.arange(8))[1:] / log.decode(np.arange(8))[:-1],
-                               10 ** (6 / 7))
+    np.testing.assert_allclose(
+        log.decode(np.arange(8))[1:] / log.decode(np.arange(8))[:-1], 10 ** (6 / 7)
+    )
     np.testing.assert_array_equal(lin.encode([-5.0, 0.1, 1.9]), [0, 1, 3])
 
 
@@ -31,8 +31,14 @@ def test_encoding_round_trip_and_bit_order():
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), n_genes=st.integers(1, 4), bits=st.integers(1, 10),
-       clones=st.integers(2, 6), rate=st.floats(0, 1), m=st.integers(1, 8))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_genes=st.integers(1, 4),
+    bits=st.integers(1, 10),
+    clones=st.integers(2, 6),
+    rate=st.floats(0, 1),
+    m=st.integers(1, 8),
+)
 def test_bacterial_mutation_never_worsens_a_bacterium(seed, n_genes, bits, clones, rate, m):
     rng = np.random.default_rng(seed)
     enc = Encoding(tuple(Gene(f"g{i}", -1.0, 1.0, bits=bits) for i in range(n_genes)))
@@ -55,8 +61,9 @@ def test_bacterial_mutation_never_worsens_a_bacterium(seed, n_genes, bits, clone
 
 
 def test_bacterial_mutation_changes_one_segment_at_a_time():
-    enc = Encoding((Gene("a", 0.0, 1.0, bits=6), Gene("b", 0.0, 1.0, bits=6),
-                    Gene("c", 0.0, 1.0, bits=6)))
+    enc = Encoding(
+        (Gene("a", 0.0, 1.0, bits=6), Gene("b", 0.0, 1.0, bits=6), Gene("c", 0.0, 1.0, bits=6))
+    )
     seen = []
 
     def flat(genes):  # no clone is ever better: the parent (all zeros) stays as it is
@@ -70,7 +77,7 @@ def test_bacterial_mutation_changes_one_segment_at_a_time():
     mutated = []
     for batch in seen:
         for b in range(2):  # the 4 clones of bacterium b: one gene changed, in all of them
-            clones = batch[4 * b: 4 * b + 4]
+            clones = batch[4 * b : 4 * b + 4]
             changed = np.flatnonzero((clones != 0).any(axis=0))
             assert len(changed) == 1 and np.all(clones[:, changed[0]] > 0)
             mutated.append((b, changed[0]))
@@ -84,8 +91,12 @@ def test_crossover_is_one_point_between_parents():
     parents = rng.integers(0, 2, (4, 16)).astype(np.uint8)
     kids = crossover(parents, 200, 1.0, rng)
     for k in kids:
-        ok = any(np.array_equal(k[:c], a[:c]) and np.array_equal(k[c:], b[c:])
-                 for a in parents for b in parents for c in range(1, 16))
+        ok = any(
+            np.array_equal(k[:c], a[:c]) and np.array_equal(k[c:], b[c:])
+            for a in parents
+            for b in parents
+            for c in range(1, 16)
+        )
         assert ok
     copies = crossover(parents, 50, 0.0, rng)
     assert all(any(np.array_equal(c, p) for p in parents) for c in copies)
@@ -141,17 +152,34 @@ def test_initial_bacteria_seed_the_population():
     assert ev.best_fitness < 1e-6
 
 
-@pytest.mark.parametrize("bad", [dict(population=1), dict(generations=-1), dict(clones=1),
-                                 dict(mutation_rate=1.5), dict(crossover_rate=math.nan),
-                                 dict(selection=0), dict(elite=11), dict(population=3.5)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(population=1),
+        dict(generations=-1),
+        dict(clones=1),
+        dict(mutation_rate=1.5),
+        dict(crossover_rate=math.nan),
+        dict(selection=0),
+        dict(elite=11),
+        dict(population=3.5),
+    ],
+)
 def test_bad_ga_settings(bad):
     with pytest.raises(SettingsError):
         PBGASettings(**bad)
 
 
-@pytest.mark.parametrize("bad", [dict(lo=1.0, hi=1.0), dict(lo=0.0, hi=1.0, scale="log"),
-                                 dict(lo=0.0, hi=1.0, scale="cubic"), dict(lo=0, hi=1, bits=0),
-                                 dict(lo=math.nan, hi=1.0)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(lo=1.0, hi=1.0),
+        dict(lo=0.0, hi=1.0, scale="log"),
+        dict(lo=0.0, hi=1.0, scale="cubic"),
+        dict(lo=0, hi=1, bits=0),
+        dict(lo=math.nan, hi=1.0),
+    ],
+)
 def test_bad_genes(bad):
     with pytest.raises(SettingsError):
         Gene("g", **bad)
@@ -163,4 +191,5 @@ def test_docstring_examples_run():
     import doctest
 
     import pbpf_lab.pbga
+
     assert doctest.testmod(pbpf_lab.pbga).failed == 0

@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+from _planning_helpers import ring, segment_clearance
 
 from pbpf_lab.errors import MissionError, SettingsError
 from pbpf_lab.maps import MAP_NAMES, paper_map
@@ -9,8 +10,6 @@ from pbpf_lab.pbga import PBGASettings
 from pbpf_lab.pbpf import PBPFSettings, fitness_function, path_of, plan
 from pbpf_lab.rollout import Outcome, RolloutSettings
 from pbpf_lab.workspace import Workspace
-
-from _planning_helpers import ring, segment_clearance
 
 FAST = PBGASettings(population=6, generations=4)
 
@@ -38,8 +37,14 @@ def test_the_papers_gene_set_is_trapped_on_map0_and_escape_gets_out():
     assert p.outcome is Outcome.STUCK and "local minimum" in p.reason
     assert "a collision-free path of" in p.reason
     assert math.isnan(p.ratio_to_optimal)
-    esc = plan(ws, m.start_m, m.goal_m, s.with_(rollout=RolloutSettings(max_virtual=30)),
-               rng=1, record=False)
+    esc = plan(
+        ws,
+        m.start_m,
+        m.goal_m,
+        s.with_(rollout=RolloutSettings(max_virtual=30)),
+        rng=1,
+        record=False,
+    )
     assert esc.reached and len(esc.path.virtual_obstacles_m) > 0
     assert esc.length_m > 1.3 * esc.optimal.length_m  # escaping from inside costs length
 
@@ -72,8 +77,7 @@ def test_history_replays_evolution_with_each_best_path():
         else:
             assert gen.best_fitness == pytest.approx(penalty + path.remaining_m)
     assert p.history[-1].best_fitness == pytest.approx(p.length_m)
-    np.testing.assert_array_equal(p.fitness_per_generation,
-                                  [g.best_fitness for g in p.history])
+    np.testing.assert_array_equal(p.fitness_per_generation, [g.best_fitness for g in p.history])
     assert p.n_evaluations == s.ga.evaluations(3)
 
 
@@ -114,9 +118,17 @@ def test_bad_missions_and_settings():
         plan(ws, (0.712, 0.585), (0.3, 0.6))  # start on an obstacle's centre
     with pytest.raises(MissionError):
         plan(ws, (1.3, 0.65), (3.0, 0.6))
-    for bad in (dict(genes="magic"), dict(ka_range=(0, 1)), dict(kr_range=(1.0, 0.1)),
-                dict(rho0_range_m=(math.nan, 0.2)), dict(rho0_m=-0.1), dict(n_via=0),
-                dict(bits=1), dict(ka_range=3.0), dict(rollout=None)):
+    for bad in (
+        dict(genes="magic"),
+        dict(ka_range=(0, 1)),
+        dict(kr_range=(1.0, 0.1)),
+        dict(rho0_range_m=(math.nan, 0.2)),
+        dict(rho0_m=-0.1),
+        dict(n_via=0),
+        dict(bits=1),
+        dict(ka_range=3.0),
+        dict(rollout=None),
+    ):
         with pytest.raises(SettingsError):
             PBPFSettings(**bad)
 
@@ -131,13 +143,19 @@ def test_docstring_examples_run():
     import doctest
 
     import pbpf_lab.pbpf
+
     assert doctest.testmod(pbpf_lab.pbpf).failed == 0
 
 
-@pytest.mark.parametrize("kw, message", [
-    (dict(rng="x"), "rng must be None, a seed"), (dict(rng=-1), "rng must be a seed >= 0"),
-    (dict(rng=1.5), "rng must be None, a seed"), (dict(settings=None), "PBPFSettings"),
-])
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (dict(rng="x"), "rng must be None, a seed"),
+        (dict(rng=-1), "rng must be a seed >= 0"),
+        (dict(rng=1.5), "rng must be None, a seed"),
+        (dict(settings=None), "PBPFSettings"),
+    ],
+)
 def test_plan_refuses_bad_arguments_with_typed_errors(kw, message):
     m = paper_map("map4")
     with pytest.raises(SettingsError, match=message):
@@ -146,18 +164,22 @@ def test_plan_refuses_bad_arguments_with_typed_errors(kw, message):
 
 def test_start_equal_to_goal_is_refused_not_divided_by():
     from pbpf_lab.experiment import run_experiment
+
     m = paper_map("map4")
     for f in (plan, run_experiment):
         with pytest.raises(MissionError, match="same point"):
             f(m.workspace(), m.start_m, m.start_m)
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: PBGASettings(population=10**9), "population"),
-    (lambda: PBGASettings(generations=10**9), "generations"),
-    (lambda: RolloutSettings(max_steps=10**12), "max_steps"),
-    (lambda: RolloutSettings(max_virtual=10**12), "max_virtual"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: PBGASettings(population=10**9), "population"),
+        (lambda: PBGASettings(generations=10**9), "generations"),
+        (lambda: RolloutSettings(max_steps=10**12), "max_steps"),
+        (lambda: RolloutSettings(max_virtual=10**12), "max_virtual"),
+    ],
+)
 def test_sizes_that_would_exhaust_memory_are_refused(make, message):
     with pytest.raises(SettingsError, match=message):
         make()

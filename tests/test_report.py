@@ -18,8 +18,9 @@ def small_png():
 def test_html_embeds_each_figure_and_escapes_text():
     png = small_png()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    page = render_html("T <1>", "sub", [("LE", "0.1 px")],
-                       [Section("A & B", "x < y", png, "a.png", [("k", "v")])])
+    page = render_html(
+        "T <1>", "sub", [("LE", "0.1 px")], [Section("A & B", "x < y", png, "a.png", [("k", "v")])]
+    )
     assert "T &lt;1&gt;" in page and "A &amp; B" in page and "x &lt; y" in page
     uris = re.findall(r"data:image/png;base64,([A-Za-z0-9+/=]+)", page)
     assert [base64.b64decode(u) for u in uris] == [png]
@@ -28,10 +29,21 @@ def test_html_embeds_each_figure_and_escapes_text():
 def test_write_report_is_whole_and_refuses_to_overwrite(tmp_path):
     out = tmp_path / "r"
     png = small_png()
-    write_report(out, {"a": 1}, "t", "s", [], [Section("fig", png=png, filename="f.png")],
-                 extra_files={"commands.csv": "step,op\n"})
-    assert sorted(p.name for p in out.iterdir()) == ["commands.csv", "f.png", "report.html",
-                                                     "report.json"]
+    write_report(
+        out,
+        {"a": 1},
+        "t",
+        "s",
+        [],
+        [Section("fig", png=png, filename="f.png")],
+        extra_files={"commands.csv": "step,op\n"},
+    )
+    assert sorted(p.name for p in out.iterdir()) == [
+        "commands.csv",
+        "f.png",
+        "report.html",
+        "report.json",
+    ]
     assert read_report(out) == {"a": 1} and (out / "f.png").read_bytes() == png
     with pytest.raises(OutputExistsError):
         write_report(out, {"a": 2}, "t", "s", [], [])

@@ -2,27 +2,37 @@ import math
 
 import numpy as np
 import pytest
+from _planning_helpers import random_mission, ring, segment_clearance
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pbpf_lab.errors import MissionError, SettingsError
 from pbpf_lab.field import FieldParams, force
 from pbpf_lab.maps import MAP_NAMES, paper_map
-from pbpf_lab.rollout import (Outcome, RolloutSettings, _rollout_core, outcome_of, rollout,
-                              rollout_batch)
+from pbpf_lab.rollout import (
+    Outcome,
+    RolloutSettings,
+    _rollout_core,
+    outcome_of,
+    rollout,
+    rollout_batch,
+)
 from pbpf_lab.workspace import Workspace
-
-from _planning_helpers import random_mission, ring, segment_clearance
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), n_obs=st.integers(0, 14),
-       log_ratio=st.floats(-9, 0), rho0=st.floats(0.01, 0.4), virtual=st.integers(0, 5))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_obs=st.integers(0, 14),
+    log_ratio=st.floats(-9, 0),
+    rho0=st.floats(0.01, 0.4),
+    virtual=st.integers(0, 5),
+)
 def test_paths_never_enter_an_inflated_obstacle(seed, n_obs, log_ratio, rho0, virtual):
     rng = np.random.default_rng(seed)
     ws, start, goal = random_mission(rng, n_obs)
     s = RolloutSettings(max_virtual=virtual, max_steps=1500)
-    r = rollout(ws, start, goal, FieldParams(1.0, 10 ** log_ratio, rho0), s)
+    r = rollout(ws, start, goal, FieldParams(1.0, 10**log_ratio, rho0), s)
     assert segment_clearance(r.path_m, ws.obstacles_m, 0.03) >= -1e-12
     assert isinstance(r.outcome, Outcome) and r.reason
     assert r.n_steps == len(r.path_m) - 1 <= s.max_steps
@@ -39,14 +49,17 @@ def test_paths_never_enter_an_inflated_obstacle(seed, n_obs, log_ratio, rho0, vi
 
 
 @settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), log_ratio=st.floats(-7, -2), rho0=st.floats(0.02, 0.4),
-       k=st.integers(-6, 6))
-def test_scaling_both_gains_by_a_power_of_two_leaves_the_path_identical(seed, log_ratio, rho0,
-                                                                        k):
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    log_ratio=st.floats(-7, -2),
+    rho0=st.floats(0.02, 0.4),
+    k=st.integers(-6, 6),
+)
+def test_scaling_both_gains_by_a_power_of_two_leaves_the_path_identical(seed, log_ratio, rho0, k):
     rng = np.random.default_rng(seed)
     ws, start, goal = random_mission(rng, 10)
-    a = rollout(ws, start, goal, FieldParams(1.0, 10 ** log_ratio, rho0))
-    b = rollout(ws, start, goal, FieldParams(2.0 ** k, 2.0 ** k * 10 ** log_ratio, rho0))
+    a = rollout(ws, start, goal, FieldParams(1.0, 10**log_ratio, rho0))
+    b = rollout(ws, start, goal, FieldParams(2.0**k, 2.0**k * 10**log_ratio, rho0))
     np.testing.assert_array_equal(a.path_m, b.path_m)
     assert a.outcome is b.outcome
 
@@ -62,7 +75,7 @@ def test_scaling_both_gains_by_any_factor_leaves_the_path_unchanged(name):
 
 
 @settings(max_examples=10, deadline=None)
-@given(seed=st.integers(0, 2 ** 32 - 1), virtual=st.integers(0, 3))
+@given(seed=st.integers(0, 2**32 - 1), virtual=st.integers(0, 3))
 def test_interpreted_loop_is_the_same_algorithm(seed, virtual):
     rng = np.random.default_rng(seed)
     ws, start, goal = random_mission(rng, 8)
@@ -74,10 +87,33 @@ def test_interpreted_loop_is_the_same_algorithm(seed, virtual):
     # It needs nothing but indexing: the same kernel runs on plain Python lists.
     obs = ws.obstacles_m
     n = s.max_steps + 4
-    out = _rollout_core(list(obs[:, 0]), list(obs[:, 1]), list(obs[:, 2] + 0.03), len(obs),
-                        [0.9, goal[0]], [0.6, goal[1]], 2, start[0], start[1], 1.0, 1e-4,
-                        0.15, 0.005, s.max_steps, ws.width_m, ws.height_m, 20, 0.25, 0.05,
-                        virtual, 0.3, [0.0] * n, [0.0] * n, [0.0] * 4, [0.0] * 4)
+    out = _rollout_core(
+        list(obs[:, 0]),
+        list(obs[:, 1]),
+        list(obs[:, 2] + 0.03),
+        len(obs),
+        [0.9, goal[0]],
+        [0.6, goal[1]],
+        2,
+        start[0],
+        start[1],
+        1.0,
+        1e-4,
+        0.15,
+        0.005,
+        s.max_steps,
+        ws.width_m,
+        ws.height_m,
+        20,
+        0.25,
+        0.05,
+        virtual,
+        0.3,
+        [0.0] * n,
+        [0.0] * n,
+        [0.0] * 4,
+        [0.0] * 4,
+    )
     assert out[0] == len(a.path_m) and out[4] == pytest.approx(a.length_m)
 
 
@@ -88,8 +124,9 @@ def test_first_step_follows_the_analytic_force():
     r = rollout(ws, m.start_m, m.goal_m, p)
     for i in (0, 10, 50):
         f = force(r.path_m[i], ws, m.goal_m, p, 0.03)
-        np.testing.assert_allclose(r.path_m[i + 1] - r.path_m[i], 0.005 * f / np.hypot(*f),
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            r.path_m[i + 1] - r.path_m[i], 0.005 * f / np.hypot(*f), atol=1e-12
+        )
 
 
 def test_no_obstacles_gives_the_straight_line():
@@ -176,8 +213,7 @@ def test_via_points_are_visited_in_order():
     i1 = np.flatnonzero(d1 <= 0.05 + 0.005)[0]
     assert i0 < i1
     # Without the via-points the same field is trapped in the U.
-    assert rollout(ws, m.start_m, m.goal_m, FieldParams(1.0, 1e-5, 0.05)).outcome \
-        is Outcome.STUCK
+    assert rollout(ws, m.start_m, m.goal_m, FieldParams(1.0, 1e-5, 0.05)).outcome is Outcome.STUCK
 
 
 def test_batch_matches_single_rollouts():
@@ -189,17 +225,28 @@ def test_batch_matches_single_rollouts():
     via = np.array([[[0.6, 1.0]], [[0.9, 0.3]], [[1.5, 0.5]], [[0.1, 0.1]]])
     length, code, remaining = rollout_batch(ws, m.start_m, m.goal_m, ka, kr, rho0, via)
     for i in range(4):
-        r = rollout(ws, m.start_m, m.goal_m, FieldParams(ka[i], kr[i], rho0[i]),
-                    via_points_m=via[i])
+        r = rollout(
+            ws, m.start_m, m.goal_m, FieldParams(ka[i], kr[i], rho0[i]), via_points_m=via[i]
+        )
         assert outcome_of(code[i]) is r.outcome
         assert length[i] == pytest.approx(r.length_m)
         assert remaining[i] == pytest.approx(r.remaining_m)
 
 
-@pytest.mark.parametrize("bad", [dict(step_m=0), dict(step_m=math.nan), dict(robot_radius_m=-0.01),
-                                 dict(max_steps=0), dict(trap_window=1), dict(trap_progress=1.5),
-                                 dict(max_virtual=-1), dict(capture_m=math.inf),
-                                 dict(max_steps=2.5)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(step_m=0),
+        dict(step_m=math.nan),
+        dict(robot_radius_m=-0.01),
+        dict(max_steps=0),
+        dict(trap_window=1),
+        dict(trap_progress=1.5),
+        dict(max_virtual=-1),
+        dict(capture_m=math.inf),
+        dict(max_steps=2.5),
+    ],
+)
 def test_bad_rollout_settings(bad):
     with pytest.raises(SettingsError):
         RolloutSettings(**bad)
@@ -219,4 +266,5 @@ def test_docstring_examples_run():
     import doctest
 
     import pbpf_lab.rollout
+
     assert doctest.testmod(pbpf_lab.rollout).failed == 0

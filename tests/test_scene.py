@@ -6,15 +6,23 @@ import pytest
 
 from pbpf_lab.errors import CameraError, ImageError, SettingsError
 from pbpf_lab.maps import BUNDLED_SEEDS, MAP_NAMES, data_path, paper_map
-from pbpf_lab.scene import (MAX_IMAGE_PIXELS, Scene, SceneSettings, capture_frame, illumination,
-                            load_image, synthesize_scene)
+from pbpf_lab.scene import (
+    MAX_IMAGE_PIXELS,
+    Scene,
+    SceneSettings,
+    capture_frame,
+    illumination,
+    load_image,
+    synthesize_scene,
+)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_obstacles_hide_the_floor_with_partial_coverage_at_the_edge():
-    st = SceneSettings(noise_sigma=0, blur_sigma_px=0, gradient=0, texture_amplitude=0,
-                       marking_level=0.25)
+    st = SceneSettings(
+        noise_sigma=0, blur_sigma_px=0, gradient=0, texture_amplitude=0, marking_level=0.25
+    )
     s = synthesize_scene([(20, 20, 8)], shape=(40, 40), settings=st, rng=0)
     img = s.image.astype(float)
     assert img[20, 20] == pytest.approx(0.25) and img[2, 2] == pytest.approx(0.62)
@@ -33,8 +41,9 @@ def test_marking_is_inside_and_rotation_is_random():
         bright = np.argwhere(img > 0.7)
         d = np.hypot(bright[:, 0] - 30, bright[:, 1] - 30)
         assert len(bright) > 10 and d.max() < 0.9 * 15 and d.min() > 0  # off-centre, inside
-    np.testing.assert_array_equal(a, synthesize_scene([(30, 30, 15)], shape=(60, 60), settings=st,
-                                                      rng=1).image)
+    np.testing.assert_array_equal(
+        a, synthesize_scene([(30, 30, 15)], shape=(60, 60), settings=st, rng=1).image
+    )
 
 
 def test_floor_is_fixed_by_floor_seed_and_lighting_follows_the_gradient():
@@ -47,9 +56,15 @@ def test_floor_is_fixed_by_floor_seed_and_lighting_follows_the_gradient():
 
 
 def test_a_given_floor_replaces_the_carpet_and_is_lit_like_it():
-    st = SceneSettings(noise_sigma=0, blur_sigma_px=0, gradient=0.2, gradient_angle_deg=0,
-                       obstacle_level=0.25, marking_level=0.25)
-    stripes = np.tile([0.3, 0.7], (40, 30))                  # a floor no carpet would make
+    st = SceneSettings(
+        noise_sigma=0,
+        blur_sigma_px=0,
+        gradient=0.2,
+        gradient_angle_deg=0,
+        obstacle_level=0.25,
+        marking_level=0.25,
+    )
+    stripes = np.tile([0.3, 0.7], (40, 30))  # a floor no carpet would make
     s = synthesize_scene([(30, 20, 6)], (40, 60), settings=st, rng=0, floor=stripes)
     light = illumination((40, 60), st)
     np.testing.assert_allclose(s.image[:, :10], (stripes * light)[:, :10], atol=1e-6)
@@ -66,9 +81,15 @@ def test_noise_sigma_is_what_was_asked():
     assert img.std() == pytest.approx(0.05, rel=0.05)
 
 
-@pytest.mark.parametrize("bad", [dict(noise_sigma=-1), dict(floor_level=np.nan),
-                                 dict(marking_radius_frac=0.5, marking_offset_frac=0.5),
-                                 dict(supersample=0)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(noise_sigma=-1),
+        dict(floor_level=np.nan),
+        dict(marking_radius_frac=0.5, marking_offset_frac=0.5),
+        dict(supersample=0),
+    ],
+)
 def test_bad_scene_settings_raise(bad):
     with pytest.raises(SettingsError):
         SceneSettings(**bad)
@@ -95,6 +116,7 @@ def test_images_and_package_data_hold_the_same_files():
 
 def test_map_json_records_truth_and_recipe():
     import json
+
     meta = json.loads(data_path("map0.json").read_text())
     m = paper_map("map0")
     np.testing.assert_allclose([[o["x"], o["y"], o["r"]] for o in meta["obstacles_px"]], m.truth_px)
@@ -114,6 +136,7 @@ def test_scene_is_read_only_and_knows_its_workspace():
 
 # --- load_image ---------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("ext", ["png", "tif", "bmp", "jpg"])
 @pytest.mark.parametrize("kind", ["gray8", "gray16", "bgr8", "bgra8", "bgr16"])
 def test_load_image_formats_and_depths(tmp_path, ext, kind):
@@ -122,8 +145,13 @@ def test_load_image_formats_and_depths(tmp_path, ext, kind):
     depth = 65535 if kind.endswith("16") else 255
     dt = np.uint16 if depth == 65535 else np.uint8
     g = np.rint(gray * depth).astype(dt)
-    arr = {"gray8": g, "gray16": g, "bgr8": np.dstack([g] * 3), "bgr16": np.dstack([g] * 3),
-           "bgra8": np.dstack([g] * 3 + [np.full_like(g, depth)])}[kind]
+    arr = {
+        "gray8": g,
+        "gray16": g,
+        "bgr8": np.dstack([g] * 3),
+        "bgr16": np.dstack([g] * 3),
+        "bgra8": np.dstack([g] * 3 + [np.full_like(g, depth)]),
+    }[kind]
     if ext in ("bmp", "jpg") and dt == np.uint16:
         pytest.skip(f"{ext} holds 8 bits only")
     if ext == "jpg" and kind == "bgra8":
@@ -144,12 +172,21 @@ def test_load_image_arrays_rgb_and_bool():
     assert load_image(np.eye(2, dtype=bool)).tolist() == [[1.0, 0.0], [0.0, 1.0]]
 
 
-@pytest.mark.parametrize("bad", [np.zeros((0, 5)), np.zeros(10), np.zeros((2, 2, 2, 2)),
-                                 np.full((4, 4), np.nan), np.array([[1.0, np.inf]]),
-                                 np.array([[np.inf, -np.inf]]), np.array([[1e300, 0.5]]),
-                                 np.dstack([np.zeros((3, 3)), np.zeros((3, 3)),
-                                            np.full((3, 3), np.nan)]),
-                                 np.zeros((4, 4, 2)), np.array([["a"]])])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        np.zeros((0, 5)),
+        np.zeros(10),
+        np.zeros((2, 2, 2, 2)),
+        np.full((4, 4), np.nan),
+        np.array([[1.0, np.inf]]),
+        np.array([[np.inf, -np.inf]]),
+        np.array([[1e300, 0.5]]),
+        np.dstack([np.zeros((3, 3)), np.zeros((3, 3)), np.full((3, 3), np.nan)]),
+        np.zeros((4, 4, 2)),
+        np.array([["a"]]),
+    ],
+)
 def test_bad_arrays_raise_image_error(bad):
     with pytest.raises(ImageError):
         load_image(bad)
@@ -167,7 +204,7 @@ def test_bad_files_raise_image_error_with_reason(tmp_path):
     with pytest.raises(ImageError, match="cannot decode"):
         load_image(tmp_path / "text.png")
     good = data_path("map0.png").read_bytes()
-    (tmp_path / "cut.png").write_bytes(good[:len(good) // 3])
+    (tmp_path / "cut.png").write_bytes(good[: len(good) // 3])
     with pytest.raises(ImageError, match="cannot decode"):
         load_image(tmp_path / "cut.png")
 
@@ -176,19 +213,27 @@ def test_huge_images_are_refused_from_the_header(tmp_path):
     # A valid PNG header announcing 100000 x 100000 px, and nothing else: refused unread.
     import struct
     import zlib
+
     ihdr = struct.pack(">IIBBBBB", 100_000, 100_000, 8, 0, 0, 0, 0)
-    png = (b"\x89PNG\r\n\x1a\n" + struct.pack(">I", 13) + b"IHDR" + ihdr
-           + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr)))
+    png = (
+        b"\x89PNG\r\n\x1a\n"
+        + struct.pack(">I", 13)
+        + b"IHDR"
+        + ihdr
+        + struct.pack(">I", zlib.crc32(b"IHDR" + ihdr))
+    )
     (tmp_path / "huge.png").write_bytes(png)
     with pytest.raises(ImageError, match="too large"):
         load_image(tmp_path / "huge.png")
-    big = np.lib.stride_tricks.as_strided(np.zeros(1, np.uint8),
-                                          (MAX_IMAGE_PIXELS // 1000 + 1, 1000), (0, 0))
+    big = np.lib.stride_tricks.as_strided(
+        np.zeros(1, np.uint8), (MAX_IMAGE_PIXELS // 1000 + 1, 1000), (0, 0)
+    )
     with pytest.raises(ImageError, match="too large"):
         load_image(big)
 
 
 # --- camera -------------------------------------------------------------------------------
+
 
 def test_no_camera_raises_camera_error_quietly(capfd):
     with pytest.raises(CameraError, match="no camera"):

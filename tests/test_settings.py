@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from pbpf_lab.commands import CommandSettings
 from pbpf_lab.detection import DetectionSettings
 from pbpf_lab.errors import SettingsError
 from pbpf_lab.field import FieldParams
@@ -14,13 +15,22 @@ from pbpf_lab.gmf import GMFSettings
 from pbpf_lab.pbga import PBGASettings
 from pbpf_lab.pbpf import PBPFSettings
 from pbpf_lab.pipeline import PipelineSettings
+from pbpf_lab.robot import RobotSettings
 from pbpf_lab.rollout import RolloutSettings
 from pbpf_lab.scene import SceneSettings
-from pbpf_lab.commands import CommandSettings
-from pbpf_lab.robot import RobotSettings
 
-CLASSES = [SceneSettings, RobotSettings, CommandSettings, DetectionSettings, GMFSettings,
-           RolloutSettings, PBGASettings, PBPFSettings, FieldParams, PipelineSettings]
+CLASSES = [
+    SceneSettings,
+    RobotSettings,
+    CommandSettings,
+    DetectionSettings,
+    GMFSettings,
+    RolloutSettings,
+    PBGASettings,
+    PBPFSettings,
+    FieldParams,
+    PipelineSettings,
+]
 
 
 def _scalar_fields(cls):
@@ -37,13 +47,18 @@ CASES = [(cls, name, v) for cls in CLASSES for name, v in _scalar_fields(cls)]
 def test_every_numeric_setting_is_covered():
     # The examples, and enough fields that a class left out would show.
     names = {(c.__name__, n) for c, n, _ in CASES}
-    assert {("SceneSettings", "floor_level"), ("RobotSettings", "wheel_base_m"),
-            ("CommandSettings", "merge_tol_m"), ("DetectionSettings", "threshold")} <= names
+    assert {
+        ("SceneSettings", "floor_level"),
+        ("RobotSettings", "wheel_base_m"),
+        ("CommandSettings", "merge_tol_m"),
+        ("DetectionSettings", "threshold"),
+    } <= names
     assert len(CASES) >= 50
 
 
-@pytest.mark.parametrize("cls, name, default", CASES,
-                         ids=[f"{c.__name__}.{n}" for c, n, _ in CASES])
+@pytest.mark.parametrize(
+    "cls, name, default", CASES, ids=[f"{c.__name__}.{n}" for c, n, _ in CASES]
+)
 def test_numbers_are_stored_in_their_type(cls, name, default):
     kind = type(default)
     # A float may come as text (a command-line or JSON value); an integer may not.
@@ -57,8 +72,10 @@ def test_numbers_are_stored_in_their_type(cls, name, default):
         cls(**{name: None})
 
 
-@pytest.mark.parametrize("cls, name", [(DetectionSettings, "give_back_overlap"),
-                                       (GMFSettings, "zero_dc"), (GMFSettings, "detrend")])
+@pytest.mark.parametrize(
+    "cls, name",
+    [(DetectionSettings, "give_back_overlap"), (GMFSettings, "zero_dc"), (GMFSettings, "detrend")],
+)
 def test_flags_must_be_booleans(cls, name):
     assert getattr(cls(**{name: np.bool_(False)}), name) is False
     with pytest.raises(SettingsError, match=name):

@@ -34,7 +34,7 @@ def test_template_from_image_finds_support_levels_and_centre():
     assert t.floor_level == pytest.approx(0.62, abs=0.02)
     assert t.obstacle_level == pytest.approx(0.25, abs=0.02)
     k = t.centre_px
-    yy, xx = np.mgrid[:t.size_px, :t.size_px]
+    yy, xx = np.mgrid[: t.size_px, : t.size_px]
     w = t.support.astype(float)
     assert (w * xx).sum() / w.sum() == pytest.approx(k, abs=0.05)  # re-centred on the centroid
     assert (w * yy).sum() / w.sum() == pytest.approx(k, abs=0.05)
@@ -46,18 +46,19 @@ def test_rotation_average_is_rotation_invariant_where_one_view_is_not():
     s = synthesize_scene([(32, 32, 14)], shape=(64, 64), settings=CLEAN, rng=5)
     t = make_template(s.image)
     one = t.rotations[0]
-    assert np.abs(rotate(one, 90) - one).max() > 0.3           # the marking moved
+    assert np.abs(rotate(one, 90) - one).max() > 0.3  # the marking moved
     k = t.centre_px
-    yy, xx = np.mgrid[:t.size_px, :t.size_px]
-    inner = (xx - k) ** 2 + (yy - k) ** 2 < 12 ** 2  # off the edge, where warping blurs
+    yy, xx = np.mgrid[: t.size_px, : t.size_px]
+    inner = (xx - k) ** 2 + (yy - k) ** 2 < 12**2  # off the edge, where warping blurs
     assert np.abs(rotate(one, 90) - one)[inner].max() > 0.3
     assert np.abs(rotate(t.image, 10) - t.image)[inner].max() < 0.05  # the average barely changes
     np.testing.assert_allclose(t.image, t.rotations.mean(axis=0), atol=1e-6)
 
 
 def test_bright_obstacles_on_a_dark_floor():
-    st = SceneSettings(floor_level=0.2, obstacle_level=0.8, marking_level=0.5, noise_sigma=0.005,
-                       gradient=0)
+    st = SceneSettings(
+        floor_level=0.2, obstacle_level=0.8, marking_level=0.5, noise_sigma=0.005, gradient=0
+    )
     t = make_template(synthesize_scene([(32, 32, 12)], shape=(64, 64), settings=st, rng=0).image)
     assert t.contrast > 0.5 and t.radius_px == pytest.approx(12, abs=0.3)
 
@@ -73,12 +74,15 @@ def test_bundled_template_is_the_maps_obstacle():
     assert t.radius_px == pytest.approx(19.779, abs=0.2) and t.contrast < -0.3
 
 
-@pytest.mark.parametrize("image, match", [
-    (np.full((40, 40), 0.5), "no contrast"),
-    (np.random.default_rng(0).normal(0.5, 0.01, (40, 40)), "no contrast"),
-    (np.pad(np.zeros((30, 30)), ((0, 10), (5, 5)), constant_values=0.6), "border"),
-    (np.zeros((3, 3)), "too small"),
-])
+@pytest.mark.parametrize(
+    "image, match",
+    [
+        (np.full((40, 40), 0.5), "no contrast"),
+        (np.random.default_rng(0).normal(0.5, 0.01, (40, 40)), "no contrast"),
+        (np.pad(np.zeros((30, 30)), ((0, 10), (5, 5)), constant_values=0.6), "border"),
+        (np.zeros((3, 3)), "too small"),
+    ],
+)
 def test_unusable_templates_raise(image, match):
     with pytest.raises(TemplateError, match=match):
         make_template(image)

@@ -3,23 +3,25 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from pbpf_lab.errors import InputError, SettingsError
 from pbpf_lab.commands import CommandSettings, heading_deg, path_to_commands, replay, wrap_deg
+from pbpf_lab.errors import InputError, SettingsError
 from pbpf_lab.robot import RobotSettings, distance_to_polyline, simulate
 from pbpf_lab.shortcut import simplify_path
 
 
 def test_heading_convention_is_ccw_as_seen_from_the_camera():
     assert heading_deg((0, 0), (1, 0)) == 0.0
-    assert heading_deg((0, 0), (0, -1)) == 90.0    # up in the image
-    assert heading_deg((0, 0), (0, 1)) == -90.0    # down in the image
+    assert heading_deg((0, 0), (0, -1)) == 90.0  # up in the image
+    assert heading_deg((0, 0), (0, 1)) == -90.0  # down in the image
     assert abs(heading_deg((0, 0), (-1, 0))) == 180.0
 
 
-@pytest.mark.parametrize("a, w", [(190, -170), (-190, 170), (180, 180), (-180, 180),
-                                  (360, 0), (45, 45), (725, 5)])
+@pytest.mark.parametrize(
+    "a, w", [(190, -170), (-190, 170), (180, 180), (-180, 180), (360, 0), (45, 45), (725, 5)]
+)
 def test_wrap_takes_the_shorter_way(a, w):
     assert wrap_deg(a) == pytest.approx(w)
 
@@ -28,8 +30,15 @@ def test_square_path_gives_four_advances_and_quarter_turns():
     path = [(0, 0), (0.5, 0), (0.5, -0.5), (0, -0.5), (0, 0)]
     cmds = path_to_commands(path)
     ops = [(c.op, round(c.value, 9)) for c in cmds.commands]
-    assert ops == [("advance", 0.5), ("rotate", 90.0), ("advance", 0.5), ("rotate", 90.0),
-                   ("advance", 0.5), ("rotate", 90.0), ("advance", 0.5)]
+    assert ops == [
+        ("advance", 0.5),
+        ("rotate", 90.0),
+        ("advance", 0.5),
+        ("rotate", 90.0),
+        ("advance", 0.5),
+        ("rotate", 90.0),
+        ("advance", 0.5),
+    ]
     assert cmds.distance_m == pytest.approx(2.0) and cmds.rotation_deg == pytest.approx(270)
 
 
@@ -50,10 +59,23 @@ def test_doubling_back_is_not_merged():
 def curvy_paths():
     # Random smooth-ish paths of small steps, like a potential-field rollout.
     return st.builds(
-        lambda seed, n, step: np.cumsum(
-            np.column_stack([np.cos(a := np.cumsum(np.random.default_rng(seed).normal(0, 0.15, n))),
-                             np.sin(a)]) * step, axis=0) + 0.5,
-        st.integers(0, 10_000), st.integers(2, 300), st.floats(0.001, 0.02))
+        lambda seed, n, step: (
+            np.cumsum(
+                np.column_stack(
+                    [
+                        np.cos(a := np.cumsum(np.random.default_rng(seed).normal(0, 0.15, n))),
+                        np.sin(a),
+                    ]
+                )
+                * step,
+                axis=0,
+            )
+            + 0.5
+        ),
+        st.integers(0, 10_000),
+        st.integers(2, 300),
+        st.floats(0.001, 0.02),
+    )
 
 
 @settings(max_examples=60, deadline=None)
@@ -136,6 +158,7 @@ def test_simplify_keeps_endpoints_and_bad_input_is_typed():
 
 def test_trajectory_figure_draws_path_and_execution():
     from pbpf_lab.workspace import Workspace
+
     cmds = path_to_commands([(0.2, 0.2), (1.0, 0.2), (1.0, 0.8)])
     traj = simulate(cmds, RobotSettings(wheel_noise=0.05), rng=1)
     fig = traj.plot(workspace=Workspace([(0.6, 0.5, 0.05)]))
@@ -149,16 +172,19 @@ def test_trajectory_figure_draws_path_and_execution():
 
 # --- commands a robot can drive: shortcuts within the path's clearance ----------------------
 
+
 def _rolled_out_path(seed):
     # A potential-field path among random obstacles, when one reaches its goal.
+    from _planning_helpers import random_mission
+
     from pbpf_lab.field import FieldParams
     from pbpf_lab.rollout import rollout
 
-    from _planning_helpers import random_mission
     rng = np.random.default_rng(seed)
     ws, start, goal = random_mission(rng, int(rng.integers(1, 12)))
-    r = rollout(ws, start, goal, FieldParams(1.0, 10 ** rng.uniform(-6, -3),
-                                             rng.uniform(0.05, 0.3)))
+    r = rollout(
+        ws, start, goal, FieldParams(1.0, 10 ** rng.uniform(-6, -3), rng.uniform(0.05, 0.3))
+    )
     return ws, r
 
 
@@ -166,6 +192,7 @@ def _rolled_out_path(seed):
 @given(seed=st.integers(0, 2**32 - 1), margin=st.sampled_from([0.0, 0.004, 0.007, 0.02]))
 def test_shortcuts_keep_the_margin_or_the_paths_clearance(seed, margin):
     from pbpf_lab.shortcut import shortcut_path
+
     ws, r = _rolled_out_path(seed)
     path = r.path_m
     v = shortcut_path(path, ws, 0.03, margin)
@@ -185,6 +212,7 @@ def test_the_shortcuts_go_round_each_obstacle_on_the_paths_side():
     # The optimum goes below this obstacle; a path above it stays above when pulled tight.
     from pbpf_lab.shortcut import _winding_numbers, shortcut_path
     from pbpf_lab.workspace import Workspace
+
     ws = Workspace([(0.5, 0.45, 0.05), (0.8, 0.2, 0.04)])
     above = [(0.1, 0.5), (0.3, 0.3), (0.5, 0.31), (0.62, 0.33), (0.7, 0.4), (0.9, 0.5)]
     for margin in (0.0, 0.007, 0.02):
@@ -196,6 +224,7 @@ def test_the_shortcuts_go_round_each_obstacle_on_the_paths_side():
 def test_the_demo_mission_becomes_few_commands_with_little_turning():
     from pbpf_lab.experiment import run_experiment
     from pbpf_lab.maps import paper_map
+
     m = paper_map("map0")
     ws = m.workspace()
     ex = run_experiment(ws, m.start_m, m.goal_m, runs=4, workers=1)
@@ -219,8 +248,8 @@ def test_camera_feedback_keeps_a_noisy_robot_on_its_polyline():
     seen = RobotSettings(wheel_noise=0.02, relocalize_every_m=0.03)
     open_loop = [simulate(cmds, blind, rng=k).max_error_m for k in range(10)]
     closed = [simulate(cmds, seen, rng=k) for k in range(10)]
-    assert np.median(open_loop) > 0.03                       # blind: centimetres, and more
-    assert max(t.max_error_m for t in closed) < 0.008        # seen: millimetres
+    assert np.median(open_loop) > 0.03  # blind: centimetres, and more
+    assert max(t.max_error_m for t in closed) < 0.008  # seen: millimetres
     assert all(t.final_error_m <= seen.arrive_tol_m + 3 * seen.camera_sigma_m for t in closed)
     assert all(t.n_moves > len(cmds) for t in closed)
     # the same seed, the same trajectory
@@ -229,6 +258,7 @@ def test_camera_feedback_keeps_a_noisy_robot_on_its_polyline():
 
 def test_the_trajectory_says_whether_the_robot_touched_an_obstacle():
     from pbpf_lab.workspace import Workspace
+
     cmds = path_to_commands([(0.1, 0.5), (0.9, 0.5)])
     traj = simulate(cmds)
     assert traj.clearance_m(Workspace([(0.5, 0.6, 0.05)]), 0.03) == pytest.approx(0.02)

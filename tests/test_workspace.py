@@ -47,9 +47,15 @@ def test_json_round_trip_and_detect_shape(tmp_path):
     back = Workspace.from_json(p)
     np.testing.assert_array_equal(back.obstacles_m, ws.obstacles_m)
     assert (back.width_m, back.height_m) == (2.0, 1.0)
-    detect_like = {"image": {"path": "x.png", "width": 100, "height": 50}, "metres_per_px": 0.01,
-                   "obstacles": [{"x_px": 10, "y_px": 20, "r_px": 5, "x_m": 0.1, "y_m": 0.2,
-                                  "r_m": 0.05, "dc": 0.9}], "dc": 0.9, "seconds": 0.0}
+    detect_like = {
+        "image": {"path": "x.png", "width": 100, "height": 50},
+        "metres_per_px": 0.01,
+        "obstacles": [
+            {"x_px": 10, "y_px": 20, "r_px": 5, "x_m": 0.1, "y_m": 0.2, "r_m": 0.05, "dc": 0.9}
+        ],
+        "dc": 0.9,
+        "seconds": 0.0,
+    }
     p.write_text(json.dumps(detect_like))
     back = Workspace.from_json(p)
     np.testing.assert_allclose(back.obstacles_m, [[0.1, 0.2, 0.05]])
@@ -107,19 +113,31 @@ def test_path_clearance_measures_segments_not_only_vertices():
     assert Workspace([]).path_clearance_m([(0, 0), (1, 1)]) == np.inf
 
 
-@pytest.mark.parametrize("text, message", [
-    ("[" * 100_000 + "]" * 100_000, "nested too deep"),
-    ('[[' + "1" * 400 + ', 1, 1]]', r"list of \[x, y, r\] numbers"),
-    ('{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": "abc"}',
-     "metres_per_px must be a number"),
-    ('{"obstacles": [], "image": {"width": "wide", "height": 480}, "metres_per_px": 0.01}',
-     "image width must be an integer"),
-    ('{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": 1e308}',
-     "metres_per_px must be in"),
-    ('{"obstacles_m": [[1e300, 0.5, 0.1]]}', "within 1e\\+08 m"),
-    ('{"obstacles_m": [], "width_m": 1e308}', "width_m must be in"),
-    (json.dumps({"obstacles_m": [[0.5, 0.5, 0.01]] * 1001}), "1001 obstacles are over the limit"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[" * 100_000 + "]" * 100_000, "nested too deep"),
+        ("[[" + "1" * 400 + ", 1, 1]]", r"list of \[x, y, r\] numbers"),
+        (
+            '{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": "abc"}',
+            "metres_per_px must be a number",
+        ),
+        (
+            '{"obstacles": [], "image": {"width": "wide", "height": 480}, "metres_per_px": 0.01}',
+            "image width must be an integer",
+        ),
+        (
+            '{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": 1e308}',
+            "metres_per_px must be in",
+        ),
+        ('{"obstacles_m": [[1e300, 0.5, 0.1]]}', "within 1e\\+08 m"),
+        ('{"obstacles_m": [], "width_m": 1e308}', "width_m must be in"),
+        (
+            json.dumps({"obstacles_m": [[0.5, 0.5, 0.01]] * 1001}),
+            "1001 obstacles are over the limit",
+        ),
+    ],
+)
 def test_hostile_obstacle_files_are_refused_in_one_line(tmp_path, text, message):
     p = tmp_path / "o.json"
     p.write_text(text)
@@ -132,6 +150,7 @@ def test_obstacle_files_that_are_not_regular_or_too_large_are_refused_unread(tmp
     import os
 
     from pbpf_lab.workspace import MAX_OBSTACLES_FILE_BYTES
+
     fifo = tmp_path / "fifo.json"
     os.mkfifo(fifo)
     for p in (fifo, "/dev/zero", tmp_path):  # a FIFO blocked for ever; /dev/zero never ended

@@ -22,7 +22,7 @@ import os
 import signal
 import sys
 import threading
-from typing import Iterator, Sequence
+from collections.abc import Iterator, Sequence
 
 from .. import __version__
 from ..errors import PbpfLabError
@@ -44,7 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pbpf-lab",
         description="Vision-based robot path planning: GMF obstacle detection and the "
-                    "pseudo-bacterial potential field (PBPF).")
+        "pseudo-bacterial potential field (PBPF).",
+    )
     parser.add_argument("--version", action="version", version=f"pbpf-lab {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, help_ in COMMANDS.items():
@@ -87,8 +88,7 @@ def _handling(interrupts: Interrupts) -> Iterator[None]:
     def hook(unraisable) -> None:
         # A KeyboardInterrupt swallowed in a finalizer: counted (once more is harmless), not
         # printed.
-        if unraisable.exc_type is not None and issubclass(unraisable.exc_type,
-                                                          KeyboardInterrupt):
+        if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
             interrupts.count += 1
         else:
             previous_hook(unraisable)
@@ -120,8 +120,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             return fail("interrupted", 130)
         except MemoryError:
-            return fail("error: out of memory: the input asks for more than this machine "
-                        "gives the process", 2)
+            return fail(
+                "error: out of memory: the input asks for more than this machine gives the process",
+                2,
+            )
         except BrokenPipeError:
             # The reader went away (`pbpf-lab detect --json | head`): stop quietly, and
             # point stdout at /dev/null so Python's exit flush does not raise again.

@@ -46,8 +46,10 @@ def pick_port(port: int | None) -> int:
         try:
             s.bind((HOST, port or 0))
         except OSError:
-            raise ServerError(f"port {port} on {HOST} is taken; pick another with --port, "
-                              "or leave --port out for a free one") from None
+            raise ServerError(
+                f"port {port} on {HOST} is taken; pick another with --port, "
+                "or leave --port out for a free one"
+            ) from None
         return s.getsockname()[1]
 
 
@@ -89,12 +91,14 @@ def copy_notebooks(folder: str | Path) -> tuple[Path, list[str], list[str]]:
         # The labs ship as the instructor's versions (solutions, hidden tests): a student
         # gets the version nbgrader would release. Other notebooks are copied as they are.
         from ..course.release import student_notebook_bytes
+
         data = student_notebook_bytes(Path(str(src)))
         if dst.exists():
             if dst.read_bytes() != data:
                 kept.append(src.name)
             continue
         from ..output import write_bytes
+
         try:
             write_bytes(dst, data)
         except OSError as exc:
@@ -103,8 +107,16 @@ def copy_notebooks(folder: str | Path) -> tuple[Path, list[str], list[str]]:
     return folder, copied, kept
 
 
-def serve(argv: list[str], port: int, url: str, *, open_browser: bool, what: str,
-          env: dict[str, str] | None = None, cwd: str | Path | None = None) -> int:
+def serve(
+    argv: list[str],
+    port: int,
+    url: str,
+    *,
+    open_browser: bool,
+    what: str,
+    env: dict[str, str] | None = None,
+    cwd: str | Path | None = None,
+) -> int:
     """Run the server ``argv`` until it stops or the command is interrupted; return 0.
 
     ``url`` is printed once the port accepts connections. Raises :class:`ServerError` when
@@ -118,10 +130,16 @@ def serve(argv: list[str], port: int, url: str, *, open_browser: bool, what: str
     with os.fdopen(fd, "wb") as err:
         # Its own session: Ctrl-C reaches the command only, which then stops the server
         # (one path for Ctrl-C, SIGTERM and errors).
-        proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=err, stderr=err,
-                                env={**os.environ, **(env or {})}, cwd=cwd,
-                                start_new_session=True,
-                                preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+        proc = subprocess.Popen(
+            argv,
+            stdin=subprocess.DEVNULL,
+            stdout=err,
+            stderr=err,
+            env={**os.environ, **(env or {})},
+            cwd=cwd,
+            start_new_session=True,
+            preexec_fn=_die_with_parent if sys.platform == "linux" else None,
+        )
     previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         t0 = time.monotonic()
@@ -131,12 +149,15 @@ def serve(argv: list[str], port: int, url: str, *, open_browser: bool, what: str
                 reason = lines[-1] if lines else f"exit code {proc.returncode}"
                 raise ServerError(f"{what} did not start: {reason}")
             if time.monotonic() - t0 > START_TIMEOUT_S:
-                raise ServerError(f"{what} did not listen on {HOST}:{port} within "
-                                  f"{START_TIMEOUT_S:.0f} s (log: {errlog})")
+                raise ServerError(
+                    f"{what} did not listen on {HOST}:{port} within "
+                    f"{START_TIMEOUT_S:.0f} s (log: {errlog})"
+                )
             time.sleep(0.1)
         print(f"{what} is serving on {HOST} only (Ctrl-C stops it):\n  {url}", flush=True)
         if open_browser:
             import webbrowser
+
             webbrowser.open(url)
         proc.wait()
         return 0
@@ -164,9 +185,11 @@ def new_token() -> str:
 def jupyter_available(module: str, extra_hint: str) -> None:
     """Raise :class:`ServerError` if ``module`` (``jupyterlab``, ``voila``) is not installed."""
     from importlib.util import find_spec
+
     if find_spec(module) is None:
-        raise ServerError(f"{module} is not installed in this Python ({sys.executable}); "
-                          f"{extra_hint}")
+        raise ServerError(
+            f"{module} is not installed in this Python ({sys.executable}); {extra_hint}"
+        )
 
 
 def root_flag() -> list[str]:

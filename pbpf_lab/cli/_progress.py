@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
-from typing import Iterator
+from collections.abc import Iterator
 
 
 @contextlib.contextmanager
@@ -23,6 +23,7 @@ def run_bar(desc: str = "runs", check=None) -> Iterator:
             check()
         if bar is None:
             from tqdm import tqdm
+
             bar = tqdm(total=total, desc=desc, unit="run", file=sys.stderr, leave=False)
         bar.update(1)
 

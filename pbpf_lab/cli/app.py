@@ -18,8 +18,11 @@ APP_NOTEBOOK = "app.ipynb"
 #: renders. Voilà would load every extension installed beside it, and some are JupyterLab's
 #: own pages that fail outside it (notebook 7's and nbgrader's, which the test and course
 #: extras bring, throw on the console). anywidget: the live 3D view and the browser camera.
-EXTENSIONS = ("@voila-dashboards/widgets-manager8", "@jupyter-widgets/jupyterlab-manager",
-              "anywidget")
+EXTENSIONS = (
+    "@voila-dashboards/widgets-manager8",
+    "@jupyter-widgets/jupyterlab-manager",
+    "anywidget",
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,12 +36,28 @@ def run(args: argparse.Namespace) -> int:
 
     from ._jupyter import HOST, jupyter_available, new_token, pick_port, serve
 
-    jupyter_available("voila", "install pbpf-lab with its dependencies "
-                               "(pip install pbpf-lab) to get Voilà")
+    jupyter_available(
+        "voila", "install pbpf-lab with its dependencies (pip install pbpf-lab) to get Voilà"
+    )
     port, token = pick_port(args.port), new_token()
     with as_file(files("pbpf_lab.notebooks") / APP_NOTEBOOK) as nb:
-        argv = [sys.executable, "-m", "voila", str(nb), "--no-browser", f"--port={port}",
-                f"--Voila.ip={HOST}", "--Voila.port_retries=0", f"--Voila.token={token}",
-                *(f"--VoilaConfiguration.extension_allowlist={e}" for e in EXTENSIONS)]
-        return serve(argv, port, f"http://{HOST}:{port}/?token={token}",
-                     open_browser=not args.no_browser, what="Voila", cwd=nb.parent)
+        argv = [
+            sys.executable,
+            "-m",
+            "voila",
+            str(nb),
+            "--no-browser",
+            f"--port={port}",
+            f"--Voila.ip={HOST}",
+            "--Voila.port_retries=0",
+            f"--Voila.token={token}",
+            *(f"--VoilaConfiguration.extension_allowlist={e}" for e in EXTENSIONS),
+        ]
+        return serve(
+            argv,
+            port,
+            f"http://{HOST}:{port}/?token={token}",
+            open_browser=not args.no_browser,
+            what="Voila",
+            cwd=nb.parent,
+        )

@@ -18,15 +18,25 @@ DEMO_WHEEL_NOISE = 0.02
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from ..maps import MAP_NAMES
-    p.add_argument("--map", choices=MAP_NAMES, default="map0",
-                   help="which bundled map (default map0)")
+
+    p.add_argument(
+        "--map", choices=MAP_NAMES, default="map0", help="which bundled map (default map0)"
+    )
     add_common(p, DEFAULT_OUT)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..maps import paper_map
     from .run import execute, settings_from
+
     m = paper_map(args.map)
-    return execute(args, str(m.image_path), m.start_m, m.goal_m,
-                   settings_from(args, wheel_noise=DEMO_WHEEL_NOISE),
-                   truth_px=m.truth_px, paper=m.paper, metres_per_px=m.metres_per_px)
+    return execute(
+        args,
+        str(m.image_path),
+        m.start_m,
+        m.goal_m,
+        settings_from(args, wheel_noise=DEMO_WHEEL_NOISE),
+        truth_px=m.truth_px,
+        paper=m.paper,
+        metres_per_px=m.metres_per_px,
+    )

@@ -14,46 +14,86 @@ import argparse
 def add_detector_options(parser: argparse.ArgumentParser) -> None:
     """The image and the options that shape the detector (shared with ``pbpf-lab run``)."""
     parser.add_argument("image", nargs="?", help="the overhead image (PNG, JPEG, TIFF, BMP)")
-    parser.add_argument("--camera", metavar="DEVICE",
-                        help="grab one frame from a camera instead of reading IMAGE: an OpenCV "
-                             "device index (0 is the first camera) or a video file or URL")
+    parser.add_argument(
+        "--camera",
+        metavar="DEVICE",
+        help="grab one frame from a camera instead of reading IMAGE: an OpenCV "
+        "device index (0 is the first camera) or a video file or URL",
+    )
     which = parser.add_mutually_exclusive_group()
-    which.add_argument("--template", metavar="T.png",
-                       help="an image of one obstacle on its floor (default: the bundled one)")
-    which.add_argument("--radius", type=float, metavar="PX",
-                       help="use a uniform disk of this radius (px) as the template")
-    parser.add_argument("--background", metavar="EMPTY.png",
-                        help="an image of the empty workspace, for the floor's statistics")
-    parser.add_argument("--radius-range", metavar="RMIN:RMAX",
-                        help="look for obstacles with radii from RMIN to RMAX px: a bank of as "
-                             "many filters as the range needs (default: 90-102 %% of the "
-                             "template's radius)")
+    which.add_argument(
+        "--template",
+        metavar="T.png",
+        help="an image of one obstacle on its floor (default: the bundled one)",
+    )
+    which.add_argument(
+        "--radius",
+        type=float,
+        metavar="PX",
+        help="use a uniform disk of this radius (px) as the template",
+    )
+    parser.add_argument(
+        "--background",
+        metavar="EMPTY.png",
+        help="an image of the empty workspace, for the floor's statistics",
+    )
+    parser.add_argument(
+        "--radius-range",
+        metavar="RMIN:RMAX",
+        help="look for obstacles with radii from RMIN to RMAX px: a bank of as "
+        "many filters as the range needs (default: 90-102 %% of the "
+        "template's radius)",
+    )
     # radius.RADIUS_METHODS, written out: importing it would load numba for every --help.
-    parser.add_argument("--radius-method", choices=("edges", "area"), default="edges",
-                        help="measure each radius at the obstacle's edge along 64 rays "
-                             "(default; robust to a floor's grain) or from its support's area "
-                             "as the paper does (eq. 10)")
+    parser.add_argument(
+        "--radius-method",
+        choices=("edges", "area"),
+        default="edges",
+        help="measure each radius at the obstacle's edge along 64 rays "
+        "(default; robust to a floor's grain) or from its support's area "
+        "as the paper does (eq. 10)",
+    )
     scale = parser.add_mutually_exclusive_group()
-    scale.add_argument("--metres-per-px", type=float, default=None, metavar="S",
-                       help="scale in m/px (default: 1.74/640, the paper's camera)")
-    scale.add_argument("--obstacle-diameter-m", type=float, default=None, metavar="D",
-                       help="measure the scale from the picture: the obstacles are D m across")
-    scale.add_argument("--scale-points", metavar="X1,Y1,X2,Y2",
-                       help="measure the scale from two image points (px) that lie "
-                            "--scale-distance-m apart")
-    parser.add_argument("--scale-distance-m", type=float, default=None, metavar="D",
-                        help="the distance between the two --scale-points, m")
+    scale.add_argument(
+        "--metres-per-px",
+        type=float,
+        default=None,
+        metavar="S",
+        help="scale in m/px (default: 1.74/640, the paper's camera)",
+    )
+    scale.add_argument(
+        "--obstacle-diameter-m",
+        type=float,
+        default=None,
+        metavar="D",
+        help="measure the scale from the picture: the obstacles are D m across",
+    )
+    scale.add_argument(
+        "--scale-points",
+        metavar="X1,Y1,X2,Y2",
+        help="measure the scale from two image points (px) that lie --scale-distance-m apart",
+    )
+    parser.add_argument(
+        "--scale-distance-m",
+        type=float,
+        default=None,
+        metavar="D",
+        help="the distance between the two --scale-points, m",
+    )
 
 
 def image_source(args: argparse.Namespace):
     """The image the command works on: ``args.image`` (a path) or one frame grabbed from
-    ``--camera``. Exactly one of the two must be given."""
+    ``--camera``. Exactly one of the two must be given.
+    """
     from ..errors import ImageError
+
     if (args.image is None) == (args.camera is None):
         raise ImageError("give an IMAGE or --camera DEVICE (one of the two)")
     if args.camera is None:
         return args.image
     from ..scene import capture_frame
+
     device = args.camera.strip()
     return capture_frame(int(device) if device.isascii() and device.isdigit() else device)
 
@@ -62,10 +102,12 @@ def detector_kwargs(args: argparse.Namespace) -> dict:
     """The keyword arguments of :func:`~pbpf_lab.detection.detect` (and
     :func:`~pbpf_lab.pipeline.run_pipeline`) the detector options ask for, checked before any
     work: the template, background, scale and, in ``settings``, the radius range and
-    method."""
+    method.
+    """
     from ..detection import DetectionSettings, parse_radius_range
     from ..errors import SettingsError
     from ..scale import as_scale, from_points, parse_points
+
     if (args.scale_points is None) != (args.scale_distance_m is None):
         raise SettingsError("--scale-points and --scale-distance-m go together")
     if args.scale_points is not None:
@@ -73,10 +115,14 @@ def detector_kwargs(args: argparse.Namespace) -> dict:
     else:
         scale = as_scale(args.metres_per_px)
     radius_range = None if args.radius_range is None else parse_radius_range(args.radius_range)
-    return dict(template=args.template, radius_px=args.radius, background=args.background,
-                metres_per_px=scale, obstacle_diameter_m=args.obstacle_diameter_m,
-                settings=DetectionSettings(radius_range_px=radius_range,
-                                           radius_method=args.radius_method))
+    return dict(
+        template=args.template,
+        radius_px=args.radius,
+        background=args.background,
+        metres_per_px=scale,
+        obstacle_diameter_m=args.obstacle_diameter_m,
+        settings=DetectionSettings(radius_range_px=radius_range, radius_method=args.radius_method),
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,18 +132,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _table(d) -> str:
     from ..output import printable
-    lines = [f"{printable(d.image_path or 'camera frame')}: {d.image_shape[1]} x "
-             f"{d.image_shape[0]} px, "
-             f"{d.metres_per_px:.6g} m/px ({d.scale.detail}), template {d.template.source} "
-             f"(r = {d.template.radius_px:.2f} px), floor from the {d.gmf.floor.source}",
-             f"{d.n_obstacles} obstacle(s); {d.reason}"]
+
+    lines = [
+        f"{printable(d.image_path or 'camera frame')}: {d.image_shape[1]} x "
+        f"{d.image_shape[0]} px, "
+        f"{d.metres_per_px:.6g} m/px ({d.scale.detail}), template {d.template.source} "
+        f"(r = {d.template.radius_px:.2f} px), floor from the {d.gmf.floor.source}",
+        f"{d.n_obstacles} obstacle(s); {d.reason}",
+    ]
     if d.n_obstacles:
-        lines.append(f"{'#':>3} {'x_px':>8} {'y_px':>8} {'r_px':>7} {'x_m':>7} {'y_m':>7} "
-                     f"{'r_m':>7} {'dc':>6}")
+        lines.append(
+            f"{'#':>3} {'x_px':>8} {'y_px':>8} {'r_px':>7} {'x_m':>7} {'y_m':>7} "
+            f"{'r_m':>7} {'dc':>6}"
+        )
         for k, ((x, y, r), (xm, ym, rm), dc) in enumerate(
-                zip(d.obstacles_px, d.obstacles_m, d.dc_per_obstacle)):
-            lines.append(f"{k:>3} {x:8.2f} {y:8.2f} {r:7.2f} {xm:7.4f} {ym:7.4f} {rm:7.4f} "
-                         f"{dc:6.3f}")
+            zip(d.obstacles_px, d.obstacles_m, d.dc_per_obstacle)
+        ):
+            lines.append(
+                f"{k:>3} {x:8.2f} {y:8.2f} {r:7.2f} {xm:7.4f} {ym:7.4f} {rm:7.4f} {dc:6.3f}"
+            )
         lines.append(f"image DC (weakest obstacle): {d.dc:.3f}")
     lines.append(f"time: {d.seconds * 1e3:.1f} ms")
     return "\n".join(lines)
@@ -110,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
     d = detect(image_source(args), **kwargs)
     if args.json:
         from ..output import json_text
+
         print(json_text(d.to_dict()))
     else:
         print(_table(d))

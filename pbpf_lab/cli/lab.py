@@ -17,10 +17,18 @@ DEFAULT_NOTEBOOK = "01_walkthrough"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("notebook", nargs="?", default=DEFAULT_NOTEBOOK,
-                   help=f"the notebook to open (default {DEFAULT_NOTEBOOK})")
-    p.add_argument("--dir", default=DEFAULT_DIR, metavar="DIR",
-                   help=f"working folder for the notebooks (default ./{DEFAULT_DIR})")
+    p.add_argument(
+        "notebook",
+        nargs="?",
+        default=DEFAULT_NOTEBOOK,
+        help=f"the notebook to open (default {DEFAULT_NOTEBOOK})",
+    )
+    p.add_argument(
+        "--dir",
+        default=DEFAULT_DIR,
+        metavar="DIR",
+        help=f"working folder for the notebooks (default ./{DEFAULT_DIR})",
+    )
     p.add_argument("--port", type=int, default=None, help="port on 127.0.0.1 (default: free)")
     p.add_argument("--no-browser", action="store_true", help="print the URL only")
 
@@ -30,11 +38,20 @@ def run(args: argparse.Namespace) -> int:
     from urllib.parse import quote
 
     from ..errors import InputError
-    from ._jupyter import (HOST, copy_notebooks, jupyter_available, new_token, pick_port,
-                           root_flag, serve)
+    from ._jupyter import (
+        HOST,
+        copy_notebooks,
+        jupyter_available,
+        new_token,
+        pick_port,
+        root_flag,
+        serve,
+    )
 
-    jupyter_available("jupyterlab", "install pbpf-lab with its dependencies "
-                                    "(pip install pbpf-lab) to get JupyterLab")
+    jupyter_available(
+        "jupyterlab",
+        "install pbpf-lab with its dependencies (pip install pbpf-lab) to get JupyterLab",
+    )
     port, token = pick_port(args.port), new_token()  # a taken port: refused before any copy
     folder, copied, kept = copy_notebooks(args.dir)
     name = args.notebook if args.notebook.endswith(".ipynb") else args.notebook + ".ipynb"
@@ -45,10 +62,24 @@ def run(args: argparse.Namespace) -> int:
         print(f"copied {len(copied)} notebook(s) into {folder}/", flush=True)
     for k in kept:
         print(f"kept your edited {folder / k} (delete it for a fresh copy)", flush=True)
-    argv = [sys.executable, "-m", "jupyterlab", "--no-browser", f"--ServerApp.ip={HOST}",
-            f"--ServerApp.port={port}", "--ServerApp.port_retries=0",
-            f"--ServerApp.root_dir={folder.resolve()}", *root_flag()]
+    argv = [
+        sys.executable,
+        "-m",
+        "jupyterlab",
+        "--no-browser",
+        f"--ServerApp.ip={HOST}",
+        f"--ServerApp.port={port}",
+        "--ServerApp.port_retries=0",
+        f"--ServerApp.root_dir={folder.resolve()}",
+        *root_flag(),
+    ]
     url = f"http://{HOST}:{port}/lab/tree/{quote(name)}?token={token}"
     # The token travels in the environment, not on a command line other users can read.
-    return serve(argv, port, url, open_browser=not args.no_browser, what="JupyterLab",
-                 env={"JUPYTER_TOKEN": token})
+    return serve(
+        argv,
+        port,
+        url,
+        open_browser=not args.no_browser,
+        what="JupyterLab",
+        env={"JUPYTER_TOKEN": token},
+    )

@@ -15,10 +15,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the first run (default 0)")
     p.add_argument("--out", metavar="DIR", help="write table2.md and table2.csv there")
     p.add_argument("--force", action="store_true", help="replace DIR if it exists")
-    p.add_argument("--variants", metavar="LIST",
-                   help="comma-separated subset of paper,rho,rho+escape,via (default all)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="processes (default: one per core)")
+    p.add_argument(
+        "--variants",
+        metavar="LIST",
+        help="comma-separated subset of paper,rho,rho+escape,via (default all)",
+    )
+    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,8 +36,13 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     check = getattr(args, "check_interrupt", None)
     with run_bar("Table 2", check) as progress:
-        rows = reproduce_table2(runs=args.runs, seed=args.seed, variants=variants,
-                                progress=progress, workers=args.workers)
+        rows = reproduce_table2(
+            runs=args.runs,
+            seed=args.seed,
+            variants=variants,
+            progress=progress,
+            workers=args.workers,
+        )
     seconds = time.perf_counter() - t0
     n_runs = sum(r.result.stats.n_runs for r in rows)
     md = to_markdown(rows) + f"\n{len(rows)} experiments, {n_runs} runs in {seconds:.1f} s.\n"

@@ -25,26 +25,45 @@ RELOCALIZE_EVERY_M = 0.03
 
 def add_common(p: argparse.ArgumentParser, default_out: str) -> None:
     """Options ``run`` and ``demo`` share."""
-    p.add_argument("--runs", type=int, default=30, help="PBPF runs, seeds S, S+1, ... "
-                   "(default 30, as in the paper)")
+    p.add_argument(
+        "--runs",
+        type=int,
+        default=30,
+        help="PBPF runs, seeds S, S+1, ... (default 30, as in the paper)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the first run (default 0)")
-    p.add_argument("--heading", type=float, default=0.0, metavar="DEG",
-                   help="the robot's initial heading, degrees CCW from +x as seen from the "
-                        "camera (default 0)")
-    p.add_argument("--wheel-noise", type=float, default=None, metavar="SIGMA",
-                   help="relative wheel-speed error of the simulated robot, per motion")
-    p.add_argument("--open-loop", action="store_true",
-                   help="execute the commands blind, without the camera locating the robot "
-                        f"every {100 * RELOCALIZE_EVERY_M:g} cm")
-    p.add_argument("--workers", type=int, default=None,
-                   help="processes for the runs (default: one per core)")
-    p.add_argument("--out", metavar="DIR", default=default_out,
-                   help=f"report folder (default {default_out})")
+    p.add_argument(
+        "--heading",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="the robot's initial heading, degrees CCW from +x as seen from the camera (default 0)",
+    )
+    p.add_argument(
+        "--wheel-noise",
+        type=float,
+        default=None,
+        metavar="SIGMA",
+        help="relative wheel-speed error of the simulated robot, per motion",
+    )
+    p.add_argument(
+        "--open-loop",
+        action="store_true",
+        help="execute the commands blind, without the camera locating the robot "
+        f"every {100 * RELOCALIZE_EVERY_M:g} cm",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="processes for the runs (default: one per core)"
+    )
+    p.add_argument(
+        "--out", metavar="DIR", default=default_out, help=f"report folder (default {default_out})"
+    )
     p.add_argument("--force", action="store_true", help="replace DIR if it exists")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from .detect import add_detector_options
+
     add_detector_options(p)
     p.add_argument("--start", required=True, metavar="X,Y", help="start in metres")
     p.add_argument("--goal", required=True, metavar="X,Y", help="goal in metres")
@@ -53,20 +72,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def settings_from(args, wheel_noise: float = 0.0, detection=None):
     """The :class:`~pbpf_lab.pipeline.PipelineSettings` the command line asks for."""
+    from ..commands import CommandSettings
     from ..detection import DetectionSettings
     from ..pipeline import PipelineSettings
-    from ..commands import CommandSettings
     from ..robot import RobotSettings
+
     noise = wheel_noise if args.wheel_noise is None else args.wheel_noise
     every = 0.0 if args.open_loop else RELOCALIZE_EVERY_M
-    return PipelineSettings(runs=args.runs, seed=args.seed,
-                            detection=detection or DetectionSettings(),
-                            commands=CommandSettings(initial_heading_deg=args.heading),
-                            robot=RobotSettings(wheel_noise=noise, relocalize_every_m=every))
+    return PipelineSettings(
+        runs=args.runs,
+        seed=args.seed,
+        detection=detection or DetectionSettings(),
+        commands=CommandSettings(initial_heading_deg=args.heading),
+        robot=RobotSettings(wheel_noise=noise, relocalize_every_m=every),
+    )
 
 
-def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None,
-            **detect_kw) -> int:
+def execute(
+    args, image, start_m, goal_m, settings, *, truth_px=None, paper=None, **detect_kw
+) -> int:
     """Run the pipeline with a progress bar, write the report, say where it is."""
     from ..output import check_output_free, printable
     from ..pipeline import run_pipeline
@@ -81,11 +105,24 @@ def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None
         print("detecting obstacles ...", file=sys.stderr)
     check = getattr(args, "check_interrupt", None)
     with run_bar("planning", check) as progress:
-        result = run_pipeline(image, start_m, goal_m, settings=settings, truth_px=truth_px,
-                              workers=args.workers, progress=progress, **detect_kw)
+        result = run_pipeline(
+            image,
+            start_m,
+            goal_m,
+            settings=settings,
+            truth_px=truth_px,
+            workers=args.workers,
+            progress=progress,
+            **detect_kw,
+        )
     print("drawing the report ...", file=sys.stderr)
-    write_pipeline_report(result, args.out, force=args.force, paper=paper,
-                          progress=None if check is None else lambda message: check())
+    write_pipeline_report(
+        result,
+        args.out,
+        force=args.force,
+        paper=paper,
+        progress=None if check is None else lambda message: check(),
+    )
     print(result.reason)
     print(f"report: {printable(args.out)}/report.html")
     return 0 if result.reached else 1
@@ -94,6 +131,7 @@ def execute(args, image, start_m, goal_m, settings, *, truth_px=None, paper=None
 def run(args: argparse.Namespace) -> int:
     from ..workspace import parse_point
     from .detect import detector_kwargs, image_source
+
     start, goal = parse_point(args.start, "start"), parse_point(args.goal, "goal")
     kwargs = detector_kwargs(args)
     settings = settings_from(args, detection=kwargs.pop("settings"))

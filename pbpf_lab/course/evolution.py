@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..field import FieldParams
 from ..maps import paper_map
 from ..pbpf import PBPFSettings, fitness_function, path_of
-from ..field import FieldParams
 from ..rollout import rollout
 from .grading import Case, Report, case, close, run_check, show_value
 
@@ -42,33 +42,62 @@ def check_path_length(fn, hidden: bool = False) -> Report:
     hint = "S = Σ ||q_{i+1} - q_i||: the sum of the segments' lengths, not start to end"
     cmp = close(atol=1e-12, rtol=1e-9)
     if not hidden:
-        cases = [case("a 3-4-5 triangle's two legs", (np.array([[0, 0], [3, 0], [3, 4]]),), 7.0,
-                      cmp, hint=hint),
-                 case("one point: no length", (np.array([[0.5, 0.5]]),), 0.0, cmp, hint=hint),
-                 case("there and back again", (np.array([[0, 0], [1, 0], [0, 0]]),), 2.0, cmp,
-                      hint=hint)]
+        cases = [
+            case(
+                "a 3-4-5 triangle's two legs",
+                (np.array([[0, 0], [3, 0], [3, 4]]),),
+                7.0,
+                cmp,
+                hint=hint,
+            ),
+            case("one point: no length", (np.array([[0.5, 0.5]]),), 0.0, cmp, hint=hint),
+            case(
+                "there and back again", (np.array([[0, 0], [1, 0], [0, 0]]),), 2.0, cmp, hint=hint
+            ),
+        ]
     else:
         cases = []
         for name, p in (("map0", FieldParams(1.0, 1e-5, 0.2)), ("map3", FieldParams(1, 1e-6, 0.1))):
             m = paper_map(name)
             r = rollout(m.workspace(), m.start_m, m.goal_m, p)
-            cases.append(case(f"hidden: the library's {r.outcome.value} path on {name} "
-                              f"({r.n_steps} steps)", (r.path_m,), r.length_m, cmp, hint=hint))
+            cases.append(
+                case(
+                    f"hidden: the library's {r.outcome.value} path on {name} ({r.n_steps} steps)",
+                    (r.path_m,),
+                    r.length_m,
+                    cmp,
+                    hint=hint,
+                )
+            )
         rng = np.random.default_rng(77)
         walk = np.cumsum(rng.normal(size=(50, 2)), axis=0)
-        cases.append(case("hidden: a random walk of 49 steps", (walk,),
-                          float(np.hypot(*np.diff(walk, axis=0).T).sum()), cmp, hint=hint))
+        cases.append(
+            case(
+                "hidden: a random walk of 49 steps",
+                (walk,),
+                float(np.hypot(*np.diff(walk, axis=0).T).sum()),
+                cmp,
+                hint=hint,
+            )
+        )
     return run_check("path_length", fn, cases, hidden=hidden)
 
 
 def _fitness_cases(hidden: bool):
     settings = PBPFSettings()
-    specs = ([("map4", [1.0, 1e-6, 0.1, 0.8, 0.9], "a field that reaches the goal"),
-              ("map0", [1.0, 1e-5, 0.2, 0.6, 0.6], "a field stuck in map0's U")] if not hidden
-             else [("map3", [2.0, 1e-4, 0.3, 1.3, 0.7], "hidden: map3"),
-                   ("map5", [1.0, 1e-5, 0.2, 0.9, 0.65], "hidden: map5"),
-                   ("map0", [0.5, 1e-7, 0.05, 0.98, 0.37], "hidden: map0 round the U"),
-                   ("map1", [1.0, 0.05, 0.4, 1.0, 0.6], "hidden: map1, a strong repulsion")])
+    specs = (
+        [
+            ("map4", [1.0, 1e-6, 0.1, 0.8, 0.9], "a field that reaches the goal"),
+            ("map0", [1.0, 1e-5, 0.2, 0.6, 0.6], "a field stuck in map0's U"),
+        ]
+        if not hidden
+        else [
+            ("map3", [2.0, 1e-4, 0.3, 1.3, 0.7], "hidden: map3"),
+            ("map5", [1.0, 1e-5, 0.2, 0.9, 0.65], "hidden: map5"),
+            ("map0", [0.5, 1e-7, 0.05, 0.98, 0.37], "hidden: map0 round the U"),
+            ("map1", [1.0, 0.05, 0.4, 1.0, 0.6], "hidden: map1, a strong repulsion"),
+        ]
+    )
     out = []
     for name, genes, what in specs:
         m = paper_map(name)
@@ -77,11 +106,16 @@ def _fitness_cases(hidden: bool):
         g = np.array([genes], dtype=float)
         expected = float(fitness_function(ws, start, goal, settings)(g)[0])
         result = path_of(ws, start, goal, g[0], settings)
-        out.append(case(f"{what} ({result.outcome.value})",
-                        (result, settings.rollout.max_length_m), expected,
-                        close(atol=1e-9, rtol=1e-9),
-                        hint="reached: the length; any other outcome: max_length_m plus the "
-                             "distance still left to the goal (result.remaining_m)"))
+        out.append(
+            case(
+                f"{what} ({result.outcome.value})",
+                (result, settings.rollout.max_length_m),
+                expected,
+                close(atol=1e-9, rtol=1e-9),
+                hint="reached: the length; any other outcome: max_length_m plus the "
+                "distance still left to the goal (result.remaining_m)",
+            )
+        )
     return out
 
 
@@ -93,6 +127,7 @@ def check_fitness(fn, hidden: bool = False) -> Report:
 # -------------------------------------------------------------------------------------------
 # The operators, as the library's PBGA does them (references for the checks and the runs)
 # -------------------------------------------------------------------------------------------
+
 
 def reference_mutate_segment(bits, segment: slice, rate: float, rng) -> np.ndarray:
     """Flip each bit of ``segment`` with probability ``rate``, and at least one."""
@@ -143,56 +178,93 @@ def check_mutate_segment(fn, hidden: bool = False) -> Report:
         out = np.asarray(f(b, s, rate, np.random.default_rng(seed)))
         return before, b, out
 
-    prop("leaves the bits it was given unchanged (returns a new array)",
-         lambda f: call_once(f),
-         lambda r: None if np.array_equal(r[0], r[1]) else "the input array was modified",
-         "work on a copy: np.array(bits)")
-    prop(f"changes only bits inside the segment {seg.start}:{seg.stop}",
-         lambda f: [call_once(f, seed=k) for k in range(20)],
-         lambda rs: next((f"bit {int(np.flatnonzero((o != b0))[0])} changed" for b0, _, o in rs
-                          if np.any(np.delete(o != b0, np.arange(seg.start, seg.stop)))), None),
-         "flip bits only in bits[segment]")
-    prop("flips at least one bit, even with rate 0",
-         lambda f: [call_once(f, rate=0.0, seed=k) for k in range(10)],
-         lambda rs: next(("no bit changed: a clone identical to its parent is a wasted test"
-                          for b0, _, o in rs if np.array_equal(b0, o)), None),
-         "if no bit came up for flipping, flip one bit of the segment chosen at random")
-    prop("rate 1 flips every bit of the segment",
-         lambda f: call_once(f, rate=1.0),
-         lambda r: None if np.array_equal(r[2][seg], 1 - r[0][seg]) else
-         f"expected {(1 - r[0][seg]).tolist()}, got {r[2][seg].tolist()}",
-         "each bit flips with probability rate: rng.random(n) < rate")
+    prop(
+        "leaves the bits it was given unchanged (returns a new array)",
+        lambda f: call_once(f),
+        lambda r: None if np.array_equal(r[0], r[1]) else "the input array was modified",
+        "work on a copy: np.array(bits)",
+    )
+    prop(
+        f"changes only bits inside the segment {seg.start}:{seg.stop}",
+        lambda f: [call_once(f, seed=k) for k in range(20)],
+        lambda rs: next(
+            (
+                f"bit {int(np.flatnonzero((o != b0))[0])} changed"
+                for b0, _, o in rs
+                if np.any(np.delete(o != b0, np.arange(seg.start, seg.stop)))
+            ),
+            None,
+        ),
+        "flip bits only in bits[segment]",
+    )
+    prop(
+        "flips at least one bit, even with rate 0",
+        lambda f: [call_once(f, rate=0.0, seed=k) for k in range(10)],
+        lambda rs: next(
+            (
+                "no bit changed: a clone identical to its parent is a wasted test"
+                for b0, _, o in rs
+                if np.array_equal(b0, o)
+            ),
+            None,
+        ),
+        "if no bit came up for flipping, flip one bit of the segment chosen at random",
+    )
+    prop(
+        "rate 1 flips every bit of the segment",
+        lambda f: call_once(f, rate=1.0),
+        lambda r: (
+            None
+            if np.array_equal(r[2][seg], 1 - r[0][seg])
+            else f"expected {(1 - r[0][seg]).tolist()}, got {r[2][seg].tolist()}"
+        ),
+        "each bit flips with probability rate: rng.random(n) < rate",
+    )
     rate = 0.3 if not hidden else 0.15
     n = seg.stop - seg.start
     expected = rate + (1 - rate) ** n / n  # the forced flip adds a little
 
     def frac(f):
         g = np.random.default_rng(5)
-        return float(np.mean([np.mean(np.asarray(f(bits, seg, rate, g))[seg] != bits[seg])
-                              for _ in range(2000)]))
-    prop(f"over 2000 calls, about {rate:.0%} of the segment's bits flip",
-         frac, lambda got: None if abs(got - expected) < 0.02 else
-         f"expected a fraction of {expected:.3f}, got {got:.3f}",
-         "flip each bit independently with probability rate (not exactly one bit, not all)")
+        return float(
+            np.mean(
+                [np.mean(np.asarray(f(bits, seg, rate, g))[seg] != bits[seg]) for _ in range(2000)]
+            )
+        )
+
+    prop(
+        f"over 2000 calls, about {rate:.0%} of the segment's bits flip",
+        frac,
+        lambda got: (
+            None
+            if abs(got - expected) < 0.02
+            else f"expected a fraction of {expected:.3f}, got {got:.3f}"
+        ),
+        "flip each bit independently with probability rate (not exactly one bit, not all)",
+    )
     return run_check("mutate_segment", fn, cases, hidden=hidden)
 
 
 def _untouched_and_consistent(before, after_input, out, f_new, f_true, what: str):
     """What every operator must do: answer in the input's shape, leave the input as it was,
-    and return the fitness of what it returns."""
+    and return the fitness of what it returns.
+    """
     if out.shape != before.shape:
         return f"expected {what} of shape {before.shape}, got {out.shape}"
     if not np.array_equal(before, after_input):
         return f"the {what} passed in was modified: work on a copy"
     if not np.allclose(np.ravel(f_new), np.ravel(f_true)):
-        return (f"the fitness returned ({show_value(np.ravel(f_new))}) is not that of the "
-                f"{what} returned ({show_value(np.ravel(f_true))})")
+        return (
+            f"the fitness returned ({show_value(np.ravel(f_new))}) is not that of the "
+            f"{what} returned ({show_value(np.ravel(f_true))})"
+        )
     return None
 
 
 def check_bacterial_mutation(fn, hidden: bool = False) -> Report:
     """Properties of ``bacterial_mutation(bits, fit, fitness_fn, segments, rng, clones, rate,
-    mutate)``; the check passes the reference ``mutate``, so only the operator is judged."""
+    mutate)``; the check passes the reference ``mutate``, so only the operator is judged.
+    """
     sizes = (8, 8, 8) if not hidden else (8, 5, 7, 4)
     segs = _segments(sizes)
     nb = sum(sizes)
@@ -202,41 +274,81 @@ def check_bacterial_mutation(fn, hidden: bool = False) -> Report:
         b = np.array(bits, dtype=np.uint8)
         before = b.copy()
         fit = float(fitness_fn(b[None])[0])
-        nb2, nf = f(b, fit, fitness_fn, segs, np.random.default_rng(seed), clones=clones,
-                    rate=rate, mutate=mutate)
+        nb2, nf = f(
+            b,
+            fit,
+            fitness_fn,
+            segs,
+            np.random.default_rng(seed),
+            clones=clones,
+            rate=rate,
+            mutate=mutate,
+        )
         return before, b, np.asarray(nb2), float(nf), fit
 
     def consistent(r, fitness_fn):
         before, after_input, out, f_new, _ = r
-        return _untouched_and_consistent(before, after_input, out, f_new,
-                                         fitness_fn(out[None]), "bits")
+        return _untouched_and_consistent(
+            before, after_input, out, f_new, fitness_fn(out[None]), "bits"
+        )
 
     rng = np.random.default_rng(11 + hidden)
     start = _bits(1, nb, rng)[0]
-    cases.append(Case("never worse, and the fitness returned is the bits' own",
-                      lambda f: [run(f, start, ones, seed=k) for k in range(10)],
-                      lambda rs: next((m for r in rs for m in [consistent(r, ones),
-                                       None if r[3] <= r[4] else
-                                       f"the fitness rose from {r[4]:g} to {r[3]:g}"] if m), None),
-                      "the unmutated clone competes too: a segment changes only when a mutated "
-                      "clone is strictly better"))
-    cases.append(Case("a bacterium already at the optimum stays there",
-                      lambda f: run(f, np.zeros(nb, np.uint8), ones),
-                      lambda r: None if r[3] == 0 else
-                      f"expected fitness 0 (all zeros), got {r[3]:g}",
-                      "keep the unmutated clone's segment unless a mutated clone beats it"))
-    cases.append(Case("from all ones, every segment improves (each clone flips a bit)",
-                      lambda f: run(f, np.ones(nb, np.uint8), ones),
-                      lambda r: None if r[3] <= nb - len(sizes) else
-                      f"expected a fitness of at most {nb - len(sizes)}, got {r[3]:g}",
-                      "mutate every segment in turn, in all clones but one"))
-    cases.append(Case("a fitness only the first segment decides: the others stay as they were",
-                      lambda f: [run(f, _bits(1, nb, rng)[0], first_segment_ones, seed=k)
-                                 for k in range(5)],
-                      lambda rs: next((f"bits {segs[1].start}-{nb - 1} changed though no clone "
-                                       "was better there" for b0, _, o, _, _ in rs
-                                       if not np.array_equal(b0[8:], o[8:])), None),
-                      "on a tie the bacterium keeps its own segment"))
+    cases.append(
+        Case(
+            "never worse, and the fitness returned is the bits' own",
+            lambda f: [run(f, start, ones, seed=k) for k in range(10)],
+            lambda rs: next(
+                (
+                    m
+                    for r in rs
+                    for m in [
+                        consistent(r, ones),
+                        None if r[3] <= r[4] else f"the fitness rose from {r[4]:g} to {r[3]:g}",
+                    ]
+                    if m
+                ),
+                None,
+            ),
+            "the unmutated clone competes too: a segment changes only when a mutated "
+            "clone is strictly better",
+        )
+    )
+    cases.append(
+        Case(
+            "a bacterium already at the optimum stays there",
+            lambda f: run(f, np.zeros(nb, np.uint8), ones),
+            lambda r: None if r[3] == 0 else f"expected fitness 0 (all zeros), got {r[3]:g}",
+            "keep the unmutated clone's segment unless a mutated clone beats it",
+        )
+    )
+    cases.append(
+        Case(
+            "from all ones, every segment improves (each clone flips a bit)",
+            lambda f: run(f, np.ones(nb, np.uint8), ones),
+            lambda r: (
+                None
+                if r[3] <= nb - len(sizes)
+                else f"expected a fitness of at most {nb - len(sizes)}, got {r[3]:g}"
+            ),
+            "mutate every segment in turn, in all clones but one",
+        )
+    )
+    cases.append(
+        Case(
+            "a fitness only the first segment decides: the others stay as they were",
+            lambda f: [run(f, _bits(1, nb, rng)[0], first_segment_ones, seed=k) for k in range(5)],
+            lambda rs: next(
+                (
+                    f"bits {segs[1].start}-{nb - 1} changed though no clone was better there"
+                    for b0, _, o, _, _ in rs
+                    if not np.array_equal(b0[8:], o[8:])
+                ),
+                None,
+            ),
+            "on a tie the bacterium keeps its own segment",
+        )
+    )
 
     def counted(f, clones):
         calls = []
@@ -244,17 +356,26 @@ def check_bacterial_mutation(fn, hidden: bool = False) -> Report:
         def mutate(bits, segment, rate, rng):
             calls.append((segment.start, segment.stop))
             return reference_mutate_segment(bits, segment, rate, rng)
+
         run(f, start, ones, clones=clones, mutate=mutate)
         return sorted(calls)
+
     clones = 4 if not hidden else 6
     expected_calls = sorted((s.start, s.stop) for s in segs for _ in range(clones - 1))
-    cases.append(Case(f"with {clones} clones: {clones - 1} mutated clones per segment, each "
-                      "segment once", lambda f: counted(f, clones),
-                      lambda got: None if got == expected_calls else
-                      f"expected mutate called {len(expected_calls)} times (segments "
-                      f"{sorted(set(expected_calls))}), got {len(got)} calls",
-                      "for each segment, mutate clones 1 .. clones-1 (clone 0 stays as it is), "
-                      "using the mutate function passed in"))
+    cases.append(
+        Case(
+            f"with {clones} clones: {clones - 1} mutated clones per segment, each segment once",
+            lambda f: counted(f, clones),
+            lambda got: (
+                None
+                if got == expected_calls
+                else f"expected mutate called {len(expected_calls)} times (segments "
+                f"{sorted(set(expected_calls))}), got {len(got)} calls"
+            ),
+            "for each segment, mutate clones 1 .. clones-1 (clone 0 stays as it is), "
+            "using the mutate function passed in",
+        )
+    )
     return run_check("bacterial_mutation", fn, cases, hidden=hidden)
 
 
@@ -280,53 +401,72 @@ def check_gene_transfer(fn, hidden: bool = False) -> Report:
         for s in segs:
             if np.array_equal(row[s], good[0][s]):
                 row[s.start] ^= 1
-    pop = np.vstack([bad[: m // 4], good, bad[m // 4:]])  # not sorted: the operator ranks
+    pop = np.vstack([bad[: m // 4], good, bad[m // 4 :]])  # not sorted: the operator ranks
     order = np.argsort(ones(pop), kind="stable")
-    better, worse = order[: m // 2], order[m // 2:]
+    better, worse = order[: m // 2], order[m // 2 :]
 
     def judge(r):
         before, after_input, out, f_new, _ = r
-        wrong = _untouched_and_consistent(before, after_input, out, f_new, ones(out),
-                                          "population")
+        wrong = _untouched_and_consistent(before, after_input, out, f_new, ones(out), "population")
         if wrong:
             return wrong
         for i in better:
             if not np.array_equal(out[i], before[i]):
-                return (f"bacterium {i}, of the better half, changed: only the worse half is "
-                        "infected")
+                return (
+                    f"bacterium {i}, of the better half, changed: only the worse half is infected"
+                )
         changed = 0
         for i in worse:
             for s in segs:
                 if np.array_equal(out[i][s], before[i][s]):
                     continue
                 if not any(np.array_equal(out[i][s], before[j][s]) for j in better):
-                    return (f"bacterium {i}'s bits {s.start}-{s.stop - 1} are not a segment of "
-                            "any bacterium of the better half")
+                    return (
+                        f"bacterium {i}'s bits {s.start}-{s.stop - 1} are not a segment of "
+                        "any bacterium of the better half"
+                    )
                 changed += 1
         if changed == 0:
             return "no bacterium of the worse half received a segment"
         return None
+
     infections = 4 if not hidden else 7
-    cases = [Case(f"{m} bacteria, {infections} infections: whole segments of the better half, "
-                  "into the worse half only", lambda f: run(f, pop, infections), judge,
-                  "rank by fitness; copy one whole segment of a random bacterium of the better "
-                  "half into a random bacterium of the worse half; re-evaluate it"),
-             Case("the same with other random numbers", lambda f: [run(f, pop, infections, k)
-                                                                   for k in range(1, 6)],
-                  lambda rs: next((m for r in rs for m in [judge(r)] if m), None),
-                  "the better half is decided once, before any infection"),
-             Case("one infection changes at most one segment of one bacterium",
-                  lambda f: run(f, pop, 1),
-                  lambda r: None if int(sum(not np.array_equal(r[2][i][s], r[0][i][s])
-                                            for i in range(m) for s in segs)) == 1 else
-                  "expected exactly one changed segment",
-                  "each infection transfers one segment")]
+    cases = [
+        Case(
+            f"{m} bacteria, {infections} infections: whole segments of the better half, "
+            "into the worse half only",
+            lambda f: run(f, pop, infections),
+            judge,
+            "rank by fitness; copy one whole segment of a random bacterium of the better "
+            "half into a random bacterium of the worse half; re-evaluate it",
+        ),
+        Case(
+            "the same with other random numbers",
+            lambda f: [run(f, pop, infections, k) for k in range(1, 6)],
+            lambda rs: next((m for r in rs for m in [judge(r)] if m), None),
+            "the better half is decided once, before any infection",
+        ),
+        Case(
+            "one infection changes at most one segment of one bacterium",
+            lambda f: run(f, pop, 1),
+            lambda r: (
+                None
+                if int(
+                    sum(not np.array_equal(r[2][i][s], r[0][i][s]) for i in range(m) for s in segs)
+                )
+                == 1
+                else "expected exactly one changed segment"
+            ),
+            "each infection transfers one segment",
+        ),
+    ]
     return run_check("gene_transfer", fn, cases, hidden=hidden)
 
 
 # -------------------------------------------------------------------------------------------
 # The bacterial evolutionary algorithm on a map
 # -------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, eq=False)
 class BEARun:
@@ -368,15 +508,26 @@ class BEAExperiment:
         return float(x.mean()) if len(x) else float("nan")
 
 
-def run_bea(bacterial_mutation, gene_transfer, fitness, map_name: str = "map2", runs: int = 30,
-            generations: int = 12, population: int = 10, clones: int = 4, rate: float = 0.3,
-            seed: int = 0, mutate=None, settings: PBPFSettings = PBPFSettings()
-            ) -> BEAExperiment:
+def run_bea(
+    bacterial_mutation,
+    gene_transfer,
+    fitness,
+    map_name: str = "map2",
+    runs: int = 30,
+    generations: int = 12,
+    population: int = 10,
+    clones: int = 4,
+    rate: float = 0.3,
+    seed: int = 0,
+    mutate=None,
+    settings: PBPFSettings = PBPFSettings(),
+) -> BEAExperiment:
     """Evolve the planner's genes on ``map_name`` with the student's operators and fitness,
     ``runs`` times (seeds ``seed + i``): each generation mutates every bacterium
     (``bacterial_mutation``), then ``gene_transfer`` infects the worse half (``population //
     2`` infections). The budget matches the library's PBGA (:class:`~pbpf_lab.pbga.PBGASettings`
-    defaults: 10 bacteria, 12 generations, 4 clones, rate 0.3)."""
+    defaults: 10 bacteria, 12 generations, 4 clones, rate 0.3).
+    """
     m = paper_map(map_name)
     ws, start, goal = m.workspace(), m.start_m, m.goal_m
     enc = settings.encoding(ws)
@@ -386,11 +537,13 @@ def run_bea(bacterial_mutation, gene_transfer, fitness, map_name: str = "map2", 
 
     def fitness_fn(chromosomes):
         genes = enc.decode(np.asarray(chromosomes))
-        return np.array([float(fitness(path_of(ws, start, goal, g, settings), limit))
-                         for g in genes])
+        return np.array(
+            [float(fitness(path_of(ws, start, goal, g, settings), limit)) for g in genes]
+        )
 
     out = []
     from ..optimal import optimal_path
+
     opt = optimal_path(ws, start, goal, settings.robot_radius_m)
     for i in range(runs):
         rng = np.random.default_rng(seed + i)
@@ -399,16 +552,31 @@ def run_bea(bacterial_mutation, gene_transfer, fitness, map_name: str = "map2", 
         trace = [float(fit.min())]
         for _ in range(generations):
             for b in range(population):
-                nb, nf = bacterial_mutation(pop[b], fit[b], fitness_fn, segments, rng,
-                                            clones=clones, rate=rate, mutate=mutate)
+                nb, nf = bacterial_mutation(
+                    pop[b],
+                    fit[b],
+                    fitness_fn,
+                    segments,
+                    rng,
+                    clones=clones,
+                    rate=rate,
+                    mutate=mutate,
+                )
                 pop[b], fit[b] = nb, nf
             pop, fit = gene_transfer(pop, fit, fitness_fn, segments, rng, population // 2)
             pop, fit = np.asarray(pop, dtype=np.uint8), np.asarray(fit, dtype=float)
             trace.append(float(fit.min()))
         b = int(np.argmin(fit))
-        genes = enc.decode(pop[b:b + 1])[0]
+        genes = enc.decode(pop[b : b + 1])[0]
         path = path_of(ws, start, goal, genes, settings)
-        out.append(BEARun(seed + i, float(fit[b]), path.reached, dict(zip(enc.names, genes)),
-                          path.path_m, np.array(trace)))
+        out.append(
+            BEARun(
+                seed + i,
+                float(fit[b]),
+                path.reached,
+                dict(zip(enc.names, genes)),
+                path.path_m,
+                np.array(trace),
+            )
+        )
     return BEAExperiment(map_name, tuple(out), opt.length_m, m.paper.best_m, m.paper.mean_m)
-

@@ -1,5 +1,6 @@
 """Figures of the labs (matplotlib, drawn without pyplot: each returns a figure that shows
-itself in a notebook, :class:`pbpf_lab.figures.LabFigure`)."""
+itself in a notebook, :class:`pbpf_lab.figures.LabFigure`).
+"""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from ..figures.vision import FOUND_STYLE, TRUE_STYLE
 
 def plot_filter_comparison(comparison):
     """The filters' planes side by side on one scene, each titled with DC, LE and RE; the
-    true obstacles dashed, what each plane found solid."""
+    true obstacles dashed, what each plane found solid.
+    """
     n = len(comparison.results)
     fig = new_figure((4.2 * n, 3.6))
     axes = fig.subplots(1, n)
@@ -28,8 +30,10 @@ def plot_filter_comparison(comparison):
         s = r.score
         le = "-" if not np.isfinite(s.le_px) else f"{s.le_px:.2f}"
         re = "-" if not np.isfinite(s.re_px) else f"{s.re_px:.2f}"
-        ax.set_title(f"{r.name}\nDC {r.dc:.2f}, LE {le} px, RE {re} px\n"
-                     f"missed {s.missed}, false {s.false}", fontsize=9)
+        ax.set_title(
+            f"{r.name}\nDC {r.dc:.2f}, LE {le} px, RE {re} px\nmissed {s.missed}, false {s.false}",
+            fontsize=9,
+        )
         ax.set_axis_off()
     fig.suptitle(comparison.scene_name)
     return fig
@@ -66,8 +70,10 @@ def plot_templates(templates):
 
 def plot_walks(workspace, robot_radius_m: float = 0.03, **paths):
     """Paths over the workspace's (inflated) obstacles: ``name=array of points`` each, the
-    first solid and the others dashed, each path's end marked."""
+    first solid and the others dashed, each path's end marked.
+    """
     from ..figures.planning import frame_workspace, plot_workspace
+
     fig = new_figure((7.0, 5.0))
     ax = fig.add_subplot()
     plot_workspace(workspace, robot_radius_m, ax=ax)
@@ -83,7 +89,8 @@ def plot_walks(workspace, robot_radius_m: float = 0.03, **paths):
 
 def plot_traces(experiment, cap_m: float = 2.5):
     """The best fitness after each generation, one line per run; failures (penalised far
-    beyond any path) drawn at ``cap_m``."""
+    beyond any path) drawn at ``cap_m``.
+    """
     fig = new_figure((6.4, 3.6))
     ax = fig.add_subplot()
     for r in experiment.runs:
@@ -100,14 +107,22 @@ def plot_traces(experiment, cap_m: float = 2.5):
 def plot_executions(workspace, path_m, robot_radius_m: float = 0.03, **executions):
     """The planned path and executed trajectories (``name=Execution``) over the workspace."""
     from ..figures.planning import frame_workspace, plot_workspace
+
     fig = new_figure((7.0, 5.0))
     ax = fig.add_subplot()
     plot_workspace(workspace, robot_radius_m, ax=ax)
     p = np.asarray(path_m, dtype=float)
     ax.plot(p[:, 0], p[:, 1], "k--", lw=1.2, label="planned", zorder=4)
     for (name, ex), colour in zip(executions.items(), ("tab:orange", "tab:green", "tab:red")):
-        ax.plot(ex.poses[:, 0], ex.poses[:, 1], "-", color=colour, lw=1.5, zorder=4,
-                label=f"{name}: ends {1000 * ex.final_error_m:.0f} mm from the goal")
+        ax.plot(
+            ex.poses[:, 0],
+            ex.poses[:, 1],
+            "-",
+            color=colour,
+            lw=1.5,
+            zorder=4,
+            label=f"{name}: ends {1000 * ex.final_error_m:.0f} mm from the goal",
+        )
     ax.plot(*p[-1], "*", color="gold", ms=14, mec="k", zorder=5)
     frame_workspace(ax, workspace)
     ax.legend(loc="lower right", fontsize=8)
@@ -121,8 +136,13 @@ def plot_errors(**errors_m):
     top = max(float(np.max(e)) for e in errors_m.values()) * 1000
     bins = np.linspace(0, top, 25)
     for (name, e), colour in zip(errors_m.items(), ("tab:orange", "tab:green")):
-        ax.hist(np.asarray(e) * 1000, bins=bins, alpha=0.6, color=colour,
-                label=f"{name}: median {1000 * float(np.median(e)):.0f} mm")
+        ax.hist(
+            np.asarray(e) * 1000,
+            bins=bins,
+            alpha=0.6,
+            color=colour,
+            label=f"{name}: median {1000 * float(np.median(e)):.0f} mm",
+        )
     ax.set_xlabel("final error (mm)")
     ax.set_ylabel("runs")
     ax.legend(fontsize=8)

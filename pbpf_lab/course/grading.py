@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import html
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -47,12 +48,19 @@ class Case:
 
     name: str
     call: Callable[[Callable], Any]
-    judge: Callable[[Any], "str | None"]
+    judge: Callable[[Any], str | None]
     hint: str = ""
 
 
-def case(name: str, args: tuple, expected, compare: "Callable | None" = None, *,
-         kwargs: dict | None = None, hint: str = "") -> Case:
+def case(
+    name: str,
+    args: tuple,
+    expected,
+    compare: Callable | None = None,
+    *,
+    kwargs: dict | None = None,
+    hint: str = "",
+) -> Case:
     """A case that calls ``fn(*args, **kwargs)`` and compares the answer with ``expected``.
 
     ``compare(got, expected)`` returns None or a message; the default is :func:`close`.
@@ -108,7 +116,7 @@ def _num(v) -> str:
     return f"{v:.4g}"
 
 
-def close(atol: float = 1e-9, rtol: float = 1e-6) -> Callable[[Any, Any], "str | None"]:
+def close(atol: float = 1e-9, rtol: float = 1e-6) -> Callable[[Any, Any], str | None]:
     """Compare numbers or arrays: same shape, every element within ``atol + rtol·|expected|``
     (NaN matches NaN).
 
@@ -119,6 +127,7 @@ def close(atol: float = 1e-9, rtol: float = 1e-6) -> Callable[[Any, Any], "str |
     >>> close()(np.array([1.0, 2.0]), np.array([1.0, 3.0]))
     'at index (1,) expected 3, got 2 (1 of 2 values off, the largest by 1)'
     """
+
     def compare(got, expected):
         try:
             g = np.asarray(got, dtype=float)
@@ -126,8 +135,7 @@ def close(atol: float = 1e-9, rtol: float = 1e-6) -> Callable[[Any, Any], "str |
             return f"expected {show_value(expected)}, got {show_value(got)} (not numbers)"
         e = np.asarray(expected, dtype=float)
         if g.shape != e.shape:
-            return (f"expected shape {e.shape}, got shape {g.shape} "
-                    f"({show_value(got)})")
+            return f"expected shape {e.shape}, got shape {g.shape} ({show_value(got)})"
         both_nan = np.isnan(g) & np.isnan(e)
         diff = np.where(both_nan, 0.0, np.abs(g - e))
         diff = np.where(np.isnan(diff), np.inf, diff)
@@ -138,12 +146,15 @@ def close(atol: float = 1e-9, rtol: float = 1e-6) -> Callable[[Any, Any], "str |
             return f"expected {show_value(expected)}, got {show_value(got)} (off by {_num(diff)})"
         worst = np.unravel_index(int(np.argmax(np.where(bad, diff, -1.0))), e.shape)
         at = tuple(int(i) for i in worst)
-        return (f"at index {at} expected {_num(e[worst])}, got {_num(g[worst])} "
-                f"({int(bad.sum())} of {e.size} values off, the largest by {_num(diff[worst])})")
+        return (
+            f"at index {at} expected {_num(e[worst])}, got {_num(g[worst])} "
+            f"({int(bad.sum())} of {e.size} values off, the largest by {_num(diff[worst])})"
+        )
+
     return compare
 
 
-def equal(got, expected) -> "str | None":
+def equal(got, expected) -> str | None:
     """Compare with ``==`` (for flags, strings, counts).
 
     Examples
@@ -199,15 +210,19 @@ class Report:
             return f"{self.title}: all {n} cases pass"
         first = bad[0]
         hint = f" Hint: {first.hint}" if first.hint else ""
-        return (f"{self.title}: {len(bad)} of {n} cases fail. First: {first.name}: "
-                f"{first.message}.{hint}")
+        return (
+            f"{self.title}: {len(bad)} of {n} cases fail. First: {first.name}: "
+            f"{first.message}.{hint}"
+        )
 
-    def __add__(self, other: "Report") -> "Report":
+    def __add__(self, other: Report) -> Report:
         return Report(self.title, self.results + other.results)
 
     def __str__(self) -> str:
-        lines = [f"{self.title}: {len(self.results) - len(self.failed)} of "
-                 f"{len(self.results)} cases pass"]
+        lines = [
+            f"{self.title}: {len(self.results) - len(self.failed)} of "
+            f"{len(self.results)} cases pass"
+        ]
         for r in self.results:
             mark = "ok  " if r.passed else "FAIL"
             lines.append(f"  {mark} {r.name}" + ("" if r.passed else f": {r.message}"))
@@ -222,16 +237,23 @@ class Report:
         colour = "#1a7f37" if self.passed else "#cf222e"
         rows = []
         for r in self.results:
-            mark = ("<span style='color:#1a7f37'>&#10003;</span>" if r.passed
-                    else "<span style='color:#cf222e'>&#10007;</span>")
+            mark = (
+                "<span style='color:#1a7f37'>&#10003;</span>"
+                if r.passed
+                else "<span style='color:#cf222e'>&#10007;</span>"
+            )
             what = "" if r.passed else html.escape(r.message)
             hint = "" if r.passed else html.escape(r.hint)
-            rows.append(f"<tr><td>{mark}</td><td>{html.escape(r.name)}</td>"
-                        f"<td style='text-align:left'>{what}</td>"
-                        f"<td style='text-align:left'><i>{hint}</i></td></tr>")
-        return (f"<div><b style='color:{colour}'>{html.escape(self.title)}: {ok} of "
-                f"{len(self.results)} cases pass</b><table><tr><th></th><th>case</th>"
-                f"<th>what went wrong</th><th>hint</th></tr>{''.join(rows)}</table></div>")
+            rows.append(
+                f"<tr><td>{mark}</td><td>{html.escape(r.name)}</td>"
+                f"<td style='text-align:left'>{what}</td>"
+                f"<td style='text-align:left'><i>{hint}</i></td></tr>"
+            )
+        return (
+            f"<div><b style='color:{colour}'>{html.escape(self.title)}: {ok} of "
+            f"{len(self.results)} cases pass</b><table><tr><th></th><th>case</th>"
+            f"<th>what went wrong</th><th>hint</th></tr>{''.join(rows)}</table></div>"
+        )
 
     def show(self) -> None:
         """Display the report in a notebook (a table); outside IPython, do nothing."""
@@ -281,8 +303,7 @@ def run_check(title: str, fn: Callable, cases: list[Case], *, hidden: bool = Fal
             verdict = c.judge(got)
         except Exception as exc:
             verdict = f"the answer could not be read: {_one_line(exc)}"
-        results.append(CaseResult(c.name, verdict is None, show_value(got), verdict or "",
-                                  c.hint))
+        results.append(CaseResult(c.name, verdict is None, show_value(got), verdict or "", c.hint))
     return Report(title, tuple(results))
 
 

@@ -91,7 +91,8 @@ def is_assignment(nb: dict) -> bool:
 
 def student_notebook_bytes(path: str | Path) -> bytes:
     """What a student gets for the notebook at ``path``: its student version, written as
-    nbformat writes, or the file itself when it has no nbgrader cells."""
+    nbformat writes, or the file itself when it has no nbgrader cells.
+    """
     data = Path(path).read_bytes()
     nb = json.loads(data)
     if not is_assignment(nb):
@@ -101,14 +102,17 @@ def student_notebook_bytes(path: str | Path) -> bytes:
 
 def shipped_notebooks() -> list[Path]:
     """The notebooks in the package, in order."""
-    return sorted(Path(str(p)) for p in files("pbpf_lab.notebooks").iterdir()
-                  if p.name.endswith(".ipynb"))
+    return sorted(
+        Path(str(p)) for p in files("pbpf_lab.notebooks").iterdir() if p.name.endswith(".ipynb")
+    )
 
 
 def write_student_notebooks(dest: str | Path) -> tuple[list[Path], list[Path]]:
     """Write the student version of every shipped notebook into ``dest``; a notebook already
-    there is kept (a student's work is never overwritten). Returns ``(written, kept)``."""
+    there is kept (a student's work is never overwritten). Returns ``(written, kept)``.
+    """
     from ..output import write_bytes
+
     folder = Path(dest)
     folder.mkdir(parents=True, exist_ok=True)
     written, kept = [], []

@@ -19,10 +19,10 @@ from matplotlib.patches import Circle, PathPatch, Rectangle
 from matplotlib.path import Path
 
 from ..errors import InputError, SettingsError
-from . import new_axes, new_figure
 from ..field import FieldParams, field_grid
 from ..palette import OBSTACLE, OPTIMAL, PATH, TRAP  # noqa: F401  (widgets import them here)
 from ..workspace import Workspace
+from . import new_axes, new_figure
 
 
 def _axes(ax, size=(7.0, 5.4)):
@@ -44,21 +44,36 @@ def frame_workspace(ax, workspace: Workspace) -> None:
 
 def plot_workspace(workspace: Workspace, robot_radius_m: float = 0.03, ax=None):
     """The workspace: its bounds, the obstacles, and (dashed) the obstacles inflated by
-    the robot's radius, which is what the planner avoids."""
+    the robot's radius, which is what the planner avoids.
+    """
     fig, ax = _axes(ax)
-    ax.add_patch(Rectangle((0, 0), workspace.width_m, workspace.height_m, fill=False,
-                           ec="0.6", lw=1))
+    ax.add_patch(
+        Rectangle((0, 0), workspace.width_m, workspace.height_m, fill=False, ec="0.6", lw=1)
+    )
     # Two collections, not a patch per circle: a widget redraws them every frame, and a
     # collection draws in one go (a patch per circle costs ~0.25 ms each).
     obstacles = workspace.obstacles_m
-    bodies = PatchCollection([Circle((x, y), r) for x, y, r in obstacles], fc=OBSTACLE,
-                             ec=OBSTACLE, zorder=3, label="obstacles")
+    bodies = PatchCollection(
+        [Circle((x, y), r) for x, y, r in obstacles],
+        fc=OBSTACLE,
+        ec=OBSTACLE,
+        zorder=3,
+        label="obstacles",
+    )
     ax.add_collection(bodies, autolim=False)
     if robot_radius_m > 0:
-        ax.add_collection(PatchCollection(
-            [Circle((x, y), r + robot_radius_m) for x, y, r in obstacles], fc="none",
-            ec=OBSTACLE, lw=0.6, ls="--", zorder=3, label="inflated by the robot"),
-            autolim=False)
+        ax.add_collection(
+            PatchCollection(
+                [Circle((x, y), r + robot_radius_m) for x, y, r in obstacles],
+                fc="none",
+                ec=OBSTACLE,
+                lw=0.6,
+                ls="--",
+                zorder=3,
+                label="inflated by the robot",
+            ),
+            autolim=False,
+        )
     frame_workspace(ax, workspace)
     return fig
 
@@ -68,7 +83,8 @@ COMPONENTS = ("potential", "attractive", "repulsive")
 
 def field_image(grid, component: str = "potential") -> tuple[np.ndarray, str]:
     """The array to show for one ``component`` of a :class:`~pbpf_lab.field.FieldGrid`, capped
-    for display (``U`` is infinite inside the inflated obstacles), and its label."""
+    for display (``U`` is infinite inside the inflated obstacles), and its label.
+    """
     if component == "potential":
         return grid.clipped(), "U (capped)"
     if component == "attractive":
@@ -105,23 +121,35 @@ class FieldView:
         cost (5 -> 2.7 ms a frame on the 150 x 200 grid) for lines a slider redraws.
     """
 
-    def __init__(self, ax, workspace: Workspace, goal_m, robot_radius_m: float = 0.03,
-                 shape: tuple[int, int] = (150, 200), arrows: int = 24, levels: int = 16,
-                 contour_step: int = 1):
+    def __init__(
+        self,
+        ax,
+        workspace: Workspace,
+        goal_m,
+        robot_radius_m: float = 0.03,
+        shape: tuple[int, int] = (150, 200),
+        arrows: int = 24,
+        levels: int = 16,
+        contour_step: int = 1,
+    ):
         self.ax, self.workspace, self.goal_m = ax, workspace, tuple(goal_m)
         self.robot_radius_m, self.shape, self.levels = robot_radius_m, shape, levels
         self.contour_step = max(1, int(contour_step))
         w, h = workspace.width_m, workspace.height_m
-        self.image = ax.imshow(np.zeros(shape), extent=(0, w, h, 0), origin="upper",
-                               cmap="viridis", interpolation="nearest")
+        self.image = ax.imshow(
+            np.zeros(shape),
+            extent=(0, w, h, 0),
+            origin="upper",
+            cmap="viridis",
+            interpolation="nearest",
+        )
         self.values = np.zeros(shape)  # the component shown, before colouring
         self._step = max(1, shape[1] // max(1, arrows))
         # The arrows: one compound path (one draw; quiver makes and draws a path per arrow,
         # 8 ms a frame), arrows 0.6 of their spacing long, shafts 0.2 % of the axes wide.
         self._arrow_length_m = 0.6 * self._step * w / shape[1]
         self._arrow_width_m = 0.002 * (w + 2 * MARGIN_M)
-        self._arrows = PathPatch(Path(np.zeros((1, 2))), fc="white", ec="none", alpha=0.7,
-                                 zorder=2)
+        self._arrows = PathPatch(Path(np.zeros((1, 2))), fc="white", ec="none", alpha=0.7, zorder=2)
         ax.add_patch(self._arrows)
         self._contours = LineCollection([], colors="white", linewidths=0.4, alpha=0.6)
         ax.add_collection(self._contours, autolim=False)
@@ -133,12 +161,20 @@ class FieldView:
         (self._virtual,) = ax.plot([], [], "x", color=TRAP, ms=8, mew=2, zorder=5)
         self._trap = Circle((0, 0), 0.04, fill=False, ec=TRAP, lw=2, zorder=6, visible=False)
         ax.add_patch(self._trap)
-        self._trap_label = ax.annotate("", (0, 0), xytext=(8, -12), textcoords="offset points",
-                                       color=TRAP, fontweight="bold", zorder=6)
+        self._trap_label = ax.annotate(
+            "",
+            (0, 0),
+            xytext=(8, -12),
+            textcoords="offset points",
+            color=TRAP,
+            fontweight="bold",
+            zorder=6,
+        )
 
     def show_field(self, grid, component: str = "potential") -> str:
         """Show one component of ``grid`` (a :class:`~pbpf_lab.field.FieldGrid` on
-        :attr:`shape`) and its force directions; returns the component's label."""
+        :attr:`shape`) and its force directions; returns the component's label.
+        """
         img, label = field_image(grid, component)
         if img.shape != tuple(self.shape):
             raise SettingsError(f"grid is {img.shape}, the view was made for {self.shape}")
@@ -148,19 +184,26 @@ class FieldView:
         # Coloured here, once (uint8 RGBA): matplotlib would normalise and colour the float
         # grid again at every draw, 6 ms a frame.
         self.image.set_data(self.image.cmap(self.image.norm(img), bytes=True))
-        self._contours.set_segments(contour_lines(grid.x_m, grid.y_m, img, self.levels,
-                                                self.contour_step))
+        self._contours.set_segments(
+            contour_lines(grid.x_m, grid.y_m, img, self.levels, self.contour_step)
+        )
         k = self._step
         # Sampled mid-cell, as the grid's centres: the first centre of each block of k.
         xs, ys = np.meshgrid(grid.x_m[::k], grid.y_m[::k])
-        self._arrows.set_path(arrows_path(np.stack([xs, ys], axis=-1),
-                                          grid.force[::k, ::k], self._arrow_length_m,
-                                          self._arrow_width_m))
+        self._arrows.set_path(
+            arrows_path(
+                np.stack([xs, ys], axis=-1),
+                grid.force[::k, ::k],
+                self._arrow_length_m,
+                self._arrow_width_m,
+            )
+        )
         return label
 
     def show_path(self, path) -> None:
         """Show a rollout (:class:`~pbpf_lab.rollout.PathResult`, or None for none): its
-        vertices, via-points and virtual obstacles, and where it failed, circled."""
+        vertices, via-points and virtual obstacles, and where it failed, circled.
+        """
         empty = np.zeros((2, 0))
         p = path.path_m.T if path is not None else empty
         self.path_line.set_data(*p)
@@ -178,13 +221,14 @@ class FieldView:
 
 #: One arrow, along +x from its tail at the origin, in units of its shaft's width (with
 #: quiver's default head: 3 wide, 5 long, 4.5 along the shaft), closed.
-_ARROW = np.array([[0, -0.5], [-4.5, -0.5], [-5, -1.5], [0, 0], [-5, 1.5], [-4.5, 0.5],
-                   [0, 0.5], [0, 0]], dtype=float)
+_ARROW = np.array(
+    [[0, -0.5], [-4.5, -0.5], [-5, -1.5], [0, 0], [-5, 1.5], [-4.5, 0.5], [0, 0.5], [0, 0]],
+    dtype=float,
+)
 _ARROW_CODES = np.array([Path.MOVETO] + [Path.LINETO] * 6 + [Path.CLOSEPOLY], np.uint8)
 
 
-def arrows_path(at_m: np.ndarray, direction: np.ndarray, length_m: float,
-                width_m: float) -> Path:
+def arrows_path(at_m: np.ndarray, direction: np.ndarray, length_m: float, width_m: float) -> Path:
     """Arrows of one length from ``at_m`` (``(..., 2)``) along ``direction`` (``(..., 2)``,
     any length; zero or non-finite ones are left out), as one compound
     :class:`~matplotlib.path.Path`: a field's ``F/|F|`` drawn in one go.
@@ -237,14 +281,23 @@ def contour_lines(x, y, z: np.ndarray, levels: int, step: int = 1) -> list[np.nd
         return []
     values = MaxNLocator(levels + 1).tick_values(lo, hi)
     k = max(1, int(step))
-    gen = contour_generator(np.asarray(x)[::k], np.asarray(y)[::k], z[::k, ::k],
-                            line_type=LineType.Separate)
+    gen = contour_generator(
+        np.asarray(x)[::k], np.asarray(y)[::k], z[::k, ::k], line_type=LineType.Separate
+    )
     return [line for v in values if lo < v < hi for line in gen.lines(v)]
 
 
-def plot_field(workspace: Workspace, goal_m, params: FieldParams = FieldParams(),
-               robot_radius_m: float = 0.03, ax=None, component: str = "potential",
-               shape: tuple[int, int] = (150, 200), arrows: int = 24, colorbar: bool = True):
+def plot_field(
+    workspace: Workspace,
+    goal_m,
+    params: FieldParams = FieldParams(),
+    robot_radius_m: float = 0.03,
+    ax=None,
+    component: str = "potential",
+    shape: tuple[int, int] = (150, 200),
+    arrows: int = 24,
+    colorbar: bool = True,
+):
     """The field of eq. 4-5: ``U`` (or one component) as an image, ``F/|F|`` as arrows.
 
     ``component`` is ``"potential"``, ``"attractive"`` or ``"repulsive"``. The potential is
@@ -254,36 +307,69 @@ def plot_field(workspace: Workspace, goal_m, params: FieldParams = FieldParams()
     """
     fig, ax = _axes(ax)
     view = FieldView(ax, workspace, goal_m, robot_radius_m, shape, arrows)
-    label = view.show_field(field_grid(workspace, goal_m, params, robot_radius_m, shape),
-                            component)
+    label = view.show_field(field_grid(workspace, goal_m, params, robot_radius_m, shape), component)
     if colorbar:
         fig.colorbar(view.image, ax=ax, label=label, shrink=0.8)
     ax.set_title(f"field: ka={params.ka:.3g}, kr={params.kr:.3g}, rho0={params.rho0_m:.3g} m")
     return fig
 
 
-def plot_path(path, workspace: Workspace | None = None, ax=None, color: str = PATH,
-              label: str | None = None, annotate: bool = True):
+def plot_path(
+    path,
+    workspace: Workspace | None = None,
+    ax=None,
+    color: str = PATH,
+    label: str | None = None,
+    annotate: bool = True,
+):
     """A rollout (:class:`pbpf_lab.rollout.PathResult`): the path, its via-points, its
-    virtual obstacles, and where it failed (a trap is circled: the lesson of the method)."""
+    virtual obstacles, and where it failed (a trap is circled: the lesson of the method).
+    """
     fig, ax = _axes(ax)
     if workspace is not None:
         plot_workspace(workspace, path.settings.robot_radius_m, ax=ax)
     p = path.path_m
-    ax.plot(p[:, 0], p[:, 1], color=color, lw=1.6, zorder=4,
-            label=label or f"{path.outcome.value}, {path.length_m:.3f} m")
+    ax.plot(
+        p[:, 0],
+        p[:, 1],
+        color=color,
+        lw=1.6,
+        zorder=4,
+        label=label or f"{path.outcome.value}, {path.length_m:.3f} m",
+    )
     ax.plot(*p[0], "o", color="tab:green", ms=8, mec="k", zorder=5)
     ax.plot(*path.goal_m, "*", color="gold", ms=14, mec="k", zorder=5)
     if len(path.via_points_m):
-        ax.plot(*path.via_points_m.T, "D", color="tab:purple", ms=7, mec="k", zorder=5,
-                label="via-points")
+        ax.plot(
+            *path.via_points_m.T,
+            "D",
+            color="tab:purple",
+            ms=7,
+            mec="k",
+            zorder=5,
+            label="via-points",
+        )
     if len(path.virtual_obstacles_m):
-        ax.plot(*path.virtual_obstacles_m.T, "x", color=TRAP, ms=8, mew=2, zorder=5,
-                label="virtual obstacles")
+        ax.plot(
+            *path.virtual_obstacles_m.T,
+            "x",
+            color=TRAP,
+            ms=8,
+            mew=2,
+            zorder=5,
+            label="virtual obstacles",
+        )
     if annotate and not path.reached:
         ax.add_patch(Circle(p[-1], 0.04, fill=False, ec=TRAP, lw=2, zorder=6))
-        ax.annotate(path.outcome.value.replace("_", " "), p[-1], xytext=(8, -12),
-                    textcoords="offset points", color=TRAP, fontweight="bold", zorder=6)
+        ax.annotate(
+            path.outcome.value.replace("_", " "),
+            p[-1],
+            xytext=(8, -12),
+            textcoords="offset points",
+            color=TRAP,
+            fontweight="bold",
+            zorder=6,
+        )
     if workspace is not None:
         frame_workspace(ax, workspace)
     return fig
@@ -295,8 +381,14 @@ def plot_optimal(optimal, workspace: Workspace | None = None, ax=None):
     if workspace is not None:
         plot_workspace(workspace, optimal.robot_radius_m, ax=ax)
     if optimal.reached:
-        ax.plot(*optimal.path_m.T, "--", color=OPTIMAL, lw=1.4, zorder=4,
-                label=f"optimal, {optimal.length_m:.3f} m")
+        ax.plot(
+            *optimal.path_m.T,
+            "--",
+            color=OPTIMAL,
+            lw=1.4,
+            zorder=4,
+            label=f"optimal, {optimal.length_m:.3f} m",
+        )
     return fig
 
 
@@ -306,8 +398,9 @@ def plot_plan(plan, ax=None, field: bool = True, optimal: bool = True, legend: b
     ws = plan.workspace
     if field:
         # The field toward the goal; via-points (diamonds) move the attraction in turn.
-        plot_field(ws, plan.goal_m, plan.params, plan.settings.robot_radius_m, ax=ax,
-                   colorbar=False)
+        plot_field(
+            ws, plan.goal_m, plan.params, plan.settings.robot_radius_m, ax=ax, colorbar=False
+        )
     else:
         plot_workspace(ws, plan.settings.robot_radius_m, ax=ax)
     if optimal:
@@ -315,8 +408,9 @@ def plot_plan(plan, ax=None, field: bool = True, optimal: bool = True, legend: b
     plot_path(plan.path, ax=ax)
     ratio = plan.ratio_to_optimal
     extra = f", {ratio:.3f} x optimal" if np.isfinite(ratio) else ""
-    ax.set_title(f"PBPF ({plan.settings.genes} genes): {plan.outcome.value}, "
-                 f"{plan.length_m:.3f} m{extra}")
+    ax.set_title(
+        f"PBPF ({plan.settings.genes} genes): {plan.outcome.value}, {plan.length_m:.3f} m{extra}"
+    )
     frame_workspace(ax, ws)
     if legend:
         ax.legend(loc="lower right", fontsize=8)
@@ -325,20 +419,25 @@ def plot_plan(plan, ax=None, field: bool = True, optimal: bool = True, legend: b
 
 def population_plane(plan) -> list[tuple[np.ndarray, np.ndarray]]:
     """Each recorded generation's bacteria in the ``(kr/ka, rho0)`` plane: with a normalised
-    step only the ratio shapes a path (``rho0`` is the fixed setting when it is no gene)."""
+    step only the ratio shapes a path (``rho0`` is the fixed setting when it is no gene).
+    """
     names = list(plan.genes)
     out = []
     for g in plan.history:
         ratio = g.genes[:, names.index("kr")] / g.genes[:, names.index("ka")]
-        rho0 = (g.genes[:, names.index("rho0_m")] if "rho0_m" in names
-                else np.full(len(ratio), plan.settings.rho0_m))
+        rho0 = (
+            g.genes[:, names.index("rho0_m")]
+            if "rho0_m" in names
+            else np.full(len(ratio), plan.settings.rho0_m)
+        )
         out.append((ratio, rho0))
     return out
 
 
 def plot_history(plan, fig=None):
     """Evolution of a recorded plan: fitness per generation, the population in the
-    ``(kr/ka, rho0)`` plane, and each generation's best path."""
+    ``(kr/ka, rho0)`` plane, and each generation's best path.
+    """
     if not plan.history:
         raise InputError("this plan has no history: plan it with record=True")
     fig = fig or new_figure((13, 4.2))
@@ -379,15 +478,21 @@ def plot_history(plan, fig=None):
 
 def plot_experiment(result, ax=None):
     """Every run's path of an :class:`pbpf_lab.experiment.ExperimentResult`, the best one
-    bold, failures red, and the optimum dashed."""
+    bold, failures red, and the optimum dashed.
+    """
     fig, ax = _axes(ax)
     ws = result.workspace
     plot_workspace(ws, result.settings.robot_radius_m, ax=ax)
     best = result.best_run
     for r in result.runs:
         ax.plot(*r.path_m.T, color=PATH if r.reached else TRAP, lw=0.6, alpha=0.5, zorder=4)
-    ax.plot(*best.path_m.T, color=PATH, lw=2, zorder=4,
-            label=f"best run (seed {best.seed}), {best.length_m:.3f} m")
+    ax.plot(
+        *best.path_m.T,
+        color=PATH,
+        lw=2,
+        zorder=4,
+        label=f"best run (seed {best.seed}), {best.length_m:.3f} m",
+    )
     plot_optimal(result.optimal, ax=ax)
     ax.plot(*result.start_m, "o", color="tab:green", ms=8, mec="k", zorder=5)
     ax.plot(*result.goal_m, "*", color="gold", ms=14, mec="k", zorder=5)

@@ -39,7 +39,8 @@ def plot_scene(scene, ax=None, title=None):
 
 def plot_detection(detection, ax=None, truth_px=None, title=None):
     """The searched image with the detected circles (solid, numbered) and, if given, the true
-    ones (dashed)."""
+    ones (dashed).
+    """
     fig, ax = _axes(ax)
     ax.imshow(detection.image, cmap="gray", vmin=0, vmax=1)
     if truth_px is not None and len(truth_px):
@@ -59,7 +60,8 @@ def plot_detection(detection, ax=None, truth_px=None, title=None):
 
 def plot_correlation(detection, ax=None, title=None):
     """The correlation plane ``c`` (eq. 7, normalised: a clean obstacle answers 1) with the
-    peaks that passed the threshold."""
+    peaks that passed the threshold.
+    """
     fig, ax = _axes(ax)
     c = detection.plane
     lim = max(float(np.abs(c).max()), 1e-9)
@@ -77,7 +79,8 @@ def plot_correlation(detection, ax=None, title=None):
 
 def plot_template(template, ax=None, max_rotations=6):
     """The averaged template, its averaged support and some of its rotations, in one row
-    (``ax`` is ignored: the figure needs several axes)."""
+    (``ax`` is ignored: the figure needs several axes).
+    """
     k = min(max_rotations, len(template.rotations))
     fig = new_figure((1.6 * (k + 2), 2.0))
     axes = fig.subplots(1, k + 2)

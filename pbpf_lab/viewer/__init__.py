@@ -24,10 +24,16 @@ with warnings.catch_warnings():
     warnings.filterwarnings("ignore", r"zmq\.eventloop\.ioloop is deprecated", DeprecationWarning)
     import meshcat  # noqa: F401
 
-from .geometry import (SceneData, SurfaceMesh, ViewerSettings, build_scene,  # noqa: E402
-                       field_scene)
+from .geometry import SceneData, SurfaceMesh, ViewerSettings, build_scene, field_scene  # noqa: E402
 from .viewer import PotentialViewer  # noqa: E402
 from .widget import SceneView  # noqa: E402
 
-__all__ = ["PotentialViewer", "SceneData", "SceneView", "SurfaceMesh", "ViewerSettings",
-           "build_scene", "field_scene"]
+__all__ = [
+    "PotentialViewer",
+    "SceneData",
+    "SceneView",
+    "SurfaceMesh",
+    "ViewerSettings",
+    "build_scene",
+    "field_scene",
+]

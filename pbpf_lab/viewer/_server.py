@@ -41,8 +41,7 @@ def main() -> None:
 
     with warnings.catch_warnings():
         # meshcat 0.3.2 imports zmq.eventloop.ioloop, which pyzmq >= 17 deprecates.
-        warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated",
-                                DeprecationWarning)
+        warnings.filterwarnings("ignore", "zmq.eventloop.ioloop is deprecated", DeprecationWarning)
         from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
     class LoopbackBridge(ZMQWebSocketBridge):

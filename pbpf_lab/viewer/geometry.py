@@ -112,8 +112,9 @@ def grid_faces(rows: int, cols: int) -> np.ndarray:
     b, c = a + cols, a + 1
     d = b + 1
     # (squares, 2 triangles, 3 corners): each square's two triangles side by side
-    return np.stack([np.stack([a, b, c], axis=1), np.stack([c, b, d], axis=1)],
-                    axis=1).reshape(-1, 3)
+    return np.stack([np.stack([a, b, c], axis=1), np.stack([c, b, d], axis=1)], axis=1).reshape(
+        -1, 3
+    )
 
 
 def ribbon(points, width_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -136,13 +137,14 @@ def ribbon(points, width_m: float) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     d = np.gradient(p[:, :2], axis=0)  # a tangent at every point, central inside
     length = np.hypot(d[:, 0], d[:, 1])
-    length[length == 0] = 1.0          # a repeated point: a zero-width joint, harmless
+    length[length == 0] = 1.0  # a repeated point: a zero-width joint, harmless
     side = np.column_stack([-d[:, 1], d[:, 0], np.zeros(n)]) * (0.5 * width_m / length)[:, None]
     vertices = np.empty((2 * n, 3))
     vertices[0::2], vertices[1::2] = p + side, p - side
     a = 2 * np.arange(n - 1)
-    faces = np.stack([np.column_stack([a, a + 1, a + 2]),
-                      np.column_stack([a + 2, a + 1, a + 3])], axis=1).reshape(-1, 3)
+    faces = np.stack(
+        [np.column_stack([a, a + 1, a + 2]), np.column_stack([a + 2, a + 1, a + 3])], axis=1
+    ).reshape(-1, 3)
     return vertices, faces
 
 
@@ -154,8 +156,13 @@ def colormap_rgb(values: np.ndarray, lo: float, hi: float, colormap: str) -> np.
     return np.asarray(matplotlib.colormaps[colormap](np.clip(t, 0.0, 1.0)))[..., :3]
 
 
-def surface_mesh(grid: FieldGrid, workspace: Workspace, height_fraction: float = 0.25,
-                 cap: float | None = None, colormap: str = "viridis") -> SurfaceMesh:
+def surface_mesh(
+    grid: FieldGrid,
+    workspace: Workspace,
+    height_fraction: float = 0.25,
+    cap: float | None = None,
+    colormap: str = "viridis",
+) -> SurfaceMesh:
     """The capped potential of ``grid`` as a coloured triangle mesh (module docstring).
 
     Parameters
@@ -186,12 +193,20 @@ def surface_mesh(grid: FieldGrid, workspace: Workspace, height_fraction: float =
     xx, yy = np.meshgrid(grid.x_m, grid.y_m)
     vertices = np.column_stack([xx.ravel(), -yy.ravel(), scale * u.ravel()])
     colors = colormap_rgb(u.ravel(), float(u.min()), cap, colormap)
-    return SurfaceMesh(vertices=vertices, faces=grid_faces(rows, cols), colors=colors,
-                       cap=cap, scale=scale)
+    return SurfaceMesh(
+        vertices=vertices, faces=grid_faces(rows, cols), colors=colors, cap=cap, scale=scale
+    )
 
 
-def draped_heights(points_m, workspace: Workspace, goal_m, params: FieldParams,
-                   robot_radius_m: float, cap: float, scale: float) -> np.ndarray:
+def draped_heights(
+    points_m,
+    workspace: Workspace,
+    goal_m,
+    params: FieldParams,
+    robot_radius_m: float,
+    cap: float,
+    scale: float,
+) -> np.ndarray:
     """Scene heights ``scale * min(U, cap)`` at image-frame points ``(n, 2)``, m.
 
     ``U`` is evaluated at the points themselves (eq. 4, :func:`pbpf_lab.field.potential`),
@@ -241,8 +256,11 @@ def keyframe_indices(t_s, max_keyframes: int) -> np.ndarray:
     if t.ndim != 1 or len(t) < 1:
         raise InputError(f"sample times must have shape (k,) with k >= 1, got {t.shape}")
     n = len(t)
-    idx = np.arange(n) if n <= max_keyframes else np.unique(
-        np.round(np.linspace(0, n - 1, max_keyframes)).astype(int))
+    idx = (
+        np.arange(n)
+        if n <= max_keyframes
+        else np.unique(np.round(np.linspace(0, n - 1, max_keyframes)).astype(int))
+    )
     keep = np.concatenate([[True], np.diff(t[idx]) > 0])
     return idx[keep]
 
@@ -296,11 +314,16 @@ class ViewerSettings:
             rows, cols = self.shape
         except (TypeError, ValueError):
             raise SettingsError(f"shape must be (rows, columns), got {self.shape!r}") from None
-        shape = (checks.integer("grid rows", rows, 4, 300),
-                 checks.integer("grid columns", cols, 4, 300))
+        shape = (
+            checks.integer("grid rows", rows, 4, 300),
+            checks.integer("grid columns", cols, 4, 300),
+        )
         object.__setattr__(self, "shape", shape)
-        object.__setattr__(self, "height_fraction",
-                           checks.in_range("height_fraction", self.height_fraction, 0.0, 2.0))
+        object.__setattr__(
+            self,
+            "height_fraction",
+            checks.in_range("height_fraction", self.height_fraction, 0.0, 2.0),
+        )
         if self.height_fraction == 0:
             raise SettingsError("height_fraction must be > 0, got 0")
         if self.cap is not None:
@@ -308,14 +331,17 @@ class ViewerSettings:
         import matplotlib
 
         if not isinstance(self.colormap, str) or self.colormap not in matplotlib.colormaps:
-            raise SettingsError(f"colormap must be a matplotlib colormap name, "
-                                f"got {self.colormap!r}")
+            raise SettingsError(
+                f"colormap must be a matplotlib colormap name, got {self.colormap!r}"
+            )
         object.__setattr__(self, "lift_m", checks.non_negative("lift_m", self.lift_m))
-        object.__setattr__(self, "robot_height_m",
-                           checks.positive("robot_height_m", self.robot_height_m))
+        object.__setattr__(
+            self, "robot_height_m", checks.positive("robot_height_m", self.robot_height_m)
+        )
         object.__setattr__(self, "speed", checks.positive("speed", self.speed))
-        object.__setattr__(self, "max_keyframes",
-                           checks.integer("max_keyframes", self.max_keyframes, 2))
+        object.__setattr__(
+            self, "max_keyframes", checks.integer("max_keyframes", self.max_keyframes, 2)
+        )
         object.__setattr__(self, "height_px", checks.integer("height_px", self.height_px, 100))
 
 
@@ -373,8 +399,12 @@ class SceneData:
     reached: bool
 
 
-def build_scene(plan, trajectory=None, settings: ViewerSettings = ViewerSettings(),
-                params: FieldParams | None = None) -> SceneData:
+def build_scene(
+    plan,
+    trajectory=None,
+    settings: ViewerSettings = ViewerSettings(),
+    params: FieldParams | None = None,
+) -> SceneData:
     """The numbers of the 3D view of ``plan`` (and of ``trajectory``, if given).
 
     Parameters
@@ -403,22 +433,42 @@ def build_scene(plan, trajectory=None, settings: ViewerSettings = ViewerSettings
     if not isinstance(plan, Plan):
         raise InputError(f"expected a Plan (pbpf_lab.pbpf.plan), got {type(plan).__name__}")
     if trajectory is not None and not isinstance(trajectory, Trajectory):
-        raise InputError("trajectory must be a Trajectory (pbpf_lab.robot.simulate), "
-                         f"got {type(trajectory).__name__}")
+        raise InputError(
+            "trajectory must be a Trajectory (pbpf_lab.robot.simulate), "
+            f"got {type(trajectory).__name__}"
+        )
     if not isinstance(settings, ViewerSettings):
         raise SettingsError(f"settings must be a ViewerSettings, got {type(settings).__name__}")
     params = plan.params if params is None else params
-    return field_scene(plan.workspace, plan.start_m, plan.goal_m, params,
-                       plan.settings.robot_radius_m, plan.path_m, reached=plan.reached,
-                       optimal_m=plan.optimal.path_m if plan.optimal.reached else None,
-                       via_points_m=plan.via_points_m, trajectory=trajectory,
-                       settings=settings)
+    return field_scene(
+        plan.workspace,
+        plan.start_m,
+        plan.goal_m,
+        params,
+        plan.settings.robot_radius_m,
+        plan.path_m,
+        reached=plan.reached,
+        optimal_m=plan.optimal.path_m if plan.optimal.reached else None,
+        via_points_m=plan.via_points_m,
+        trajectory=trajectory,
+        settings=settings,
+    )
 
 
-def field_scene(workspace: Workspace, start_m, goal_m, params: FieldParams,
-                robot_radius_m: float, path_m, *, reached: bool, optimal_m=None,
-                via_points_m=(), trajectory=None,
-                settings: ViewerSettings = ViewerSettings()) -> SceneData:
+def field_scene(
+    workspace: Workspace,
+    start_m,
+    goal_m,
+    params: FieldParams,
+    robot_radius_m: float,
+    path_m,
+    *,
+    reached: bool,
+    optimal_m=None,
+    via_points_m=(),
+    trajectory=None,
+    settings: ViewerSettings = ViewerSettings(),
+) -> SceneData:
     """The numbers of the 3D view of a field and a path, without a plan: what a field's
     sliders show (:class:`pbpf_lab.viewer.SceneView`); :func:`build_scene` for a plan.
 
@@ -485,10 +535,20 @@ def field_scene(workspace: Workspace, start_m, goal_m, params: FieldParams,
     obstacles = ws.obstacles_m.copy()
     obstacles[:, 1] *= -1.0
     return SceneData(
-        surface=surface, path=path, optimal=optimal, executed=executed,
-        key_times_s=key_times, key_poses=key_poses, key_indices=idx,
-        start=drape([start_m])[0], goal=drape([goal])[0],
+        surface=surface,
+        path=path,
+        optimal=optimal,
+        executed=executed,
+        key_times_s=key_times,
+        key_poses=key_poses,
+        key_indices=idx,
+        start=drape([start_m])[0],
+        goal=drape([goal])[0],
         via_points=drape(via) if len(via) else np.zeros((0, 3)),
-        obstacles=obstacles, robot_radius_m=radius,
-        robot_height_m=settings.robot_height_m, width_m=ws.width_m,
-        height_m=ws.height_m, reached=bool(reached))
+        obstacles=obstacles,
+        robot_radius_m=radius,
+        robot_height_m=settings.robot_height_m,
+        width_m=ws.width_m,
+        height_m=ws.height_m,
+        reached=bool(reached),
+    )

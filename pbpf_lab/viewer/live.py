@@ -69,14 +69,14 @@ def _stop(proc: subprocess.Popen, log, grace_s: float = 3.0) -> None:
     # Module-level, and given only what it needs, so weakref.finalize keeps no viewer alive.
     if proc.poll() is None:
         try:
-            proc.stdin.close()          # the server stops by itself on EOF ...
+            proc.stdin.close()  # the server stops by itself on EOF ...
             proc.wait(timeout=grace_s)
         except (OSError, subprocess.TimeoutExpired):
             pass
     for sig in (signal.SIGTERM, getattr(signal, "SIGKILL", signal.SIGTERM)):
         if proc.poll() is not None:
             break
-        try:                            # ... else its whole group is ended, then killed
+        try:  # ... else its whole group is ended, then killed
             if hasattr(os, "killpg"):
                 os.killpg(proc.pid, sig)
             else:
@@ -112,8 +112,9 @@ class _Window(ViewerWindow):
         try:
             return super().send(command)
         except zmq.ZMQError as exc:
-            raise ServerError(f"the meshcat server at {self.zmq_url} did not answer: {exc}") \
-                from None
+            raise ServerError(
+                f"the meshcat server at {self.zmq_url} did not answer: {exc}"
+            ) from None
 
     def close(self):
         self.zmq_socket.close(linger=0)
@@ -158,13 +159,18 @@ class LiveServer:
         log = tempfile.TemporaryFile()
         t0 = time.perf_counter()
         proc = subprocess.Popen(
-            [sys.executable, "-u", str(SERVER_SCRIPT)], stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE, stderr=log, env=env, start_new_session=True)
+            [sys.executable, "-u", str(SERVER_SCRIPT)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=log,
+            env=env,
+            start_new_session=True,
+        )
         self._finalizer = weakref.finalize(self, _stop, proc, log)
         try:
             self.zmq_url, self.url = _read_urls(proc, timeout_s)
         except ServerError as exc:
-            proc.kill()                 # it said nothing useful in time: read why, then stop
+            proc.kill()  # it said nothing useful in time: read why, then stop
             proc.wait()
             message = f"{exc}: {_tail(log)}"
             self._finalizer()
@@ -187,7 +193,7 @@ class LiveServer:
             pass
         self._finalizer()
 
-    def __enter__(self) -> "LiveServer":
+    def __enter__(self) -> LiveServer:
         return self
 
     def __exit__(self, *exc) -> None:

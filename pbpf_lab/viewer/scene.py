@@ -18,11 +18,10 @@ import base64
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
-
 import meshcat
 import meshcat.animation
 import meshcat.geometry as g
+import numpy as np
 import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 
@@ -30,7 +29,7 @@ from .. import palette
 from .geometry import SceneData, ribbon
 
 ROOT = "pbpf"
-PATH_COLOR = palette.as_int(palette.PATH)       # the 2D figures' colours
+PATH_COLOR = palette.as_int(palette.PATH)  # the 2D figures' colours
 OPTIMAL_COLOR = palette.as_int(palette.OPTIMAL)
 EXECUTED_COLOR = palette.as_int(palette.EXECUTED)
 TRAP_COLOR = palette.as_int(palette.TRAP)
@@ -44,8 +43,9 @@ CAMERA_POSITION = (0.0, -0.7, 1.5)
 def _upright(height: float, z0: float = 0.0, xy=(0.0, 0.0)) -> np.ndarray:
     # meshcat's (three.js's) cylinder stands along its local +Y: turn it to +Z and lift it
     # so its base is at z0.
-    m = np.array([[1.0, 0, 0, xy[0]], [0, 0, -1.0, xy[1]], [0, 1.0, 0, z0 + height / 2],
-                  [0, 0, 0, 1.0]])
+    m = np.array(
+        [[1.0, 0, 0, xy[0]], [0, 0, -1.0, xy[1]], [0, 1.0, 0, z0 + height / 2], [0, 0, 0, 1.0]]
+    )
     return m
 
 
@@ -62,9 +62,10 @@ RIBBON_FRACTION = 0.006
 def _path(points: np.ndarray, color: int, width_m: float, opacity: float = 1.0) -> g.Mesh:
     # A ribbon, not a meshcat Line: WebGL draws lines 1 px wide, lost over the surface.
     vertices, faces = ribbon(points, width_m)
-    return g.Mesh(g.TriangularMeshGeometry(vertices, faces),
-                  g.MeshBasicMaterial(color=color, opacity=opacity,
-                                      transparent=opacity < 1.0))
+    return g.Mesh(
+        g.TriangularMeshGeometry(vertices, faces),
+        g.MeshBasicMaterial(color=color, opacity=opacity, transparent=opacity < 1.0),
+    )
 
 
 def surface_object(scene: SceneData) -> g.Mesh:
@@ -74,8 +75,9 @@ def surface_object(scene: SceneData) -> g.Mesh:
     return g.Mesh(geom, g.MeshLambertMaterial(vertexColors=True))
 
 
-def robot_animation(scene: SceneData, vis: meshcat.Visualizer,
-                    fps: int = 30) -> meshcat.animation.Animation:
+def robot_animation(
+    scene: SceneData, vis: meshcat.Visualizer, fps: int = 30
+) -> meshcat.animation.Animation:
     """The robot's keyframes: ``scene.key_poses`` at ``scene.key_times_s``.
 
     meshcat counts keys in frames of ``1/fps`` s; frames here are fractional
@@ -91,28 +93,32 @@ def robot_animation(scene: SceneData, vis: meshcat.Visualizer,
 
 def draw(vis: meshcat.Visualizer, scene: SceneData, animate: bool = True) -> None:
     """Send the whole scene to ``vis`` (replacing what was under ``pbpf``)."""
-    vis["/Grid"].set_property("visible", False)   # the floor outline replaces them
+    vis["/Grid"].set_property("visible", False)  # the floor outline replaces them
     vis["/Axes"].set_property("visible", False)
     vis["/Cameras/default/rotated/<object>"].set_property(
-        "position", [CAMERA_POSITION[0], CAMERA_POSITION[2], -CAMERA_POSITION[1]])
+        "position", [CAMERA_POSITION[0], CAMERA_POSITION[2], -CAMERA_POSITION[1]]
+    )
     root = vis[ROOT]
     root.delete()
     root.set_transform(_translation(-scene.width_m / 2, scene.height_m / 2, 0.0))
     root["surface"].set_object(surface_object(scene))
     w, h = scene.width_m, scene.height_m
-    root["floor"].set_object(g.LineLoop(
-        g.PointsGeometry(np.array([[0, w, w, 0], [0, 0, -h, -h], [0, 0, 0, 0]], np.float32)),
-        g.LineBasicMaterial(color=0x888888)))
+    root["floor"].set_object(
+        g.LineLoop(
+            g.PointsGeometry(np.array([[0, w, w, 0], [0, 0, -h, -h], [0, 0, 0, 0]], np.float32)),
+            g.LineBasicMaterial(color=0x888888),
+        )
+    )
     top = scene.surface.top_m
     for i, (x, y, r) in enumerate(scene.obstacles):
         node = root["obstacles"][str(i)]
-        body_h = 1.08 * top     # pokes out of the plateau the capped U makes around it
-        node["body"].set_object(g.Cylinder(body_h, r), g.MeshLambertMaterial(
-            color=OBSTACLE_COLOR))
+        body_h = 1.08 * top  # pokes out of the plateau the capped U makes around it
+        node["body"].set_object(g.Cylinder(body_h, r), g.MeshLambertMaterial(color=OBSTACLE_COLOR))
         node["body"].set_transform(_upright(body_h, 0.0, (x, y)))
         node["inflated"].set_object(
             g.Cylinder(top, r + scene.robot_radius_m),
-            g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.18, depthWrite=False))
+            g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.18, depthWrite=False),
+        )
         node["inflated"].set_transform(_upright(top, 0.0, (x, y)))
     if len(scene.executed) >= 2:
         width = RIBBON_FRACTION * max(w, h)
@@ -122,8 +128,9 @@ def draw(vis: meshcat.Visualizer, scene: SceneData, animate: bool = True) -> Non
     robot["body"].set_object(g.Cylinder(rh, r), g.MeshLambertMaterial(color=0xEEEEEE))
     robot["body"].set_transform(_upright(rh, 0.0))
     # The heading marker: a bar from the centre to the rim along the robot's +x.
-    robot["heading"].set_object(g.Box([r, 0.3 * r, 0.2 * rh]),
-                                g.MeshLambertMaterial(color=TRAP_COLOR))
+    robot["heading"].set_object(
+        g.Box([r, 0.3 * r, 0.2 * rh]), g.MeshLambertMaterial(color=TRAP_COLOR)
+    )
     robot["heading"].set_transform(_translation(r / 2, 0.0, rh * 1.1))
     draw_moving(vis, scene)
     if animate and len(scene.key_poses) > 1:
@@ -146,18 +153,18 @@ def draw_moving(vis: meshcat.Visualizer, scene: SceneData) -> None:
         root[name].set_transform(_translation(*p))
     root["via"].delete()
     for i, p in enumerate(scene.via_points):
-        root["via"][str(i)].set_object(g.Sphere(marker / 3),
-                                       g.MeshLambertMaterial(color=0x9467BD))
+        root["via"][str(i)].set_object(g.Sphere(marker / 3), g.MeshLambertMaterial(color=0x9467BD))
         root["via"][str(i)].set_transform(_translation(*p))
     if not scene.reached and len(scene.path):
-        root["trap"].set_object(g.Sphere(marker / 2), g.MeshLambertMaterial(
-            color=TRAP_COLOR))
+        root["trap"].set_object(g.Sphere(marker / 2), g.MeshLambertMaterial(color=TRAP_COLOR))
         root["trap"].set_transform(_translation(*scene.path[-1]))
     else:
         root["trap"].delete()
     width = RIBBON_FRACTION * max(w, h)
-    for name, points, color, opacity in (("path", scene.path, PATH_COLOR, 1.0),
-                                         ("optimal", scene.optimal, OPTIMAL_COLOR, 0.8)):
+    for name, points, color, opacity in (
+        ("path", scene.path, PATH_COLOR, 1.0),
+        ("optimal", scene.optimal, OPTIMAL_COLOR, 0.8),
+    ):
         if len(points) >= 2:
             root[name].set_object(_path(points, color, width, opacity))
         else:
@@ -291,12 +298,13 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 </html>
 """
 
+
 @lru_cache(maxsize=1)
 def viewer_js() -> str:
-    """meshcat's viewer (three.js included), as shipped in its wheel: about 0.85 MB, read
-    once."""
-    return (Path(meshcat.viewer_assets_path()) / "dist" / "main.min.js").read_text(
-        encoding="utf-8")
+    """Meshcat's viewer (three.js included), as shipped in its wheel: about 0.85 MB, read
+    once.
+    """
+    return (Path(meshcat.viewer_assets_path()) / "dist" / "main.min.js").read_text(encoding="utf-8")
 
 
 def static_page(commands: list[bytes]) -> str:

@@ -64,17 +64,19 @@ class PotentialViewer:
     ((600, 3), 0)
     """
 
-    def __init__(self, plan, trajectory=None, *, settings: ViewerSettings = ViewerSettings(),
-                 **changes):
+    def __init__(
+        self, plan, trajectory=None, *, settings: ViewerSettings = ViewerSettings(), **changes
+    ):
         if not isinstance(settings, ViewerSettings):
-            raise SettingsError(f"settings must be a ViewerSettings, "
-                                f"got {type(settings).__name__}")
+            raise SettingsError(f"settings must be a ViewerSettings, got {type(settings).__name__}")
         if changes:
             names = {f.name for f in dataclasses.fields(ViewerSettings)}
             unknown = sorted(set(changes) - names)
             if unknown:
-                raise SettingsError(f"unknown viewer setting(s) {', '.join(unknown)}; "
-                                    f"known: {', '.join(sorted(names))}")
+                raise SettingsError(
+                    f"unknown viewer setting(s) {', '.join(unknown)}; "
+                    f"known: {', '.join(sorted(names))}"
+                )
             settings = dataclasses.replace(settings, **changes)
         self.plan, self.trajectory, self.settings = plan, trajectory, settings
         self._live: LiveServer | None = None
@@ -92,7 +94,8 @@ class PotentialViewer:
 
     def update(self, params: FieldParams) -> None:
         """Show the field of other gains (a slider's): the surface and the heights of
-        everything on it are rebuilt, live if serving; the paths stay the plan's."""
+        everything on it are rebuilt, live if serving; the paths stay the plan's.
+        """
         if not isinstance(params, FieldParams):
             raise InputError(f"params must be a FieldParams, got {type(params).__name__}")
         self.params = params
@@ -114,16 +117,20 @@ class PotentialViewer:
         if self._live is not None and self._live.running:
             frame = f'<iframe src="{self._live.url}" style="{style}"></iframe>'
         else:
-            frame = f'<iframe srcdoc="{_srcdoc_escape(self.static_html())}" style="{style}">' \
-                    '</iframe>'
-        return (f'<div style="height: {h}px; width: 100%; overflow: hidden; resize: both">'
-                f'{frame}</div>')
+            frame = (
+                f'<iframe srcdoc="{_srcdoc_escape(self.static_html())}" style="{style}"></iframe>'
+            )
+        return (
+            f'<div style="height: {h}px; width: 100%; overflow: hidden; resize: both">{frame}</div>'
+        )
 
     def __repr__(self) -> str:
         s = self.scene.surface
         live = f", live at {self.url}" if self.url else ""
-        return (f"<PotentialViewer: {len(s.vertices)} vertices, {len(self.scene.path)}-point "
-                f"path, {len(self.scene.key_poses)} robot keyframes{live}>")
+        return (
+            f"<PotentialViewer: {len(s.vertices)} vertices, {len(self.scene.path)}-point "
+            f"path, {len(self.scene.key_poses)} robot keyframes{live}>"
+        )
 
     # -- live mode -------------------------------------------------------------------------
 
@@ -159,7 +166,7 @@ class PotentialViewer:
         if live is not None:
             live.close()
 
-    def __enter__(self) -> "PotentialViewer":
+    def __enter__(self) -> PotentialViewer:
         self.serve()
         return self
 

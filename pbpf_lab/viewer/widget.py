@@ -37,14 +37,18 @@ _JS = Path(__file__).with_name("scene_view.js")
 
 @lru_cache(maxsize=1)
 def viewer_script() -> bytes:
-    """meshcat's viewer as a classic script that defines ``self.MeshCat`` whatever module
-    loader the page has (JupyterLab's and Voilà's pages may define ``define``)."""
-    return ("(function (define, exports, module) {\n" + viewer_js()
-            + "\n})(undefined, undefined, undefined);\n").encode("utf-8")
+    """Meshcat's viewer as a classic script that defines ``self.MeshCat`` whatever module
+    loader the page has (JupyterLab's and Voilà's pages may define ``define``).
+    """
+    return (
+        "(function (define, exports, module) {\n"
+        + viewer_js()
+        + "\n})(undefined, undefined, undefined);\n"
+    ).encode("utf-8")
 
 
 def pack_commands(commands: list[bytes]) -> bytes:
-    """meshcat commands as one buffer: each prefixed by its length (uint32, little-endian).
+    """Meshcat commands as one buffer: each prefixed by its length (uint32, little-endian).
 
     Examples
     --------
@@ -56,7 +60,8 @@ def pack_commands(commands: list[bytes]) -> bytes:
 
 def colormap_table(name: str) -> bytes:
     """A matplotlib colormap's entries as RGB bytes, ``3 N`` of them: how the page colours a
-    height (the entry :func:`pbpf_lab.viewer.geometry.colormap_rgb` would pick)."""
+    height (the entry :func:`pbpf_lab.viewer.geometry.colormap_rgb` would pick).
+    """
     cmap = matplotlib.colormaps[name]
     rgb = np.asarray(cmap(np.arange(cmap.N)))[:, :3]
     return np.round(255 * rgb).astype(np.uint8).tobytes()
@@ -64,14 +69,16 @@ def colormap_table(name: str) -> bytes:
 
 def _same_layout(a: SceneData, b: SceneData) -> bool:
     # What draw() sends and draw_moving() does not: equal, or the whole scene is sent again.
-    return (a.surface.vertices.shape == b.surface.vertices.shape
-            and np.array_equal(a.surface.vertices[:, :2], b.surface.vertices[:, :2])
-            and np.array_equal(a.obstacles, b.obstacles)
-            and (a.width_m, a.height_m, a.robot_radius_m, a.robot_height_m)
-            == (b.width_m, b.height_m, b.robot_radius_m, b.robot_height_m)
-            and np.isclose(a.surface.top_m, b.surface.top_m)
-            and len(a.executed) == len(b.executed) == 0
-            and len(a.key_poses) == len(b.key_poses) == 1)
+    return (
+        a.surface.vertices.shape == b.surface.vertices.shape
+        and np.array_equal(a.surface.vertices[:, :2], b.surface.vertices[:, :2])
+        and np.array_equal(a.obstacles, b.obstacles)
+        and (a.width_m, a.height_m, a.robot_radius_m, a.robot_height_m)
+        == (b.width_m, b.height_m, b.robot_radius_m, b.robot_height_m)
+        and np.isclose(a.surface.top_m, b.surface.top_m)
+        and len(a.executed) == len(b.executed) == 0
+        and len(a.key_poses) == len(b.key_poses) == 1
+    )
 
 
 class SceneView(anywidget.AnyWidget):
@@ -121,8 +128,9 @@ class SceneView(anywidget.AnyWidget):
     _lut = traitlets.Bytes(b"").tag(sync=True)
     height_px = traitlets.Int(480).tag(sync=True)
 
-    def __init__(self, scene: SceneData | None = None, *,
-                 settings: ViewerSettings = ViewerSettings()):
+    def __init__(
+        self, scene: SceneData | None = None, *, settings: ViewerSettings = ViewerSettings()
+    ):
         super().__init__(height_px=settings.height_px, _lut=colormap_table(settings.colormap))
         self.layout.width = "100%"  # meshcat's canvas fills the widget's width
         self.settings = settings
@@ -154,7 +162,8 @@ class SceneView(anywidget.AnyWidget):
         """Move the page's scene to ``scene``: only the surface's heights and the moving
         markers and paths travel when the rest is the same (else the whole scene does).
         ``caption`` is written over the view; ``meta`` (numbers, strings) goes with the frame
-        for whoever checks the page (the field's gains, for the browser tests)."""
+        for whoever checks the page (the field's gains, for the browser tests).
+        """
         if not isinstance(scene, SceneData):
             raise InputError(f"expected a SceneData, got {type(scene).__name__}")
         whole = 0
@@ -166,7 +175,12 @@ class SceneView(anywidget.AnyWidget):
         heights = scene.surface.vertices[:, 2].astype(np.float32).tobytes()
         commands = pack_commands(vis.window.commands)
         self.frames += 1
-        self._frame = {"seq": self.frames, "heights": heights, "commands": commands,
-                       "top": float(scene.surface.top_m), "caption": str(caption),
-                       "meta": dict(meta or {})}
+        self._frame = {
+            "seq": self.frames,
+            "heights": heights,
+            "commands": commands,
+            "top": float(scene.surface.top_m),
+            "caption": str(caption),
+            "meta": dict(meta or {}),
+        }
         self.scene, self.sent_bytes = scene, whole + len(heights) + len(commands)

@@ -16,15 +16,19 @@ LEVEL_COLOURS = {"ok": "#2ca02c", "warn": "#b86e00", "bad": "#d62728"}
 
 #: How a frame is encoded: JPEG, quality 95, 4:4:4 (no chroma subsampling: thin coloured
 #: lines keep their colour).
-JPEG = [cv2.IMWRITE_JPEG_QUALITY, 95, cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
-        cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]
+JPEG = [
+    cv2.IMWRITE_JPEG_QUALITY,
+    95,
+    cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
+    cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444,
+]
 
 
 def data_layer(ax) -> list:
     """Every artist of ``ax`` but its frame (background patch, spines, axes): the part of an
-    axes that a new field or path redraws."""
-    return [a for a in ax.get_children()
-            if a is not ax.patch and not isinstance(a, (Axis, Spine))]
+    axes that a new field or path redraws.
+    """
+    return [a for a in ax.get_children() if a is not ax.patch and not isinstance(a, (Axis, Spine))]
 
 
 class FigureWidget:
@@ -64,7 +68,8 @@ class FigureWidget:
     def _picture_artists(self) -> list:
         """The artists a new picture changes without moving the frame (images, a colour bar's
         axes): drawn over the kept frame, under the dynamic ones, when
-        :meth:`_invalidate_pictures` says they changed."""
+        :meth:`_invalidate_pictures` says they changed.
+        """
         return []
 
     def _invalidate(self) -> None:
@@ -80,7 +85,8 @@ class FigureWidget:
 
         Three layers: the frame (axes, ticks, titles: drawn whole only after
         :meth:`_invalidate`), the pictures over it (:meth:`_picture_artists`), the dynamic
-        artists on top; each frame restores the deepest layer kept and draws the rest."""
+        artists on top; each frame restores the deepest layer kept and draws the rest.
+        """
         canvas = self.figure.canvas
         dynamic = self._dynamic_artists()
         if dynamic is None:
@@ -120,11 +126,14 @@ class FigureWidget:
 
     def _say(self, level: bool | str, headline: str, detail: str) -> None:
         """The status line: a coloured headline (``"ok"``, ``"warn"``, ``"bad"``; True and
-        False for ok and bad) and its detail."""
+        False for ok and bad) and its detail.
+        """
         if isinstance(level, (bool, np.bool_)):
             level = "ok" if level else "bad"
-        self.status.value = (f"<b style='color:{LEVEL_COLOURS[level]}'>"
-                             f"{html.escape(headline)}</b> &middot; {html.escape(detail)}")
+        self.status.value = (
+            f"<b style='color:{LEVEL_COLOURS[level]}'>"
+            f"{html.escape(headline)}</b> &middot; {html.escape(detail)}"
+        )
         self.level = level
 
     def _repr_mimebundle_(self, **kwargs):

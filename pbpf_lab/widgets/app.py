@@ -32,8 +32,10 @@ WHEEL_NOISE = 0.02
 RELOCALIZE_EVERY_M = 0.03
 
 #: What the evolution and 3D tabs show before the first plan.
-BEFORE_PLAN = ("Press <b>plan (PBPF)</b> above: the pseudo-bacterial GA evolves the field's "
-               "gains on the obstacles of tab 1 for the mission typed above, and {what}")
+BEFORE_PLAN = (
+    "Press <b>plan (PBPF)</b> above: the pseudo-bacterial GA evolves the field's "
+    "gains on the obstacles of tab 1 for the mission typed above, and {what}"
+)
 
 
 class LabApp:
@@ -80,17 +82,24 @@ class LabApp:
     True
     """
 
-    def __init__(self, map_name: str = "map0", planner: PBPFSettings = PBPFSettings(),
-                 seed: int = 0):
+    def __init__(
+        self, map_name: str = "map0", planner: PBPFSettings = PBPFSettings(), seed: int = 0
+    ):
         import ipywidgets as w
 
         self.planner, self.seed = planner, seed
         self.detection = DetectionExplorer(map_name)
         m = paper_map(map_name)
-        self.start = w.Text(value=f"{m.start_m[0]:.3f},{m.start_m[1]:.3f}",
-                            description="start (m)", continuous_update=False)
-        self.goal = w.Text(value=f"{m.goal_m[0]:.3f},{m.goal_m[1]:.3f}",
-                           description="goal (m)", continuous_update=False)
+        self.start = w.Text(
+            value=f"{m.start_m[0]:.3f},{m.start_m[1]:.3f}",
+            description="start (m)",
+            continuous_update=False,
+        )
+        self.goal = w.Text(
+            value=f"{m.goal_m[0]:.3f},{m.goal_m[1]:.3f}",
+            description="goal (m)",
+            continuous_update=False,
+        )
         self.message = w.HTML()
         self.field: FieldExplorer | None = None
         self.player: EvolutionPlayer | None = None
@@ -103,20 +112,31 @@ class LabApp:
         self._field_2d, self._field_3d = w.Box(), w.Box(layout=w.Layout(width="100%"))
         self._field_box.children = [self._field_2d, self._field_3d]
         self._stale_notes = (w.HTML(), w.HTML())
-        self.plan_button = w.Button(description="plan (PBPF)", icon="play",
-                                    button_style="primary")
+        self.plan_button = w.Button(description="plan (PBPF)", icon="play", button_style="primary")
         self.plan_button.on_click(lambda _: self.run_planner())
-        self._player_box.children = [w.HTML(BEFORE_PLAN.format(
-            what="its generations play back here."))]
-        self._view3d_box.children = [w.HTML(BEFORE_PLAN.format(
-            what="the best plan appears here in 3D: the potential surface, the planned and "
-                 "the shortest paths, and a robot executing the plan's commands."))]
-        self.tabs = w.Tab(children=[self.detection.widget, self._field_box,
-                                    w.VBox([self._stale_notes[0], self._player_box]),
-                                    w.VBox([self._stale_notes[1], self._view3d_box])],
-                          titles=list(TABS))
-        self.widget = w.VBox([w.HBox([self.start, self.goal, self.plan_button]), self.message,
-                              self.tabs])
+        self._player_box.children = [
+            w.HTML(BEFORE_PLAN.format(what="its generations play back here."))
+        ]
+        self._view3d_box.children = [
+            w.HTML(
+                BEFORE_PLAN.format(
+                    what="the best plan appears here in 3D: the potential surface, the planned and "
+                    "the shortest paths, and a robot executing the plan's commands."
+                )
+            )
+        ]
+        self.tabs = w.Tab(
+            children=[
+                self.detection.widget,
+                self._field_box,
+                w.VBox([self._stale_notes[0], self._player_box]),
+                w.VBox([self._stale_notes[1], self._view3d_box]),
+            ],
+            titles=list(TABS),
+        )
+        self.widget = w.VBox(
+            [w.HBox([self.start, self.goal, self.plan_button]), self.message, self.tabs]
+        )
         self._built_for, self._quiet = None, False
         self.tabs.observe(self._opened, names="selected_index")
         for c in (self.start, self.goal):
@@ -130,8 +150,7 @@ class LabApp:
         return parse_point(self.start.value, "start"), parse_point(self.goal.value, "goal")
 
     def _say(self, text: str = "", colour: str = "#d62728") -> None:
-        self.message.value = (f"<b style='color:{colour}'>{html.escape(text)}</b>" if text
-                              else "")
+        self.message.value = f"<b style='color:{colour}'>{html.escape(text)}</b>" if text else ""
 
     def _key(self):
         return (self.detection.detection, self.start.value, self.goal.value)
@@ -144,13 +163,21 @@ class LabApp:
         note = ""
         if self.stale:
             d, start, goal = self._planned_for
-            what = [w for w, old, new in (("the obstacles", d, self.detection.detection),
-                                          ("the start", start, self.start.value),
-                                          ("the goal", goal, self.goal.value)) if old != new]
-            note = (f"<div style='background:#fff3cd;padding:4px 8px;border-left:4px solid "
-                    f"#b86e00'><b>Out of date:</b> {' and '.join(what)} changed since this "
-                    f"plan (start {html.escape(start)}, goal {html.escape(goal)}). Press "
-                    "<b>plan (PBPF)</b> to plan again.</div>")
+            what = [
+                w
+                for w, old, new in (
+                    ("the obstacles", d, self.detection.detection),
+                    ("the start", start, self.start.value),
+                    ("the goal", goal, self.goal.value),
+                )
+                if old != new
+            ]
+            note = (
+                f"<div style='background:#fff3cd;padding:4px 8px;border-left:4px solid "
+                f"#b86e00'><b>Out of date:</b> {' and '.join(what)} changed since this "
+                f"plan (start {html.escape(start)}, goal {html.escape(goal)}). Press "
+                "<b>plan (PBPF)</b> to plan again.</div>"
+            )
         for n in self._stale_notes:
             n.value = note
 
@@ -188,16 +215,23 @@ class LabApp:
 
     def _build_field(self) -> None:
         key = (self.start.value, self.goal.value)
-        if self._built_for is not None and self._built_for[0] is self.detection.detection \
-                and self._built_for[1] == key:
+        if (
+            self._built_for is not None
+            and self._built_for[0] is self.detection.detection
+            and self._built_for[1] == key
+        ):
             return
         try:
             start, goal = self.mission()
             last = self.field  # its 3D view is reused, ticked or not as the student left it
-            self.field = FieldExplorer(self.detection.detection.workspace(), start, goal,
-                                       settings=self.planner.rollout,
-                                       view3d=last.show_3d.value if last else True,
-                                       scene_view=last.scene3d if last else None)
+            self.field = FieldExplorer(
+                self.detection.detection.workspace(),
+                start,
+                goal,
+                settings=self.planner.rollout,
+                view3d=last.show_3d.value if last else True,
+                scene_view=last.scene3d if last else None,
+            )
         except PbpfLabError as exc:
             # The last good field stays on screen, under the message that says why.
             self._say(f"the field needs a valid mission: {exc}")
@@ -211,15 +245,21 @@ class LabApp:
         """Plan on the detected obstacles with the typed mission; show its evolution.
 
         Returns the :class:`~pbpf_lab.pbpf.Plan`, or None when the mission is refused (the
-        reason is shown above the tabs)."""
+        reason is shown above the tabs).
+        """
         key = self._key()
         try:
             start, goal = self.mission()
             self.plan_button.disabled = True
-            self._say(f"planning on {self.detection.detection.n_obstacles} obstacles ...",
-                      "#555")
-            planned = plan(self.detection.detection.workspace(), start, goal, self.planner,
-                           rng=self.seed, record=True)
+            self._say(f"planning on {self.detection.detection.n_obstacles} obstacles ...", "#555")
+            planned = plan(
+                self.detection.detection.workspace(),
+                start,
+                goal,
+                self.planner,
+                rng=self.seed,
+                record=True,
+            )
         except PbpfLabError as exc:
             self._say(f"cannot plan: {exc}")
             return None
@@ -240,27 +280,33 @@ class LabApp:
         from ..commands import path_to_commands
         from ..robot import RobotSettings, simulate
         from ..viewer import PotentialViewer  # meshcat: imported when first needed
+
         self.trajectory = None
         ws = self.plan.workspace
         if self.plan.reached:
             # The commands of the path pulled tight within its clearance, executed as the demo
             # does: wheel noise, the camera re-aiming the robot every few centimetres.
-            commands = path_to_commands(self.plan.path_m, workspace=ws,
-                                        robot_radius_m=self.plan.settings.robot_radius_m)
-            robot = RobotSettings(wheel_noise=WHEEL_NOISE,
-                                  relocalize_every_m=RELOCALIZE_EVERY_M)
+            commands = path_to_commands(
+                self.plan.path_m, workspace=ws, robot_radius_m=self.plan.settings.robot_radius_m
+            )
+            robot = RobotSettings(wheel_noise=WHEEL_NOISE, relocalize_every_m=RELOCALIZE_EVERY_M)
             self.trajectory = simulate(commands, robot, rng=seed)
         self.viewer3d = PotentialViewer(self.plan, self.trajectory)
         if self.trajectory is not None:
             t = self.trajectory
             gap = t.clearance_m(ws, self.plan.settings.robot_radius_m)
-            note = (f"the robot executes {len(commands)} commands with "
-                    f"{100 * WHEEL_NOISE:g} % wheel noise, the camera re-aiming it every "
-                    f"{100 * RELOCALIZE_EVERY_M:g} cm, and ends "
-                    f"{1000 * t.final_error_m:.0f} mm from the goal; "
-                    + (f"it came within {1000 * gap:.1f} mm of an obstacle" if gap >= 0
-                       else f"it touched an obstacle ({1000 * -gap:.1f} mm deep)")
-                    + "; play it under <i>Open Controls → Animations</i>")
+            note = (
+                f"the robot executes {len(commands)} commands with "
+                f"{100 * WHEEL_NOISE:g} % wheel noise, the camera re-aiming it every "
+                f"{100 * RELOCALIZE_EVERY_M:g} cm, and ends "
+                f"{1000 * t.final_error_m:.0f} mm from the goal; "
+                + (
+                    f"it came within {1000 * gap:.1f} mm of an obstacle"
+                    if gap >= 0
+                    else f"it touched an obstacle ({1000 * -gap:.1f} mm deep)"
+                )
+                + "; play it under <i>Open Controls → Animations</i>"
+            )
         else:
             note = "no path reached the goal: the trapped path is shown, and no robot runs"
         self._view3d_box.children = [w.HTML(self.viewer3d._repr_html_()), w.HTML(note)]

@@ -32,31 +32,38 @@ PROBLEMS = {
     "NotAllowedError": (
         "the browser refused the camera",
         "permission denied: allow the camera for this page (the camera icon in the address "
-        "bar) and press again, or load an image file instead"),
+        "bar) and press again, or load an image file instead",
+    ),
     "SecurityError": (
         "the browser refused the camera",
-        "this page may not use a camera (a browser or site policy); load an image file "
-        "instead"),
+        "this page may not use a camera (a browser or site policy); load an image file instead",
+    ),
     "NotFoundError": (
         "no camera in this browser",
-        "the browser found no camera: plug one in and press again, or load an image file"),
+        "the browser found no camera: plug one in and press again, or load an image file",
+    ),
     "OverconstrainedError": (
         "no camera in this browser",
-        "no camera can give a picture here; load an image file instead"),
+        "no camera can give a picture here; load an image file instead",
+    ),
     "NotReadableError": (
         "the camera is busy",
-        "another program or tab is using it: close that and press again"),
+        "another program or tab is using it: close that and press again",
+    ),
     "AbortError": (
         "the camera stopped",
-        "the browser stopped the camera before it gave a picture: press again"),
+        "the browser stopped the camera before it gave a picture: press again",
+    ),
     "InsecureContext": (
         "no camera on this page",
         "browsers offer the camera only to https:// pages and to this machine's own pages; "
         "this page is {origin}: open the lab over https (Binder and JupyterHub are) or with "
-        "pbpf-lab lab on this machine, or load an image file"),
+        "pbpf-lab lab on this machine, or load an image file",
+    ),
     "EmptyFrame": (
         "the camera gave no picture",
-        "{message}: wait until the preview shows a picture and press again"),
+        "{message}: wait until the preview shows a picture and press again",
+    ),
 }
 
 #: How much of a message from the page is repeated (it is the page's text, not ours).
@@ -117,25 +124,32 @@ class BrowserCamera(anywidget.AnyWidget):
 
     def receive(self, content, buffers) -> None:
         """Handle one message from the page (a frame or a problem); never raises for what
-        the page sent."""
+        the page sent.
+        """
         if not isinstance(content, dict):
-            return self._fail("the camera sent something unreadable",
-                              f"a message of type {type(content).__name__}")
+            return self._fail(
+                "the camera sent something unreadable",
+                f"a message of type {type(content).__name__}",
+            )
         kind = content.get("type")
         if kind == "error":
             name, message = _text(content.get("name")), _text(content.get("message"))
             if name not in PROBLEMS:  # the page's own words, never read as a template
                 return self._fail("the camera failed", f"{name}: {message}")
             headline, detail = PROBLEMS[name]
-            return self._fail(headline, detail.format(origin=_text(content.get("origin")),
-                                                      message=message))
+            return self._fail(
+                headline, detail.format(origin=_text(content.get("origin")), message=message)
+            )
         if kind != "frame":
-            return self._fail("the camera sent something unreadable",
-                              f"a message of type {_text(kind)!r}")
+            return self._fail(
+                "the camera sent something unreadable", f"a message of type {_text(kind)!r}"
+            )
         if not buffers:
-            return self._fail("the camera gave no picture",
-                              "the frame arrived without its bytes (the page was closed "
-                              "while it was sent?): press again")
+            return self._fail(
+                "the camera gave no picture",
+                "the frame arrived without its bytes (the page was closed "
+                "while it was sent?): press again",
+            )
         data = bytes(buffers[0])
         if not data:
             return self._fail("the camera gave no picture", "the frame was empty (0 bytes)")

@@ -107,59 +107,112 @@ class DetectionExplorer(FigureWidget):
         cam = SceneSettings()
         style = {"description_width": "7em"}
         wide = w.Layout(width="26em")
-        self.map_name = w.Dropdown(options=list(MAP_NAMES), value=map_name, description="map",
-                                   style=style)
-        self.noise = w.FloatSlider(value=cam.noise_sigma, min=0.0, max=0.15, step=0.005,
-                                   description="noise σ", readout_format=".3f", style=style,
-                                   layout=wide, continuous_update=False)
-        self.gradient = w.FloatSlider(value=cam.gradient, min=0.0, max=0.2, step=0.01,
-                                      description="light ±", style=style, layout=wide,
-                                      continuous_update=False)
-        self.blur = w.FloatSlider(value=cam.blur_sigma_px, min=0.0, max=1.5, step=0.05,
-                                  description="blur σ (px)", style=style, layout=wide,
-                                  continuous_update=False)
-        self.rotations = w.Dropdown(options=list(ROTATION_COUNTS), value=18, style=style,
-                                    description="rotations")
+        self.map_name = w.Dropdown(
+            options=list(MAP_NAMES), value=map_name, description="map", style=style
+        )
+        self.noise = w.FloatSlider(
+            value=cam.noise_sigma,
+            min=0.0,
+            max=0.15,
+            step=0.005,
+            description="noise σ",
+            readout_format=".3f",
+            style=style,
+            layout=wide,
+            continuous_update=False,
+        )
+        self.gradient = w.FloatSlider(
+            value=cam.gradient,
+            min=0.0,
+            max=0.2,
+            step=0.01,
+            description="light ±",
+            style=style,
+            layout=wide,
+            continuous_update=False,
+        )
+        self.blur = w.FloatSlider(
+            value=cam.blur_sigma_px,
+            min=0.0,
+            max=1.5,
+            step=0.05,
+            description="blur σ (px)",
+            style=style,
+            layout=wide,
+            continuous_update=False,
+        )
+        self.rotations = w.Dropdown(
+            options=list(ROTATION_COUNTS), value=18, style=style, description="rotations"
+        )
         self._templates: dict[int, Template] = {}
-        self.threshold = w.FloatSlider(value=settings.threshold, min=0.2, max=0.95, step=0.01,
-                                       description="threshold", style=style, layout=wide)
-        self.bank = w.Checkbox(value=len(settings.gmf.scales) > 1, indent=False,
-                               description=f"bank of filters {settings.gmf.scales}")
+        self.threshold = w.FloatSlider(
+            value=settings.threshold,
+            min=0.2,
+            max=0.95,
+            step=0.01,
+            description="threshold",
+            style=style,
+            layout=wide,
+        )
+        self.bank = w.Checkbox(
+            value=len(settings.gmf.scales) > 1,
+            indent=False,
+            description=f"bank of filters {settings.gmf.scales}",
+        )
         r0 = bundled_template().radius_px
         self._default_range = (round(0.9 * r0, 1), round(BANK_COVER[1] * r0, 1))
         self.radius_method = w.ToggleButtons(
             options=[("edges", "edges"), ("area (eq. 10)", "area")],
-            value=settings.radius_method, style={"button_width": "8em"},
-            tooltips=["the obstacle's edge along 64 rays (robust to a floor's grain)",
-                      "the support's area, r = sqrt(A / π), as the paper"])
+            value=settings.radius_method,
+            style={"button_width": "8em"},
+            tooltips=[
+                "the obstacle's edge along 64 rays (robust to a floor's grain)",
+                "the support's area, r = sqrt(A / π), as the paper",
+            ],
+        )
         self.radius_range = w.FloatRangeSlider(
-            value=self._default_range, min=round(0.5 * r0, 1), max=round(2.0 * r0, 1), step=0.1,
-            description="radii (px)", style=style, layout=wide, continuous_update=False,
-            readout_format=".1f")  # "17.8 – 20.2" fits the readout; ".2f" was cut off
-        self.scale_from = w.ToggleButtons(options=["paper's camera", "obstacle diameter",
-                                                   "two points"], style={"button_width": "10.5em"})
-        self.scale_m = w.BoundedFloatText(value=0.054, min=1e-4, max=1e3, step=0.001,
-                                          description="known (m)", style=style)
-        self.scale_points = w.Text(value="0,0,639,0", description="points (px)", style=style,
-                                   placeholder="X1,Y1,X2,Y2")
+            value=self._default_range,
+            min=round(0.5 * r0, 1),
+            max=round(2.0 * r0, 1),
+            step=0.1,
+            description="radii (px)",
+            style=style,
+            layout=wide,
+            continuous_update=False,
+            readout_format=".1f",
+        )  # "17.8 – 20.2" fits the readout; ".2f" was cut off
+        self.scale_from = w.ToggleButtons(
+            options=["paper's camera", "obstacle diameter", "two points"],
+            style={"button_width": "10.5em"},
+        )
+        self.scale_m = w.BoundedFloatText(
+            value=0.054, min=1e-4, max=1e3, step=0.001, description="known (m)", style=style
+        )
+        self.scale_points = w.Text(
+            value="0,0,639,0", description="points (px)", style=style, placeholder="X1,Y1,X2,Y2"
+        )
         self.upload = w.FileUpload(accept="image/*", multiple=False, description="load image")
         self.browser_camera = BrowserCamera()
         self.browser_camera.on_frame(lambda image: self._picture(image, "browser camera"))
-        self.browser_camera.on_problem(lambda headline, detail: self._say("bad", headline,
-                                                                           detail))
-        self.camera = w.Button(description="camera 0", icon="camera",
-                               tooltip="grab one frame from camera 0 of the kernel's machine")
+        self.browser_camera.on_problem(lambda headline, detail: self._say("bad", headline, detail))
+        self.camera = w.Button(
+            description="camera 0",
+            icon="camera",
+            tooltip="grab one frame from camera 0 of the kernel's machine",
+        )
 
         self.figure = self._new_figure((12.0, 4.3))
         self.figure.subplots_adjust(left=0.04, right=0.97, bottom=0.1, top=0.92, wspace=0.18)
         self._ax_tpl, self._ax_scene, self._ax_plane = self.figure.subplots(
-            1, 3, width_ratios=(0.45, 1, 1))
+            1, 3, width_ratios=(0.45, 1, 1)
+        )
         self._tpl_im = self._ax_tpl.imshow(np.zeros((2, 2)), cmap="gray", vmin=0, vmax=1)
         self._ax_tpl.set_axis_off()
         self._scene_im = self._ax_scene.imshow(np.zeros((2, 2)), cmap="gray", vmin=0, vmax=1)
         self._plane_im = self._ax_plane.imshow(np.zeros((2, 2)), cmap="RdBu_r")
-        self._colorbar = self.figure.colorbar(self._plane_im, ax=self._ax_plane, shrink=0.85,
-                                              label="c (clean obstacle = 1)")
+        self._colorbar = self.figure.colorbar(
+            self._plane_im, ax=self._ax_plane, shrink=0.85, label="c (clean obstacle = 1)"
+        )
         self._frame_key = None
         (self._peaks,) = self._ax_plane.plot([], [], "k+", ms=6)
         self._patches: list = []
@@ -173,14 +226,25 @@ class DetectionExplorer(FigureWidget):
         scene_box = w.VBox([self.map_name, self.noise, self.gradient, self.blur])
         # A ToggleButtons' own description sits on a line of its own: a label beside it
         # instead, right-aligned as the sliders' are.
-        radius_from = w.HTML('<div style="text-align: right; padding-right: 8px">radius from'
-                             '</div>', layout=w.Layout(width="7em"))
-        detector_box = w.VBox([self.rotations, self.threshold, self.bank, self.radius_range,
-                               w.HBox([radius_from, self.radius_method]),
-                               w.HBox([self.upload, self.camera]), self.browser_camera])
+        radius_from = w.HTML(
+            '<div style="text-align: right; padding-right: 8px">radius from</div>',
+            layout=w.Layout(width="7em"),
+        )
+        detector_box = w.VBox(
+            [
+                self.rotations,
+                self.threshold,
+                self.bank,
+                self.radius_range,
+                w.HBox([radius_from, self.radius_method]),
+                w.HBox([self.upload, self.camera]),
+                self.browser_camera,
+            ]
+        )
         scale_box = w.HBox([self.scale_from, self.scale_m, self.scale_points])
-        self.widget = w.VBox([w.HBox([scene_box, detector_box]), scale_box, self.picture,
-                              self.status])
+        self.widget = w.VBox(
+            [w.HBox([scene_box, detector_box]), scale_box, self.picture, self.status]
+        )
         for c in (self.noise, self.gradient, self.blur):
             c.observe(self._new_scene, names="value")
         self.map_name.observe(self._map_picked, names="value")
@@ -202,18 +266,24 @@ class DetectionExplorer(FigureWidget):
         self.radius_range.disabled = not self.bank.value
         rr = tuple(self.radius_range.value)
         wide = self.bank.value and rr != self._default_range
-        return dataclasses.replace(self.settings, threshold=self.threshold.value,
-                                   radius_method=self.radius_method.value,
-                                   radius_range_px=rr if wide else self.settings.radius_range_px,
-                                   gmf=dataclasses.replace(self.settings.gmf, scales=scales))
+        return dataclasses.replace(
+            self.settings,
+            threshold=self.threshold.value,
+            radius_method=self.radius_method.value,
+            radius_range_px=rr if wide else self.settings.radius_range_px,
+            gmf=dataclasses.replace(self.settings.gmf, scales=scales),
+        )
 
     def scale_kwargs(self) -> dict:
         """The scale :func:`~pbpf_lab.detection.detect` is given by the scale controls."""
         if self.scale_from.value == "obstacle diameter":
             return {"obstacle_diameter_m": self.scale_m.value}
         if self.scale_from.value == "two points":
-            return {"metres_per_px": from_points(*parse_points(self.scale_points.value),
-                                                 self.scale_m.value)}
+            return {
+                "metres_per_px": from_points(
+                    *parse_points(self.scale_points.value), self.scale_m.value
+                )
+            }
         return {}
 
     @property
@@ -222,13 +292,16 @@ class DetectionExplorer(FigureWidget):
         k = self.rotations.value
         if k not in self._templates:
             from ..maps import data_path
-            self._templates[k] = make_template(data_path("template.png"),
-                                               angles_deg=tuple(np.arange(k) * 360.0 / k))
+
+            self._templates[k] = make_template(
+                data_path("template.png"), angles_deg=tuple(np.arange(k) * 360.0 / k)
+            )
         return self._templates[k]
 
     def on_detection(self, callback) -> None:
         """Call ``callback(detection)`` after every new detection (a new scene, picture,
-        filter or threshold): how :class:`LabApp` knows its later tabs are out of date."""
+        filter or threshold): how :class:`LabApp` knows its later tabs are out of date.
+        """
         self._listeners.append(callback)
 
     @property
@@ -241,14 +314,14 @@ class DetectionExplorer(FigureWidget):
 
         The picture stays until a map is picked from the menu, which then names it. A picture
         the detector cannot take (smaller than the template ...) is refused with a message,
-        and the last one stays."""
+        and the last one stays.
+        """
         image = load_image(image) if not hasattr(image, "image") else image.image
         if not self._show_source(image, label, truth_px):
             return
         self._quiet = True
         try:
-            self.map_name.options = [(f"{label} (picture)", PICTURE),
-                                     *((n, n) for n in MAP_NAMES)]
+            self.map_name.options = [(f"{label} (picture)", PICTURE), *((n, n) for n in MAP_NAMES)]
             self.map_name.value = PICTURE
         finally:
             self._quiet = False
@@ -256,11 +329,16 @@ class DetectionExplorer(FigureWidget):
             c.disabled = True  # the synthetic camera's settings: not a picture's
 
     def _show_source(self, image, label: str, truth_px) -> bool:
-        last = getattr(self, "image", None), getattr(self, "label", None), \
-            getattr(self, "truth_px", None)
+        last = (
+            getattr(self, "image", None),
+            getattr(self, "label", None),
+            getattr(self, "truth_px", None),
+        )
         self.image, self.label, self.truth_px = image, label, truth_px
-        if self._detect(images=True, template=self.template,
-                        headline=f"cannot detect in {label}") or last[0] is None:
+        if (
+            self._detect(images=True, template=self.template, headline=f"cannot detect in {label}")
+            or last[0] is None
+        ):
             return True
         self.image, self.label, self.truth_px = last  # the last picture and its result stay
         return False
@@ -269,11 +347,13 @@ class DetectionExplorer(FigureWidget):
         # A new template or bank: a new filter for the same image.
         return self._detect(images=True, template=self.template)
 
-    def _detect(self, images: bool, headline: str = "cannot detect with these settings",
-                **kwargs) -> bool:
+    def _detect(
+        self, images: bool, headline: str = "cannot detect with these settings", **kwargs
+    ) -> bool:
         try:
-            self.detection = detect(self.image, settings=self.detector_settings(),
-                                    **self.scale_kwargs(), **kwargs)
+            self.detection = detect(
+                self.image, settings=self.detector_settings(), **self.scale_kwargs(), **kwargs
+            )
         except PbpfLabError as exc:  # a bad scale, range or picture: say so, keep the last
             self._say(False, headline, str(exc))
             return False
@@ -297,8 +377,12 @@ class DetectionExplorer(FigureWidget):
         if self.source == "picture":
             return  # a disabled slider set from code: the picture stays
         m = paper_map(self.map_name.value)
-        cam = dataclasses.replace(SceneSettings(), noise_sigma=self.noise.value,
-                                  gradient=self.gradient.value, blur_sigma_px=self.blur.value)
+        cam = dataclasses.replace(
+            SceneSettings(),
+            noise_sigma=self.noise.value,
+            gradient=self.gradient.value,
+            blur_sigma_px=self.blur.value,
+        )
         scene = m.render(rng=BUNDLED_SEEDS[m.name], settings=cam)
         self._show_source(scene.image, f"{m.name} (synthetic camera)", m.truth_px)
 
@@ -329,9 +413,12 @@ class DetectionExplorer(FigureWidget):
             image = capture_frame(0)
         except PbpfLabError as exc:
             # On Binder or a JupyterHub the kernel's machine is a server: never the student's.
-            self._say(False, "no camera on the kernel's machine",
-                      f"{exc}; use the browser camera button to take a picture with this "
-                      "browser's camera, or load an image file")
+            self._say(
+                False,
+                "no camera on the kernel's machine",
+                f"{exc}; use the browser camera button to take a picture with this "
+                "browser's camera, or load an image file",
+            )
             return
         self._picture(image, "camera 0")
 
@@ -360,14 +447,19 @@ class DetectionExplorer(FigureWidget):
         # add_artist, not add_patch: the limits are the image's, and add_patch's update of
         # them (Bezier extrema of every circle) was 17 ms of a 40 ms threshold frame.
         if self.truth_px is not None:
-            self._patches += [self._ax_scene.add_artist(Circle((x, y), r, **TRUE_STYLE))
-                              for x, y, r in self.truth_px]
-        self._patches += [self._ax_scene.add_artist(Circle((x, y), r, **FOUND_STYLE))
-                          for x, y, r in d.obstacles_px]
+            self._patches += [
+                self._ax_scene.add_artist(Circle((x, y), r, **TRUE_STYLE))
+                for x, y, r in self.truth_px
+            ]
+        self._patches += [
+            self._ax_scene.add_artist(Circle((x, y), r, **FOUND_STYLE))
+            for x, y, r in d.obstacles_px
+        ]
         if self._level_line is not None:
             self._level_line.remove()
-        self._level_line = self._ax_plane.add_collection(LineCollection(
-            level_lines(d.plane, self.threshold.value), colors="k", linewidths=0.5))
+        self._level_line = self._ax_plane.add_collection(
+            LineCollection(level_lines(d.plane, self.threshold.value), colors="k", linewidths=0.5)
+        )
         self._peaks.set_data(*d.peaks.xy_px.T if len(d.peaks) else ([], []))
         self._show()
         self.seconds = time.perf_counter() - t0
@@ -381,13 +473,16 @@ class DetectionExplorer(FigureWidget):
         self._tpl_im.set_data(tpl.image)
         self._tpl_im.set_clim(0, max(float(tpl.image.max()), 1e-9))
         self._tpl_im.set_extent((-0.5, tpl.size_px - 0.5, tpl.size_px - 0.5, -0.5))
-        self._ax_tpl.set_title(f"template averaged over\n{len(tpl.angles_deg)} rotation(s)",
-                               fontsize=9)
-        self._ax_scene.set_title(f"{self.label}: found solid"
-                                 + (", true dashed" if self.truth_px is not None else ""),
-                                 fontsize=9)
-        self._ax_plane.set_title("correlation plane, the threshold's level (black line)",
-                                 fontsize=9)
+        self._ax_tpl.set_title(
+            f"template averaged over\n{len(tpl.angles_deg)} rotation(s)", fontsize=9
+        )
+        self._ax_scene.set_title(
+            f"{self.label}: found solid" + (", true dashed" if self.truth_px is not None else ""),
+            fontsize=9,
+        )
+        self._ax_plane.set_title(
+            "correlation plane, the threshold's level (black line)", fontsize=9
+        )
         h, w = d.image.shape
         self._scene_im.set_data(d.image)
         lim = max(float(np.abs(d.plane).max()), 1e-9)
@@ -397,8 +492,11 @@ class DetectionExplorer(FigureWidget):
             im.set_extent((-0.5, w - 0.5, h - 0.5, -0.5))
         # The frame moves with the sizes (the axes' limits) and the titles; else only the
         # pictures are redrawn.
-        key = (tpl.size_px, d.image.shape,
-               *(ax.get_title() for ax in (self._ax_tpl, self._ax_scene, self._ax_plane)))
+        key = (
+            tpl.size_px,
+            d.image.shape,
+            *(ax.get_title() for ax in (self._ax_tpl, self._ax_scene, self._ax_plane)),
+        )
         if key != self._frame_key:
             self._frame_key = key
             self._invalidate()
@@ -407,7 +505,7 @@ class DetectionExplorer(FigureWidget):
 
     def _report(self) -> None:
         d, paper = self.detection, self.paper
-        timing = (f"detection {1e3 * d.seconds:.0f} ms, drawing {1e3 * self.seconds:.0f} ms")
+        timing = f"detection {1e3 * d.seconds:.0f} ms, drawing {1e3 * self.seconds:.0f} ms"
         dc = f"image DC {d.dc:.3f} (paper {paper['DC_mean']:.3f})" if np.isfinite(d.dc) else ""
         timing = f"scale {d.metres_per_px:.5g} m/px, {d.scale.detail}; {timing}"
         if self.truth_px is None:
@@ -416,18 +514,25 @@ class DetectionExplorer(FigureWidget):
                 self._say("bad", "no obstacle found", f"{d.reason}; {timing}")
                 return
             level = "ok" if d.dc >= DC_WEAK else "warn" if d.dc >= DC_POOR else "bad"
-            verdict = {"ok": "", "warn": " (weak: check the circles)",
-                       "bad": " (poor: something outside the circles answers like an obstacle;"
-                              " obstacles are probably missed)"}[level]
-            self._say(level, f"{d.n_obstacles} obstacle(s), {dc}{verdict}",
-                      f"no truth to score against; {timing}")
+            verdict = {
+                "ok": "",
+                "warn": " (weak: check the circles)",
+                "bad": " (poor: something outside the circles answers like an obstacle;"
+                " obstacles are probably missed)",
+            }[level]
+            self._say(
+                level,
+                f"{d.n_obstacles} obstacle(s), {dc}{verdict}",
+                f"no truth to score against; {timing}",
+            )
             return
         s = self.scored = score(d.obstacles_px, self.truth_px, d.plane)
-        self._say(s.missed == 0 and s.false == 0,
-                  f"{s.n_true - s.missed} of {s.n_true} found, {s.missed} missed, "
-                  f"{s.false} false",
-                  f"LE {s.le_px:.3f} px (paper {paper['LE_px_mean']:.2f}), RE {s.re_px:.3f} px "
-                  f"(paper {paper['RE_px_mean']:.2f}), {dc}; {timing}")
+        self._say(
+            s.missed == 0 and s.false == 0,
+            f"{s.n_true - s.missed} of {s.n_true} found, {s.missed} missed, {s.false} false",
+            f"LE {s.le_px:.3f} px (paper {paper['LE_px_mean']:.2f}), RE {s.re_px:.3f} px "
+            f"(paper {paper['RE_px_mean']:.2f}), {dc}; {timing}",
+        )
 
 
 def level_lines(plane: np.ndarray, level: float) -> list[np.ndarray]:

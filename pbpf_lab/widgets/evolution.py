@@ -16,8 +16,14 @@ import numpy as np
 
 from ..errors import InputError
 from ..field import field_grid
-from ..figures.planning import (OPTIMAL, PATH, FieldView, frame_workspace, plot_optimal,
-                                population_plane)
+from ..figures.planning import (
+    OPTIMAL,
+    PATH,
+    FieldView,
+    frame_workspace,
+    plot_optimal,
+    population_plane,
+)
 from ._base import FigureWidget, data_layer
 
 
@@ -64,8 +70,14 @@ class EvolutionPlayer(FigureWidget):
             raise InputError("this plan has no history: plan it with record=True")
         self.plan = plan
         n = len(plan.history)
-        self.generation = w.IntSlider(value=0, min=0, max=n - 1, description="generation",
-                                      continuous_update=True, layout=w.Layout(width="30em"))
+        self.generation = w.IntSlider(
+            value=0,
+            min=0,
+            max=n - 1,
+            description="generation",
+            continuous_update=True,
+            layout=w.Layout(width="30em"),
+        )
         self.play = w.Play(value=0, min=0, max=n - 1, interval=interval_ms)
         w.link((self.play, "value"), (self.generation, "value"))  # kernel-side: testable
 
@@ -81,14 +93,23 @@ class EvolutionPlayer(FigureWidget):
         # The population: every generation faint, the one on screen in colour.
         penalty = plan.settings.rollout.max_length_m
         self._ratio, self._rho0 = map(list, zip(*population_plane(plan)))
-        ax_pop.scatter(np.concatenate(self._ratio), np.concatenate(self._rho0), s=6,
-                       color="0.85")
+        ax_pop.scatter(np.concatenate(self._ratio), np.concatenate(self._rho0), s=6, color="0.85")
         reached = np.concatenate([g.fitness[g.fitness < penalty] for g in plan.history])
-        norm = (matplotlib.colors.Normalize(reached.min(), reached.max()) if reached.size
-                else matplotlib.colors.Normalize(0, 1))
-        self._pop = ax_pop.scatter(self._ratio[0], self._rho0[0], s=18,
-                                   c=np.zeros(len(self._ratio[0])), cmap="viridis_r", norm=norm,
-                                   edgecolors="k", linewidths=0.3)
+        norm = (
+            matplotlib.colors.Normalize(reached.min(), reached.max())
+            if reached.size
+            else matplotlib.colors.Normalize(0, 1)
+        )
+        self._pop = ax_pop.scatter(
+            self._ratio[0],
+            self._rho0[0],
+            s=18,
+            c=np.zeros(len(self._ratio[0])),
+            cmap="viridis_r",
+            norm=norm,
+            edgecolors="k",
+            linewidths=0.3,
+        )
         self.figure.colorbar(self._pop, ax=ax_pop, label="path length (m)", shrink=0.85)
         ax_pop.set_xscale("log")
         ax_pop.set_xlabel("kr / ka")
@@ -123,8 +144,15 @@ class EvolutionPlayer(FigureWidget):
         g = self.shown = self.plan.history[k]
         best = g.detail  # the generation's best path (a PathResult)
         if best is not None:
-            self.view.show_field(field_grid(self.plan.workspace, self.plan.goal_m, best.params,
-                                            self.plan.settings.robot_radius_m, self.view.shape))
+            self.view.show_field(
+                field_grid(
+                    self.plan.workspace,
+                    self.plan.goal_m,
+                    best.params,
+                    self.plan.settings.robot_radius_m,
+                    self.view.shape,
+                )
+            )
         self.view.show_path(best)
         self.view.ax.set_title(f"generation {g.index}: its best field and path", fontsize=9)
         fit = np.where(g.fitness < self._penalty, g.fitness, np.nan)
@@ -140,6 +168,9 @@ class EvolutionPlayer(FigureWidget):
                 headline += f" ({best.length_m / self.plan.optimal.length_m:.3f} x the optimum)"
         else:
             headline = f"generation {g.index}: no bacterium reaches the goal yet"
-        self._say(best is not None and best.reached, headline,
-                  f"{reached} of {len(fit)} bacteria reach the goal "
-                  f"(redrawn in {1e3 * self.seconds:.0f} ms)")
+        self._say(
+            best is not None and best.reached,
+            headline,
+            f"{reached} of {len(fit)} bacteria reach the goal "
+            f"(redrawn in {1e3 * self.seconds:.0f} ms)",
+        )

@@ -87,42 +87,90 @@ class FieldExplorer(FigureWidget):
     'reached'
     """
 
-    def __init__(self, workspace: Workspace, start_m, goal_m,
-                 params: FieldParams = FieldParams(ka=1.0, kr=1e-5, rho0_m=0.2),
-                 settings: RolloutSettings = RolloutSettings(), *, via_point_m=None,
-                 shape: tuple[int, int] = (150, 200), view3d: bool = False,
-                 scene_view=None):
+    def __init__(
+        self,
+        workspace: Workspace,
+        start_m,
+        goal_m,
+        params: FieldParams = FieldParams(ka=1.0, kr=1e-5, rho0_m=0.2),
+        settings: RolloutSettings = RolloutSettings(),
+        *,
+        via_point_m=None,
+        shape: tuple[int, int] = (150, 200),
+        view3d: bool = False,
+        scene_view=None,
+    ):
         import ipywidgets as w
 
         self.workspace, self.settings = workspace, settings
-        self.start_m, self.goal_m = check_mission(workspace, start_m, goal_m,
-                                                  settings.robot_radius_m)
-        self.optimal = optimal_path(workspace, self.start_m, self.goal_m,
-                                    settings.robot_radius_m)
+        self.start_m, self.goal_m = check_mission(
+            workspace, start_m, goal_m, settings.robot_radius_m
+        )
+        self.optimal = optimal_path(workspace, self.start_m, self.goal_m, settings.robot_radius_m)
         ranges = PBPFSettings()  # the sliders span what the GA searches
-        log = dict(base=10, continuous_update=True, readout_format=".2e",
-                   style={"description_width": "3.5em"}, layout=w.Layout(width="24em"))
-        self.ka = w.FloatLogSlider(value=params.ka, min=np.log10(ranges.ka_range[0]),
-                                   max=np.log10(ranges.ka_range[1]), step=0.05,
-                                   description="ka", **log)
-        self.kr = w.FloatLogSlider(value=params.kr, min=np.log10(ranges.kr_range[0]),
-                                   max=np.log10(ranges.kr_range[1]), step=0.05,
-                                   description="kr", **log)
+        log = dict(
+            base=10,
+            continuous_update=True,
+            readout_format=".2e",
+            style={"description_width": "3.5em"},
+            layout=w.Layout(width="24em"),
+        )
+        self.ka = w.FloatLogSlider(
+            value=params.ka,
+            min=np.log10(ranges.ka_range[0]),
+            max=np.log10(ranges.ka_range[1]),
+            step=0.05,
+            description="ka",
+            **log,
+        )
+        self.kr = w.FloatLogSlider(
+            value=params.kr,
+            min=np.log10(ranges.kr_range[0]),
+            max=np.log10(ranges.kr_range[1]),
+            step=0.05,
+            description="kr",
+            **log,
+        )
         lin = dict(style={"description_width": "3.5em"}, layout=w.Layout(width="24em"))
-        self.rho0 = w.FloatSlider(value=params.rho0_m, min=ranges.rho0_range_m[0],
-                                  max=ranges.rho0_range_m[1], step=0.005, readout_format=".3f",
-                                  description="ρ0 (m)", **lin)
-        vx, vy = (np.add(self.start_m, self.goal_m) / 2 if via_point_m is None
-                  else np.asarray(via_point_m, dtype=float))
+        self.rho0 = w.FloatSlider(
+            value=params.rho0_m,
+            min=ranges.rho0_range_m[0],
+            max=ranges.rho0_range_m[1],
+            step=0.005,
+            readout_format=".3f",
+            description="ρ0 (m)",
+            **lin,
+        )
+        vx, vy = (
+            np.add(self.start_m, self.goal_m) / 2
+            if via_point_m is None
+            else np.asarray(via_point_m, dtype=float)
+        )
         self.via = w.Checkbox(value=False, description="via-point", indent=False)
-        self.via_x = w.FloatSlider(value=float(vx), min=0.0, max=workspace.width_m, step=0.005,
-                                   readout_format=".3f", description="via x", **lin)
-        self.via_y = w.FloatSlider(value=float(vy), min=0.0, max=workspace.height_m,
-                                   step=0.005, readout_format=".3f", description="via y", **lin)
-        self.escape = w.Checkbox(value=False, indent=False,
-                                 description="escape traps with virtual obstacles")
-        self.component = w.ToggleButtons(options=list(COMPONENTS), value="potential",
-                                         style={"button_width": "6.5em"})
+        self.via_x = w.FloatSlider(
+            value=float(vx),
+            min=0.0,
+            max=workspace.width_m,
+            step=0.005,
+            readout_format=".3f",
+            description="via x",
+            **lin,
+        )
+        self.via_y = w.FloatSlider(
+            value=float(vy),
+            min=0.0,
+            max=workspace.height_m,
+            step=0.005,
+            readout_format=".3f",
+            description="via y",
+            **lin,
+        )
+        self.escape = w.Checkbox(
+            value=False, indent=False, description="escape traps with virtual obstacles"
+        )
+        self.component = w.ToggleButtons(
+            options=list(COMPONENTS), value="potential", style={"button_width": "6.5em"}
+        )
         self.show_3d = w.Checkbox(value=bool(view3d), indent=False, description="3D view")
         self.scene3d = scene_view
         self.seconds_3d, self._3d_due = 0.0, False
@@ -130,13 +178,24 @@ class FieldExplorer(FigureWidget):
         self.figure = self._new_figure((6.4, 4.8))
         ax = self.figure.add_subplot()
         self.figure.subplots_adjust(left=0.1, right=0.98, bottom=0.1, top=0.93)
-        self.view = FieldView(ax, workspace, self.goal_m, settings.robot_radius_m, shape,
-                              levels=12, contour_step=2)
+        self.view = FieldView(
+            ax, workspace, self.goal_m, settings.robot_radius_m, shape, levels=12, contour_step=2
+        )
         plot_optimal(self.optimal, ax=ax)
         frame_workspace(ax, workspace)
 
-        controls = w.VBox([self.ka, self.kr, self.rho0, w.HBox([self.via, self.escape]),
-                           self.via_x, self.via_y, self.component, self.show_3d])
+        controls = w.VBox(
+            [
+                self.ka,
+                self.kr,
+                self.rho0,
+                w.HBox([self.via, self.escape]),
+                self.via_x,
+                self.via_y,
+                self.component,
+                self.show_3d,
+            ]
+        )
         self._box3d = w.Box(layout=w.Layout(width="100%"))
         self.panel = w.VBox([w.HBox([self.picture, controls]), self.status])
         self.widget = w.VBox([self.panel, self._box3d])
@@ -156,9 +215,10 @@ class FieldExplorer(FigureWidget):
         return [a for a in data_layer(ax) if a is not ax.title]
 
     @classmethod
-    def for_map(cls, name: str, **kwargs) -> "FieldExplorer":
+    def for_map(cls, name: str, **kwargs) -> FieldExplorer:
         """An explorer on one of the bundled maps with its Table 2 mission."""
         from ..maps import paper_map
+
         m = paper_map(name)
         return cls(m.workspace(), m.start_m, m.goal_m, **kwargs)
 
@@ -177,20 +237,27 @@ class FieldExplorer(FigureWidget):
     def rollout_settings(self) -> RolloutSettings:
         """The rollout's settings with the escape option applied."""
         if self.escape.value:
-            return replace(self.settings, max_virtual=max(self.settings.max_virtual,
-                                                          ESCAPE_VIRTUAL))
+            return replace(
+                self.settings, max_virtual=max(self.settings.max_virtual, ESCAPE_VIRTUAL)
+            )
         return self.settings
 
     def update(self, change=None) -> None:
         """Recompute the field and the path for the current controls and redraw."""
         t0 = time.perf_counter()
         p = self.params
-        self.grid = field_grid(self.workspace, self.goal_m, p, self.settings.robot_radius_m,
-                               self.view.shape)
+        self.grid = field_grid(
+            self.workspace, self.goal_m, p, self.settings.robot_radius_m, self.view.shape
+        )
         label = self.view.show_field(self.grid, self.component.value)
-        self.path: PathResult = rollout(self.workspace, self.start_m, self.goal_m, p,
-                                        self.rollout_settings(),
-                                        via_points_m=self.via_points_m)
+        self.path: PathResult = rollout(
+            self.workspace,
+            self.start_m,
+            self.goal_m,
+            p,
+            self.rollout_settings(),
+            via_points_m=self.via_points_m,
+        )
         self.view.show_path(self.path)
         if self.view.ax.get_title() != label:  # the gains are in the status line: a title
             self.view.ax.set_title(label, fontsize=10)  # costs 5 ms a frame to draw
@@ -204,21 +271,31 @@ class FieldExplorer(FigureWidget):
         if self.show_3d.value:
             # The 3D frame is made after this line is sent: the time is the last one's.
             timing += f", last 3D frame {1e3 * self.seconds_3d:.0f} ms"
-        self._say(self.path.reached, headline,
-                  f"kr/ka = {p.kr / p.ka:.2e}, rho0 = {p.rho0_m:.3f} m; {self.path.reason} "
-                  f"({timing})")
+        self._say(
+            self.path.reached,
+            headline,
+            f"kr/ka = {p.kr / p.ka:.2e}, rho0 = {p.rho0_m:.3f} m; {self.path.reason} ({timing})",
+        )
         self._follow_3d_soon()
 
     def scene_3d(self, settings=None):
         """The current field, path, optimum and via-point as 3D numbers
-        (:func:`pbpf_lab.viewer.geometry.field_scene`; meshcat is imported)."""
+        (:func:`pbpf_lab.viewer.geometry.field_scene`; meshcat is imported).
+        """
         from ..viewer.geometry import ViewerSettings, field_scene
-        return field_scene(self.workspace, self.start_m, self.goal_m, self.params,
-                           self.settings.robot_radius_m, self.path.path_m,
-                           reached=self.path.reached,
-                           optimal_m=self.optimal.path_m if self.optimal.reached else None,
-                           via_points_m=self.via_points_m,
-                           settings=settings or ViewerSettings())
+
+        return field_scene(
+            self.workspace,
+            self.start_m,
+            self.goal_m,
+            self.params,
+            self.settings.robot_radius_m,
+            self.path.path_m,
+            reached=self.path.reached,
+            optimal_m=self.optimal.path_m if self.optimal.reached else None,
+            via_points_m=self.via_points_m,
+            settings=settings or ViewerSettings(),
+        )
 
     def _toggle_3d(self, change=None) -> None:
         if self.show_3d.value or self.scene3d is not None:
@@ -235,6 +312,7 @@ class FieldExplorer(FigureWidget):
     def _view_3d(self):
         if self.scene3d is None:
             from ..viewer import SceneView  # meshcat: imported when first needed
+
             self.scene3d = SceneView()
         return self.scene3d
 
@@ -260,8 +338,13 @@ class FieldExplorer(FigureWidget):
         t0 = time.perf_counter()
         scene = self.scene_3d()
         p = self.params
-        caption = (f"U of ka = {p.ka:.2e}, kr = {p.kr:.2e}, ρ0 = {p.rho0_m:.3f} m; "
-                   f"path {self.path.outcome.value}")
-        self._view_3d().follow(scene, caption, {"ka": p.ka, "kr": p.kr, "rho0_m": p.rho0_m,
-                                             "outcome": self.path.outcome.value})
+        caption = (
+            f"U of ka = {p.ka:.2e}, kr = {p.kr:.2e}, ρ0 = {p.rho0_m:.3f} m; "
+            f"path {self.path.outcome.value}"
+        )
+        self._view_3d().follow(
+            scene,
+            caption,
+            {"ka": p.ka, "kr": p.kr, "rho0_m": p.rho0_m, "outcome": self.path.outcome.value},
+        )
         self.seconds_3d = time.perf_counter() - t0

@@ -22,15 +22,24 @@ import cv2
 import numpy as np
 
 #: Flags that run Debian's Chromium headless as root on a machine with a closed network.
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-                 "--disable-background-networking", "--disable-component-update",
-                 "--no-first-run", "--disable-dev-shm-usage", "--disable-sync",
-                 "--disable-quic"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--disable-dev-shm-usage",
+    "--disable-sync",
+    "--disable-quic",
+]
 
 SETTINGS = {
     "@jupyterlab/notebook-extension/tracker.jupyterlab-settings": {"windowingMode": "none"},
-    "@jupyterlab/apputils-extension/notification.jupyterlab-settings":
-        {"fetchNews": "false", "checkForUpdates": False},
+    "@jupyterlab/apputils-extension/notification.jupyterlab-settings": {
+        "fetchNews": "false",
+        "checkForUpdates": False,
+    },
 }
 
 
@@ -48,8 +57,9 @@ class Lab:
     command = ("lab",)
     url_pattern = r"(http://127\.0\.0\.1:(\d+))/lab/tree/\S+\?token=(\w+)"
 
-    def __init__(self, root: Path, env: dict[str, str] | None = None,
-                 notebooks: Path | None = None):
+    def __init__(
+        self, root: Path, env: dict[str, str] | None = None, notebooks: Path | None = None
+    ):
         self.root = Path(root)
         settings = self.root / "settings"
         for name, value in SETTINGS.items():
@@ -63,19 +73,24 @@ class Lab:
             self.folder.mkdir(parents=True, exist_ok=True)
             for nb in Path(notebooks).glob("*.ipynb"):
                 shutil.copyfile(nb, self.folder / nb.name)
-        self.env = {**os.environ, "JUPYTERLAB_SETTINGS_DIR": str(settings),
-                    "JUPYTERLAB_WORKSPACES_DIR": str(self.root / "workspaces"), **(env or {})}
+        self.env = {
+            **os.environ,
+            "JUPYTERLAB_SETTINGS_DIR": str(settings),
+            "JUPYTERLAB_WORKSPACES_DIR": str(self.root / "workspaces"),
+            **(env or {}),
+        }
         self.proc = None
 
-    def start(self, timeout_s: float = 90.0) -> "Lab":
+    def start(self, timeout_s: float = 90.0) -> Lab:
         exe = Path(sys.executable).with_name("pbpf-lab")
         cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "pbpf_lab"]
         self.t0 = time.perf_counter()
         args = [*self.command, "--no-browser"]
         if self.command == ("lab",):
             args += ["--dir", str(self.folder)]
-        self.proc = subprocess.Popen([*cmd, *args], stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, env=self.env)
+        self.proc = subprocess.Popen(
+            [*cmd, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=self.env
+        )
         deadline = time.monotonic() + timeout_s
         for line in self.proc.stdout:
             m = re.search(self.url_pattern, line)
@@ -86,8 +101,9 @@ class Lab:
             if time.monotonic() > deadline:
                 break
         self.stop()
-        raise RuntimeError(f"pbpf-lab {self.command[0]} did not print its URL: "
-                           f"{self.proc.stderr.read()}")
+        raise RuntimeError(
+            f"pbpf-lab {self.command[0]} did not print its URL: {self.proc.stderr.read()}"
+        )
 
     def url(self, notebook: str) -> str:
         # ?reset: a fresh workspace, with only this notebook open (JupyterLab would reopen
@@ -96,8 +112,12 @@ class Lab:
 
     def api(self, path: str, method: str = "GET"):
         import urllib.request
-        req = urllib.request.Request(f"{self.base}/api/{path}", method=method,
-                                     headers={"Authorization": f"token {self.token}"})
+
+        req = urllib.request.Request(
+            f"{self.base}/api/{path}",
+            method=method,
+            headers={"Authorization": f"token {self.token}"},
+        )
         with urllib.request.urlopen(req, timeout=30) as r:
             body = r.read()
         return json.loads(body) if body else None
@@ -135,7 +155,7 @@ def open_app(page, app: App, timeout_ms: float = 120_000):
     page.set_default_timeout(timeout_ms)  # a plan on a loaded two-core machine
     page.console = Console(page)
     page.goto(app.url(), timeout=timeout_ms)
-    page.wait_for_selector(".lm-TabBar-tab", timeout=timeout_ms)   # the LabApp is on the page
+    page.wait_for_selector(".lm-TabBar-tab", timeout=timeout_ms)  # the LabApp is on the page
     return page
 
 
@@ -147,8 +167,9 @@ def app_tab(page, title: str):
 
 def launch(playwright, extra_args=()):
     """Headless Debian Chromium under Playwright (``extra_args``: a fake camera, ...)."""
-    return playwright.chromium.launch(executable_path=chromium_path(), headless=True,
-                                      args=[*CHROMIUM_ARGS, *extra_args])
+    return playwright.chromium.launch(
+        executable_path=chromium_path(), headless=True, args=[*CHROMIUM_ARGS, *extra_args]
+    )
 
 
 def fake_camera_args(video: Path) -> list[str]:
@@ -203,13 +224,13 @@ def listening(pids) -> set[str]:
     for name in ("tcp", "tcp6"):
         for line in Path("/proc/net", name).read_text().splitlines()[1:]:
             cols = line.split()
-            if cols[3] == "0A" and cols[9] in inodes:                    # 0A: LISTEN
+            if cols[3] == "0A" and cols[9] in inodes:  # 0A: LISTEN
                 addr, port = cols[1].rsplit(":", 1)
                 raw = bytes.fromhex(addr)
                 if name == "tcp":
                     host = ".".join(str(b) for b in reversed(raw))
                 else:  # four little-endian words
-                    host = ":".join(raw[i:i + 4][::-1].hex() for i in range(0, 16, 4))
+                    host = ":".join(raw[i : i + 4][::-1].hex() for i in range(0, 16, 4))
                 found.add(f"{host}:{int(port, 16)}")
     return found
 
@@ -219,9 +240,11 @@ class Console:
 
     #: Messages that are not the app's: JupyterLab asking a closed network for news, a
     #: favicon, and the like.
-    BENIGN = re.compile(r"favicon|net::ERR_INTERNET_DISCONNECTED|net::ERR_NAME_NOT_RESOLVED|"
-                        r"pypi\.org|jupyter\.org/assets|lab/api/news|"
-                        r"Failed to load resource: the server responded with a status of 404")
+    BENIGN = re.compile(
+        r"favicon|net::ERR_INTERNET_DISCONNECTED|net::ERR_NAME_NOT_RESOLVED|"
+        r"pypi\.org|jupyter\.org/assets|lab/api/news|"
+        r"Failed to load resource: the server responded with a status of 404"
+    )
 
     def __init__(self, page):
         self.errors: list[str] = []
@@ -246,7 +269,8 @@ def wait_kernel_idle(page, timeout_ms: float = 60_000) -> None:
         """() => { const el = document.querySelector(
                 '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook-ExecutionIndicator');
              return el && /Idle/i.test(el.getAttribute('title') || el.dataset.status || ''); }""",
-        timeout=timeout_ms)
+        timeout=timeout_ms,
+    )
 
 
 def run_all(page, timeout_ms: float = 300_000) -> float:
@@ -262,7 +286,9 @@ def run_all(page, timeout_ms: float = 300_000) -> float:
             page.wait_for_function(
                 r"""() => [...document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden)'
                           + ' .jp-CodeCell .jp-InputPrompt')]
-                          .some(e => /\[(\*|\d+)\]/.test(e.textContent))""", timeout=15_000)
+                          .some(e => /\[(\*|\d+)\]/.test(e.textContent))""",
+                timeout=15_000,
+            )
             break
         except Exception:
             page.screenshot(path=f"/tmp/pbpf-lab-run-all-{attempt}.png")
@@ -271,7 +297,7 @@ def run_all(page, timeout_ms: float = 300_000) -> float:
     return time.perf_counter() - t0
 
 
-ERROR_OUTPUT = (".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']")
+ERROR_OUTPUT = ".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']"
 
 
 def wait_all_ran(page, timeout_ms: float = 300_000) -> None:
@@ -285,7 +311,9 @@ def wait_all_ran(page, timeout_ms: float = 300_000) -> None:
              const err = [...document.querySelectorAll(panel + sel)]
                  .find(e => /Traceback|Error/.test(e.textContent));
              return !running && err ? err.textContent.slice(-400) : false; }""",
-        arg=ERROR_OUTPUT, timeout=timeout_ms).json_value()
+        arg=ERROR_OUTPUT,
+        timeout=timeout_ms,
+    ).json_value()
     if state != "done":
         raise AssertionError(f"Run All stopped at an error: {state}")
 
@@ -307,7 +335,8 @@ def code_cells(page) -> list[dict]:
                    '.jp-OutputArea-output[data-mime-type="application/vnd.jupyter.stderr"]')]
                    .filter(e => /Traceback|Error/.test(e.textContent)).length,
                iframes: cell.querySelectorAll('.jp-OutputArea iframe').length,
-             }; })""")
+             }; })"""
+    )
 
 
 def watch_image(page, selector: str) -> None:
@@ -317,11 +346,14 @@ def watch_image(page, selector: str) -> None:
              window.__changed = null;
              const obs = new MutationObserver(() => {
                window.__changed = performance.now(); obs.disconnect(); });
-             obs.observe(img, {attributes: true, attributeFilter: ['src']}); }""", selector)
+             obs.observe(img, {attributes: true, attributeFilter: ['src']}); }""",
+        selector,
+    )
 
 
-def press_and_time(page, handle_selector: str, key: str, image_selector: str,
-                   timeout_ms: float = 10_000) -> float:
+def press_and_time(
+    page, handle_selector: str, key: str, image_selector: str, timeout_ms: float = 10_000
+) -> float:
     """Milliseconds from a key press on a slider to its image's new picture."""
     watch_image(page, image_selector)
     page.focus(handle_selector)
@@ -336,7 +368,8 @@ def screenshot_notebook(page, path, width: int = 1400, max_height: int = 16000) 
     (JupyterLab scrolls inside its panel, so a full-page screenshot shows one screen)."""
     height = page.evaluate(
         """() => Math.max(...[...document.querySelectorAll(
-                 '.jp-NotebookPanel:not(.lm-mod-hidden) *')].map(e => e.scrollHeight))""")
+                 '.jp-NotebookPanel:not(.lm-mod-hidden) *')].map(e => e.scrollHeight))"""
+    )
     old = page.viewport_size
     page.set_viewport_size({"width": width, "height": min(int(height) + 160, max_height)})
     page.evaluate("""() => document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden) *')

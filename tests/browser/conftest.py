@@ -58,6 +58,7 @@ def lab(tmp_path_factory):
 def app(tmp_path_factory):
     """``pbpf-lab app`` (Voila), one per test module."""
     from ._lab_driver import App
+
     a = App(tmp_path_factory.mktemp("app")).start()
     yield a
     a.stop()
@@ -69,6 +70,7 @@ def playwright():
     while it runs its event loop is the thread's running loop, which the kernel-side tests
     after the browser modules (the 3D view's coalescing, asyncio.run) must not meet."""
     from playwright.sync_api import sync_playwright
+
     with sync_playwright() as p:
         yield p
 

@@ -19,27 +19,28 @@ import numpy as np
 import pytest
 
 from ._lab_driver import app_tab as tab
-from ._lab_driver import (descendants, fake_camera_args, launch, listening, open_app,
-                          write_y4m)
+from ._lab_driver import descendants, fake_camera_args, launch, listening, open_app, write_y4m
 
-CAMERA_MAP = "map5"    # 14 obstacles where the app starts on map0's 9
+CAMERA_MAP = "map5"  # 14 obstacles where the app starts on map0's 9
 
 
 @pytest.fixture(scope="module")
 def camera_browser(playwright, tmp_path_factory):
     from pbpf_lab.maps import BUNDLED_SEEDS, paper_map
     from pbpf_lab.scene import to_uint8
+
     m = paper_map(CAMERA_MAP)
-    video = write_y4m(tmp_path_factory.mktemp("camera") / f"{CAMERA_MAP}.y4m",
-                      to_uint8(m.render(rng=BUNDLED_SEEDS[m.name]).image))
+    video = write_y4m(
+        tmp_path_factory.mktemp("camera") / f"{CAMERA_MAP}.y4m",
+        to_uint8(m.render(rng=BUNDLED_SEEDS[m.name]).image),
+    )
     b = launch(playwright, fake_camera_args(video))
     yield b
     b.close()
 
 
 def _open(app, browser, permissions):
-    context = browser.new_context(viewport={"width": 1400, "height": 1100},
-                                  permissions=permissions)
+    context = browser.new_context(viewport={"width": 1400, "height": 1100}, permissions=permissions)
     return open_app(context.new_page(), app)
 
 
@@ -89,14 +90,18 @@ def test_a_field_slider_moves_the_3d_scene_by_eq_4(page, shots):
     view = field.locator(".pbpf-scene-view[data-frame]")
     view.wait_for(timeout=120_000)
     before = _scene(view)
-    slider = field.locator(".widget-slider").filter(
-        has=page.locator(".widget-label", has_text="kr")).first
+    slider = (
+        field.locator(".widget-slider")
+        .filter(has=page.locator(".widget-label", has_text="kr"))
+        .first
+    )
     slider.locator(".noUi-handle").focus()
     page.keyboard.press("ArrowRight")
-    page.wait_for_function("([el, f]) => el.dataset.frame !== f",
-                           arg=[view.element_handle(), before["frame"]])
+    page.wait_for_function(
+        "([el, f]) => el.dataset.frame !== f", arg=[view.element_handle(), before["frame"]]
+    )
     after = _scene(view)
-    assert after["scene"] == before["scene"]                  # heights only, no new scene
+    assert after["scene"] == before["scene"]  # heights only, no new scene
     assert after["meta"]["kr"] > before["meta"]["kr"]
     assert not np.allclose(after["position"][:, 2], before["position"][:, 2])
     np.testing.assert_array_equal(after["position"][:, :2], before["position"][:, :2])
@@ -107,8 +112,7 @@ def test_a_field_slider_moves_the_3d_scene_by_eq_4(page, shots):
     # gains of the frame and the obstacles tab 1 found (the app's mission: map0's).
     m = paper_map("map0")
     ws = DetectionExplorer("map0").detection.workspace()
-    p = FieldParams(ka=after["meta"]["ka"], kr=after["meta"]["kr"],
-                    rho0_m=after["meta"]["rho0_m"])
+    p = FieldParams(ka=after["meta"]["ka"], kr=after["meta"]["kr"], rho0_m=after["meta"]["rho0_m"])
     xy = after["position"][:, :2] * [1, -1]
     u = potential(xy, ws, m.goal_m, p, PBPFSettings().rollout.robot_radius_m)
     cap = 0.5 * p.ka * np.max(np.sum((xy - m.goal_m) ** 2, axis=1))
@@ -117,21 +121,29 @@ def test_a_field_slider_moves_the_3d_scene_by_eq_4(page, shots):
     # (to 0.03 mm of a 435 mm surface: the page holds float32, and U is steep at the walls)
     np.testing.assert_allclose(z, top / cap * np.minimum(u, cap), rtol=1e-5, atol=3e-5)
     # ... and coloured as the static surface is (viridis over [min, cap]).
-    np.testing.assert_allclose(after["color"], colormap_rgb(z, z.min(), top, "viridis"),
-                               atol=2 / 255)
+    np.testing.assert_allclose(
+        after["color"], colormap_rgb(z, z.min(), top, "viridis"), atol=2 / 255
+    )
 
 
 def test_the_browser_cameras_frame_finds_the_maps_obstacles(page, shots):
     from pbpf_lab.maps import paper_map
+
     first = tab(page, "1 · obstacles")
     first.locator(".pbpf-camera-take").click()
     truth = paper_map(CAMERA_MAP).workspace().obstacles_m
-    page.wait_for_function("([el, n]) => el.innerText.includes(n + ' obstacle(s)')",
-                           arg=[first.element_handle(), len(truth)])
-    assert first.locator("select").first.evaluate(
-        "s => s.options[s.selectedIndex].text").replace("\xa0", " ") == "browser camera (picture)"
+    page.wait_for_function(
+        "([el, n]) => el.innerText.includes(n + ' obstacle(s)')",
+        arg=[first.element_handle(), len(truth)],
+    )
+    assert (
+        first.locator("select")
+        .first.evaluate("s => s.options[s.selectedIndex].text")
+        .replace("\xa0", " ")
+        == "browser camera (picture)"
+    )
     status = first.locator(".widget-html-content").last
-    assert "color:#2ca02c" in status.inner_html()              # green: a confident detection
+    assert "color:#2ca02c" in status.inner_html()  # green: a confident detection
     page.screenshot(path=str(shots / "app_browser_camera.png"))
 
     # The field is built on what the camera found: its 3D obstacles are the map's.
@@ -139,11 +151,11 @@ def test_the_browser_cameras_frame_finds_the_maps_obstacles(page, shots):
     view = field.locator(".pbpf-scene-view")
     # The same view (kept by LabApp across fields) gets the new obstacles' whole scene.
     page.wait_for_function("el => el.dataset.scene === '2'", arg=view.element_handle())
-    found = np.array(_scene(view)["obstacles"]) * [1, -1, 1]   # scene (X, Y) -> image (x, y)
+    found = np.array(_scene(view)["obstacles"]) * [1, -1, 1]  # scene (X, Y) -> image (x, y)
     assert len(found) == len(truth)
     for x, y, r in truth:
         d = np.hypot(found[:, 0] - x, found[:, 1] - y)
-        assert d.min() < 0.004, (x, y, d.min())                # about 1.5 px
+        assert d.min() < 0.004, (x, y, d.min())  # about 1.5 px
         assert abs(found[d.argmin(), 2] - r) < 0.004
 
 
@@ -156,16 +168,18 @@ def test_a_refused_camera_is_said_and_the_picture_stays(refusing):
     assert "9 of 9 found" in page_text
     src = img.get_attribute("src")
     first.locator(".pbpf-camera-take").click()
-    refusing.wait_for_function("el => el.innerText.includes('the browser refused the camera')",
-                               arg=status.element_handle())
+    refusing.wait_for_function(
+        "el => el.innerText.includes('the browser refused the camera')", arg=status.element_handle()
+    )
     assert "allow the camera for this page" in html.unescape(status.inner_text())
-    assert img.get_attribute("src") == src                     # the last picture stays
+    assert img.get_attribute("src") == src  # the last picture stays
     assert first.locator("select").first.input_value() == "map0"
 
 
 def test_no_console_errors(page, refusing):
-    assert page.console.errors == [] and refusing.console.errors == [], \
-        "\n".join(page.console.errors + refusing.console.errors)
+    assert page.console.errors == [] and refusing.console.errors == [], "\n".join(
+        page.console.errors + refusing.console.errors
+    )
 
 
 def _cmdline(pid: int) -> str:
@@ -187,15 +201,15 @@ def _loopback(address: str) -> bool:
     return host.startswith("127.") or host == "00000000:00000000:00000000:00000001"
 
 
-def test_a_kernel_killed_hard_leaves_no_process_and_nothing_beyond_loopback(app, page,
-                                                                           refusing):
+def test_a_kernel_killed_hard_leaves_no_process_and_nothing_beyond_loopback(app, page, refusing):
     tree = descendants(app.proc.pid)
     kernels = [p for p in tree if "ipykernel" in _cmdline(p)]
-    assert len(kernels) >= 2                                   # one per page
-    assert all(not descendants(k) for k in kernels)            # the 3D view runs no server
+    assert len(kernels) >= 2  # one per page
+    assert all(not descendants(k) for k in kernels)  # the 3D view runs no server
     assert listening(tree) and all(_loopback(a) for a in listening(tree)), listening(tree)
     for k in kernels:
         import os
+
         os.kill(k, signal.SIGKILL)
     deadline = time.monotonic() + 20
     while any(_alive(k) for k in kernels) and time.monotonic() < deadline:

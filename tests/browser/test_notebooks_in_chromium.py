@@ -13,8 +13,15 @@ import cv2
 import numpy as np
 import pytest
 
-from ._lab_driver import (Console, canvas_picture, code_cells, is_a_scene, open_notebook,
-                          run_all, screenshot_notebook)
+from ._lab_driver import (
+    Console,
+    canvas_picture,
+    code_cells,
+    is_a_scene,
+    open_notebook,
+    run_all,
+    screenshot_notebook,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS = sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb"))
@@ -30,7 +37,8 @@ class Ran:
     def cell(self, text: str):
         """The code cell whose source contains ``text`` (a Playwright locator)."""
         return self.page.locator(".jp-CodeCell").filter(
-            has=self.page.locator(".jp-InputArea", has_text=text))
+            has=self.page.locator(".jp-InputArea", has_text=text)
+        )
 
 
 @pytest.fixture(scope="module", params=NOTEBOOKS)
@@ -51,8 +59,9 @@ def _last_line(source: str) -> str:
 
 
 def test_every_cell_runs_without_an_error(ran):
-    assert ran.cells and all(c["errors"] == 0 for c in ran.cells), \
-        [c["source"] for c in ran.cells if c["errors"]]
+    assert ran.cells and all(c["errors"] == 0 for c in ran.cells), [
+        c["source"] for c in ran.cells if c["errors"]
+    ]
 
 
 def test_every_figure_shows_a_picture(ran):
@@ -76,6 +85,7 @@ def test_no_console_errors(ran):
 
 # -- the walk-through's sliders and 3D view --------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def walkthrough(lab, browser, shots):
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
@@ -91,20 +101,26 @@ def walkthrough(lab, browser, shots):
 def _press(page, cell, label: str, key: str = "ArrowRight", timeout_ms: float = 20_000):
     """Press ``key`` on the slider ``label`` of ``cell``; return (old, new) image src."""
     slider = cell.locator(".widget-slider").filter(
-        has=page.locator(".widget-label", has_text=re.compile(f"^{re.escape(label)}$")))
+        has=page.locator(".widget-label", has_text=re.compile(f"^{re.escape(label)}$"))
+    )
     img = cell.locator(".jp-OutputArea img").first
     before = img.get_attribute("src")
     readout = slider.locator(".widget-readout").inner_text()
     slider.locator(".noUi-handle").focus()
     page.keyboard.press(key)
-    page.wait_for_function("([el, old]) => el.getAttribute('src') !== old",
-                           arg=[img.element_handle(), before], timeout=timeout_ms)
+    page.wait_for_function(
+        "([el, old]) => el.getAttribute('src') !== old",
+        arg=[img.element_handle(), before],
+        timeout=timeout_ms,
+    )
     assert slider.locator(".widget-readout").inner_text() != readout
     return before, img.get_attribute("src")
 
 
-@pytest.mark.parametrize("cell_text, label", [("explorer = FieldExplorer", "kr"),
-                                               ("DetectionExplorer(\"map0\")", "threshold")])
+@pytest.mark.parametrize(
+    "cell_text, label",
+    [("explorer = FieldExplorer", "kr"), ('DetectionExplorer("map0")', "threshold")],
+)
 def test_a_slider_move_changes_the_picture(walkthrough, cell_text, label):
     cell = walkthrough.cell(cell_text)
     cell.scroll_into_view_if_needed()
@@ -112,8 +128,9 @@ def test_a_slider_move_changes_the_picture(walkthrough, cell_text, label):
     before = status.inner_text()
     old, new = _press(walkthrough.page, cell, label)
     assert old != new
-    walkthrough.page.wait_for_function("([el, t]) => el.innerText !== t",
-                                       arg=[status.element_handle(), before])
+    walkthrough.page.wait_for_function(
+        "([el, t]) => el.innerText !== t", arg=[status.element_handle(), before]
+    )
 
 
 def test_the_field_explorers_3d_view_follows_its_slider(walkthrough, shots):
@@ -126,8 +143,9 @@ def test_the_field_explorers_3d_view_follows_its_slider(walkthrough, shots):
     view.wait_for(timeout=60_000)
     frame = view.get_attribute("data-frame")
     _press(page, cell, "kr", "ArrowLeft")
-    page.wait_for_function("([el, f]) => el.dataset.frame !== f",
-                           arg=[view.element_handle(), frame])
+    page.wait_for_function(
+        "([el, f]) => el.dataset.frame !== f", arg=[view.element_handle(), frame]
+    )
     view.scroll_into_view_if_needed()
     page.wait_for_timeout(500)
     png = view.locator("canvas").first.screenshot()
