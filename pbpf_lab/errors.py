@@ -37,6 +37,12 @@ class MissionError(InputError):
     """A start or goal lies outside the workspace or inside an (inflated) obstacle."""
 
 
+class CalibrationError(InputError):
+    """A camera file, floor points or markers cannot be used, or a calibration cannot be
+    made from the photos given (a board never found, too few usable photos).
+    """
+
+
 class UnknownMapError(InputError):
     """A bundled map name that does not exist."""
 
