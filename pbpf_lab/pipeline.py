@@ -1,7 +1,8 @@
 """The whole method, image to motion commands (paper Fig. 2): detect, plan, track.
 
 1. **Obstacle detection** (:func:`pbpf_lab.detection.detect`): GMF correlation, peaks,
-   radii (eq. 1-3, 7-10); the obstacles cross into metres once, as a
+   radii (eq. 1-3, 7-10); the obstacles cross into metres once, on the floor the calibration
+   describes (:func:`pbpf_lab.floor.locate`; one scale without one), as a
    :class:`~pbpf_lab.workspace.Workspace`.
 2. **Path planning** (:func:`pbpf_lab.experiment.run_experiment`): the PBPF run ``runs``
    times with seeds ``seed, seed + 1, ...`` (eq. 4-6, 11), the shortest successful run kept
@@ -34,6 +35,7 @@ from .commands import Commands, CommandSettings, path_to_commands
 from .detection import Detection, DetectionSettings, detect
 from .errors import PbpfLabError, SettingsError
 from .experiment import MAX_RUNS, ExperimentResult, Progress, run_experiment
+from .floor import FloorCalibration, FloorDetection, FloorMap, detect_on_floor, locate
 from .metrics import Score, score
 from .pbpf import PBPFSettings, Plan
 from .robot import RobotSettings, Trajectory, simulate
@@ -117,6 +119,9 @@ class PipelineResult:
         Detection against the true obstacles, when they were given.
     truth_px : ndarray or None
         Those true obstacles ``(x_px, y_px, r_px)``.
+    floor : FloorDetection
+        The obstacles placed on the floor, and the calibration that placed them (one scale
+        when none was given): what the planner planned around.
     """
 
     outcome: str
@@ -127,6 +132,7 @@ class PipelineResult:
     commands: Commands | None
     trajectory: Trajectory | None
     settings: PipelineSettings
+    floor: FloorDetection | None = None
     score: Score | None = None
     truth_px: np.ndarray | None = None
     seconds: float = 0.0
@@ -171,7 +177,7 @@ class PipelineResult:
         return {
             "outcome": self.outcome,
             "reason": self.reason,
-            "detect": self.detection.to_dict(),
+            "detect": self.detection.to_dict() if self.floor is None else self.floor.to_dict(),
             "score": None if self.score is None else self.score.to_dict(),
             "plan": {"map": None, **self.experiment.to_dict()},
             "commands": None
@@ -231,6 +237,7 @@ def run_pipeline(
     metres_per_px: float | ImageScale = METRES_PER_PX,
     obstacle_diameter_m: float | None = None,
     settings: PipelineSettings = PipelineSettings(),
+    calibration: FloorCalibration | None = None,
     truth_px=None,
     executor=None,
     workers: int | None = None,
@@ -250,6 +257,10 @@ def run_pipeline(
         :class:`~pbpf_lab.scale.ImageScale`).
     settings : PipelineSettings
         Every stage's settings.
+    calibration : FloorCalibration, optional
+        The camera's lens and the floor's plane (:mod:`pbpf_lab.floor`): the obstacles are
+        placed on the floor in metres and the planner works there (the mission in floor
+        metres). None: one scale for the whole frame (``metres_per_px``).
     truth_px : array_like, shape (n, 3), optional
         The true obstacles, when known: the detection is scored against them (LE, RE).
     executor, workers, progress
@@ -278,15 +289,22 @@ def run_pipeline(
     if not isinstance(settings, PipelineSettings):
         raise SettingsError("settings must be a PipelineSettings")
     with _stage("detect"):
-        detection = detect(
-            image,
-            template,
+        kw = dict(
             radius_px=radius_px,
             background=background,
-            metres_per_px=metres_per_px,
             obstacle_diameter_m=obstacle_diameter_m,
             settings=settings.detection,
         )
+        if calibration is None:
+            detection = detect(image, template, metres_per_px=metres_per_px, **kw)
+            h, w = detection.image_shape
+            floor = locate(detection, FloorMap.from_scale(detection.metres_per_px, (w, h)))
+        else:
+            if not isinstance(calibration, FloorCalibration):
+                raise SettingsError("calibration must be a FloorCalibration")
+            scale = None if calibration.calibrates_floor else metres_per_px
+            floor = detect_on_floor(image, calibration, template, metres_per_px=scale, **kw)
+            detection = floor.detection
         if truth_px is not None:
             truth_px = np.array(truth_px, dtype=float).reshape(-1, 3)
         found = (
@@ -296,7 +314,7 @@ def run_pipeline(
 
     t1 = time.perf_counter()
     with _stage("plan"):
-        workspace = detection.workspace()
+        workspace = floor.workspace()
         start, goal = check_mission(workspace, start_m, goal_m, settings.planner.robot_radius_m)
         experiment = run_experiment(
             workspace,
@@ -333,7 +351,7 @@ def run_pipeline(
         )
         how = "with camera feedback" if settings.robot.feedback else "open loop"
         reason = (
-            f"{detection.n_obstacles} obstacles; best of {settings.runs} runs (seed "
+            f"{floor.n_obstacles} obstacles; best of {settings.runs} runs (seed "
             f"{experiment.best_run.seed}) {best.length_m:.3f} m, "
             f"{best.ratio_to_optimal:.3f} x the optimum; {len(commands)} commands "
             f"({commands.rotation_deg:.0f}° of turning); executed {how}, the robot "
@@ -341,7 +359,7 @@ def run_pipeline(
         )
     else:
         reason = (
-            f"{detection.n_obstacles} obstacles; no run of {settings.runs} reached the "
+            f"{floor.n_obstacles} obstacles; no run of {settings.runs} reached the "
             f"goal, so no commands were made: {best.reason}"
         )
     timings["track"] = time.perf_counter() - t2
@@ -354,6 +372,7 @@ def run_pipeline(
         commands=commands,
         trajectory=trajectory,
         settings=settings,
+        floor=floor,
         score=found,
         truth_px=truth_px,
         seconds=time.perf_counter() - t0,

@@ -141,6 +141,8 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
 
     say = progress or (lambda message: None)
     d, ex, plan = result.detection, result.experiment, result.plan
+    located = result.floor
+    calibrated = located is not None and located.calibrated
     st = ex.stats
     summary = [
         ("outcome", result.outcome),
@@ -148,10 +150,16 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
         (
             "image",
             f"{printable(d.image_path or 'array')} ({d.image_shape[1]} x "
-            f"{d.image_shape[0]} px, {d.metres_per_px:.6g} m/px)",
+            f"{d.image_shape[0]} px"
+            + ("" if calibrated else f", {d.metres_per_px:.6g} m/px")
+            + ")",
         ),
-        ("scale", f"{d.metres_per_px:.6g} m/px, {d.scale.detail}"),
-        ("obstacles found", str(d.n_obstacles)),
+        (
+            ("calibration", located.describe())
+            if calibrated
+            else ("scale", f"{d.metres_per_px:.6g} m/px, {d.scale.detail}")
+        ),
+        ("obstacles found", str(d.n_obstacles if located is None else located.n_obstacles)),
         ("image DC (weakest obstacle)", _fmt(d.dc)),
         ("best path", f"{_fmt(st.best_m, ' m')} (seed {ex.best_run.seed})"),
         ("optimal path", _fmt(ex.optimal.length_m, " m")),
@@ -191,6 +199,25 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
             rows,
         )
     )
+    if calibrated:
+        say("figure: the floor")
+        sections.append(
+            Section(
+                "1b. The floor, seen from above",
+                "The camera's view beside the floor resampled from straight above through "
+                "the calibration: the obstacles placed on the floor in metres (centre: the "
+                "image of the detected centre; radius: the disk of the detected circle's "
+                "footprint area), and the workspace the planner works in.",
+                figure_png(located.plot()),
+                "floor.png",
+                [("calibration", located.describe())]
+                + (
+                    [("left out, on a printed marker", str(int((~located.kept).sum())))]
+                    if (~located.kept).any()
+                    else []
+                ),
+            )
+        )
     say("figure: template")
     sections.append(
         Section(
@@ -293,7 +320,7 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
                 f"section 4). First: {first}{', ...' if len(c) > 6 else ''}. The robot "
                 f"({100 * rs.wheel_noise:g} % wheel noise) executed them {how}.",
                 figure_png(
-                    t.plot(workspace=d.workspace(), robot_radius_m=ex.settings.robot_radius_m)
+                    t.plot(workspace=ex.workspace, robot_radius_m=ex.settings.robot_radius_m)
                 ),
                 "trajectory.png",
                 [

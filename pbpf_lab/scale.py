@@ -27,7 +27,7 @@ from .errors import SettingsError
 from .workspace import METRES_PER_PX, check_scale
 
 #: The ways a scale can be had (:attr:`ImageScale.source`).
-SOURCES = ("default", "given", "obstacle diameter", "two points")
+SOURCES = ("default", "given", "obstacle diameter", "two points", "floor calibration")
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,7 @@ class ImageScale:
     detail: str = ""
 
     def __post_init__(self) -> None:
+        """Check the scale and its source; word the detail when none is given."""
         object.__setattr__(self, "metres_per_px", check_scale(self.metres_per_px, SettingsError))
         checks.setting(self, "source", checks.one_of, SOURCES)
         if not self.detail:

@@ -92,6 +92,7 @@ class Workspace:
     height_m: float = IMAGE_SIZE_PX[1] * METRES_PER_PX
 
     def __post_init__(self) -> None:
+        """Check the obstacles and the bounds; store the obstacles read-only."""
         arr = _obstacle_array(self.obstacles_m, "obstacles")
         arr.setflags(write=False)
         object.__setattr__(self, "obstacles_m", arr)
@@ -125,8 +126,9 @@ class Workspace:
         """Read obstacles from a JSON file.
 
         Accepts what ``pbpf-lab detect --json`` prints (obstacles in metres, with the
-        image size and scale), or ``{"obstacles_m": [[x, y, r], ...]}`` optionally with
-        ``"width_m"`` and ``"height_m"``, or a bare list of ``[x, y, r]`` in metres.
+        workspace's bounds, or the image size and scale), or
+        ``{"obstacles_m": [[x, y, r], ...]}`` optionally with ``"width_m"`` and
+        ``"height_m"``, or a bare list of ``[x, y, r]`` in metres.
         """
         raw = checks.read_regular_file(
             path, MAX_OBSTACLES_FILE_BYTES, WorkspaceError, "obstacles file"
@@ -156,7 +158,14 @@ class Workspace:
                 rows = [(o["x_m"], o["y_m"], o["r_m"]) for o in data["obstacles"]]
                 obs = _obstacle_array(rows, f"{source}: obstacles")
                 kw = {}
-                if "image" in data and "metres_per_px" in data:
+                if "workspace_m" in data:  # placed on a calibrated floor
+                    kw = {
+                        k: checks.finite(
+                            f"{source}: workspace {k}", data["workspace_m"][k], WorkspaceError
+                        )
+                        for k in ("width_m", "height_m")
+                    }
+                elif "image" in data and "metres_per_px" in data:
                     s = check_scale(data["metres_per_px"])
                     kw = {
                         k: checks.integer(

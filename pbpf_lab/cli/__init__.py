@@ -30,6 +30,7 @@ from ..errors import PbpfLabError
 #: Subcommand name -> one-line help. Each has a module ``pbpf_lab.cli.<name>``.
 COMMANDS = {
     "detect": "find the circular obstacles in an image (GMF correlation)",
+    "calibrate": "measure the camera's lens from checkerboard photos; print the board, markers",
     "plan": "plan a path among obstacles with the pseudo-bacterial potential field",
     "reproduce": "rerun the paper's Table 2 on the six bundled maps",
     "run": "image -> obstacles -> path -> motion commands, with a report",

@@ -4,6 +4,11 @@ Without ``--template`` or ``--radius`` the bundled obstacle template is used, so
 ``pbpf-lab detect images/map0.png`` works from the repository. ``--json`` prints the result
 (obstacles in px and m, DC, timing) on stdout in the shape ``pbpf-lab plan`` reads back.
 ``--camera 0`` grabs one frame from the first camera instead of reading a file.
+
+With a calibration (docs/camera.md) the obstacles are placed on the floor in metres:
+``--camera-model`` undoes the lens (``pbpf-lab calibrate``), ``--floor-points`` or
+``--floor-markers`` give the floor's plane, and the detector searches the radii at which the
+camera sees the obstacles across the workspace. The output says which calibration was used.
 """
 
 from __future__ import annotations
@@ -80,6 +85,65 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
         metavar="D",
         help="the distance between the two --scale-points, m",
     )
+    add_calibration_options(parser)
+
+
+def add_calibration_options(parser: argparse.ArgumentParser) -> None:
+    """The camera's lens and the floor's plane (docs/camera.md)."""
+    cal = parser.add_argument_group("camera calibration (docs/camera.md)")
+    cal.add_argument(
+        "--camera-model",
+        metavar="CAMERA.json",
+        help="the lens, as `pbpf-lab calibrate` measured it: its distortion is undone",
+    )
+    floor = cal.add_mutually_exclusive_group()
+    floor.add_argument(
+        "--floor-points",
+        metavar="POINTS.json",
+        help="four or more [u_px, v_px, x_m, y_m]: pixels of the frame as taken and their "
+        "floor positions; obstacles are then placed on the floor",
+    )
+    floor.add_argument(
+        "--floor-markers",
+        metavar="LAYOUT.json",
+        help="printed ArUco markers at known floor positions, found in the frame",
+    )
+    cal.add_argument(
+        "--floor-bounds",
+        metavar="W,H",
+        help="the workspace [0, W] x [0, H] on the floor, m (default: the largest the "
+        "camera sees from the floor's origin)",
+    )
+
+
+def calibration_from(args: argparse.Namespace):
+    """The :class:`~pbpf_lab.floor.FloorCalibration` the options give, or None."""
+    if not any(
+        getattr(args, k, None) is not None
+        for k in ("camera_model", "floor_points", "floor_markers", "floor_bounds")
+    ):
+        return None
+    from ..camera import load_camera_model
+    from ..errors import CalibrationError
+    from ..floor import FloorCalibration, read_floor_points
+    from ..markers import read_marker_layout
+
+    points = None if args.floor_points is None else read_floor_points(args.floor_points)
+    markers = None if args.floor_markers is None else read_marker_layout(args.floor_markers)
+    if args.floor_bounds is not None and points is None and markers is None:
+        raise CalibrationError("--floor-bounds needs --floor-points or --floor-markers")
+    if (points is not None or markers is not None) and (
+        args.metres_per_px is not None or args.scale_points is not None
+    ):
+        raise CalibrationError(
+            "the floor calibration gives the scale: drop --metres-per-px / --scale-points"
+        )
+    return FloorCalibration(
+        camera=None if args.camera_model is None else load_camera_model(args.camera_model),
+        points=points,
+        markers=markers,
+        bounds_m=args.floor_bounds,
+    )
 
 
 def image_source(args: argparse.Namespace):
@@ -115,7 +179,7 @@ def detector_kwargs(args: argparse.Namespace) -> dict:
     else:
         scale = as_scale(args.metres_per_px)
     radius_range = None if args.radius_range is None else parse_radius_range(args.radius_range)
-    return dict(
+    kwargs = dict(
         template=args.template,
         radius_px=args.radius,
         background=args.background,
@@ -123,30 +187,49 @@ def detector_kwargs(args: argparse.Namespace) -> dict:
         obstacle_diameter_m=args.obstacle_diameter_m,
         settings=DetectionSettings(radius_range_px=radius_range, radius_method=args.radius_method),
     )
+    calibration = calibration_from(args)
+    if calibration is not None:
+        kwargs["calibration"] = calibration
+        if calibration.calibrates_floor:
+            kwargs["metres_per_px"] = None  # the floor gives it
+    return kwargs
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The detector's and the calibration's options, and ``--json``."""
     add_detector_options(parser)
     parser.add_argument("--json", action="store_true", help="print JSON on stdout")
 
 
-def _table(d) -> str:
+def _table(located) -> str:
     from ..output import printable
 
+    d = located.detection
+    scale = (
+        f"calibrated: {located.describe()}"
+        if located.calibrated
+        else f"{d.metres_per_px:.6g} m/px ({d.scale.detail})"
+    )
+    dropped = int((~located.kept).sum())
     lines = [
         f"{printable(d.image_path or 'camera frame')}: {d.image_shape[1]} x "
-        f"{d.image_shape[0]} px, "
-        f"{d.metres_per_px:.6g} m/px ({d.scale.detail}), template {d.template.source} "
+        f"{d.image_shape[0]} px, {scale}, template {d.template.source} "
         f"(r = {d.template.radius_px:.2f} px), floor from the {d.gmf.floor.source}",
-        f"{d.n_obstacles} obstacle(s); {d.reason}",
+        f"{located.n_obstacles} obstacle(s); {d.reason}"
+        + (f"; {dropped} on a printed marker, left out" if dropped else ""),
     ]
-    if d.n_obstacles:
+    if located.n_obstacles:
         lines.append(
             f"{'#':>3} {'x_px':>8} {'y_px':>8} {'r_px':>7} {'x_m':>7} {'y_m':>7} "
             f"{'r_m':>7} {'dc':>6}"
         )
         for k, ((x, y, r), (xm, ym, rm), dc) in enumerate(
-            zip(d.obstacles_px, d.obstacles_m, d.dc_per_obstacle)
+            zip(
+                located.obstacles_px,
+                located.obstacles_m,
+                d.dc_per_obstacle[located.kept],
+                strict=True,
+            )
         ):
             lines.append(
                 f"{k:>3} {x:8.2f} {y:8.2f} {r:7.2f} {xm:7.4f} {ym:7.4f} {rm:7.4f} {dc:6.3f}"
@@ -157,14 +240,22 @@ def _table(d) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Detect, place on the floor, print a table or JSON."""
     from ..detection import detect
+    from ..floor import FloorMap, detect_on_floor, locate
 
     kwargs = detector_kwargs(args)
-    d = detect(image_source(args), **kwargs)
+    calibration = kwargs.pop("calibration", None)
+    if calibration is None:
+        d = detect(image_source(args), **kwargs)
+        h, w = d.image_shape
+        located = locate(d, FloorMap.from_scale(d.metres_per_px, (w, h)))
+    else:
+        located = detect_on_floor(image_source(args), calibration, **kwargs)
     if args.json:
         from ..output import json_text
 
-        print(json_text(d.to_dict()))
+        print(json_text(located.to_dict()))
     else:
-        print(_table(d))
+        print(_table(located))
     return 0

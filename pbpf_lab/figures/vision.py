@@ -2,15 +2,17 @@
 correlation plane with its peaks.
 
 Each function takes a result object (:class:`~pbpf_lab.scene.Scene`,
-:class:`~pbpf_lab.template.Template`, :class:`~pbpf_lab.detection.Detection`) and an optional
+:class:`~pbpf_lab.template.Template`, :class:`~pbpf_lab.detection.Detection`,
+:class:`~pbpf_lab.floor.FloorDetection`) and an optional
 matplotlib ``ax``, and returns the ``Figure`` it drew on. Figures are made without pyplot
 (no global figure state) unless an ``ax`` is given.
 """
 
 from __future__ import annotations
 
+import matplotlib
 import numpy as np
-from matplotlib.patches import Circle
+from matplotlib.patches import Circle, Rectangle
 
 from . import new_axes as _axes
 from . import new_figure
@@ -90,9 +92,94 @@ def plot_template(template, ax=None, max_rotations=6):
     axes[1].imshow(template.support, cmap="gray", vmin=0, vmax=1)
     axes[1].set_title(f"support w̄ (r={template.radius_px:.1f})", fontsize=8)
     idx = np.linspace(0, len(template.rotations) - 1, k).round().astype(int) if k else []
-    for a, i in zip(axes[2:], idx):
+    for a, i in zip(axes[2:], idx, strict=False):
         a.imshow(template.rotations[i], cmap="gray", vmin=0, vmax=vmax)
         a.set_title(f"{template.angles_deg[i]:g}°", fontsize=8)
     for a in axes:
         a.set_axis_off()
+    return fig
+
+
+def _floor_panel(located, ax, frame) -> None:
+    fm = located.floor
+    w, h = located.bounds_m
+    pad = 0.1 * max(w, h)
+    floor, extent = fm.rectify(frame, region_m=(-pad, w + pad, -pad, h + pad))
+    cmap = matplotlib.colormaps["gray"].with_extremes(bad="#d8d8e8")
+    ax.imshow(np.ma.masked_invalid(floor), cmap=cmap, vmin=0, vmax=1, extent=extent)
+    ax.add_patch(
+        Rectangle(
+            (0, 0),
+            w,
+            h,
+            fill=False,
+            ec="#1f77b4",
+            lw=1.2,
+            ls="--",
+            label=f"workspace {w:.2f} x {h:.2f} m",
+        )
+    )
+    _circles(ax, located.obstacles_m, FOUND_STYLE, "obstacles (on the floor)")
+    if len(fm.points):
+        ax.plot(*fm.points[:, 2:].T, "x", color="#ff7f0e", ms=6, label="points fitted")
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    _legend_below(ax)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def _camera_panel(located, ax, frame) -> None:
+    fm = located.floor
+    ax.imshow(frame, cmap="gray", vmin=0, vmax=1)
+    w, h = located.bounds_m
+    t = np.linspace(0, 1, 40)
+    edge = np.concatenate(
+        [
+            np.column_stack([t * w, 0 * t]),
+            np.column_stack([w + 0 * t, t * h]),
+            np.column_stack([w - t * w, h + 0 * t]),
+            np.column_stack([0 * t, h - t * h]),
+        ]
+    )
+    ax.plot(*fm.to_pixels(edge).T, "--", color="#1f77b4", lw=1.2, label="workspace")
+    _circles(ax, located.obstacles_px, FOUND_STYLE, "detected")
+    dropped = np.asarray(located.detection.obstacles_px)[~located.kept]
+    if len(dropped):
+        _circles(ax, dropped, dict(fill=False, ec="#888888", lw=1.0), "on a marker (no obstacle)")
+    for quad in fm.marker_quads_px:
+        ax.plot(*np.vstack([quad, quad[:1]]).T, "-", color="#ff7f0e", lw=1.0)
+    if len(fm.points):
+        ax.plot(*fm.points[:, :2].T, "x", color="#ff7f0e", ms=6, label="points fitted")
+    hgt, wid = frame.shape[:2]
+    ax.set_xlim(-0.5, wid - 0.5)
+    ax.set_ylim(hgt - 0.5, -0.5)
+    _legend_below(ax)
+
+
+def _legend_below(ax) -> None:
+    # Below the picture: over it, a legend hides the markers in the corners.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=2, frameon=False)
+    ax.set_xlabel("x (px)")
+    ax.set_ylabel("y (px)")
+
+
+def plot_floor(located, ax=None, title=None):
+    """The camera's view beside the floor seen from above: a
+    :class:`~pbpf_lab.floor.FloorDetection` (obstacles, workspace, floor points or markers).
+
+    With ``ax`` only the rectified floor is drawn on it.
+    """
+    frame = np.asarray(located.detection.image, dtype=np.float32)
+    if ax is not None:
+        _floor_panel(located, ax, frame)
+        ax.set_title(title or "the floor from above", fontsize=9)
+        return ax.figure
+    fig = new_figure((11.0, 5.6))
+    a, b = fig.subplots(1, 2)
+    _camera_panel(located, a, frame)
+    a.set_title(f"the camera's view: {located.n_obstacles} obstacle(s)", fontsize=9)
+    _floor_panel(located, b, frame)
+    b.set_title(title or f"the floor from above ({located.floor.source})", fontsize=9)
     return fig

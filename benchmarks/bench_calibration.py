@@ -1,0 +1,244 @@
+"""Benchmark: obstacles placed on the floor by a tilted camera and a barrel lens, with and without
+calibration, beside HoughCircles and match_template.
+
+    PYTHONPATH=. python benchmarks/bench_calibration.py [--scenes 3]
+
+Frames are drawn through a camera model (``benchmarks/_camera_scenes.py``: 640 x 480 px, 56°
+across, 1.64 m from the workspace's centre, the bundled obstacles and carpet on the floor, the
+paper's blur and noise), pitched by 5, 10, 15° with a distortion-free lens, or straight down
+through a barrel lens of k1 = -0.1, -0.2, -0.3; each condition is ``--scenes`` layouts of 10
+obstacles in a 1.5 x 1.05 m workspace. Frames for the ArUco rows carry four printed markers
+(8 cm, ids 0-3 of DICT_4X4_50) inside the workspace's corners; the others none.
+
+Calibrations, each placing the detections on the floor (:func:`pbpf_lab.floor.locate`):
+
+- **one scale**: today's single scale for the frame, with its origin, fitted (least squares) to
+  the same four floor points the calibrations get: the best one scale can do with them;
+- **points**: the workspace's four corners, clicked to 0.5 px (1 sigma) and taped to 1 mm
+  (:meth:`pbpf_lab.floor.FloorMap.from_points`), without a lens model, then with the true lens;
+- **ArUco**: the markers found in the frame (:func:`pbpf_lab.markers.floor_from_markers`),
+  with the true lens;
+- **checkerboard**: a camera file from 10 photos of a 9 x 6 board of 3 cm squares through the
+  same lens (:func:`pbpf_lab.camera.calibrate_lens`: rendered at 0.45-0.75 m, turned up to
+  35°, blurred and noisy as the frames), then points or ArUco.
+
+Detection: the library's defaults (the bundled template's bank, 90-102 % of its radius), and
+with the radius range the calibration implies over the workspace
+(:meth:`pbpf_lab.floor.FloorMap.radius_range_px`); the floor rows use the latter. Floor error:
+the distance between each matched obstacle's floor position and its true one, cm, mean / max
+over every obstacle of the condition; radius error likewise, mm. Pixel LE against each true
+centre's image. The peers: ``HoughCircles`` with the implied radius range, ``match_template``
+(its template's radius), both with the settings of ``benchmarks/_peers.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _camera_scenes as cs  # noqa: E402
+from _peers import hough, ncc  # noqa: E402
+
+from pbpf_lab.camera import calibrate_lens  # noqa: E402
+from pbpf_lab.detection import DetectionSettings, detect  # noqa: E402
+from pbpf_lab.floor import FloorMap, locate  # noqa: E402
+from pbpf_lab.markers import floor_from_markers  # noqa: E402
+from pbpf_lab.metrics import match_obstacles, score  # noqa: E402
+from pbpf_lab.template import bundled_template  # noqa: E402
+
+CONDITIONS = [
+    ("tilt 5°", 5.0, 0.0),
+    ("tilt 10°", 10.0, 0.0),
+    ("tilt 15°", 15.0, 0.0),
+    ("k1 -0.1", 0.0, -0.1),
+    ("k1 -0.2", 0.0, -0.2),
+    ("k1 -0.3", 0.0, -0.3),
+    ("tilt 15°, k1 -0.3", 15.0, -0.3),
+]
+METHODS = (
+    "one scale",
+    "points, no lens",
+    "points + lens",
+    "ArUco + lens",
+    "checkerboard + points",
+    "checkerboard + ArUco",
+)
+
+
+def one_scale(points) -> FloorMap:
+    """Today's single scale and an origin, least squares on the floor points."""
+    p = np.asarray(points, float)
+    n = len(p)
+    a = np.zeros((2 * n, 3))
+    a[:n, 0], a[:n, 1] = p[:, 0], 1
+    a[n:, 0], a[n:, 2] = p[:, 1], 1
+    s, ox, oy = np.linalg.lstsq(a, np.concatenate([p[:, 2], p[:, 3]]), rcond=None)[0]
+    return FloorMap(np.array([[s, 0, ox], [0, s, oy], [0, 0, 1]]), cs.SIZE, source="scale")
+
+
+def floor_errors(loc, frame) -> tuple[list, list]:
+    m = match_obstacles(loc.obstacles_px, frame.truth_px)
+    got, true = loc.obstacles_m[m.pairs[:, 1]], frame.obstacles_m[m.pairs[:, 0]]
+    return (
+        list(np.hypot(*(got[:, :2] - true[:, :2]).T)),
+        list(np.abs(got[:, 2] - true[:, 2])),
+    )
+
+
+class Tally:
+    """Missed, false and errors summed over a condition's scenes."""
+
+    def __init__(self) -> None:
+        self.missed = self.false = 0
+        self.le: list = []
+        self.xy: list = []
+        self.r: list = []
+
+    def pixels(self, found_px, truth_px) -> None:
+        s = score(found_px, truth_px)
+        self.missed += s.missed
+        self.false += s.false
+        self.le += list(s.matching.distance_px)
+
+    def cell_floor(self) -> str:
+        if not self.xy:
+            return "–"
+        return f"{100 * np.mean(self.xy):.2f} / {100 * np.max(self.xy):.2f}"
+
+    def cell_pixels(self) -> str:
+        le = f"{np.mean(self.le):.3f}" if self.le else "–"
+        return f"{self.missed}/{self.false}, {le}"
+
+
+def lens_files(k1_values) -> dict:
+    """A checkerboard camera file per lens: 10 photos each."""
+    out = {}
+    for k1 in sorted(set(k1_values)):
+        t0 = time.perf_counter()
+        photos = cs.board_photos(k1, 10, seed=7)
+        t1 = time.perf_counter()
+        cal = calibrate_lens(photos, (9, 6), 0.03)
+        out[k1] = (cal, time.perf_counter() - t1)
+        k, d = cal.camera.camera_matrix, cal.camera.dist_coeffs
+        print(
+            f"lens k1 {k1:+.1f}: {cal.reason}; f {k[0, 0]:.1f} px (true "
+            f"{cs.focal_px():.1f}), k1 {d[0]:+.4f}, k2 {d[1]:+.4f}, k3 {d[4]:+.4f} "
+            f"(photos rendered in {t1 - t0:.1f} s, calibrated in {1e3 * out[k1][1]:.0f} ms)"
+        )
+    return out
+
+
+def _calibrations(tape, marked, k1, lens_file):
+    true_lens = cs.lab_camera(k1)
+    return {
+        "one scale": (tape, one_scale(tape.points)),
+        "points, no lens": (tape, FloorMap.from_points(tape.points, cs.SIZE)),
+        "points + lens": (tape, FloorMap.from_points(tape.points, cs.SIZE, true_lens)),
+        "ArUco + lens": (marked, floor_from_markers(marked.image, marked.layout, true_lens)),
+        "checkerboard + points": (tape, FloorMap.from_points(tape.points, cs.SIZE, lens_file)),
+        "checkerboard + ArUco": (
+            marked,
+            floor_from_markers(marked.image, marked.layout, lens_file),
+        ),
+    }
+
+
+def run_condition(tilt, k1, scenes, lens_file, timing) -> dict:
+    tallies = {k: Tally() for k in (*METHODS, "default", "range", "hough", "ncc")}
+    ranges = []
+    tpl = bundled_template()
+    for seed in range(scenes):
+        tape = cs.frame(tilt, k1, seed=100 + seed, markers=False)
+        marked = cs.frame(tilt, k1, seed=100 + seed, markers=True)
+        t0 = time.perf_counter()
+        floor_from_markers(marked.image, marked.layout, cs.lab_camera(k1))
+        timing["markers"].append(time.perf_counter() - t0)
+        cals = _calibrations(tape, marked, k1, lens_file)
+        rr = cals["points + lens"][1].radius_range_px(cs.RADIUS_M, cs.WORKSPACE_M)
+        ranges.append(rr)
+        settings = DetectionSettings(radius_range_px=rr)
+        found = {id(f): detect(f.image, settings=settings) for f in (tape, marked)}
+        d0 = detect(tape.image)
+        tallies["default"].pixels(d0.obstacles_px, tape.truth_px)
+        tallies["range"].pixels(found[id(tape)].obstacles_px, tape.truth_px)
+        tallies["hough"].pixels(hough(tape.image, rr), tape.truth_px)
+        tallies["ncc"].pixels(ncc(tape.image, tpl), tape.truth_px)
+        for name, (f, fm) in cals.items():
+            t0 = time.perf_counter()
+            loc = locate(found[id(f)], fm, cs.WORKSPACE_M)
+            timing["locate"].append(time.perf_counter() - t0)
+            t = tallies[name]
+            t.pixels(loc.obstacles_px, f.truth_px)
+            xy, r = floor_errors(loc, f)
+            t.xy += xy
+            t.r += r
+    tallies["ranges"] = ranges
+    return tallies
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", type=int, default=3, help="layouts per condition (default 3)")
+    args = ap.parse_args()
+    t_start = time.perf_counter()
+    files = lens_files(k1 for _, _, k1 in CONDITIONS)
+    timing = {"markers": [], "locate": []}
+    results = []
+    for label, tilt, k1 in CONDITIONS:
+        results.append((label, run_condition(tilt, k1, args.scenes, files[k1][0].camera, timing)))
+        print(f"  {label}: done", file=sys.stderr)
+
+    n = 10 * args.scenes
+    print(f"\n### Floor position error, cm (mean / max over {n} obstacles per condition)\n")
+    print("| condition | " + " | ".join(METHODS) + " |")
+    print("|---" * (len(METHODS) + 1) + "|")
+    for label, t in results:
+        print(f"| {label} | " + " | ".join(t[m].cell_floor() for m in METHODS) + " |")
+
+    print("\n### Radius on the floor, error in mm (mean / max), and missed / false\n")
+    print("| condition | " + " | ".join(METHODS) + " |")
+    print("|---" * (len(METHODS) + 1) + "|")
+    for label, t in results:
+        cells = [
+            f"{1000 * np.mean(t[m].r):.2f} / {1000 * np.max(t[m].r):.2f} "
+            f"({t[m].missed}/{t[m].false})"
+            if t[m].r
+            else "–"
+            for m in METHODS
+        ]
+        print(f"| {label} | " + " | ".join(cells) + " |")
+
+    print(f"\n### Detection in pixels: missed/false, LE px ({n} obstacles per condition)\n")
+    print(
+        "| condition | radius range implied, px | pbpf_lab, default bank | "
+        "pbpf_lab, implied range | HoughCircles, implied range | match_template |"
+    )
+    print("|---|---|---|---|---|---|")
+    for label, t in results:
+        lo = min(r[0] for r in t["ranges"])
+        hi = max(r[1] for r in t["ranges"])
+        print(
+            f"| {label} | {lo:.1f}-{hi:.1f} | {t['default'].cell_pixels()} | "
+            f"{t['range'].cell_pixels()} | {t['hough'].cell_pixels()} | "
+            f"{t['ncc'].cell_pixels()} |"
+        )
+    print(
+        f"\nper frame, median: markers found and the floor fitted "
+        f"{1e3 * statistics.median(timing['markers']):.1f} ms; detections placed on the floor "
+        f"{1e3 * statistics.median(timing['locate']):.2f} ms; lens calibration from 10 photos "
+        f"{1e3 * statistics.median(v[1] for v in files.values()):.0f} ms; "
+        f"whole benchmark {time.perf_counter() - t_start:.0f} s"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
