@@ -22,13 +22,17 @@ Calibrations, each placing the detections on the floor (:func:`pbpf_lab.floor.lo
   same lens (:func:`pbpf_lab.camera.calibrate_lens`: rendered at 0.45-0.75 m, turned up to
   35°, blurred and noisy as the frames), then points or ArUco.
 
-Detection: the library's defaults (the bundled template's bank, 90-102 % of its radius), and
-with the radius range the calibration implies over the workspace
-(:meth:`pbpf_lab.floor.FloorMap.radius_range_px`); the floor rows use the latter. Floor error:
-the distance between each matched obstacle's floor position and its true one, cm, mean / max
-over every obstacle of the condition; radius error likewise, mm. Pixel LE against each true
-centre's image. The peers: ``HoughCircles`` with the implied radius range, ``match_template``
-(its template's radius), both with the settings of ``benchmarks/_peers.py``.
+Each calibrated row runs the library's path, :func:`pbpf_lab.floor.detect_on_floor`: the
+markers found, a known lens undone in the frame, the detector searching the radius range the
+calibration implies over the workspace (:meth:`pbpf_lab.floor.FloorMap.radius_range_px`), the
+circles placed on the floor; "one scale" places the "points, no lens" detections by its scale.
+Floor error: the distance between each matched obstacle's floor position and its true one,
+cm, mean / max over every obstacle of the condition; radius error likewise, mm. The pixel
+table: the library's default bank on the frame as taken, then the "points + lens" detection
+(the implied range, on the frame the detector saw: the lens undone when there is one) with
+the peers beside it on that frame: ``HoughCircles`` with the implied radius range,
+``match_template`` (its template's radius), both with the settings of
+``benchmarks/_peers.py``; LE against each true centre's image in that frame.
 """
 
 from __future__ import annotations
@@ -48,8 +52,8 @@ import _camera_scenes as cs  # noqa: E402
 from _peers import hough, ncc  # noqa: E402
 
 from pbpf_lab.camera import calibrate_lens  # noqa: E402
-from pbpf_lab.detection import DetectionSettings, detect  # noqa: E402
-from pbpf_lab.floor import FloorMap, locate  # noqa: E402
+from pbpf_lab.detection import detect  # noqa: E402
+from pbpf_lab.floor import FloorCalibration, FloorMap, detect_on_floor, locate  # noqa: E402
 from pbpf_lab.markers import floor_from_markers  # noqa: E402
 from pbpf_lab.metrics import match_obstacles, score  # noqa: E402
 from pbpf_lab.template import bundled_template  # noqa: E402
@@ -82,15 +86,6 @@ def one_scale(points) -> FloorMap:
     a[n:, 0], a[n:, 2] = p[:, 1], 1
     s, ox, oy = np.linalg.lstsq(a, np.concatenate([p[:, 2], p[:, 3]]), rcond=None)[0]
     return FloorMap(np.array([[s, 0, ox], [0, s, oy], [0, 0, 1]]), cs.SIZE, source="scale")
-
-
-def floor_errors(loc, frame) -> tuple[list, list]:
-    m = match_obstacles(loc.obstacles_px, frame.truth_px)
-    got, true = loc.obstacles_m[m.pairs[:, 1]], frame.obstacles_m[m.pairs[:, 0]]
-    return (
-        list(np.hypot(*(got[:, :2] - true[:, :2]).T)),
-        list(np.abs(got[:, 2] - true[:, 2])),
-    )
 
 
 class Tally:
@@ -136,19 +131,38 @@ def lens_files(k1_values) -> dict:
     return out
 
 
-def _calibrations(tape, marked, k1, lens_file):
+def _calibrations(tape, marked, k1, lens_file) -> dict:
+    """Each method's frame and calibration (the library's path: :func:`detect_on_floor`)."""
     true_lens = cs.lab_camera(k1)
+    ws = cs.WORKSPACE_M
     return {
-        "one scale": (tape, one_scale(tape.points)),
-        "points, no lens": (tape, FloorMap.from_points(tape.points, cs.SIZE)),
-        "points + lens": (tape, FloorMap.from_points(tape.points, cs.SIZE, true_lens)),
-        "ArUco + lens": (marked, floor_from_markers(marked.image, marked.layout, true_lens)),
-        "checkerboard + points": (tape, FloorMap.from_points(tape.points, cs.SIZE, lens_file)),
+        "one scale": (tape, FloorCalibration(points=tape.points, bounds_m=ws)),
+        "points, no lens": (tape, FloorCalibration(points=tape.points, bounds_m=ws)),
+        "points + lens": (
+            tape,
+            FloorCalibration(camera=true_lens, points=tape.points, bounds_m=ws),
+        ),
+        "ArUco + lens": (
+            marked,
+            FloorCalibration(camera=true_lens, markers=marked.layout, bounds_m=ws),
+        ),
+        "checkerboard + points": (
+            tape,
+            FloorCalibration(camera=lens_file, points=tape.points, bounds_m=ws),
+        ),
         "checkerboard + ArUco": (
             marked,
-            floor_from_markers(marked.image, marked.layout, lens_file),
+            FloorCalibration(camera=lens_file, markers=marked.layout, bounds_m=ws),
         ),
     }
+
+
+def _truth_seen(loc, frame) -> np.ndarray:
+    """The true circles in the pixels the detector saw (the lens undone, when it was)."""
+    t = frame.truth_px.copy()
+    if loc.floor.undone is not None:
+        t[:, :2] = loc.floor.undone.undistort_points(t[:, :2])
+    return t
 
 
 def run_condition(tilt, k1, scenes, lens_file, timing) -> dict:
@@ -161,25 +175,27 @@ def run_condition(tilt, k1, scenes, lens_file, timing) -> dict:
         t0 = time.perf_counter()
         floor_from_markers(marked.image, marked.layout, cs.lab_camera(k1))
         timing["markers"].append(time.perf_counter() - t0)
-        cals = _calibrations(tape, marked, k1, lens_file)
-        rr = cals["points + lens"][1].radius_range_px(cs.RADIUS_M, cs.WORKSPACE_M)
-        ranges.append(rr)
-        settings = DetectionSettings(radius_range_px=rr)
-        found = {id(f): detect(f.image, settings=settings) for f in (tape, marked)}
         d0 = detect(tape.image)
         tallies["default"].pixels(d0.obstacles_px, tape.truth_px)
-        tallies["range"].pixels(found[id(tape)].obstacles_px, tape.truth_px)
-        tallies["hough"].pixels(hough(tape.image, rr), tape.truth_px)
-        tallies["ncc"].pixels(ncc(tape.image, tpl), tape.truth_px)
-        for name, (f, fm) in cals.items():
+        for name, (f, cal) in _calibrations(tape, marked, k1, lens_file).items():
             t0 = time.perf_counter()
-            loc = locate(found[id(f)], fm, cs.WORKSPACE_M)
-            timing["locate"].append(time.perf_counter() - t0)
+            loc = detect_on_floor(f.image, cal)
+            timing["detect_on_floor"].append(time.perf_counter() - t0)
+            if name == "one scale":  # the same detections, placed by one scale
+                loc = locate(loc.detection, one_scale(f.points), cal.bounds_m)
+            truth = _truth_seen(loc, f)
+            if name == "points + lens":
+                seen, rr = loc.detection.image, loc.floor.radius_range_px(cs.RADIUS_M, cal.bounds_m)
+                ranges.append(rr)
+                tallies["range"].pixels(loc.obstacles_px, truth)
+                tallies["hough"].pixels(hough(seen, rr), truth)
+                tallies["ncc"].pixels(ncc(seen, tpl), truth)
             t = tallies[name]
-            t.pixels(loc.obstacles_px, f.truth_px)
-            xy, r = floor_errors(loc, f)
-            t.xy += xy
-            t.r += r
+            t.pixels(loc.obstacles_px, truth)
+            m = match_obstacles(loc.obstacles_px, truth)
+            got, true = loc.obstacles_m[m.pairs[:, 1]], f.obstacles_m[m.pairs[:, 0]]
+            t.xy += list(np.hypot(*(got[:, :2] - true[:, :2]).T))
+            t.r += list(np.abs(got[:, 2] - true[:, 2]))
     tallies["ranges"] = ranges
     return tallies
 
@@ -190,7 +206,7 @@ def main() -> int:
     args = ap.parse_args()
     t_start = time.perf_counter()
     files = lens_files(k1 for _, _, k1 in CONDITIONS)
-    timing = {"markers": [], "locate": []}
+    timing = {"markers": [], "detect_on_floor": []}
     results = []
     for label, tilt, k1 in CONDITIONS:
         results.append((label, run_condition(tilt, k1, args.scenes, files[k1][0].camera, timing)))
@@ -232,9 +248,10 @@ def main() -> int:
         )
     print(
         f"\nper frame, median: markers found and the floor fitted "
-        f"{1e3 * statistics.median(timing['markers']):.1f} ms; detections placed on the floor "
-        f"{1e3 * statistics.median(timing['locate']):.2f} ms; lens calibration from 10 photos "
-        f"{1e3 * statistics.median(v[1] for v in files.values()):.0f} ms; "
+        f"{1e3 * statistics.median(timing['markers']):.1f} ms; a whole detect_on_floor "
+        f"(markers, lens undone, filter designed, detection, floor) "
+        f"{1e3 * statistics.median(timing['detect_on_floor']):.0f} ms; lens calibration "
+        f"from 10 photos {1e3 * statistics.median(v[1] for v in files.values()):.0f} ms; "
         f"whole benchmark {time.perf_counter() - t_start:.0f} s"
     )
     return 0

@@ -165,12 +165,28 @@ class CameraModel:
         return out.reshape(-1, 2)
 
     def undistort_image(self, image: np.ndarray) -> np.ndarray:
-        """The frame as a lens without distortion (same ``K``) would have taken it."""
+        """The frame as a lens without distortion (same ``K``, same size) would have taken
+        it: each ideal pixel read (bilinear) where the lens put it; the maps are made once
+        (a frame then costs one ``cv2.remap``, about 4 ms at 640 x 480). Where the lens saw
+        nothing (the corners of a pincushion) the edge is repeated, not drawn black: a black
+        border would answer like an obstacle's edge.
+        """
         img = np.asarray(image)
         self.check_frame(img.shape[:2])
         if not self.has_distortion:
             return img.copy()
-        return cv2.undistort(img, self.camera_matrix, self.dist_coeffs)
+        maps = self.__dict__.get("_undistort_maps")
+        if maps is None:
+            maps = cv2.initUndistortRectifyMap(
+                self.camera_matrix,
+                self.dist_coeffs,
+                None,
+                self.camera_matrix,
+                self.image_size,
+                cv2.CV_16SC2,
+            )
+            object.__setattr__(self, "_undistort_maps", maps)
+        return cv2.remap(img, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     def for_image_size(self, size: tuple[int, int]) -> CameraModel:
         """The same camera at another resolution of the same field of view, ``(width,

@@ -163,6 +163,9 @@ class FloorMap:
     fixed_bounds : (float, float) or None
         ``(width_m, height_m)`` of the workspace when the map sets them itself (one scale:
         the frame's footprint as the library has always had it).
+    undone : CameraModel, optional
+        The lens already undone in the frames this map takes (:meth:`undistorted`): their
+        pixels are ideal ones, and ``camera`` is None.
 
     Examples
     --------
@@ -184,6 +187,7 @@ class FloorMap:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     marker_quads_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 2)))
     fixed_bounds: tuple[float, float] | None = None
+    undone: CameraModel | None = None
 
     def __post_init__(self) -> None:
         """Check the homography and the size; keep its inverse."""
@@ -201,10 +205,12 @@ class FloorMap:
         w, ht = (int(v) for v in self.image_size)
         object.__setattr__(self, "image_size", (w, ht))
         checks.setting(self, "source", checks.one_of, FLOOR_SOURCES, CalibrationError)
-        if self.camera is not None:
-            if not isinstance(self.camera, CameraModel):
-                raise CalibrationError("camera must be a CameraModel")
-            object.__setattr__(self, "camera", self.camera.for_image_size((w, ht)))
+        for name in ("camera", "undone"):
+            cam = getattr(self, name)
+            if cam is not None:
+                if not isinstance(cam, CameraModel):
+                    raise CalibrationError(f"{name} must be a CameraModel")
+                object.__setattr__(self, name, cam.for_image_size((w, ht)))
         for name, shape in (("points", (-1, 4)), ("marker_quads_px", (-1, 4, 2))):
             a = np.array(getattr(self, name), dtype=np.float64).reshape(shape)
             a.setflags(write=False)
@@ -328,6 +334,47 @@ class FloorMap:
             "from the camera's pose over the floor",
         )
 
+    def undistorted(self) -> FloorMap:
+        """The same floor for frames whose lens is undone (:meth:`CameraModel.undistort_image
+        <pbpf_lab.camera.CameraModel.undistort_image>`): ideal pixels in, the same metres
+        out. Its points and markers are moved to the ideal pixels too.
+
+        Examples
+        --------
+        >>> cam = CameraModel([[300, 0, 159.5], [0, 300, 119.5], [0, 0, 1]], [-0.2, 0, 0, 0, 0],
+        ...                   (320, 240))
+        >>> fm = FloorMap.from_scale(0.01, (320, 240), cam)
+        >>> seen = [[300.0, 220.0]]
+        >>> ideal = cam.undistort_points(seen)
+        >>> bool(np.allclose(fm.to_floor(seen), fm.undistorted().to_floor(ideal)))
+        True
+        """
+        cam = self.camera
+        if cam is None:
+            return self
+        pts = self.points.copy()
+        if len(pts):
+            pts[:, :2] = cam.undistort_points(pts[:, :2])
+        quads = self.marker_quads_px
+        if len(quads):
+            quads = cam.undistort_points(quads.reshape(-1, 2)).reshape(-1, 4, 2)
+        return FloorMap(
+            self.homography,
+            self.image_size,
+            None,
+            self.source,
+            self.detail,
+            pts,
+            quads,
+            self.fixed_bounds,
+            undone=cam,
+        )
+
+    @property
+    def lens(self) -> CameraModel | None:
+        """The lens model, applied by this map (``camera``) or undone before it (``undone``)."""
+        return self.camera if self.camera is not None else self.undone
+
     # -- the map -----------------------------------------------------------------------------
 
     def ideal(self, points_px) -> np.ndarray:
@@ -397,6 +444,13 @@ class FloorMap:
         c = np.asarray(circles_px, dtype=np.float64).reshape(-1, 3)
         if len(c) == 0:
             return np.zeros((0, 3))
+        hm = self.homography
+        if (
+            self.camera is None
+            and hm[2, 0] == hm[2, 1] == hm[0, 1] == hm[1, 0] == 0
+            and (hm[0, 0] == hm[1, 1])
+        ):  # one scale: every column times it, as the library always had it
+            return np.column_stack([c[:, :2] * hm[0, 0] + hm[:2, 2], c[:, 2] * abs(hm[0, 0])])
         n = CIRCLE_SAMPLES
         a = 2 * np.pi * np.arange(n) / n
         edge = c[:, None, :2] + c[:, None, 2:3] * np.stack([np.cos(a), np.sin(a)], -1)[None]
@@ -613,8 +667,11 @@ class FloorMap:
 
     def describe(self) -> str:
         """One line: how the floor was calibrated, and the lens."""
-        lens = "" if self.camera is None else f"; {self.camera.describe()}"
-        return f"{self.detail}{lens}"
+        lens = self.lens
+        if lens is None:
+            return self.detail
+        undone = ", undone in the frame before detection" if self.undone is not None else ""
+        return f"{self.detail}; {lens.describe()}{undone}"
 
     def to_dict(self) -> dict:
         """JSON-ready: the source, the homography, the fit at the points, the lens."""
@@ -629,7 +686,8 @@ class FloorMap:
             "rms_residual_m": float(np.sqrt(np.mean(res**2))) if len(res) else None,
             "max_residual_m": float(res.max()) if len(res) else None,
             "markers_found": len(self.marker_quads_px),
-            "camera_model": None if self.camera is None else self.camera.to_dict(),
+            "camera_model": None if self.lens is None else self.lens.to_dict(),
+            "pixels": "lens undone" if self.undone is not None else "as taken",
         }
 
 
@@ -708,6 +766,8 @@ class FloorCalibration:
     obstacle_radius_m : float or None
         The obstacles' radius on the floor, m, for the radius range the detector searches
         (None: the bundled obstacle's, when the bundled template is used).
+    points_source : str
+        What the points are called: ``"floor points"`` (measured) or ``"clicked points"``.
     """
 
     camera: CameraModel | None = None
@@ -715,6 +775,7 @@ class FloorCalibration:
     markers: object | None = None
     bounds_m: tuple[float, float] | None = None
     obstacle_radius_m: float | None = None
+    points_source: str = "floor points"
 
     def __post_init__(self) -> None:
         """Check what was given."""
@@ -738,7 +799,7 @@ class FloorCalibration:
         """
         h, w = np.asarray(frame).shape[:2]
         if self.points is not None:
-            return FloorMap.from_points(self.points, (w, h), self.camera)
+            return FloorMap.from_points(self.points, (w, h), self.camera, source=self.points_source)
         if self.markers is not None:
             from .markers import floor_from_markers
 
@@ -934,8 +995,12 @@ def detect_on_floor(
     which the camera sees the obstacles over the workspace
     (:meth:`FloorMap.radius_range_px`; their radius on the floor is half
     ``obstacle_diameter_m``, else the calibration's, else the bundled obstacle's when the
-    bundled template is used). The detector then runs on the frame as taken
-    (:func:`~pbpf_lab.detection.detect`), and its circles go to the floor (:func:`locate`).
+    bundled template is used). A lens with distortion is undone in the frame first
+    (:meth:`~pbpf_lab.camera.CameraModel.undistort_image`): the detector then sees circles
+    (ellipses, under a tilt) and not the squashed shapes a barrel makes of obstacles near the
+    corners, and the radii it must search are those of the tilt alone. The detector runs
+    (:func:`~pbpf_lab.detection.detect`), and its circles go to the floor (:func:`locate`);
+    their pixels are then those of the frame with the lens undone.
     With a lens model alone, the floor is one scale (``metres_per_px`` or the obstacles'
     diameter, as :func:`~pbpf_lab.detection.detect` measures it) over the undistorted
     pixels.
@@ -967,7 +1032,6 @@ def detect_on_floor(
 
     from .detection import DetectionSettings, detect
     from .image_input import load_image
-    from .scale import ImageScale
 
     settings = DetectionSettings() if settings is None else settings
     path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
@@ -975,13 +1039,13 @@ def detect_on_floor(
     kw = dict(
         template=template, radius_px=radius_px, background=background, gmf=gmf, settings=settings
     )
+    h, w = frame.shape[:2]
+    lens = None if calibration.camera is None else calibration.camera.for_image_size((w, h))
+    undo = lens is not None and lens.has_distortion
     if not calibration.calibrates_floor:
-        d = detect(
-            frame,
-            metres_per_px=metres_per_px if metres_per_px is not None else _default_scale(),
-            obstacle_diameter_m=obstacle_diameter_m,
-            **kw,
-        )
+        scale = metres_per_px if metres_per_px is not None else _default_scale()
+        seen = lens.undistort_image(frame) if undo else frame
+        d = detect(seen, metres_per_px=scale, obstacle_diameter_m=obstacle_diameter_m, **kw)
         fm = calibration.floor_map(frame, d.metres_per_px)
     else:
         if metres_per_px is not None:
@@ -989,28 +1053,52 @@ def detect_on_floor(
                 "the floor calibration gives the scale everywhere in the frame: give no "
                 "metres per pixel or scale points with it"
             )
-        fm = calibration.floor_map(frame)
-        bounds = calibration.bounds_m or fm.bounds_m()
+        fm = calibration.floor_map(frame)  # the markers are found in the frame as taken
         radius_m = (
             obstacle_diameter_m / 2
             if obstacle_diameter_m is not None
             else calibration.obstacle_radius_m
         )
-        if radius_m is None and template is None and radius_px is None and gmf is None:
+        if radius_m is None and template is None and radius_px is None:
             radius_m = bundled_obstacle_radius_m()
-        if radius_m is not None and settings.radius_range_px is None and gmf is None:
-            kw["settings"] = dataclasses.replace(
-                settings, radius_range_px=fm.radius_range_px(radius_m, bounds)
+        if undo:
+            frame, fm = lens.undistort_image(frame), fm.undistorted()
+        if gmf is None:  # a filter given has its radii
+            kw["settings"] = settings_for_floor(
+                fm, settings, radius_m, calibration.bounds_m or fm.bounds_m()
             )
-        scale = ImageScale(
-            fm.median_metres_per_px(),
-            "floor calibration",
-            f"the floor calibration's scale at the frame's centre ({fm.source})",
-        )
-        d = detect(frame, metres_per_px=scale, **kw)
+        d = detect(frame, metres_per_px=floor_scale(fm), **kw)
+    if undo and fm.camera is not None:
+        fm = fm.undistorted()
     if path is not None:
         d = dataclasses.replace(d, image_path=path)
     return locate(d, fm, calibration.bounds_m)
+
+
+def settings_for_floor(floor: FloorMap, settings, radius_m: float | None, bounds_m=None):
+    """``settings`` (a :class:`~pbpf_lab.detection.DetectionSettings`) searching the radii at
+    which ``floor``'s camera sees obstacles of ``radius_m`` over the workspace
+    (:meth:`FloorMap.radius_range_px`), unless they already name a range or the radius is
+    not known.
+    """
+    import dataclasses
+
+    if radius_m is None or settings.radius_range_px is not None:
+        return settings
+    return dataclasses.replace(settings, radius_range_px=floor.radius_range_px(radius_m, bounds_m))
+
+
+def floor_scale(floor: FloorMap):
+    """The floor's scale at the frame's centre as an :class:`~pbpf_lab.scale.ImageScale`: the
+    single scale a detection records beside its floor positions.
+    """
+    from .scale import ImageScale
+
+    return ImageScale(
+        floor.median_metres_per_px(),
+        "floor calibration",
+        f"the floor calibration's scale at the frame's centre ({floor.source})",
+    )
 
 
 def _default_scale():

@@ -24,15 +24,15 @@ from pbpf_lab.workspace import Workspace
 SIZE = (320, 240)
 
 
-def camera(k1=0.0):
-    return CameraModel([[280.0, 0, 159.5], [0, 280.0, 119.5], [0, 0, 1]], [k1, 0, 0, 0, 0], SIZE)
+def camera(k1=0.0, f=280.0):
+    return CameraModel([[f, 0, 159.5], [0, f, 119.5], [0, 0, 1]], [k1, 0, 0, 0, 0], SIZE)
 
 
-def tilted(tilt_deg=15.0, k1=0.0, target=(0.4, 0.3), distance=1.0):
+def tilted(tilt_deg=15.0, k1=0.0, target=(0.4, 0.3), distance=1.0, f=280.0):
     """A camera pitched by ``tilt_deg``, ``distance`` m from ``target`` on the floor."""
     r, _ = cv2.Rodrigues(np.array([np.deg2rad(tilt_deg), 0.0, 0.0]))
     centre = np.array([*target, 0.0]) - distance * (r.T @ [0, 0, 1.0])
-    return FloorMap.from_pose(camera(k1), cv2.Rodrigues(r)[0], -r @ centre)
+    return FloorMap.from_pose(camera(k1, f), cv2.Rodrigues(r)[0], -r @ centre)
 
 
 def corner_points(fm, w=0.8, h=0.6):

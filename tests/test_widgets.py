@@ -151,17 +151,23 @@ def test_detection_explorer_radius_range_and_scale_from_the_picture():
     x.radius_range.value = (15.0, 32.0)
     assert len(x.detection.gmf.scales) > 5 and x.scored.missed == x.scored.false == 0
     gmf = x.detection.gmf
-    x.scale_from.value = "obstacle diameter"
+    x.scale_from.value = "obstacle diameter"  # nothing typed: nothing measured
+    assert x.detection.metres_per_px == 1.74 / 640 and x.level == "warn"
+    assert "obstacle diameter: type it" in x.status.value
+    x.scale_m.value = "0.108"
     radii = x.detection.obstacles_px[:, 2]
     assert x.detection.gmf is gmf  # a scale is no new filter
-    assert x.detection.metres_per_px == pytest.approx(0.054 / (2 * np.median(radii)))
-    assert "known diameter, 0.054 m" in x.status.value
-    x.scale_from.value = "two points"
+    assert x.detection.metres_per_px == pytest.approx(0.108 / (2 * np.median(radii)))
+    assert "known diameter, 0.108 m" in x.status.value
+    x.scale_from.value = "two points"  # no points yet: the default, said
+    assert x.detection.metres_per_px == 1.74 / 640 and "two points: 0 of 2 given" in x.status.value
     x.scale_points.value = "0,0,300,400"
-    assert x.detection.metres_per_px == pytest.approx(0.054 / 500)
+    assert x.detection.metres_per_px == pytest.approx(0.108 / 500)
     x.scale_points.value = "5,5,5,5"  # refused, the last result kept
     assert x.level == "bad" and "same point" in x.status.value
-    assert x.detection.metres_per_px == pytest.approx(0.054 / 500)
+    assert x.detection.metres_per_px == pytest.approx(0.108 / 500)
+    x.scale_m.value = "far"
+    assert x.level == "bad" and "known distance must be a number" in x.status.value
     x.scale_from.value = "paper's camera"
     assert x.level == "ok" and "the paper&#x27;s camera" in x.status.value
     x.bank.value = False

@@ -1,7 +1,9 @@
 """The whole method in one widget: image → obstacles → field → evolution → robot (paper Fig. 2).
 
-Tabs in the order of the method. The first finds the obstacles (:class:`DetectionExplorer`);
-the others work on *what it found*, in metres, with a mission the student can change: the field
+Tabs in the order of the method. The first finds the obstacles (:class:`DetectionExplorer`)
+and places them on the floor (one scale, or the floor calibration made there by clicking four
+points or with printed markers); the others work on *what it found*, in floor metres, with a
+mission the student can change: the field
 under sliders (:class:`FieldExplorer`), in 2D and live in 3D (one 3D view, kept across missions
 and detections, so its camera stays where the student turned it), the PBPF planner, whose
 recorded generations play back (:class:`EvolutionPlayer`), and the best plan in 3D with a robot
@@ -45,8 +47,8 @@ class LabApp:
     ----------
     map_name : str
         The bundled map to start from; its Table 2 mission is the default mission.
-    planner : PBPFSettings
-        The settings of the planner the third tab runs.
+    planner : PBPFSettings, optional
+        The settings of the planner the third tab runs (default: its defaults).
     seed : int
         The planner's seed (a new one per press of *plan*: seed, seed + 1, ...).
 
@@ -82,12 +84,11 @@ class LabApp:
     True
     """
 
-    def __init__(
-        self, map_name: str = "map0", planner: PBPFSettings = PBPFSettings(), seed: int = 0
-    ):
+    def __init__(self, map_name: str = "map0", planner: PBPFSettings | None = None, seed: int = 0):
         import ipywidgets as w
 
-        self.planner, self.seed = planner, seed
+        self.planner = PBPFSettings() if planner is None else planner
+        self.seed = seed
         self.detection = DetectionExplorer(map_name)
         m = paper_map(map_name)
         self.start = w.Text(
@@ -157,6 +158,7 @@ class LabApp:
 
     @property
     def stale(self) -> bool:
+        """Whether the plan shown was made for other obstacles or another mission."""
         return self.plan is not None and self._planned_for != self._key()
 
     def _check_stale(self) -> None:
@@ -225,7 +227,7 @@ class LabApp:
             start, goal = self.mission()
             last = self.field  # its 3D view is reused, ticked or not as the student left it
             self.field = FieldExplorer(
-                self.detection.detection.workspace(),
+                self.detection.workspace(),
                 start,
                 goal,
                 settings=self.planner.rollout,
@@ -253,7 +255,7 @@ class LabApp:
             self.plan_button.disabled = True
             self._say(f"planning on {self.detection.detection.n_obstacles} obstacles ...", "#555")
             planned = plan(
-                self.detection.detection.workspace(),
+                self.detection.workspace(),
                 start,
                 goal,
                 self.planner,

@@ -12,9 +12,21 @@ change of the scene redesigns the filter for its floor (about 40 ms); a change o
 only re-reads the plane's peaks (a cached filter: a few ms). With the bank on, a range slider
 sets the radii looked for (a bank of as many filters as the range needs,
 :attr:`DetectionSettings.radius_range_px`); the scale comes from the paper's camera, the
-obstacles' known diameter or two points a known distance apart (a change of scale reuses the
-filter). Detected circles are solid, true ones dashed; the line under the picture gives LE, RE
-and DC beside the paper's, and the scale used.
+obstacles' known diameter or two points a known distance apart, clicked on the picture (a
+change of scale reuses the filter); by default it is the paper's camera's field of view, 1.74 m
+across the frame's width at any resolution. Nothing typed, no scale: a measurement whose
+numbers were not entered is not applied. The floor row (:class:`FloorControls`) places the
+obstacles on the floor instead: four or more points clicked on the picture with their floor
+positions, or four printed ArUco markers, and a camera file for the lens (docs/camera.md);
+the detector then looks for the radii the calibration implies, and the floor seen from above
+is drawn under the picture. Detected circles are solid, true ones dashed; the line under the
+picture gives LE, RE and DC beside the paper's, the scale or calibration used, and, when
+nothing is found, what was looked for and what to try.
+
+The correlation plane is drawn on an asinh colour scale, linear within ±0.05 of 0 and
+logarithmic beyond: on a linear scale spanning the peaks (±1.2 or more) the floor's answer
+and the sidelobes, a few hundredths to a few tenths, are all but white. The threshold is
+the black line on the plane and on its colour bar.
 """
 
 from __future__ import annotations
@@ -25,18 +37,29 @@ import time
 import cv2
 import numpy as np
 from matplotlib.collections import LineCollection
+from matplotlib.colors import AsinhNorm
 from matplotlib.patches import Circle
 
 from ..detection import BANK_COVER, DetectionSettings, detect
 from ..errors import PbpfLabError
 from ..figures.vision import FOUND_STYLE, TRUE_STYLE
+from ..floor import (
+    FloorMap,
+    bundled_obstacle_radius_m,
+    floor_scale,
+    locate,
+    settings_for_floor,
+)
 from ..maps import BUNDLED_SEEDS, MAP_NAMES, paper_detection_metrics, paper_map
 from ..metrics import score
-from ..scale import from_points, parse_points
+from ..scale import ImageScale, from_points, parse_points
 from ..scene import SceneSettings, capture_frame, decode_image, load_image
 from ..template import Template, bundled_template, make_template
+from ..workspace import IMAGE_SIZE_PX, METRES_PER_PX
 from ._base import FigureWidget
 from .camera import BrowserCamera
+from .floor_panel import FloorControls
+from .picture import Picture
 
 #: Rotation counts offered: the template averaged over k angles 360/k apart (18: the paper's).
 ROTATION_COUNTS = (1, 2, 3, 6, 9, 18)
@@ -49,6 +72,16 @@ PICTURE = "picture"
 #: camera; a missed obstacle is background that answers like one, which drags DC to about 0.1.
 DC_WEAK, DC_POOR = 0.5, 0.25
 
+#: The paper's camera's field of view across the frame's width, m: the default scale of a
+#: frame of any resolution is this over its width (1.74 / 640 m/px for the bundled maps).
+FIELD_WIDTH_M = IMAGE_SIZE_PX[0] * METRES_PER_PX
+#: The correlation plane's colour scale is linear within this of 0, logarithmic beyond.
+PLANE_LINEAR_WIDTH = 0.05
+#: Ticks of the plane's colour bar (those within its range), besides the threshold.
+PLANE_TICKS = (-1.0, -0.3, -0.1, 0.0, 0.1, 0.3, 1.0)
+#: The scale row's choices.
+SCALE_SOURCES = ("paper's camera", "obstacle diameter", "two points")
+
 
 class DetectionExplorer(FigureWidget):
     """A scene, its correlation plane and the obstacles found, under sliders.
@@ -57,8 +90,9 @@ class DetectionExplorer(FigureWidget):
     ----------
     map_name : str
         The bundled map shown first.
-    settings : DetectionSettings
-        The detector; the threshold and the filter bank are also sliders.
+    settings : DetectionSettings, optional
+        The detector (default: its defaults); the threshold and the filter bank are also
+        sliders.
 
     Attributes
     ----------
@@ -71,8 +105,18 @@ class DetectionExplorer(FigureWidget):
         ``"edges"`` (the obstacle's edge along rays) or ``"area"`` (the paper's eq. 10):
         :attr:`DetectionSettings.radius_method`; the filter stays, only the radii change.
     scale_from, scale_m, scale_points : ipywidgets
-        The scale: ``"paper's camera"``, ``"obstacle diameter"`` (``scale_m`` m across) or
-        ``"two points"`` (``scale_points`` "X1,Y1,X2,Y2" px, ``scale_m`` m apart).
+        The scale: ``"paper's camera"`` (its field of view, 1.74 m across the frame),
+        ``"obstacle diameter"`` (``scale_m`` m across) or ``"two points"`` (``scale_points``
+        "X1,Y1,X2,Y2" px, typed or clicked on the picture, ``scale_m`` m apart). Both start
+        empty: until they are filled in, the paper's camera's scale stays and the status line
+        says what is missing.
+    floor : FloorControls
+        The floor calibration: one scale, clicked points or printed markers, and a camera
+        file. When it is complete the obstacles are placed on the floor.
+    picture : Picture
+        The figure, clickable (floor points, scale points).
+    floor_picture : ipywidgets.Image
+        The camera's view beside the floor seen from above (shown with a floor calibration).
     upload : ipywidgets.FileUpload
         Load an image file instead of a map (no truth then: no LE, RE). The picture stays
         until a map is picked again; the synthetic camera's sliders are off meanwhile.
@@ -85,6 +129,9 @@ class DetectionExplorer(FigureWidget):
         the browser camera and the upload if there is none).
     detection : Detection
         The current result; :attr:`truth_px` the true obstacles when known.
+    located : FloorDetection
+        The detection placed on the floor (one scale without a floor calibration): what
+        :meth:`workspace` gives the planner.
     level : str
         The status line's verdict: ``"ok"``, ``"warn"`` or ``"bad"`` (every obstacle found
         and none false when the truth is known; otherwise from the image DC).
@@ -97,50 +144,73 @@ class DetectionExplorer(FigureWidget):
     >>> x.noise.value = 0.15                  # a much noisier camera
     >>> x.scored.missed, bool(x.scored.le_px < 0.5)
     (0, True)
+    >>> x.workspace().n_obstacles             # in metres, for the planner
+    12
     """
 
-    def __init__(self, map_name: str = "map0", settings: DetectionSettings = DetectionSettings()):
+    def __init__(self, map_name: str = "map0", settings: DetectionSettings | None = None):
         import ipywidgets as w
 
+        settings = DetectionSettings() if settings is None else settings
         self.settings = settings
         self.paper = paper_detection_metrics()
+        self._make_scene_controls(map_name)
+        self._make_detector_controls(settings)
+        self._make_scale_controls()
+        self.floor = FloorControls()
+        self.upload = w.FileUpload(accept="image/*", multiple=False, description="load image")
+        self.browser_camera = BrowserCamera()
+        self.browser_camera.on_frame(lambda image: self._picture(image, "browser camera"))
+        self.browser_camera.on_problem(lambda headline, detail: self._say("bad", headline, detail))
+        self.camera = w.Button(
+            description="camera 0",
+            icon="camera",
+            tooltip="grab one frame from camera 0 of the kernel's machine",
+        )
+        self._make_figure()
+        self.picture = Picture(format="jpeg")  # the figure, its clicks back to the kernel
+        self.picture.on_click(self._clicked)
+        self.floor_picture = w.Image(format="png", layout=w.Layout(display="none"))
+        self._floor_key = self._floor_map_key = self._floor_map = None
+        self._notes: list[str] = []
+        self.widget = self._layout()
+        self._observe()
+        self._new_scene()
+
+    # -- building ----------------------------------------------------------------------------
+
+    def _make_scene_controls(self, map_name: str) -> None:
+        import ipywidgets as w
+
         cam = SceneSettings()
         style = {"description_width": "7em"}
         wide = w.Layout(width="26em")
         self.map_name = w.Dropdown(
             options=list(MAP_NAMES), value=map_name, description="map", style=style
         )
-        self.noise = w.FloatSlider(
-            value=cam.noise_sigma,
-            min=0.0,
-            max=0.15,
-            step=0.005,
-            description="noise σ",
-            readout_format=".3f",
-            style=style,
-            layout=wide,
-            continuous_update=False,
-        )
-        self.gradient = w.FloatSlider(
-            value=cam.gradient,
-            min=0.0,
-            max=0.2,
-            step=0.01,
-            description="light ±",
-            style=style,
-            layout=wide,
-            continuous_update=False,
-        )
-        self.blur = w.FloatSlider(
-            value=cam.blur_sigma_px,
-            min=0.0,
-            max=1.5,
-            step=0.05,
-            description="blur σ (px)",
-            style=style,
-            layout=wide,
-            continuous_update=False,
-        )
+
+        def slider(value, lo, hi, step, label, fmt=".2f"):
+            return w.FloatSlider(
+                value=value,
+                min=lo,
+                max=hi,
+                step=step,
+                description=label,
+                readout_format=fmt,
+                style=style,
+                layout=wide,
+                continuous_update=False,
+            )
+
+        self.noise = slider(cam.noise_sigma, 0.0, 0.15, 0.005, "noise σ", ".3f")
+        self.gradient = slider(cam.gradient, 0.0, 0.2, 0.01, "light ±")
+        self.blur = slider(cam.blur_sigma_px, 0.0, 1.5, 0.05, "blur σ (px)")
+
+    def _make_detector_controls(self, settings: DetectionSettings) -> None:
+        import ipywidgets as w
+
+        style = {"description_width": "7em"}
+        wide = w.Layout(width="26em")
         self.rotations = w.Dropdown(
             options=list(ROTATION_COUNTS), value=18, style=style, description="rotations"
         )
@@ -164,7 +234,7 @@ class DetectionExplorer(FigureWidget):
         self.radius_method = w.ToggleButtons(
             options=[("edges", "edges"), ("area (eq. 10)", "area")],
             value=settings.radius_method,
-            style={"button_width": "8em"},
+            style={"button_width": "auto"},  # a fixed width cut "area (eq. 10)" short
             tooltips=[
                 "the obstacle's edge along 64 rays (robust to a floor's grain)",
                 "the support's area, r = sqrt(A / π), as the paper",
@@ -181,26 +251,30 @@ class DetectionExplorer(FigureWidget):
             continuous_update=False,
             readout_format=".1f",
         )  # "17.8 – 20.2" fits the readout; ".2f" was cut off
+
+    def _make_scale_controls(self) -> None:
+        import ipywidgets as w
+
+        style = {"description_width": "7em"}
         self.scale_from = w.ToggleButtons(
-            options=["paper's camera", "obstacle diameter", "two points"],
-            style={"button_width": "10.5em"},
+            options=list(SCALE_SOURCES), style={"button_width": "auto"}
         )
-        self.scale_m = w.BoundedFloatText(
-            value=0.054, min=1e-4, max=1e3, step=0.001, description="known (m)", style=style
+        self.scale_m = w.Text(
+            value="",
+            placeholder="metres",
+            description="known (m)",
+            style=style,
+            layout=w.Layout(width="14em"),
         )
         self.scale_points = w.Text(
-            value="0,0,639,0", description="points (px)", style=style, placeholder="X1,Y1,X2,Y2"
-        )
-        self.upload = w.FileUpload(accept="image/*", multiple=False, description="load image")
-        self.browser_camera = BrowserCamera()
-        self.browser_camera.on_frame(lambda image: self._picture(image, "browser camera"))
-        self.browser_camera.on_problem(lambda headline, detail: self._say("bad", headline, detail))
-        self.camera = w.Button(
-            description="camera 0",
-            icon="camera",
-            tooltip="grab one frame from camera 0 of the kernel's machine",
+            value="",
+            description="points (px)",
+            style=style,
+            layout=w.Layout(width="22em"),
+            placeholder="X1,Y1,X2,Y2 (or click twice)",
         )
 
+    def _make_figure(self) -> None:
         self.figure = self._new_figure((12.0, 4.3))
         self.figure.subplots_adjust(left=0.04, right=0.97, bottom=0.1, top=0.92, wspace=0.18)
         self._ax_tpl, self._ax_scene, self._ax_plane = self.figure.subplots(
@@ -209,12 +283,16 @@ class DetectionExplorer(FigureWidget):
         self._tpl_im = self._ax_tpl.imshow(np.zeros((2, 2)), cmap="gray", vmin=0, vmax=1)
         self._ax_tpl.set_axis_off()
         self._scene_im = self._ax_scene.imshow(np.zeros((2, 2)), cmap="gray", vmin=0, vmax=1)
-        self._plane_im = self._ax_plane.imshow(np.zeros((2, 2)), cmap="RdBu_r")
+        self._plane_im = self._ax_plane.imshow(
+            np.zeros((2, 2)), cmap="RdBu_r", norm=_plane_norm(1.0)
+        )
         self._colorbar = self.figure.colorbar(
             self._plane_im, ax=self._ax_plane, shrink=0.85, label="c (clean obstacle = 1)"
         )
         self._frame_key = None
         (self._peaks,) = self._ax_plane.plot([], [], "k+", ms=6)
+        (self._clicks,) = self._ax_scene.plot([], [], "x", color="#ff7f0e", ms=8, mew=2, zorder=5)
+        self._threshold_mark = self._colorbar.ax.axhline(0.5, color="k", lw=2)
         self._patches: list = []
         self._level_line = None
         self._listeners: list = []
@@ -223,28 +301,48 @@ class DetectionExplorer(FigureWidget):
             ax.set_xlabel("x (px)")
             ax.set_ylabel("y (px)")
 
+    def _layout(self):
+        import ipywidgets as w
+
+        wrap = w.Layout(flex_flow="row wrap", align_items="center")
         scene_box = w.VBox([self.map_name, self.noise, self.gradient, self.blur])
+
         # A ToggleButtons' own description sits on a line of its own: a label beside it
         # instead, right-aligned as the sliders' are.
-        radius_from = w.HTML(
-            '<div style="text-align: right; padding-right: 8px">radius from</div>',
-            layout=w.Layout(width="7em"),
-        )
+        def label(text):
+            return w.HTML(
+                f'<div style="text-align: right; padding-right: 8px">{text}</div>',
+                layout=w.Layout(width="7em"),
+            )
+
         detector_box = w.VBox(
             [
                 self.rotations,
                 self.threshold,
                 self.bank,
                 self.radius_range,
-                w.HBox([radius_from, self.radius_method]),
-                w.HBox([self.upload, self.camera]),
+                w.HBox([label("radius from"), self.radius_method], layout=wrap),
+                w.HBox([self.upload, self.camera], layout=wrap),
                 self.browser_camera,
             ]
         )
-        scale_box = w.HBox([self.scale_from, self.scale_m, self.scale_points])
-        self.widget = w.VBox(
-            [w.HBox([scene_box, detector_box]), scale_box, self.picture, self.status]
+        # Rows wrap rather than squeeze: in a narrow notebook (JupyterLab's file browser open
+        # at 1400 px) squeezed buttons cut their labels short.
+        scale_box = w.HBox(
+            [label("scale"), self.scale_from, self.scale_m, self.scale_points], layout=wrap
         )
+        return w.VBox(
+            [
+                w.HBox([scene_box, detector_box], layout=wrap),
+                scale_box,
+                self.floor.widget,
+                self.picture,
+                self.status,
+                self.floor_picture,
+            ]
+        )
+
+    def _observe(self) -> None:
         for c in (self.noise, self.gradient, self.blur):
             c.observe(self._new_scene, names="value")
         self.map_name.observe(self._map_picked, names="value")
@@ -256,7 +354,7 @@ class DetectionExplorer(FigureWidget):
         self.threshold.observe(self._new_threshold, names="value")
         self.upload.observe(self._uploaded, names="value")
         self.camera.on_click(self._grab)
-        self._new_scene()
+        self.floor.on_change(self._floor_changed)
 
     # -- sources -----------------------------------------------------------------------------
 
@@ -275,16 +373,35 @@ class DetectionExplorer(FigureWidget):
         )
 
     def scale_kwargs(self) -> dict:
-        """The scale :func:`~pbpf_lab.detection.detect` is given by the scale controls."""
-        if self.scale_from.value == "obstacle diameter":
-            return {"obstacle_diameter_m": self.scale_m.value}
-        if self.scale_from.value == "two points":
-            return {
-                "metres_per_px": from_points(
-                    *parse_points(self.scale_points.value), self.scale_m.value
-                )
-            }
-        return {}
+        """The scale :func:`~pbpf_lab.detection.detect` is given by the scale controls.
+
+        A measurement not entered yet (an empty distance, fewer than two points) gives the
+        paper's camera's scale, and a note the status line says; one entered wrongly raises.
+        """
+        src = self.scale_from.value
+        if src == "obstacle diameter" and self.scale_m.value.strip():
+            return {"obstacle_diameter_m": float(_number("obstacle diameter (m)", self.scale_m))}
+        if src == "two points" and self.scale_m.value.strip() and self.scale_points.value.strip():
+            pts = parse_points(self.scale_points.value)
+            return {"metres_per_px": from_points(*pts, _number("known distance", self.scale_m))}
+        if src == "obstacle diameter":
+            self._notes.append("obstacle diameter: type it in metres to measure the scale")
+        elif src == "two points":
+            have = len([v for v in self.scale_points.value.split(",") if v.strip()]) // 2
+            self._notes.append(
+                f"two points: {have} of 2 given (type or click them) and "
+                + ("their distance" if not self.scale_m.value.strip() else "the distance given")
+                + " to measure the scale"
+            )
+        return {"metres_per_px": self._field_scale()}
+
+    def _field_scale(self) -> ImageScale:
+        w = self.image.shape[1]
+        return ImageScale(
+            FIELD_WIDTH_M / w,
+            "default",
+            f"the paper's camera's field of view, {FIELD_WIDTH_M:g} m across the frame's {w} px",
+        )
 
     @property
     def template(self) -> Template:
@@ -303,6 +420,12 @@ class DetectionExplorer(FigureWidget):
         filter or threshold): how :class:`LabApp` knows its later tabs are out of date.
         """
         self._listeners.append(callback)
+
+    def workspace(self):
+        """The obstacles found, placed on the floor (one scale without a calibration), as a
+        :class:`~pbpf_lab.workspace.Workspace` in metres.
+        """
+        return self.located.workspace()
 
     @property
     def source(self) -> str:
@@ -347,18 +470,112 @@ class DetectionExplorer(FigureWidget):
         # A new template or bank: a new filter for the same image.
         return self._detect(images=True, template=self.template)
 
+    def _floor_changed(self) -> None:
+        # A new floor calibration moves the radii searched: a new filter.
+        self._redetect()
+
+    # -- detection ---------------------------------------------------------------------------
+
+    def _floor_for_frame(self):
+        """The floor map of the current picture, or None (one scale); cached per picture
+        and calibration, so a threshold does not look for the markers again.
+        """
+        cal, note = self.floor.calibration()
+        if note:
+            self._notes.append(note)
+        if cal is None or not cal.calibrates_floor:
+            return cal, None
+        key = (id(self.image), self.floor.key())
+        if key != self._floor_map_key:
+            self._floor_map = cal.floor_map(self.image)
+            self._floor_map_key = key
+        return cal, self._floor_map
+
+    def _calibrated_kwargs(self, fm, kwargs: dict) -> tuple[DetectionSettings, dict]:
+        settings = self.detector_settings()
+        if fm is None:
+            return settings, self.scale_kwargs()
+        if "gmf" not in kwargs:  # a new filter: for the radii the floor implies
+            settings = settings_for_floor(
+                fm,
+                dataclasses.replace(settings, radius_range_px=None),
+                bundled_obstacle_radius_m(),
+                fm.bounds_m(),
+            )
+            self._show_range(settings.radius_range_px)
+        return settings, {"metres_per_px": floor_scale(fm)}
+
+    def _show_range(self, rr) -> None:
+        # The radius slider shows what the floor implies, and is not the student's meanwhile.
+        self.radius_range.unobserve(self._redetect, names="value")
+        try:
+            lo, hi = rr
+            self.radius_range.min = min(self.radius_range.min, round(lo, 1))
+            self.radius_range.max = max(self.radius_range.max, round(hi, 1))
+            self.radius_range.value = (round(lo, 1), round(hi, 1))
+        finally:
+            self.radius_range.observe(self._redetect, names="value")
+
     def _detect(
         self, images: bool, headline: str = "cannot detect with these settings", **kwargs
     ) -> bool:
+        self._notes = []
         try:
-            self.detection = detect(
-                self.image, settings=self.detector_settings(), **self.scale_kwargs(), **kwargs
-            )
+            cal, fm = self._floor_for_frame()
+        except PbpfLabError as exc:  # markers not found, points that fix no plane: say so
+            self._notes.append(f"the floor is not calibrated: {exc}")
+            cal, fm = None, None
+        try:
+            frame, lens = self._frame_seen(cal)
+            if fm is not None and lens is not None:
+                fm = fm.undistorted()
+            settings, scale = self._calibrated_kwargs(fm, kwargs)
+            d = detect(frame, settings=settings, **scale, **kwargs)
+            h, w = d.image_shape
+            floor = fm or FloorMap.from_scale(d.metres_per_px, (w, h), lens).undistorted()
+            located = locate(d, floor)
         except PbpfLabError as exc:  # a bad scale, range or picture: say so, keep the last
             self._say(False, headline, str(exc))
             return False
+        self.detection, self.located = d, located
+        self.radius_range.disabled = not self.bank.value or fm is not None
+        for c in (self.scale_from, self.scale_m, self.scale_points):
+            c.disabled = fm is not None  # the floor gives the scale
         self._draw(images=images)
         return True
+
+    def _frame_seen(self, cal) -> tuple[np.ndarray, object]:
+        """The picture the detector sees: the lens undone when a camera file says it has
+        distortion (cached per picture), and that lens (None when nothing was undone).
+        """
+        lens = None if cal is None or cal.camera is None else cal.camera
+        if lens is None or not lens.has_distortion:
+            return self.image, None
+        h, w = self.image.shape[:2]
+        lens = lens.for_image_size((w, h))
+        key = (id(self.image), id(cal.camera))
+        if getattr(self, "_seen_key", None) != key:
+            self._seen, self._seen_key = lens.undistort_image(self.image), key
+        return self._seen, lens
+
+    def _clicked(self, fx: float, fy: float) -> None:
+        """A click on the picture at fractions ``(fx, fy)`` of its width and height: a floor
+        point, or a scale point, where it fell on the scene.
+        """
+        wpx, hpx = self.figure.canvas.get_width_height()
+        u, v = self._ax_scene.transData.inverted().transform((fx * wpx, (1 - fy) * hpx))
+        h, w = self.image.shape[:2]
+        if not (-0.5 <= u <= w - 0.5 and -0.5 <= v <= h - 0.5):
+            return  # not on the scene
+        undone = self.located.floor.undone
+        if undone is not None:  # the scene shows the lens undone; points are as taken
+            u, v = undone.distort_points([[u, v]])[0]
+        if self.floor.clicking:
+            self.floor.add_point(u, v)
+        elif self.scale_from.value == "two points":
+            vals = [p for p in self.scale_points.value.split(",") if p.strip()]
+            vals = (vals if len(vals) < 4 else [])[:2] + [f"{u:.1f}", f"{v:.1f}"]
+            self.scale_points.value = ",".join(vals)
 
     def _map_picked(self, change) -> None:
         if self._quiet or change["new"] == PICTURE:
@@ -425,10 +642,10 @@ class DetectionExplorer(FigureWidget):
     # -- drawing -----------------------------------------------------------------------------
 
     def _dynamic_artists(self) -> list:
-        # A threshold moves only the circles, the level line and the peaks; the three images,
-        # the colour bar, the axes and the titles (5 ms each to draw; the counts are in the
-        # status line) stay in the kept background.
-        marks = [*self._patches, self._peaks]
+        # A threshold moves only the circles, the level line, the peaks and the mark on the
+        # colour bar; the three images, the colour bar, the axes and the titles (5 ms each to
+        # draw; the counts are in the status line) stay in the kept background.
+        marks = [*self._patches, self._peaks, self._clicks, self._threshold_mark]
         return marks + ([self._level_line] if self._level_line is not None else [])
 
     def _picture_artists(self) -> list:
@@ -453,7 +670,7 @@ class DetectionExplorer(FigureWidget):
             ]
         self._patches += [
             self._ax_scene.add_artist(Circle((x, y), r, **FOUND_STYLE))
-            for x, y, r in d.obstacles_px
+            for x, y, r in self.located.obstacles_px
         ]
         if self._level_line is not None:
             self._level_line.remove()
@@ -461,11 +678,42 @@ class DetectionExplorer(FigureWidget):
             LineCollection(level_lines(d.plane, self.threshold.value), colors="k", linewidths=0.5)
         )
         self._peaks.set_data(*d.peaks.xy_px.T if len(d.peaks) else ([], []))
+        self._clicks.set_data(*self._click_marks().T)
+        self._threshold_mark.set_ydata([self.threshold.value] * 2)
         self._show()
+        self._draw_floor()
         self.seconds = time.perf_counter() - t0
         self._report()
         for callback in self._listeners:
             callback(d)
+
+    def _click_marks(self) -> np.ndarray:
+        if self.floor.clicking:
+            px = self.floor.clicked_px()
+            undone = self.located.floor.undone
+            return px if undone is None or not len(px) else undone.undistort_points(px)
+        if self.scale_from.value == "two points" and not self.scale_from.disabled:
+            try:
+                vals = [float(p) for p in self.scale_points.value.split(",") if p.strip()]
+            except ValueError:
+                vals = []
+            return np.array(vals[: len(vals) // 2 * 2]).reshape(-1, 2)
+        return np.zeros((0, 2))
+
+    def _draw_floor(self) -> None:
+        # The floor from above, under the picture: drawn when the obstacles or the
+        # calibration change (a figure of its own, 0.2-0.3 s), hidden at one scale.
+        loc = self.located
+        if not loc.calibrated or loc.floor.source == "scale":
+            self.floor_picture.layout.display = "none"
+            return
+        key = (id(loc.floor), id(self.image), loc.obstacles_m.tobytes())
+        if key != self._floor_key:
+            from ..figures import figure_png
+
+            self.floor_picture.value = figure_png(loc.plot(), self.dpi)
+            self._floor_key = key
+        self.floor_picture.layout.display = ""
 
     def _draw_images(self, d) -> None:
         # The template, the scene and the plane: the background of the threshold's frames.
@@ -476,18 +724,23 @@ class DetectionExplorer(FigureWidget):
         self._ax_tpl.set_title(
             f"template averaged over\n{len(tpl.angles_deg)} rotation(s)", fontsize=9
         )
+        undone = ", lens undone" if self.located.floor.undone is not None else ""
         self._ax_scene.set_title(
-            f"{self.label}: found solid" + (", true dashed" if self.truth_px is not None else ""),
+            f"{self.label}{undone}: found solid"
+            + (", true dashed" if self.truth_px is not None else ""),
             fontsize=9,
         )
         self._ax_plane.set_title(
-            "correlation plane, the threshold's level (black line)", fontsize=9
+            "correlation plane (asinh scale), the threshold's level (black)", fontsize=9
         )
         h, w = d.image.shape
         self._scene_im.set_data(d.image)
-        lim = max(float(np.abs(d.plane).max()), 1e-9)
+        lim = max(float(np.abs(d.plane).max()), 1.0)
         self._plane_im.set_data(d.plane)
-        self._plane_im.set_clim(-lim, lim)
+        if self._plane_im.norm.vmax != lim:
+            self._plane_im.set_norm(_plane_norm(lim))
+            self._colorbar.update_normal(self._plane_im)
+            self._colorbar.set_ticks([t for t in PLANE_TICKS if abs(t) <= lim])
         for im in (self._scene_im, self._plane_im):  # the images were made 2 x 2
             im.set_extent((-0.5, w - 0.5, h - 0.5, -0.5))
         # The frame moves with the sizes (the axes' limits) and the titles; else only the
@@ -503,36 +756,84 @@ class DetectionExplorer(FigureWidget):
         else:
             self._invalidate_pictures()
 
+    def _where(self) -> str:
+        d, loc = self.detection, self.located
+        if loc.calibrated:
+            return f"calibrated: {loc.describe()}"
+        return f"scale {d.metres_per_px:.5g} m/px, {d.scale.detail}"
+
     def _report(self) -> None:
         d, paper = self.detection, self.paper
         timing = f"detection {1e3 * d.seconds:.0f} ms, drawing {1e3 * self.seconds:.0f} ms"
         dc = f"image DC {d.dc:.3f} (paper {paper['DC_mean']:.3f})" if np.isfinite(d.dc) else ""
-        timing = f"scale {d.metres_per_px:.5g} m/px, {d.scale.detail}; {timing}"
+        notes = "".join(f"; {n}" for n in self._notes)
+        timing = f"{self._where()}{notes}; {timing}"
+        n = self.located.n_obstacles
+        if n == 0:
+            self.scored = (
+                None if self.truth_px is None else score(d.obstacles_px, self.truth_px, d.plane)
+            )
+            self._say("bad", "no obstacle found", f"{self._nothing_found()}; {timing}")
+            return
         if self.truth_px is None:
             self.scored = None
-            if d.n_obstacles == 0:
-                self._say("bad", "no obstacle found", f"{d.reason}; {timing}")
-                return
             level = "ok" if d.dc >= DC_WEAK else "warn" if d.dc >= DC_POOR else "bad"
+            if level == "ok" and self._notes:
+                level = "warn"
             verdict = {
                 "ok": "",
-                "warn": " (weak: check the circles)",
+                "warn": " (weak: check the circles)" if d.dc < DC_WEAK else "",
                 "bad": " (poor: something outside the circles answers like an obstacle;"
                 " obstacles are probably missed)",
             }[level]
             self._say(
                 level,
-                f"{d.n_obstacles} obstacle(s), {dc}{verdict}",
+                f"{n} obstacle(s), {dc}{verdict}",
                 f"no truth to score against; {timing}",
             )
             return
-        s = self.scored = score(d.obstacles_px, self.truth_px, d.plane)
+        s = self.scored = score(self.located.obstacles_px, self.truth_px, d.plane)
+        good = s.missed == 0 and s.false == 0
         self._say(
-            s.missed == 0 and s.false == 0,
+            ("warn" if self._notes else "ok") if good else "bad",
             f"{s.n_true - s.missed} of {s.n_true} found, {s.missed} missed, {s.false} false",
             f"LE {s.le_px:.3f} px (paper {paper['LE_px_mean']:.2f}), RE {s.re_px:.3f} px "
             f"(paper {paper['RE_px_mean']:.2f}), {dc}; {timing}",
         )
+
+    def _nothing_found(self) -> str:
+        """What was looked for, why nothing answered, and what to try: in plain words."""
+        d = self.detection
+        r0 = d.template.radius_px
+        lo, hi = r0 * min(d.gmf.scales), r0 * max(d.gmf.scales)
+        best = float(d.plane.max()) if d.plane.size else 0.0
+        tips = []
+        if best > 0.2:
+            tips.append(f"a threshold under {best:.2f} (now {self.threshold.value:.2f})")
+        tips.append(
+            "a wider radius range (the bank's slider)"
+            if not self.located.calibrated
+            else "a check of the floor calibration"
+        )
+        tips.append("obstacles of the other polarity (bright on dark?)")
+        return (
+            f"looked for obstacles {lo:.1f}-{hi:.1f} px in radius like the template; the "
+            f"strongest answer is {best:.2f} of a clean obstacle's, under the threshold "
+            f"{self.threshold.value:.2f}; try {', '.join(tips)}"
+        )
+
+
+def _number(what: str, text_widget) -> float:
+    from .. import checks
+
+    return checks.positive(what, text_widget.value.strip())
+
+
+def _plane_norm(lim: float) -> AsinhNorm:
+    """The plane's colour scale: symmetric about 0, linear within
+    :data:`PLANE_LINEAR_WIDTH`, logarithmic out to ``±lim``.
+    """
+    return AsinhNorm(linear_width=PLANE_LINEAR_WIDTH, vmin=-lim, vmax=lim)
 
 
 def level_lines(plane: np.ndarray, level: float) -> list[np.ndarray]:
