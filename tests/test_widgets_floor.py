@@ -62,7 +62,9 @@ def test_four_clicks_and_a_rectangle_put_the_obstacles_on_the_floor():
     x.show_image(frame, "tilted.png")
     one_scale = x.located
     assert not one_scale.calibrated and x.floor_picture.layout.display == "none"
+    assert not x.picture.clickable  # a click means nothing yet
     x.floor.mode.value = "clicked points"
+    assert x.picture.clickable
     corners = truth.to_pixels([[0, 0], [SIZE_M[0], 0], [*SIZE_M], [0, SIZE_M[1]]])
     for u, v in corners[:3]:
         click(x, u, v)

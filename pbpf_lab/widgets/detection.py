@@ -39,6 +39,7 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.colors import AsinhNorm
 from matplotlib.patches import Circle
+from matplotlib.ticker import FormatStrFormatter, NullLocator
 
 from ..detection import BANK_COVER, DetectionSettings, detect
 from ..errors import PbpfLabError
@@ -304,7 +305,9 @@ class DetectionExplorer(FigureWidget):
     def _layout(self):
         import ipywidgets as w
 
-        wrap = w.Layout(flex_flow="row wrap", align_items="center")
+        def wrap():  # a Layout of its own per box (a shared one is one widget model)
+            return w.Layout(flex_flow="row wrap", align_items="center")
+
         scene_box = w.VBox([self.map_name, self.noise, self.gradient, self.blur])
 
         # A ToggleButtons' own description sits on a line of its own: a label beside it
@@ -321,19 +324,19 @@ class DetectionExplorer(FigureWidget):
                 self.threshold,
                 self.bank,
                 self.radius_range,
-                w.HBox([label("radius from"), self.radius_method], layout=wrap),
-                w.HBox([self.upload, self.camera], layout=wrap),
+                w.HBox([label("radius from"), self.radius_method], layout=wrap()),
+                w.HBox([self.upload, self.camera], layout=wrap()),
                 self.browser_camera,
             ]
         )
         # Rows wrap rather than squeeze: in a narrow notebook (JupyterLab's file browser open
         # at 1400 px) squeezed buttons cut their labels short.
         scale_box = w.HBox(
-            [label("scale"), self.scale_from, self.scale_m, self.scale_points], layout=wrap
+            [label("scale"), self.scale_from, self.scale_m, self.scale_points], layout=wrap()
         )
         return w.VBox(
             [
-                w.HBox([scene_box, detector_box], layout=wrap),
+                w.HBox([scene_box, detector_box], layout=wrap()),
                 scale_box,
                 self.floor.widget,
                 self.picture,
@@ -679,6 +682,10 @@ class DetectionExplorer(FigureWidget):
         )
         self._peaks.set_data(*d.peaks.xy_px.T if len(d.peaks) else ([], []))
         self._clicks.set_data(*self._click_marks().T)
+        # The page sends clicks (and shows a cross) only while one means something.
+        self.picture.clickable = self.floor.clicking or (
+            self.scale_from.value == "two points" and not self.scale_from.disabled
+        )
         self._threshold_mark.set_ydata([self.threshold.value] * 2)
         self._show()
         self._draw_floor()
@@ -730,9 +737,7 @@ class DetectionExplorer(FigureWidget):
             + (", true dashed" if self.truth_px is not None else ""),
             fontsize=9,
         )
-        self._ax_plane.set_title(
-            "correlation plane (asinh scale), the threshold's level (black)", fontsize=9
-        )
+        self._ax_plane.set_title("correlation plane (asinh scale); threshold in black", fontsize=9)
         h, w = d.image.shape
         self._scene_im.set_data(d.image)
         lim = max(float(np.abs(d.plane).max()), 1.0)
@@ -740,7 +745,9 @@ class DetectionExplorer(FigureWidget):
         if self._plane_im.norm.vmax != lim:
             self._plane_im.set_norm(_plane_norm(lim))
             self._colorbar.update_normal(self._plane_im)
-            self._colorbar.set_ticks([t for t in PLANE_TICKS if abs(t) <= lim])
+            self._colorbar.set_ticks([t for t in PLANE_TICKS if abs(t) <= lim], labels=None)
+            self._colorbar.ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+            self._colorbar.ax.yaxis.set_minor_locator(NullLocator())
         for im in (self._scene_im, self._plane_im):  # the images were made 2 x 2
             im.set_extent((-0.5, w - 0.5, h - 0.5, -0.5))
         # The frame moves with the sizes (the axes' limits) and the titles; else only the

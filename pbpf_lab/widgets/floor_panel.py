@@ -115,12 +115,15 @@ class FloorControls:
             '<div style="text-align: right; padding-right: 8px">floor</div>',
             layout=w.Layout(width="7em"),
         )
-        wrap = w.Layout(flex_flow="row wrap", align_items="center")
-        self._points_box = w.HBox([self.points, self.clear], layout=wrap)
+
+        def wrap():  # a Layout of its own per box: one hidden must not hide the others
+            return w.Layout(flex_flow="row wrap", align_items="center")
+
+        self._points_box = w.HBox([self.points, self.clear], layout=wrap())
         self.widget = w.VBox(
             [
-                w.HBox([label, self.mode, self.camera_file], layout=wrap),
-                w.HBox([self.size, self.marker_side], layout=wrap),
+                w.HBox([label, self.mode, self.camera_file], layout=wrap()),
+                w.HBox([self.size, self.marker_side], layout=wrap()),
                 self._points_box,
             ]
         )
