@@ -60,15 +60,46 @@ def plot_detection(detection, ax=None, truth_px=None, title=None):
     return fig
 
 
+#: The correlation plane's colour scale is linear within this of 0, logarithmic beyond: on a
+#: linear scale spanning the peaks (±1.2 or more) the floor's answer and the sidelobes, a few
+#: hundredths to a few tenths, are all but white.
+PLANE_LINEAR_WIDTH = 0.05
+#: Ticks of the plane's colour bar (those within its range).
+PLANE_TICKS = (-1.0, -0.3, -0.1, 0.0, 0.1, 0.3, 1.0)
+
+
+def plane_norm(peak: float):
+    """The plane's colour scale: symmetric about 0 out to ``±max(peak, 1)``, linear within
+    :data:`PLANE_LINEAR_WIDTH` of 0 and logarithmic beyond (matplotlib's ``AsinhNorm``).
+    """
+    from matplotlib.colors import AsinhNorm
+
+    lim = max(float(peak), 1.0)
+    return AsinhNorm(linear_width=PLANE_LINEAR_WIDTH, vmin=-lim, vmax=lim)
+
+
+def plain_plane_ticks(colorbar) -> None:
+    """The colour bar of a plane ticked at :data:`PLANE_TICKS` in plain numbers."""
+    from matplotlib.ticker import FormatStrFormatter, NullLocator
+
+    lim = colorbar.mappable.norm.vmax
+    colorbar.set_ticks([t for t in PLANE_TICKS if abs(t) <= lim])
+    colorbar.ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+    colorbar.ax.yaxis.set_minor_locator(NullLocator())
+
+
 def plot_correlation(detection, ax=None, title=None):
     """The correlation plane ``c`` (eq. 7, normalised: a clean obstacle answers 1) with the
-    peaks that passed the threshold.
+    peaks that passed the threshold, on an asinh colour scale (:func:`plane_norm`) so that
+    the floor's answer and the sidelobes show; the threshold is the black mark on the colour
+    bar.
     """
     fig, ax = _axes(ax)
     c = detection.plane
-    lim = max(float(np.abs(c).max()), 1e-9)
-    im = ax.imshow(c, cmap="RdBu_r", vmin=-lim, vmax=lim)
-    fig.colorbar(im, ax=ax, shrink=0.8, label="c (clean obstacle = 1)")
+    im = ax.imshow(c, cmap="RdBu_r", norm=plane_norm(float(np.abs(c).max())))
+    bar = fig.colorbar(im, ax=ax, shrink=0.8, label="c (clean obstacle = 1, asinh scale)")
+    plain_plane_ticks(bar)
+    bar.ax.axhline(detection.peaks.threshold, color="k", lw=2)
     xy = detection.peaks.xy_px
     if len(xy):
         ax.plot(xy[:, 0], xy[:, 1], "k+", ms=6, label=f"peaks > {detection.peaks.threshold:g}")

@@ -23,9 +23,10 @@ is drawn under the picture. Detected circles are solid, true ones dashed; the li
 picture gives LE, RE and DC beside the paper's, the scale or calibration used, and, when
 nothing is found, what was looked for and what to try.
 
-The correlation plane is drawn on an asinh colour scale, linear within ±0.05 of 0 and
-logarithmic beyond: on a linear scale spanning the peaks (±1.2 or more) the floor's answer
-and the sidelobes, a few hundredths to a few tenths, are all but white. The threshold is
+The correlation plane is drawn on an asinh colour scale
+(:func:`~pbpf_lab.figures.vision.plane_norm`), linear within ±0.05 of 0 and logarithmic
+beyond: on a linear scale spanning the peaks (±1.2 or more) the floor's answer and the
+sidelobes, a few hundredths to a few tenths, are all but white. The threshold is
 the black line on the plane and on its colour bar.
 """
 
@@ -37,13 +38,11 @@ import time
 import cv2
 import numpy as np
 from matplotlib.collections import LineCollection
-from matplotlib.colors import AsinhNorm
 from matplotlib.patches import Circle
-from matplotlib.ticker import FormatStrFormatter, NullLocator
 
 from ..detection import BANK_COVER, DetectionSettings, detect
 from ..errors import PbpfLabError
-from ..figures.vision import FOUND_STYLE, TRUE_STYLE
+from ..figures.vision import FOUND_STYLE, TRUE_STYLE, plain_plane_ticks, plane_norm
 from ..floor import (
     FloorMap,
     bundled_obstacle_radius_m,
@@ -76,10 +75,6 @@ DC_WEAK, DC_POOR = 0.5, 0.25
 #: The paper's camera's field of view across the frame's width, m: the default scale of a
 #: frame of any resolution is this over its width (1.74 / 640 m/px for the bundled maps).
 FIELD_WIDTH_M = IMAGE_SIZE_PX[0] * METRES_PER_PX
-#: The correlation plane's colour scale is linear within this of 0, logarithmic beyond.
-PLANE_LINEAR_WIDTH = 0.05
-#: Ticks of the plane's colour bar (those within its range), besides the threshold.
-PLANE_TICKS = (-1.0, -0.3, -0.1, 0.0, 0.1, 0.3, 1.0)
 #: The scale row's choices.
 SCALE_SOURCES = ("paper's camera", "obstacle diameter", "two points")
 
@@ -285,7 +280,7 @@ class DetectionExplorer(FigureWidget):
         self._ax_tpl.set_axis_off()
         self._scene_im = self._ax_scene.imshow(np.zeros((2, 2)), cmap="gray", vmin=0, vmax=1)
         self._plane_im = self._ax_plane.imshow(
-            np.zeros((2, 2)), cmap="RdBu_r", norm=_plane_norm(1.0)
+            np.zeros((2, 2)), cmap="RdBu_r", norm=plane_norm(1.0)
         )
         self._colorbar = self.figure.colorbar(
             self._plane_im, ax=self._ax_plane, shrink=0.85, label="c (clean obstacle = 1)"
@@ -743,11 +738,9 @@ class DetectionExplorer(FigureWidget):
         lim = max(float(np.abs(d.plane).max()), 1.0)
         self._plane_im.set_data(d.plane)
         if self._plane_im.norm.vmax != lim:
-            self._plane_im.set_norm(_plane_norm(lim))
+            self._plane_im.set_norm(plane_norm(lim))
             self._colorbar.update_normal(self._plane_im)
-            self._colorbar.set_ticks([t for t in PLANE_TICKS if abs(t) <= lim], labels=None)
-            self._colorbar.ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
-            self._colorbar.ax.yaxis.set_minor_locator(NullLocator())
+            plain_plane_ticks(self._colorbar)
         for im in (self._scene_im, self._plane_im):  # the images were made 2 x 2
             im.set_extent((-0.5, w - 0.5, h - 0.5, -0.5))
         # The frame moves with the sizes (the axes' limits) and the titles; else only the
@@ -834,13 +827,6 @@ def _number(what: str, text_widget) -> float:
     from .. import checks
 
     return checks.positive(what, text_widget.value.strip())
-
-
-def _plane_norm(lim: float) -> AsinhNorm:
-    """The plane's colour scale: symmetric about 0, linear within
-    :data:`PLANE_LINEAR_WIDTH`, logarithmic out to ``±lim``.
-    """
-    return AsinhNorm(linear_width=PLANE_LINEAR_WIDTH, vmin=-lim, vmax=lim)
 
 
 def level_lines(plane: np.ndarray, level: float) -> list[np.ndarray]:
