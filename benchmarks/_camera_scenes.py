@@ -40,7 +40,8 @@ WORKSPACE_M = (1.5, 1.05)
 FLOOR_M_PER_PX = 0.00136
 #: The floor drawn around the workspace, m each side.
 FLOOR_MARGIN_M = 0.7
-#: A careful click on a tape cross (or a tape measure's reading, on the floor), 1 sigma.
+#: A careful click on a tape cross, and a tape measure's reading on the floor (of the points
+#: and of the markers' centres alike), 1 sigma.
 CLICK_SIGMA_PX = 0.5
 TAPE_SIGMA_M = 0.001
 CAMERA = SceneSettings()
@@ -79,7 +80,7 @@ class Frame:
     truth_px: np.ndarray  # the centres' images, and the footprint's area-equivalent radius
     floor: FloorMap  # the true map
     points: np.ndarray  # the workspace's corners as a user measures them [u, v, x, y]
-    layout: MarkerLayout
+    layout: MarkerLayout  # the markers' centres as a user measures them (taped)
 
 
 def layout() -> MarkerLayout:
@@ -151,7 +152,11 @@ def frame(tilt_deg: float, k1: float, seed: int, n: int = 10, markers: bool = Tr
     clicked = floor.to_pixels(corners) + rng.normal(0, CLICK_SIGMA_PX, (4, 2))
     taped = corners + rng.normal(0, TAPE_SIGMA_M, (4, 2))
     points = np.column_stack([clicked, taped])
-    return Frame(img, obstacles, truth_in_pixels(floor, obstacles), floor, points, lay)
+    measured = MarkerLayout(
+        {i: tuple(np.add(xy, rng.normal(0, TAPE_SIGMA_M, 2))) for i, xy in lay.centres_m.items()},
+        lay.side_m,
+    )
+    return Frame(img, obstacles, truth_in_pixels(floor, obstacles), floor, points, measured)
 
 
 def board_photos(k1: float, n: int = 10, seed: int = 0, pattern=(9, 6), square_m=0.03):

@@ -304,15 +304,22 @@ def load_camera_model(path: str | os.PathLike) -> CameraModel:
     CalibrationError
         Missing, unreadable, not JSON, or a matrix, coefficient or size that is not one.
     """
+    data = read_json(path, MAX_CAMERA_FILE_BYTES, "camera file")
+    return CameraModel.from_mapping(data, f"camera file {os.fsdecode(path)}")
+
+
+def read_json(path: str | os.PathLike, max_bytes: int, what: str) -> object:
+    """The decoded JSON of a calibration's file (a camera file, floor points, a marker
+    layout), or :class:`CalibrationError` naming ``what`` and why it cannot be read.
+    """
     shown = os.fsdecode(path)
-    raw = checks.read_regular_file(path, MAX_CAMERA_FILE_BYTES, CalibrationError, "camera file")
+    raw = checks.read_regular_file(path, max_bytes, CalibrationError, what)
     try:
-        data = json.loads(raw.decode("utf-8"))
+        return json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CalibrationError(f"cannot read camera file {shown}: {exc}") from None
+        raise CalibrationError(f"cannot read {what} {shown}: {exc}") from None
     except RecursionError:
-        raise CalibrationError(f"cannot read camera file {shown}: nested too deep") from None
-    return CameraModel.from_mapping(data, f"camera file {shown}")
+        raise CalibrationError(f"cannot read {what} {shown}: nested too deep") from None
 
 
 def _matrix(value) -> np.ndarray:

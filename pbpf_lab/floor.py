@@ -41,7 +41,7 @@ import cv2
 import numpy as np
 
 from . import checks
-from .camera import CameraModel
+from .camera import CameraModel, read_json
 from .errors import CalibrationError, WorkspaceError
 from .workspace import MAX_EXTENT_M, Workspace, check_scale
 
@@ -126,17 +126,10 @@ def read_floor_points(path: str | os.PathLike) -> np.ndarray:
     """Read a floor points file: a JSON list of ``[u_px, v_px, x_m, y_m]`` (pixels of the
     frame as taken, before any undistortion), as :func:`parse_floor_points` checks it.
     """
-    shown = os.fsdecode(path)
-    raw = checks.read_regular_file(path, MAX_POINTS_FILE_BYTES, CalibrationError, "floor points")
-    try:
-        data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CalibrationError(f"cannot read floor points {shown}: {exc}") from None
-    except RecursionError:
-        raise CalibrationError(f"cannot read floor points {shown}: nested too deep") from None
+    data = read_json(path, MAX_POINTS_FILE_BYTES, "floor points")
     if isinstance(data, dict) and "points" in data:
         data = data["points"]
-    return parse_floor_points(data, f"floor points {shown}")
+    return parse_floor_points(data, f"floor points {os.fsdecode(path)}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,7 +18,6 @@ docs/camera.md says where they go.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 
@@ -26,7 +25,7 @@ import cv2
 import numpy as np
 
 from . import checks
-from .camera import CameraModel
+from .camera import CameraModel, read_json
 from .errors import CalibrationError
 from .floor import FloorMap
 from .workspace import MAX_EXTENT_M
@@ -151,13 +150,8 @@ class MarkerLayout:
 
 def read_marker_layout(path: str | os.PathLike) -> MarkerLayout:
     """Read a marker layout file (JSON, :meth:`MarkerLayout.to_dict`'s shape)."""
-    shown = os.fsdecode(path)
-    raw = checks.read_regular_file(path, MAX_LAYOUT_FILE_BYTES, CalibrationError, "marker layout")
-    try:
-        data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise CalibrationError(f"cannot read marker layout {shown}: {exc}") from None
-    return MarkerLayout.from_mapping(data, f"marker layout {shown}")
+    data = read_json(path, MAX_LAYOUT_FILE_BYTES, "marker layout")
+    return MarkerLayout.from_mapping(data, f"marker layout {os.fsdecode(path)}")
 
 
 def find_markers(image, dictionary: str = DEFAULT_DICTIONARY) -> dict[int, np.ndarray]:
