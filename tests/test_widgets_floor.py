@@ -89,6 +89,7 @@ def test_four_clicks_and_a_rectangle_put_the_obstacles_on_the_floor():
     np.testing.assert_allclose(np.column_stack(x._clicks.get_data()), corners, atol=0.06)
     x.floor.clear.click()
     assert not x.located.calibrated and not x.scale_from.disabled
+    assert x.radius_range.value == x._default_range and not x.radius_range.disabled
 
 
 def test_clicks_outside_the_scene_or_nonsense_are_ignored():

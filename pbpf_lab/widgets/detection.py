@@ -490,6 +490,9 @@ class DetectionExplorer(FigureWidget):
         return cal, self._floor_map
 
     def _calibrated_kwargs(self, fm, kwargs: dict) -> tuple[DetectionSettings, dict]:
+        if fm is None and getattr(self, "_range_from_floor", False):
+            self._show_range(self._default_range)  # the floor's range leaves with the floor
+            self._range_from_floor = False
         settings = self.detector_settings()
         if fm is None:
             return settings, self.scale_kwargs()
@@ -501,6 +504,7 @@ class DetectionExplorer(FigureWidget):
                 fm.bounds_m(),
             )
             self._show_range(settings.radius_range_px)
+            self._range_from_floor = True
         return settings, {"metres_per_px": floor_scale(fm)}
 
     def _show_range(self, rr) -> None:
