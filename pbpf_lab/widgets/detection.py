@@ -55,7 +55,7 @@ from ..metrics import score
 from ..scale import ImageScale, from_points, parse_points
 from ..scene import SceneSettings, capture_frame, decode_image, load_image
 from ..template import Template, bundled_template, make_template
-from ..workspace import IMAGE_SIZE_PX, METRES_PER_PX
+from ..workspace import IMAGE_SIZE_PX, METRES_PER_PX, SCALE_RANGE_M_PER_PX
 from ._base import FigureWidget
 from .camera import BrowserCamera
 from .floor_panel import FloorControls
@@ -395,6 +395,10 @@ class DetectionExplorer(FigureWidget):
 
     def _field_scale(self) -> ImageScale:
         w = self.image.shape[1]
+        if not SCALE_RANGE_M_PER_PX[0] <= FIELD_WIDTH_M / w <= SCALE_RANGE_M_PER_PX[1]:
+            # A frame a pixel or two wide: the detector's own refusal (smaller than the
+            # template) says more than a scale out of range would.
+            return ImageScale(METRES_PER_PX, "default")
         return ImageScale(
             FIELD_WIDTH_M / w,
             "default",
