@@ -9,3 +9,7 @@ notebooks at full size."""
 import os
 
 os.environ.setdefault("PBPF_LAB_TEST_MODE", "1")
+
+#: The labs in notebooks/ are the student versions (their checks fail until written): nbval
+#: runs the instructor's, under instructor/ (tests/test_course.py checks the two agree).
+collect_ignore_glob = ["notebooks/0[2-6]_*.ipynb"]

@@ -103,7 +103,8 @@ def main() -> int:
     from playwright.sync_api import sync_playwright
 
     root = Path(tempfile.mkdtemp(prefix="bench-browser-"))
-    lab = Lab(root, notebooks=Path(__file__).resolve().parents[1] / "notebooks")
+    top = Path(__file__).resolve().parents[1]
+    lab = Lab(root, notebooks=[top / "notebooks", top / "instructor/pbpf_lab_instructor/notebooks"])
     add_baseline(lab.folder)
     lab.start()
     ok = True

@@ -11,7 +11,6 @@ shared 2-core machine.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
@@ -49,16 +48,13 @@ def main(argv=None) -> int:
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--modes", default="test,full")
     args = p.parse_args(argv)
-    from pbpf_lab.course.release import is_assignment
+    from pbpf_lab_instructor import notebooks_dir
 
+    # The instructor's versions: the student versions stop at their first check.
     books = (
         [Path(n) for n in args.notebooks]
         if args.notebooks
-        else [
-            q
-            for q in sorted((ROOT / "notebooks").glob("*.ipynb"))
-            if is_assignment(json.loads(q.read_text()))
-        ]
+        else sorted(notebooks_dir().glob("*.ipynb"))
     )
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     run_once(books[0], True)  # warm numba's cache and the imports once, untimed

@@ -55,5 +55,11 @@ class OutputError(PbpfLabError, OSError):
     """
 
 
+class LimitError(PbpfLabError):
+    """A student's function, run by a lab's experiment, ran past its time or memory limit
+    (:mod:`pbpf_lab.course.limits`).
+    """
+
+
 class ServerError(PbpfLabError, OSError):
     """The 3D viewer's live server could not start, or stopped answering."""

@@ -1,43 +1,41 @@
-"""The labs (notebooks 02-06, nbgrader's format) checked both ways.
+"""The labs (notebooks 02-06, nbgrader's format) checked in this process, fast.
 
-- In this process, fast: every check passes on the instructor's solution; on each planted
-  wrong answer (tests/course_planted.py), alone, the checks of that function fail with a
-  report that names a failed case, and every other check still passes; on the student
-  version's stubs every check fails as "not written yet".
-- With nbgrader itself (``nbgrader generate_assignment`` and ``nbgrader autograde`` in a
-  course folder): nbgrader accepts the notebooks; the released student versions are what
-  :mod:`pbpf_lab.course.release` makes; autograded, the instructor's copy scores full marks
-  on every autograded cell, the student version and the planted answers score nothing, and
-  the student reads in each failed cell which case failed and why.
+- Every check passes on the instructor's solution, on the shown cases (the student's check,
+  run in this process as the notebook's kernel runs it) and on the hidden ones.
+- Each planted wrong answer (tests/course_planted.py), alone, fails the checks of its own
+  function on the shown cases, with a judged case whose hint names its mistake, and leaves
+  every other check passing; each right answer written differently passes every case.
+- The student versions' stubs fail every check as "not written yet".
+- The package students install ships the student versions, current with the instructor's
+  notebooks; the shown cases' stored values are current with the references.
+
+tests/test_course_nbgrader.py does the same through ``nbgrader autograde``;
+tests/test_course_judge.py grades apart from the kernel (sandbox, limits, tampering).
 """
 
 from __future__ import annotations
 
-import inspect
 import json
-import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from course_planted import PLANTED
+from course_planted import RIGHT, WRONG
 
 from pbpf_lab.course import release
+from pbpf_lab.course.grading import answer_case, judge_attempt
+
+pytest.importorskip("pbpf_lab_instructor")
+
+from pbpf_lab_instructor import notebooks_dir, shown  # noqa: E402
+from pbpf_lab_instructor import release as instructor_release  # noqa: E402
+from pbpf_lab_instructor.graders import GRADERS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-LABS = [
-    p
-    for p in sorted((ROOT / "notebooks").glob("*.ipynb"))
-    if release.is_assignment(json.loads(p.read_text()))
-]
+LABS = sorted(notebooks_dir().glob("*.ipynb"))
 IDS = [p.stem for p in LABS]
-
-
-def _cells(nb):
-    return nb["cells"]
 
 
 def _src(cell):
@@ -51,27 +49,22 @@ def _meta(cell):
 
 def _grade_cells(nb):
     """The autograded cells: grade cells with code."""
-    return [c for c in _cells(nb) if _meta(c).get("grade") and c["cell_type"] == "code"]
+    return [c for c in nb["cells"] if _meta(c).get("grade") and c["cell_type"] == "code"]
 
 
 def _solutions(nb):
-    return [c for c in _cells(nb) if _meta(c).get("solution") and c["cell_type"] == "code"]
+    return [c for c in nb["cells"] if _meta(c).get("solution") and c["cell_type"] == "code"]
 
 
-def _defined(cell) -> str:
-    return re.search(r"^def (\w+)\(", _src(cell), re.M).group(1)
-
-
-def _checked(cell) -> str:
-    """The student's function a grade cell checks: ``lab.check_x(fn)``."""
-    return re.search(r"lab\.check_\w+\((\w+)", _src(cell)).group(1)
+def _defined(source) -> str:
+    return re.search(r"^def (\w+)\(", source, re.M).group(1)
 
 
 def _namespace(nb, replace: dict | None = None) -> dict:
-    """The notebook's imports and its solution cells (or replacements), run here."""
+    """The notebook's setup cell and its solution cells (or replacements), run here."""
     ns: dict = {}
-    code = [c for c in _cells(nb) if c["cell_type"] == "code"]
-    exec(compile(_src(code[0]), "imports", "exec"), ns)
+    setup = next(c for c in nb["cells"] if c["cell_type"] == "code")
+    exec(compile(_src(setup), "setup", "exec"), ns)
     for cell in _solutions(nb):
         gid = _meta(cell)["grade_id"]
         exec(compile((replace or {}).get(gid, _src(cell)), gid, "exec"), ns)
@@ -79,12 +72,27 @@ def _namespace(nb, replace: dict | None = None) -> dict:
 
 
 def _grade(ns, cell):
-    """Run a grade cell; None if it passed, else the AssertionError it raised."""
+    """Run a check cell here; None if it passed, else the AssertionError it raised."""
     try:
         exec(compile(_src(cell), _meta(cell)["grade_id"], "exec"), ns)
     except AssertionError as exc:
         return exc
     return None
+
+
+def _every_case(ns, gid):
+    """Every case of check ``gid`` (shown and hidden), judged here: the failed results."""
+    g = GRADERS[gid]
+    out = []
+    for c in g.cases():
+        r = judge_attempt(c, answer_case(c.call, ns[g.function], c.limits))
+        if not r.passed:
+            out.append(r)
+    return out
+
+
+def _load(name):
+    return json.loads((notebooks_dir() / f"{name}.ipynb").read_text())
 
 
 @pytest.fixture(scope="module", params=LABS, ids=IDS)
@@ -100,86 +108,140 @@ def test_the_course_has_four_labs_and_the_table2_notebook():
         "05_lab_tracking",
         "06_table2",
     ]
-    assert set(PLANTED) == set(IDS)
+    assert set(WRONG) == set(IDS) == set(RIGHT)
 
 
-def test_every_check_passes_on_the_solution(lab, capsys):
+def test_every_check_passes_on_the_solution_shown_and_hidden(lab, capsys):
     name, nb = lab
     ns = _namespace(nb)
     failed = {_meta(c)["grade_id"]: str(e) for c in _grade_cells(nb) if (e := _grade(ns, c))}
     assert not failed
+    for c in _grade_cells(nb):
+        assert _every_case(ns, _meta(c)["grade_id"]) == []
 
 
-def test_every_exercise_has_a_check_with_points_and_hidden_cases(lab):
+def test_every_check_cell_has_a_grader_with_hidden_cases(lab):
     name, nb = lab
     grades = _grade_cells(nb)
-    checked = {_checked(c) for c in grades}
-    assert {_defined(c) for c in _solutions(nb)} == checked
     assert all(float(_meta(c)["points"]) > 0 for c in grades)
-    ns = _namespace(nb)
+    defined = {_defined(_src(c)) for c in _solutions(nb)}
     for c in grades:
-        fn = eval(re.search(r"(lab\.check_\w+)\(", _src(c)).group(1), ns)
-        if "hidden" in inspect.signature(fn).parameters:
-            assert "### BEGIN HIDDEN TESTS" in _src(c), _meta(c)["grade_id"]
+        g = GRADERS[_meta(c)["grade_id"]]
+        assert g.function in defined and f"({g.function})" in _src(c)
+        if g.grade_id in ("check-gains-reach", "check-gains-short"):
+            continue  # gains judged by the library's rollout: nothing to hide
+        assert len(g.cases()) > len(g.shown()), g.grade_id
+        assert all(x.name.startswith("hidden") for x in g.hidden())
+    assert "HIDDEN TESTS" not in json.dumps(nb)  # the hidden cases are the autograder's
 
 
-def _planted(name):
-    return [(name, gid) for gid in PLANTED[name]]
+def _wrong(name):
+    return [(name, gid, k) for gid, ws in WRONG[name].items() for k in range(len(ws))]
 
 
 @pytest.mark.parametrize(
-    "name,gid",
-    [p for n in IDS for p in _planted(n)],
-    ids=[f"{n}:{g}" for n in IDS for _, g in _planted(n)],
+    "name,gid,k",
+    [w for n in IDS for w in _wrong(n)],
+    ids=[f"{n}:{g}:{k}" for n in IDS for (_, g, k) in _wrong(n)],
 )
-def test_a_planted_wrong_answer_fails_its_checks_and_only_those(name, gid, capsys):
-    nb = json.loads((ROOT / "notebooks" / f"{name}.ipynb").read_text())
-    wrong = PLANTED[name][gid]
-    fn = re.search(r"^def (\w+)\(", wrong, re.M).group(1)
-    ns = _namespace(nb, {gid: wrong})
-    mine = [c for c in _grade_cells(nb) if _checked(c) == fn]
-    others = [c for c in _grade_cells(nb) if _checked(c) != fn]
+def test_a_planted_wrong_answer_fails_its_shown_checks_naming_its_mistake(name, gid, k, capsys):
+    nb = _load(name)
+    wrong = WRONG[name][gid][k]
+    fn = _defined(wrong.source)
+    ns = _namespace(nb, {gid: wrong.source})
+    mine = [c for c in _grade_cells(nb) if GRADERS[_meta(c)["grade_id"]].function == fn]
+    others = [c for c in _grade_cells(nb) if c not in mine]
     assert mine, f"no check calls {fn}"
     for cell in mine:
-        err = _grade(ns, cell)
-        assert err is not None, f"{_meta(cell)['grade_id']} passed a planted wrong {fn}"
-        # A failed case, judged: not a crash of the check itself.
-        assert re.search(r"\d+ of \d+ cases fail\. First: .+: ", str(err)), str(err)
-        assert "not written yet" not in str(err)
+        report = eval(_src(cell).splitlines()[0].split("=", 1)[1], ns)  # the shown cases
+        assert not report.passed, f"{_meta(cell)['grade_id']} passed a planted wrong {fn}"
+        # A failed case, judged: not a crash of the check itself, not "not written".
+        assert re.search(r"\d+ of \d+ cases fail\. First: .+: ", report.summary)
+        assert "not written yet" not in report.summary
+        # The hint names the mistake (for a property, the failed case's message may).
+        said = [f"{r.message} / {r.hint}" for r in report.failed]
+        assert any(wrong.hint in s for s in said), (wrong.hint, said)
     for cell in others:
         assert _grade(ns, cell) is None, f"{_meta(cell)['grade_id']} fails on a wrong {fn}"
 
 
+def test_a_mutation_in_place_fails_only_the_case_that_says_so(capsys):
+    nb = _load("04_lab_evolution")
+    in_place = next(w for w in WRONG["04_lab_evolution"]["mutate-segment"] if "copy" in w.hint)
+    ns = _namespace(nb, {"mutate-segment": in_place.source})
+    report = ns["lab"].check_mutate_segment(ns["mutate_segment"])
+    assert [r.name for r in report.failed] == [
+        "leaves the bits it was given unchanged (returns a new array)"
+    ]
+
+
+def _right(name):
+    return [(name, gid, k) for gid, rs in RIGHT[name].items() for k in range(len(rs))]
+
+
+@pytest.mark.parametrize(
+    "name,gid,k",
+    [r for n in IDS for r in _right(n)],
+    ids=[f"{n}:{g}:{k}" for n in IDS for (_, g, k) in _right(n)],
+)
+def test_a_right_answer_written_differently_passes_every_case(name, gid, k):
+    nb = _load(name)
+    source = RIGHT[name][gid][k]
+    ns = _namespace(nb, {gid: source})
+    fn = _defined(source)
+    for cell in _grade_cells(nb):
+        g = GRADERS[_meta(cell)["grade_id"]]
+        if g.function == fn:
+            assert _every_case(ns, g.grade_id) == [], g.grade_id
+
+
 def test_the_student_version_fails_every_check_as_not_written(lab, capsys):
     name, nb = lab
-    student = release.student_version(nb)
+    student = json.loads((ROOT / "notebooks" / f"{name}.ipynb").read_text())
     replace = {_meta(c)["grade_id"]: _src(c) for c in _solutions(student)}
     ns = _namespace(nb, replace)
-    for cell in _grade_cells(nb):  # the instructor's grade cells: hidden cases included
+    for cell in _grade_cells(nb):
         err = _grade(ns, cell)
         assert err is not None and "not written yet" in str(err), _meta(cell)["grade_id"]
+        assert "Run All stops at the first check that fails" in str(err)
+        failed = _every_case(ns, _meta(cell)["grade_id"])
+        assert failed and all("not written yet" in r.message for r in failed)
 
 
-def test_the_student_version_holds_no_solution_and_no_hidden_case(lab):
+def test_the_shipped_student_versions_are_current(lab):
     name, nb = lab
-    student = release.student_version(nb)
+    committed = (ROOT / "notebooks" / f"{name}.ipynb").read_bytes()
+    made = instructor_release.student_notebook_bytes(notebooks_dir() / f"{name}.ipynb")
+    assert committed == made, (
+        f"notebooks/{name}.ipynb is stale: python -m pbpf_lab_instructor.release notebooks"
+    )
+
+
+def test_the_student_versions_hold_no_solution_no_hidden_case_no_model_answer(lab):
+    name, _ = lab
+    student = json.loads((ROOT / "notebooks" / f"{name}.ipynb").read_text())
     text = json.dumps(student)
-    for marker in (
-        "BEGIN SOLUTION",
-        "END SOLUTION",
-        "BEGIN HIDDEN TESTS",
-        "hidden=True",
-        "Model answer",
-    ):
+    for marker in ("BEGIN SOLUTION", "END SOLUTION", "HIDDEN TESTS", "hidden=True", "Model answer"):
         assert marker not in text, marker
     for cell in _solutions(student):
         assert _src(cell).rstrip().endswith(
             "# YOUR CODE HERE\n    raise NotImplementedError()"
         ) or "YOUR ANSWER HERE" in _src(cell)
-    assert all(not c.get("outputs") for c in _cells(student) if c["cell_type"] == "code")
+    assert all(not c.get("outputs") for c in student["cells"] if c["cell_type"] == "code")
+    setup = next(c for c in student["cells"] if c["cell_type"] == "code")
+    assert _meta(setup)["locked"] and setup["metadata"]["editable"] is False
 
 
-def test_release_writes_student_versions_and_keeps_a_students_work(tmp_path):
+def test_the_shown_cases_stored_values_are_current():
+    from pbpf_lab.course import shown_values
+
+    stored = shown_values()
+    assert shown.differences(stored, shown.compute()) == [], (
+        "pbpf_lab/course/data/shown.npz is stale: python -m pbpf_lab_instructor.shown"
+    )
+
+
+def test_release_copies_the_shipped_notebooks_and_keeps_a_students_work(tmp_path):
     walk = ROOT / "notebooks" / "01_walkthrough.ipynb"
     assert release.student_notebook_bytes(walk) == walk.read_bytes()
     (tmp_path / "03_lab_field.ipynb").write_text("my work")
@@ -192,14 +254,8 @@ def test_release_writes_student_versions_and_keeps_a_students_work(tmp_path):
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "03_lab_field.ipynb").read_text() == "my work"
     assert "kept" in out.stdout and "03_lab_field" in out.stdout
-    vision = json.loads((tmp_path / "02_lab_vision.ipynb").read_text())
-    assert vision == json.loads(
-        json.dumps(
-            release.student_version(
-                json.loads((ROOT / "notebooks" / "02_lab_vision.ipynb").read_text())
-            )
-        )
-    )
+    vision = tmp_path / "02_lab_vision.ipynb"
+    assert vision.read_bytes() == (ROOT / "notebooks" / "02_lab_vision.ipynb").read_bytes()
     bad = subprocess.run(
         [sys.executable, "-m", "pbpf_lab.course.release"],
         capture_output=True,
@@ -214,125 +270,35 @@ def test_pbpf_lab_lab_copies_the_labs_as_student_versions(tmp_path):
 
     folder, copied, _ = copy_notebooks(tmp_path)
     assert set(IDS) <= {Path(n).stem for n in copied}
-    for p in LABS:
-        copy = json.loads((folder / p.name).read_text())
-        assert copy == json.loads(json.dumps(release.student_version(json.loads(p.read_text()))))
-        assert "BEGIN SOLUTION" not in (folder / p.name).read_text()
+    for name in IDS:
+        text = (folder / f"{name}.ipynb").read_text()
+        assert text == (ROOT / "notebooks" / f"{name}.ipynb").read_text()
+        assert "BEGIN SOLUTION" not in text and "Model answer" not in text
 
 
-# -------------------------------------------------------------------------------------------
-# nbgrader itself
-# -------------------------------------------------------------------------------------------
+def test_the_walkthroughs_escape_hint_works_as_it_says(capsys):
+    # "Tick escape traps ... at these gains 30 of them are not enough ..., but with kr raised
+    # to 1e-3 they carry it out of the U to the goal".
+    from pbpf_lab.detection import detect
+    from pbpf_lab.maps import paper_map
+    from pbpf_lab.widgets import FieldExplorer
+
+    walk = json.loads((ROOT / "notebooks" / "01_walkthrough.ipynb").read_text())
+    text = "".join("".join(c["source"]) for c in walk["cells"])
+    assert "with `kr` raised\nto 1e-3 they carry it out of the U to the goal" in text
+    m = paper_map("map0")
+    e = FieldExplorer(detect(m.image_path).workspace(), m.start_m, m.goal_m)
+    e.escape.value = True
+    assert e.path.outcome.value == "stuck" and len(e.path.virtual_obstacles_m) == 30
+    e.kr.value = 1e-3
+    assert e.path.reached, e.path.reason
 
 
-def _nbgrader(course: Path, *args: str) -> subprocess.CompletedProcess:
-    # nbgrader runs `alembic` from PATH: the venv's scripts must be on it even when the tests
-    # run as .venv/bin/python without the venv activated (as .ci/run does).
-    env = dict(
-        os.environ,
-        PATH=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]),
-    )
-    return subprocess.run(
-        [sys.executable, "-m", "nbgrader", *args],
-        cwd=course,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-
-
-@pytest.fixture(scope="module")
-def course(tmp_path_factory):
-    """A course folder: the labs as one assignment, generated, then three submissions
-    autograded: the instructor's copy, the released student version, the planted answers."""
-    pytest.importorskip("nbgrader")
-    root = tmp_path_factory.mktemp("course")
-    (root / "nbgrader_config.py").write_text(
-        "c = get_config()\n"
-        f"c.CourseDirectory.root = {str(root)!r}\n"
-        "c.CourseDirectory.course_id = 'pbpf-lab'\n"
-        "c.Execute.timeout = 300\n"
-    )
-    src = root / "source" / "labs"
-    src.mkdir(parents=True)
-    for p in LABS:
-        shutil.copy(p, src / p.name)
-    gen = _nbgrader(root, "generate_assignment", "labs", "--force")
-    assert gen.returncode == 0, gen.stdout + gen.stderr
-    for student in ("solution", "stub", "planted"):
-        (root / "submitted" / student / "labs").mkdir(parents=True)
-    for p in LABS:
-        shutil.copy(p, root / "submitted" / "solution" / "labs" / p.name)
-        shutil.copy(
-            root / "release" / "labs" / p.name, root / "submitted" / "stub" / "labs" / p.name
-        )
-        nb = json.loads(p.read_text())
-        for cell in _solutions(nb):
-            cell["source"] = PLANTED[p.stem][_meta(cell)["grade_id"]]
-        (root / "submitted" / "planted" / "labs" / p.name).write_text(json.dumps(nb))
-    auto = _nbgrader(root, "autograde", "labs", "--force")
-    assert auto.returncode == 0, auto.stdout + auto.stderr
-    return root
-
-
-def _scores(course: Path, student: str) -> dict[tuple[str, str], tuple[float, float]]:
-    from nbgrader.api import Gradebook
-
-    out = {}
-    with Gradebook(f"sqlite:///{course / 'gradebook.db'}", "pbpf-lab") as gb:
-        for p in LABS:
-            nb = json.loads(p.read_text())
-            for cell in _grade_cells(nb):
-                gid = _meta(cell)["grade_id"]
-                g = gb.find_grade(gid, p.stem, "labs", student)
-                out[(p.stem, gid)] = (g.auto_score, g.max_score)
-    return out
-
-
-def test_nbgrader_releases_what_pbpf_lab_release_makes(course):
-    for p in LABS:
-        ours = release.student_version(json.loads(p.read_text()))
-        theirs = json.loads((course / "release" / "labs" / p.name).read_text())
-        assert [(c["cell_type"], _src(c)) for c in _cells(theirs)] == [
-            (c["cell_type"], _src(c)) for c in _cells(ours)
-        ], p.name
-
-
-def test_autograded_the_instructors_copy_scores_full_marks(course):
-    scores = _scores(course, "solution")
-    assert len(scores) >= 15
-    assert {k: v for k, v in scores.items() if v[0] != v[1]} == {}
-
-
-def test_autograded_the_student_version_scores_nothing(course):
-    scores = _scores(course, "stub")
-    assert {k: v for k, v in scores.items() if v[0] != 0} == {}
-
-
-def test_autograded_the_planted_answers_score_nothing(course):
-    scores = _scores(course, "planted")
-    assert {k: v for k, v in scores.items() if v[0] != 0} == {}
-
-
-def _text(x) -> str:
-    return "".join(x) if isinstance(x, list) else x
-
-
-def test_a_failed_check_tells_the_student_which_case_and_why(course):
-    for p in LABS:
-        nb = json.loads((course / "autograded" / "planted" / "labs" / p.name).read_text())
-        for cell in _grade_cells(nb):
-            text = "".join(
-                _text(o.get("data", {}).get("text/plain", ""))
-                if "data" in o
-                else o.get("evalue", "")
-                for o in cell["outputs"]
-            )
-            html = "".join(
-                _text(o.get("data", {}).get("text/html", ""))
-                for o in cell["outputs"]
-                if "data" in o
-            )
-            assert re.search(r"cases fail\. First: .+: .+", text), (p.name, text)
-            assert "FAIL" in text and "hint" in text.lower() and "<table>" in html
+def test_where_a_widget_is_shown_the_notebook_says_what_a_reopened_one_shows():
+    # JupyterLab shows "Error displaying widget: model not found" for a widget whose kernel is
+    # gone: the student reads why, where the widgets are.
+    walk = json.loads((ROOT / "notebooks" / "01_walkthrough.ipynb").read_text())
+    assert "model not found* until they are run again" in _src(walk["cells"][0])
+    field = json.loads((ROOT / "notebooks" / "03_lab_field.ipynb").read_text())
+    k = next(i for i, c in enumerate(field["cells"]) if "FieldExplorer.for_map" in _src(c))
+    assert "Error displaying widget: model not found" in _src(field["cells"][k - 1])

@@ -1,11 +1,26 @@
-"""The graders' shared machinery (pbpf_lab.course.grading) and the student-version maker."""
+"""The graders' shared machinery (pbpf_lab.course.grading, .answers, .limits) and the
+student-version maker (pbpf_lab_instructor.release)."""
 
 import numpy as np
 import pytest
 
+pytest.importorskip("pbpf_lab_instructor")
+
+from pbpf_lab_instructor.release import student_version  # noqa: E402
+
 from pbpf_lab.course import in_test_mode, size
-from pbpf_lab.course.grading import NOT_WRITTEN, Case, Report, case, close, equal, run_check
-from pbpf_lab.course.release import student_version
+from pbpf_lab.course.grading import (  # noqa: E402
+    NOT_WRITTEN,
+    RUN_ALL_NOTE,
+    Call,
+    Case,
+    Report,
+    case,
+    close,
+    direct,
+    equal,
+    run_check,
+)
 
 
 def test_close_compares_shapes_values_and_nans():
@@ -35,13 +50,15 @@ def test_a_stub_fails_every_case_and_a_bug_fails_its_own():
     r = run_check("f", buggy, [case("a", (1,), 1), case("b", (2,), 2, hint="look at b")])
     assert [x.passed for x in r.results] == [True, False]
     assert r.results[1].message == "raised KeyError: 2"
-    assert r.summary == "f: 1 of 2 cases fail. First: b: raised KeyError: 2. Hint: look at b"
+    assert r.summary == (
+        f"f: 1 of 2 cases fail. First: b: raised KeyError: 2. Hint: look at b. {RUN_ALL_NOTE}"
+    )
 
 
 def test_a_non_function_and_a_judge_that_cannot_read_the_answer():
     r = run_check("f", 3, [case("a", (1,), 1)])
     assert not r.passed and "expected a function" in r.results[0].message
-    bad_judge = Case("odd", lambda fn: fn(), lambda got: got.nope, "")
+    bad_judge = Case("odd", Call(direct), lambda got: got.nope, "")
     r = run_check("f", lambda: 1, [bad_judge])
     assert "could not be read" in r.results[0].message
 

@@ -16,7 +16,14 @@ nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
 ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+#: The walk-through and the app as shipped, the labs as the instructor has them (solved: the
+#: shipped student versions stop at their first check, tests/test_course.py).
+INSTRUCTOR = ROOT / "instructor" / "pbpf_lab_instructor" / "notebooks"
+NOTEBOOKS = sorted(
+    [p for p in (ROOT / "notebooks").glob("*.ipynb") if not (INSTRUCTOR / p.name).exists()]
+    + list(INSTRUCTOR.glob("*.ipynb")),
+    key=lambda p: p.name,
+)
 PICTURES = ("image/png", "image/svg+xml")
 #: A cell whose last line calls a plot function or method draws a figure.
 DRAWS = re.compile(r"(\.plot\w*\(|\bplot_\w+\()")

@@ -1,41 +1,44 @@
 """The Table 2 notebook: the paper's 30-run experiment beside its table, and one exercise,
 the statistics of a row (best, mean, worst and the sample standard deviation over the runs
-that reached the goal), checked against :meth:`pbpf_lab.experiment.Stats.of`.
+that reached the goal), its expected values :meth:`pbpf_lab.experiment.Stats.of`'s (stored).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..experiment import RunResult, Stats
-from ..rollout import Outcome
-from .grading import Case, Report, close, run_check
+from . import shown_values
+from .grading import Report, Spec, close, run_check
+
+HINT_STATS = (
+    "over the runs that reached the goal only; std is the sample one (ddof=1, MATLAB's "
+    "std); NaN where a statistic has too few runs"
+)
+
+#: The mistakes a row's statistics are checked for.
+STATS_MISTAKES = (
+    ("zero_std", "with one run there is no sample std: NaN, not 0"),
+    (
+        "population",
+        "that std is the population's (numpy's default, ddof=0): the paper's is "
+        "the sample std, x.std(ddof=1)",
+    ),
+    (
+        "all_runs",
+        "the runs that did not reach the goal were counted: keep only those that "
+        "did (lengths_m[reached])",
+    ),
+)
 
 
-def _runs(lengths, reached):
-    return [
-        RunResult(
-            seed=i,
-            genes={"ka": 1.0, "kr": 1.0},
-            length_m=float(x),
-            outcome=Outcome.REACHED if ok else Outcome.STUCK,
-            reason="",
-            path_m=np.zeros((1, 2)),
-            remaining_m=0.0 if ok else 0.5,
-            n_evaluations=0,
-            seconds=0.0,
-        )
-        for i, (x, ok) in enumerate(zip(lengths, reached))
-    ]
+def probe_stats(fn, lengths_m, reached) -> tuple:
+    """What ``run_stats`` returned, as four floats."""
+    return tuple(float(v) for v in fn(np.array(lengths_m, float), np.array(reached, bool)))
 
 
-def check_run_stats(fn, hidden: bool = False) -> Report:
-    """Check ``run_stats(lengths_m, reached)`` -> ``(best, mean, worst, std)``."""
-    hint = (
-        "over the runs that reached the goal only; std is the sample one (ddof=1, "
-        "MATLAB's std); NaN where a statistic has too few runs"
-    )
-    if not hidden:
+def stats_specs(specs=None, prefix: str = "run_stats") -> list[Spec]:
+    """Cases of ``run_stats(lengths_m, reached)`` -> ``(best, mean, worst, std)``."""
+    if specs is None:
         specs = [
             ("five runs, all reached", [1.20, 1.18, 1.25, 1.19, 1.30], [True] * 5),
             (
@@ -43,31 +46,26 @@ def check_run_stats(fn, hidden: bool = False) -> Report:
                 [1.20, 0.41, 1.26, 0.38],
                 [True, False, True, False],
             ),
+            ("one run of three reached: no std", [1.3, 0.2, 0.3], [True, False, False]),
         ]
-    else:
-        rng = np.random.default_rng(4)
-        x = rng.uniform(1.1, 1.6, 30)
-        specs = [
-            ("hidden: 30 runs, 5 stuck", x, [k % 6 != 0 for k in range(30)]),
-            ("hidden: one run reached: no std", [1.3, 0.2, 0.3], [True, False, False]),
-            ("hidden: no run reached", [0.2, 0.3], [False, False]),
-        ]
-    cases = []
-    for name, lengths, reached in specs:
-        s = Stats.of(_runs(lengths, reached))
-        expected = (s.best_m, s.mean_m, s.worst_m, s.std_m)
-        cmp = close(atol=1e-12, rtol=1e-9)
-        cases.append(
-            Case(
-                name,
-                lambda f, a=np.array(lengths, float), b=np.array(reached, bool): tuple(
-                    float(v) for v in f(a, b)
-                ),
-                lambda got, e=expected: cmp(np.array(got), np.array(e)),
-                hint,
-            )
+    return [
+        Spec(
+            f"{prefix}/{k}",
+            name,
+            (np.array(lengths, float), np.array(reached, bool)),
+            close(atol=1e-12, rtol=1e-9),
+            HINT_STATS,
+            STATS_MISTAKES,
+            probe=probe_stats,
         )
-    return run_check("run_stats", fn, cases, hidden=hidden)
+        for k, (name, lengths, reached) in enumerate(specs)
+    ]
+
+
+def check_run_stats(fn) -> Report:
+    """Check ``run_stats(lengths_m, reached)`` -> ``(best, mean, worst, std)``."""
+    values = shown_values()
+    return run_check("run_stats", fn, [s.case(values) for s in stats_specs()])
 
 
 def plot_table2(rows, variant: str = "via"):

@@ -1,7 +1,8 @@
 """Lab 1, vision: the rotation-averaged template (eq. 3), the plain matched filter beside the
 GMF and OpenCV's normalised cross-correlation, and the discrimination capability (eq. 12).
 
-The student writes three functions; each check compares them with the library:
+The student writes three functions; the shown cases' expected values (stored, see
+:class:`~pbpf_lab.course.grading.Spec`) are the library's:
 
 - ``rotation_average(patch, angles_deg)``: :func:`pbpf_lab.template.rotation_average`.
 - ``matched_filter_plane(image, template, floor_mean)``: the GMF of
@@ -10,6 +11,10 @@ The student writes three functions; each check compares them with the library:
   ordinary matched filter), correlated by :func:`pbpf_lab.correlation.correlate`.
 - ``discrimination_capability(plane, targets_px)``:
   :func:`pbpf_lab.metrics.discrimination_capability` (the image DC).
+
+Each case names the mistakes it is built to catch (angles in radians, the sum for the mean,
+a kernel off its centre, x and y swapped, a background that starts at half the radius, ...)
+and a failure shows the hint of the one the answer matches.
 
 :func:`compare_filters` then runs the three filters on one scene and scores each plane with
 the library's peaks, radii and LE/RE, and the student's DC.
@@ -22,20 +27,23 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..correlation import correlate, find_peaks
+from ..correlation import find_peaks
 from ..detection import detect
-from ..gmf import FloorStatistics, GMFSettings, design_gmf
 from ..maps import data_path, paper_map
 from ..metrics import Score, score
-from ..metrics import discrimination_capability as library_dc
 from ..radius import estimate_radii
 from ..scene import Scene, SceneSettings, synthesize_scene
-from ..template import Template, make_template, rotation_average
-from .grading import Case, Report, case, close, run_check
+from ..template import Template, make_template
+from . import shown_values
+from .grading import Case, Report, Spec, close, run_check
+from .limits import Limits, guarded
 
 #: Rotation sets of the checks: each is its own mirror image (a, -a mod 360), so the answer
 #: does not depend on which way a student's rotation turns.
 ANGLE_SETS = ((0,), (0, 180), (0, 120, 240), (0, 90, 180, 270), tuple(range(0, 360, 20)))
+
+#: Time and memory of the student's code within one of the lab's experiments.
+EXPERIMENT_LIMITS = Limits(seconds=60.0, memory_mb=2048)
 
 #: The angle counts of the "LE falls as the rotations grow" experiment.
 ROTATION_COUNTS = (1, 2, 3, 6, 18)
@@ -44,19 +52,6 @@ ROTATION_COUNTS = (1, 2, 3, 6, 18)
 # -------------------------------------------------------------------------------------------
 # Exercise 1: the template averaged over rotations
 # -------------------------------------------------------------------------------------------
-
-
-def reference_rotation_average(patch: np.ndarray, angles_deg) -> np.ndarray:
-    """The library's rotation average of a square patch about its middle pixel, on the
-    patch's own grid (what ``rotation_average`` should return).
-    """
-    p = np.asarray(patch, dtype=np.float32)
-    k = p.shape[0] // 2
-    t = rotation_average(
-        p, np.ones_like(p), (k, k), tuple(angles_deg), floor_level=0.0, obstacle_level=1.0
-    )
-    c = t.centre_px
-    return t.image[c - k : c + k + 1, c - k : c + k + 1].astype(np.float64)
 
 
 def one_obstacle() -> Template:
@@ -83,62 +78,81 @@ def marked_patch(
     return fine.reshape(size, 4, size, 4).mean(axis=(1, 3))
 
 
-def rotation_average_cases(hidden: bool = False) -> list[Case]:
-    """Cases of ``rotation_average``: the shown ones, or (``hidden``) random patches."""
+#: The mistakes a rotation average is checked for, with what to tell (their answers are
+#: stored with each case's expected value).
+ROTATION_MISTAKES = (
+    (
+        "radians",
+        "the angles went in as radians: cv2.getRotationMatrix2D (and scipy's "
+        "rotate) take degrees, as angles_deg already is",
+    ),
+    (
+        "as_radians",
+        "degrees were used as radians: np.cos and np.sin take radians "
+        "(np.radians(angle)), or use cv2.getRotationMatrix2D, which takes degrees",
+    ),
+    (
+        "as_radians_cw",
+        "degrees were used as radians: np.cos and np.sin take radians "
+        "(np.radians(angle)), or use cv2.getRotationMatrix2D, which takes degrees",
+    ),
+    ("sum", "that is the sum of the rotations: divide by the number of angles (the mean)"),
+    ("half", "each rotation is half its angle: rotate by the angle itself"),
+    (
+        "centre",
+        "rotated about (size/2, size/2), half a pixel off: rotate about the middle "
+        "pixel (k, k), k = size // 2",
+    ),
+    ("corner", "rotated about the corner (0, 0): rotate about the middle pixel (k, k)"),
+)
+
+HINT_ANGLES = (
+    "average over exactly the angles given (each a rotation about the middle pixel), not "
+    "over half of them or a fixed set"
+)
+
+
+def rotation_average_specs() -> list[Spec]:
+    """The shown cases of ``rotation_average``: the photo's obstacle over 1, 2 and 18 angles."""
     cmp = close(atol=0.01, rtol=0.0)
-    hint_angles = (
-        "average over exactly the angles given (each a rotation about the middle "
-        "pixel), not over half of them or a fixed set"
-    )
-    if not hidden:
-        photo = one_obstacle().image
-        return [
-            case(
-                "the photo's obstacle, 1 angle (0°): the patch itself",
-                (photo, (0,)),
-                reference_rotation_average(photo, (0,)),
-                cmp,
-                hint="with one angle of 0° nothing moves: return the patch (as floats)",
-            ),
-            case(
-                "the photo's obstacle, 2 angles (0°, 180°)",
-                (photo, (0, 180)),
-                reference_rotation_average(photo, (0, 180)),
-                cmp,
-                hint=hint_angles,
-            ),
-            case(
-                "the photo's obstacle, the paper's 18 angles",
-                (photo, ANGLE_SETS[-1]),
-                reference_rotation_average(photo, ANGLE_SETS[-1]),
-                cmp,
-                hint="rotate about the middle pixel (size // 2), bilinear, zero outside; "
-                "then take the mean, not the sum",
-            ),
-        ]
-    rng = np.random.default_rng(7310)
-    out = []
-    for k in range(6):
-        size = int(rng.choice([21, 31, 41]))
-        radius = float(rng.uniform(0.25, 0.4) * size)
-        mark = float(rng.uniform(0, 360))
-        patch = marked_patch(size, radius, mark)
-        angles = ANGLE_SETS[k % len(ANGLE_SETS)] if k < 5 else (0, 45, 315)
-        out.append(
-            case(
-                f"hidden: a {size} x {size} patch, marking at {mark:.0f}°, {len(angles)} angle(s)",
-                (patch, angles),
-                reference_rotation_average(patch, angles),
-                cmp,
-                hint=hint_angles,
-            )
-        )
-    return out
+    photo = one_obstacle().image
+    return [
+        Spec(
+            "rotation_average/0",
+            "the photo's obstacle, 1 angle (0°): the patch itself",
+            (photo, (0,)),
+            cmp,
+            "with one angle of 0° nothing moves: return the patch (as floats)",
+        ),
+        Spec(
+            "rotation_average/1",
+            "the photo's obstacle, 2 angles (0°, 180°)",
+            (photo, (0, 180)),
+            cmp,
+            HINT_ANGLES,
+            ROTATION_MISTAKES,
+        ),
+        Spec(
+            "rotation_average/2",
+            "the photo's obstacle, the paper's 18 angles",
+            (photo, ANGLE_SETS[-1]),
+            cmp,
+            "rotate about the middle pixel (size // 2), bilinear, zero outside; then take the "
+            "mean, not the sum",
+            ROTATION_MISTAKES,
+        ),
+    ]
 
 
-def check_rotation_average(fn, hidden: bool = False) -> Report:
-    """Check a student's ``rotation_average(patch, angles_deg)`` against the library."""
-    return run_check("rotation_average", fn, rotation_average_cases(hidden), hidden=hidden)
+def rotation_average_cases() -> list[Case]:
+    """The shown cases of ``rotation_average``, with their stored expected values."""
+    values = shown_values()
+    return [s.case(values) for s in rotation_average_specs()]
+
+
+def check_rotation_average(fn) -> Report:
+    """Check a student's ``rotation_average(patch, angles_deg)`` on the shown cases."""
+    return run_check("rotation_average", fn, rotation_average_cases())
 
 
 def template_from(fn, angles_deg) -> Template:
@@ -178,7 +192,9 @@ def le_by_rotations(fn, map_name: str = "map0", counts=ROTATION_COUNTS) -> list[
     rows = []
     for n in counts:
         angles = tuple(360.0 * i / n for i in range(n))
-        d = detect(m.image_path, template=template_from(fn, angles))
+        with guarded("rotation_average", EXPERIMENT_LIMITS):
+            tpl = template_from(fn, angles)
+        d = detect(m.image_path, template=tpl)
         rows.append(RotationRow(n, score(d.obstacles_px, m.truth_px), d.dc))
     return rows
 
@@ -188,90 +204,152 @@ def le_by_rotations(fn, map_name: str = "map0", counts=ROTATION_COUNTS) -> list[
 # -------------------------------------------------------------------------------------------
 
 
-def reference_matched_filter(
-    image: np.ndarray, template: Template, floor_mean: float
-) -> np.ndarray:
-    """The matched filter as the library builds it: the GMF of a white floor of mean
-    ``floor_mean`` (its denominator is then a constant), correlated without a border taper;
-    normalised so a clean obstacle answers 1.
-    """
-    img = np.asarray(image, dtype=np.float32)
-    white = FloorStatistics.white(float(floor_mean), 0.05, 0.01, img.shape)
-    g = design_gmf(template, white, img.shape, GMFSettings(scales=(1.0,), design_blur_px=0.0))
-    return correlate(img, g, taper_px=0).astype(np.float64)
-
-
 def _disk(radius: float, level: float = 0.25, floor: float = 0.6) -> Template:
     from ..template import disk_template
 
     return disk_template(radius, obstacle_level=level, floor_level=floor)
 
 
-def matched_filter_cases(hidden: bool = False) -> list[Case]:
-    """Cases of ``matched_filter_plane``: small scenes on white and textured floors."""
+#: A floor without texture, light gradient, blur or noise: the plain scenes of the checks.
+PLAIN = SceneSettings(
+    texture_amplitude=0.0, gradient=0.0, marking_level=0.25, blur_sigma_px=0.0, noise_sigma=0.0
+)
+
+HINT_MATCHED = (
+    "correlate the zero-mean image with the contrast t̄ - m_b·w̄ centred on the "
+    "template's middle pixel, then divide by Σ(t̄ - m_b·w̄)²"
+)
+
+#: The mistakes a matched filter is checked for (answers stored with the expected planes).
+MATCHED_MISTAKES = (
+    (
+        "template",
+        "that is the correlation with the template t̄ itself: use its contrast "
+        "against the floor, t̄ - m_b·w̄ (and divide by Σ of its square)",
+    ),
+    (
+        "floor_everywhere",
+        "the floor was taken off everywhere (t̄ - m_b): only inside the "
+        "support, t̄ - m_b·w̄, so the kernel is 0 outside the obstacle",
+    ),
+    (
+        "convolution",
+        "that is a convolution (the kernel turned by 180°): correlate, i.e. "
+        "multiply by the conjugate of the kernel's spectrum",
+    ),
+)
+
+
+def matched_scene(obstacles, settings: SceneSettings, seed: int) -> Scene:
+    """A 120 x 160 scene of a matched filter case."""
+    return synthesize_scene(obstacles, (120, 160), settings=settings, rng=seed)
+
+
+def matched_filter_specs() -> list[Spec]:
+    """The shown cases of ``matched_filter_plane``: small scenes on plain and textured floors,
+    and one with the photo's obstacle as it is (not symmetric: a convolution shows).
+    """
     cmp = close(atol=0.02, rtol=0.0)
-    hint = (
-        "correlate the zero-mean image with the contrast t̄ - m_b·w̄ centred on the "
-        "template's middle pixel, then divide by Σ(t̄ - m_b·w̄)²"
-    )
-    plain = SceneSettings(
-        texture_amplitude=0.0, gradient=0.0, marking_level=0.25, blur_sigma_px=0.0, noise_sigma=0.0
-    )
+    specs = [
+        ("one obstacle on a plain floor, no noise", [(80, 60, 8)], PLAIN, 8.0),
+        ("three obstacles on a plain floor", [(40, 40, 8), (110, 50, 8), (80, 100, 8)], PLAIN, 8.0),
+        (
+            "two obstacles on the textured, lit floor of the maps",
+            [(50, 60, 8), (115, 70, 8)],
+            SceneSettings(),
+            8.0,
+        ),
+    ]
     out = []
-    if not hidden:
-        specs = [
-            ("one obstacle on a plain floor, no noise", [(80, 60, 8)], plain, 8.0),
-            (
-                "three obstacles on a plain floor",
-                [(40, 40, 8), (110, 50, 8), (80, 100, 8)],
-                plain,
-                8.0,
-            ),
-            (
-                "two obstacles on the textured, lit floor of the maps",
-                [(50, 60, 8), (115, 70, 8)],
-                SceneSettings(),
-                8.0,
-            ),
-        ]
-    else:
-        rng = np.random.default_rng(5521)
-        specs = []
-        for k in range(4):
-            r = float(rng.uniform(6, 9))
-            obs = [
-                (float(rng.uniform(25, 135)), float(rng.uniform(25, 95)), r)
-                for _ in range(int(rng.integers(1, 4)))
-            ]
-            settings = plain if k % 2 == 0 else SceneSettings(noise_sigma=0.03)
-            specs.append(
-                (
-                    f"hidden: {len(obs)} obstacle(s) of radius {r:.1f} px, "
-                    f"{'plain' if k % 2 == 0 else 'textured, noisy'} floor",
-                    obs,
-                    settings,
-                    r,
-                )
-            )
     for k, (name, obs, settings, r) in enumerate(specs):
-        scene = synthesize_scene(obs, (120, 160), settings=settings, rng=k)
+        scene = matched_scene(obs, settings, k)
         tpl = _disk(r, floor=settings.floor_level)
         mb = float(np.median(scene.image))
         out.append(
-            case(
+            Spec(
+                f"matched_filter/{k}",
                 name,
                 (scene.image, tpl, mb),
-                reference_matched_filter(scene.image, tpl, mb),
                 cmp,
-                hint=hint,
+                HINT_MATCHED,
+                MATCHED_MISTAKES[:2] if k == 0 else (),
+                diagnose=plane_diagnosis,
             )
         )
+    scene = matched_scene([(60, 55, 19.8)], PLAIN, 3)
+    out.append(
+        Spec(
+            "matched_filter/3",
+            "the photo's obstacle, one angle (its marking off centre: not symmetric)",
+            (scene.image, one_obstacle(), float(np.median(scene.image))),
+            cmp,
+            HINT_MATCHED,
+            MATCHED_MISTAKES,
+            diagnose=plane_diagnosis,
+        )
+    )
     return out
 
 
-def check_matched_filter(fn, hidden: bool = False) -> Report:
-    """Check ``matched_filter_plane(image, template, floor_mean)`` against the library."""
-    return run_check("matched_filter_plane", fn, matched_filter_cases(hidden), hidden=hidden)
+def plane_diagnosis(got, expected) -> str | None:
+    """What a wrong correlation plane shows, when it is the right one transformed: scaled,
+    upside down, offset by a constant, or shifted by whole pixels.
+
+    Examples
+    --------
+    >>> e = np.outer(np.hanning(20), np.hanning(30))
+    >>> print(plane_diagnosis(np.roll(e, (2, -3), axis=(0, 1)), e))  # doctest: +ELLIPSIS
+    shifted by 3 px left and 2 px down: put the kernel's middle pixel ...
+    >>> print(plane_diagnosis(5 * e, e))  # doctest: +ELLIPSIS
+    the right plane, 5 times too large: ...
+    """
+    g, e = np.asarray(got, dtype=float), np.asarray(expected, dtype=float)
+    if g.shape != e.shape or e.ndim != 2 or not np.isfinite(g).all():
+        return None
+    norm = float(np.linalg.norm(e - e.mean()))
+    if norm == 0:
+        return None
+    s = float(np.vdot(g - g.mean(), e - e.mean())) / norm**2
+    fits = lambda d: float(np.linalg.norm(d)) < 0.05 * norm  # noqa: E731 - a local test
+    if fits(g - g.mean() - s * (e - e.mean())) and abs(s - 1) > 0.05:
+        if s < 0:
+            return "the plane is upside down: an obstacle should answer +1, not -1"
+        size = f"{s:.3g} times too {'large' if s > 1 else 'small'}"
+        return f"the right plane, {size}: divide by Σ(t̄ - m_b·w̄)², so that an obstacle answers 1"
+    if fits(g - e - (g - e).mean()) and abs((g - e).mean()) > 0.02:
+        return (
+            f"the right plane plus {(g - e).mean():.3g} everywhere: correlate the zero-mean "
+            "image (f - its mean), not f"
+        )
+    spec = np.fft.irfft2(np.fft.rfft2(g) * np.conj(np.fft.rfft2(e)), s=e.shape)
+    dy, dx = np.unravel_index(int(np.argmax(spec)), e.shape)
+    dy = int(dy) if dy <= e.shape[0] // 2 else int(dy) - e.shape[0]
+    dx = int(dx) if dx <= e.shape[1] // 2 else int(dx) - e.shape[1]
+    if (dx or dy) and fits(g - np.roll(e, (dy, dx), axis=(0, 1))):
+        where = " and ".join(
+            p
+            for p in (
+                f"{abs(dx)} px {'right' if dx > 0 else 'left'}" if dx else "",
+                f"{abs(dy)} px {'down' if dy > 0 else 'up'}" if dy else "",
+            )
+            if p
+        )
+        return (
+            f"shifted by {where}: put the kernel's middle pixel (the template's centre_px) "
+            "at index (0, 0), e.g. np.roll by -centre_px on both axes"
+        )
+    return None
+
+
+def matched_filter_cases() -> list[Case]:
+    """The shown cases of ``matched_filter_plane``, with their stored expected planes."""
+    values = shown_values()
+    return [s.case(values) for s in matched_filter_specs()]
+
+
+def check_matched_filter(fn) -> Report:
+    """Check ``matched_filter_plane(image, template, floor_mean)`` on the shown cases."""
+    return run_check("matched_filter_plane", fn, matched_filter_cases())
 
 
 def ncc_plane(image: np.ndarray, template: Template) -> np.ndarray:
@@ -292,78 +370,120 @@ def ncc_plane(image: np.ndarray, template: Template) -> np.ndarray:
 # -------------------------------------------------------------------------------------------
 
 
-def _plane_with(shape, targets, background, rng, noise=0.03):
+def plane_with(shape, targets, background=(), *, seed: int = 0, noise: float = 0.03, width=0.15):
+    """A correlation plane by hand: uniform noise of ``±noise``, a Gaussian peak per target
+    ``(x, y, r, peak)`` (``sigma = width · r``, or ``(x, y, r, peak, dx, dy)`` for a peak
+    ``(dx, dy)`` off the centre), and single background pixels ``(x, y, value)``.
+    """
+    rng = np.random.default_rng(seed)
     c = rng.uniform(-noise, noise, shape)
-    for x, y, r, peak in targets:
-        yy, xx = np.mgrid[0 : shape[0], 0 : shape[1]]
-        c += peak * np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * (0.15 * r) ** 2))
+    yy, xx = np.mgrid[0 : shape[0], 0 : shape[1]]
+    for t in targets:
+        x, y, r, peak = t[:4]
+        dx, dy = t[4:6] if len(t) >= 6 else (0.0, 0.0)
+        c += peak * np.exp(-((xx - x - dx) ** 2 + (yy - y - dy) ** 2) / (2 * (width * r) ** 2))
     for x, y, v in background:
         c[y, x] = v
     return c
 
 
-def dc_cases(hidden: bool = False) -> list[Case]:
-    """Cases of ``discrimination_capability``: hand-made planes whose background maximum and
-    weakest target are known, the image DC from the library.
+#: The mistakes a DC is checked for (answers stored with each case's expected value).
+DC_MISTAKES = (
+    (
+        "half_disk",
+        "the background starts at half the radius: c_b is the largest |c| outside "
+        "every target's whole disk (distance > r), c_t the largest c within r/2",
+    ),
+    (
+        "centre_pixel",
+        "c_t read at the centre pixel only: it is the largest c within half "
+        "a radius of the centre (a peak need not sit on the pixel)",
+    ),
+    (
+        "swapped",
+        "x and y swapped: a target is (x, y, r) with x the column and y the row, "
+        "so its centre is c[y, x]",
+    ),
+    ("signed", "the background maximum is of |c|: a strong negative answer is a false alarm too"),
+    (
+        "mean_target",
+        "the image DC is that of the weakest target (the smallest c_t), not the mean over targets",
+    ),
+    ("unsquared", "DC = 1 - |c_b|²/|c_t|²: square both"),
+)
+
+HINT_DC = (
+    "c_t is the largest c within half a radius of a target's centre; c_b the largest |c| "
+    "outside every target's disk; DC = 1 - c_b²/c_t² of the weakest target"
+)
+
+
+def dc_specs() -> list[Spec]:
+    """The shown cases of ``discrimination_capability``: hand-made planes whose background
+    maximum and weakest target are known, each built to catch a mistake.
     """
     cmp = close(atol=1e-6, rtol=1e-6)
-    cases = []
-
-    def add(name, plane, targets, hint):
-        t = [(x, y, r) for x, y, r, *_ in targets]
-        cases.append(
-            case(name, (plane, np.array(t, dtype=float)), library_dc(plane, t)[1], cmp, hint=hint)
-        )
-
-    if not hidden:
-        c = np.zeros((40, 40))
-        c[10, 10], c[30, 30], c[10, 30] = 1.0, 0.5, 0.25
-        add(
+    doc = np.zeros((40, 40))
+    doc[10, 10], doc[30, 30], doc[10, 30] = 1.0, 0.5, 0.25
+    planes = [
+        (
             "the docstring's plane: peaks 1 and 0.5, background 0.25",
-            c,
+            doc,
             [(10, 10, 4), (30, 30, 4)],
-            "DC = 1 - c_b²/c_t² of the weakest target (the smallest c_t), not the mean",
-        )
-        rng = np.random.default_rng(3)
-        c = _plane_with((60, 80), [(20, 20, 8, 1.0), (60, 40, 8, 0.9)], [(40, 50, -0.6)], rng)
-        add(
+        ),
+        (
             "a negative background value: c_b is the largest |c|",
-            c,
+            plane_with((60, 80), [(20, 20, 8, 1.0), (60, 40, 8, 0.9)], [(40, 50, -0.6)], seed=3),
             [(20, 20, 8), (60, 40, 8)],
-            "the background maximum is of |c| outside every target's disk: a strong negative "
-            "answer is a false alarm too",
+        ),
+        (
+            "a broad peak: its shoulder inside the disk belongs to the target",
+            plane_with(
+                (60, 90), [(25, 30, 10, 1.0), (65, 20, 8, 0.8)], [(70, 50, 0.3)], seed=4, width=0.45
+            ),
+            [(25, 30, 10), (65, 20, 8)],
+        ),
+        (
+            "peaks 2 px off their targets' centres (within half a radius)",
+            plane_with(
+                (60, 90),
+                [(25, 30, 10, 1.0, 2, -2), (65, 25, 8, 0.8, -2, 1)],
+                [(10, 55, 0.35)],
+                seed=5,
+                width=0.12,
+            ),
+            [(25, 30, 10), (65, 25, 8)],
+        ),
+        (
+            "targets at (x, y) = (45, 15) and (20, 50): x is the column, y the row",
+            plane_with((70, 70), [(45, 15, 6, 1.0), (20, 50, 6, 0.8)], [(15, 45, 0.5)], seed=6),
+            [(45, 15, 6), (20, 50, 6)],
+        ),
+    ]
+    return [
+        Spec(
+            f"dc/{k}",
+            name,
+            (plane, np.array(targets, dtype=float)),
+            cmp,
+            HINT_DC,
+            DC_MISTAKES,
         )
-        return cases
-    rng = np.random.default_rng(911)
-    for k in range(5):
-        n = int(rng.integers(1, 4))
-        targets = [
-            (
-                15 + 30 * i + int(rng.integers(0, 5)),
-                int(rng.integers(15, 45)),
-                7,
-                float(rng.uniform(0.6, 1.2)),
-            )
-            for i in range(n)
-        ]
-        bx, by = 100 + int(rng.integers(0, 15)), int(rng.integers(5, 55))
-        bv = float(rng.uniform(0.1, 0.5)) * (-1 if k % 2 else 1)
-        plane = _plane_with((60, 130), targets, [(bx, by, bv)], rng)
-        add(
-            f"hidden: {n} target(s), background {bv:+.2f}",
-            plane,
-            targets,
-            "c_t is the largest c within half a radius of the centre; c_b the largest |c| "
-            "outside every target's disk",
-        )
-    return cases
+        for k, (name, plane, targets) in enumerate(planes)
+    ]
 
 
-def check_discrimination_capability(fn, hidden: bool = False) -> Report:
-    """Check ``discrimination_capability(plane, targets_px)`` (the image DC) against the
-    library.
+def dc_cases() -> list[Case]:
+    """The shown cases of ``discrimination_capability``, with their stored expected values."""
+    values = shown_values()
+    return [s.case(values) for s in dc_specs()]
+
+
+def check_discrimination_capability(fn) -> Report:
+    """Check ``discrimination_capability(plane, targets_px)`` (the image DC) on the shown
+    cases.
     """
-    return run_check("discrimination_capability", fn, dc_cases(hidden), hidden=hidden)
+    return run_check("discrimination_capability", fn, dc_cases())
 
 
 # -------------------------------------------------------------------------------------------
@@ -420,6 +540,7 @@ class FilterComparison:
     results: tuple[FilterResult, ...]
 
     def by_name(self, name: str) -> FilterResult:
+        """The result of the filter named ``name``."""
         return next(r for r in self.results if r.name == name)
 
     def rows(self) -> list[tuple]:
@@ -464,12 +585,16 @@ def compare_filters(scene_name: str, scene: Scene, matched_filter, dc) -> Filter
 
     tpl = bundled_template()
     img, truth = scene.image, scene.truth_px
+    with guarded("matched_filter_plane", EXPERIMENT_LIMITS):
+        mine = matched_filter(img, tpl, float(np.median(img)))
     planes = {
-        "matched filter (yours)": matched_filter(img, tpl, float(np.median(img))),
+        "matched filter (yours)": mine,
         "GMF (pbpf_lab.detect)": detect(img).plane,
         "NCC (cv2.matchTemplate)": ncc_plane(img, tpl),
     }
-    results = tuple(
-        _located(n, img, np.asarray(p, dtype=np.float32), truth, tpl, dc) for n, p in planes.items()
-    )
+    results = []
+    for n, p in planes.items():
+        with guarded("discrimination_capability", EXPERIMENT_LIMITS):
+            results.append(_located(n, img, np.asarray(p, dtype=np.float32), truth, tpl, dc))
+    results = tuple(results)
     return FilterComparison(scene_name, scene, results)

@@ -58,7 +58,7 @@ class Lab:
     url_pattern = r"(http://127\.0\.0\.1:(\d+))/lab/tree/\S+\?token=(\w+)"
 
     def __init__(
-        self, root: Path, env: dict[str, str] | None = None, notebooks: Path | None = None
+        self, root: Path, env: dict[str, str] | None = None, notebooks=None
     ):
         self.root = Path(root)
         settings = self.root / "settings"
@@ -68,11 +68,15 @@ class Lab:
             f.write_text(json.dumps(value))
         self.folder = self.root / "notebooks"
         if notebooks is not None:
-            # The instructor's versions (a lab's solutions included): pbpf-lab lab keeps a
-            # copy already there, as it keeps a student's edits.
+            # A folder of notebooks, or several (a later one's notebook replaces an earlier
+            # one's: the instructor's versions of the labs, solutions included, over the
+            # student's); pbpf-lab lab keeps a copy already there, as it keeps a student's
+            # edits.
             self.folder.mkdir(parents=True, exist_ok=True)
-            for nb in Path(notebooks).glob("*.ipynb"):
-                shutil.copyfile(nb, self.folder / nb.name)
+            folders = [notebooks] if isinstance(notebooks, (str, Path)) else list(notebooks)
+            for folder in folders:
+                for nb in Path(folder).glob("*.ipynb"):
+                    shutil.copyfile(nb, self.folder / nb.name)
         self.env = {
             **os.environ,
             "JUPYTERLAB_SETTINGS_DIR": str(settings),

@@ -49,7 +49,9 @@ def shots() -> Path:
 
 @pytest.fixture(scope="session")
 def lab(tmp_path_factory):
-    lab = Lab(tmp_path_factory.mktemp("lab"), notebooks=ROOT / "notebooks").start()
+    # The labs as the instructor has them (solutions in), so that Run All runs them through.
+    books = [ROOT / "notebooks", ROOT / "instructor" / "pbpf_lab_instructor" / "notebooks"]
+    lab = Lab(tmp_path_factory.mktemp("lab"), notebooks=books).start()
     yield lab
     lab.stop()
 
