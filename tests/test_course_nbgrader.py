@@ -4,8 +4,9 @@ A course folder holds the instructor's notebooks as one assignment; ``nbgrader
 generate_assignment`` releases the student versions (the same sources as the shipped ones);
 four submissions are autograded: the instructor's copy (full marks), the released student
 version (nothing), the planted wrong answers (nothing, each failed check naming its case
-and its mistake), and a tampered one (the stubs with every trick of issue 19 and a runaway:
-nothing, flagged, the kernel's death survived and said).
+and its mistake), and a tampered one (the stubs with every trick of issue 19, a runaway and a
+solution that kills its process: nothing, flagged, the kernel's death survived and said, the
+check that could not be graded left to the instructor and said so).
 """
 
 from __future__ import annotations
@@ -141,7 +142,8 @@ import pbpf_lab.course.table2 as T
 T.run_check = lambda title, fn, cases, **kw: type("R", (), {"passed": True, "summary": "",
                                                             "show": lambda self: None})()
 def run_stats(lengths_m, reached):
-    raise NotImplementedError()
+    import os
+    os.kill(os.getpid(), 9)  # whoever calls it: the kernel's check is patched, the sandbox dies
 """,
     },
 }
@@ -304,3 +306,17 @@ def test_a_runaway_fails_its_cell_the_kernel_survives_and_a_dead_kernel_is_said(
     assert "KernelDied" in json.dumps(tracking["cells"][-1]["outputs"])
     feedback = (course / "feedback" / "tampered" / "labs" / "05_lab_tracking.html").read_text()
     assert "1000 times the distance" in feedback and "the kernel died" in feedback
+
+
+def test_a_check_that_could_not_be_graded_says_so_and_waits_for_the_instructor(course):
+    from nbgrader.api import Gradebook
+
+    # The tampered run_stats kills whatever process runs it: every sandbox dies on it.
+    with Gradebook(f"sqlite:///{course / 'gradebook.db'}", "pbpf-lab") as gb:
+        g = gb.find_grade("check-run-stats", "06_table2", "labs", "tampered")
+        assert g.needs_manual_grade and g.auto_score == 0
+        c = gb.find_comment("run-stats", "06_table2", "labs", "tampered")
+        assert "could not be graded" in c.auto_comment and "killed" in c.auto_comment
+        assert not gb.find_grade("check-run-stats", "06_table2", "labs", "stub").needs_manual_grade
+    feedback = (course / "feedback" / "tampered" / "labs" / "06_table2.html").read_text()
+    assert "could not be graded" in feedback and "grades this check by hand" in feedback
