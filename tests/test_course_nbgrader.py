@@ -192,7 +192,7 @@ def course(tmp_path_factory):
     auto = _nbgrader(root, "autograde", "labs", "--force")
     assert auto.returncode == 0, auto.stdout + auto.stderr
     root.joinpath("autograde.log").write_text(auto.stdout + auto.stderr)
-    fb = _nbgrader(root, "generate_feedback", "labs", "--force")
+    fb = _nbgrader(root, "generate_feedback", "labs", "--force", "--student", "tampered")
     assert fb.returncode == 0, fb.stdout + fb.stderr
     return root
 
