@@ -222,6 +222,7 @@ def _table(located) -> str:
         lines.append(
             f"{'#':>3} {'x_px':>8} {'y_px':>8} {'r_px':>7} {'x_m':>7} {'y_m':>7} "
             f"{'r_m':>7} {'dc':>6}"
+            + ("  (px: the frame with the lens undone)" if located.floor.undone else "")
         )
         for k, ((x, y, r), (xm, ym, rm), dc) in enumerate(
             zip(
