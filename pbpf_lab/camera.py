@@ -281,7 +281,7 @@ class CameraModel:
                 data["camera_matrix"],
                 data["dist_coeffs"],
                 tuple(data["image_size"]),
-                data.get("reprojection_error_px"),
+                _nan_if_none(data.get("reprojection_error_px")),
                 data.get("calibration") or {},
             )
         except CalibrationError as exc:
@@ -294,6 +294,11 @@ class CameraModel:
         from .output import write_json
 
         return write_json(path, self.to_dict())
+
+
+def _nan_if_none(value):
+    # JSON has no NaN: a model given, not measured, is saved with null.
+    return float("nan") if value is None else value
 
 
 def load_camera_model(path: str | os.PathLike) -> CameraModel:

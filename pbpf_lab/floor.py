@@ -36,6 +36,7 @@ import json
 import math
 import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -44,6 +45,10 @@ from . import checks
 from .camera import CameraModel, read_json
 from .errors import CalibrationError, WorkspaceError
 from .workspace import MAX_EXTENT_M, Workspace, check_scale
+
+if TYPE_CHECKING:
+    from .detection import Detection
+    from .markers import MarkerLayout
 
 #: How a floor map was had (:attr:`FloorMap.source`).
 FLOOR_SOURCES = ("scale", "floor points", "clicked points", "markers", "pose")
@@ -181,6 +186,7 @@ class FloorMap:
     marker_quads_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 2)))
     fixed_bounds: tuple[float, float] | None = None
     undone: CameraModel | None = None
+    _inverse: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         """Check the homography and the size; keep its inverse."""
@@ -765,7 +771,7 @@ class FloorCalibration:
 
     camera: CameraModel | None = None
     points: np.ndarray | None = None
-    markers: object | None = None
+    markers: MarkerLayout | None = None
     bounds_m: tuple[float, float] | None = None
     obstacle_radius_m: float | None = None
     points_source: str = "floor points"
@@ -838,7 +844,7 @@ class FloorDetection:
         How far the bounds reach beyond what the camera sees, m.
     """
 
-    detection: object
+    detection: Detection
     floor: FloorMap
     obstacles_m: np.ndarray
     kept: np.ndarray
