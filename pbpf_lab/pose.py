@@ -474,7 +474,10 @@ def find_robot(
     found = _search(gray, marker_id, settings.upsample, hint)
     others = tuple(sorted(i for i in found if i != marker_id))
     if marker_id not in found:
-        seen = f"; markers {', '.join(map(str, others))} are" if others else ""
+        seen = ""
+        if others:
+            ids = ", ".join(map(str, others))
+            seen = f"; marker {ids} is" if len(others) == 1 else f"; markers {ids} are"
         return Sighting(
             SightingOutcome.NOT_FOUND,
             f"no robot: marker {marker_id} ({ARUCO_DICTIONARY}) is not in the frame{seen}",
@@ -549,3 +552,42 @@ def without_robot(
     mask = np.zeros(gray.shape, np.uint8)
     cv2.circle(mask, (round(cx * 16), round(cy * 16)), round(r * 16), 255, -1, cv2.LINE_8, 4)
     return cv2.inpaint(gray, mask, 3, cv2.INPAINT_TELEA)
+
+
+def detect_with_robot(image, marker_id: int, *, pose_settings: PoseSettings = PoseSettings(), **kw):
+    """Obstacles and robot from one frame: the robot found (:func:`find_robot`), its chassis
+    filled from the floor round it (:func:`without_robot`), the obstacles detected on the
+    rest (:func:`pbpf_lab.detection.detect`, with ``kw``; ``pose_settings`` for the
+    robot), the pose in metres on the
+    detection's scale (which the obstacles may have measured).
+
+    Returns
+    -------
+    (Detection, Sighting)
+
+    Examples
+    --------
+    >>> from pbpf_lab.maps import paper_map
+    >>> from pbpf_lab.robot_scene import FrameRenderer
+    >>> m = paper_map("map4")
+    >>> frame = FrameRenderer(m.truth_px, seed=1).render((0.3, 0.7, 0.0), rng=0)
+    >>> d, robot = detect_with_robot(frame, 0)
+    >>> d.n_obstacles == len(m.truth_px), robot.found
+    (True, True)
+    """
+    import dataclasses
+    import os
+
+    from .detection import detect
+    from .scene import load_image
+
+    frame = load_image(image)
+    sight = find_robot(frame, marker_id, to_floor=1.0, settings=pose_settings)
+    d = detect(without_robot(frame, sight.pose, pose_settings), **kw)
+    if isinstance(image, (str, os.PathLike)):
+        d = dataclasses.replace(d, image_path=str(image))
+    if sight.pose is not None:
+        p = sight.pose
+        pose = pose_from_corners(p.corners_px, marker_id, d.scale, p.raw_corners_px, p.refined)
+        sight = _found(pose, sight.others)
+    return d, sight

@@ -80,6 +80,14 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
         metavar="D",
         help="the distance between the two --scale-points, m",
     )
+    parser.add_argument(
+        "--robot-marker",
+        type=int,
+        default=None,
+        metavar="ID",
+        help="the robot carries ArUco marker ID (DICT_4X4_50, 0-49): report its pose and "
+        "never take its chassis for an obstacle",
+    )
 
 
 def image_source(args: argparse.Namespace):
@@ -126,6 +134,7 @@ def detector_kwargs(args: argparse.Namespace) -> dict:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``pbpf-lab detect``."""
     add_detector_options(parser)
     parser.add_argument("--json", action="store_true", help="print JSON on stdout")
 
@@ -146,7 +155,7 @@ def _table(d) -> str:
             f"{'r_m':>7} {'dc':>6}"
         )
         for k, ((x, y, r), (xm, ym, rm), dc) in enumerate(
-            zip(d.obstacles_px, d.obstacles_m, d.dc_per_obstacle)
+            zip(d.obstacles_px, d.obstacles_m, d.dc_per_obstacle, strict=True)
         ):
             lines.append(
                 f"{k:>3} {x:8.2f} {y:8.2f} {r:7.2f} {xm:7.4f} {ym:7.4f} {rm:7.4f} {dc:6.3f}"
@@ -156,15 +165,32 @@ def _table(d) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
+def detect_frame(args: argparse.Namespace, image, kwargs: dict):
+    """The detection and, with ``--robot-marker``, the robot's :class:`~pbpf_lab.pose.Sighting`
+    (None without it).
+    """
     from ..detection import detect
 
-    kwargs = detector_kwargs(args)
-    d = detect(image_source(args), **kwargs)
+    if args.robot_marker is None:
+        return detect(image, **kwargs), None
+    from ..pose import detect_with_robot
+
+    return detect_with_robot(image, args.robot_marker, **kwargs)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``pbpf-lab detect``: the table, or ``--json``; with ``--robot-marker`` the robot too."""
+    d, robot = detect_frame(args, image_source(args), detector_kwargs(args))
     if args.json:
         from ..output import json_text
 
-        print(json_text(d.to_dict()))
+        out = d.to_dict()
+        if robot is not None:
+            out["robot"] = robot.to_dict()
+            out["robot_reason"] = robot.reason
+        print(json_text(out))
     else:
         print(_table(d))
+        if robot is not None:
+            print(robot.reason)
     return 0
