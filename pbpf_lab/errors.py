@@ -57,3 +57,9 @@ class OutputError(PbpfLabError, OSError):
 
 class ServerError(PbpfLabError, OSError):
     """The 3D viewer's live server could not start, or stopped answering."""
+
+
+class RobotError(PbpfLabError, OSError):
+    """The robot could not be driven on: its port went away, a command was not acknowledged
+    in time, it refused one, or a safety check stopped it.
+    """

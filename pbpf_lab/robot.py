@@ -64,6 +64,7 @@ class RobotSettings:
     arrive_tol_m: float = 0.004
 
     def __post_init__(self) -> None:
+        """Check every setting's range."""
         checks.setting(self, "wheel_base_m", checks.positive)
         checks.setting(self, "wheel_speed_m_s", checks.positive)
         checks.setting(self, "wheel_noise", checks.in_range, 0.0, 0.5)
@@ -114,6 +115,7 @@ class Trajectory:
 
     @property
     def duration_s(self) -> float:
+        """How long the robot took, s."""
         return float(self.t_s[-1])
 
     def clearance_m(self, workspace, robot_radius_m: float = 0.03) -> float:
@@ -131,6 +133,7 @@ class Trajectory:
         return workspace.path_clearance_m(self.poses[:, :2], robot_radius_m)
 
     def to_dict(self, samples: bool = True) -> dict:
+        """JSON-ready form: the errors, the settings and (``samples``) the sampled poses."""
         d = {
             "duration_s": self.duration_s,
             "final_error_m": self.final_error_m,
@@ -167,6 +170,41 @@ def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray
     return d.min(axis=1)
 
 
+def wheel_motion(
+    op: str, value: float, s: RobotSettings, rng: np.random.Generator
+) -> tuple[float, float, float]:
+    """The forward speed (m/s), turn rate (rad/s, CCW) and duration (s) of one rotation
+    (``value`` deg) or advance (``value`` m): both wheels at ``±wheel_speed_m_s`` for the
+    time an ideal robot needs, each off by its own error drawn for this motion.
+    """
+    if op == "rotate":
+        duration = abs(math.radians(value)) * (s.wheel_base_m / 2) / s.wheel_speed_m_s
+        sign = 1.0 if value > 0 else -1.0
+        vl, vr = -sign * s.wheel_speed_m_s, sign * s.wheel_speed_m_s
+    else:
+        duration = value / s.wheel_speed_m_s
+        vl = vr = s.wheel_speed_m_s
+    if s.wheel_noise > 0:
+        el, er = rng.normal(0.0, s.wheel_noise, 2)
+        vl, vr = vl * (1 + el), vr * (1 + er)
+    return (vl + vr) / 2, (vr - vl) / s.wheel_base_m, duration
+
+
+def arc_pose(
+    x0: float, y0: float, h0: float, v: float, w: float, tau: float
+) -> tuple[float, float, float]:
+    """The pose ``(x_m, y_m, heading_rad)`` after ``tau`` s of constant speed ``v`` and turn
+    rate ``w`` from ``(x0, y0, h0)``: an exact circular arc (y runs down the image).
+    """
+    if abs(w) < 1e-12:
+        return x0 + v * tau * math.cos(h0), y0 - v * tau * math.sin(h0), h0
+    return (
+        x0 + v / w * (math.sin(h0 + w * tau) - math.sin(h0)),
+        y0 + v / w * (math.cos(h0 + w * tau) - math.cos(h0)),
+        h0 + w * tau,
+    )
+
+
 def _move(
     state: list,
     op: str,
@@ -178,29 +216,13 @@ def _move(
 ) -> None:
     # One rotation or advance with the wheels' error drawn for it: both wheels at constant
     # speeds, so the motion is an exact circular arc, sampled every sample_dt_s.
-    x, y, h, t = state
-    if op == "rotate":
-        duration = abs(math.radians(value)) * (s.wheel_base_m / 2) / s.wheel_speed_m_s
-        sign = 1.0 if value > 0 else -1.0
-        vl, vr = -sign * s.wheel_speed_m_s, sign * s.wheel_speed_m_s
-    else:
-        duration = value / s.wheel_speed_m_s
-        vl = vr = s.wheel_speed_m_s
-    if s.wheel_noise > 0:
-        el, er = rng.normal(0.0, s.wheel_noise, 2)
-        vl, vr = vl * (1 + el), vr * (1 + er)
-    v, w = (vl + vr) / 2, (vr - vl) / s.wheel_base_m
+    x0, y0, h0, t = state
+    v, w, duration = wheel_motion(op, value, s, rng)
     n = max(1, math.ceil(duration / s.sample_dt_s))
-    x0, y0, h0 = x, y, h
+    x, y, h = x0, y0, h0
     for k in range(1, n + 1):
         tau = duration * k / n
-        if abs(w) < 1e-12:
-            x = x0 + v * tau * math.cos(h0)
-            y = y0 - v * tau * math.sin(h0)
-        else:  # exact arc of constant (v, w); y is flipped in the image frame
-            x = x0 + v / w * (math.sin(h0 + w * tau) - math.sin(h0))
-            y = y0 + v / w * (math.cos(h0 + w * tau) - math.cos(h0))
-        h = h0 + w * tau
+        x, y, h = arc_pose(x0, y0, h0, v, w, tau)
         ts.append(t + tau)
         poses.append((x, y, math.degrees(h)))
     state[:] = [x, y, h, t + duration]
