@@ -34,6 +34,7 @@ COMMANDS = {
     "reproduce": "rerun the paper's Table 2 on the six bundled maps",
     "run": "image -> obstacles -> path -> motion commands, with a report",
     "demo": "the whole pipeline on bundled map0 with its Table 2 mission",
+    "drive": "drive a robot to a goal, the camera correcting every leg (simulated by default)",
     "lab": "open the notebooks in JupyterLab (127.0.0.1, a working folder of copies)",
     "app": "the whole lab as one page without code, served by Voila on 127.0.0.1",
 }
