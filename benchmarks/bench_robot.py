@@ -31,8 +31,13 @@ import time
 import cv2
 import numpy as np
 
-from pbpf_lab.maps import paper_map
+from pbpf_lab.commands import CommandSettings, path_to_commands
+from pbpf_lab.drive import SimulatedCamera, drive
+from pbpf_lab.driver import SimulatedRobot
+from pbpf_lab.experiment import run_experiment
+from pbpf_lab.maps import MAP_NAMES, paper_map
 from pbpf_lab.pose import PoseSettings, find_robot, pose_from_corners
+from pbpf_lab.robot import RobotSettings, simulate
 from pbpf_lab.robot_scene import ARUCO_DICTIONARY, FrameRenderer, RobotLook
 from pbpf_lab.workspace import METRES_PER_PX
 
@@ -191,11 +196,68 @@ def print_pose(res: dict, title: str) -> None:
     )
 
 
+ROBOT_SEEDS = 20
+WHEEL_NOISE = 0.02
+RELOCALIZE_EVERY_M = 0.03  # pbpf_lab.cli.run.RELOCALIZE_EVERY_M
+
+
+def _runs(name: str, seeds: int) -> dict:
+    m = paper_map(name)
+    ws = m.workspace()
+    ex = run_experiment(ws, m.start_m, m.goal_m, runs=30, seed=0, workers=1)
+    cmds = path_to_commands(ex.best_run.path_m, CommandSettings(), ws, 0.03)
+    renderer = FrameRenderer(m.truth_px, seed=100)
+    out: dict[str, list] = {"open loop": [], "pose-fed": [], "frames": []}
+    meas = []
+    for k in range(seeds):
+        for key, every in (("open loop", 0.0), ("pose-fed", RELOCALIZE_EVERY_M)):
+            rs = RobotSettings(wheel_noise=WHEEL_NOISE, relocalize_every_m=every)
+            t = simulate(cmds, rs, rng=k)
+            out[key].append((t.clearance_m(ws, 0.03), t.final_error_m, True))
+        bot = SimulatedRobot(
+            (*cmds.start_m, cmds.initial_heading_deg), RobotSettings(wheel_noise=WHEEL_NOISE), rng=k
+        )
+        r = drive(cmds, SimulatedCamera(renderer, bot, rng=1000 + k), bot, ws)
+        out["frames"].append((r.clearance_m(ws, 0.03), r.true_final_error_m, r.reached))
+        e = r.measurement_errors()
+        meas.append(float(np.sqrt(np.mean(e[0] ** 2))))
+    return {"runs": out, "meas_rms_m": meas}
+
+
+def loop_section(seeds: int) -> None:
+    print(
+        f"\nClosed loop, the six Table 2 missions (best of 30 PBPF runs), {seeds} runs each, "
+        f"{100 * WHEEL_NOISE:g} % wheel noise, robot radius 3 cm; mm\n"
+    )
+    print(
+        "| map | execution | reached | touched | clearance median / worst | final error "
+        "median / worst | measured vs true, RMS (median of runs) |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    ok = True
+    for name in MAP_NAMES:
+        res = _runs(name, seeds)
+        for key, rows in res["runs"].items():
+            a = np.array(rows, dtype=float)
+            touched = int((a[:, 0] < 0).sum())
+            reached = int(a[:, 2].sum()) if key == "frames" else "-"
+            extra = f"{1000 * np.median(res['meas_rms_m']):.2f}" if key == "frames" else "-"
+            print(
+                f"| {name} | {key} | {reached} | {touched}/{seeds} | "
+                f"{1000 * np.median(a[:, 0]):.1f} / {1000 * a[:, 0].min():.1f} | "
+                f"{1000 * np.median(a[:, 1]):.1f} / {1000 * a[:, 1].max():.1f} | {extra} |"
+            )
+            if key == "frames":
+                ok &= reached == seeds and touched == 0
+    print(f"\ntarget (every mission from frames: {seeds}/{seeds} reached, none touched): {ok}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--pose", action="store_true", help="only the pose section")
     ap.add_argument("--loop", action="store_true", help="only the closed-loop section")
     ap.add_argument("--poses", type=int, default=POSES)
+    ap.add_argument("--seeds", type=int, default=ROBOT_SEEDS)
     args = ap.parse_args()
     both = not (args.pose or args.loop)
     if args.pose or both:
@@ -207,6 +269,8 @@ def main() -> int:
             f"Tilted camera (far side {100 * TILT_FAR_WIDTH:g} % wide), "
             "mapped by its floor homography",
         )
+    if args.loop or both:
+        loop_section(args.seeds)
     return 0
 
 

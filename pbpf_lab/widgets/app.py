@@ -24,7 +24,7 @@ from .detection import DetectionExplorer
 from .evolution import EvolutionPlayer
 from .field import FieldExplorer
 
-TABS = ("1 · obstacles", "2 · field", "3 · evolution", "4 · robot in 3D")
+TABS = ("1 · obstacles", "2 · field", "3 · evolution", "4 · robot in 3D", "5 · drive")
 
 #: Wheel-speed error of the robot that executes the plan in the 3D tab (as in the demo).
 WHEEL_NOISE = 0.02
@@ -68,6 +68,9 @@ class LabApp:
         The plan in 3D, shown in the fourth tab.
     stale : bool
         The plan shown was made for other obstacles or another mission (its tabs say so).
+    drive : DriveView or None
+        The fifth tab: the robot driven to the goal with the camera in the loop (simulated
+        over the bundled map), made when the tab is first opened.
 
     Examples
     --------
@@ -106,6 +109,7 @@ class LabApp:
         self.plan = self.trajectory = self.viewer3d = None
         self._planned_for = None
         self._field_box, self._player_box, self._view3d_box = w.VBox(), w.VBox(), w.VBox()
+        self.drive, self._drive_box = None, w.VBox()  # the robot driven from the camera
         # The field's 3D view sits in a box of its own, kept: a field rebuilt for a new mission
         # or detection replaces the 2D panel only, so the page keeps the same 3D view (its
         # WebGL context, its camera) and gets a frame, not a new scene.
@@ -131,6 +135,7 @@ class LabApp:
                 self._field_box,
                 w.VBox([self._stale_notes[0], self._player_box]),
                 w.VBox([self._stale_notes[1], self._view3d_box]),
+                self._drive_box,
             ],
             titles=list(TABS),
         )
@@ -212,6 +217,26 @@ class LabApp:
     def _opened(self, change) -> None:
         if change["new"] == 1:
             self._build_field()
+        elif change["new"] == 4:
+            self._build_drive()
+
+    def _build_drive(self) -> None:
+        # The typed mission on the bundled map the camera is simulated over (kept while the
+        # mission and map stay, so a drive under way is not replaced).
+        from .drive import DriveView
+
+        name = self.detection.map_name.value
+        key = (name if name in MAP_NAMES else "map0", self.start.value, self.goal.value)
+        if self.drive is not None and self._drive_key == key:
+            return
+        try:
+            start, goal = self.mission()
+            self.drive = DriveView(key[0], start, goal)
+        except PbpfLabError as exc:
+            self._say(f"the drive needs a valid mission: {exc}")
+            return
+        self._drive_key = key
+        self._drive_box.children = [self.drive.widget]
 
     def _build_field(self) -> None:
         key = (self.start.value, self.goal.value)
