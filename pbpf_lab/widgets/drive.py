@@ -88,8 +88,8 @@ class DriveView:
     Examples
     --------
     >>> view = DriveView("map4", realtime=False, view3d=False)
-    >>> view.picture.value[:2] == b"\\xff\\xd8"    # the camera's first frame, as JPEG
-    True
+    >>> view.picture.format, len(view.picture.value) > 1000   # the camera's first frame
+    ('jpeg', True)
     >>> # view.run() drives here and now; the drive button does it in a thread
     """
 
