@@ -36,6 +36,7 @@ from .errors import PbpfLabError, SettingsError
 from .experiment import MAX_RUNS, ExperimentResult, Progress, run_experiment
 from .metrics import Score, score
 from .pbpf import PBPFSettings, Plan
+from .pose import Sighting, detect_with_robot
 from .robot import RobotSettings, Trajectory, simulate
 from .scale import ImageScale
 from .workspace import METRES_PER_PX, check_mission
@@ -117,6 +118,9 @@ class PipelineResult:
         Detection against the true obstacles, when they were given.
     truth_px : ndarray or None
         Those true obstacles ``(x_px, y_px, r_px)``.
+    robot : Sighting or None
+        The robot found by its marker (``robot_marker``), its chassis kept out of the
+        obstacles; None when no marker was asked for.
     """
 
     outcome: str
@@ -131,6 +135,7 @@ class PipelineResult:
     truth_px: np.ndarray | None = None
     seconds: float = 0.0
     timings_s: dict = field(default_factory=dict)
+    robot: Sighting | None = None
 
     @property
     def reached(self) -> bool:
@@ -188,6 +193,11 @@ class PipelineResult:
                 "clearance_m": self.executed_clearance_m,
                 "touched": self.touched,
             },
+            **(
+                {}
+                if self.robot is None
+                else {"robot": self.robot.to_dict(), "robot_reason": self.robot.reason}
+            ),
             "settings": self.settings.to_dict(),
             "versions": versions(),
             "seconds": self.seconds,
@@ -235,6 +245,7 @@ def run_pipeline(
     executor=None,
     workers: int | None = None,
     progress: Progress | None = None,
+    robot_marker: int | None = None,
 ) -> PipelineResult:
     """Run the method end to end: image → obstacles → path → motion commands.
 
@@ -254,6 +265,9 @@ def run_pipeline(
         The true obstacles, when known: the detection is scored against them (LE, RE).
     executor, workers, progress
         As for :func:`pbpf_lab.experiment.run_experiment`.
+    robot_marker : int, optional
+        The robot's ArUco marker (``DICT_4X4_50``): its pose is reported and its chassis
+        filled from the floor before detection (:func:`pbpf_lab.pose.detect_with_robot`).
 
     Returns
     -------
@@ -277,16 +291,20 @@ def run_pipeline(
     timings = {}
     if not isinstance(settings, PipelineSettings):
         raise SettingsError("settings must be a PipelineSettings")
+    robot = None
     with _stage("detect"):
-        detection = detect(
-            image,
-            template,
+        kw = dict(
+            template=template,
             radius_px=radius_px,
             background=background,
             metres_per_px=metres_per_px,
             obstacle_diameter_m=obstacle_diameter_m,
             settings=settings.detection,
         )
+        if robot_marker is None:
+            detection = detect(image, **kw)
+        else:
+            detection, robot = detect_with_robot(image, robot_marker, **kw)
         if truth_px is not None:
             truth_px = np.array(truth_px, dtype=float).reshape(-1, 3)
         found = (
@@ -358,4 +376,5 @@ def run_pipeline(
         truth_px=truth_px,
         seconds=time.perf_counter() - t0,
         timings_s=timings,
+        robot=robot,
     )

@@ -175,3 +175,32 @@ def test_drive_sigterm_stops_the_robot_and_keeps_the_log(tmp_path):
     rep = json.loads((out / "report.json").read_text())
     assert rep["drive"]["stop"] == "interrupted" and rep["drive"]["sent"][-1] == "S"
     assert "interrupted" in (out / "drive.log").read_text().splitlines()[-1]
+
+
+def test_run_reports_the_robot_and_plans_round_it(tmp_path, capsys):
+    m = paper_map("map4")
+    frame = FrameRenderer(m.truth_px, seed=1).render((0.25, 0.3, 0.0), rng=0)
+    path = tmp_path / "frame.png"
+    cv2.imwrite(str(path), to_uint8(frame))
+    out = tmp_path / "r"
+    start, goal = f"{m.start_m[0]},{m.start_m[1]}", f"{m.goal_m[0]},{m.goal_m[1]}"
+    args = [
+        "run",
+        str(path),
+        "--start",
+        start,
+        "--goal",
+        goal,
+        "--runs",
+        "2",
+        "--workers",
+        "1",
+        "--robot-marker",
+        "0",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert abs(rep["robot"]["x_m"] - 0.25) < 0.003 and rep["robot_reason"].startswith("robot")
+    assert len(rep["detect"]["obstacles"]) == len(m.truth_px)

@@ -62,6 +62,7 @@ def add_common(p: argparse.ArgumentParser, default_out: str) -> None:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``pbpf-lab run``."""
     from .detect import add_detector_options
 
     add_detector_options(p)
@@ -129,10 +130,12 @@ def execute(
 
 
 def run(args: argparse.Namespace) -> int:
+    """``pbpf-lab run``: the whole method on one image, and its report."""
     from ..workspace import parse_point
     from .detect import detector_kwargs, image_source
 
     start, goal = parse_point(args.start, "start"), parse_point(args.goal, "goal")
     kwargs = detector_kwargs(args)
     settings = settings_from(args, detection=kwargs.pop("settings"))
-    return execute(args, image_source(args), start, goal, settings, **kwargs)
+    robot = {} if args.robot_marker is None else {"robot_marker": args.robot_marker}
+    return execute(args, image_source(args), start, goal, settings, **kwargs, **robot)
