@@ -69,6 +69,7 @@ class Command:
         return "deg" if self.op == "rotate" else "m"
 
     def to_dict(self) -> dict:
+        """JSON-ready form: ``op``, ``value`` and its ``unit``."""
         return {"op": self.op, "value": self.value, "unit": self.unit}
 
 
@@ -109,6 +110,7 @@ class CommandSettings:
     shortcut: bool = True
 
     def __post_init__(self) -> None:
+        """Check every setting's range."""
         checks.setting(self, "initial_heading_deg", checks.finite)
         checks.setting(self, "merge_tol_m", checks.non_negative)
         checks.setting(self, "min_rotation_deg", checks.non_negative)
@@ -140,6 +142,7 @@ class Commands:
 
     @property
     def initial_heading_deg(self) -> float:
+        """The robot's heading at the start, deg (the settings')."""
         return self.settings.initial_heading_deg
 
     @property
@@ -153,6 +156,7 @@ class Commands:
         return float(sum(abs(c.value) for c in self.commands if c.op == "rotate"))
 
     def __len__(self) -> int:
+        """The number of commands."""
         return len(self.commands)
 
     def to_dict(self) -> dict:
@@ -228,7 +232,7 @@ def path_to_commands(
         vertices = simplify_path(path, settings.merge_tol_m)
     out: list[Command] = []
     heading = settings.initial_heading_deg
-    for p, q in zip(vertices[:-1], vertices[1:]):
+    for p, q in zip(vertices[:-1], vertices[1:], strict=True):
         h = heading_deg(p, q)
         turn = wrap_deg(h - heading)
         if abs(turn) >= settings.min_rotation_deg and abs(turn) > 0.0:
