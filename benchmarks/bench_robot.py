@@ -36,7 +36,7 @@ from pbpf_lab.drive import SimulatedCamera, drive
 from pbpf_lab.driver import SimulatedRobot
 from pbpf_lab.experiment import run_experiment
 from pbpf_lab.maps import MAP_NAMES, paper_map
-from pbpf_lab.pose import PoseSettings, find_robot, pose_from_corners
+from pbpf_lab.pose import PoseSettings, find_robot, marker_corners_m, pose_from_corners
 from pbpf_lab.robot import RobotSettings, simulate
 from pbpf_lab.robot_scene import ARUCO_DICTIONARY, FrameRenderer, RobotLook
 from pbpf_lab.workspace import METRES_PER_PX
@@ -66,19 +66,6 @@ def _raw_pose(corners: np.ndarray, to_floor) -> tuple[float, float, float]:
     c = q.mean(axis=0)
     top, bottom = (q[0] + q[1]) / 2, (q[2] + q[3]) / 2
     return c[0], c[1], math.degrees(math.atan2(-(top - bottom)[1], (top - bottom)[0]))
-
-
-def marker_corners_px(pose, side_m: float, metres_per_px: float) -> np.ndarray:
-    # The marker's corners (top-left, top-right, bottom-right, bottom-left as printed), px.
-    x, y, h = pose
-    a = math.radians(h)
-    f = np.array([math.cos(a), -math.sin(a)])
-    r = np.array([-f[1], f[0]])
-    c, k = np.array([x, y]), side_m / 2
-    return (
-        np.array([c + k * f - k * r, c + k * f + k * r, c - k * f + k * r, c - k * f - k * r])
-        / metres_per_px
-    )
 
 
 def _random_poses(rng, n: int, ws, look: RobotLook) -> list[tuple[float, float, float]]:
@@ -161,7 +148,7 @@ def pose_section(n: int, tilted: bool) -> dict:
         # The tracked estimate starts from a pose 3 mm off along each axis and 3 deg round.
         signs = rng.choice([-1, 1], 3)
         off = (pose[0] + 0.003 * signs[0], pose[1] + 0.003 * signs[1], pose[2] + 3 * signs[2])
-        q = marker_corners_px(off, look.marker_side_m, s)
+        q = marker_corners_m(off, look.marker_side_m) / s
         if tilted:
             q = cv2.perspectiveTransform(q[None], H)[0]
         _ours(frame, pose, to_floor, pose_from_corners(q, 0, to_floor), res)

@@ -338,6 +338,26 @@ def predict_corners(
     return np.hstack([moved, np.ones((4, 1))]) @ affine
 
 
+def marker_corners_m(
+    pose_m: tuple[float, float, float], marker_side_m: float = 0.036
+) -> np.ndarray:
+    """The corners of a marker mounted as docs/robot.md says, on a robot at ``pose_m`` =
+    ``(x_m, y_m, heading_deg)``: top-left, top-right, bottom-right, bottom-left as printed,
+    the top edge toward the heading. Shape (4, 2), m.
+
+    Examples
+    --------
+    >>> marker_corners_m((0.0, 0.0, 90.0), 2.0).round(9).tolist()   # heading up the image
+    [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
+    """
+    x, y, h = pose_m
+    a = math.radians(h)
+    f = np.array([math.cos(a), -math.sin(a)])  # forward, y down
+    r = np.array([-f[1], f[0]])  # the printed marker's right
+    c, k = np.array([x, y], dtype=float), marker_side_m / 2
+    return np.array([c + k * (f - r), c + k * (f + r), c - k * (f - r), c - k * (f + r)])
+
+
 def _centre(q: np.ndarray) -> np.ndarray:
     # Intersection of the diagonals q0-q2 and q1-q3: a square's centre under any homography.
     d1, d2 = q[2] - q[0], q[3] - q[1]

@@ -12,6 +12,7 @@ from pbpf_lab.pose import (
     PoseSettings,
     SightingOutcome,
     find_robot,
+    marker_corners_m,
     pose_from_corners,
     predict_corners,
     without_robot,
@@ -24,14 +25,7 @@ S = METRES_PER_PX
 
 
 def corners_px(pose, side_m=0.036):
-    x, y, h = pose
-    a = math.radians(h)
-    f = np.array([math.cos(a), -math.sin(a)])
-    r = np.array([-f[1], f[0]])
-    c, k = np.array([x, y]), side_m / 2
-    return (
-        np.array([c + k * f - k * r, c + k * f + k * r, c - k * f + k * r, c - k * f - k * r]) / S
-    )
+    return marker_corners_m(pose, side_m) / S
 
 
 def angle_err(a, b):
