@@ -45,12 +45,20 @@ def test_the_robot_drives_in_the_page_and_stops_on_the_button(page, shots):
         arg=view.element_handle(),
         timeout=120_000,
     )
+    assert "driving" in panel.inner_text()
+    # Stopped at once (a loaded machine must not let the drive end first), then looked at.
+    panel.locator("button:has-text('stop')").click()
+    page.wait_for_function("() => document.body.innerText.includes('stop pressed')", timeout=60_000)
+    text = panel.inner_text()
+    assert "stopped (stop pressed)" in text and "measured vs true" in text
     seen = view.evaluate(ROBOT)
+    page.wait_for_timeout(1500)
+    assert view.evaluate(ROBOT)["meta"]["poses"] == seen["meta"]["poses"]  # it stays
     # The 3D robot stands where the camera measured it (scene x = x_m, scene y = -y_m) and
     # its trail is a ribbon; the picture is a new frame with the trail drawn.
+    assert seen["meta"]["poses"] >= 8
     assert seen["xy"] == pytest.approx([seen["meta"]["x_m"], -seen["meta"]["y_m"]], abs=1e-6)
     assert seen["trail"] > 0
-    assert "driving" in panel.inner_text()
     assert panel.locator("img").first.get_attribute("src") != first
     img = _picture(panel)
     blue = (img[..., 0] > 150) & (img[..., 1] < 140) & (img[..., 2] < 80)
@@ -59,14 +67,6 @@ def test_the_robot_drives_in_the_page_and_stops_on_the_button(page, shots):
     scene = canvas_picture(panel, page)
     cv2.imwrite(str(shots / "app_drive_3d.png"), scene)
     assert is_a_scene(scene)
-
-    panel.locator("button:has-text('stop')").click()
-    page.wait_for_function("() => document.body.innerText.includes('stop pressed')", timeout=60_000)
-    text = panel.inner_text()
-    assert "stopped (stop pressed)" in text and "measured vs true" in text
-    poses = view.evaluate(ROBOT)["meta"]["poses"]
-    page.wait_for_timeout(1500)
-    assert view.evaluate(ROBOT)["meta"]["poses"] == poses  # it no longer moves
 
 
 def test_no_console_errors(page):
