@@ -170,6 +170,9 @@ class VideoCamera:
             self._cap = cv2.VideoCapture(device)
         if not self._cap.isOpened():
             raise CameraError(f"cannot open camera {device!r}")
+        # A driver that queues frames would hand the loop a pose from before the last
+        # motion: keep one frame queued where the backend allows it (V4L2, DirectShow).
+        self._cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         self.device = device
 
     def grab(self) -> np.ndarray:
