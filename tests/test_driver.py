@@ -172,6 +172,7 @@ def test_stop_button_and_ctrl_c():
     for raise_interrupt, why in ((False, StopReason.STOP_PRESSED), (True, StopReason.INTERRUPTED)):
         bot = SimulatedRobot((*MISSION[0], 0.0), rng=0)
         cam = SimulatedCamera(FrameRenderer([], shape=SHAPE), bot, rng=0)
+
         def should_stop(calls=[], raise_interrupt=raise_interrupt):  # noqa: B006 (counter)
             calls.append(1)
             if len(calls) > 6:
@@ -197,3 +198,28 @@ def test_simulated_drive_from_frames_measures_the_truth():
     bot2 = SimulatedRobot((*MISSION[0], 0.0), RobotSettings(wheel_noise=0.02), rng=3)
     r2 = drive(path_to_commands(MISSION), SimulatedCamera(cam.renderer, bot2, rng=3), bot2, WS)
     np.testing.assert_array_equal(r.poses_m, r2.poses_m)
+
+
+def test_video_camera_reads_a_recording_then_says_it_ended(tmp_path):
+    import cv2
+
+    from pbpf_lab.drive import VideoCamera
+    from pbpf_lab.errors import CameraError
+    from pbpf_lab.pose import find_robot
+
+    path = str(tmp_path / "drive.avi")
+    out = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), 10, (SHAPE[1], SHAPE[0]))
+    renderer = FrameRenderer([], shape=SHAPE)
+    for k in range(3):
+        frame = renderer.render((0.2 + 0.05 * k, 0.3, 10.0 * k), rng=k)
+        out.write(cv2.cvtColor((frame * 255).round().astype("uint8"), cv2.COLOR_GRAY2BGR))
+    out.release()
+    cam = VideoCamera(path)
+    for k in range(3):
+        s = find_robot(cam.grab(), 0, to_floor=S)
+        assert s.found and abs(s.pose.x_m - (0.2 + 0.05 * k)) < 0.003
+    with pytest.raises(CameraError, match="gave no frame"):
+        cam.grab()
+    cam.close()
+    with pytest.raises(CameraError, match="cannot open"):
+        VideoCamera(str(tmp_path / "none.avi"))
