@@ -32,6 +32,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,6 +40,10 @@ from . import checks
 from .commands import Commands, heading_deg, wrap_deg
 from .errors import CameraError, InputError, RobotError, SettingsError
 from .pose import PoseSettings, RobotPose, find_robot
+
+if TYPE_CHECKING:
+    from .driver import Driver
+    from .workspace import Workspace
 
 
 class DriveOutcome(str, Enum):
@@ -301,7 +306,7 @@ class DriveResult:
             "measured": {"t_s": self.t_s.tolist(), "poses": self.poses_m.tolist()},
             "true": None
             if self.true_poses_m is None
-            else {"t_s": self.true_t_s.tolist(), "poses": self.true_poses_m.tolist()},
+            else {"t_s": np.asarray(self.true_t_s).tolist(), "poses": self.true_poses_m.tolist()},
             "measured_vs_true": None
             if err is None
             else {
@@ -336,9 +341,9 @@ class _Stop(Exception):
 @dataclass
 class _Run:
     # The state of one drive: the last pose, what was measured and logged.
-    camera: object
-    robot: object
-    workspace: object
+    camera: Any
+    robot: Driver
+    workspace: Workspace
     marker_id: int
     to_floor: object
     settings: DriveSettings
@@ -395,14 +400,16 @@ class _Run:
         if self.lost_since is not None:
             self.note("found", f"marker seen again after {now - self.lost_since:.2f} s")
         self.lost_since = None
-        self.pose, self.expect = s.pose, s.pose.pose_m
+        pose = s.pose
+        assert pose is not None  # found
+        self.pose, self.expect = pose, pose.pose_m
         self.t_s.append(now)
-        self.poses.append(s.pose.pose_m)
+        self.poses.append(pose.pose_m)
         self.frame_of.append(self.frames - 1)
-        self._check(s.pose)
+        self._check(pose)
         if self.on_pose is not None:
-            self.on_pose(s.pose)
-        return s.pose
+            self.on_pose(pose)
+        return pose
 
     def _check(self, pose: RobotPose) -> None:
         ws, st = self.workspace, self.settings
@@ -445,6 +452,7 @@ class _Run:
 
     def fix(self) -> RobotPose:
         """A pose, waiting (frame after frame) up to ``marker_lost_s`` for one."""
+        # (look() raises _Stop once the marker has been lost for too long.)
         while True:
             pose = self.look()
             if pose is not None:
@@ -475,7 +483,7 @@ class _Run:
             self.expect = _partial(base, op, value, frac)
             self.look()
 
-    def reach(self, target: np.ndarray, min_turn: float) -> None:
+    def reach(self, target: Any, min_turn: float) -> None:
         """Drive to one vertex, a fix before every motion."""
         st = self.settings
         for _ in range(st.max_moves_per_vertex):

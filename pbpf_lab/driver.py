@@ -57,7 +57,11 @@ class NoAnswer(RobotError):
 
 
 class Driver(Protocol):
-    """What drives a robot: one motion at a time, then wait for it, or stop."""
+    """What drives a robot: one motion at a time, then wait for it, or stop; ``sent`` holds
+    every command in the serial protocol's words.
+    """
+
+    sent: list[str]
 
     def rotate(self, deg: float) -> None:
         """Start turning in place by ``deg`` (CCW positive)."""

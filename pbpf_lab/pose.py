@@ -271,9 +271,9 @@ def _template(marker_id: int, blur_cells: float) -> tuple[np.ndarray, np.ndarray
     # The marker with a one-cell light rim, _CELL_PX template px per cell, blurred as the
     # frame is; and its four corners in template px (pixel centres at integers).
     cells = np.pad(marker_cells(marker_id), 1, constant_values=1.0)
-    t = np.kron(cells, np.ones((_CELL_PX, _CELL_PX))).astype(np.float32)
+    t: np.ndarray = np.kron(cells, np.ones((_CELL_PX, _CELL_PX))).astype(np.float32)
     if blur_cells > 0:
-        t = cv2.GaussianBlur(t, (0, 0), blur_cells * _CELL_PX)
+        t = np.asarray(cv2.GaussianBlur(t, (0, 0), blur_cells * _CELL_PX))
     a, b = _CELL_PX - 0.5, (MARKER_CELLS + 1) * _CELL_PX - 0.5
     return t, np.array([[a, a], [b, a], [b, b], [a, b]], dtype=np.float32)
 
@@ -300,11 +300,14 @@ def refine_corners(
     tmpl, src = _template(marker_id, blur_px / cell_px)
     img = np.asarray(image, dtype=np.float32)
     if img.max() > 1.5:  # 8-bit
-        img = img / 255.0
+        img = (img / 255.0).astype(np.float32)
     warp = cv2.getPerspectiveTransform(src, q.astype(np.float32)).astype(np.float32)
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-6)
     try:
-        rho, warp = cv2.findTransformECC(tmpl, img, warp, cv2.MOTION_HOMOGRAPHY, criteria, None, 1)
+        # (OpenCV's stubs want a mask array where None means no mask.)
+        rho, warp = cv2.findTransformECC(  # type: ignore[call-overload]
+            tmpl, img, warp, cv2.MOTION_HOMOGRAPHY, criteria, None, 1
+        )
     except cv2.error:
         return None
     out = cv2.perspectiveTransform(src[None].astype(np.float64), warp.astype(np.float64))[0]

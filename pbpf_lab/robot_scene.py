@@ -234,7 +234,9 @@ class FrameRenderer:
         st = self.settings
         img = refl * self._light
         if st.blur_sigma_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), st.blur_sigma_px, borderType=cv2.BORDER_REFLECT)
+            img = np.asarray(
+                cv2.GaussianBlur(img, (0, 0), st.blur_sigma_px, borderType=cv2.BORDER_REFLECT)
+            )
         if st.noise_sigma > 0:
             img += st.noise_sigma * gen.standard_normal(img.shape, dtype=np.float32)
         np.clip(img, 0.0, 1.0, out=img)

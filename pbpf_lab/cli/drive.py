@@ -340,7 +340,7 @@ def run(args: argparse.Namespace) -> int:
     out = printable(args.out)
     if result.stop is StopReason.INTERRUPTED or got:
         raise KeyboardInterrupt
-    if not result.reached:
+    if result.stop is not None:
         raise RobotError(f"stopped ({result.stop.value}): {result.reason}; log in {out}/drive.log")
     print(f"{result.reason}; {1000 * result.final_error_m:.1f} mm from the goal (measured)")
     print(f"report: {out}/report.html")

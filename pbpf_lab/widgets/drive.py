@@ -288,6 +288,8 @@ class DriveView:
         self._shown_at = now
         if frame is None and self._camera.last is not None:
             self._frame = self._camera.last  # the frame the pose was measured on
+        if self._frame is None:
+            return
         img = cv2.cvtColor(
             np.rint(np.clip(self._frame, 0, 1) * 255).astype(np.uint8), cv2.COLOR_GRAY2BGR
         )
