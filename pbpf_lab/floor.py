@@ -349,8 +349,8 @@ class FloorMap:
         True
         """
         cam = self.camera
-        if cam is None:
-            return self
+        if cam is None or not cam.has_distortion:
+            return self  # nothing to undo: its pixels are ideal ones already
         pts = self.points.copy()
         if len(pts):
             pts[:, :2] = cam.undistort_points(pts[:, :2])
@@ -397,6 +397,12 @@ class FloorMap:
         q, wgt = _homogeneous(self.homography, self.ideal(points_px))
         q[wgt * self._floor_side <= 0] = np.nan
         return q
+
+    def pixels_to_floor_m(self, points_px) -> np.ndarray:
+        """:meth:`to_floor` by the name :func:`pbpf_lab.pose.floor_mapping` looks for: a
+        floor map is a robot's ``to_floor`` as it is.
+        """
+        return self.to_floor(points_px)
 
     def to_pixels(self, points_m) -> np.ndarray:
         """Floor positions, m → pixels of the frame as taken (the lens applied), vectorised."""
@@ -842,6 +848,8 @@ class FloorDetection:
         ``"given"``, ``"camera's view"`` or ``"frame"`` (one scale).
     beyond_view_m : float
         How far the bounds reach beyond what the camera sees, m.
+    robot : pbpf_lab.pose.Sighting or None
+        The robot found by its marker, its pose on this floor (when one was asked for).
     """
 
     detection: Detection
@@ -851,6 +859,7 @@ class FloorDetection:
     bounds_m: tuple[float, float]
     bounds_source: str
     beyond_view_m: float = 0.0
+    robot: object = None
 
     @property
     def n_obstacles(self) -> int:
@@ -898,6 +907,8 @@ class FloorDetection:
             "height_m": self.bounds_m[1],
             "bounds": self.bounds_source,
         }
+        if self.robot is not None:
+            d["robot"], d["robot_reason"] = self.robot.to_dict(), self.robot.reason
         d["calibration"] = {
             **self.floor.to_dict(),
             "summary": self.describe(),
@@ -986,6 +997,8 @@ def detect_on_floor(
     obstacle_diameter_m: float | None = None,
     settings=None,
     gmf=None,
+    robot_marker: int | None = None,
+    pose_settings=None,
 ) -> FloorDetection:
     """Find the obstacles in a frame and place them on the floor the calibration describes.
 
@@ -999,10 +1012,9 @@ def detect_on_floor(
     (ellipses, under a tilt) and not the squashed shapes a barrel makes of obstacles near the
     corners, and the radii it must search are those of the tilt alone. The detector runs
     (:func:`~pbpf_lab.detection.detect`), and its circles go to the floor (:func:`locate`);
-    their pixels are then those of the frame with the lens undone.
-    With a lens model alone, the floor is one scale (``metres_per_px`` or the obstacles'
-    diameter, as :func:`~pbpf_lab.detection.detect` measures it) over the undistorted
-    pixels.
+    their pixels are then those of the frame with the lens undone. With a lens model alone,
+    the floor is one scale (``metres_per_px`` or the obstacles' diameter, as
+    :func:`~pbpf_lab.detection.detect` measures it) over the undistorted pixels.
 
     Parameters
     ----------
@@ -1014,6 +1026,12 @@ def detect_on_floor(
         As for :func:`~pbpf_lab.detection.detect`.
     settings : DetectionSettings, optional
         The detector's settings (default: its defaults).
+    robot_marker : int, optional
+        The robot's ArUco marker (:mod:`pbpf_lab.pose`): found in the frame as taken, its
+        chassis filled from the floor before detection, its pose measured on the calibrated
+        floor (:attr:`FloorDetection.robot`).
+    pose_settings : pbpf_lab.pose.PoseSettings, optional
+        How the robot's marker is found.
 
     Returns
     -------
@@ -1029,49 +1047,101 @@ def detect_on_floor(
     """
     import dataclasses
 
-    from .detection import DetectionSettings, detect
+    from .detection import DetectionSettings
     from .image_input import load_image
 
     settings = DetectionSettings() if settings is None else settings
     path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
     frame = load_image(image, copy=False)
+    sight = None
+    if robot_marker is not None:  # found in the frame as taken; its chassis is no obstacle
+        from .pose import PoseSettings, find_robot, without_robot
+
+        ps = PoseSettings() if pose_settings is None else pose_settings
+        sight = find_robot(frame, robot_marker, to_floor=1.0, settings=ps)
+        frame = without_robot(frame, sight.pose, ps)
     kw = dict(
         template=template, radius_px=radius_px, background=background, gmf=gmf, settings=settings
     )
-    h, w = frame.shape[:2]
-    lens = None if calibration.camera is None else calibration.camera.for_image_size((w, h))
-    undo = lens is not None and lens.has_distortion
-    if not calibration.calibrates_floor:
-        scale = metres_per_px if metres_per_px is not None else _default_scale()
-        seen = lens.undistort_image(frame) if undo else frame
-        d = detect(seen, metres_per_px=scale, obstacle_diameter_m=obstacle_diameter_m, **kw)
-        fm = calibration.floor_map(frame, d.metres_per_px)
+    if calibration.calibrates_floor:
+        d, taken = _detect_on_plane(frame, calibration, metres_per_px, obstacle_diameter_m, kw)
     else:
-        if metres_per_px is not None:
-            raise CalibrationError(
-                "the floor calibration gives the scale everywhere in the frame: give no "
-                "metres per pixel or scale points with it"
-            )
-        fm = calibration.floor_map(frame)  # the markers are found in the frame as taken
-        radius_m = (
-            obstacle_diameter_m / 2
-            if obstacle_diameter_m is not None
-            else calibration.obstacle_radius_m
-        )
-        if radius_m is None and template is None and radius_px is None:
-            radius_m = bundled_obstacle_radius_m()
-        if undo:
-            frame, fm = lens.undistort_image(frame), fm.undistorted()
-        if gmf is None:  # a filter given has its radii
-            kw["settings"] = settings_for_floor(
-                fm, settings, radius_m, calibration.bounds_m or fm.bounds_m()
-            )
-        d = detect(frame, metres_per_px=floor_scale(fm), **kw)
-    if undo and fm.camera is not None:
-        fm = fm.undistorted()
+        d, taken = _detect_at_one_scale(frame, calibration, metres_per_px, obstacle_diameter_m, kw)
     if path is not None:
         d = dataclasses.replace(d, image_path=path)
-    return locate(d, fm, calibration.bounds_m)
+    located = locate(d, taken.undistorted(), calibration.bounds_m)
+    if sight is not None and sight.pose is not None:
+        sight = _robot_on_floor(sight, taken)
+    return dataclasses.replace(located, robot=sight)
+
+
+def _lens_to_undo(calibration: FloorCalibration, frame: np.ndarray) -> CameraModel | None:
+    """The calibration's lens at the frame's size, when it has distortion to undo."""
+    if calibration.camera is None:
+        return None
+    h, w = frame.shape[:2]
+    lens = calibration.camera.for_image_size((w, h))
+    return lens if lens.has_distortion else None
+
+
+def _detect_at_one_scale(frame, calibration, metres_per_px, obstacle_diameter_m, kw):
+    """A lens alone: detect on the frame with the lens undone, then one scale over it."""
+    from .detection import detect
+
+    lens = _lens_to_undo(calibration, frame)
+    scale = metres_per_px if metres_per_px is not None else _default_scale()
+    seen = frame if lens is None else lens.undistort_image(frame)
+    d = detect(seen, metres_per_px=scale, obstacle_diameter_m=obstacle_diameter_m, **kw)
+    return d, calibration.floor_map(frame, d.metres_per_px)
+
+
+def _detect_on_plane(frame, calibration, metres_per_px, obstacle_diameter_m, kw):
+    """Floor points or markers: the floor map of the frame as taken, the radii it implies,
+    the lens undone, the detection.
+    """
+    from .detection import detect
+
+    if metres_per_px is not None:
+        raise CalibrationError(
+            "the floor calibration gives the scale everywhere in the frame: give no "
+            "metres per pixel or scale points with it"
+        )
+    taken = calibration.floor_map(frame)  # the markers are found in the frame as taken
+    radius_m = (
+        obstacle_diameter_m / 2
+        if obstacle_diameter_m is not None
+        else calibration.obstacle_radius_m
+    )
+    if radius_m is None and kw["template"] is None and kw["radius_px"] is None:
+        radius_m = bundled_obstacle_radius_m()
+    lens = _lens_to_undo(calibration, frame)
+    seen, fm = (
+        (frame, taken) if lens is None else (lens.undistort_image(frame), taken.undistorted())
+    )
+    if kw["gmf"] is None:  # a filter given has its radii
+        bounds = calibration.bounds_m or fm.bounds_m()
+        kw = {**kw, "settings": settings_for_floor(fm, kw["settings"], radius_m, bounds)}
+    return detect(seen, metres_per_px=floor_scale(fm), **kw), taken
+
+
+def _robot_on_floor(sight, floor: FloorMap):
+    """The robot's sighting with its pose measured on the calibrated floor (the marker's
+    corners, pixels of the frame as taken, through ``floor``).
+    """
+    import dataclasses
+
+    from .pose import pose_from_corners
+
+    p = sight.pose
+    pose = pose_from_corners(
+        p.corners_px, p.marker_id, floor.to_floor, p.raw_corners_px, p.refined, p.source
+    )
+    return dataclasses.replace(
+        sight,
+        pose=pose,
+        reason=f"robot (marker {pose.marker_id}) at ({pose.x_m:.3f}, {pose.y_m:.3f}) m on the "
+        f"calibrated floor, heading {pose.heading_deg:.1f} deg",
+    )
 
 
 def settings_for_floor(floor: FloorMap, settings, radius_m: float | None, bounds_m=None):

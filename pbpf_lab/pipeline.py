@@ -38,6 +38,7 @@ from .experiment import MAX_RUNS, ExperimentResult, Progress, run_experiment
 from .floor import FloorCalibration, FloorDetection, FloorMap, detect_on_floor, locate
 from .metrics import Score, score
 from .pbpf import PBPFSettings, Plan
+from .pose import Sighting, detect_with_robot
 from .robot import RobotSettings, Trajectory, simulate
 from .scale import ImageScale
 from .workspace import METRES_PER_PX, check_mission
@@ -122,6 +123,9 @@ class PipelineResult:
     floor : FloorDetection
         The obstacles placed on the floor, and the calibration that placed them (one scale
         when none was given): what the planner planned around.
+    robot : Sighting or None
+        The robot found by its marker (``robot_marker``), its chassis kept out of the
+        obstacles; None when no marker was asked for.
     """
 
     outcome: str
@@ -137,6 +141,7 @@ class PipelineResult:
     truth_px: np.ndarray | None = None
     seconds: float = 0.0
     timings_s: dict = field(default_factory=dict)
+    robot: Sighting | None = None
 
     @property
     def reached(self) -> bool:
@@ -194,6 +199,11 @@ class PipelineResult:
                 "clearance_m": self.executed_clearance_m,
                 "touched": self.touched,
             },
+            **(
+                {}
+                if self.robot is None
+                else {"robot": self.robot.to_dict(), "robot_reason": self.robot.reason}
+            ),
             "settings": self.settings.to_dict(),
             "versions": versions(),
             "seconds": self.seconds,
@@ -242,6 +252,7 @@ def run_pipeline(
     executor=None,
     workers: int | None = None,
     progress: Progress | None = None,
+    robot_marker: int | None = None,
 ) -> PipelineResult:
     """Run the method end to end: image → obstacles → path → motion commands.
 
@@ -265,6 +276,9 @@ def run_pipeline(
         The true obstacles, when known: the detection is scored against them (LE, RE).
     executor, workers, progress
         As for :func:`pbpf_lab.experiment.run_experiment`.
+    robot_marker : int, optional
+        The robot's ArUco marker (``DICT_4X4_50``): its pose is reported and its chassis
+        filled from the floor before detection (:func:`pbpf_lab.pose.detect_with_robot`).
 
     Returns
     -------
@@ -288,6 +302,7 @@ def run_pipeline(
     timings = {}
     if not isinstance(settings, PipelineSettings):
         raise SettingsError("settings must be a PipelineSettings")
+    robot = None
     with _stage("detect"):
         kw = dict(
             radius_px=radius_px,
@@ -296,15 +311,22 @@ def run_pipeline(
             settings=settings.detection,
         )
         if calibration is None:
-            detection = detect(image, template, metres_per_px=metres_per_px, **kw)
+            if robot_marker is None:
+                detection = detect(image, template, metres_per_px=metres_per_px, **kw)
+            else:
+                detection, robot = detect_with_robot(
+                    image, robot_marker, template=template, metres_per_px=metres_per_px, **kw
+                )
             h, w = detection.image_shape
             floor = locate(detection, FloorMap.from_scale(detection.metres_per_px, (w, h)))
         else:
             if not isinstance(calibration, FloorCalibration):
                 raise SettingsError("calibration must be a FloorCalibration")
             scale = None if calibration.calibrates_floor else metres_per_px
-            floor = detect_on_floor(image, calibration, template, metres_per_px=scale, **kw)
-            detection = floor.detection
+            floor = detect_on_floor(
+                image, calibration, template, metres_per_px=scale, robot_marker=robot_marker, **kw
+            )
+            detection, robot = floor.detection, floor.robot
         if truth_px is not None:
             truth_px = np.array(truth_px, dtype=float).reshape(-1, 3)
         found = (
@@ -377,4 +399,5 @@ def run_pipeline(
         truth_px=truth_px,
         seconds=time.perf_counter() - t0,
         timings_s=timings,
+        robot=robot,
     )

@@ -242,3 +242,35 @@ def test_bounds_and_calibration_inputs():
         FloorCalibration(points=[[0, 0, 0, 0]] * 4, markers=object())
     with pytest.raises(CalibrationError, match="needs floor points, markers or a scale"):
         FloorCalibration(camera=camera()).floor_map(np.zeros((240, 320)))
+
+
+def test_the_robot_is_found_on_the_calibrated_floor():
+    # A robot on bundled map4, seen by a camera pitched 10°: its pose on the floor the four
+    # points calibrate (one scale for the frame puts it 6 cm off), its chassis no obstacle.
+    from pbpf_lab.maps import paper_map
+    from pbpf_lab.pose import find_robot
+    from pbpf_lab.robot_scene import FrameRenderer
+
+    m = paper_map("map4")
+    top = FrameRenderer(
+        m.truth_px * 2, shape=(960, 1280), metres_per_px=1.74 / 1280, seed=1
+    ).render((0.3, 0.7, 30.0), rng=0)
+    cam = CameraModel([[640.0, 0, 319.5], [0, 640.0, 239.5], [0, 0, 1]], [0] * 5, (640, 480))
+    r = cv2.Rodrigues(np.array([np.deg2rad(10.0), 0.0, 0.0]))[0]
+    centre = np.array([0.87, 0.6525, 0.0]) - 1.95 * (r.T @ [0, 0, 1.0])
+    truth = FloorMap.from_pose(cam, cv2.Rodrigues(r)[0], -r @ centre)
+    frame = truth.render_floor(top, 1.74 / 1280, fill=0.62)
+    xy = [[0, 0], [1.74, 0], [1.74, 1.305], [0, 1.305]]
+    found = detect_on_floor(
+        frame, FloorCalibration(points=np.column_stack([truth.to_pixels(xy), xy])), robot_marker=0
+    )
+    pose = found.robot.pose
+    assert found.n_obstacles == 12 and pose.floor == "calibrated floor"
+    assert np.hypot(pose.x_m - 0.3, pose.y_m - 0.7) < 0.005 and abs(pose.heading_deg - 30) < 2
+    assert "on the calibrated floor" in found.robot.reason
+    assert found.to_dict()["robot"]["x_m"] == pose.x_m
+    one_scale = find_robot(frame, 0).pose
+    assert np.hypot(one_scale.x_m - 0.3, one_scale.y_m - 0.7) > 0.03
+    floor = FloorMap.from_points(np.column_stack([truth.to_pixels(xy), xy]), (640, 480))
+    direct = find_robot(frame, 0, to_floor=floor).pose  # a floor map is a to_floor as it is
+    assert direct.floor == "calibrated floor" and abs(direct.x_m - pose.x_m) < 0.002

@@ -85,6 +85,14 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
         metavar="D",
         help="the distance between the two --scale-points, m",
     )
+    parser.add_argument(
+        "--robot-marker",
+        type=int,
+        default=None,
+        metavar="ID",
+        help="the robot carries ArUco marker ID (DICT_4X4_50, 0-49): report its pose and "
+        "never take its chassis for an obstacle",
+    )
     add_calibration_options(parser)
 
 
@@ -196,7 +204,7 @@ def detector_kwargs(args: argparse.Namespace) -> dict:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The detector's and the calibration's options, and ``--json``."""
+    """The options of ``pbpf-lab detect``: the detector's, the calibration's, ``--json``."""
     add_detector_options(parser)
     parser.add_argument("--json", action="store_true", help="print JSON on stdout")
 
@@ -240,23 +248,42 @@ def _table(located) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Detect, place on the floor, print a table or JSON."""
+def detect_frame(args: argparse.Namespace, image, kwargs: dict):
+    """The detection placed on the floor (:class:`~pbpf_lab.floor.FloorDetection`: by the
+    calibration, or one scale without one) and, with ``--robot-marker``, the robot's
+    :class:`~pbpf_lab.pose.Sighting` (None without it).
+    """
     from ..detection import detect
     from ..floor import FloorMap, detect_on_floor, locate
 
-    kwargs = detector_kwargs(args)
+    kwargs = dict(kwargs)
     calibration = kwargs.pop("calibration", None)
-    if calibration is None:
-        d = detect(image_source(args), **kwargs)
-        h, w = d.image_shape
-        located = locate(d, FloorMap.from_scale(d.metres_per_px, (w, h)))
+    if calibration is not None:
+        located = detect_on_floor(image, calibration, robot_marker=args.robot_marker, **kwargs)
+        return located, located.robot
+    if args.robot_marker is None:
+        d, robot = detect(image, **kwargs), None
     else:
-        located = detect_on_floor(image_source(args), calibration, **kwargs)
+        from ..pose import detect_with_robot
+
+        d, robot = detect_with_robot(image, args.robot_marker, **kwargs)
+    h, w = d.image_shape
+    return locate(d, FloorMap.from_scale(d.metres_per_px, (w, h))), robot
+
+
+def run(args: argparse.Namespace) -> int:
+    """``pbpf-lab detect``: the table, or ``--json``; with ``--robot-marker`` the robot too."""
+    located, robot = detect_frame(args, image_source(args), detector_kwargs(args))
     if args.json:
         from ..output import json_text
 
-        print(json_text(located.to_dict()))
+        out = located.to_dict()
+        if robot is not None:
+            out["robot"] = robot.to_dict()
+            out["robot_reason"] = robot.reason
+        print(json_text(out))
     else:
         print(_table(located))
+        if robot is not None:
+            print(robot.reason)
     return 0
