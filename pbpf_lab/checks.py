@@ -10,6 +10,7 @@ dataclass stores what the validator returned, never what it was given, through
 from __future__ import annotations
 
 import math
+import operator
 import os
 import stat
 from collections.abc import Callable, Sequence
@@ -19,13 +20,51 @@ import numpy as np
 
 from .errors import InputError, SettingsError
 
+#: Longest text of a value a message shows, characters.
+_SHOWN_CHARS = 60
+
+
+def describe(value: Any) -> str:
+    """A short text of ``value`` for an error message, whatever it is.
+
+    ``repr`` itself can fail (an integer of over 4300 digits raises ``ValueError``) or run
+    for pages (a long list); this never fails and stays under a line.
+
+    Examples
+    --------
+    >>> describe(10**5000)
+    'an integer of 5001 digits'
+    >>> describe("x" * 100)[-5:]
+    'xx...'
+    """
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        k = int(value.bit_length() * math.log10(2))  # the digits are k or k + 1
+        return f"an integer of {k + 1 if abs(value) >= 10**k else k} digits"
+    try:
+        text = repr(value)
+    except Exception:  # noqa: BLE001 - a value whose repr fails is still described
+        return f"a {type(value).__name__}"
+    return text if len(text) <= _SHOWN_CHARS else text[: _SHOWN_CHARS - 3] + "..."
+
+
+def _is_bool(value: Any) -> bool:
+    return isinstance(value, (bool, np.bool_))
+
 
 def finite(name: str, value: float, error: type[InputError] = SettingsError) -> float:
-    """Return ``value`` as a float, or raise ``error`` if it is not a finite number."""
+    """Return ``value`` as a float, or raise ``error`` if it is not a finite number.
+
+    A number is a real scalar (an int, a float, a numpy scalar or 0-d array, or text such
+    as ``"0.5"``); ``True``, an array of several values, a complex number are not.
+    """
+    if _is_bool(value) or (isinstance(value, np.ndarray) and value.ndim > 0):
+        raise error(f"{name} must be a number, got {describe(value)}")
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise error(f"{name} must be a number, got {value!r}") from None
+        raise error(f"{name} must be a number, got {describe(value)}") from None
+    except OverflowError:  # an integer beyond a float's range
+        raise error(f"{name} must be finite, got {describe(value)}") from None
     if not math.isfinite(x):
         raise error(f"{name} must be finite, got {x}")
     return x
@@ -64,17 +103,19 @@ def integer(
     hi: int | None = None,
     error: type[InputError] = SettingsError,
 ) -> int:
-    """Return ``value`` as an int, or raise ``error`` unless it is an integer in ``[lo, hi]``."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int,))
-        and not (hasattr(value, "__index__"))
-    ):
-        raise error(f"{name} must be an integer, got {value!r}")
-    n = int(value)
+    """Return ``value`` as an int, or raise ``error`` unless it is an integer in ``[lo, hi]``.
+
+    An integer is an int or a numpy integer (0-d arrays too), never a bool or a float.
+    """
+    if _is_bool(value) or (isinstance(value, np.ndarray) and value.ndim > 0):
+        raise error(f"{name} must be an integer, got {describe(value)}")
+    try:
+        n = operator.index(value)
+    except TypeError:
+        raise error(f"{name} must be an integer, got {describe(value)}") from None
     if n < lo or (hi is not None and n > hi):
         bound = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
-        raise error(f"{name} must be an integer {bound}, got {n}")
+        raise error(f"{name} must be an integer {bound}, got {describe(n)}")
     return n
 
 
@@ -82,7 +123,7 @@ def boolean(name: str, value: bool, error: type[InputError] = SettingsError) -> 
     """Return ``value``, or raise ``error`` unless it is ``True`` or ``False`` (numpy's too)."""
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
-    raise error(f"{name} must be True or False, got {value!r}")
+    raise error(f"{name} must be True or False, got {describe(value)}")
 
 
 def one_of(
@@ -90,7 +131,7 @@ def one_of(
 ) -> str:
     """Return ``value``, or raise ``error`` unless it is one of ``choices``."""
     if not isinstance(value, str) or value not in choices:
-        raise error(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+        raise error(f"{name} must be one of {', '.join(choices)}; got {describe(value)}")
     return value
 
 
@@ -165,10 +206,10 @@ def generator(rng: Any, name: str = "rng") -> np.random.Generator:
     ):
         raise SettingsError(
             f"{name} must be None, a seed (an integer >= 0) or a "
-            f"numpy.random.Generator, got {rng!r}"
+            f"numpy.random.Generator, got {describe(rng)}"
         )
     if isinstance(rng, (int, np.integer)) and rng < 0:
-        raise SettingsError(f"{name} must be a seed >= 0, got {rng}")
+        raise SettingsError(f"{name} must be a seed >= 0, got {describe(rng)}")
     return np.random.default_rng(rng)
 
 
@@ -184,7 +225,7 @@ def plane_tiles(
     if not ok or tiles.shape != (-(-shape[0] // tile_px), -(-shape[1] // tile_px)):
         raise error(
             f"tile_absmax of shape {tiles.shape} does not tile a {shape[1]} x "
-            f"{shape[0]} plane by {tile_px!r} px"
+            f"{shape[0]} plane by {describe(tile_px)} px"
         )
     return np.ascontiguousarray(tiles, dtype=np.float32)
 

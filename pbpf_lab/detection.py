@@ -122,7 +122,7 @@ def _check_range(value) -> tuple[float, float]:
         r_min, r_max = value
     except (TypeError, ValueError):
         raise SettingsError(
-            f"radius_range_px must be (r_min, r_max) in px, got {value!r}"
+            f"radius_range_px must be (r_min, r_max) in px, got {checks.describe(value)}"
         ) from None
     r_min, r_max = (checks.finite("radius range", v) for v in (r_min, r_max))
     if not 0 < r_min < r_max:

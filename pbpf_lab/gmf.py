@@ -156,9 +156,9 @@ class GMFSettings:
         checks.setting(self, "detrend", checks.boolean)
         try:
             scales = tuple(float(z) for z in self.scales)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise SettingsError(
-                f"scales must be a sequence of numbers, got {self.scales!r}"
+                f"scales must be a sequence of numbers, got {checks.describe(self.scales)}"
             ) from None
         if not scales or len(scales) > 16:
             raise SettingsError("scales must hold between 1 and 16 magnifications")

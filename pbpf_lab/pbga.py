@@ -75,7 +75,8 @@ class Gene:
             raise SettingsError(f"gene {self.name}: need lo < hi, got [{lo:g}, {hi:g}]")
         if self.scale not in ("linear", "log"):
             raise SettingsError(
-                f"gene {self.name}: scale must be 'linear' or 'log', got {self.scale!r}"
+                f"gene {self.name}: scale must be 'linear' or 'log', "
+                f"got {checks.describe(self.scale)}"
             )
         if self.scale == "log" and lo <= 0:
             raise SettingsError(f"gene {self.name}: a log-scaled range needs lo > 0")

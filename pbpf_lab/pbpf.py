@@ -55,7 +55,9 @@ def _range(name: str, pair, positive: bool = True) -> tuple[float, float]:
     try:
         lo, hi = pair
     except (TypeError, ValueError):
-        raise SettingsError(f"{name} must be a pair (lo, hi), got {pair!r}") from None
+        raise SettingsError(
+            f"{name} must be a pair (lo, hi), got {checks.describe(pair)}"
+        ) from None
     f = checks.positive if positive else checks.finite
     lo, hi = f(f"{name} lower bound", lo), f(f"{name} upper bound", hi)
     if not lo < hi:

@@ -101,7 +101,8 @@ def from_points(p1_px: Sequence[float], p2_px: Sequence[float], distance_m: floa
         (x1, y1), (x2, y2) = p1_px, p2_px
     except (TypeError, ValueError):
         raise SettingsError(
-            f"scale points must be two (x, y) pairs in px, got {p1_px!r}, {p2_px!r}"
+            "scale points must be two (x, y) pairs in px, got "
+            f"{checks.describe(p1_px)}, {checks.describe(p2_px)}"
         ) from None
     x1, y1, x2, y2 = (checks.finite("scale point", v) for v in (x1, y1, x2, y2))
     d_px = math.hypot(x2 - x1, y2 - y1)

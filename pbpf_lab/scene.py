@@ -313,7 +313,9 @@ def synthesize_scene(
     try:
         h, w = (int(shape[0]), int(shape[1]))
     except (TypeError, ValueError, IndexError):
-        raise SettingsError(f"shape must be (height, width), got {shape!r}") from None
+        raise SettingsError(
+            f"shape must be (height, width), got {checks.describe(shape)}"
+        ) from None
     if h < 1 or w < 1 or h * w > MAX_IMAGE_PIXELS:
         raise SettingsError(
             f"shape must be positive and at most {MAX_IMAGE_PIXELS} px, got {shape}"

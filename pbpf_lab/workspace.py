@@ -134,7 +134,7 @@ class Workspace:
         shown = os.fsdecode(path)
         try:
             data = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except ValueError as exc:  # not UTF-8, not JSON, an integer of over 4300 digits
             raise WorkspaceError(f"cannot read obstacles file {shown}: {exc}") from None
         except RecursionError:  # [[[[...]]]] nested 100000 deep
             raise WorkspaceError(f"cannot read obstacles file {shown}: nested too deep") from None
@@ -272,7 +272,9 @@ def check_mission(
         try:
             x, y = p
         except (TypeError, ValueError):
-            raise MissionError(f"{what} must be a pair (x, y) in metres, got {p!r}") from None
+            raise MissionError(
+                f"{what} must be a pair (x, y) in metres, got {checks.describe(p)}"
+            ) from None
         x = checks.finite(f"{what} x", x, MissionError)
         y = checks.finite(f"{what} y", y, MissionError)
         if not workspace.contains((x, y)):
