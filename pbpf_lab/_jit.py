@@ -36,8 +36,11 @@ def njit(fn=None, *, fastmath: bool = False):
 
 
 def is_cached(kernel) -> bool:
-    """Whether a kernel made by :func:`njit` is cached on disk."""
-    return kernel._cache.__class__.__name__ != "NullCache"
+    """Whether a kernel made by :func:`njit` is cached on disk (never with
+    ``NUMBA_DISABLE_JIT=1``, where a kernel is the plain Python function).
+    """
+    cache = getattr(kernel, "_cache", None)
+    return cache is not None and cache.__class__.__name__ != "NullCache"
 
 
 def cache_dir(kernel) -> str | None:

@@ -409,7 +409,7 @@ def _tangent_graph(
     pair = lo * n_nodes + hi
     order = np.lexsort((w, pair))
     pair, w, lo, hi = pair[order], w[order], lo[order], hi[order]
-    first = np.r_[True, pair[1:] != pair[:-1]]
+    first = np.r_[True, pair[1:] != pair[:-1]][: len(pair)]  # none when no piece is free
     sel = order[first]
     matrix = csr_matrix(
         (np.maximum(w[first], 1e-15), (lo[first], hi[first])), shape=(n_nodes, n_nodes)
@@ -449,7 +449,9 @@ def optimal_path(
     sample_m = checks.positive("sample_m", sample_m)
     start, goal = check_mission(workspace, start_m, goal_m, robot_radius_m)
     s, g = np.array(start), np.array(goal)
-    circles = workspace.obstacles_m.copy()
+    # One disk per distinct obstacle: two identical ones would each lie inside the other,
+    # and each cover all of the other's boundary.
+    circles = np.unique(workspace.obstacles_m, axis=0)
     circles[:, 2] += robot_radius_m
 
     segs = _tangent_pairs(circles, s, g)
