@@ -13,8 +13,16 @@ midway leaves the previous state untouched and no half-written output.
   beside them removes those whose process is gone.
 - **JSON** (:func:`json_text`): strict, as every parser reads it: a non-finite number (an
   infinite clearance without obstacles, a NaN statistic) becomes ``null``.
-- **Names** (:func:`printable`): a file name that is not UTF-8 is shown with its odd bytes
-  escaped, so a report or a terminal line about it never fails to encode.
+- **What is replaced**: only a regular file the user may write (a link is written through
+  to the regular file it names). A device, a FIFO, a folder or a read-only file is refused
+  before any work (``--figure /dev/null`` as root would have replaced the device node), and
+  checked again just before the commit. A new file or folder is moved into place only if
+  nothing took its name meanwhile, and a folder replaced with ``force`` only if it is still
+  the one that was checked: what appeared while the results were computed is never deleted.
+- **Names** (:func:`printable`, :func:`one_line`): a file name that is not UTF-8 is shown
+  with its odd bytes escaped, and control characters (a newline, a terminal's escape
+  sequences) as escapes too, so a report or a terminal line about it never fails to encode,
+  stays one line and cannot steer the terminal.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ import os
 import re
 import secrets
 import shutil
+import stat
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -35,15 +44,35 @@ from .errors import OutputError, OutputExistsError
 _SUFFIXES = (".partial", ".old", ".tmp")
 
 
-def printable(path: str | os.PathLike) -> str:
-    """``path`` as text that always encodes: bytes that are not UTF-8 shown as ``\\xNN``.
+# C0 and C1 controls, DEL, the Unicode line and paragraph separators and the bidirectional
+# overrides (which reorder what a terminal shows).
+_CONTROL = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+
+
+def one_line(text: str) -> str:
+    r"""``text`` with its control characters shown as escapes (``\n``, ``\x1b``, ...): one
+    line that cannot steer a terminal.
 
     Examples
     --------
-    >>> printable(b"map\\xff.png".decode("utf-8", "surrogateescape"))
-    'map\\\\xff.png'
+    >>> one_line("a\nb\x1b[31m")
+    'a\\nb\\x1b[31m'
     """
-    return os.fsencode(path).decode("utf-8", "backslashreplace")
+    return _CONTROL.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
+
+
+def printable(path: str | os.PathLike) -> str:
+    r"""``path`` as one line of text that always encodes: bytes that are not UTF-8 shown as
+    ``\xNN``, control characters escaped (:func:`one_line`).
+
+    Examples
+    --------
+    >>> printable(b"map\xff.png".decode("utf-8", "surrogateescape"))
+    'map\\xff.png'
+    >>> printable("two\nlines.png")
+    'two\\nlines.png'
+    """
+    return one_line(os.fsencode(path).decode("utf-8", "backslashreplace"))
 
 
 def _finite(obj: object) -> object:
@@ -122,22 +151,98 @@ def _remove(path: Path) -> None:
             os.unlink(path)
 
 
+def _target_file(path: Path) -> tuple[Path, os.stat_result | None]:
+    # The file a write to ``path`` replaces (a link's target) and what it is now (None:
+    # absent), or OutputError unless it is a regular file the user may write, or absent.
+    shown = printable(path)
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    try:
+        st = os.lstat(target)
+    except (FileNotFoundError, NotADirectoryError):  # a path through a file: said later
+        if target is not path:
+            raise OutputError(f"cannot write {shown}: it is a link to nothing") from None
+        return target, None
+    except OSError as exc:
+        raise OutputError(f"cannot write {shown}: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise OutputError(f"cannot write {shown}: it is a folder")
+    if not stat.S_ISREG(st.st_mode):
+        raise OutputError(
+            f"cannot write {shown}: it is not a regular file (a device, a FIFO, a "
+            "socket); not replaced"
+        )
+    if not st.st_mode & 0o222 or not os.access(target, os.W_OK):  # root may write a 0444 file
+        raise OutputError(f"cannot write {shown}: it is read-only; not replaced")
+    return target, st
+
+
+def _same(a: os.stat_result | None, b: os.stat_result | None) -> bool:
+    return (a is None) == (b is None) and (
+        a is None or (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+    )
+
+
+def _lstat(path: Path) -> os.stat_result | None:
+    try:
+        return os.lstat(path)
+    except FileNotFoundError:
+        return None
+
+
+def _commit_file(tmp: Path, target: Path, checked: os.stat_result | None, shown: str) -> None:
+    # Move tmp onto target if target is still what was checked: absent (a hard link fails if
+    # the name was taken meanwhile) or the same regular file.
+    if checked is None:
+        try:
+            os.link(tmp, target)
+        except FileExistsError:
+            raise OutputError(
+                f"cannot write {shown}: it appeared while it was written; not replaced"
+            ) from None
+        except OSError:  # no hard links here (FAT, some network mounts): check, then move
+            if os.path.lexists(target):
+                raise OutputError(
+                    f"cannot write {shown}: it appeared while it was written; not replaced"
+                ) from None
+            os.replace(tmp, target)
+        else:
+            os.unlink(tmp)
+        return
+    if not _same(_lstat(target), checked):
+        raise OutputError(
+            f"cannot write {shown}: it was replaced while it was written; not replaced"
+        )
+    os.replace(tmp, target)
+
+
 def write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; return the path.
 
-    The file gets the usual permissions (0666 less the umask), like any file the user writes.
+    ``path`` must be absent or a regular file the user may write (a link is written through
+    to its target); the file gets the usual permissions (0666 less the umask), like any file
+    the user writes.
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a folder, a device, a FIFO, a read-only file or a link to nothing; it
+        changed while it was written; or the write failed (a full disk).
     """
     path = Path(path)
-    remove_stale_siblings(path)
-    tmp = _sibling(path, ".tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    shown = printable(path)
+    target, checked = _target_file(path)
+    remove_stale_siblings(target)
+    tmp = _sibling(target, ".tmp")
     try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
+        _commit_file(tmp, target, checked, shown)
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise OutputError(f"cannot write {shown}: {exc.strerror or exc}") from None
         raise
     return path
 
@@ -212,20 +317,20 @@ def check_output_free(path: str | os.PathLike, force: bool = False) -> None:
 
 def check_output_file(path: str | os.PathLike) -> None:
     """Check, before any work, that a file can be written (replaced) at ``path``: its folder
-    exists and is writable, and ``path`` is not a folder.
+    exists and is writable, and ``path`` is absent or a regular file the user may write (a
+    link: its target is), never a folder, a device or a FIFO.
 
     Raises
     ------
     OutputError
     """
     p = Path(path)
-    if p.is_dir():
-        raise OutputError(f"cannot write {printable(p)}: it is a folder")
-    if not os.path.lexists(p.parent):
+    target, _ = _target_file(p)
+    if not os.path.lexists(target.parent):
         raise OutputError(
-            f"cannot write {printable(p)}: folder {printable(p.parent)} does not exist"
+            f"cannot write {printable(p)}: folder {printable(target.parent)} does not exist"
         )
-    _check_writable_in(p.parent, p)
+    _check_writable_in(target.parent, p)
 
 
 @contextlib.contextmanager
@@ -246,8 +351,12 @@ def staged_directory(
     """
     path = Path(path)
     check_output_free(path, force)
+    checked = _lstat(path)
     _, made = _existing_ancestor(path.parent)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot write {printable(path)}: {exc.strerror or exc}") from None
     remove_stale_siblings(path)
     tmp = _sibling(path, ".partial")
     try:
@@ -255,16 +364,37 @@ def staged_directory(
         yield tmp
         if before_commit is not None:
             before_commit()
-        if os.path.lexists(path):
-            old = _sibling(path, ".old")
-            os.replace(path, old)
-            os.replace(tmp, path)
-            _remove(old)
-        else:
-            os.replace(tmp, path)
-    except BaseException:
+        _commit_folder(tmp, path, checked)
+    except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         for folder in reversed(made):  # deepest first; only if still empty
             with contextlib.suppress(OSError):
                 folder.rmdir()
+        if isinstance(exc, OSError) and not isinstance(exc, (OutputError, OutputExistsError)):
+            raise OutputError(f"cannot write {printable(path)}: {exc.strerror or exc}") from None
         raise
+
+
+def _commit_folder(tmp: Path, path: Path, checked: os.stat_result | None) -> None:
+    # Move the staged folder onto path if path is still what was checked: absent, or (with
+    # force) the very folder or link checked, which is then removed. What took the name
+    # meanwhile is left alone: a rename onto a folder that holds anything fails.
+    shown = printable(path)
+    if checked is None:
+        try:
+            os.rename(tmp, path)
+        except OSError:
+            if not os.path.lexists(path):
+                raise
+            raise OutputExistsError(
+                f"output folder {shown} appeared while the results were computed; not replaced"
+            ) from None
+        return
+    if not _same(_lstat(path), checked):
+        raise OutputExistsError(
+            f"output folder {shown} was replaced while the results were computed; not replaced"
+        )
+    old = _sibling(path, ".old")
+    os.replace(path, old)
+    os.replace(tmp, path)
+    _remove(old)
