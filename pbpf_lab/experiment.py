@@ -15,13 +15,24 @@ with recording on.
 Process start: the pool forks when that is safe (POSIX and a single-threaded parent), so
 workers inherit the compiled kernels; otherwise it uses ``forkserver`` or ``spawn``, and
 each worker loads the kernels from numba's cache once (about 0.5 s) in its initializer.
+
+Process lifetime: the workers die with the process that started them, however it ends. On
+Linux each asks the kernel for SIGKILL when its parent dies (``PR_SET_PDEATHSIG``);
+elsewhere a thread in each watches for its parent to change. Workers ignore Ctrl-C (it
+reaches the terminal's whole process group; the parent decides) and take SIGTERM's default,
+and an experiment that ends early (an error, Ctrl-C, SIGTERM) terminates its own pool's
+workers rather than leaving them to finish runs nobody waits for.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
 import multiprocessing
 import os
+import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -247,6 +258,51 @@ def _pool_context():
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
+def _die_with_parent(parent_pid: int | None) -> None:
+    # In a worker: SIGKILL when the parent dies (Linux), else a thread that watches for it.
+    parent = os.getppid()
+    if sys.platform == "linux":
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    else:
+
+        def watch() -> None:
+            while os.getppid() == parent:
+                time.sleep(0.5)
+            os._exit(1)
+
+        threading.Thread(target=watch, daemon=True, name="pbpf-lab parent watch").start()
+    if parent_pid is not None and parent != parent_pid:  # it died before the request
+        os._exit(1)
+
+
+def _worker_init(parent_pid: int | None) -> None:
+    # Ctrl-C reaches the whole process group: the parent handles it and ends the pool. The
+    # command's own SIGTERM handler, inherited through fork, is not the worker's.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_DFL)
+    _die_with_parent(parent_pid)
+    warm_up()
+
+
+def terminate_workers(executor: Executor) -> None:
+    """Stop a local process pool at once: cancel what has not started, terminate its
+    workers (what they run is abandoned) and reap them. Other executors are shut down
+    without waiting.
+    """
+    processes = list((getattr(executor, "_processes", None) or {}).values())  # shutdown drops it
+    executor.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            p.terminate()
+    for p in processes:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            p.join(5)
+
+
 def local_executor(workers: int | None = None) -> ProcessPoolExecutor:
     """A process pool set up for experiments (``workers`` default: one per core).
 
@@ -260,7 +316,12 @@ def local_executor(workers: int | None = None) -> ProcessPoolExecutor:
     ctx = _pool_context()
     if ctx.get_start_method() == "fork":
         warm_up()  # compile once here; the forked workers inherit it
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=warm_up)
+    # A forkserver's workers are its children, not this process's: they go with it, and it
+    # goes when this process does.
+    parent = None if ctx.get_start_method() == "forkserver" else os.getpid()
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_worker_init, initargs=(parent,)
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -356,8 +417,8 @@ def run_experiments(
                 if progress is not None:
                     progress(done, total, r)
         except BaseException:
-            if own is not None:  # Ctrl-C or an error: drop what has not started
-                own.shutdown(wait=False, cancel_futures=True)
+            if own is not None:  # Ctrl-C, SIGTERM or an error: nobody waits for the rest
+                terminate_workers(own)
                 own = None
             raise
         finally:
