@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import stat
 import subprocess
 import sys
 import tempfile
@@ -36,7 +37,7 @@ from collections.abc import Iterator
 import cv2
 import numpy as np
 
-from . import _image_headers, checks
+from . import _child, _image_headers, checks, output
 from .errors import CameraError, ImageError
 
 #: Largest image accepted, in pixels (width x height): 6 MP, 3000 x 2000. A camera frame is
@@ -126,6 +127,23 @@ def check_declared(data: bytes, name: str = "image") -> _image_headers.Declared:
     return d
 
 
+def _as_float32(arr: np.ndarray, what: str, copy: bool) -> np.ndarray:
+    # Intensities in [0, 1]: integers scaled by their type's maximum, floats finite.
+    if np.issubdtype(arr.dtype, np.integer):
+        info = np.iinfo(arr.dtype)
+        scale = float(info.max) if info.max <= 65535 else float(arr.max() or 1)
+        if arr.min() < 0:
+            raise ImageError(f"{what} has negative integer intensities")
+        return arr.astype(np.float32) / np.float32(scale)
+    with np.errstate(over="ignore"):  # beyond float32's range becomes inf, refused next
+        out = arr.astype(np.float32, copy=copy)
+    # One sum (OpenCV's, accumulated in float64) is NaN or inf exactly when some value is:
+    # far cheaper than a full boolean mask on every frame.
+    if not all(np.isfinite(cv2.sumElems(out))):
+        raise ImageError(f"{what} contains NaN or infinite values")
+    return out
+
+
 def as_gray(
     image: np.ndarray, what: str = "image", colour_order: str = "RGB", *, copy: bool = True
 ) -> np.ndarray:
@@ -158,19 +176,7 @@ def as_gray(
     if arr.ndim == 3 and arr.shape[2] not in (3, 4) or arr.ndim not in (2, 3):
         raise ImageError(f"{what} must be 2-D gray or (h, w, 3|4) colour, got shape {arr.shape}")
     _check_pixels(arr.shape[1], arr.shape[0], what)
-    if np.issubdtype(arr.dtype, np.integer):
-        info = np.iinfo(arr.dtype)
-        scale = float(info.max) if info.max <= 65535 else float(arr.max() or 1)
-        if arr.min() < 0:
-            raise ImageError(f"{what} has negative integer intensities")
-        out = arr.astype(np.float32) / np.float32(scale)
-    else:
-        with np.errstate(over="ignore"):  # beyond float32's range becomes inf, refused next
-            out = arr.astype(np.float32, copy=copy)
-        # One sum (OpenCV's, accumulated in float64) is NaN or inf exactly when some value
-        # is: far cheaper than a full boolean mask on every frame.
-        if not all(np.isfinite(cv2.sumElems(out))):
-            raise ImageError(f"{what} contains NaN or infinite values")
+    out = _as_float32(arr, what, copy)
     if out.ndim == 3:
         code = {
             ("RGB", 3): cv2.COLOR_RGB2GRAY,
@@ -229,7 +235,7 @@ def decode_image(data: bytes, name: str = "image") -> np.ndarray:
     if declared.bounded:
         with quiet_opencv(), captured_stderr() as said:
             try:
-                arr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+                arr = _imdecode(data, declared.format)
             except cv2.error:
                 arr = None
     else:
@@ -242,25 +248,69 @@ def decode_image(data: bytes, name: str = "image") -> np.ndarray:
 
 
 # The child decoder: the only code that runs under the memory limit. It reads the file's
-# bytes on stdin and writes the decoded array (.npy) on stdout.
+# bytes on stdin and writes the decoded array (.npy) on stdout. (The prelude of
+# pbpf_lab._child has set its import path, its memory limit and its death with the parent.)
 _CHILD = """
-import resource, sys
 import cv2, numpy as np
 cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
 data = sys.stdin.buffer.read()
-try:
-    with open("/proc/self/statm") as fh:
-        held = int(fh.read().split()[0]) * resource.getpagesize()
-    resource.setrlimit(resource.RLIMIT_AS, (held + int(sys.argv[1]), resource.RLIM_INFINITY))
-except OSError:
-    pass  # no /proc (not Linux): bounded in time only
 arr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
 if arr is None:
     sys.exit(3)
-if arr.shape[0] * arr.shape[1] > int(sys.argv[2]):
+if arr.shape[0] * arr.shape[1] > int(sys.argv[1]):
     sys.exit(4)
-np.save(sys.stdout.buffer, arr, allow_pickle=False)
+out = __import__("io").BytesIO()  # np.save needs a file position, which a pipe lacks
+np.save(out, arr, allow_pickle=False)
+sys.stdout.buffer.write(out.getbuffer())
 """
+
+#: The pixel types OpenCV's decoders return (an answer of any other is no image).
+_DECODED_DTYPES = frozenset(map(np.dtype, ("uint8", "uint16", "int16", "float32", "float64")))
+
+
+def _child_answer(stdout: bytes, name: str, what: str) -> np.ndarray:
+    # What a child wrote, checked: one .npy array of a decoder's type and shape, within the
+    # limits. Anything else (a child that printed, died half-way, or was not ours) is refused.
+    refused = ImageError(f"cannot decode {name}: its {what} process gave no image")
+    if len(stdout) > 16 * MAX_IMAGE_PIXELS + 4096:
+        raise refused
+    try:
+        arr = np.load(io.BytesIO(stdout), allow_pickle=False)
+    except Exception:  # noqa: BLE001 - whatever np.load makes of garbage, it is no image
+        raise refused from None
+    ok = (
+        isinstance(arr, np.ndarray)
+        and arr.dtype in _DECODED_DTYPES
+        and arr.ndim in (2, 3)
+        and (arr.ndim == 2 or 1 <= arr.shape[2] <= MAX_CHANNELS)
+        and 0 < arr.shape[0] * arr.shape[1] <= MAX_IMAGE_PIXELS
+    )
+    if not ok:
+        raise refused
+    return arr
+
+
+def _run_child(
+    code: str, args: list[str], data: bytes, name: str, what: str, memory_bytes: int
+) -> subprocess.CompletedProcess:
+    try:
+        import resource  # noqa: F401  (POSIX only: without it the child cannot be bounded)
+    except ImportError:
+        raise ImageError(
+            f"cannot decode {name}: {what} is read only where it can be bounded (POSIX systems)"
+        ) from None
+    try:
+        return subprocess.run(
+            _child.python_argv(code, *args, memory_bytes=memory_bytes),
+            input=data,
+            capture_output=True,
+            timeout=CHILD_SECONDS,
+            env=_child.child_env(),
+        )
+    except subprocess.TimeoutExpired:
+        raise ImageError(f"cannot decode {name}: its {what} ran over {CHILD_SECONDS:g} s") from None
+    except OSError as exc:
+        raise ImageError(f"cannot decode {name}: its {what} did not start ({exc})") from None
 
 
 def _decode_in_child(
@@ -270,25 +320,8 @@ def _decode_in_child(
     :data:`CHILD_MEMORY_BYTES`) and :data:`CHILD_SECONDS`; the array and what the child said
     on stderr, or :class:`ImageError`.
     """
-    try:
-        import resource  # noqa: F401  (POSIX only: without it the child cannot be bounded)
-    except ImportError:
-        raise ImageError(
-            f"cannot decode {name}: {fmt} images are read only where their "
-            "decoder can be bounded (POSIX systems)"
-        ) from None
-    budget = CHILD_MEMORY_BYTES if memory_bytes is None else memory_bytes
-    try:
-        r = subprocess.run(
-            [sys.executable, "-c", _CHILD, str(int(budget)), str(MAX_IMAGE_PIXELS)],
-            input=data,
-            capture_output=True,
-            timeout=CHILD_SECONDS,
-        )
-    except subprocess.TimeoutExpired:
-        raise ImageError(
-            f"cannot decode {name}: its {fmt} decoder ran over {CHILD_SECONDS:g} s"
-        ) from None
+    budget = max(1, int(CHILD_MEMORY_BYTES if memory_bytes is None else memory_bytes))
+    r = _run_child(_CHILD, [str(MAX_IMAGE_PIXELS)], data, name, f"{fmt} decoder", budget)
     said = r.stderr.decode("utf-8", "replace").splitlines()
     if r.returncode == 4:
         raise ImageError(
@@ -301,7 +334,18 @@ def _decode_in_child(
             f"cannot decode {name}: corrupt or truncated, or its {fmt} decoder "
             f"needed more than {budget / 2**20:.0f} MB"
         )
-    return np.load(io.BytesIO(r.stdout), allow_pickle=False), said
+    return _child_answer(r.stdout, name, f"{fmt} decoder"), said
+
+
+def _imdecode(data: bytes, fmt: str) -> np.ndarray | None:
+    # OpenCV decodes HDR and OpenEXR from a file: given bytes, it writes them to a named
+    # temporary file, which a kill leaves in TMPDIR. Here that file has no name (Linux).
+    if fmt in ("HDR", "OpenEXR") and os.path.isdir("/proc/self/fd"):
+        with tempfile.TemporaryFile() as fh:
+            fh.write(data)
+            fh.flush()
+            return cv2.imread(f"/proc/self/fd/{fh.fileno()}", cv2.IMREAD_UNCHANGED)
+    return cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
 
 
 @contextlib.contextmanager
@@ -347,37 +391,128 @@ def captured_stderr() -> Iterator[list[str]]:
 _MAX_CAMERA_INDEX = 2**31 - 1
 
 
+# The child that grabs one frame from a video file or stream (argv: the source, the
+# timeout in ms, the largest frame in px); the frame on stdout as .npy.
+_CAPTURE_CHILD = """
+import cv2, numpy as np
+cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+source, ms, most = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+timeouts = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms]
+cap = cv2.VideoCapture(source, cv2.CAP_ANY, timeouts)
+if not cap.isOpened():
+    sys.exit(3)
+if cap.get(cv2.CAP_PROP_FRAME_WIDTH) * cap.get(cv2.CAP_PROP_FRAME_HEIGHT) > most:
+    sys.exit(4)
+ok, frame = cap.read()
+if not ok or frame is None or frame.size == 0:
+    sys.exit(5)
+if frame.shape[0] * frame.shape[1] > most:
+    sys.exit(4)
+out = __import__("io").BytesIO()
+np.save(out, frame, allow_pickle=False)
+sys.stdout.buffer.write(out.getbuffer())
+"""
+
+#: The major device number of Linux's video4linux devices (/dev/video*).
+_V4L2_MAJOR = 81
+
+
+def _local_source(device: str) -> np.ndarray | None:
+    # A video source that names a local path: an image file is read as one (its header
+    # checked), a regular file or a camera device is left to the child, anything else (a
+    # FIFO that blocks for ever, /dev/zero, a folder) is refused. None: not a local path.
+    try:
+        st = os.stat(device)
+    except (OSError, ValueError):
+        return None  # a URL, an image sequence ("frame%03d.png"), or nothing: the child says
+    if stat.S_ISREG(st.st_mode):
+        with open(device, "rb") as fh:
+            head = fh.read(64)
+        if _image_headers.is_image(head):
+            try:
+                return load_image(device)
+            except ImageError as exc:
+                raise CameraError(str(exc)) from None
+        return None
+    if stat.S_ISCHR(st.st_mode) and (
+        sys.platform != "linux" or os.major(st.st_rdev) == _V4L2_MAJOR
+    ):
+        return None
+    raise CameraError(
+        f"not a camera or a video file: {output.printable(device)} (a FIFO, a device or a folder)"
+    )
+
+
+def _capture_in_child(device: str) -> np.ndarray:
+    shown = checks.describe(device)
+    ms = int(CAMERA_TIMEOUT_S * 1000)
+    try:
+        r = _run_child(
+            _CAPTURE_CHILD,
+            [device, str(ms), str(MAX_IMAGE_PIXELS)],
+            b"",
+            shown,
+            "video reader",
+            CHILD_MEMORY_BYTES,
+        )
+    except ImageError as exc:
+        raise CameraError(f"no camera at {shown}: {str(exc).split(': ', 1)[-1]}") from None
+    if r.returncode == 3:
+        raise CameraError(f"no camera at {shown}: OpenCV could not open it")
+    if r.returncode == 4:
+        raise CameraError(
+            f"camera {shown} delivers frames over the limit of {MAX_IMAGE_PIXELS} px "
+            "(pbpf_lab.image_input.MAX_IMAGE_PIXELS)"
+        )
+    if r.returncode == 5:
+        raise CameraError(f"camera {shown} opened but delivered no frame")
+    if r.returncode != 0:
+        raise CameraError(
+            f"no camera at {shown}: its video reader failed, or needed more than "
+            f"{CHILD_MEMORY_BYTES >> 20} MB"
+        )
+    try:
+        return _child_answer(r.stdout, shown, "video reader")
+    except ImageError as exc:
+        raise CameraError(str(exc)) from None
+
+
 def capture_frame(device: int | str = 0) -> np.ndarray:
     """Grab one frame from a camera through :class:`cv2.VideoCapture`, as float32 gray.
 
     ``device`` is a camera index or a video file/stream URL. OpenCV neither raises nor
     returns anything useful without a camera (it prints warnings, which are silenced here):
-    both cases become a :class:`~pbpf_lab.errors.CameraError`. A file or stream is opened
-    with FFmpeg's open and read timeouts set to :data:`CAMERA_TIMEOUT_S`, so a server that
-    accepts and never answers is given up within seconds.
+    both cases become a :class:`~pbpf_lab.errors.CameraError`. A file or stream is read in
+    a child process bounded as the AVIF decoder is (:data:`CHILD_MEMORY_BYTES`,
+    :data:`CHILD_SECONDS`, no code from the current folder), with FFmpeg's open and read
+    timeouts set to :data:`CAMERA_TIMEOUT_S`, so a server that accepts and never answers
+    is given up within seconds and a frame over :data:`MAX_IMAGE_PIXELS` is refused. A
+    local path must be a regular file or a camera device (a FIFO would block for ever); an
+    image file is read as :func:`load_image` reads it, its header checked first.
 
     Raises
     ------
     CameraError
-        No camera could be opened, or it delivered no frame.
+        No camera could be opened, it delivered no frame, or its frames are too large.
     """
-    if isinstance(device, bool) or not isinstance(device, (int, np.integer, str)):
-        raise CameraError(f"a camera is an index or a video file or URL, got {device!r}")
-    if not isinstance(device, str) and not 0 <= int(device) <= _MAX_CAMERA_INDEX:
+    if isinstance(device, (bool, np.bool_)) or not isinstance(device, (int, np.integer, str)):
         raise CameraError(
-            f"no camera at {int(device)}: an index is between 0 and {_MAX_CAMERA_INDEX}"
+            f"a camera is an index or a video file or URL, got {checks.describe(device)}"
         )
-    ms = int(CAMERA_TIMEOUT_S * 1000)
+    if isinstance(device, str):
+        frame = _local_source(device)
+        if frame is not None:
+            return frame
+        frame = _capture_in_child(device)
+        return as_gray(frame, what="camera frame", colour_order="BGR")
+    if not 0 <= int(device) <= _MAX_CAMERA_INDEX:
+        raise CameraError(
+            f"no camera at {checks.describe(int(device))}: an index is between 0 and "
+            f"{_MAX_CAMERA_INDEX}"
+        )
     with quiet_opencv(), captured_stderr():
         try:
-            if isinstance(device, str):
-                cap = cv2.VideoCapture(
-                    device,
-                    cv2.CAP_ANY,
-                    [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms],
-                )
-            else:
-                cap = cv2.VideoCapture(int(device))
+            cap = cv2.VideoCapture(int(device))
         except cv2.error as exc:
             raise CameraError(
                 f"no camera at {device!r}: {str(exc).strip().splitlines()[-1]}"

@@ -1,0 +1,110 @@
+"""Python child processes that run no code from the current folder, and die with their parent.
+
+``python -c CODE`` and ``python -m MODULE`` put the current folder first on ``sys.path``: a
+``numpy.py`` or ``resource.py`` beside the user's image (or in a lab's notebook folder) was
+imported and run by the child that decodes AVIF. Every Python child the package starts goes
+through :func:`python_argv`: ``python -I`` (isolated: no current folder, no ``PYTHON*``
+variables, no user site), with the parent's own import path handed over whole, less the
+current folder and relative entries, so the child finds the same packages and nothing else.
+
+The child's prelude also makes it die with its parent (``PR_SET_PDEATHSIG`` on Linux, so a
+decoder whose command was killed does not run on), and, given a memory budget, limits its
+address space to what it holds after start-up plus the budget, within any hard limit the
+parent already has (``ulimit -v``). The caller checks the child's answer: its exit code and
+what it wrote, never taken on trust.
+
+Not the paper's: a guard of the command line and the decoders.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+#: The environment variable that carries the import path to the child (the command line
+#: of a process is public; its environment is not, and this is no secret anyway).
+PATH_VARIABLE = "PBPF_LAB_CHILD_PATH"
+
+# Runs first in every child: the import path, death with the parent, the memory budget.
+# argv: the budget in bytes (0: none) and the parent's pid come first and are removed.
+_PRELUDE = """
+import os, sys
+sys.path[:] = __import__("json").loads(os.environ.pop("PBPF_LAB_CHILD_PATH", "[]")) or sys.path
+_budget, _parent = int(sys.argv.pop(1)), int(sys.argv.pop(1))
+if sys.platform == "linux":
+    try:
+        __import__("ctypes").CDLL(None).prctl(1, 9)  # PR_SET_PDEATHSIG, SIGKILL
+    except Exception:
+        pass
+if os.getppid() != _parent:
+    os._exit(70)  # the parent died before the request took hold
+if _budget:
+    try:
+        import resource
+        with open("/proc/self/statm") as _fh:
+            _held = int(_fh.read().split()[0]) * resource.getpagesize()
+        _soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
+        _want = _held + _budget
+        if _hard != resource.RLIM_INFINITY:
+            _want = min(_want, _hard)
+        resource.setrlimit(resource.RLIMIT_AS, (_want, _hard))
+    except (ImportError, OSError, ValueError):
+        pass  # no /proc (not Linux): bounded in time only
+"""
+
+
+def import_path() -> list[str]:
+    """``sys.path`` of this process less what names the current folder: ``""``, relative
+    entries, and the current folder itself.
+    """
+    try:
+        here = os.path.realpath(os.getcwd())
+    except OSError:  # the current folder was removed
+        here = None
+    return [
+        p
+        for p in sys.path
+        if isinstance(p, str) and os.path.isabs(p) and os.path.realpath(p) != here
+    ]
+
+
+def python_argv(code: str, *args: str, memory_bytes: int = 0) -> list[str]:
+    """The command line of an isolated Python child running ``code`` with ``args`` in its
+    ``sys.argv[1:]``; pass :func:`child_env` as its environment.
+
+    ``memory_bytes`` > 0 limits the child's address space to what it holds after start-up
+    plus that many bytes (Linux).
+
+    Examples
+    --------
+    >>> python_argv("print(1)")[1]
+    '-I'
+    """
+    return [
+        sys.executable,
+        "-I",
+        "-c",
+        _PRELUDE + code,
+        str(int(memory_bytes)),
+        str(os.getpid()),
+        *args,
+    ]
+
+
+def module_argv(module: str, *args: str) -> list[str]:
+    """:func:`python_argv` for ``python -m module args``, without the current folder."""
+    code = (
+        f"import runpy\nsys.argv[0] = {module!r}\n"
+        f"runpy.run_module({module!r}, run_name='__main__', alter_sys=True)\n"
+    )
+    return python_argv(code, *args)
+
+
+def child_env(env: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of a child started with :func:`python_argv`: this process's (or
+    ``env``) with the import path added.
+    """
+    out = dict(os.environ if env is None else env)
+    out[PATH_VARIABLE] = json.dumps(import_path())
+    return out
