@@ -18,6 +18,7 @@ Not the paper's: a guard of the vision stage's input.
 from __future__ import annotations
 
 import re
+import zlib
 from dataclasses import dataclass
 
 
@@ -71,12 +72,79 @@ def _u(data: bytes, at: int, n: int, order: str = "big", signed: bool = False) -
 # --- PNG, BMP, GIF, QOI, Sun raster: fixed headers -----------------------------------------
 
 
+#: Most ancillary chunks a PNG may hold (text, colour profiles, private chunks): libpng
+#: keeps up to 1000, and a real file has a handful.
+MAX_PNG_ANCILLARY = 256
+#: Most bytes the compressed ancillary chunks of a PNG (zTXt, iTXt, iCCP) may inflate to,
+#: together. libpng inflates each of them while reading the header, up to 8 MB apiece: a
+#: 6.8 MB file of a thousand of them asked 3.4 GB and a minute.
+MAX_PNG_INFLATED_BYTES = 8 << 20
+
+
+def _inflated_size(body: bytes, kind: bytes, budget: int) -> int:
+    # What a compressed ancillary chunk inflates to, counted up to budget + 1 bytes.
+    name_end = body.find(b"\0")
+    if name_end < 0:
+        return 0
+    if kind == b"iTXt":  # keyword, flag, method, language, translated keyword, text
+        if body[name_end + 1 : name_end + 2] != b"\1":
+            return 0  # uncompressed text: its size is its length, counted with the file
+        rest = body[name_end + 3 :]
+        for _ in range(2):
+            cut = rest.find(b"\0")
+            if cut < 0:
+                return 0
+            rest = rest[cut + 1 :]
+        stream = rest
+    else:  # zTXt, iCCP: keyword, method, stream
+        stream = body[name_end + 2 :]
+    out = zlib.decompressobj()
+    try:
+        return len(out.decompress(stream, budget + 1))
+    except zlib.error:
+        return 0  # libpng gives up on it too
+
+
+def _png_chunks(d: bytes):
+    # (type, body) of each chunk after IHDR, through IEND, as libpng reads them.
+    i = 8 + 12 + 13
+    while i + 8 <= len(d):
+        n, kind = _u(d, i, 4), d[i + 4 : i + 8]
+        if n > len(d) - i - 12:
+            raise Malformed(f"its PNG chunk {kind!r} runs past the end of the file")
+        if kind == b"IEND":
+            return
+        yield kind, d[i + 8 : i + 8 + n]
+        i += 12 + n
+
+
 def _png(d: bytes) -> Declared:
-    if d[12:16] != b"IHDR":
+    # The ancillary chunks are read (the compressed ones inflated) before and after the
+    # image data: they are bounded too.
+    if d[12:16] != b"IHDR" or _u(d, 8, 4) != 13:
         raise Malformed("a PNG must start with its IHDR header")
-    colour = _u(d, 25, 1)
+    w, h, colour = _u(d, 16, 4), _u(d, 20, 4), _u(d, 25, 1)
     channels = {0: 1, 2: 3, 3: 4, 4: 2, 6: 4}.get(colour, 4)  # palette + tRNS: 4
-    return Declared("PNG", _u(d, 16, 4), _u(d, 20, 4), channels)
+    ancillary, inflated, frames = 0, 0, 0
+    for kind, body in _png_chunks(d):
+        if kind == b"fcTL":  # an APNG frame: inside the canvas, or the decoder refuses it
+            frames += 1
+            fw, fh, fx, fy = (_u(body, 4 * k, 4) for k in range(1, 5))
+            if fx + fw > w or fy + fh > h:
+                raise Malformed("an APNG frame lies outside its canvas")
+        if kind[:1].isupper():
+            continue  # critical: PLTE, IDAT (the image, sized by IHDR)
+        ancillary += 1
+        if kind in (b"zTXt", b"iTXt", b"iCCP"):
+            inflated += _inflated_size(body, kind, max(0, MAX_PNG_INFLATED_BYTES - inflated))
+    if ancillary > MAX_PNG_ANCILLARY:
+        raise Malformed(f"a PNG with over {MAX_PNG_ANCILLARY} ancillary chunks (text, profiles)")
+    if inflated > MAX_PNG_INFLATED_BYTES:
+        raise Malformed(
+            "its compressed PNG text and profiles inflate to over "
+            f"{MAX_PNG_INFLATED_BYTES >> 20} MB"
+        )
+    return Declared("PNG", w, h, channels, tiles=max(1, frames))
 
 
 def _bmp(d: bytes) -> Declared:
@@ -214,7 +282,9 @@ def _tiff(d: bytes) -> Declared:
             where = e + 4 + value_n
             if size * count > value_n:
                 where = _u(d, where, value_n, order)
-            tags[tag] = [_u(d, where + size * j, size, order) for j in range(min(count, 4))]
+            # A tag given twice: readers differ on which they keep (libtiff the first), so
+            # the larger bounds both.
+            tags[tag] = [max(tags.get(tag, [0])[0], _u(d, where, size, order))]
     if 256 not in tags or 257 not in tags:
         raise Malformed("a TIFF without its image width and length")
     w, h = tags[256][0], tags[257][0]
@@ -265,55 +335,114 @@ def _pnm(d: bytes) -> Declared:
             "PAM", int(fields[b"WIDTH"]), int(fields[b"HEIGHT"]), int(fields.get(b"DEPTH", b"1"))
         )
     if kind in (b"F", b"f"):
-        w, h = _tokens(d, 2, 2)
-        return Declared("PFM", w, h, 3 if kind == b"F" else 1)
+        return _pfm(d, kind)
     w, h = _tokens(d, 2, 2)
     return Declared("PNM", w, h, 3 if kind in (b"3", b"6") else 1)
 
 
+_INT_MAX = 2**31 - 1
+
+
+def _c_int(text: bytes) -> int:
+    # atoi / sscanf("%d"): optional sign and digits after leading white space, else 0. A
+    # value beyond a C int is refused (the decoder's would wrap).
+    m = re.match(rb"[ \t\n\v\f\r]*([-+]?\d+)", text)
+    value = int(m.group(1)[:12]) if m else 0
+    if abs(value) > _INT_MAX:
+        raise Malformed("its header gives a size beyond a C int")
+    return value
+
+
+def _pfm(d: bytes, kind: bytes) -> Declared:
+    # OpenCV: "PF" or "Pf", a newline, then each number up to the next white-space byte.
+    if d[2:3] != b"\n":
+        raise Malformed("a PFM header without its line break")
+    fields = re.match(rb"([^ \t\n\v\f\r]{0,2048})[ \t\n\v\f\r]([^ \t\n\v\f\r]{0,2048})", d[3:8192])
+    if not fields:
+        raise Malformed("a PFM header without its width and height")
+    w, h = _c_int(fields.group(1)), _c_int(fields.group(2))
+    return Declared("PFM", w, h, 3 if kind == b"F" else 1)
+
+
+def _fgets(d: bytes, limit: int = 128):
+    # The lines C's fgets(buf, 128) returns: a line longer than 127 bytes comes in pieces.
+    i = 0
+    while i < len(d) and i < _HEADER_BYTES:
+        end = d.find(b"\n", i, i + limit - 1)
+        end = i + limit - 1 if end < 0 else end + 1
+        yield d[i:end]
+        i = end
+
+
 def _hdr(d: bytes) -> Declared:
-    head = d[:_HEADER_BYTES]
-    m = re.search(rb"\n\s*\n([-+][XY]) +(\d+) +([-+][XY]) +(\d+)", head)
+    # OpenCV's RGBE reader: the first line, then lines up to one that starts with a newline
+    # (the header's end), then the resolution line, read as sscanf("-Y %d +X %d").
+    lines = _fgets(d)
+    next(lines, None)
+    for line in lines:
+        if line[:1] == b"\n":
+            break
+    else:
+        raise Malformed("a Radiance HDR header without its end")
+    size = next(lines, b"").split(b"\0")[0]
+    m = re.match(rb"-Y[ \t\n\v\f\r]*([-+]?\d+)[ \t\n\v\f\r]*\+X[ \t\n\v\f\r]*([-+]?\d+)", size)
     if not m:
-        raise Malformed("a Radiance HDR header without its resolution line")
-    return Declared("HDR", int(m.group(4)), int(m.group(2)), 3)
+        raise Malformed("a Radiance HDR header without its resolution line (-Y H +X W)")
+    return Declared("HDR", _c_int(m.group(2)), _c_int(m.group(1)), 3)
 
 
 # --- OpenEXR -------------------------------------------------------------------------------
 
 
-def _exr(d: bytes) -> Declared:
-    i, window, channels, tile = 8, None, 0, 0
+def _exr_attributes(d: bytes):
+    # (name, value start, value size) of each attribute of an OpenEXR header.
+    i = 8
     while True:
         name_end = d.find(b"\0", i, i + 256)
         if name_end < 0:
             raise Malformed("an OpenEXR header is cut short")
         if name_end == i:
-            break  # the header's end
+            return  # the header's end
         type_end = d.find(b"\0", name_end + 1, name_end + 257)
         if type_end < 0:
             raise Malformed("an OpenEXR header is cut short")
-        name, size = d[i:name_end], _u(d, type_end + 1, 4, "little")
+        size = _u(d, type_end + 1, 4, "little")
         v = type_end + 5
         if v + size > len(d):
             raise Malformed("an OpenEXR attribute runs past the end of the file")
-        if name == b"dataWindow":
-            window = [_u(d, v + 4 * k, 4, "little", True) for k in range(4)]
-        elif name == b"channels":
-            j = v
-            while j < v + size and d[j] != 0:
-                k = d.find(b"\0", j, v + size)
-                if k < 0:
-                    raise Malformed("an OpenEXR channel list is cut short")
-                j = k + 17  # the name, then 16 bytes of layout
-                channels += 1
-        elif name == b"tiles":
-            tile = _u(d, v, 4, "little") * _u(d, v + 4, 4, "little")
+        yield d[i:name_end], v, size
         i = v + size
-    if window is None:
+
+
+def _exr_channels(d: bytes, v: int, size: int) -> int:
+    j, n = v, 0
+    while j < v + size and d[j] != 0:
+        k = d.find(b"\0", j, v + size)
+        if k < 0:
+            raise Malformed("an OpenEXR channel list is cut short")
+        j = k + 17  # the name, then 16 bytes of layout
+        n += 1
+    return n
+
+
+def _exr(d: bytes) -> Declared:
+    # An attribute given twice: the larger bounds whichever the decoder keeps.
+    w = h = channels = tile = 0
+    window = False
+    for name, v, size in _exr_attributes(d):
+        if name == b"dataWindow":
+            x0, y0, x1, y1 = (_u(d, v + 4 * k, 4, "little", True) for k in range(4))
+            bw, bh = max(0, x1 - x0 + 1), max(0, y1 - y0 + 1)
+            if not window or bw * bh > w * h:
+                w, h = bw, bh
+            window = True
+        elif name == b"channels":
+            channels = max(channels, _exr_channels(d, v, size))
+        elif name == b"tiles":
+            tile = max(tile, _u(d, v, 4, "little") * _u(d, v + 4, 4, "little"))
+    if not window:
         raise Malformed("an OpenEXR header without its data window")
-    x0, y0, x1, y1 = window
-    return Declared("OpenEXR", max(0, x1 - x0 + 1), max(0, y1 - y0 + 1), channels, buffer_px=tile)
+    return Declared("OpenEXR", w, h, channels, buffer_px=tile)
 
 
 # --- AVIF, JPEG XL: containers of a codestream -------------------------------------------
@@ -387,6 +516,11 @@ FORMAT_NAMES = (
     "AVIF",
     "JPEG XL",
 )
+
+
+def is_image(head: bytes) -> bool:
+    """Whether bytes start with the signature of a format :func:`declared` reads."""
+    return any(matches(head) for matches, _ in _FORMATS)
 
 
 def declared(data: bytes) -> Declared:
