@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 
 #: The environment variable that carries the import path to the child (the command line
@@ -27,14 +28,15 @@ import sys
 PATH_VARIABLE = "PBPF_LAB_CHILD_PATH"
 
 # Runs first in every child: the import path, death with the parent, the memory budget.
-# argv: the budget in bytes (0: none) and the parent's pid come first and are removed.
+# argv: the budget in bytes (0: none), the parent's pid and the signal the child gets when
+# the parent dies come first and are removed.
 _PRELUDE = """
 import os, sys
 sys.path[:] = __import__("json").loads(os.environ.pop("PBPF_LAB_CHILD_PATH", "[]")) or sys.path
-_budget, _parent = int(sys.argv.pop(1)), int(sys.argv.pop(1))
+_budget, _parent, _death = (int(sys.argv.pop(1)) for _ in range(3))
 if sys.platform == "linux":
     try:
-        __import__("ctypes").CDLL(None).prctl(1, 9)  # PR_SET_PDEATHSIG, SIGKILL
+        __import__("ctypes").CDLL(None).prctl(1, _death)  # PR_SET_PDEATHSIG
     except Exception:
         pass
 if os.getppid() != _parent:
@@ -69,12 +71,16 @@ def import_path() -> list[str]:
     ]
 
 
-def python_argv(code: str, *args: str, memory_bytes: int = 0) -> list[str]:
+def python_argv(
+    code: str, *args: str, memory_bytes: int = 0, death_signal: int = signal.SIGKILL
+) -> list[str]:
     """The command line of an isolated Python child running ``code`` with ``args`` in its
     ``sys.argv[1:]``; pass :func:`child_env` as its environment.
 
     ``memory_bytes`` > 0 limits the child's address space to what it holds after start-up
-    plus that many bytes (Linux).
+    plus that many bytes (Linux). ``death_signal`` is what the child gets when this
+    process dies (Linux): SIGKILL, or SIGTERM for a server that should stop its own
+    children first.
 
     Examples
     --------
@@ -88,17 +94,20 @@ def python_argv(code: str, *args: str, memory_bytes: int = 0) -> list[str]:
         _PRELUDE + code,
         str(int(memory_bytes)),
         str(os.getpid()),
+        str(int(death_signal)),
         *args,
     ]
 
 
-def module_argv(module: str, *args: str) -> list[str]:
-    """:func:`python_argv` for ``python -m module args``, without the current folder."""
+def module_argv(module: str, *args: str, death_signal: int = signal.SIGTERM) -> list[str]:
+    """:func:`python_argv` for ``python -m module args``, without the current folder (by
+    default SIGTERM'd when this process dies: a server stops its kernels then).
+    """
     code = (
         f"import runpy\nsys.argv[0] = {module!r}\n"
         f"runpy.run_module({module!r}, run_name='__main__', alter_sys=True)\n"
     )
-    return python_argv(code, *args)
+    return python_argv(code, *args, death_signal=death_signal)
 
 
 def child_env(env: dict[str, str] | None = None) -> dict[str, str]:

@@ -6,13 +6,23 @@ open to the network), with a fresh random token in the URL. The command waits un
 accepts connections, prints the URL (and opens a browser unless told not to), then waits
 for the server; Ctrl-C, SIGTERM or the command's own death (SIGKILL included: the child asks
 the kernel to signal it) stop the server with it.
+
+The token opens terminals, so it never appears on a command line, which every user of a
+shared machine can read (``ps``): the server gets it in its environment, and the browser is
+opened on a page only the user can read (0600, in Jupyter's runtime folder) that forwards
+to the URL, as Jupyter's own ``use_redirect_file`` does. The server is started isolated
+(:func:`pbpf_lab._child.module_argv`: ``python -m`` would import a ``tornado.py`` from the
+folder the command runs in), and its log is a file without a name, so a kill leaves nothing
+in TMPDIR.
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import html
 import os
+import re
 import secrets
 import signal
 import socket
@@ -22,6 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..checks import describe
 from ..errors import ServerError, SettingsError
 
 HOST = "127.0.0.1"
@@ -41,7 +52,7 @@ def pick_port(port: int | None) -> int:
         ``port`` is taken.
     """
     if port is not None and not 1 <= port <= 65535:
-        raise SettingsError(f"--port must be 1-65535, got {port}")
+        raise SettingsError(f"--port must be 1-65535, got {describe(port)}")
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         try:
             s.bind((HOST, port or 0))
@@ -82,8 +93,13 @@ def copy_notebooks(folder: str | Path) -> tuple[Path, list[str], list[str]]:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ServerError(f"cannot make the working folder {folder}: {exc.strerror}") from None
+        raise ServerError(
+            f"cannot make the working folder {os.fsdecode(folder)}: {exc.strerror or exc}"
+        ) from None
     copied, kept = [], []
+    from ..checks import read_regular_file
+    from ..output import printable, write_bytes
+
     for src in sorted(files("pbpf_lab.notebooks").iterdir(), key=lambda p: p.name):
         if not src.name.endswith(".ipynb"):
             continue
@@ -93,18 +109,107 @@ def copy_notebooks(folder: str | Path) -> tuple[Path, list[str], list[str]]:
         from ..course.release import student_notebook_bytes
 
         data = student_notebook_bytes(Path(str(src)))
-        if dst.exists():
-            if dst.read_bytes() != data:
+        if os.path.lexists(dst):
+            # The student's copy, read as any file a user names: a FIFO would block for ever.
+            mine = read_regular_file(dst, MAX_NOTEBOOK_BYTES, ServerError, "notebook")
+            if mine != data:
                 kept.append(src.name)
             continue
-        from ..output import write_bytes
-
         try:
             write_bytes(dst, data)
         except OSError as exc:
-            raise ServerError(f"cannot write {dst}: {exc.strerror}") from None
+            raise ServerError(f"cannot write {printable(dst)}: {exc.strerror or exc}") from None
         copied.append(src.name)
     return folder, copied, kept
+
+
+#: Largest notebook of the student's read back to compare with the shipped one, bytes.
+MAX_NOTEBOOK_BYTES = 64 << 20
+
+
+def _runtime_dir() -> Path:
+    # Jupyter's runtime folder (the user's alone), where the server keeps its own files.
+    try:
+        from jupyter_core.paths import jupyter_runtime_dir
+
+        folder = Path(jupyter_runtime_dir())
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        return folder
+    except (ImportError, OSError):
+        return Path(tempfile.gettempdir())
+
+
+_REDIRECT = re.compile(r"pbpf-lab-(\d+)-open\.html$")
+
+
+def _remove_stale_redirects(folder: Path) -> None:
+    # The pages of commands that were killed outright (SIGKILL): theirs to remove, now.
+    from ..output import _alive
+
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(folder):
+            m = _REDIRECT.match(entry.name)
+            if m and not _alive(int(m.group(1))):
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
+
+
+def redirect_page(url: str) -> Path:
+    """Write a page that forwards the browser to ``url``, readable by the user alone (0600),
+    and return its path: the browser is opened on it, so the token stays off every command
+    line. Remove it when the server stops.
+    """
+    folder = _runtime_dir()
+    _remove_stale_redirects(folder)
+    page = folder / f"pbpf-lab-{os.getpid()}-open.html"
+    text = (
+        '<!DOCTYPE html>\n<html><head><meta charset="utf-8">'
+        f'<meta http-equiv="refresh" content="0;url={html.escape(url)}">'
+        "<title>pbpf-lab</title></head>"
+        f'<body><a href="{html.escape(url)}">Open the lab</a></body></html>\n'
+    )
+    with contextlib.suppress(FileNotFoundError):
+        page.unlink()
+    fd = os.open(page, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    return page
+
+
+def _open_browser(url: str) -> Path | None:
+    import webbrowser
+
+    try:
+        page = redirect_page(url)
+    except OSError:
+        return None  # no page, no browser: the URL is printed
+    webbrowser.open(page.as_uri())
+    return page
+
+
+def _stop_server(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _wait_listening(proc: subprocess.Popen, port: int, log, what: str) -> None:
+    t0 = time.monotonic()
+    while not _listening(port):
+        if proc.poll() is not None:
+            log.seek(0)
+            lines = log.read().decode("utf-8", "replace").strip().splitlines()
+            reason = lines[-1] if lines else f"exit code {proc.returncode}"
+            raise ServerError(f"{what} did not start: {reason}")
+        if time.monotonic() - t0 > START_TIMEOUT_S:
+            raise ServerError(
+                f"{what} did not listen on {HOST}:{port} within {START_TIMEOUT_S:.0f} s"
+            )
+        time.sleep(0.1)
 
 
 def serve(
@@ -119,62 +224,46 @@ def serve(
 ) -> int:
     """Run the server ``argv`` until it stops or the command is interrupted; return 0.
 
-    ``url`` is printed once the port accepts connections. Raises :class:`ServerError` when
-    the server exits before it listens (its last line of stderr is the reason) or takes more
-    than :data:`START_TIMEOUT_S`.
+    ``url`` is printed once the port accepts connections (the browser, if asked for, is
+    opened on :func:`redirect_page`). Raises :class:`ServerError` when the server exits
+    before it listens (its last line of stderr is the reason) or takes more than
+    :data:`START_TIMEOUT_S`.
     """
-    # The server's log goes to a file, read back only to say why it did not start: its
-    # chatter (kernels started, files saved) is not the student's business.
-    fd, name = tempfile.mkstemp(prefix=f"pbpf-lab-{what.lower()}-", suffix=".log")
-    errlog = Path(name)
-    with os.fdopen(fd, "wb") as err:
+    from .._child import child_env
+
+    # The server's log goes to a file without a name, read back only to say why it did not
+    # start: its chatter (kernels started, files saved) is not the student's business.
+    page = None
+    with tempfile.TemporaryFile() as log:
         # Its own session: Ctrl-C reaches the command only, which then stops the server
         # (one path for Ctrl-C, SIGTERM and errors).
         proc = subprocess.Popen(
             argv,
             stdin=subprocess.DEVNULL,
-            stdout=err,
-            stderr=err,
-            env={**os.environ, **(env or {})},
+            stdout=log,
+            stderr=log,
+            env=child_env({**os.environ, **(env or {})}),
             cwd=cwd,
             start_new_session=True,
             preexec_fn=_die_with_parent if sys.platform == "linux" else None,
         )
-    previous = signal.signal(signal.SIGTERM, _terminated)
-    try:
-        t0 = time.monotonic()
-        while not _listening(port):
-            if proc.poll() is not None:
-                lines = errlog.read_text(errors="replace").strip().splitlines()
-                reason = lines[-1] if lines else f"exit code {proc.returncode}"
-                raise ServerError(f"{what} did not start: {reason}")
-            if time.monotonic() - t0 > START_TIMEOUT_S:
-                raise ServerError(
-                    f"{what} did not listen on {HOST}:{port} within "
-                    f"{START_TIMEOUT_S:.0f} s (log: {errlog})"
-                )
-            time.sleep(0.1)
-        print(f"{what} is serving on {HOST} only (Ctrl-C stops it):\n  {url}", flush=True)
-        if open_browser:
-            import webbrowser
-
-            webbrowser.open(url)
-        proc.wait()
-        return 0
-    except KeyboardInterrupt:
-        print(f"{what} stopped.", flush=True)
-        return 0
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        with contextlib.suppress(OSError):
-            errlog.unlink()
+        previous = signal.signal(signal.SIGTERM, _terminated)
+        try:
+            _wait_listening(proc, port, log, what)
+            print(f"{what} is serving on {HOST} only (Ctrl-C stops it):\n  {url}", flush=True)
+            if open_browser:
+                page = _open_browser(url)
+            proc.wait()
+            return 0
+        except KeyboardInterrupt:
+            print(f"{what} stopped.", flush=True)
+            return 0
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            _stop_server(proc)
+            if page is not None:
+                with contextlib.suppress(OSError):
+                    page.unlink()
 
 
 def new_token() -> str:

@@ -17,6 +17,7 @@ DEFAULT_NOTEBOOK = "01_walkthrough"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``pbpf-lab lab``."""
     p.add_argument(
         "notebook",
         nargs="?",
@@ -34,10 +35,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
+    """Copy the notebooks, serve JupyterLab until Ctrl-C; 0 when it stopped normally."""
     from urllib.parse import quote
 
+    from .._child import module_argv
     from ..errors import InputError
+    from ..output import printable
     from ._jupyter import (
         HOST,
         copy_notebooks,
@@ -57,14 +60,15 @@ def run(args: argparse.Namespace) -> int:
     name = args.notebook if args.notebook.endswith(".ipynb") else args.notebook + ".ipynb"
     if not (folder / name).exists():
         shipped = sorted(p.stem for p in folder.glob("*.ipynb"))
-        raise InputError(f"no notebook {name!r} in {folder}; there are: {', '.join(shipped)}")
+        raise InputError(
+            f"no notebook {name!r} in {printable(folder)}; there are: {', '.join(shipped)}"
+        )
     if copied:
-        print(f"copied {len(copied)} notebook(s) into {folder}/", flush=True)
+        print(f"copied {len(copied)} notebook(s) into {printable(folder)}/", flush=True)
     for k in kept:
-        print(f"kept your edited {folder / k} (delete it for a fresh copy)", flush=True)
-    argv = [
-        sys.executable,
-        "-m",
+        print(f"kept your edited {printable(folder / k)} (delete it for a fresh copy)", flush=True)
+    # Isolated: `python -m` would import a tornado.py from the folder the command runs in.
+    argv = module_argv(
         "jupyterlab",
         "--no-browser",
         f"--ServerApp.ip={HOST}",
@@ -72,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         "--ServerApp.port_retries=0",
         f"--ServerApp.root_dir={folder.resolve()}",
         *root_flag(),
-    ]
+    )
     url = f"http://{HOST}:{port}/lab/tree/{quote(name)}?token={token}"
     # The token travels in the environment, not on a command line other users can read.
     return serve(
