@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
             f"--port={port}",
             f"--Voila.ip={HOST}",
             "--Voila.port_retries=0",
-            f"--Voila.token={token}",
+            # The token comes from JUPYTER_TOKEN: a command line is readable by every user.
+            "--Voila.auto_token=True",
             *(f"--VoilaConfiguration.extension_allowlist={e}" for e in EXTENSIONS),
         ]
         return serve(
@@ -59,5 +60,6 @@ def run(args: argparse.Namespace) -> int:
             f"http://{HOST}:{port}/?token={token}",
             open_browser=not args.no_browser,
             what="Voila",
+            env={"JUPYTER_TOKEN": token},
             cwd=nb.parent,
         )
