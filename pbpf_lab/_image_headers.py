@@ -111,7 +111,8 @@ def _png_chunks(d: bytes):
     while i + 8 <= len(d):
         n, kind = _u(d, i, 4), d[i + 4 : i + 8]
         if n > len(d) - i - 12:
-            raise Malformed(f"its PNG chunk {kind!r} runs past the end of the file")
+            name = kind.decode("ascii", "backslashreplace")
+            raise Malformed(f"corrupt or truncated: its PNG chunk {name} runs past the file's end")
         if kind == b"IEND":
             return
         yield kind, d[i + 8 : i + 8 + n]

@@ -55,6 +55,11 @@ DESIGN_BLUR_PX = 1.0
 #: :data:`BANK_SCALES`.
 BANK_STEP = 0.92
 BANK_COVER = (0.94, 1.02)
+#: Widest template, as a fraction of the image's shorter side, checked before the template is
+#: built. The filter's design and the floor's masks cost the image's pixels times the
+#: template's: a disk of radius 990 px on a 6 MP frame ran past a minute, a line template
+#: 19 kB long, averaged over rotations, ran out of memory before it was refused.
+MAX_TEMPLATE_FRACTION = 0.5
 
 
 def bank_for_range(
@@ -393,26 +398,48 @@ def estimate_levels(image: np.ndarray) -> tuple[float, float]:
     return floor, floor * t.obstacle_level / t.floor_level
 
 
-def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
+def _widest_template_px(shape) -> int:
+    return max(1, int(min(shape) * MAX_TEMPLATE_FRACTION))
+
+
+def _check_template_side(side: int, shape) -> None:
+    cap = _widest_template_px(shape)
+    if side > cap:
+        raise TemplateError(
+            f"template ({side} x {side} px) is larger than the image allows ({shape[1]} x "
+            f"{shape[0]} px: at most {MAX_TEMPLATE_FRACTION:g} of its shorter side, {cap} px)"
+        )
+
+
+def _resolve_template(image: np.ndarray, template, radius_px, sized: bool = True) -> Template:
+    # sized: the template is used at its own size (a radius range scales it: checked there).
     if template is not None and radius_px is not None:
         raise SettingsError("give a template or a radius, not both")
     if isinstance(template, Template):
+        if sized:
+            _check_template_side(template.size_px, image.shape)
         return template
     if template is not None:
-        return make_template(template)
+        # The rotated template's size is known from its support: refused before the averaging.
+        return make_template(template, max_side_px=_widest_template_px(image.shape))
     if radius_px is not None:
         r = checks.positive("radius_px", radius_px, SettingsError)
         side = 2 * (math.ceil(r) + 2) + 1  # disk_template's size: refused before it is built
-        if side > min(image.shape):
+        cap = _widest_template_px(image.shape)
+        if side > cap:
             raise TemplateError(
-                f"a disk of radius {r:g} px ({side} x {side} px) is larger "
-                f"than the {image.shape[1]} x {image.shape[0]} px image"
+                f"a disk of radius {r:g} px ({side} x {side} px) is larger than the "
+                f"{image.shape[1]} x {image.shape[0]} px image allows (at most "
+                f"{MAX_TEMPLATE_FRACTION:g} of its shorter side, {cap} px)"
             )
         floor, body = estimate_levels(image)
         if abs(body - floor) < 1e-3:
             body = floor - 0.1
         return disk_template(r, obstacle_level=body, floor_level=floor)
-    return bundled_template()
+    t = bundled_template()
+    if sized:
+        _check_template_side(t.size_px, image.shape)
+    return t
 
 
 def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMFSettings:
@@ -420,7 +447,7 @@ def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMF
     if settings.radius_range_px is None:
         return settings.gmf
     r_min, r_max = settings.radius_range_px
-    if 2 * r_max > min(shape):
+    if 2 * (math.ceil(r_max) + 2) + 1 > _widest_template_px(shape):
         raise SettingsError(
             f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
             f"is larger than the {shape[1]} x {shape[0]} px image"
@@ -534,7 +561,7 @@ def detect(
 
     t0 = time.perf_counter()
     if gmf is None:
-        tpl = _resolve_template(img, template, radius_px)
+        tpl = _resolve_template(img, template, radius_px, settings.radius_range_px is None)
         if background is not None:
             floor = floor_statistics(load_image(background), empty=True, settings=settings.gmf)
         else:

@@ -279,14 +279,7 @@ def floor_statistics(
         # Decide on a smoothed copy: obstacles are large, and neither sensor noise nor the
         # floor's own grain must push floor pixels past the mask's threshold.
         sigma = max(2.0, settings.mask_smooth_frac * template.radius_px)
-        smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
-        med = float(np.median(smooth[::2, ::2]))  # a quarter of the pixels: the same median
-        far = np.abs(smooth - med) > settings.mask_fraction * abs(template.contrast)
-        grow = settings.mask_dilation_px + int(np.ceil(sigma))
-        if grow:
-            k = 2 * grow + 1
-            far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
-        keep = ~far
+        keep = ~_obstacle_mask(img, sigma, settings, abs(template.contrast))
         if keep.mean() < 0.05:
             raise ImageError(
                 "too little floor is visible to estimate its statistics "
@@ -302,6 +295,35 @@ def floor_statistics(
     c = sfft.irfft2(p, s=img.shape) / (img.size * frac)
     c[0, 0] = max(c[0, 0] - sigma_n**2, 0.0)
     return FloorStatistics(m_b, c, sigma_n, frac, "background" if empty else "scene")
+
+
+#: Widest Gaussian (sigma, px) the obstacle mask is smoothed with at full resolution. A blur
+#: and a dilation cost the image's pixels times their width: for a wider one (a template of
+#: radius 990 px asked sigma 396 and four minutes on 6 MP) the mask is made on the image
+#: scaled down so that the blur is this wide there, then scaled back.
+MASK_FULL_SIGMA_PX = 16.0
+
+
+def _obstacle_mask(img: np.ndarray, sigma: float, settings: GMFSettings, contrast: float):
+    # Where the image, smoothed, stands out from its median by a fraction of the template's
+    # contrast, grown by the dilation and the blur's reach.
+    f = max(1, int(sigma // MASK_FULL_SIGMA_PX))
+    small = img.astype(np.float32)
+    if f > 1:
+        size = (max(1, img.shape[1] // f), max(1, img.shape[0] // f))
+        small = cv2.resize(small, size, interpolation=cv2.INTER_AREA)
+    smooth = cv2.GaussianBlur(small, (0, 0), sigma / f)
+    step = 2 if f == 1 else 1  # a quarter of the pixels: the same median
+    med = float(np.median(smooth[::step, ::step]))
+    far = np.abs(smooth - med) > settings.mask_fraction * contrast
+    grow = -(-(settings.mask_dilation_px + int(np.ceil(sigma))) // f)
+    if grow:
+        k = 2 * grow + 1
+        far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+    if f > 1:
+        far = cv2.resize(far.astype(np.uint8), img.shape[::-1], interpolation=cv2.INTER_NEAREST)
+        far = far > 0
+    return far
 
 
 def _plane_fit(values: np.ndarray, keep: np.ndarray) -> np.ndarray:

@@ -44,6 +44,9 @@ from . import _jit, checks
 from .workspace import Workspace, check_mission
 
 _EPS = 1e-9  # metres: tolerance of "touches" versus "crosses" (tangent segments touch)
+#: Most samples of the returned path: the spacing grows beyond ``sample_m`` on a path longer
+#: than this many samples (a 50 km workspace asked 14 million samples and 2.7 GB at 5 mm).
+MAX_SAMPLES = 20_000
 
 
 class OptimalOutcome(str, Enum):
@@ -431,7 +434,8 @@ def optimal_path(
     robot_radius_m : float
         Robot radius, m; the obstacles are inflated by it. Default 0.03.
     sample_m : float
-        Spacing of the returned samples, m (the length is exact regardless).
+        Spacing of the returned samples, m (the length is exact regardless); wider on a
+        path longer than :data:`MAX_SAMPLES` of them.
 
     Returns
     -------
@@ -472,6 +476,7 @@ def optimal_path(
         )
 
     # Walk back from the goal (node 1) and sample each piece in travel order.
+    sample_m = max(sample_m, float(dist[1]) / MAX_SAMPLES)
     chain = []
     v = 1
     while v != 0:

@@ -165,11 +165,14 @@ def rotation_average(
     floor_level: float,
     obstacle_level: float,
     source: str = "array",
+    max_side_px: int | None = None,
 ) -> Template:
     """Average ``image · support`` and ``support`` over rotations about ``centre_xy``.
 
     The output arrays are square, odd-sized, with ``centre_xy`` moved to their middle pixel
-    (one affine warp per angle: rotate about the centre, then translate; bilinear).
+    (one affine warp per angle: rotate about the centre, then translate; bilinear). Their
+    side follows from the support's reach; over ``max_side_px`` it is a
+    :class:`~pbpf_lab.errors.TemplateError`, before any warp.
     """
     img = np.asarray(image, dtype=np.float32)
     w = np.asarray(support, dtype=np.float32)
@@ -178,6 +181,11 @@ def rotation_average(
     reach = np.sqrt(((xs - cx) ** 2 + (ys - cy) ** 2).max()) if len(xs) else 1.0
     k = int(np.ceil(reach)) + 2
     size = 2 * k + 1
+    if max_side_px is not None and size > max_side_px:
+        raise TemplateError(
+            f"template ({size} x {size} px, rotated) is larger than the image allows "
+            f"(at most {max_side_px} px)"
+        )
     masked = img * w
     rots, sups = [], []
     for a in angles_deg:
@@ -255,7 +263,7 @@ def _support_of_one_obstacle(img: np.ndarray) -> tuple[np.ndarray, float, float]
     return mask, floor, body
 
 
-def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
+def make_template(image, angles_deg=ROTATIONS_DEG, *, max_side_px: int | None = None) -> Template:
     """Build a rotation-averaged template from an image of one obstacle on its floor.
 
     The floor level is the median of the image's 2-px border; the obstacle is what stands out
@@ -269,11 +277,14 @@ def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
         One obstacle, roughly centred, with floor all around it.
     angles_deg : sequence of float
         Rotations to average over. Default: the paper's 0°, 20°, ..., 340°.
+    max_side_px : int, optional
+        Largest side of the rotated template, px, checked before any rotation is made.
 
     Raises
     ------
     TemplateError
-        No contrast, too small, or the obstacle touches the border.
+        No contrast, too small, the obstacle touches the border, or the rotated template
+        would be wider than ``max_side_px``.
     ImageError
         The file or array cannot be read as an image.
 
@@ -303,6 +314,7 @@ def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
         floor_level=floor,
         obstacle_level=body,
         source=source,
+        max_side_px=max_side_px,
     )
 
 
