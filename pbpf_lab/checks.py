@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, SettingsError
+from .output import printable
 
 #: Longest text of a value a message shows, characters.
 _SHOWN_CHARS = 60
@@ -166,7 +167,7 @@ def read_regular_file(
     than ``max_bytes`` is refused from its size, and one that grows past it while being
     read, when it does.
     """
-    shown = os.fsdecode(path)
+    shown = printable(path)
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:

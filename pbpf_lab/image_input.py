@@ -212,8 +212,8 @@ def load_image(image: str | os.PathLike | np.ndarray, *, copy: bool = True) -> n
         return as_gray(image, copy=copy)
     data = checks.read_regular_file(image, MAX_FILE_BYTES, ImageError, "image file")
     if not data:
-        raise ImageError(f"image file is empty: {os.fsdecode(image)}")
-    return decode_image(data, os.fsdecode(image))
+        raise ImageError(f"image file is empty: {output.printable(image)}")
+    return decode_image(data, output.printable(image))
 
 
 def decode_image(data: bytes, name: str = "image") -> np.ndarray:

@@ -8,7 +8,6 @@ right, y down, one scale for both axes (square pixels), by default 1.74 m / 640 
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 
 from . import checks
 from .errors import MissionError, WorkspaceError
+from .output import printable
 
 #: Default scale of the paper's camera: 1.74 m across 640 px (paper §4), in m/px.
 METRES_PER_PX = 1.74 / 640
@@ -131,7 +131,7 @@ class Workspace:
         raw = checks.read_regular_file(
             path, MAX_OBSTACLES_FILE_BYTES, WorkspaceError, "obstacles file"
         )
-        shown = os.fsdecode(path)
+        shown = printable(path)
         try:
             data = json.loads(raw.decode("utf-8"))
         except ValueError as exc:  # not UTF-8, not JSON, an integer of over 4300 digits

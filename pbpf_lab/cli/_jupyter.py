@@ -34,6 +34,7 @@ from pathlib import Path
 
 from ..checks import describe
 from ..errors import ServerError, SettingsError
+from ..output import printable
 
 HOST = "127.0.0.1"
 #: How long a server may take to listen before the command gives up (a cold JupyterLab
@@ -94,11 +95,11 @@ def copy_notebooks(folder: str | Path) -> tuple[Path, list[str], list[str]]:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ServerError(
-            f"cannot make the working folder {os.fsdecode(folder)}: {exc.strerror or exc}"
+            f"cannot make the working folder {printable(folder)}: {exc.strerror or exc}"
         ) from None
     copied, kept = [], []
     from ..checks import read_regular_file
-    from ..output import printable, write_bytes
+    from ..output import write_bytes
 
     for src in sorted(files("pbpf_lab.notebooks").iterdir(), key=lambda p: p.name):
         if not src.name.endswith(".ipynb"):
