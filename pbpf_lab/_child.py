@@ -7,6 +7,9 @@ through :func:`python_argv`: ``python -I`` (isolated: no current folder, no ``PY
 variables, no user site), with the parent's own import path handed over whole, less the
 current folder and relative entries, so the child finds the same packages and nothing else.
 
+:func:`remove_on_death` hands a path to a reaper child, which removes it if this process dies
+first, however it dies (a folder staged for results, a page with a token).
+
 The child's prelude also makes it die with its parent (``PR_SET_PDEATHSIG`` on Linux, so a
 decoder whose command was killed does not run on), and, given a memory budget, limits its
 address space to what it holds after start-up plus the budget, within any hard limit the
@@ -18,6 +21,7 @@ Not the paper's: a guard of the command line and the decoders.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import signal
@@ -39,7 +43,7 @@ if sys.platform == "linux":
         __import__("ctypes").CDLL(None).prctl(1, _death)  # PR_SET_PDEATHSIG
     except Exception:
         pass
-if os.getppid() != _parent:
+if _parent and os.getppid() != _parent:
     os._exit(70)  # the parent died before the request took hold
 if _budget:
     try:
@@ -93,7 +97,7 @@ def python_argv(
         "-c",
         _PRELUDE + code,
         str(int(memory_bytes)),
-        str(os.getpid()),
+        str(os.getpid() if death_signal else 0),  # 0: a child meant to outlive this one
         str(int(death_signal)),
         *args,
     ]
@@ -117,3 +121,75 @@ def child_env(env: dict[str, str] | None = None) -> dict[str, str]:
     out = dict(os.environ if env is None else env)
     out[PATH_VARIABLE] = json.dumps(import_path())
     return out
+
+
+# The reaper: a child that outlives this process by a moment. It reads "+HEX" (remove this
+# path, a folder with its contents), "~HEX" (remove this folder if empty), "-HEX" (forget
+# it) lines, HEX the path's bytes; at end of input, this process's death included, it
+# removes what is still registered: the folders staged under SIGKILL go with the process.
+_REAPER = """
+import os, shutil
+whole, empty = {}, {}
+for line in sys.stdin.buffer:
+    sign, path = line[:1], bytes.fromhex(line[1:].strip().decode("ascii"))
+    whole.pop(path, None), empty.pop(path, None)
+    if sign == b"+":
+        whole[path] = True
+    elif sign == b"~":
+        empty[path] = True
+for path in whole:
+    if os.path.isdir(path) and not os.path.islink(path):
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+for path in reversed(list(empty)):
+    try:
+        os.rmdir(path)
+    except OSError:
+        pass
+"""
+
+
+@functools.lru_cache(maxsize=1)
+def _reaper(pid: int):
+    # One per process (pid: a forked child gets its own); None where it cannot start.
+    import subprocess
+
+    try:
+        return subprocess.Popen(
+            python_argv(_REAPER, death_signal=0),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=child_env(),
+            start_new_session=True,  # a kill of the command's process group spares it
+        )
+    except OSError:
+        return None
+
+
+def _tell(sign: str, path: str | os.PathLike) -> None:
+    proc = _reaper(os.getpid())
+    if proc is None or proc.stdin is None:
+        return
+    try:
+        where = os.fsencode(os.path.abspath(path))  # the reaper's folder is not ours
+        proc.stdin.write(f"{sign}{where.hex()}\n".encode("ascii"))
+        proc.stdin.flush()
+    except (OSError, ValueError):
+        pass  # the reaper is gone: the next write beside the path removes it instead
+
+
+def remove_on_death(path: str | os.PathLike, *, only_if_empty: bool = False) -> None:
+    """Have ``path`` removed (a folder with its contents, or only if empty) if this process
+    dies before :func:`forget` is called for it, SIGKILL included.
+    """
+    _tell("~" if only_if_empty else "+", path)
+
+
+def forget(path: str | os.PathLike) -> None:
+    """Undo :func:`remove_on_death` for ``path``."""
+    _tell("-", path)

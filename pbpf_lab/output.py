@@ -9,8 +9,10 @@ midway leaves the previous state untouched and no half-written output.
   ``--out . --force`` (which would replace the folder the user stands in) fail at once, in
   one line, instead of after a minute of computing.
 - **Leftovers**: temporary siblings are named ``.NAME.<pid>-<hex>.partial`` (``.old``,
-  ``.tmp``); a process killed outright (SIGKILL) cannot remove its own, so the next write
-  beside them removes those whose process is gone.
+  ``.tmp``). A process killed outright (SIGKILL) cannot remove its own: a staged folder is
+  handed to a reaper process (:func:`pbpf_lab._child.remove_on_death`) that removes it when
+  the process dies first, and the next write beside them removes any left whose process is
+  gone.
 - **JSON** (:func:`json_text`): strict, as every parser reads it: a non-finite number (an
   infinite clearance without obstacles, a NaN statistic) becomes ``null``.
 - **What is replaced**: only a regular file the user may write (a link is written through
@@ -38,6 +40,7 @@ import stat
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from . import _child
 from .errors import OutputError, OutputExistsError
 
 #: The suffixes of temporary siblings (a staged folder, a replaced one, a file being written).
@@ -359,6 +362,9 @@ def staged_directory(
         raise OutputError(f"cannot write {printable(path)}: {exc.strerror or exc}") from None
     remove_stale_siblings(path)
     tmp = _sibling(path, ".partial")
+    for folder in made:  # a SIGKILL now: removed by the reaper, if still empty
+        _child.remove_on_death(folder, only_if_empty=True)
+    _child.remove_on_death(tmp)
     try:
         tmp.mkdir()  # 0777 less the umask, like any folder the user makes
         yield tmp
@@ -373,6 +379,9 @@ def staged_directory(
         if isinstance(exc, OSError) and not isinstance(exc, (OutputError, OutputExistsError)):
             raise OutputError(f"cannot write {printable(path)}: {exc.strerror or exc}") from None
         raise
+    finally:
+        for p in (tmp, *made):
+            _child.forget(p)
 
 
 def _commit_folder(tmp: Path, path: Path, checked: os.stat_result | None) -> None:

@@ -32,6 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .._child import remove_on_death
 from ..checks import describe
 from ..errors import ServerError, SettingsError
 from ..output import printable
@@ -171,6 +172,7 @@ def redirect_page(url: str) -> Path:
     )
     with contextlib.suppress(FileNotFoundError):
         page.unlink()
+    remove_on_death(page)  # a SIGKILL leaves no token behind either
     fd = os.open(page, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(text)
