@@ -170,6 +170,39 @@ def _safe_streams() -> None:
             stream.reconfigure(errors="backslashreplace")
 
 
+def _writable_folder(path: str) -> bool:
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return False
+    return os.path.isdir(path) and os.access(path, os.W_OK | os.X_OK)
+
+
+def _matplotlib_folder() -> None:
+    # Where HOME is read-only, matplotlib makes a temporary folder of its own in TMPDIR,
+    # which a SIGKILL leaves there. The command makes it instead, handed to the reaper.
+    if "MPLCONFIGDIR" in os.environ or "matplotlib" in sys.modules:
+        return
+    home = os.path.expanduser("~")
+    config = os.environ.get("XDG_CONFIG_HOME") or os.path.join(home, ".config")
+    cache = os.environ.get("XDG_CACHE_HOME") or os.path.join(home, ".cache")
+    if all(_writable_folder(os.path.join(d, "matplotlib")) for d in (config, cache)):
+        return
+    import atexit
+    import shutil
+    import tempfile
+
+    from .._child import remove_on_death
+
+    try:
+        folder = tempfile.mkdtemp(prefix="pbpf-lab-matplotlib-")
+    except OSError:
+        return  # no TMPDIR either: matplotlib copes, without a cache
+    remove_on_death(folder)
+    atexit.register(shutil.rmtree, folder, True)
+    os.environ["MPLCONFIGDIR"] = folder
+
+
 def _detach_stdout() -> None:
     # Point stdout at /dev/null, so Python's exit flush does not fail again.
     with contextlib.suppress(OSError, ValueError, AttributeError):
@@ -221,6 +254,7 @@ def _run(args, fail) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pbpf-lab``; returns the exit code."""
     _safe_streams()
+    _matplotlib_folder()
     parser = build_parser()
     args = parser.parse_args(argv)
     interrupts = Interrupts()
