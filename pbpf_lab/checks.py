@@ -120,6 +120,25 @@ def integer(
     return n
 
 
+def point(
+    name: str, value: Any, error: type[InputError] = SettingsError, bound: float = 1e8
+) -> tuple[float, float]:
+    """Return ``value`` as a pair of floats ``(x, y)``, each finite and within ``bound`` in
+    magnitude, or raise ``error``.
+
+    Examples
+    --------
+    >>> point("goal_m", ("0.5", 2))
+    (0.5, 2.0)
+    """
+    try:
+        x, y = value
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a pair (x, y), got {describe(value)}") from None
+    out = tuple(in_range(f"{name} {c}", v, -bound, bound, error) for c, v in (("x", x), ("y", y)))
+    return out[0], out[1]
+
+
 def boolean(name: str, value: bool, error: type[InputError] = SettingsError) -> bool:
     """Return ``value``, or raise ``error`` unless it is ``True`` or ``False`` (numpy's too)."""
     if isinstance(value, (bool, np.bool_)):

@@ -48,7 +48,7 @@ def heading_deg(p: Sequence[float], q: Sequence[float]) -> float:
 
 def wrap_deg(angle: float) -> float:
     """Wrap an angle to (-180, 180] degrees: the shorter way round."""
-    a = math.fmod(angle + 180.0, 360.0)
+    a = math.fmod(checks.finite("angle", angle, SettingsError) + 180.0, 360.0)
     if a <= 0:
         a += 360.0
     return a - 180.0

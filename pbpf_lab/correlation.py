@@ -361,6 +361,9 @@ def find_peaks(
     >>> find_peaks(c, 0.5, 4.0, subpixel=False).ij.tolist()
     [[5, 5], [15, 12]]
     """
+    threshold = checks.finite("threshold", threshold)
+    min_distance_px = checks.in_range("min_distance_px", min_distance_px, 0.0, 1e8)
+    max_peaks = checks.integer("max_peaks", max_peaks, lo=0)
     c = np.ascontiguousarray(plane, dtype=np.float32)
     if tile_absmax is not None:
         tiles = checks.plane_tiles(tile_absmax, c.shape, tile_px)

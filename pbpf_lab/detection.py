@@ -82,7 +82,8 @@ def bank_for_range(
     >>> len(bank_for_range((0.8 * 19.8, 1.6 * 19.8), 19.8))
     9
     """
-    r_min, r_max = (float(v) for v in radius_range_px)
+    r_min, r_max = _check_range(radius_range_px)
+    template_radius_px = checks.positive("template_radius_px", template_radius_px)
     z = r_max / (BANK_COVER[1] * template_radius_px)
     scales = [z]
     while BANK_COVER[0] * scales[-1] > r_min / template_radius_px * (1 + 1e-9):

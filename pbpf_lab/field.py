@@ -30,7 +30,7 @@ import numpy as np
 
 from . import checks
 from .errors import WorkspaceError
-from .workspace import Workspace
+from .workspace import MAX_EXTENT_M, Workspace
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def _terms(q_m, obstacles, goal_m, params: FieldParams, robot_radius_m: float, w
     # (points, obstacles) arrays and reducing over the short trailing axis.
     q = np.asarray(q_m, dtype=float)
     obs = obstacle_array(obstacles)
-    gx, gy = np.asarray(goal_m, dtype=float)
+    gx, gy = checks.point("goal_m", goal_m, WorkspaceError, MAX_EXTENT_M)
     qx, qy = q[..., 0], q[..., 1]
     ex, ey = qx - gx, qy - gy
     u_att = 0.5 * params.ka * (ex * ex + ey * ey)
@@ -266,10 +266,13 @@ def field_grid(
     ref = Workspace([])
     width_m = ref.width_m if width_m is None else checks.positive("width_m", width_m)
     height_m = ref.height_m if height_m is None else checks.positive("height_m", height_m)
+    if max(width_m, height_m) > MAX_EXTENT_M:
+        raise WorkspaceError(f"the grid's sides must be within {MAX_EXTENT_M:g} m")
+    robot_radius_m = checks.in_range("robot_radius_m", robot_radius_m, 0.0, MAX_EXTENT_M)
     ny = checks.integer("grid rows", shape[0], lo=1)
     nx = checks.integer("grid columns", shape[1], lo=1)
     obs = obstacle_array(obstacles)
-    gx, gy = np.asarray(goal_m, dtype=float)
+    gx, gy = checks.point("goal_m", goal_m, WorkspaceError, MAX_EXTENT_M)
     x = (np.arange(nx) + 0.5) * (width_m / nx)
     y = (np.arange(ny) + 0.5) * (height_m / ny)
     ex, ey = x[None, :] - gx, y[:, None] - gy

@@ -411,6 +411,7 @@ def border_taper(shape: tuple[int, int], width_px: int = TAPER_PX) -> np.ndarray
     ``width_px`` pixels (float32).
     """
     h, w = shape
+    width_px = checks.integer("width_px", width_px, lo=0)
 
     def ramp(n: int) -> np.ndarray:
         r = np.ones(n, np.float32)

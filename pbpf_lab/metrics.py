@@ -225,6 +225,8 @@ def match_obstacles(detected_px, truth_px, gate_px: float | None = None) -> Matc
     t = _circles(truth_px, "true obstacles")
     if gate_px is None:
         gate_px = float(np.nanmean(t[:, 2])) if len(t) and np.isfinite(t[:, 2]).any() else np.inf
+    else:
+        gate_px = checks.positive("gate_px", gate_px, InputError)
     if len(d) == 0 or len(t) == 0:
         e = np.zeros(0)
         return Matching(np.zeros((0, 2), int), np.arange(len(t)), np.arange(len(d)), e, e)

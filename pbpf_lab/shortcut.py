@@ -327,7 +327,7 @@ def shortcut_path(
     """
     p = simplify_path(path_m, 0.0)  # repeated points dropped
     r = checks.non_negative("robot_radius_m", robot_radius_m, InputError)
-    m = checks.non_negative("margin_m", margin_m, InputError)
+    m = checks.in_range("margin_m", margin_m, 0.0, 1e8, InputError)
     turn = checks.in_range("max_turn_deg", max_turn_deg, 1.0, 180.0, InputError)
     if len(p) <= 2 or workspace.n_obstacles == 0:
         return p if len(p) <= 2 else p[[0, -1]]

@@ -341,8 +341,10 @@ def disk_template(
     r = checks.positive("radius_px", radius_px, TemplateError)
     if r > 2000:
         raise TemplateError(f"radius_px must be at most 2000 px, got {r:g}")
-    checks.finite("obstacle_level", obstacle_level, TemplateError)
-    checks.finite("floor_level", floor_level, TemplateError)
+    # Intensities are in [0, 1]; far beyond, a float32 template would overflow.
+    obstacle_level = checks.in_range("obstacle_level", obstacle_level, -1e3, 1e3, TemplateError)
+    floor_level = checks.in_range("floor_level", floor_level, -1e3, 1e3, TemplateError)
+    supersample = checks.integer("supersample", supersample, lo=1, hi=16, error=TemplateError)
     if abs(obstacle_level - floor_level) < 1e-6:
         raise TemplateError("a disk template needs obstacle_level != floor_level (no contrast)")
     k = int(np.ceil(r)) + 2

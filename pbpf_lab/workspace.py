@@ -267,6 +267,9 @@ def check_mission(
         obstacle inflated by the robot's radius, or if they are the same point (closer than
         :data:`MIN_MISSION_M`).
     """
+    robot_radius_m = checks.in_range(
+        "robot_radius_m", robot_radius_m, 0.0, MAX_EXTENT_M, MissionError
+    )
     out = []
     for what, p in (("start", start_m), ("goal", goal_m)):
         try:
