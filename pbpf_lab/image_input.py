@@ -293,12 +293,10 @@ def _child_answer(stdout: bytes, name: str, what: str) -> np.ndarray:
 def _run_child(
     code: str, args: list[str], data: bytes, name: str, what: str, memory_bytes: int
 ) -> subprocess.CompletedProcess:
-    try:
-        import resource  # noqa: F401  (POSIX only: without it the child cannot be bounded)
-    except ImportError:
+    if os.name != "posix":  # without setrlimit the child cannot be bounded
         raise ImageError(
             f"cannot decode {name}: {what} is read only where it can be bounded (POSIX systems)"
-        ) from None
+        )
     try:
         return subprocess.run(
             _child.python_argv(code, *args, memory_bytes=memory_bytes),

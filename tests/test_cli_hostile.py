@@ -2,6 +2,7 @@
 exit code 2 (1 where no path reaches the goal), without a traceback, and leaves nothing on
 disk; a refusal that concerns the output comes before any work."""
 
+import functools
 import json
 import os
 import re
@@ -14,8 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
+from pbpf_lab import _child, image_input
 from pbpf_lab.cli import main
+from pbpf_lab.errors import CameraError, ImageError
 from pbpf_lab.maps import data_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -354,3 +359,160 @@ def test_leftovers_of_a_killed_run_are_removed_by_the_next(capsys, tmp_path):
         capsys, "reproduce", "--runs", "1", "--variants", "paper", "--out", str(tmp_path / "t2")
     )
     assert code == 0 and os.listdir(tmp_path) == ["t2"]
+
+
+# === Issue 21: a generator per class ========================================================
+#
+# Each class of the issue gets cases made by a generator (hypothesis, or the package's own
+# structure: the modules a child imports, the parser's options), not only its reproduction.
+# The heavier sweeps, as real processes under 4 GiB, are in benchmarks/bench_limits.py.
+
+
+def hypo(examples: int):
+    """Settings of these property tests (derandomized in CI, see conftest.py)."""
+    if os.environ.get("HYPOTHESIS_PROFILE") == "explore":
+        examples *= 5
+    return settings(
+        deadline=None,
+        max_examples=examples,
+        suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+    )
+
+
+def run_cli(argv, cwd, env=None, timeout=120, **kw):
+    """``python -m pbpf_lab argv`` as a real process: (exit code, stdout, stderr)."""
+    full = dict(os.environ, PYTHONPATH=str(ROOT), **(env or {}))
+    r = subprocess.run(
+        [sys.executable, "-m", "pbpf_lab", *argv],
+        capture_output=True,
+        cwd=cwd,
+        env=full,
+        timeout=timeout,
+        **kw,
+    )
+    return r.returncode, r.stdout.decode("utf-8", "replace"), r.stderr.decode("utf-8", "replace")
+
+
+@functools.lru_cache(maxsize=1)
+def avif_bytes() -> bytes:
+    """The bundled map0 as AVIF (decoded in a child process)."""
+    import cv2
+
+    ok, buf = cv2.imencode(".avif", cv2.imread(MAP0))
+    assert ok
+    return buf.tobytes()
+
+
+# --- class 1: no code from the current folder ----------------------------------------------
+
+
+def modules_a_child_imports() -> set[str]:
+    """The top-level modules the AVIF decoder's child imports: every one a file in the
+    current folder could shadow (the generator of this class's cases)."""
+    code = "import cv2, numpy\nprint(' '.join(sorted({m.split('.')[0] for m in sys.modules})))"
+    r = subprocess.run(
+        _child.python_argv(code, memory_bytes=1 << 30),
+        capture_output=True,
+        text=True,
+        env=_child.child_env(),
+    )
+    assert r.returncode == 0, r.stderr
+    return set(r.stdout.split())
+
+
+def plant(folder: Path, names) -> None:
+    """A module of each name in ``folder`` that leaves a file when it is imported."""
+    for name in names:
+        (folder / f"{name}.py").write_text(
+            f"open({str(folder / ('PWNED-' + name))!r}, 'w').close()\n"
+        )
+
+
+def test_no_child_runs_code_from_the_current_folder(tmp_path, monkeypatch):
+    names = modules_a_child_imports() | {"sitecustomize", "usercustomize", "tornado", "jupyterlab"}
+    assert {"cv2", "numpy", "resource", "json"} <= names  # what it imports, found, not listed
+    plant(tmp_path, names)
+    monkeypatch.chdir(tmp_path)
+    # The command as `python -m pbpf_lab`, whose own path starts with the current folder ...
+    (tmp_path / "map.avif").write_bytes(avif_bytes())
+    code, out, err = run_cli(["detect", "map.avif", "--json"], tmp_path)
+    assert code == 0 and json.loads(out)["image"]["width"] == 640, err
+    # ... and every kind of child the package starts: the decoder, the video reader, a
+    # module run as a server is, the reaper.
+    assert decode_image_shape(avif_bytes()) == (480, 640)
+    with pytest.raises(CameraError):
+        image_input.capture_frame(str(tmp_path / "none.mp4"))
+    r = subprocess.run(
+        _child.module_argv("json.tool", "--help"), capture_output=True, env=_child.child_env()
+    )
+    assert r.returncode == 0
+    _child.remove_on_death(tmp_path / "nothing-here")
+    _child.forget(tmp_path / "nothing-here")
+    assert not list(tmp_path.glob("PWNED-*")), sorted(p.name for p in tmp_path.glob("PWNED-*"))
+
+
+def decode_image_shape(data: bytes):
+    from pbpf_lab.image_input import decode_image
+
+    return decode_image(data, "x.avif").shape
+
+
+def npy(arr) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, arr, allow_pickle=True)
+    return buf.getvalue()
+
+
+@hypo(40)
+@given(
+    answer=st.one_of(
+        st.binary(max_size=200),
+        st.sampled_from(
+            [
+                b"",
+                npy(np.zeros((4, 4), np.int64)),  # no decoder's type
+                npy(np.zeros((4, 4, 9), np.uint8)),  # 9 channels
+                npy(np.zeros((0, 4), np.uint8)),  # empty
+                npy(np.zeros(5, np.uint8)),  # 1-D
+                npy(np.array([object()], dtype=object)),  # a pickle
+                npy(np.zeros((3000, 2001), np.uint8)),  # over the limit
+            ]
+        ),
+    ),
+    code=st.sampled_from([0, 0, 0, 1, 3, 4, 70, -9]),
+)
+def test_a_childs_answer_is_checked_not_trusted(monkeypatch, answer, code):
+    # Whatever a child says (it printed, died half-way, was not ours): an array within the
+    # limits, or one line.
+    def fake(code_, args, data, name, what, memory_bytes):
+        return subprocess.CompletedProcess([], code, answer, b"")
+
+    monkeypatch.setattr(image_input, "_run_child", fake)
+    try:
+        arr = decode_image_shape(avif_bytes())
+    except ImageError as exc:
+        assert "\n" not in str(exc)
+    else:
+        assert code == 0 and len(arr) == 2
+
+
+def test_a_child_under_a_hard_memory_limit_still_decodes(tmp_path):
+    # setrlimit(RLIM_INFINITY) under `ulimit -v` raised ValueError: every AVIF was "corrupt".
+    f = tmp_path / "x.avif"
+    f.write_bytes(avif_bytes())
+    code = (
+        "import resource, sys\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))\n"
+        "from pbpf_lab.image_input import load_image\n"
+        "print(load_image(sys.argv[1]).shape)\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code, str(f)],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        timeout=120,
+    )
+    assert r.returncode == 0 and r.stdout.strip() == "(480, 640)", r.stderr
