@@ -516,3 +516,172 @@ def test_a_child_under_a_hard_memory_limit_still_decodes(tmp_path):
         timeout=120,
     )
     assert r.returncode == 0 and r.stdout.strip() == "(480, 640)", r.stderr
+
+
+# --- class 2: no bomb past the header check ------------------------------------------------
+
+
+def _chunk(kind: bytes, body: bytes) -> bytes:
+    return len(body).to_bytes(4, "big") + kind + body + zlib.crc32(kind + body).to_bytes(4, "big")
+
+
+def _ancillary(kind: bytes, inflated: int) -> bytes:
+    stream = zlib.compress(bytes(inflated), 9)
+    if kind == b"iTXt":
+        return _chunk(kind, b"k\0\1\0en\0\0" + stream)
+    if kind in (b"zTXt", b"iCCP"):
+        return _chunk(kind, b"k\0\0" + stream)
+    return _chunk(kind, b"k\0" + bytes(min(inflated, 1000)))  # tEXt, a private chunk
+
+
+@hypo(30)
+@given(
+    chunks=st.lists(
+        st.tuples(
+            st.sampled_from([b"zTXt", b"iTXt", b"iCCP", b"tEXt", b"prVt"]),
+            st.sampled_from([0, 10, 1 << 16, 1 << 20, 3 << 20]),
+        ),
+        max_size=12,
+    ),
+    copies=st.sampled_from([1, 2, 30, 300]),
+    after=st.booleans(),
+)
+def test_png_ancillary_chunks_are_bounded_before_and_after_the_image(chunks, copies, after):
+    import cv2
+
+    from pbpf_lab._image_headers import MAX_PNG_ANCILLARY, MAX_PNG_INFLATED_BYTES
+
+    png = cv2.imencode(".png", np.full((16, 16), 200, np.uint8))[1].tobytes()
+    extra = b"".join(_ancillary(k, n) for k, n in chunks) * copies
+    iend = png.rindex(b"IEND") - 4
+    data = png[:iend] + extra + png[iend:] if after else png[:33] + extra + png[33:]
+    n = len(chunks) * copies
+    inflated = copies * sum(size for kind, size in chunks if kind in (b"zTXt", b"iTXt", b"iCCP"))
+    if n > MAX_PNG_ANCILLARY or inflated > MAX_PNG_INFLATED_BYTES:
+        with pytest.raises(ImageError, match="ancillary|inflate"):
+            image_input.check_declared(data, "x.png")
+    else:  # within the bounds: still an image
+        assert image_input.decode_image(data, "x.png").shape == (16, 16)
+
+
+HDR_LINES = [
+    b"#a comment",
+    b"FORMAT=32-bit_rle_rgbe",
+    b"EXPOSURE=1.0",
+    b" ",
+    b"\t",
+    b"-Y 30000 +X 30000",
+    b"+Y 30000 +X 30000",
+    b"A" * 127,
+    b"B" * 126,
+    b"C" * 200,
+]
+
+
+@hypo(60)
+@given(
+    lines=st.lists(st.sampled_from(HDR_LINES), max_size=6),
+    size=st.tuples(st.integers(1, 7), st.integers(1, 7)),
+    gap=st.sampled_from([b"\n", b"\n\n", b" \n\n"]),
+)
+def test_an_hdr_header_is_read_as_opencv_reads_it(lines, size, gap):
+    # Decoy size lines, white-space lines, lines cut by a 128-byte fgets: whatever OpenCV
+    # decodes, the header check saw the same size (or refused the file).
+    import cv2
+
+    from pbpf_lab._image_headers import Malformed, declared
+
+    h, w = size
+    head = b"#?RADIANCE\n" + b"".join(line + b"\n" for line in lines)
+    if b"FORMAT" not in head:
+        head += b"FORMAT=32-bit_rle_rgbe\n"
+    data = head + gap + f"-Y {h} +X {w}\n".encode() + bytes([128, 128, 128, 129]) * (w * h)
+    try:
+        d = declared(data)
+    except Malformed:
+        return  # refused: never a bomb
+    arr = image_input._imdecode(data, "HDR") if d.width * d.height <= 10_000 else None
+    if arr is not None and d.width * d.height <= 10_000:
+        assert (arr.shape[1], arr.shape[0]) == (d.width, d.height), head + gap
+    assert cv2 is not None
+
+
+@hypo(40)
+@given(
+    tokens=st.tuples(
+        st.sampled_from(["5", "+5", "-5", " 5", "5x", "05", "0", "4294967301", "9" * 30, "#5"]),
+        st.sampled_from(["3", "+3", "3#", " 3", "0", "2147483651"]),
+    )
+)
+def test_a_pfm_header_is_read_as_opencv_reads_it(tokens):
+    from pbpf_lab._image_headers import Malformed, declared
+
+    data = f"PF\n{tokens[0]} {tokens[1]}\n-1\n".encode() + bytes(4 * 3 * 5 * 3)
+    try:
+        d = declared(data)
+    except Malformed:
+        return
+    if not (0 < d.width <= 64 and 0 < d.height <= 64):
+        return  # a size refused later (zero) or too large to decode here
+    arr = image_input._imdecode(data, "PFM")
+    if arr is not None:
+        assert (arr.shape[1], arr.shape[0]) == (d.width, d.height), tokens
+
+
+def _tiff_with(entries: list[tuple[int, int, int]], w: int, h: int) -> bytes:
+    # A little-endian TIFF, uncompressed 8-bit gray, with the IFD entries given (tag, type,
+    # value) in order, duplicates included.
+    pixels = bytes(w * h)
+    offset = 8 + 2 + 12 * len(entries) + 4
+    ifd = len(entries).to_bytes(2, "little")
+    for tag, kind, value in entries:
+        value = offset if tag == 273 else value
+        ifd += tag.to_bytes(2, "little") + kind.to_bytes(2, "little") + (1).to_bytes(4, "little")
+        ifd += value.to_bytes(4, "little")
+    return b"II*\0" + (8).to_bytes(4, "little") + ifd + bytes(4) + pixels
+
+
+@hypo(40)
+@given(
+    dup_w=st.lists(st.sampled_from([16, 30000, 9, 65535]), max_size=2),
+    dup_h=st.lists(st.sampled_from([12, 30000, 7]), max_size=2),
+    first=st.booleans(),
+)
+def test_a_tiff_tag_given_twice_is_bounded_by_the_larger(dup_w, dup_h, first):
+    w, h = 16, 12
+    base = [(258, 3, 8), (259, 3, 1), (262, 3, 1), (273, 4, 0), (277, 3, 1), (278, 3, h)]
+    base += [(279, 4, w * h)]
+    sizes = [(256, 3, v) for v in dup_w] + [(257, 3, v) for v in dup_h]
+    real = [(256, 3, w), (257, 3, h)]
+    entries = (real + sizes + base) if first else (sizes + real + base)
+    data = _tiff_with(entries, w, h)
+    wide = max([w, *dup_w]) * max([h, *dup_h])
+    if wide > image_input.MAX_IMAGE_PIXELS:
+        with pytest.raises(ImageError, match="too large"):
+            image_input.check_declared(data, "x.tif")
+    else:
+        d = image_input.check_declared(data, "x.tif")
+        assert d.width * d.height >= w * h
+
+
+def test_a_camera_file_gets_the_header_check(tmp_path, monkeypatch):
+    # --camera FILE went to OpenCV's VideoCapture unchecked: a 16000 x 16000 PNG cost 25 s.
+    from test_image_input import BIG, CRAFTED, SMALL_SIDES
+
+    def tripwire(*args, **kwargs):
+        raise AssertionError("a bomb reached a decoder")
+
+    monkeypatch.setattr(image_input, "_run_child", tripwire)
+    for fmt, make in CRAFTED.items():
+        if fmt.startswith(("AVIF", "JPEG XL")):
+            continue
+        side = min(BIG, SMALL_SIDES.get(fmt, BIG))
+        f = tmp_path / "bomb.img"
+        f.write_bytes(make(side, side))
+        with pytest.raises(CameraError, match="too large"):
+            image_input.capture_frame(str(f))
+    fifo = tmp_path / "cam"
+    os.mkfifo(fifo)
+    for device in (str(fifo), "/dev/zero", str(tmp_path)):
+        with pytest.raises(CameraError, match="not a camera"):
+            image_input.capture_frame(device)
