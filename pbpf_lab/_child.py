@@ -21,6 +21,8 @@ Not the paper's: a guard of the command line and the decoders.
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import functools
 import json
 import os
@@ -159,7 +161,7 @@ def _reaper(pid: int):
     import subprocess
 
     try:
-        return subprocess.Popen(
+        proc = subprocess.Popen(
             python_argv(_REAPER, death_signal=0),
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
@@ -169,6 +171,16 @@ def _reaper(pid: int):
         )
     except OSError:
         return None
+    atexit.register(_close_reaper, proc)
+    return proc
+
+
+def _close_reaper(proc) -> None:
+    # A normal exit: the reaper reads the end of its input, removes nothing left, and ends.
+    with contextlib.suppress(OSError, ValueError):
+        proc.stdin.close()
+    with contextlib.suppress(Exception):
+        proc.wait(5)
 
 
 def _tell(sign: str, path: str | os.PathLike) -> None:

@@ -31,6 +31,8 @@ MAX_OBSTACLES = 1000
 MAX_EXTENT_M = 1e8
 #: The range of scales accepted, m/px: from a micron to a metre per pixel.
 SCALE_RANGE_M_PER_PX = (1e-6, 1.0)
+#: Largest image side an obstacles file may give, px (a C int, as OpenCV's).
+MAX_IMAGE_SIDE_PX = 2**31 - 1
 #: Start and goal closer than this are one point, m.
 MIN_MISSION_M = 1e-6
 #: Largest obstacles file read, bytes (1000 obstacles as ``detect --json`` prints them take
@@ -163,6 +165,7 @@ class Workspace:
                             f"{source}: image {side}",
                             data["image"][side],
                             lo=1,
+                            hi=MAX_IMAGE_SIDE_PX,
                             error=WorkspaceError,
                         )
                         * s
