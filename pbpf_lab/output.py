@@ -180,9 +180,12 @@ def _target_file(path: Path) -> tuple[Path, os.stat_result | None]:
 
 
 def _same(a: os.stat_result | None, b: os.stat_result | None) -> bool:
-    return (a is None) == (b is None) and (
-        a is None or (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
-    )
+    # The same file, untouched: its inode (which a new file may reuse), its kind, and its
+    # change time (a folder's changes when anything is added to it).
+    def key(st: os.stat_result) -> tuple:
+        return (st.st_dev, st.st_ino, stat.S_IFMT(st.st_mode), st.st_ctime_ns, st.st_mtime_ns)
+
+    return (a is None) == (b is None) and (a is None or key(a) == key(b))
 
 
 def _lstat(path: Path) -> os.stat_result | None:

@@ -685,3 +685,159 @@ def test_a_camera_file_gets_the_header_check(tmp_path, monkeypatch):
     for device in (str(fifo), "/dev/zero", str(tmp_path)):
         with pytest.raises(CameraError, match="not a camera"):
             image_input.capture_frame(device)
+
+
+# --- class 3: nothing replaced but a regular file the command may write ---------------------
+
+
+def _destination(kind: str, where: Path) -> Path:
+    """A destination of one kind at ``where`` (made if need be)."""
+    import socket
+
+    p = where / f"dest-{kind.replace(' ', '-')}"
+    if kind == "device":
+        return Path("/dev/null")
+    if kind == "link to a device":
+        p.symlink_to("/dev/null")
+    elif kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "socket":
+        s = socket.socket(socket.AF_UNIX)
+        s.bind(str(p))
+        s.close()
+    elif kind == "folder":
+        p.mkdir()
+        (p / "mine.txt").write_text("mine")
+    elif kind == "read-only file":
+        p.write_text("mine")
+        p.chmod(0o444)
+    elif kind == "link to a folder":
+        (where / "real").mkdir(exist_ok=True)
+        p.symlink_to(where / "real")
+    elif kind == "link to nothing":
+        p.symlink_to(where / "nowhere")
+    return p
+
+
+def _state(p: Path):
+    st_ = os.lstat(p)
+    return (st_.st_mode, st_.st_ino, st_.st_rdev, st_.st_size)
+
+
+DESTINATIONS = [
+    "device",
+    "link to a device",
+    "fifo",
+    "socket",
+    "folder",
+    "read-only file",
+    "link to nothing",
+]
+
+
+@pytest.mark.parametrize("kind", DESTINATIONS)
+def test_a_file_output_replaces_only_a_regular_file(capsys, tmp_path, monkeypatch, no_work, kind):
+    # plan --figure /dev/null replaced the device node (as root); every writer of a file
+    # refuses anything but a regular file it may write, before any work, and leaves it.
+    from pbpf_lab.errors import OutputError
+    from pbpf_lab.output import check_output_file, write_bytes
+
+    monkeypatch.chdir(tmp_path)
+    p = _destination(kind, tmp_path)
+    before = _state(p)
+    refused(capsys, "plan", "--map", "map0", "--figure", str(p), message="cannot write")
+    for attempt in (lambda: check_output_file(p), lambda: write_bytes(p, b"x")):
+        with pytest.raises(OutputError):
+            attempt()
+    assert _state(p) == before
+
+
+@pytest.mark.parametrize("kind", ["device", "link to a device", "fifo", "socket", "read-only file"])
+def test_a_results_folder_replaces_only_a_folder(capsys, tmp_path, monkeypatch, no_work, kind):
+    monkeypatch.chdir(tmp_path)
+    p = _destination(kind, tmp_path)
+    before = _state(p)
+    refused(capsys, "run", MAP0, *M, "--out", str(p), "--force", message="not a folder")
+    refused(capsys, "reproduce", "--out", str(p), "--force", message="not a folder")
+    assert _state(p) == before
+
+
+APPEARING = ["file", "folder with a file", "empty folder", "link", "fifo"]
+
+
+def _appear(kind: str, p: Path) -> None:
+    if kind == "file":
+        p.write_text("theirs")
+    elif kind.startswith("folder"):
+        p.mkdir()
+        (p / "theirs.txt").write_text("theirs")
+    elif kind == "empty folder":
+        p.mkdir()
+    elif kind == "link":
+        p.symlink_to("/etc/hostname")
+    else:
+        os.mkfifo(p)
+
+
+@hypo(20)
+@given(kind=st.sampled_from(APPEARING), force=st.booleans(), existed=st.booleans())
+def test_what_appears_while_a_folder_is_staged_is_never_deleted(
+    tmp_path_factory, kind, force, existed
+):
+    # A folder that appeared between the check and the commit was deleted with its contents.
+    from pbpf_lab.errors import OutputError, OutputExistsError
+    from pbpf_lab.output import staged_directory
+
+    d = tmp_path_factory.mktemp("stage")
+    out = d / "report"
+    if existed:
+        out.mkdir()
+        (out / "old.txt").write_text("old")
+    if existed and not force:
+        return  # refused at the check
+    took = []
+
+    def meanwhile():
+        if existed:  # what was checked is swapped for something else
+            shutil.rmtree(out)
+        _appear(kind, out)
+        took.append(_state(out))
+
+    try:
+        with staged_directory(out, force=force, before_commit=meanwhile) as tmp:
+            (tmp / "report.json").write_text("{}")
+    except (OutputExistsError, OutputError):
+        assert _state(out) == took[0]  # left as it appeared
+        if kind.startswith("folder"):
+            assert (out / "theirs.txt").read_text() == "theirs"
+    else:
+        # Only an empty folder may be taken over (nothing is lost): the results are there.
+        assert kind == "empty folder" and not existed and (out / "report.json").exists()
+    assert leftovers(d) == []
+
+
+@hypo(15)
+@given(kind=st.sampled_from(APPEARING))
+def test_what_appears_while_a_file_is_written_is_never_replaced(tmp_path_factory, kind):
+    from unittest import mock
+
+    from pbpf_lab import output as out_mod
+    from pbpf_lab.errors import OutputError
+
+    d = tmp_path_factory.mktemp("file")
+    p = d / "figure.png"
+    checked = out_mod._target_file
+    appeared = []
+
+    def check_then_appear(path):
+        result = checked(path)
+        _appear(kind, p)  # after the check, before the commit
+        appeared.append(_state(p))
+        return result
+
+    with mock.patch.object(out_mod, "_target_file", check_then_appear):
+        with pytest.raises(OutputError, match="appeared"):
+            out_mod.write_bytes(p, b"png")
+    assert _state(p) == appeared[0] and leftovers(d) == []
+    if kind == "file":
+        assert p.read_text() == "theirs"
