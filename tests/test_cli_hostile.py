@@ -2,6 +2,7 @@
 exit code 2 (1 where no path reaches the goal), without a traceback, and leaves nothing on
 disk; a refusal that concerns the output comes before any work."""
 
+import contextlib
 import functools
 import json
 import os
@@ -841,3 +842,61 @@ def test_what_appears_while_a_file_is_written_is_never_replaced(tmp_path_factory
     assert _state(p) == appeared[0] and leftovers(d) == []
     if kind == "file":
         assert p.read_text() == "theirs"
+
+
+# --- class 4: no process left behind -------------------------------------------------------
+
+
+def _session(sid: int) -> list[tuple[int, str]]:
+    """(pid, state) of the live processes of a session (zombies are gone, only unreaped)."""
+    out = subprocess.run(["ps", "-o", "pid=,stat=", "-s", str(sid)], capture_output=True, text=True)
+    rows = [line.split() for line in out.stdout.splitlines() if line.strip()]
+    return [(int(pid), st_) for pid, st_ in rows if not st_.startswith("Z")]
+
+
+SIGNALS_ENDED = [
+    ("SIGTERM", False, 143, "terminated (SIGTERM)"),
+    ("SIGKILL", False, -9, None),
+    ("SIGINT", True, 130, "interrupted"),  # Ctrl-C: the terminal signals the whole group
+    ("SIGHUP", False, 129, "hung up (SIGHUP)"),
+]
+
+
+@pytest.mark.skipif(shutil.which("ps") is None, reason="needs ps")
+@pytest.mark.parametrize(
+    "name, group, code, said", SIGNALS_ENDED, ids=[s[0] for s in SIGNALS_ENDED]
+)
+def test_a_signalled_command_takes_its_workers_with_it(tmp_path, name, group, code, said):
+    import time
+
+    argv = ["plan", "--map", "map4", "--runs", "500", "--workers", "2", *FAST]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pbpf_lab", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=tmp_path,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    try:
+        deadline = time.monotonic() + 90
+        while len(_session(proc.pid)) < 3:  # the command and its two workers
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.1)
+        (os.killpg if group else os.kill)(proc.pid, getattr(signal, name))
+        out, err = proc.communicate(timeout=30)  # stdout closes: no worker holds it
+    finally:
+        for _ in range(50):
+            if not _session(proc.pid):
+                break
+            time.sleep(0.1)
+        left = _session(proc.pid)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # this test's own processes, if any are left
+        proc.wait()
+    assert left == []
+    assert proc.returncode == code
+    lines = error_lines(err.decode())
+    assert "Traceback" not in err.decode()
+    assert lines == ([] if said is None else [f"pbpf-lab plan: {said}"]), lines
