@@ -563,11 +563,12 @@ def detect(
     t0 = time.perf_counter()
     if gmf is None:
         tpl = _resolve_template(img, template, radius_px, settings.radius_range_px is None)
+        bank = _gmf_settings(settings, tpl, img.shape)  # a range too wide: before any work
         if background is not None:
             floor = floor_statistics(load_image(background), empty=True, settings=settings.gmf)
         else:
             floor = floor_statistics(img, tpl, settings=settings.gmf)
-        gmf = design_gmf(tpl, floor, img.shape, _gmf_settings(settings, tpl, img.shape))
+        gmf = design_gmf(tpl, floor, img.shape, bank)
         timings["design"] = time.perf_counter() - t0
     elif template is not None or radius_px is not None or background is not None:
         raise SettingsError("gmf already fixes the template and floor: pass it alone")

@@ -900,3 +900,94 @@ def test_a_signalled_command_takes_its_workers_with_it(tmp_path, name, group, co
     lines = error_lines(err.decode())
     assert "Traceback" not in err.decode()
     assert lines == ([] if said is None else [f"pbpf-lab plan: {said}"]), lines
+
+
+# --- class 5: sizes and budgets checked before the work -------------------------------------
+
+
+@hypo(25)
+@given(
+    shape=st.sampled_from([(120, 160), (200, 150), (96, 300)]),
+    length=st.floats(0.55, 1.0),
+    angle=st.sampled_from([0, 30, 90]),
+    kind=st.sampled_from(["line", "disk", "radius range"]),
+)
+def test_an_oversized_template_is_refused_before_it_is_built(shape, length, angle, kind):
+    # A long line template was averaged over 18 rotations (and the design ran) before it
+    # was found larger than the image; a disk of radius 990 px on 6 MP ran past a minute.
+    from unittest import mock
+
+    import cv2
+
+    from pbpf_lab import detection, template
+    from pbpf_lab.detection import DetectionSettings, detect
+    from pbpf_lab.errors import SettingsError, TemplateError
+    from pbpf_lab.template import bundled_template
+
+    bundled_template()  # made once per process, from its image: not the work checked here
+    img = np.full(shape, 0.6, np.float32)
+    side = min(shape)
+    reach = length * side  # the template's side, as a fraction of the image's shorter one
+
+    def tripwire(*args, **kwargs):
+        raise AssertionError("the work started before the size was checked")
+
+    with (
+        mock.patch.object(template.cv2, "warpAffine", tripwire),
+        mock.patch.object(detection, "design_gmf", tripwire),
+    ):
+        if kind == "line":
+            t = np.full((int(reach) + 12, int(reach) + 12), 200, np.uint8)
+            c = (t.shape[1] // 2, t.shape[0] // 2)
+            dx = int(0.5 * (reach - 6) * np.cos(np.radians(angle)))
+            dy = int(0.5 * (reach - 6) * np.sin(np.radians(angle)))
+            cv2.line(t, (c[0] - dx, c[1] - dy), (c[0] + dx, c[1] + dy), 40, 2)
+            with pytest.raises(TemplateError, match="larger than the image allows"):
+                detect(img, template=t)
+        elif kind == "disk":
+            with pytest.raises(TemplateError, match="image allows"):
+                detect(img, radius_px=reach / 2)
+        else:
+            with pytest.raises(SettingsError, match="larger than"):
+                detect(img, settings=DetectionSettings(radius_range_px=(reach / 4, reach / 2)))
+
+
+def test_the_floor_mask_of_a_large_template_is_made_on_a_smaller_image(monkeypatch):
+    # Its blur and dilation cost the pixels times their width: for a wide one, the mask is
+    # made on the image scaled down so that the blur is MASK_FULL_SIGMA_PX wide there.
+    import cv2
+
+    from pbpf_lab import gmf
+    from pbpf_lab.template import disk_template
+
+    sizes = []
+    blur = cv2.GaussianBlur
+
+    def recorded(src, ksize, sigma, *args, **kwargs):
+        sizes.append((src.shape, sigma))
+        return blur(src, ksize, sigma, *args, **kwargs)
+
+    monkeypatch.setattr(gmf.cv2, "GaussianBlur", recorded)
+    img = np.full((600, 800), 0.6) + np.random.default_rng(0).normal(0, 0.01, (600, 800))
+    for radius, scaled in ((10.0, False), (150.0, True)):
+        sizes.clear()
+        gmf.floor_statistics(img, disk_template(radius))
+        (shape, sigma), *_ = sizes
+        assert (shape[0] < 600) == scaled and sigma <= gmf.MASK_FULL_SIGMA_PX * 2
+
+
+@hypo(20)
+@given(
+    side_m=st.sampled_from([10.0, 1e3, 5e4, 1e7]),
+    n=st.integers(0, 3),
+)
+def test_the_optimum_is_sampled_to_the_missions_size(side_m, n):
+    # A 50 km workspace was sampled every 5 mm: 14 million points, 2.7 GB.
+    from pbpf_lab.optimal import MAX_SAMPLES, optimal_path
+    from pbpf_lab.workspace import Workspace
+
+    obs = [(side_m * (0.3 + 0.15 * k), side_m * 0.5, side_m * 0.02) for k in range(n)]
+    ws = Workspace(obs, side_m, side_m)
+    opt = optimal_path(ws, (side_m * 0.05, side_m * 0.5), (side_m * 0.95, side_m * 0.45))
+    assert opt.reached and len(opt.path_m) <= MAX_SAMPLES + 2 * len(opt.pieces) + 1
+    assert opt.length_m >= 0.9 * side_m * 0.9
