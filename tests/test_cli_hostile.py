@@ -991,3 +991,110 @@ def test_the_optimum_is_sampled_to_the_missions_size(side_m, n):
     opt = optimal_path(ws, (side_m * 0.05, side_m * 0.5), (side_m * 0.95, side_m * 0.45))
     assert opt.reached and len(opt.path_m) <= MAX_SAMPLES + 2 * len(opt.pieces) + 1
     assert opt.length_m >= 0.9 * side_m * 0.9
+
+
+# --- class 6: no traceback on ordinary inputs ----------------------------------------------
+
+circle = st.tuples(st.floats(0.3, 1.4), st.floats(0.3, 1.0), st.floats(0.01, 0.2))
+
+
+@st.composite
+def degenerate_obstacles(draw):
+    """Obstacles as people place them: some twice, some inside others, some touching."""
+    base = draw(st.lists(circle, min_size=1, max_size=5))
+    out = list(base)
+    for x, y, r in base:
+        kind = draw(st.sampled_from(["same", "inside", "touching", "concentric", "none"]))
+        if kind == "same":
+            out.append((x, y, r))
+        elif kind == "inside":
+            out.append((x + r / 4, y, r / 2))
+        elif kind == "touching":
+            out.append((x + 2 * r, y, r))
+        elif kind == "concentric":
+            out.append((x, y, 1.5 * r))
+    return out
+
+
+@hypo(60)
+@given(obstacles=degenerate_obstacles(), robot=st.sampled_from([0.0, 0.03]))
+def test_the_optimum_of_degenerate_obstacles_is_found(obstacles, robot):
+    # Two identical obstacles raised IndexError in the tangent graph.
+    from pbpf_lab.errors import MissionError
+    from pbpf_lab.optimal import optimal_path
+    from pbpf_lab.workspace import Workspace
+
+    ws = Workspace(obstacles, 1.74, 1.305)
+    start, goal = (0.05, 0.05), (1.7, 1.25)
+    try:
+        opt = optimal_path(ws, start, goal, robot_radius_m=robot)
+    except MissionError:
+        return  # the start or goal is inside one
+    assert opt.length_m >= np.hypot(1.65, 1.2) - 1e-9
+    if opt.reached:
+        assert ws.clearances_m(opt.path_m, robot).min() >= -1e-6
+
+
+ENVIRONMENTS = {
+    "NUMBA_DISABLE_JIT": ({"NUMBA_DISABLE_JIT": "1"}, None),
+    "stdout on /dev/full": ({}, "/dev/full"),
+    "ASCII-only stdout": ({"PYTHONIOENCODING": "ascii"}, None),
+    "C locale": ({"LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"}, None),
+}
+
+
+@pytest.mark.parametrize("name", ENVIRONMENTS)
+def test_ordinary_environments_give_no_traceback(tmp_path, name):
+    # NUMBA_DISABLE_JIT=1 broke plan, run, demo and reproduce on import; a full stdout, an
+    # ASCII-only one and a C locale with a non-ASCII file name ended in tracebacks, exit 1.
+    env, stdout = ENVIRONMENTS[name]
+    img = tmp_path / "café→.png"
+    shutil.copy(MAP0, img)
+    commands = [["detect", str(img)], ["plan", "--map", "map4", *FAST, "--json"]]
+    if name == "NUMBA_DISABLE_JIT":
+        commands = commands[1:]  # detection interpreted takes a while: its import is tried
+    for argv in commands:
+        with open(stdout or os.devnull, "w") as out:
+            r = subprocess.run(
+                [sys.executable, "-m", "pbpf_lab", *argv],
+                stdout=out if stdout else subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                cwd=tmp_path,
+                env=dict(os.environ, PYTHONPATH=str(ROOT), **env),
+                timeout=300,
+            )
+        err = r.stderr.decode("utf-8", "replace")
+        assert "Traceback" not in err, err
+        if stdout:
+            assert r.returncode == 2 and error_lines(err)[-1].endswith("No space left on device")
+        else:
+            assert r.returncode == 0 and error_lines(err) == [], err
+    if name == "NUMBA_DISABLE_JIT":  # the other commands import
+        code = (
+            "import pbpf_lab.cli.run, pbpf_lab.cli.demo, pbpf_lab.cli.reproduce, pbpf_lab.pipeline"
+        )
+        r = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            env=dict(os.environ, PYTHONPATH=str(ROOT), **env),
+        )
+        assert r.returncode == 0, r.stderr
+
+
+def test_a_full_disk_under_out_is_one_line(tmp_path):
+    # A write that fails (here: the file-size limit, as a full disk fails it) is exit 2, one
+    # line, and leaves no half report.
+    import resource
+
+    r = subprocess.run(
+        [sys.executable, "-m", "pbpf_lab", "run", MAP0, *M, "--runs", "1", "--out", "r"],
+        capture_output=True,
+        cwd=tmp_path,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000)),
+        timeout=300,
+    )
+    err = r.stderr.decode()
+    assert r.returncode == 2 and "Traceback" not in err, err
+    assert error_lines(err)[-1].startswith("pbpf-lab run: error: cannot write"), err
+    assert os.listdir(tmp_path) == []
