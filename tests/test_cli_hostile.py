@@ -1098,3 +1098,78 @@ def test_a_full_disk_under_out_is_one_line(tmp_path):
     assert r.returncode == 2 and "Traceback" not in err, err
     assert error_lines(err)[-1].startswith("pbpf-lab run: error: cannot write"), err
     assert os.listdir(tmp_path) == []
+
+
+# --- class 7: one line, control characters escaped ------------------------------------------
+
+RAW_CONTROL = re.compile(
+    "[\\x00-\\x08\\x0b-\\x1f\\x7f-\\x9f\\u2028\\u2029\\u202a-\\u202e\\u2066-\\u2069]"
+)
+
+
+def usage_mistakes():
+    """Every kind of usage error argparse makes, for every subcommand, from its parser."""
+    import argparse
+
+    from pbpf_lab.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    cases = [[], ["nope"], ["--nope"]]
+    for name, parser in sub.choices.items():
+        cases += [[name, "--nope", "x"], [name, "a", "b", "c", "d"]]
+        for action in parser._actions:
+            if not action.option_strings or action.nargs == 0:
+                continue
+            flag = action.option_strings[-1]
+            cases.append([name, flag])  # its value missing
+            if action.choices:
+                cases.append([name, flag, "nope\x1b[2J"])
+            if action.type in (int, float):
+                cases.append([name, flag, "abc\nnext line"])
+    return cases
+
+
+@pytest.mark.parametrize("argv", usage_mistakes(), ids=lambda a: " ".join(a)[:40] or "nothing")
+def test_every_usage_error_is_one_line(capsys, argv):
+    # argparse printed its usage, two to ten lines.
+    code, out, err = cli(capsys, *argv)
+    lines = err.splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("pbpf-lab"), err
+    assert not RAW_CONTROL.search(lines[0]), lines[0]
+
+
+@hypo(40)
+@given(
+    name=st.text(
+        st.sampled_from(list("ab.-_é→") + ["\n", "\r", "\x1b", "\x07", "\x9b", "\u202e", "\t"]),
+        min_size=1,
+        max_size=12,
+    ),
+    exists=st.booleans(),
+)
+def test_file_names_with_control_characters_reach_no_terminal_raw(capsys, tmp_path, name, exists):
+    # A file name with ANSI escapes reached the terminal raw; one with a newline made two lines.
+    if name in (".", "..") or "/" in name:
+        return
+    import tempfile
+
+    p = Path(tempfile.mkdtemp(dir=tmp_path)) / name  # examples share tmp_path
+    if exists:
+        shutil.copy(MAP0, p)
+    code, out, err = cli(capsys, "detect", str(p), "--metres-per-px", "0" if exists else "0.01")
+    lines = error_lines(err)
+    assert code == 2 and len(lines) == 1, err
+    assert not RAW_CONTROL.search(lines[0]) and not RAW_CONTROL.search(out), (lines, out)
+
+
+def test_a_read_only_home_adds_no_line_and_leaves_nothing(tmp_path):
+    # matplotlib warns (two lines) and makes a temporary folder where HOME is read-only.
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    code, out, err = run_cli(
+        ["plan", "--map", "map4", *FAST, "--figure", "f.png"],
+        tmp_path,
+        env={"HOME": "/proc", "TMPDIR": str(tmp), "XDG_CONFIG_HOME": "", "XDG_CACHE_HOME": ""},
+    )
+    assert code == 0 and error_lines(err) == [], err
+    assert (tmp_path / "f.png").exists() and os.listdir(tmp) == []
