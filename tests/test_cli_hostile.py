@@ -1173,3 +1173,82 @@ def test_a_read_only_home_adds_no_line_and_leaves_nothing(tmp_path):
     )
     assert code == 0 and error_lines(err) == [], err
     assert (tmp_path / "f.png").exists() and os.listdir(tmp) == []
+
+
+# --- class 8: no secret on a command line --------------------------------------------------
+
+
+@pytest.mark.parametrize("command", sorted(__import__("pbpf_lab.cli").cli.STOPPED_BY_CTRL_C))
+def test_a_servers_token_is_on_no_command_line(monkeypatch, tmp_path, command):
+    # Voila got --Voila.token=...; every server the command starts gets its token in its
+    # environment only.
+    import urllib.parse
+
+    from pbpf_lab.cli import _jupyter
+
+    seen = {}
+
+    def serve(argv, port, url, **kw):
+        seen.update(argv=argv, url=url, **kw)
+        return 0
+
+    monkeypatch.setattr(_jupyter, "serve", serve)
+    monkeypatch.chdir(tmp_path)
+    assert main([command, "--no-browser"]) == 0
+    token = urllib.parse.parse_qs(urllib.parse.urlparse(seen["url"]).query)["token"][0]
+    assert len(token) >= 32
+    assert not any(token in a for a in seen["argv"]), seen["argv"]
+    assert seen["env"]["JUPYTER_TOKEN"] == token
+
+
+FAKE_SERVER = """
+import socket, sys, time
+s = socket.socket()
+s.bind(("127.0.0.1", int(sys.argv[1])))
+s.listen(4)
+time.sleep(float(sys.argv[2]))
+"""
+
+RECORDING_BROWSER = """#!/bin/sh
+# What the browser is given, and what a user of the machine could see meanwhile.
+{{ echo "argv: $*"; ls -l "${{1#file://}}"; echo "tmp: $(ls -A "$TMPDIR")";
+  cat /proc/$PPID/cmdline | tr '\\0' ' '; echo; cat "${{1#file://}}"; }} > {out}
+"""
+
+
+def test_the_browser_is_opened_on_a_private_page_not_the_token(tmp_path):
+    # `pbpf-lab lab` put the token URL in the browser's argv (ps shows it to every user).
+    record = tmp_path / "browser.txt"
+    browser = tmp_path / "browser.sh"
+    browser.write_text(RECORDING_BROWSER.format(out=record))
+    browser.chmod(0o755)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    code = (
+        "import sys\n"
+        "from pbpf_lab.cli._jupyter import new_token, pick_port, serve\n"
+        "port, token = pick_port(None), new_token()\n"
+        "argv = [sys.executable, '-c', sys.argv[1], str(port), '4']\n"
+        "url = f'http://127.0.0.1:{port}/?token={token}'\n"
+        "serve(argv, port, url, open_browser=True, what='Fake', env={'JUPYTER_TOKEN': token})\n"
+        "print(token)\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code, FAKE_SERVER],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=dict(os.environ, PYTHONPATH=str(ROOT), BROWSER=str(browser), TMPDIR=str(tmp)),
+        timeout=60,
+    )
+    assert r.returncode == 0, r.stderr
+    token = r.stdout.split()[-1]
+    seen = record.read_text()
+    argv_line = next(line for line in seen.splitlines() if line.startswith("argv:"))
+    assert token not in argv_line and "file://" in argv_line
+    assert "-rw-------" in seen  # the page is the user's alone
+    assert f"token={token}" in seen  # ... and forwards to the lab
+    assert "tmp: \n" in seen  # TMPDIR held nothing while the server ran (its log: no name)
+    page = Path(argv_line.split("file://")[1].strip())
+    assert not page.exists()  # removed when the server stopped
+    assert os.listdir(tmp) == []
