@@ -1238,7 +1238,13 @@ def test_the_browser_is_opened_on_a_private_page_not_the_token(tmp_path):
         capture_output=True,
         text=True,
         cwd=tmp_path,
-        env=dict(os.environ, PYTHONPATH=str(ROOT), BROWSER=str(browser), TMPDIR=str(tmp)),
+        env=dict(
+            os.environ,
+            PYTHONPATH=str(ROOT),
+            BROWSER=str(browser),
+            TMPDIR=str(tmp),
+            JUPYTER_RUNTIME_DIR=str(tmp_path / "runtime"),
+        ),
         timeout=60,
     )
     assert r.returncode == 0, r.stderr
@@ -1252,3 +1258,79 @@ def test_the_browser_is_opened_on_a_private_page_not_the_token(tmp_path):
     page = Path(argv_line.split("file://")[1].strip())
     assert not page.exists()  # removed when the server stopped
     assert os.listdir(tmp) == []
+
+
+# --- class 9: nothing left behind, even by a SIGKILL ---------------------------------------
+
+KILL_POINTS = {
+    # Where the process is killed, as code run in it: each kills itself (SIGKILL) there.
+    "inside a staged folder": (
+        "from pbpf_lab.output import staged_directory\n"
+        "with staged_directory('a/b/report') as d:\n"
+        "    (d / 'half.png').write_bytes(b'x' * 1000)\n"
+        "    die()\n"
+    ),
+    "while OpenCV reads an HDR": (
+        "import cv2, numpy as np\n"
+        "from pbpf_lab import image_input\n"
+        "data = cv2.imencode('.hdr', np.ones((8, 8, 3), np.float32))[1].tobytes()\n"
+        "real = cv2.imread\n"
+        "image_input.cv2.imread = lambda *a: (snapshot(), die())\n"
+        "image_input.decode_image(data, 'x.hdr')\n"
+    ),
+    "while matplotlib starts (HOME read-only)": (
+        "import os\n"
+        "os.environ['HOME'] = '/proc'\n"
+        "from pbpf_lab import cli\n"
+        "import pbpf_lab.cli.plan as plan\n"
+        "def run(args):\n"
+        "    import matplotlib\n"
+        "    matplotlib.get_configdir()\n"
+        "    snapshot(); die()\n"
+        "plan.run = run\n"
+        "cli.main(['plan', '--map', 'map4'])\n"
+    ),
+    "while the lab's page is open": (
+        "from pbpf_lab.cli._jupyter import redirect_page\n"
+        "page = redirect_page('http://127.0.0.1:1/?token=x')\n"
+        "print(page, flush=True)\n"
+        "die()\n"
+    ),
+}
+
+KILLER = """
+import os, signal, sys
+def die():
+    os.kill(os.getpid(), signal.SIGKILL)
+def snapshot():  # what TMPDIR holds at the moment of the kill, for the test to see
+    with open(os.environ["SNAPSHOT"], "w") as fh:
+        fh.write(" ".join(os.listdir(os.environ["TMPDIR"])))
+"""
+
+
+@pytest.mark.parametrize("point", KILL_POINTS)
+def test_a_sigkill_leaves_nothing_in_the_folder_or_tmpdir(tmp_path, point):
+    import time
+
+    work, tmp, runtime = tmp_path / "work", tmp_path / "tmp", tmp_path / "runtime"
+    for d in (work, tmp, runtime):
+        d.mkdir()
+    snap = tmp_path / "snapshot.txt"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), TMPDIR=str(tmp), SNAPSHOT=str(snap))
+    env["JUPYTER_RUNTIME_DIR"] = str(runtime)
+    r = subprocess.run(
+        [sys.executable, "-c", KILLER + KILL_POINTS[point]],
+        capture_output=True,
+        text=True,
+        cwd=work,
+        env=env,
+        timeout=120,
+    )
+    assert r.returncode == -signal.SIGKILL, r.stderr
+    for _ in range(50):  # the reaper works once the process is gone
+        if not any(os.listdir(d) for d in (work, tmp, runtime)):
+            break
+        time.sleep(0.1)
+    assert [os.listdir(d) for d in (work, tmp, runtime)] == [[], [], []]
+    if point.startswith("while OpenCV"):
+        assert snap.read_text() == ""  # OpenCV's copy had no name, even while it was read
