@@ -1050,9 +1050,10 @@ def test_ordinary_environments_give_no_traceback(tmp_path, name):
     env, stdout = ENVIRONMENTS[name]
     img = tmp_path / "café→.png"
     shutil.copy(MAP0, img)
-    commands = [["detect", str(img)], ["plan", "--map", "map4", *FAST, "--json"]]
-    if name == "NUMBA_DISABLE_JIT":
-        commands = commands[1:]  # detection interpreted takes a while: its import is tried
+    # What each environment breaks: text on stdout (detect prints the file's name), or any
+    # command (a plan: detection interpreted takes a while, its import is tried below).
+    detect, plan = ["detect", str(img)], ["plan", "--map", "map4", *FAST, "--json"]
+    commands = [plan] if name in ("NUMBA_DISABLE_JIT", "stdout on /dev/full") else [detect]
     for argv in commands:
         with open(stdout or os.devnull, "w") as out:
             r = subprocess.run(
