@@ -167,7 +167,9 @@ def make_inputs(d: Path) -> None:
         json.dumps({"obstacles_m": [[25000, 25000, 1]], "width_m": 50000, "height_m": 50000})
     )
     (d / "wide.json").write_text('{"obstacles_m": [], "width_m": 1' + "0" * 400 + "}")
-    (d / "digits.json").write_text('{"obstacles_m": [[0.9, 0.6, 0.0' + "1" * 5000 + "]]}")
+    (d / "digits.json").write_text(
+        '{"obstacles_m": [[0.9, 0.6, 0.05]], "width_m": ' + "1" * 5000 + "}"
+    )
     (d / "scale.json").write_text(
         '{"obstacles": [], "image": {"width": 640, "height": 480}, "metres_per_px": 1'
         + "0" * 400

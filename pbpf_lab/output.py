@@ -288,6 +288,36 @@ def _check_writable_in(folder: Path, target: Path) -> None:
         ) from None
     os.close(fd)
     os.unlink(probe)
+    _check_room(folder, shown)
+
+
+#: Room an output needs, bytes: a report's figures and pages take a few MB. Checked before
+#: the work, so a full disk or a small file-size limit (``ulimit -f``) is said at once, not
+#: after a minute of computing (a write that fails anyway is still an OutputError).
+MIN_FREE_BYTES = 64 << 20
+MIN_FILE_BYTES = 16 << 20
+
+
+def _check_room(folder: Path, shown: str) -> None:
+    free = limit = None
+    with contextlib.suppress(OSError, AttributeError, ValueError):
+        st = os.statvfs(folder)
+        free = st.f_bavail * st.f_frsize
+    with contextlib.suppress(ImportError, OSError, ValueError):
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+        limit = None if soft == resource.RLIM_INFINITY else soft
+    if free is not None and free < MIN_FREE_BYTES:
+        raise OutputError(
+            f"cannot write {shown}: its disk has {free >> 20} MB free, under the "
+            f"{MIN_FREE_BYTES >> 20} MB an output may need"
+        )
+    if limit is not None and limit < MIN_FILE_BYTES:
+        raise OutputError(
+            f"cannot write {shown}: files are limited to {limit >> 10} kB here (ulimit -f), "
+            f"under the {MIN_FILE_BYTES >> 20} MB an output may need"
+        )
 
 
 def check_output_free(path: str | os.PathLike, force: bool = False) -> None:

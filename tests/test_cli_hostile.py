@@ -1335,3 +1335,29 @@ def test_a_sigkill_leaves_nothing_in_the_folder_or_tmpdir(tmp_path, point):
     assert [os.listdir(d) for d in (work, tmp, runtime)] == [[], [], []]
     if point.startswith("while OpenCV"):
         assert snap.read_text() == ""  # OpenCV's copy had no name, even while it was read
+
+
+def test_a_write_that_fails_midway_is_one_line(capsys, tmp_path, monkeypatch):
+    # The room is checked first (a full disk, a small ulimit -f); a write that fails anyway
+    # (the disk filled meanwhile) is an OutputError too: one line, exit 2, nothing half.
+    import errno
+
+    real = os.fdopen
+
+    class Full:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fdopen", lambda fd, *a, **k: Full(real(fd, *a, **k)))
+    monkeypatch.chdir(tmp_path)
+    refused(capsys, "plan", "--map", "map4", *FAST, "--figure", "f.png", message="No space left")
+    assert os.listdir(tmp_path) == []
