@@ -77,6 +77,7 @@ class Case:
     stdout: str | None = None  # a file to point stdout at (/dev/full)
     signal_after_pool: tuple[str, bool] | None = None  # (signal, to the group) once workers run
     signal_when: Callable[[Path], bool] | None = None  # ... or once this holds of the folder
+    send: str = "SIGINT"  # the signal sent then (signal_when)
     check: Callable[[Path, str, str], list[str]] | None = None  # (folder, stdout, stderr)
     lines: int | None = None  # stderr lines expected (default: 1 when refused, 0 otherwise)
 
@@ -628,6 +629,7 @@ def issue_21(d: Path) -> list[Case]:
             ["run", MAP0, *M, "--runs", "1", "--out", "out"],
             codes={-9},
             signal_when=_partial,
+            send="SIGKILL",
             lines=0,
         ),
         Case(
@@ -752,8 +754,12 @@ def run_case(case: Case, work: Path) -> tuple[int, str, str, float, int, list[st
         os.killpg(p.pid, signal.SIGKILL)  # this case's own, if any are left
     out = out_path.read_text(errors="replace") if out_path.exists() and not case.stdout else ""
     err = b"".join(errs).decode("utf-8", "replace")
-    for _ in range(20):  # the reaper's work, after a SIGKILL
-        if not os.listdir(tmp) and not any(n.startswith("pbpf-lab") for n in os.listdir(runtime)):
+    for _ in range(30):  # the reaper's work, after a SIGKILL
+        if (
+            not os.listdir(tmp)
+            and not any(n.startswith("pbpf-lab") for n in os.listdir(runtime))
+            and not _extra(case, work)
+        ):
             break
         time.sleep(0.1)
     if os.listdir(tmp):
@@ -767,11 +773,16 @@ def run_case(case: Case, work: Path) -> tuple[int, str, str, float, int, list[st
     return code, out, err, seconds, usage.ru_maxrss, left
 
 
+def _running(p: subprocess.Popen) -> bool:
+    # Without reaping it: its exit status is read once, by os.wait4, with its resources.
+    return os.waitid(os.P_PID, p.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is None
+
+
 def _signal(case: Case, p: subprocess.Popen, work: Path) -> None:
     if not (case.signal_after_pool or case.signal_when):
         return
     deadline = time.monotonic() + 120
-    while p.poll() is None and time.monotonic() < deadline:
+    while _running(p) and time.monotonic() < deadline:
         if case.signal_when is not None and case.signal_when(work):
             break
         if case.signal_after_pool is not None and len(_session(p.pid)) >= 2:
@@ -783,9 +794,16 @@ def _signal(case: Case, p: subprocess.Popen, work: Path) -> None:
     if case.signal_when is _serving:
         (work / ".seen").write_text(_cmdlines(_session(p.pid)))
         time.sleep(1.0)  # the browser is opened after the URL is printed
-    name, group = case.signal_after_pool or ("SIGINT", False)
+    name, group = case.signal_after_pool or (case.send, False)
     with contextlib.suppress(ProcessLookupError):
         (os.killpg if group else os.kill)(p.pid, getattr(signal, name))
+
+
+def _extra(case: Case, work: Path) -> set[str]:
+    # What the case left in its folder besides the planted modules, its stdout, and the
+    # output it was asked for.
+    extra = {p.name for p in work.iterdir()} - {f"{n}.py" for n in PLANTED}
+    return extra - {".stdout", ".browser", ".seen", "__pycache__", case.output}
 
 
 def problems(case: Case, code: int, out: str, err: str, work: Path, left: list[str]) -> list[str]:
@@ -799,8 +817,7 @@ def problems(case: Case, code: int, out: str, err: str, work: Path, left: list[s
     want = case.lines if case.lines is not None else (1 if code == 2 else 0)
     if len(lines) != want:
         found.append(f"{len(lines)} lines on stderr")
-    extra = {p.name for p in work.iterdir()} - {f"{n}.py" for n in PLANTED}
-    extra -= {".stdout", ".browser", ".seen", "__pycache__", case.output}
+    extra = _extra(case, work)
     if extra:
         found.append(f"left {sorted(extra)}")
     if case.check is not None:
