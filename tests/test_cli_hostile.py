@@ -1035,6 +1035,25 @@ def test_the_optimum_of_degenerate_obstacles_is_found(obstacles, robot):
         assert ws.clearances_m(opt.path_m, robot).min() >= -1e-6
 
 
+def test_closed_standard_streams_give_no_traceback(tmp_path):
+    # Started with stdout closed (>&-), the final flush met None; with stderr closed, the
+    # one line went to stdout.
+    for argv, close, code in (
+        (["plan", "--map", "map4", *FAST], 1, 0),
+        (["detect", "nope.png"], 2, 2),
+        (["detect", "nope.png"], 1, 2),
+    ):
+        r = subprocess.run(
+            ["bash", "-c", f'exec "$@" {close}>&-', "-", sys.executable, "-m", "pbpf_lab", *argv],
+            capture_output=True,
+            cwd=tmp_path,
+            env=dict(os.environ, PYTHONPATH=str(ROOT)),
+            timeout=120,
+        )
+        assert r.returncode == code and b"Traceback" not in r.stderr + r.stdout, r
+        assert (r.stdout if close == 2 else b"") == b""
+
+
 ENVIRONMENTS = {
     "NUMBA_DISABLE_JIT": ({"NUMBA_DISABLE_JIT": "1"}, None),
     "stdout on /dev/full": ({}, "/dev/full"),

@@ -227,7 +227,8 @@ def _quiet_libraries() -> Iterator[None]:
 def _run(args, fail) -> int:
     try:
         code = int(args._module.run(args) or 0)
-        sys.stdout.flush()  # a full stdout fails here, not in Python's exit
+        if sys.stdout is not None:  # None: started with stdout closed (>&-)
+            sys.stdout.flush()  # a full stdout fails here, not in Python's exit
         return code
     except PbpfLabError as exc:
         return fail(f"error: {exc}", 2)
@@ -266,6 +267,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ..output import one_line
 
         said.append(message)
+        if sys.stderr is None:  # started with stderr closed: print(file=None) is stdout
+            return code
         with contextlib.suppress(OSError, ValueError):  # a terminal that is gone (SIGHUP)
             print(f"pbpf-lab {args.command}: {one_line(message)}", file=sys.stderr, flush=True)
         return code
