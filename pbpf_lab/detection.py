@@ -31,6 +31,7 @@ from ._jit import njit
 from .correlation import TAPER_PX, TILE_PX, Peaks, correlate_frame, find_peaks
 from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
+from .image_input import MAX_IMAGE_PIXELS
 from .metrics import discrimination_capability
 from .output import printable
 from .radius import RADIUS_METHODS, Radii, cap_area, estimate_radii  # noqa: F401
@@ -60,6 +61,11 @@ BANK_COVER = (0.94, 1.02)
 #: template's: a disk of radius 990 px on a 6 MP frame ran past a minute, a line template
 #: 19 kB long, averaged over rotations, ran out of memory before it was refused.
 MAX_TEMPLATE_FRACTION = 0.5
+#: Most filters times image pixels a radius range may ask, checked before the bank is made:
+#: each filter costs about a second per 6 MP to design and to correlate (a range of 20:45 px,
+#: ten filters, took 30 s on 6 MP). Four filters at the largest image; a bank of
+#: :data:`BANK_SCALES`' size is always allowed.
+MAX_BANK_PIXELS = 4 * MAX_IMAGE_PIXELS
 
 
 def bank_for_range(
@@ -453,7 +459,16 @@ def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMF
             f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
             f"is larger than the {shape[1]} x {shape[0]} px image"
         )
-    return replace(settings.gmf, scales=bank_for_range((r_min, r_max), template.radius_px))
+    scales = bank_for_range((r_min, r_max), template.radius_px)
+    cost = len(scales) * shape[0] * shape[1]
+    if len(scales) > len(BANK_SCALES) and cost > MAX_BANK_PIXELS:
+        raise SettingsError(
+            f"radius range {r_min:g}:{r_max:g} px needs {len(scales)} filters on a "
+            f"{shape[1]} x {shape[0]} px image, over the budget of {MAX_BANK_PIXELS / 1e6:g} "
+            "MP of filters (pbpf_lab.detection.MAX_BANK_PIXELS): narrow the range, or scale "
+            "the image down"
+        )
+    return replace(settings.gmf, scales=scales)
 
 
 def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
