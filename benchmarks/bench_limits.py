@@ -485,6 +485,11 @@ def issue_21(d: Path) -> list[Case]:
         ),
         Case("5", "--radius 990 on 6 MP", ["detect", six, "--radius", "990"]),
         Case("5", "--radius-range 400:999 on 6 MP", ["detect", six, "--radius-range", "400:999"]),
+        Case(
+            "5",
+            "--radius-range 20:45 on 6 MP, ten filters",
+            ["detect", six, "--radius-range", "20:45"],
+        ),
         Case("5", "--radius 490 on 6 MP (accepted)", ["detect", six, "--radius", "490"], codes=ok),
         Case(
             "5",
