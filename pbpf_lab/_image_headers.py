@@ -20,6 +20,7 @@ from __future__ import annotations
 import re
 import zlib
 from dataclasses import dataclass
+from typing import Literal
 
 
 class Malformed(ValueError):
@@ -63,7 +64,9 @@ class Declared:
         return self.width * self.height
 
 
-def _u(data: bytes, at: int, n: int, order: str = "big", signed: bool = False) -> int:
+def _u(
+    data: bytes, at: int, n: int, order: Literal["big", "little"] = "big", signed: bool = False
+) -> int:
     if at < 0 or at + n > len(data):
         raise Malformed("the header is cut short")
     return int.from_bytes(data[at : at + n], order, signed=signed)
@@ -261,7 +264,7 @@ _TIFF_SIZES = {
 
 
 def _tiff(d: bytes) -> Declared:
-    order = "little" if d[:2] == b"II" else "big"
+    order: Literal["big", "little"] = "little" if d[:2] == b"II" else "big"
     big = _u(d, 2, 2, order) == 43
     if big:
         ifd, count_n, entry_n, value_n = _u(d, 8, 8, order), 8, 20, 8

@@ -177,7 +177,7 @@ def setting(obj: Any, name: str, check: Callable[..., Any], *args: Any, **kwargs
 
 
 def read_regular_file(
-    path: str | os.PathLike, max_bytes: int, error: type[InputError], what: str = "file"
+    path: str | os.PathLike, max_bytes: int, error: type[Exception], what: str = "file"
 ) -> bytes:
     """The bytes of a regular file of at most ``max_bytes``, or ``error`` saying why not.
 

@@ -127,7 +127,7 @@ def remove_stale_siblings(path: str | os.PathLike) -> list[Path]:
         + "|".join(re.escape(x) for x in _SUFFIXES)
         + ")$"
     )
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(path.parent))
     except OSError:
@@ -185,7 +185,9 @@ def _same(a: os.stat_result | None, b: os.stat_result | None) -> bool:
     def key(st: os.stat_result) -> tuple:
         return (st.st_dev, st.st_ino, stat.S_IFMT(st.st_mode), st.st_ctime_ns, st.st_mtime_ns)
 
-    return (a is None) == (b is None) and (a is None or key(a) == key(b))
+    if a is None or b is None:
+        return a is b
+    return key(a) == key(b)
 
 
 def _lstat(path: Path) -> os.stat_result | None:

@@ -72,7 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, help_ in COMMANDS.items():
         module = importlib.import_module(f"{__name__}.{name}")
-        p = sub.add_parser(name, help=help_, description=module.__doc__.strip().splitlines()[0])
+        doc = (module.__doc__ or help_).strip().splitlines()[0]
+        p = sub.add_parser(name, help=help_, description=doc)
         module.add_arguments(p)
         p.set_defaults(_module=module)
     return parser
@@ -167,7 +168,7 @@ def _safe_streams() -> None:
     # shown escaped instead of raising UnicodeEncodeError.
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(AttributeError, ValueError, OSError, io.UnsupportedOperation):
-            stream.reconfigure(errors="backslashreplace")
+            stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
 
 
 def _writable_folder(path: str) -> bool:
