@@ -14,13 +14,11 @@ works or raises a :class:`~pbpf_lab.errors.PbpfLabError`.
 """
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import os
 import re
 import shutil
-import signal
 import struct
 import sys
 from pathlib import Path
@@ -29,26 +27,15 @@ import cv2
 import numpy as np
 import pytest
 from _library_calls import call_with, odd_pairs, odd_values, public_calls, settings_classes
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from test_cli_hostile import error_lines
+from test_cli_hostile import hypo as fuzz
 
 from pbpf_lab.cli import build_parser, main
+from pbpf_lab.course.limits import time_limit  # a fuzzed command must never hang
 from pbpf_lab.errors import PbpfLabError
 from pbpf_lab.maps import data_path
-
-
-def fuzz(examples: int):
-    """Hypothesis settings of these tests: the profile's (derandomized in CI), five times the
-    examples with ``HYPOTHESIS_PROFILE=explore``."""
-    if os.environ.get("HYPOTHESIS_PROFILE") == "explore":
-        examples *= 5
-    return settings(
-        deadline=None,
-        max_examples=examples,
-        suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-    )
-
 
 FAST = ["--population", "4", "--generations", "1"]
 
@@ -219,26 +206,6 @@ def mutated(draw, bases, values):
         elif len(argv) > 2:
             del argv[draw(st.integers(1, len(argv) - 1))]
     return argv
-
-
-class TookTooLong(Exception):
-    """A fuzzed command ran past its time: a hostile value that was worked on, not refused."""
-
-
-@contextlib.contextmanager
-def time_limit(seconds: float):
-    """Fail the example if its command runs past ``seconds`` (a command must never hang)."""
-
-    def expired(signum, frame):
-        raise TookTooLong(f"over {seconds:g} s")
-
-    previous = signal.signal(signal.SIGALRM, expired)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 #: Raw control characters (a newline inside a line, a terminal's escape sequence, the bidi
