@@ -411,6 +411,12 @@ def issue_21(d: Path) -> list[Case]:
         Case("2", "--camera FIFO", ["detect", "--camera", f"{d}/camera.fifo"]),
         Case("2", "--camera /dev/zero", ["detect", "--camera", "/dev/zero"]),
         Case(
+            "2",
+            "drive --camera FIFO (a camera kept open)",
+            ["drive", "--camera", f"{d}/camera.fifo", "--port", "/dev/null", "--goal", "1,1"]
+            + ["--out", "out"],
+        ),
+        Case(
             "2", "--background 16000 x 16000 PNG", ["detect", MAP0, "--background", f"{d}/huge.png"]
         ),
         # 3

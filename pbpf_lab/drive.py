@@ -169,10 +169,10 @@ class VideoCamera:
     def __init__(self, device: int | str = 0):
         import cv2
 
-        from .image_input import quiet_opencv
+        from .image_input import open_video
 
-        with quiet_opencv():
-            self._cap = cv2.VideoCapture(device)
+        # Checked as capture_frame checks a source: no FIFO, no bomb, a stream's timeouts.
+        self._cap = open_video(device)
         if not self._cap.isOpened():
             raise CameraError(f"cannot open camera {device!r}")
         # A driver that queues frames would hand the loop a pose from before the last

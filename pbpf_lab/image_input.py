@@ -475,6 +475,59 @@ def _capture_in_child(device: str) -> np.ndarray:
         raise CameraError(str(exc)) from None
 
 
+def _check_device(device) -> int | str:
+    # A camera index in OpenCV's range, or a file or URL; anything else is CameraError.
+    if isinstance(device, (bool, np.bool_)) or not isinstance(device, (int, np.integer, str)):
+        raise CameraError(
+            f"a camera is an index or a video file or URL, got {checks.describe(device)}"
+        )
+    if not isinstance(device, str) and not 0 <= int(device) <= _MAX_CAMERA_INDEX:
+        raise CameraError(
+            f"no camera at {checks.describe(int(device))}: an index is between 0 and "
+            f"{_MAX_CAMERA_INDEX}"
+        )
+    return device if isinstance(device, str) else int(device)
+
+
+def open_video(device: int | str = 0):
+    """A :class:`cv2.VideoCapture` kept open on a camera, a video file or a stream, for a
+    loop that grabs many frames (:class:`pbpf_lab.drive.VideoCamera`), checked as
+    :func:`capture_frame` checks its source: a local path is a regular file or a camera
+    device (an image file with its header checked first), a file or stream is opened with
+    :data:`CAMERA_TIMEOUT_S` to open and to read, and its frames must be at most
+    :data:`MAX_IMAGE_PIXELS` as it declares them.
+
+    Raises
+    ------
+    CameraError
+        No camera or video can be opened there, or its frames are too large.
+    """
+    device = _check_device(device)
+    if isinstance(device, str):
+        _local_source(device)
+    ms = int(CAMERA_TIMEOUT_S * 1000)
+    with quiet_opencv(), captured_stderr():
+        try:
+            if isinstance(device, str):
+                timeouts = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms]
+                cap = cv2.VideoCapture(device, cv2.CAP_ANY, timeouts)
+            else:
+                cap = cv2.VideoCapture(device)
+        except cv2.error as exc:
+            raise CameraError(
+                f"no camera at {checks.describe(device)}: {str(exc).strip().splitlines()[-1]}"
+            ) from None
+    if cap.isOpened():
+        w, h = cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT)
+        if w * h > MAX_IMAGE_PIXELS:
+            cap.release()
+            raise CameraError(
+                f"camera {checks.describe(device)} delivers {w:.0f} x {h:.0f} px frames, over "
+                f"the limit of {MAX_IMAGE_PIXELS} px (pbpf_lab.image_input.MAX_IMAGE_PIXELS)"
+            )
+    return cap
+
+
 def capture_frame(device: int | str = 0) -> np.ndarray:
     """Grab one frame from a camera through :class:`cv2.VideoCapture`, as float32 gray.
 
@@ -493,21 +546,13 @@ def capture_frame(device: int | str = 0) -> np.ndarray:
     CameraError
         No camera could be opened, it delivered no frame, or its frames are too large.
     """
-    if isinstance(device, (bool, np.bool_)) or not isinstance(device, (int, np.integer, str)):
-        raise CameraError(
-            f"a camera is an index or a video file or URL, got {checks.describe(device)}"
-        )
+    device = _check_device(device)
     if isinstance(device, str):
         frame = _local_source(device)
         if frame is not None:
             return frame
         frame = _capture_in_child(device)
         return as_gray(frame, what="camera frame", colour_order="BGR")
-    if not 0 <= int(device) <= _MAX_CAMERA_INDEX:
-        raise CameraError(
-            f"no camera at {checks.describe(int(device))}: an index is between 0 and "
-            f"{_MAX_CAMERA_INDEX}"
-        )
     with quiet_opencv(), captured_stderr():
         try:
             cap = cv2.VideoCapture(int(device))

@@ -681,11 +681,14 @@ def test_a_camera_file_gets_the_header_check(tmp_path, monkeypatch):
         f.write_bytes(make(side, side))
         with pytest.raises(CameraError, match="too large"):
             image_input.capture_frame(str(f))
+        with pytest.raises(CameraError, match="too large"):  # a camera kept open (drive)
+            image_input.open_video(str(f))
     fifo = tmp_path / "cam"
     os.mkfifo(fifo)
     for device in (str(fifo), "/dev/zero", str(tmp_path)):
-        with pytest.raises(CameraError, match="not a camera"):
-            image_input.capture_frame(device)
+        for open_camera in (image_input.capture_frame, image_input.open_video):
+            with pytest.raises(CameraError, match="not a camera"):
+                open_camera(device)
 
 
 # --- class 3: nothing replaced but a regular file the command may write ---------------------
