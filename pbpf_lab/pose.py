@@ -246,6 +246,8 @@ def detect_markers(
     With ``upsample > 1`` the frame (or, with ``hint_px``, a square of ``roi_px`` round the
     hint) is searched upsampled, and the corners mapped back to the frame's pixels.
     """
+    upsample = checks.integer("upsample", upsample, lo=1, hi=8)
+    roi_px = checks.positive("roi_px", roi_px)
     img = np.asarray(image)
     gray8 = img if img.dtype == np.uint8 else np.rint(np.clip(img, 0, 1) * 255).astype(np.uint8)
     if upsample <= 1:
@@ -354,6 +356,7 @@ def marker_corners_m(
     [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
     """
     x, y, h = pose_m
+    marker_side_m = checks.in_range("marker_side_m", marker_side_m, 0.0, 1e8)
     a = math.radians(h)
     f = np.array([math.cos(a), -math.sin(a)])  # forward, y down
     r = np.array([-f[1], f[0]])  # the printed marker's right

@@ -128,6 +128,7 @@ def _calls() -> dict[str, tuple[Callable, tuple, dict]]:
         optimal,
         pbga,
         pbpf,
+        pose,
         rollout,
         scale,
         scene,
@@ -187,6 +188,9 @@ def _calls() -> dict[str, tuple[Callable, tuple, dict]]:
             (plane,),
             dict(threshold=0.5, min_distance_px=3.0, max_peaks=10, tile_px=8),
         ),
+        "detect_markers": (pose.detect_markers, (img,), dict(upsample=1, roi_px=80.0)),
+        "marker_corners_m": (pose.marker_corners_m, ((0.5, 0.5, 0.0),), dict(marker_side_m=0.036)),
+        "find_robot": (pose.find_robot, (img,), dict(marker_id=0)),
         "match_obstacles": (
             metrics.match_obstacles,
             ([(10, 10, 5)], [(11, 10, 5)]),
