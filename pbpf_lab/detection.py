@@ -31,6 +31,7 @@ from ._jit import njit
 from .correlation import TAPER_PX, TILE_PX, Peaks, correlate_frame, find_peaks
 from .errors import SettingsError, TemplateError
 from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
+from .image_input import MAX_IMAGE_PIXELS
 from .metrics import discrimination_capability
 from .output import printable
 from .radius import RADIUS_METHODS, Radii, cap_area, estimate_radii  # noqa: F401
@@ -55,6 +56,16 @@ DESIGN_BLUR_PX = 1.0
 #: :data:`BANK_SCALES`.
 BANK_STEP = 0.92
 BANK_COVER = (0.94, 1.02)
+#: Widest template, as a fraction of the image's shorter side, checked before the template is
+#: built. The filter's design and the floor's masks cost the image's pixels times the
+#: template's: a disk of radius 990 px on a 6 MP frame ran past a minute, a line template
+#: 19 kB long, averaged over rotations, ran out of memory before it was refused.
+MAX_TEMPLATE_FRACTION = 0.5
+#: Most filters times image pixels a radius range may ask, checked before the bank is made:
+#: each filter costs about a second per 6 MP to design and to correlate (a range of 20:45 px,
+#: ten filters, took 30 s on 6 MP). Four filters at the largest image; a bank of
+#: :data:`BANK_SCALES`' size is always allowed.
+MAX_BANK_PIXELS = 4 * MAX_IMAGE_PIXELS
 
 
 def bank_for_range(
@@ -77,7 +88,8 @@ def bank_for_range(
     >>> len(bank_for_range((0.8 * 19.8, 1.6 * 19.8), 19.8))
     9
     """
-    r_min, r_max = (float(v) for v in radius_range_px)
+    r_min, r_max = _check_range(radius_range_px)
+    template_radius_px = checks.positive("template_radius_px", template_radius_px)
     z = r_max / (BANK_COVER[1] * template_radius_px)
     scales = [z]
     while BANK_COVER[0] * scales[-1] > r_min / template_radius_px * (1 + 1e-9):
@@ -122,7 +134,7 @@ def _check_range(value) -> tuple[float, float]:
         r_min, r_max = value
     except (TypeError, ValueError):
         raise SettingsError(
-            f"radius_range_px must be (r_min, r_max) in px, got {value!r}"
+            f"radius_range_px must be (r_min, r_max) in px, got {checks.describe(value)}"
         ) from None
     r_min, r_max = (checks.finite("radius range", v) for v in (r_min, r_max))
     if not 0 < r_min < r_max:
@@ -393,26 +405,48 @@ def estimate_levels(image: np.ndarray) -> tuple[float, float]:
     return floor, floor * t.obstacle_level / t.floor_level
 
 
-def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
+def _widest_template_px(shape) -> int:
+    return max(1, int(min(shape) * MAX_TEMPLATE_FRACTION))
+
+
+def _check_template_side(side: int, shape) -> None:
+    cap = _widest_template_px(shape)
+    if side > cap:
+        raise TemplateError(
+            f"template ({side} x {side} px) is larger than the image allows ({shape[1]} x "
+            f"{shape[0]} px: at most {MAX_TEMPLATE_FRACTION:g} of its shorter side, {cap} px)"
+        )
+
+
+def _resolve_template(image: np.ndarray, template, radius_px, sized: bool = True) -> Template:
+    # sized: the template is used at its own size (a radius range scales it: checked there).
     if template is not None and radius_px is not None:
         raise SettingsError("give a template or a radius, not both")
     if isinstance(template, Template):
+        if sized:
+            _check_template_side(template.size_px, image.shape)
         return template
     if template is not None:
-        return make_template(template)
+        # The rotated template's size is known from its support: refused before the averaging.
+        return make_template(template, max_side_px=_widest_template_px(image.shape))
     if radius_px is not None:
         r = checks.positive("radius_px", radius_px, SettingsError)
         side = 2 * (math.ceil(r) + 2) + 1  # disk_template's size: refused before it is built
-        if side > min(image.shape):
+        cap = _widest_template_px(image.shape)
+        if side > cap:
             raise TemplateError(
-                f"a disk of radius {r:g} px ({side} x {side} px) is larger "
-                f"than the {image.shape[1]} x {image.shape[0]} px image"
+                f"a disk of radius {r:g} px ({side} x {side} px) is larger than the "
+                f"{image.shape[1]} x {image.shape[0]} px image allows (at most "
+                f"{MAX_TEMPLATE_FRACTION:g} of its shorter side, {cap} px)"
             )
         floor, body = estimate_levels(image)
         if abs(body - floor) < 1e-3:
             body = floor - 0.1
         return disk_template(r, obstacle_level=body, floor_level=floor)
-    return bundled_template()
+    t = bundled_template()
+    if sized:
+        _check_template_side(t.size_px, image.shape)
+    return t
 
 
 def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMFSettings:
@@ -420,12 +454,21 @@ def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMF
     if settings.radius_range_px is None:
         return settings.gmf
     r_min, r_max = settings.radius_range_px
-    if 2 * r_max > min(shape):
+    if 2 * (math.ceil(r_max) + 2) + 1 > _widest_template_px(shape):
         raise SettingsError(
             f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
             f"is larger than the {shape[1]} x {shape[0]} px image"
         )
-    return replace(settings.gmf, scales=bank_for_range((r_min, r_max), template.radius_px))
+    scales = bank_for_range((r_min, r_max), template.radius_px)
+    cost = len(scales) * shape[0] * shape[1]
+    if len(scales) > len(BANK_SCALES) and cost > MAX_BANK_PIXELS:
+        raise SettingsError(
+            f"radius range {r_min:g}:{r_max:g} px needs {len(scales)} filters on a "
+            f"{shape[1]} x {shape[0]} px image, over the budget of {MAX_BANK_PIXELS / 1e6:g} "
+            "MP of filters (pbpf_lab.detection.MAX_BANK_PIXELS): narrow the range, or scale "
+            "the image down"
+        )
+    return replace(settings.gmf, scales=scales)
 
 
 def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
@@ -534,12 +577,13 @@ def detect(
 
     t0 = time.perf_counter()
     if gmf is None:
-        tpl = _resolve_template(img, template, radius_px)
+        tpl = _resolve_template(img, template, radius_px, settings.radius_range_px is None)
+        bank = _gmf_settings(settings, tpl, img.shape)  # a range too wide: before any work
         if background is not None:
             floor = floor_statistics(load_image(background), empty=True, settings=settings.gmf)
         else:
             floor = floor_statistics(img, tpl, settings=settings.gmf)
-        gmf = design_gmf(tpl, floor, img.shape, _gmf_settings(settings, tpl, img.shape))
+        gmf = design_gmf(tpl, floor, img.shape, bank)
         timings["design"] = time.perf_counter() - t0
     elif template is not None or radius_px is not None or background is not None:
         raise SettingsError("gmf already fixes the template and floor: pass it alone")
