@@ -4,7 +4,9 @@ The desktop face, for a lecture projector or a student who should not see code: 
 notebook ``app.ipynb`` (the tabs of :class:`pbpf_lab.widgets.LabApp`) rendered by Voilà,
 which hides its code cells and starts a fresh kernel for each page load. Voilà listens on
 127.0.0.1 only, on a free port (or ``--port``), behind a fresh token; the command prints
-the URL, opens a browser (unless ``--no-browser``) and serves until Ctrl-C.
+the URL, opens a browser (unless ``--no-browser``) and serves until Ctrl-C. Voilà runs as
+:mod:`pbpf_lab.cli._voila` sets it up: a page's kernel is shut down when the page goes (and
+one left without a page is culled), and the page asks nothing of a CDN.
 """
 
 from __future__ import annotations
@@ -26,11 +28,13 @@ EXTENSIONS = (
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command's options: ``--port``, ``--no-browser``."""
     p.add_argument("--port", type=int, default=None, help="port on 127.0.0.1 (default: free)")
     p.add_argument("--no-browser", action="store_true", help="print the URL only")
 
 
 def run(args: argparse.Namespace) -> int:
+    """Serve the app's page until Ctrl-C; 0 when stopped (:func:`._jupyter.serve`)."""
     import sys
     from importlib.resources import as_file, files
 
@@ -44,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         argv = [
             sys.executable,
             "-m",
-            "voila",
+            "pbpf_lab.cli._voila",
             str(nb),
             "--no-browser",
             f"--port={port}",
