@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import umsgpack
 
-from pbpf_lab.errors import InputError
+from pbpf_lab.errors import InputError, SettingsError
 from pbpf_lab.field import FieldParams, potential
 from pbpf_lab.maps import paper_map
 from pbpf_lab.rollout import rollout
@@ -185,6 +185,42 @@ def test_the_field_explorer_sends_3d_frames_only_while_its_3d_view_is_open():
     x.show_3d.value = True  # open again: the same view, followed
     assert x._box3d.children == (x.scene3d,) and x.scene3d.layout.display is None
     assert x.scene3d.frames == frames + 1 and x.scene3d._frame["meta"]["kr"] == 3e-5
+
+
+def test_the_3d_surface_shows_the_component_the_picture_shows():
+    # Against eq. 4's two terms at each vertex, capped as the 2D picture caps them (at the
+    # largest attractive potential on the grid); the path is draped on the same term.
+    from pbpf_lab.field import potential_terms
+    from pbpf_lab.widgets import FieldExplorer
+
+    x = FieldExplorer.for_map("map0", view3d=True)
+    ws, p = x.workspace, x.params
+    for component, term in (("attractive", 0), ("repulsive", 1), ("potential", None)):
+        x.component.value = component
+        frame = x.scene3d._frame
+        assert frame["meta"]["component"] == component
+        assert frame["caption"].startswith(
+            {"potential": "U of", "attractive": "U attractive", "repulsive": "U repulsive"}[
+                component
+            ]
+        )
+        scene = x.scene3d.scene
+        xy = scene.surface.vertices[:, :2] * [1, -1]
+        terms = potential_terms(xy, ws, x.goal_m, p, x.settings.robot_radius_m)
+        u = sum(terms) if term is None else terms[term]
+        cap = 0.5 * p.ka * np.max(np.sum((xy - x.goal_m) ** 2, axis=1))
+        top = ViewerSettings().height_fraction * max(ws.width_m, ws.height_m)
+        z = np.frombuffer(frame["heights"], np.float32)
+        np.testing.assert_allclose(z, top / cap * np.minimum(u, cap), rtol=1e-5, atol=1e-6)
+        path_xy = scene.path[:, :2] * [1, -1]
+        terms = potential_terms(path_xy, ws, x.goal_m, p, x.settings.robot_radius_m)
+        u = sum(terms) if term is None else terms[term]
+        lift = ViewerSettings().lift_m
+        np.testing.assert_allclose(
+            scene.path[:, 2], top / cap * np.minimum(u, cap) + lift, rtol=1e-6, atol=1e-9
+        )
+    with pytest.raises(SettingsError, match="component must be one of"):
+        ViewerSettings(component="U")
 
 
 def test_the_lab_keeps_one_3d_view_that_follows_the_mission():

@@ -19,7 +19,9 @@ The surface is the capped potential ``min(U, cap)`` (:meth:`pbpf_lab.field.Field
 the default cap is the largest attractive potential on the grid), scaled so that ``cap`` stands
 ``height_fraction * max(width, height)`` above the floor: a bowl whose depth is readable
 whatever the gains' units. Inside an inflated obstacle ``U`` is infinite and the surface sits
-at the cap.
+at the cap. The surface can show one term of ``U`` instead (``ViewerSettings.component``:
+``"attractive"`` or ``"repulsive"``, the 2D figures' components), capped the same way, with the
+paths draped on that term.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy as np
 
 from .. import checks
 from ..errors import InputError, SettingsError
-from ..field import FieldGrid, FieldParams, field_grid, potential
+from ..field import FieldGrid, FieldParams, field_grid, potential_terms
 from ..workspace import Workspace
 
 
@@ -148,6 +150,34 @@ def ribbon(points, width_m: float) -> tuple[np.ndarray, np.ndarray]:
     return vertices, faces
 
 
+#: What the surface can show: ``U`` (eq. 4) or one of its two terms.
+COMPONENTS = ("potential", "attractive", "repulsive")
+
+
+def _component(component: str) -> str:
+    if component not in COMPONENTS:
+        raise SettingsError(f"component must be one of {', '.join(COMPONENTS)}, got {component!r}")
+    return component
+
+
+def component_values(grid: FieldGrid, component: str = "potential") -> np.ndarray:
+    """``U`` (``"potential"``) or one of its terms on ``grid``, uncapped (``+inf`` inside an
+    inflated obstacle for ``U`` and the repulsive term).
+
+    Examples
+    --------
+    >>> from pbpf_lab.field import field_grid
+    >>> g = field_grid(Workspace([(0.8, 0.6, 0.05)]), (1.5, 0.6), shape=(6, 8))
+    >>> bool(np.all(component_values(g, "attractive") == g.attractive))
+    True
+    """
+    return {
+        "potential": grid.potential,
+        "attractive": grid.attractive,
+        "repulsive": grid.repulsive,
+    }[_component(component)]
+
+
 def colormap_rgb(values: np.ndarray, lo: float, hi: float, colormap: str) -> np.ndarray:
     """RGB in [0, 1] of ``values`` through a matplotlib colormap over ``[lo, hi]``."""
     import matplotlib
@@ -162,8 +192,10 @@ def surface_mesh(
     height_fraction: float = 0.25,
     cap: float | None = None,
     colormap: str = "viridis",
+    component: str = "potential",
 ) -> SurfaceMesh:
-    """The capped potential of ``grid`` as a coloured triangle mesh (module docstring).
+    """The capped potential of ``grid`` (or one of its terms) as a coloured triangle mesh
+    (module docstring).
 
     Parameters
     ----------
@@ -177,6 +209,8 @@ def surface_mesh(
         Cap on ``U``; default :meth:`FieldGrid.clipped`'s (the largest attractive potential).
     colormap : str
         A matplotlib colormap name.
+    component : str
+        ``"potential"`` (``U``), ``"attractive"`` or ``"repulsive"`` (:data:`COMPONENTS`).
 
     Examples
     --------
@@ -186,8 +220,8 @@ def surface_mesh(
     >>> s.vertices.shape, s.faces.shape, round(float(s.vertices[:, 2].max()), 3)
     ((48, 3), (70, 3), 0.435)
     """
-    u = grid.clipped(cap)
     cap = float(grid.attractive.max()) if cap is None else float(cap)
+    u = np.minimum(component_values(grid, component), cap)
     scale = height_scale(workspace, cap, height_fraction)
     rows, cols = u.shape
     xx, yy = np.meshgrid(grid.x_m, grid.y_m)
@@ -206,14 +240,17 @@ def draped_heights(
     robot_radius_m: float,
     cap: float,
     scale: float,
+    component: str = "potential",
 ) -> np.ndarray:
-    """Scene heights ``scale * min(U, cap)`` at image-frame points ``(n, 2)``, m.
+    """Scene heights ``scale * min(U, cap)`` at image-frame points ``(n, 2)``, m (or of one
+    term of ``U``: ``component``, as :func:`surface_mesh`).
 
-    ``U`` is evaluated at the points themselves (eq. 4, :func:`pbpf_lab.field.potential`),
+    ``U`` is evaluated at the points themselves (eq. 4, :func:`pbpf_lab.field.potential_terms`),
     not interpolated from the display grid.
     """
     p = np.asarray(points_m, dtype=float).reshape(-1, 2)
-    u = potential(p, workspace, goal_m, params, robot_radius_m)
+    u_att, u_rep = potential_terms(p, workspace, goal_m, params, robot_radius_m)
+    u = {"potential": u_att + u_rep, "attractive": u_att, "repulsive": u_rep}[_component(component)]
     return scale * np.minimum(u, cap)
 
 
@@ -280,6 +317,9 @@ class ViewerSettings:
         Cap on ``U`` (its units), > 0. Default: the largest attractive potential on the grid.
     colormap : str
         A matplotlib colormap name. Default ``"viridis"``, as the 2D figures.
+    component : str
+        What the surface shows: ``"potential"`` (``U``, the default), ``"attractive"`` or
+        ``"repulsive"`` (:data:`COMPONENTS`), as the 2D figure's component buttons.
     lift_m : float
         Paths are drawn this far above the surface, so that the mesh between grid points does
         not hide them, >= 0. Default 0.004.
@@ -303,6 +343,7 @@ class ViewerSettings:
     height_fraction: float = 0.25
     cap: float | None = None
     colormap: str = "viridis"
+    component: str = "potential"
     lift_m: float = 0.004
     robot_height_m: float = 0.03
     speed: float = 1.0
@@ -310,6 +351,7 @@ class ViewerSettings:
     height_px: int = 480
 
     def __post_init__(self) -> None:
+        """Check every field (:class:`~pbpf_lab.errors.SettingsError`), normalised."""
         try:
             rows, cols = self.shape
         except (TypeError, ValueError):
@@ -334,6 +376,7 @@ class ViewerSettings:
             raise SettingsError(
                 f"colormap must be a matplotlib colormap name, got {self.colormap!r}"
             )
+        _component(self.component)
         object.__setattr__(self, "lift_m", checks.non_negative("lift_m", self.lift_m))
         object.__setattr__(
             self, "robot_height_m", checks.positive("robot_height_m", self.robot_height_m)
@@ -507,11 +550,15 @@ def field_scene(
         raise InputError(f"params must be a FieldParams, got {type(params).__name__}")
     ws, goal, radius = workspace, np.asarray(goal_m, dtype=float), float(robot_radius_m)
     grid = field_grid(ws, goal, params, radius, shape=settings.shape)
-    surface = surface_mesh(grid, ws, settings.height_fraction, settings.cap, settings.colormap)
+    surface = surface_mesh(
+        grid, ws, settings.height_fraction, settings.cap, settings.colormap, settings.component
+    )
 
     def drape(points_m, lift=settings.lift_m):
         p = np.asarray(points_m, dtype=float).reshape(-1, 2)
-        z = draped_heights(p, ws, goal, params, radius, surface.cap, surface.scale)
+        z = draped_heights(
+            p, ws, goal, params, radius, surface.cap, surface.scale, settings.component
+        )
         return to_scene(p, z + lift)
 
     path = drape(path_m)

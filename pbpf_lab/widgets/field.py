@@ -8,7 +8,8 @@ shortest collision-free path for the same robot (:mod:`pbpf_lab.optimal`), compu
 
 With *3D view* ticked the same field and path also move in 3D under the picture
 (:class:`pbpf_lab.viewer.SceneView`: the surface's heights and the paths sent to the page,
-about 3 ms more a frame, after the picture has gone).
+about 3 ms more a frame, after the picture has gone), showing the component the picture
+shows: ``U`` or one of its terms.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ from ..pbpf import PBPFSettings
 from ..rollout import PathResult, RolloutSettings, rollout
 from ..workspace import Workspace, check_mission
 from ._base import FigureWidget, data_layer
+
+#: What the 3D view's caption calls each component (the picture's title says the same).
+CAPTIONS = {"potential": "U", "attractive": "U attractive", "repulsive": "U repulsive"}
 
 #: Virtual obstacles allowed when "escape" is ticked (as the ``rho+escape`` variant of Table 2).
 ESCAPE_VIRTUAL = 30
@@ -92,8 +96,8 @@ class FieldExplorer(FigureWidget):
         workspace: Workspace,
         start_m,
         goal_m,
-        params: FieldParams = FieldParams(ka=1.0, kr=1e-5, rho0_m=0.2),
-        settings: RolloutSettings = RolloutSettings(),
+        params: FieldParams = FieldParams(ka=1.0, kr=1e-5, rho0_m=0.2),  # noqa: B008 - frozen
+        settings: RolloutSettings = RolloutSettings(),  # noqa: B008 - frozen
         *,
         via_point_m=None,
         shape: tuple[int, int] = (150, 200),
@@ -280,9 +284,12 @@ class FieldExplorer(FigureWidget):
 
     def scene_3d(self, settings=None):
         """The current field, path, optimum and via-point as 3D numbers
-        (:func:`pbpf_lab.viewer.geometry.field_scene`; meshcat is imported).
+        (:func:`pbpf_lab.viewer.geometry.field_scene`; meshcat is imported), the surface
+        showing the component the picture shows (``U`` or one term).
         """
         from ..viewer.geometry import ViewerSettings, field_scene
+
+        settings = replace(settings or ViewerSettings(), component=self.component.value)
 
         return field_scene(
             self.workspace,
@@ -294,7 +301,7 @@ class FieldExplorer(FigureWidget):
             reached=self.path.reached,
             optimal_m=self.optimal.path_m if self.optimal.reached else None,
             via_points_m=self.via_points_m,
-            settings=settings or ViewerSettings(),
+            settings=settings,
         )
 
     def _toggle_3d(self, change=None) -> None:
@@ -339,12 +346,18 @@ class FieldExplorer(FigureWidget):
         scene = self.scene_3d()
         p = self.params
         caption = (
-            f"U of ka = {p.ka:.2e}, kr = {p.kr:.2e}, ρ0 = {p.rho0_m:.3f} m; "
-            f"path {self.path.outcome.value}"
+            f"{CAPTIONS[self.component.value]} of ka = {p.ka:.2e}, kr = {p.kr:.2e}, "
+            f"ρ0 = {p.rho0_m:.3f} m; path {self.path.outcome.value}"
         )
         self._view_3d().follow(
             scene,
             caption,
-            {"ka": p.ka, "kr": p.kr, "rho0_m": p.rho0_m, "outcome": self.path.outcome.value},
+            {
+                "ka": p.ka,
+                "kr": p.kr,
+                "rho0_m": p.rho0_m,
+                "outcome": self.path.outcome.value,
+                "component": self.component.value,
+            },
         )
         self.seconds_3d = time.perf_counter() - t0

@@ -126,6 +126,40 @@ def test_a_field_slider_moves_the_3d_scene_by_eq_4(page, shots):
     )
 
 
+def test_the_3d_scene_shows_the_term_the_picture_shows(page, shots):
+    from pbpf_lab.field import FieldParams, potential_terms
+    from pbpf_lab.maps import paper_map
+    from pbpf_lab.pbpf import PBPFSettings
+    from pbpf_lab.widgets import DetectionExplorer
+
+    field = tab(page, "2 · field")
+    view = field.locator(".pbpf-scene-view[data-frame]")
+    view.wait_for(timeout=120_000)
+    m = paper_map("map0")
+    ws = DetectionExplorer("map0").detection.workspace()
+    for button, term in (("repulsive", 1), ("attractive", 0), ("potential", None)):
+        before = view.evaluate("el => el.dataset.frame")
+        field.locator(f".widget-toggle-button:text-is('{button}')").click()
+        page.wait_for_function(
+            "([el, f]) => el.dataset.frame !== f", arg=[view.element_handle(), before]
+        )
+        s = _scene(view)
+        assert s["meta"]["component"] == button
+        caption = view.locator(".pbpf-scene-caption").inner_text()
+        assert caption.startswith("U of" if term is None else f"U {button} of"), caption
+        if button == "repulsive":
+            page.screenshot(path=str(shots / "app_field_3d_repulsive.png"), full_page=True)
+        p = FieldParams(ka=s["meta"]["ka"], kr=s["meta"]["kr"], rho0_m=s["meta"]["rho0_m"])
+        xy = s["position"][:, :2] * [1, -1]
+        terms = potential_terms(xy, ws, m.goal_m, p, PBPFSettings().rollout.robot_radius_m)
+        u = sum(terms) if term is None else terms[term]
+        cap = 0.5 * p.ka * np.max(np.sum((xy - m.goal_m) ** 2, axis=1))
+        top = 0.25 * max(ws.width_m, ws.height_m)
+        np.testing.assert_allclose(
+            s["position"][:, 2], top / cap * np.minimum(u, cap), rtol=1e-5, atol=3e-5
+        )
+
+
 def test_the_browser_cameras_frame_finds_the_maps_obstacles(page, shots):
     from pbpf_lab.maps import paper_map
 
