@@ -21,12 +21,44 @@ Each widget draws on a matplotlib Agg figure whose artists are updated in place 
 it as a PNG (an ``ipywidgets.Image``), so it works in JupyterLab, on Binder and under nbval
 without a matplotlib widget backend. Everything a widget shows is also an attribute (the
 current path, grid, generation), so it can be driven and checked from code.
+
+
+Each widget's module is imported when the widget is first asked for (PEP 562): a lab that
+uses only :class:`FieldExplorer` does not load the detector, the camera and the app, which
+kept about 40 MB more in every student's kernel.
 """
 
-from .app import LabApp
-from .camera import BrowserCamera
-from .detection import DetectionExplorer
-from .evolution import EvolutionPlayer
-from .field import FieldExplorer
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING
+
+#: Where each widget lives.
+_MODULES = {
+    "BrowserCamera": ".camera",
+    "DetectionExplorer": ".detection",
+    "EvolutionPlayer": ".evolution",
+    "FieldExplorer": ".field",
+    "LabApp": ".app",
+}
 
 __all__ = ["BrowserCamera", "DetectionExplorer", "EvolutionPlayer", "FieldExplorer", "LabApp"]
+
+if TYPE_CHECKING:  # for type checkers and editors: the names as if imported here
+    from .app import LabApp
+    from .camera import BrowserCamera
+    from .detection import DetectionExplorer
+    from .evolution import EvolutionPlayer
+    from .field import FieldExplorer
+
+
+def __getattr__(name: str):
+    if name in _MODULES:
+        value = getattr(import_module(_MODULES[name], __name__), name)
+        globals()[name] = value  # once: later lookups do not come here
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_MODULES])
