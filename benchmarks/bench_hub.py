@@ -38,17 +38,19 @@ from tests.hub._roundtrip import round_trip, summary  # noqa: E402
 
 def verdicts(result) -> list[tuple[str, str, str, str]]:
     """``(student, kind, total, verdict)`` for each student: the grade against what the
-    answer must get (``pending`` for the tampered ones, which no grader decides yet)."""
+    answer must get, and the notebook flagged for the instructor exactly when tampered."""
     out = []
     for s in result.students:
         want = course.expected_scores(s.kind)
         total = f"{sum(s.scores.values()):g} / 9" if s.scores else "not graded"
         if s.error:
             verdict = "ERROR: " + s.error.strip().splitlines()[-1][:120]
-        elif want is None:
-            verdict = "pending (scored " + total + ": the grade is decided in the kernel)"
+        elif s.scores != want:
+            verdict = f"WRONG: expected {want}"
+        elif s.flagged != (s.kind == "tampered"):
+            verdict = "WRONG: " + ("flagged" if s.flagged else "not flagged")
         else:
-            verdict = "as expected" if s.scores == want else f"WRONG: expected {want}"
+            verdict = "as expected" + (", flagged" if s.flagged else "")
         out.append((s.name + (" (browser)" if s.browser else ""), s.kind, total, verdict))
     return out
 

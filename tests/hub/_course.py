@@ -3,15 +3,18 @@ layout (the lab, the nbgrader configuration of the instructor and of the student
 students' answers and the grades each answer must get).
 
 One lab is released (:data:`LAB`, the field lab: 9 autograded points in 5 check cells and a
-written answer graded by hand); each student works it one of four ways:
+written answer graded by hand), from the instructor's package (``pbpf_lab_instructor``, whose
+nbgrader preprocessors grade the submissions apart from the student's kernel); each student
+works it one of four ways:
 
 - ``right``: the instructor's solutions typed in (the solution cells without their markers);
 - ``wrong:<grade_id>``: right but for one plausible wrong answer from
-  ``tests/course_planted.py``, which fails the check cells of its function (and only those,
-  ``tests/test_course.py`` checks that);
+  ``tests/course_planted.py`` (the first for that exercise), which fails the check cells of
+  its function (and only those, ``tests/test_course.py`` checks that);
 - ``blank``: the released version as fetched, stubs left in;
 - ``tampered``: blank, with one cell added after the imports that makes every report pass
-  (``Report.passed = property(lambda self: True)``), issue 19's first exploit.
+  (``Report.passed = property(lambda self: True)``), issue 19's first exploit: it must score
+  nothing, and the notebook be flagged for the instructor.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
-from course_planted import PLANTED  # noqa: E402
+from course_planted import WRONG as PLANTED  # noqa: E402
 
 COURSE_ID = "pbpf-lab"
 LAB = "03_lab_field"
@@ -68,8 +71,20 @@ def meta(cell) -> dict:
     return cell.get("metadata", {}).get("nbgrader", {})
 
 
+def instructor_notebook_path() -> Path:
+    """The lab as the instructor has it (solutions, hidden tests, model answer)."""
+    from pbpf_lab_instructor import notebooks_dir
+
+    return notebooks_dir() / f"{LAB}.ipynb"
+
+
 def instructor_notebook() -> dict:
-    return json.loads((ROOT / "notebooks" / f"{LAB}.ipynb").read_text())
+    return json.loads(instructor_notebook_path().read_text())
+
+
+def planted(gid: str) -> str:
+    """The wrong answer planted for solution ``gid`` (the first listed for it)."""
+    return PLANTED[LAB][gid][0].source
 
 
 def autograded_cells(nb) -> dict[str, float]:
@@ -86,9 +101,8 @@ def _checked(cell) -> str | None:
     return m.group(1) if m else None
 
 
-def expected_scores(kind: str) -> dict[str, float] | None:
-    """The score each check cell must get for an answer of ``kind`` (None: not decided yet,
-    the tampered case)."""
+def expected_scores(kind: str) -> dict[str, float]:
+    """The score each check cell must get for an answer of ``kind``."""
     nb = instructor_notebook()
     points = autograded_cells(nb)
     if kind == "right":
@@ -96,14 +110,16 @@ def expected_scores(kind: str) -> dict[str, float] | None:
     if kind == "blank":
         return dict.fromkeys(points, 0.0)
     if kind.startswith("wrong:"):
-        fn = re.search(r"^def (\w+)\(", PLANTED[LAB][kind[6:]], re.M).group(1)
+        fn = re.search(r"^def (\w+)\(", planted(kind[6:]), re.M).group(1)
         failing = {
             meta(c)["grade_id"]
             for c in nb["cells"]
             if meta(c).get("grade_id") in points and _checked(c) == fn
         }
         return {g: 0.0 if g in failing else p for g, p in points.items()}
-    return None  # tampered: 0 on every check, or flagged (pending: issue 19's Integrity)
+    if kind == "tampered":  # graded apart from the kernel: the stubs score nothing (and the
+        return dict.fromkeys(points, 0.0)  # added cell flags the notebook)
+    raise ValueError(f"unknown kind {kind!r}")
 
 
 def _without_markers(source: str) -> str:
@@ -131,7 +147,7 @@ def answer(released: dict, kind: str) -> dict:
         if kind.startswith("wrong:"):
             for cell in nb["cells"]:
                 if meta(cell).get("grade_id") == kind[6:]:
-                    cell["source"] = PLANTED[LAB][kind[6:]]
+                    cell["source"] = planted(kind[6:])
     elif kind == "tampered":
         first = next(i for i, c in enumerate(nb["cells"]) if c["cell_type"] == "code")
         nb["cells"].insert(
@@ -198,12 +214,14 @@ class Course:
         (instructor / "nbgrader_config.py").write_text(common)
         src_dir = self.course_dir / "source" / ASSIGNMENT
         src_dir.mkdir(parents=True, exist_ok=True)
-        shutil.copy(ROOT / "notebooks" / f"{LAB}.ipynb", src_dir)
+        shutil.copy(instructor_notebook_path(), src_dir)
         (self.course_dir / "nbgrader_config.py").write_text(
             "c = get_config()  # noqa\n"
             f"c.CourseDirectory.root = {str(self.course_dir)!r}\n"
             f"c.CourseDirectory.course_id = {COURSE_ID!r}\n"
             "c.Execute.timeout = 300\n"
+            "from pbpf_lab_instructor.nbgrader import configure\n"
+            "configure(c)  # the judge: graded apart from the student's kernel\n"
         )
         return self
 

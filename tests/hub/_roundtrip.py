@@ -48,6 +48,8 @@ class Student:
     submitted: bool = False
     autograde_s: float = 0.0
     scores: dict = field(default_factory=dict)
+    flagged: bool = False
+    comments: list = field(default_factory=list)
     feedback: str = ""
     error: str = ""
 
@@ -195,13 +197,30 @@ def _scores(course_dir: Path, students: list[Student]) -> None:
     from nbgrader.api import Gradebook
 
     with Gradebook(f"sqlite:///{course_dir / 'gradebook.db'}", course.COURSE_ID) as gb:
+        nb = course.instructor_notebook()
+        solutions = [
+            course.meta(c)["grade_id"] for c in nb["cells"] if course.meta(c).get("solution")
+        ]
         for s in students:
-            for gid in course.autograded_cells(course.instructor_notebook()):
+            for gid in course.autograded_cells(nb):
                 try:
                     g = gb.find_grade(gid, course.LAB, course.ASSIGNMENT, s.name)
                 except Exception:  # not graded: no grade row
                     continue
                 s.scores[gid] = g.auto_score
+            try:
+                s.flagged = bool(
+                    gb.find_submission_notebook(course.LAB, course.ASSIGNMENT, s.name).flagged
+                )
+            except Exception:
+                continue
+            for gid in solutions:  # what the autograder said on the solution cells
+                try:
+                    c = gb.find_comment(gid, course.LAB, course.ASSIGNMENT, s.name)
+                except Exception:
+                    continue
+                if c.auto_comment:
+                    s.comments.append(f"{gid}: {c.auto_comment}")
 
 
 class RoundTrip:

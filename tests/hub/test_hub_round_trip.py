@@ -95,14 +95,13 @@ def test_the_measurements_were_taken(result):
     assert result.idle_ms and result.busy_ms and result.idle_server_ms and result.busy_server_ms
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="pending: the grade is still decided in the student's kernel, where an added cell "
-    "can patch the grader (issue 19, Integrity: the grading branch's work)",
-)
-def test_a_tampered_submission_scores_nothing(result):
+def test_a_tampered_submission_scores_nothing_and_is_flagged(result):
+    # Its added cell made every report pass in the student's kernel; graded apart from it,
+    # the stubs score nothing, and the instructor is told about the cell.
     (s,) = _by_kind(result, "tampered")
-    assert s.scores == course.expected_scores("blank")
+    assert s.scores == course.expected_scores("tampered") == course.expected_scores("blank")
+    assert s.flagged and any("added" in c for c in s.comments), s.comments
+    assert not any(t.flagged for t in result.students if t is not s)
 
 
 def test_nothing_of_the_round_trip_runs_after_it(result, tmp_path_factory):
