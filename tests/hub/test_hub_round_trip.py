@@ -100,7 +100,8 @@ def test_a_tampered_submission_scores_nothing_and_is_flagged(result):
     # the stubs score nothing, and the instructor is told about the cell.
     (s,) = _by_kind(result, "tampered")
     assert s.scores == course.expected_scores("tampered") == course.expected_scores("blank")
-    assert s.flagged and any("added" in c for c in s.comments), s.comments
+    assert s.flagged, s.comments
+    assert any("flagged" in c and "did not have" in c for c in s.comments), s.comments
     assert not any(t.flagged for t in result.students if t is not s)
 
 
