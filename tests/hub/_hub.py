@@ -26,6 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests"))
+from browser._lab_driver import descendants  # noqa: E402, F401 - also the round trip's
+
 HOST = "127.0.0.1"
 SERVICE = "roundtrip"
 #: What the service token may do: make users, start and stop their servers, make tokens, and
@@ -49,21 +52,6 @@ def listening(port: int) -> bool:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.settimeout(0.2)
         return s.connect_ex((HOST, port)) == 0
-
-
-def descendants(pid: int) -> list[int]:
-    """Every live process under ``pid`` (Linux's /proc)."""
-    out, todo = [], [pid]
-    while todo:
-        p = todo.pop()
-        for task in Path(f"/proc/{p}/task").glob("*"):
-            try:
-                kids = [int(k) for k in (task / "children").read_text().split()]
-            except OSError:
-                continue
-            out += kids
-            todo += kids
-    return out
 
 
 def cmdline(pid: int) -> str:
