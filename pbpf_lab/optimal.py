@@ -44,6 +44,9 @@ from . import _jit, checks
 from .workspace import Workspace, check_mission
 
 _EPS = 1e-9  # metres: tolerance of "touches" versus "crosses" (tangent segments touch)
+#: Most samples of the returned path: the spacing grows beyond ``sample_m`` on a path longer
+#: than this many samples (a 50 km workspace asked 14 million samples and 2.7 GB at 5 mm).
+MAX_SAMPLES = 20_000
 
 
 class OptimalOutcome(str, Enum):
@@ -409,7 +412,7 @@ def _tangent_graph(
     pair = lo * n_nodes + hi
     order = np.lexsort((w, pair))
     pair, w, lo, hi = pair[order], w[order], lo[order], hi[order]
-    first = np.r_[True, pair[1:] != pair[:-1]]
+    first = np.r_[True, pair[1:] != pair[:-1]][: len(pair)]  # none when no piece is free
     sel = order[first]
     matrix = csr_matrix(
         (np.maximum(w[first], 1e-15), (lo[first], hi[first])), shape=(n_nodes, n_nodes)
@@ -431,7 +434,8 @@ def optimal_path(
     robot_radius_m : float
         Robot radius, m; the obstacles are inflated by it. Default 0.03.
     sample_m : float
-        Spacing of the returned samples, m (the length is exact regardless).
+        Spacing of the returned samples, m (the length is exact regardless); wider on a
+        path longer than :data:`MAX_SAMPLES` of them.
 
     Returns
     -------
@@ -449,7 +453,9 @@ def optimal_path(
     sample_m = checks.positive("sample_m", sample_m)
     start, goal = check_mission(workspace, start_m, goal_m, robot_radius_m)
     s, g = np.array(start), np.array(goal)
-    circles = workspace.obstacles_m.copy()
+    # One disk per distinct obstacle: two identical ones would each lie inside the other,
+    # and each cover all of the other's boundary.
+    circles = np.unique(workspace.obstacles_m, axis=0)
     circles[:, 2] += robot_radius_m
 
     segs = _tangent_pairs(circles, s, g)
@@ -470,6 +476,7 @@ def optimal_path(
         )
 
     # Walk back from the goal (node 1) and sample each piece in travel order.
+    sample_m = max(sample_m, float(dist[1]) / MAX_SAMPLES)
     chain = []
     v = 1
     while v != 0:
