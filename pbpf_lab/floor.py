@@ -36,7 +36,7 @@ import json
 import math
 import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -49,6 +49,7 @@ from .workspace import MAX_EXTENT_M, Workspace, check_scale
 if TYPE_CHECKING:
     from .detection import Detection
     from .markers import MarkerLayout
+    from .pose import Sighting
 
 #: How a floor map was had (:attr:`FloorMap.source`).
 FLOOR_SOURCES = ("scale", "floor points", "clicked points", "markers", "pose")
@@ -367,6 +368,41 @@ class FloorMap:
             quads,
             self.fixed_bounds,
             undone=cam,
+        )
+
+    def as_taken(self) -> FloorMap:
+        """The same floor for frames as the camera takes them: :meth:`undistorted` undone
+        (the lens applied again by the map), or this map when no lens was undone. A drive
+        measures the robot's marker on frames as taken, with this map.
+
+        Examples
+        --------
+        >>> cam = CameraModel([[300, 0, 159.5], [0, 300, 119.5], [0, 0, 1]], [-0.2, 0, 0, 0, 0],
+        ...                   (320, 240))
+        >>> fm = FloorMap.from_scale(0.01, (320, 240), cam)
+        >>> back = fm.undistorted().as_taken()
+        >>> back.camera is not None, bool(np.allclose(back.to_floor([[300, 220]]),
+        ...                                           fm.to_floor([[300, 220]])))
+        (True, True)
+        """
+        cam = self.undone
+        if cam is None:
+            return self
+        pts = self.points.copy()
+        if len(pts):
+            pts[:, :2] = cam.distort_points(pts[:, :2])
+        quads = self.marker_quads_px
+        if len(quads):
+            quads = cam.distort_points(quads.reshape(-1, 2)).reshape(-1, 4, 2)
+        return FloorMap(
+            self.homography,
+            self.image_size,
+            cam,
+            self.source,
+            self.detail,
+            pts,
+            quads,
+            self.fixed_bounds,
         )
 
     @property
@@ -733,7 +769,7 @@ def _largest_origin_rectangle(poly: np.ndarray) -> tuple[float, float]:
     hi = np.maximum(poly.max(0), 1e-9)
     n = BOUNDS_GRID
     cell = hi / n  # cells from the origin towards +x and +y only
-    grid = np.zeros((n, n), np.uint8)
+    grid: np.ndarray = np.zeros((n, n), np.uint8)
     pts = np.rint(poly / cell * 16).astype(np.int32)  # 4 fractional bits for fillPoly
     cv2.fillPoly(grid, [pts.reshape(-1, 1, 2)], 1, lineType=cv2.LINE_8, shift=4)
     # A cell the edge crosses is filled: one cell less all round keeps to cells wholly in.
@@ -798,6 +834,26 @@ class FloorCalibration:
         """Whether the floor's plane is known (points or markers), not only the lens."""
         return self.points is not None or self.markers is not None
 
+    def check_robot_marker(self, marker_id) -> None:
+        """Refuse a robot marker that is one of the floor's markers (the robot would be
+        taken for the floor, or the floor for the robot).
+
+        Raises
+        ------
+        CalibrationError
+            ``marker_id`` is in the marker layout.
+        """
+        if (
+            isinstance(marker_id, (int, np.integer))
+            and self.markers is not None
+            and int(marker_id) in self.markers.centres_m
+        ):
+            ids = ", ".join(map(str, self.markers.centres_m))
+            raise CalibrationError(
+                f"the robot's marker {marker_id} is also a floor marker (the layout has ids "
+                f"{ids}): give the robot another id"
+            )
+
     def floor_map(self, frame: np.ndarray, metres_per_px: float | None = None) -> FloorMap:
         """The floor map for ``frame`` (a gray array): from the points, from the markers
         found in it, or one scale (``metres_per_px``) over the lens.
@@ -816,7 +872,7 @@ class FloorCalibration:
 
 def parse_bounds(value) -> tuple[float, float]:
     """``(W, H)`` m from a pair or ``"W,H"``, each finite and > 0."""
-    parts = value.split(",") if isinstance(value, str) else value
+    parts: Any = value.split(",") if isinstance(value, str) else value
     try:
         w, h = parts
     except (TypeError, ValueError):
@@ -859,7 +915,7 @@ class FloorDetection:
     bounds_m: tuple[float, float]
     bounds_source: str
     beyond_view_m: float = 0.0
-    robot: object = None
+    robot: Sighting | None = None
 
     @property
     def n_obstacles(self) -> int:
@@ -1054,6 +1110,7 @@ def detect_on_floor(
     path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
     frame = load_image(image, copy=False)
     sight = None
+    calibration.check_robot_marker(robot_marker)
     if robot_marker is not None:  # found in the frame as taken; its chassis is no obstacle
         from .pose import PoseSettings, find_robot, without_robot
 

@@ -141,7 +141,7 @@ def calibration_from(args: argparse.Namespace):
     if args.floor_bounds is not None and points is None and markers is None:
         raise CalibrationError("--floor-bounds needs --floor-points or --floor-markers")
     if (points is not None or markers is not None) and (
-        args.metres_per_px is not None or args.scale_points is not None
+        args.metres_per_px is not None or getattr(args, "scale_points", None) is not None
     ):
         raise CalibrationError(
             "the floor calibration gives the scale: drop --metres-per-px / --scale-points"

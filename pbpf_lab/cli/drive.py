@@ -9,6 +9,12 @@ bundled ``--map`` with its Table 2 mission, 2 % wheel noise), so it runs anywher
 ``--camera DEVICE --port /dev/ttyUSB0`` it drives a real robot speaking the line protocol of
 docs/robot.md.
 
+With a calibration (docs/camera.md: ``--camera-model``, ``--floor-points`` or
+``--floor-markers``, ``--floor-bounds``, as ``detect`` and ``run`` take them) the obstacles,
+the robot's pose on every frame, the workspace and the goal are on the calibrated floor, in
+its metres: the floor found on the first frame maps every frame after it (the camera is
+taken to stay where it is). Without one, one scale (``--metres-per-px``) maps the frame.
+
 The robot is stopped (``S``) when its marker is lost for more than ``--marker-lost-s``, when
 it leaves the workspace or its disk would touch an obstacle, when the port goes away or a
 motion is not acknowledged in time, and on Ctrl-C or SIGTERM. ``DIR`` (``--out``) then holds
@@ -27,6 +33,8 @@ import contextlib
 import signal
 import sys
 import threading
+
+from .detect import add_calibration_options
 
 DEFAULT_OUT = "pbpf-drive"
 #: The simulated robot's wheel-speed error, as in the demo.
@@ -68,8 +76,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="S",
-        help="the camera's scale, m/px (default 1.74/640, the paper's)",
+        help="the camera's scale, m/px (default 1.74/640, the paper's); a floor "
+        "calibration gives it instead",
     )
+    add_calibration_options(p)
     p.add_argument(
         "--robot-radius-m",
         type=float,
@@ -201,24 +211,47 @@ def _signals_held():
             signal.signal(s, h)
 
 
-def _plan(args, camera, robot, goal):
-    """The first frame's robot and obstacles, the plan and its commands."""
+def _locate(args, calibration, frame):
+    """The first frame's obstacles on the floor and the robot on it, and the robot's
+    ``to_floor`` for the frames to come (pixels of the frame as taken).
+
+    With ``--camera-model`` / ``--floor-points`` / ``--floor-markers`` the floor is the
+    calibrated one (:func:`pbpf_lab.floor.detect_on_floor`: markers found in this frame,
+    the lens undone, the radii the tilt implies); the camera stays where it is, so the floor
+    found on the first frame maps every later one.
+    """
+    from ..floor import FloorMap, detect_on_floor, locate
+    from ..pose import detect_with_robot
+    from ..scale import as_scale
+
+    if calibration is None:
+        d, sight = detect_with_robot(
+            frame, args.robot_marker, metres_per_px=as_scale(args.metres_per_px)
+        )
+        h, w = d.image_shape
+        located = locate(d, FloorMap.from_scale(d.metres_per_px, (w, h)))
+        return located, sight, d.scale
+    scale = None if calibration.calibrates_floor else as_scale(args.metres_per_px)
+    located = detect_on_floor(
+        frame, calibration, metres_per_px=scale, robot_marker=args.robot_marker
+    )
+    return located, located.robot, located.floor.as_taken()
+
+
+def _plan(args, calibration, camera, robot, goal):
+    """The first frame's robot and obstacles (on the floor), the plan and its commands."""
     from ..commands import CommandSettings, path_to_commands
     from ..errors import RobotError
     from ..experiment import run_experiment
     from ..pbpf import PBPFSettings
-    from ..pose import detect_with_robot
     from ..rollout import RolloutSettings
-    from ..scale import as_scale
     from ..workspace import check_mission
 
     frame = camera.grab()
-    d, sight = detect_with_robot(
-        frame, args.robot_marker, metres_per_px=as_scale(args.metres_per_px)
-    )
+    located, sight, to_floor = _locate(args, calibration, frame)
     if not sight.found:
         raise RobotError(f"{sight.reason} (the first frame): nothing was driven")
-    ws = d.workspace()
+    ws = located.workspace()
     p = sight.pose
     planner = PBPFSettings(rollout=RolloutSettings(robot_radius_m=args.robot_radius_m))
     start, goal = check_mission(ws, (p.x_m, p.y_m), goal, args.robot_radius_m)
@@ -226,20 +259,39 @@ def _plan(args, camera, robot, goal):
         ws, start, goal, planner, runs=args.runs, seed=args.seed, workers=args.workers
     )
     best = ex.best_run
+    plan = (frame, located, sight, to_floor)
     if not best.reached:
-        return frame, d, sight, ex, None
+        return plan, ex, None
     cmds = path_to_commands(
         best.path_m, CommandSettings(initial_heading_deg=p.heading_deg), ws, args.robot_radius_m
     )
-    return frame, d, sight, ex, cmds
+    return plan, ex, cmds
 
 
-def _write(args, result, frame, d, sight, cmds) -> None:
+def _figure(result, located, frame):
+    """The drive over the first frame: as taken at one scale, or the calibrated floor seen
+    from above (the frame resampled on the floor's grid, its pixel centres on the scale's
+    grid as ``plot_drive`` draws them).
+    """
+    ws = located.workspace()
+    if not located.calibrated:
+        d = located.detection
+        return result.plot(workspace=ws, image=frame, metres_per_px=d.metres_per_px)
+    floor = located.floor.as_taken()
+    s = floor.median_metres_per_px()
+    nx, ny = (int(v / s) + 2 for v in (ws.width_m, ws.height_m))
+    region = (-s / 2, (nx - 0.5) * s, -s / 2, (ny - 0.5) * s)
+    above, _ = floor.rectify(frame, s, region)
+    return result.plot(workspace=ws, image=above, metres_per_px=s)
+
+
+def _write(args, result, plan, cmds) -> None:
     from ..figures import figure_png
     from ..report import Section, write_report
 
-    ws = d.workspace()
-    fig = result.plot(workspace=ws, image=frame, metres_per_px=d.metres_per_px)
+    frame, located, sight, _ = plan
+    ws = located.workspace()
+    fig = _figure(result, located, frame)
     err = result.measurement_errors()
     rows = [
         ("outcome", result.outcome.value),
@@ -266,10 +318,11 @@ def _write(args, result, frame, d, sight, cmds) -> None:
                 f"{(err[1] ** 2).mean() ** 0.5:.2f} / {err[1].max():.2f} deg",
             ),
         ]
+    rows.append(("floor", located.describe()))
     report = {
         "drive": result.to_dict(),
         "robot_at_start": sight.to_dict(),
-        "detect": d.to_dict(),
+        "detect": located.to_dict(),
         "commands": cmds.to_dict(),
         "settings": {
             k: v
@@ -302,8 +355,12 @@ def run(args: argparse.Namespace) -> int:
     from ..drive import DriveSettings, StopReason, drive
     from ..errors import RobotError
     from ..output import check_output_free, printable
+    from .detect import calibration_from
 
     check_output_free(args.out, args.force)  # before any work
+    calibration = calibration_from(args)  # its files read before the robot is connected
+    if calibration is not None:
+        calibration.check_robot_marker(args.robot_marker)
     settings = DriveSettings(
         marker_lost_s=args.marker_lost_s,
         ack_slack_s=args.ack_slack_s,
@@ -313,7 +370,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with _sigterm_interrupts():
             try:
-                frame, d, sight, ex, cmds = _plan(args, camera, robot, goal)
+                plan, ex, cmds = _plan(args, calibration, camera, robot, goal)
             except BaseException:
                 robot.stop()
                 raise
@@ -326,13 +383,13 @@ def run(args: argparse.Namespace) -> int:
                 cmds,
                 camera,
                 robot,
-                d.workspace(),
+                plan[1].workspace(),
                 marker_id=args.robot_marker,
-                to_floor=d.scale,
+                to_floor=plan[3],
                 settings=settings,
             )
         with _signals_held() as got:
-            _write(args, result, frame, d, sight, cmds)
+            _write(args, result, plan, cmds)
     finally:
         robot.close()
         if hasattr(camera, "close"):
