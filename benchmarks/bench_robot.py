@@ -6,8 +6,13 @@
    same frames, from ``cv2.aruco``'s corners as it gives them (no refinement, and its own
    sub-pixel and contour refinements): centre as the mean of the corners, heading from the
    bottom edge's middle to the top edge's. Then the same on a tilted camera (the floor seen
-   in perspective, the far side at 75 % of the near side's width), mapped to the floor by
-   the homography a calibration gives (here the true one). Errors in mm and deg: median,
+   in perspective, the far side at 85 % of the near side's width), mapped to the floor by
+   the true homography, then by a floor calibrated from what the tilted frame shows: four
+   tape marks 5 cm inside the workspace's corners, read off the frame to 0.5 px and
+   measured to 1 mm (``FloorMap.from_points``), or four printed ArUco markers (ids 10-13,
+   8 cm, 3 cm inside the corners, on the floor in every frame) found in a frame of the empty
+   floor (``floor_from_markers``); each calibration's own error against the true
+   homography over the frame is printed under its table. Errors in mm and deg: median,
    95th percentile and worst; the time per frame, median, with raw ``detectMarkers`` as the
    baseline in the same run.
 2. **Closed loop** (``--loop``, or the whole script): the six Table 2 missions (best of 30
@@ -35,10 +40,12 @@ from pbpf_lab.commands import CommandSettings, path_to_commands
 from pbpf_lab.drive import SimulatedCamera, drive
 from pbpf_lab.driver import SimulatedRobot
 from pbpf_lab.experiment import run_experiment
+from pbpf_lab.floor import FloorMap
 from pbpf_lab.maps import MAP_NAMES, paper_map
+from pbpf_lab.markers import MarkerLayout, floor_from_markers, paint_marker
 from pbpf_lab.pose import PoseSettings, find_robot, marker_corners_m, pose_from_corners
 from pbpf_lab.robot import RobotSettings, simulate
-from pbpf_lab.robot_scene import ARUCO_DICTIONARY, FrameRenderer, RobotLook
+from pbpf_lab.robot_scene import ARUCO_DICTIONARY, FrameRenderer, RobotLook, paint_robot
 from pbpf_lab.workspace import METRES_PER_PX
 
 POSES = 200
@@ -119,15 +126,66 @@ def _peers(frame8, pose, to_floor, res) -> None:
             res["errs"][name].append(_err(_raw_pose(q, to_floor), pose))
 
 
-def pose_section(n: int, tilted: bool) -> dict:
+#: The floor markers of the "ArUco" calibration: ids the robot's marker (0) is not among.
+FLOOR_MARKERS = MarkerLayout(
+    {10: (0.07, 0.07), 11: (1.67, 0.07), 12: (1.67, 1.235), 13: (0.07, 1.235)}, side_m=0.08
+)
+CLICK_SIGMA_PX, TAPE_SIGMA_M = 0.5, 0.001  # as benchmarks/bench_calibration.py's points
+
+
+def _paint_floor_markers(refl: np.ndarray) -> np.ndarray:
+    for i in FLOOR_MARKERS.centres_m:
+        paint_marker(refl, FLOOR_MARKERS, i, METRES_PER_PX)
+    return refl
+
+
+def _calibrated(floor: str, cam: FrameRenderer, H: np.ndarray, rng) -> FloorMap:
+    """The tilted camera's floor calibrated as a lab would, from what its frame shows:
+    four tape marks 5 cm inside the workspace's corners, read off the frame to
+    ``CLICK_SIGMA_PX`` and measured to ``TAPE_SIGMA_M`` (``FloorMap.from_points``), or the
+    four printed markers found in a frame of the empty floor (``floor_from_markers``).
+    """
+    s, (w, h) = METRES_PER_PX, (640, 480)
+    if floor == "points":
+        ws_w, ws_h = w * s, h * s
+        xy = np.array(
+            [[0.05, 0.05], [ws_w - 0.05, 0.05], [ws_w - 0.05, ws_h - 0.05], [0.05, ws_h - 0.05]]
+        )
+        px = cv2.perspectiveTransform((xy / s)[None], H)[0]
+        px = px + rng.normal(0, CLICK_SIGMA_PX, px.shape)
+        return FloorMap.from_points(
+            np.column_stack([px, xy + rng.normal(0, TAPE_SIGMA_M, xy.shape)]), (w, h)
+        )
+    refl = _paint_floor_markers(cam.reflectance(None))
+    frame = cam.finish(cv2.warpPerspective(refl, H, (w, h), flags=cv2.INTER_LINEAR), rng)
+    return floor_from_markers(frame, FLOOR_MARKERS)
+
+
+def _map_error_mm(fm: FloorMap, Hinv: np.ndarray) -> tuple[float, float]:
+    # The calibrated map against the true one over the workspace seen: mean, max mm.
+    g = np.stack(np.meshgrid(np.linspace(40, 600, 15), np.linspace(40, 460, 12)), -1).reshape(-1, 2)
+    true = cv2.perspectiveTransform(g[None], Hinv)[0] * METRES_PER_PX
+    d = 1000 * np.hypot(*(fm.to_floor(g) - true).T)
+    return float(d.mean()), float(d.max())
+
+
+def pose_section(n: int, floor: str | None) -> dict:
+    """Poses on the overhead camera (``floor`` None) or the tilted one, mapped by the true
+    homography (``"true"``) or by a floor calibrated from the frame (``"points"``,
+    ``"markers"``).
+    """
     m = paper_map("map0")
     look = RobotLook()
     cam = FrameRenderer(m.truth_px, metres_per_px=METRES_PER_PX, look=look, seed=100)
     rng = np.random.default_rng(1)
     s = METRES_PER_PX
+    tilted = floor is not None
     H, Hinv = _tilt()
+    fm = None if floor in (None, "true") else _calibrated(floor, cam, H, rng)
 
     def to_floor(p):
+        if fm is not None:
+            return fm.to_floor(np.asarray(p, dtype=np.float64).reshape(-1, 2))
         p = np.asarray(p, dtype=np.float64).reshape(-1, 1, 2)
         if tilted:
             p = cv2.perspectiveTransform(p, Hinv)
@@ -139,9 +197,16 @@ def pose_section(n: int, tilted: bool) -> dict:
         "found": dict.fromkeys(names, 0),
         "n": n,
         "times": {REFINED: [], "cv2.aruco raw corners": []},
+        "map_error_mm": None if fm is None else _map_error_mm(fm, Hinv),
     }
     for pose in _random_poses(rng, n, m.workspace(), look):
-        refl = cam.reflectance(pose)
+        if floor == "markers":  # the markers stay on the floor, the robot over them
+            refl = _paint_floor_markers(cam.reflectance(None))
+            paint_robot(
+                refl, (pose[0] / s, pose[1] / s, pose[2]), look, 1 / s, cam.settings.supersample
+            )
+        else:
+            refl = cam.reflectance(pose)
         if tilted:
             refl = cv2.warpPerspective(refl, H, (640, 480), flags=cv2.INTER_LINEAR)
         frame = cam.finish(refl, rng)
@@ -174,6 +239,12 @@ def print_pose(res: dict, title: str) -> None:
             f"{np.percentile(a[:, 0], 95):.2f} / {a[:, 0].max():.2f} | "
             f"{np.median(a[:, 1]):.2f} / {np.percentile(a[:, 1], 95):.2f} / "
             f"{a[:, 1].max():.2f} |"
+        )
+    if res.get("map_error_mm") is not None:
+        mean, worst = res["map_error_mm"]
+        print(
+            f"\nthe calibrated floor against the true homography over the frame: {mean:.2f} mm "
+            f"mean, {worst:.2f} mm at worst"
         )
     t_ref = np.median(res["times"][REFINED])
     t_raw = np.median(res["times"]["cv2.aruco raw corners"])
@@ -248,14 +319,18 @@ def main() -> int:
     args = ap.parse_args()
     both = not (args.pose or args.loop)
     if args.pose or both:
-        flat = pose_section(args.poses, tilted=False)
-        print_pose(flat, "Overhead camera (the image's scale)")
-        tilt = pose_section(args.poses, tilted=True)
-        print_pose(
-            tilt,
-            f"Tilted camera (far side {100 * TILT_FAR_WIDTH:g} % wide), "
-            "mapped by its floor homography",
-        )
+        print_pose(pose_section(args.poses, None), "Overhead camera (the image's scale)")
+        tilt = f"Tilted camera (far side {100 * TILT_FAR_WIDTH:g} % wide)"
+        for floor, how in (
+            ("true", "mapped by its true floor homography"),
+            (
+                "points",
+                "the floor calibrated from four points read off the frame "
+                f"({CLICK_SIGMA_PX:g} px, {1000 * TAPE_SIGMA_M:g} mm)",
+            ),
+            ("markers", "the floor calibrated from four ArUco markers found in the frame"),
+        ):
+            print_pose(pose_section(args.poses, floor), f"{tilt}, {how}")
     if args.loop or both:
         loop_section(args.seeds)
     return 0
