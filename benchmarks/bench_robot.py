@@ -255,6 +255,7 @@ def print_pose(res: dict, title: str) -> None:
 
 
 ROBOT_SEEDS = 20
+TILTED_SEEDS = 5  # runs per mission from the tilted camera
 WHEEL_NOISE = 0.02
 RELOCALIZE_EVERY_M = 0.03  # pbpf_lab.cli.run.RELOCALIZE_EVERY_M
 
@@ -310,14 +311,105 @@ def loop_section(seeds: int) -> None:
     print(f"\ntarget (every mission from frames: {seeds}/{seeds} reached, none touched): {ok}")
 
 
+class _TiltedRenderer:
+    """The simulated world's frames as the tilted camera sees them."""
+
+    def __init__(self, renderer: FrameRenderer, H: np.ndarray):
+        self.renderer, self.H = renderer, H
+
+    def render(self, pose, rng=None) -> np.ndarray:
+        refl = cv2.warpPerspective(
+            self.renderer.reflectance(pose), self.H, (640, 480), flags=cv2.INTER_LINEAR
+        )
+        return self.renderer.finish(refl, rng)
+
+
+def _start(cam: SimulatedCamera, to_floor, H: np.ndarray):
+    """The robot's start as ``pbpf-lab drive`` measures it before driving: frames until one
+    decodes the marker (up to 1 s of them), else the marker where the commands start, 3 mm
+    and 3 deg off (as the pose section's tracked estimate) for the drive to track from.
+    """
+    for _ in range(30):
+        s = find_robot(cam.grab(), 0, to_floor=to_floor)
+        if s.found:
+            return s.pose, True
+    x, y, h = cam.robot.pose_m
+    q = marker_corners_m((x + 0.003, y - 0.003, h + 3), RobotLook().marker_side_m) / METRES_PER_PX
+    return pose_from_corners(cv2.perspectiveTransform(q[None], H)[0], 0, to_floor), False
+
+
+def tilted_loop_section(seeds: int) -> None:
+    """The missions driven from the tilted camera's frames, the pose on the floor calibrated
+    from four points read off the frame (as the pose section's), beside the true homography.
+    """
+    H, Hinv = _tilt()
+    print(
+        f"\nClosed loop from the tilted camera's frames (far side {100 * TILT_FAR_WIDTH:g} % "
+        f"wide), {seeds} runs each, {100 * WHEEL_NOISE:g} % wheel noise; mm\n"
+    )
+    print(
+        "| map | floor | start decoded | reached | touched | clearance median / worst | final "
+        "error median / worst | measured vs true, worst |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for name in MAP_NAMES:
+        m = paper_map(name)
+        ws = m.workspace()
+        ex = run_experiment(ws, m.start_m, m.goal_m, runs=30, seed=0, workers=1)
+        cmds = path_to_commands(ex.best_run.path_m, CommandSettings(), ws, 0.03)
+        base = FrameRenderer(m.truth_px, seed=100)
+        renderer = _TiltedRenderer(base, H)
+        points = _calibrated("points", base, H, np.random.default_rng(1))
+        for label, to_floor in (
+            (
+                "true homography",
+                lambda p: (
+                    cv2.perspectiveTransform(
+                        np.asarray(p, dtype=np.float64).reshape(-1, 1, 2), Hinv
+                    ).reshape(-1, 2)
+                    * METRES_PER_PX
+                ),
+            ),
+            ("four points", points),
+        ):
+            rows, worst, decoded = [], [], 0
+            for k in range(seeds):
+                bot = SimulatedRobot(
+                    (*cmds.start_m, cmds.initial_heading_deg),
+                    RobotSettings(wheel_noise=WHEEL_NOISE),
+                    rng=k,
+                )
+                cam = SimulatedCamera(renderer, bot, rng=1000 + k)
+                start, was_decoded = _start(cam, to_floor, H)
+                decoded += was_decoded
+                r = drive(cmds, cam, bot, ws, to_floor=to_floor, start_pose=start)
+                rows.append((r.clearance_m(ws, 0.03), r.true_final_error_m, r.reached))
+                e = r.measurement_errors()
+                worst.append(float(e[0].max()) if e is not None and len(e[0]) else np.nan)
+            a = np.array(rows, dtype=float)
+            print(
+                f"| {name} | {label} | {decoded}/{seeds} | {int(a[:, 2].sum())}/{seeds} | "
+                f"{int((a[:, 0] < 0).sum())}/{seeds} | "
+                f"{1000 * np.median(a[:, 0]):.1f} / {1000 * np.nanmin(a[:, 0]):.1f} | "
+                f"{1000 * np.median(a[:, 1]):.1f} / {1000 * np.nanmax(a[:, 1]):.1f} | "
+                f"{1000 * np.nanmax(worst):.2f} |"
+            )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--pose", action="store_true", help="only the pose section")
     ap.add_argument("--loop", action="store_true", help="only the closed-loop section")
+    ap.add_argument(
+        "--tilted-loop",
+        action="store_true",
+        help="only the closed loop from the tilted camera on its calibrated floor",
+    )
     ap.add_argument("--poses", type=int, default=POSES)
     ap.add_argument("--seeds", type=int, default=ROBOT_SEEDS)
+    ap.add_argument("--tilted-seeds", type=int, default=TILTED_SEEDS)
     args = ap.parse_args()
-    both = not (args.pose or args.loop)
+    both = not (args.pose or args.loop or args.tilted_loop)
     if args.pose or both:
         print_pose(pose_section(args.poses, None), "Overhead camera (the image's scale)")
         tilt = f"Tilted camera (far side {100 * TILT_FAR_WIDTH:g} % wide)"
@@ -333,6 +425,8 @@ def main() -> int:
             print_pose(pose_section(args.poses, floor), f"{tilt}, {how}")
     if args.loop or both:
         loop_section(args.seeds)
+    if args.tilted_loop or both:
+        tilted_loop_section(args.tilted_seeds)
     return 0
 
 

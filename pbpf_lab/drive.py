@@ -539,6 +539,7 @@ def drive(
     pose_settings: PoseSettings | None = None,
     should_stop: Callable[[], bool] | None = None,
     on_pose: Callable[[RobotPose], None] | None = None,
+    start_pose: RobotPose | None = None,
 ) -> DriveResult:
     """Drive the commands' vertices with the camera correcting every leg; stop when unsafe.
 
@@ -563,6 +564,11 @@ def drive(
         Asked before every frame; True stops the robot (the app's stop button).
     on_pose : callable, optional
         Called with every pose measured (the app draws it).
+    start_pose : RobotPose, optional
+        The robot's pose measured before the drive (on the frame the plan was made on, with
+        the same ``to_floor``): the first frames track the marker from it instead of
+        decoding it afresh, which a tilted camera's frames often do not allow
+        (docs/robot.md).
 
     Returns
     -------
@@ -593,6 +599,10 @@ def drive(
     run = _Run(
         camera, robot, workspace, marker_id, to_floor, settings, pose_settings, should_stop, on_pose
     )
+    if start_pose is not None:
+        if not isinstance(start_pose, RobotPose):
+            raise InputError("start_pose must be a RobotPose (from find_robot)")
+        run.pose, run.expect = start_pose, start_pose.pose_m
     # Frames the camera gave before (the one the plan was made on) keep their numbers.
     run.frames = len(getattr(camera, "truth", ()))
     goal = commands.vertices_m[-1]

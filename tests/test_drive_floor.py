@@ -13,6 +13,7 @@ from pbpf_lab.cli import main
 from pbpf_lab.commands import path_to_commands
 from pbpf_lab.drive import SimulatedCamera, drive
 from pbpf_lab.driver import SimulatedRobot
+from pbpf_lab.errors import InputError
 from pbpf_lab.floor import FloorMap
 from pbpf_lab.maps import BUNDLED_SEEDS, paper_map
 from pbpf_lab.markers import MarkerLayout
@@ -167,3 +168,26 @@ def _points(tmp_path):
     p = tmp_path / "points.json"
     p.write_text(json.dumps(floor_points((480, 640)).tolist()))
     return str(p)
+
+
+def test_drive_tracks_from_the_start_pose_it_is_given():
+    renderer = TiltedRenderer(FrameRenderer([], shape=SHAPE))
+    ws = Workspace([], width_m=SHAPE[1] * S, height_m=SHAPE[0] * S)
+    floor = FloorMap.from_points(floor_points(SHAPE), (SHAPE[1], SHAPE[0]))
+    start = (*MISSION[0], 0.0)
+    seen = find_robot(renderer.render(start, rng=0), 0, to_floor=floor).pose
+    cmds = path_to_commands(MISSION)
+
+    def run(**kw):
+        bot = SimulatedRobot(start, RobotSettings(wheel_noise=0.02), rng=1)
+        cam = SimulatedCamera(renderer, bot, rng=1)
+        return drive(cmds, cam, bot, ws, to_floor=floor, **kw), cam, bot
+
+    # Decoded afresh, this seed's first tilted frame loses the marker; tracked from the
+    # start pose, it does not.
+    assert "lost" in {e.event for e in run()[0].log}
+    r, cam, bot = run(start_pose=seen)
+    assert r.reached and r.measurement_errors()[0].max() < 0.005
+    assert "lost" not in {e.event for e in r.log}
+    with pytest.raises(InputError, match="start_pose must be a RobotPose"):
+        drive(cmds, cam, bot, ws, to_floor=floor, start_pose=start)

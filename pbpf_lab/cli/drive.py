@@ -238,6 +238,22 @@ def _locate(args, calibration, frame):
     return located, located.robot, located.floor.as_taken()
 
 
+def _first_frame(args, camera, robot):
+    """A frame the robot's marker is decoded on, grabbing frames for up to
+    ``--marker-lost-s`` (on the driver's clock), as the drive waits for a lost marker: on a
+    tilted camera one frame in four decodes it (docs/robot.md). The last frame when none did.
+    """
+    from ..pose import find_robot
+
+    t0 = float(robot.now())
+    while True:
+        frame = camera.grab()
+        if find_robot(frame, args.robot_marker, to_floor=1.0).found:
+            return frame
+        if float(robot.now()) - t0 >= args.marker_lost_s:
+            return frame
+
+
 def _plan(args, calibration, camera, robot, goal):
     """The first frame's robot and obstacles (on the floor), the plan and its commands."""
     from ..commands import CommandSettings, path_to_commands
@@ -247,10 +263,13 @@ def _plan(args, calibration, camera, robot, goal):
     from ..rollout import RolloutSettings
     from ..workspace import check_mission
 
-    frame = camera.grab()
+    frame = _first_frame(args, camera, robot)
     located, sight, to_floor = _locate(args, calibration, frame)
     if not sight.found:
-        raise RobotError(f"{sight.reason} (the first frame): nothing was driven")
+        raise RobotError(
+            f"{sight.reason} (in {args.marker_lost_s:g} s of frames before the drive): "
+            "nothing was driven"
+        )
     ws = located.workspace()
     p = sight.pose
     planner = PBPFSettings(rollout=RolloutSettings(robot_radius_m=args.robot_radius_m))
@@ -386,6 +405,7 @@ def run(args: argparse.Namespace) -> int:
                 plan[1].workspace(),
                 marker_id=args.robot_marker,
                 to_floor=plan[3],
+                start_pose=plan[2].pose,
                 settings=settings,
             )
         with _signals_held() as got:
