@@ -352,22 +352,26 @@ class FloorMap:
         cam = self.camera
         if cam is None or not cam.has_distortion:
             return self  # nothing to undo: its pixels are ideal ones already
+        return self._repixelled(cam.undistort_points, camera=None, undone=cam)
+
+    def _repixelled(self, move, camera: CameraModel | None, undone: CameraModel | None):
+        # The same floor with its points' and markers' pixels moved by ``move``.
         pts = self.points.copy()
         if len(pts):
-            pts[:, :2] = cam.undistort_points(pts[:, :2])
+            pts[:, :2] = move(pts[:, :2])
         quads = self.marker_quads_px
         if len(quads):
-            quads = cam.undistort_points(quads.reshape(-1, 2)).reshape(-1, 4, 2)
+            quads = move(quads.reshape(-1, 2)).reshape(-1, 4, 2)
         return FloorMap(
             self.homography,
             self.image_size,
-            None,
+            camera,
             self.source,
             self.detail,
             pts,
             quads,
             self.fixed_bounds,
-            undone=cam,
+            undone=undone,
         )
 
     def as_taken(self) -> FloorMap:
@@ -388,22 +392,7 @@ class FloorMap:
         cam = self.undone
         if cam is None:
             return self
-        pts = self.points.copy()
-        if len(pts):
-            pts[:, :2] = cam.distort_points(pts[:, :2])
-        quads = self.marker_quads_px
-        if len(quads):
-            quads = cam.distort_points(quads.reshape(-1, 2)).reshape(-1, 4, 2)
-        return FloorMap(
-            self.homography,
-            self.image_size,
-            cam,
-            self.source,
-            self.detail,
-            pts,
-            quads,
-            self.fixed_bounds,
-        )
+        return self._repixelled(cam.distort_points, camera=cam, undone=None)
 
     @property
     def lens(self) -> CameraModel | None:
