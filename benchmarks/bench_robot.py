@@ -22,8 +22,14 @@
    camera would see). Columns: runs that touched an obstacle, executed clearance (median and
    worst, mm), final error (median and worst, mm); for frames also the measured pose's
    error against the true one (RMS, mm).
+3. **Closed loop from the tilted camera** (``--tilted-loop``): the same missions,
+   ``TILTED_SEEDS`` runs each, driven from the tilted camera's frames with the pose on the
+   true homography and on the floor calibrated from four points; *start decoded* counts the
+   runs where one of 30 frames at the start decoded the marker (as ``pbpf-lab drive`` needs
+   before it plans); in the others the drive tracks from the start 3 mm and 3 deg off.
 
-Run: ``PYTHONPATH=. python benchmarks/bench_robot.py [--pose | --loop] [--poses N]``.
+Run: ``PYTHONPATH=. python benchmarks/bench_robot.py [--pose | --loop | --tilted-loop]
+[--poses N]``.
 """
 
 from __future__ import annotations
