@@ -905,6 +905,32 @@ def test_a_signalled_command_takes_its_workers_with_it(tmp_path, name, group, co
     assert lines == ([] if said is None else [f"pbpf-lab plan: {said}"]), lines
 
 
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM"])
+def test_a_signal_while_python_shuts_down_ends_in_one_line(tmp_path, name):
+    # A signal that comes after the command's work, while Python joins the pool's threads at
+    # exit, was printed as "Exception ignored in: <module 'threading'>" and a traceback.
+    late = (
+        "import os, signal, sys, threading\n"
+        f"threading._register_atexit(lambda: os.kill(os.getpid(), signal.{name}))\n"
+        "from pbpf_lab.cli import main\n"
+        "sys.argv = ['pbpf-lab', 'plan', '--map', 'map0', '--runs', '1', "
+        "'--population', '4', '--generations', '1']\n"
+        "sys.exit(main())\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", late],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        timeout=120,
+    )
+    said, code = {"SIGINT": ("interrupted", 130), "SIGTERM": ("terminated (SIGTERM)", 143)}[name]
+    assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr
+    assert error_lines(proc.stderr) == [f"pbpf-lab plan: {said}"]
+    assert proc.returncode == code
+
+
 # --- class 5: sizes and budgets checked before the work -------------------------------------
 
 

@@ -279,5 +279,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = _run(args, fail)
     if interrupts.count and args.command not in STOPPED_BY_CTRL_C and not said:
         # Ctrl-C swallowed where Python ignores exceptions (a finalizer): still an interrupt.
-        return fail(*SIGNALS.get(interrupts.signum, SIGNALS[signal.SIGINT]))
+        code = fail(*SIGNALS.get(interrupts.signum, SIGNALS[signal.SIGINT]))
+    if argv is None:  # the process's own command, not a call from Python
+        _end_on_late_signals(fail, bool(said), code)
     return code
+
+
+def _end_on_late_signals(fail, said: bool, code: int) -> None:
+    """Handle a signal that comes once the work is done, while Python shuts down.
+
+    Python joins the pools' threads at exit; Ctrl-C there printed "Exception ignored in:
+    <module 'threading'>" and a traceback, and SIGTERM ended the process without a word. The
+    command's outputs are complete by now: the process ends at once, in one line if nothing
+    was said yet.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handler(signum, frame) -> None:
+        if said:
+            os._exit(code)
+        os._exit(fail(*SIGNALS.get(signum, SIGNALS[signal.SIGINT])))
+
+    for signum in SIGNALS:
+        if not (
+            signum == getattr(signal, "SIGHUP", None) and signal.getsignal(signum) is signal.SIG_IGN
+        ):
+            signal.signal(signum, handler)
