@@ -638,7 +638,10 @@ def issue_21(d: Path) -> list[Case]:
             "9",
             "SIGKILL while a run writes its report",
             ["run", MAP0, *M, "--runs", "1", "--out", "out"],
-            codes={-9},
+            # The staged folder lives for a second or less: under load the run may finish
+            # between two looks, and then its whole report is what must be there (exit 0).
+            codes={-9, 0},
+            output="out",
             signal_when=_partial,
             send="SIGKILL",
             lines=0,
