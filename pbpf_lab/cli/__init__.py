@@ -50,7 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, help_ in COMMANDS.items():
         module = importlib.import_module(f"{__name__}.{name}")
-        p = sub.add_parser(name, help=help_, description=module.__doc__.strip().splitlines()[0])
+        # Under ``python -OO`` docstrings are stripped: the one-line help stands in.
+        doc = (module.__doc__ or help_).strip()
+        p = sub.add_parser(name, help=help_, description=doc.splitlines()[0])
         module.add_arguments(p)
         p.set_defaults(_module=module)
     return parser
@@ -68,6 +70,7 @@ class Interrupts:
         self.count = 0
 
     def __call__(self, signum, frame) -> None:
+        """Count this Ctrl-C and raise KeyboardInterrupt (the signal handler's signature)."""
         self.count += 1
         raise KeyboardInterrupt
 
