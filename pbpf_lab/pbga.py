@@ -35,13 +35,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from . import checks
 from .errors import SettingsError
 
-Fitness = Callable[[np.ndarray], np.ndarray]
+#: A batch fitness: ``fitness(genes)``, or ``fitness(genes, bound=b)`` when bounded.
+Fitness = Callable[..., np.ndarray]
 
 #: Largest population, generation count and clone count :class:`PBGASettings` accepts.
 MAX_POPULATION, MAX_GENERATIONS, MAX_CLONES = 10_000, 10_000, 100
@@ -101,6 +103,51 @@ class Gene:
         return np.rint(u * (2**self.bits - 1)).astype(np.int64)
 
 
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    # An encoding's arrays: each gene's bit weights (a column per gene), ranges and slices.
+    names: tuple[str, ...]
+    n_bits: int
+    segments: tuple[slice, ...]
+    starts: np.ndarray  # first bit of each segment
+    sizes: np.ndarray  # bits of each segment
+    weights: np.ndarray  # (n_bits, n_genes), float: bits @ weights is each gene's level (exact)
+    levels: np.ndarray  # 2^bits - 1 per gene
+    lo: np.ndarray
+    span: np.ndarray  # hi - lo
+    ratio: np.ndarray  # hi / lo (log genes; 1 for linear ones)
+    linear: np.ndarray  # indices of the linear genes
+    log: np.ndarray  # indices of the log-scaled genes
+
+    @classmethod
+    def of(cls, genes: tuple[Gene, ...]) -> _Layout:
+        sizes = np.array([g.bits for g in genes])
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
+        n_bits = int(sizes.sum())
+        # Powers of two below 2^30 in float64: the product with 0/1 bits is exact, and a float
+        # product is a BLAS call where an integer one is a slow loop.
+        weights = np.zeros((n_bits, len(genes)))
+        for j, (g, a) in enumerate(zip(genes, starts, strict=True)):
+            weights[a : a + g.bits, j] = 2.0 ** np.arange(g.bits - 1, -1, -1)
+        is_log = np.array([g.scale == "log" for g in genes])
+        lo = np.array([g.lo for g in genes])
+        hi = np.array([g.hi for g in genes])
+        return cls(
+            names=tuple(g.name for g in genes),
+            n_bits=n_bits,
+            segments=tuple(slice(int(a), int(a + b)) for a, b in zip(starts, sizes, strict=True)),
+            starts=starts,
+            sizes=sizes,
+            weights=weights,
+            levels=np.array([2**g.bits - 1 for g in genes], dtype=float),
+            lo=lo,
+            span=hi - lo,
+            ratio=np.where(is_log, hi / np.where(is_log, lo, 1.0), 1.0),
+            linear=np.flatnonzero(~is_log),
+            log=np.flatnonzero(is_log),
+        )
+
+
 @dataclass(frozen=True)
 class Encoding:
     """A chromosome: genes laid end to end, each one segment.
@@ -126,29 +173,34 @@ class Encoding:
 
     @property
     def names(self) -> tuple[str, ...]:
-        return tuple(g.name for g in self.genes)
+        """The genes' names, in chromosome order."""
+        return self._layout.names
 
     @property
     def n_bits(self) -> int:
-        return sum(g.bits for g in self.genes)
+        """The chromosome's length in bits."""
+        return self._layout.n_bits
 
     @property
     def segments(self) -> tuple[slice, ...]:
         """The bit slice of each gene."""
-        out, start = [], 0
-        for g in self.genes:
-            out.append(slice(start, start + g.bits))
-            start += g.bits
-        return tuple(out)
+        return self._layout.segments
+
+    @cached_property
+    def _layout(self) -> _Layout:
+        # Computed once per encoding: the planner decodes and mutates thousands of times per
+        # run. (A frozen dataclass still has a __dict__, which cached_property writes.)
+        return _Layout.of(self.genes)
 
     def decode(self, bits: np.ndarray) -> np.ndarray:
         """Gene values of chromosomes ``bits`` (shape ``(m, n_bits)``): shape ``(m, n_genes)``."""
-        bits = np.atleast_2d(np.asarray(bits, dtype=np.int64))
-        cols = []
-        for g, sl in zip(self.genes, self.segments):
-            weights = 1 << np.arange(g.bits - 1, -1, -1, dtype=np.int64)
-            cols.append(g.decode(bits[:, sl] @ weights))
-        return np.column_stack(cols)
+        bits = np.atleast_2d(np.asarray(bits, dtype=float))
+        lay = self._layout
+        u = (bits @ lay.weights) / lay.levels  # each gene's level, as a fraction of its range
+        # Gene.decode's formulas, one column per gene, the linear and log genes apart.
+        u[:, lay.linear] = lay.lo[lay.linear] + lay.span[lay.linear] * u[:, lay.linear]
+        u[:, lay.log] = lay.lo[lay.log] * lay.ratio[lay.log] ** u[:, lay.log]
+        return u
 
     def encode(self, values: np.ndarray) -> np.ndarray:
         """Chromosomes (uint8 bits) nearest to gene values of shape ``(m, n_genes)``."""
@@ -259,8 +311,7 @@ def _mutate_segments(
 ) -> None:
     # In place: row i gets each bit of its segment seg_of[i] flipped with probability
     # `rate`, and at least one (a clone identical to its parent would be a wasted test).
-    starts = np.array([sl.start for sl in encoding.segments])
-    sizes = np.array([sl.stop - sl.start for sl in encoding.segments])
+    starts, sizes = encoding._layout.starts, encoding._layout.sizes
     col = np.arange(bits.shape[1])[None, :]
     lo, size = starts[seg_of][:, None], sizes[seg_of][:, None]
     in_seg = (col >= lo) & (col < lo + size)
@@ -280,6 +331,7 @@ def bacterial_mutation(
     clones: int = 4,
     mutation_rate: float = 0.3,
     rng=None,
+    bounded: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Bacterial mutation (Nawa and Furuhashi) of every bacterium; returns new bits, fitness.
 
@@ -288,6 +340,12 @@ def bacterial_mutation(
     The best clone replaces the bacterium; ties keep the bacterium's own segment, so the
     returned fitness is never above the input's. All bacteria are mutated at once, one
     segment step at a time, so each step is a single batch call of ``fitness``.
+
+    A clone matters only if it beats its bacterium. With ``bounded=True`` the fitness is
+    called as ``fitness(genes, bound=b)``, ``b`` each clone's bacterium's fitness, and may
+    stop evaluating a clone as soon as it knows the value exceeds its bound, returning any
+    value above it (``inf``): the result is the same as without bounds, for less work (the
+    planner cuts a path off once it can no longer come in shorter).
 
     Returns
     -------
@@ -317,7 +375,9 @@ def bacterial_mutation(
         # clones-1 mutated copies of every bacterium, mutated on its step-th segment.
         trial = np.repeat(bits, clones - 1, axis=0)
         _mutate_segments(trial, np.repeat(order[:, step], clones - 1), encoding, mutation_rate, rng)
-        values = np.asarray(fitness(encoding.decode(trial)), dtype=float).reshape(-1)
+        genes = encoding.decode(trial)
+        values = fitness(genes, bound=np.repeat(fit, clones - 1)) if bounded else fitness(genes)
+        values = np.asarray(values, dtype=float).reshape(-1)
         n_eval += len(values)
         values = values.reshape(m, clones - 1)
         best = values.argmin(axis=1)
@@ -349,6 +409,7 @@ def evolve(
     record: bool = True,
     describe: Callable[[np.ndarray], object] | None = None,
     initial: Sequence[Sequence[float]] | None = None,
+    bounded: bool = False,
 ) -> Evolution:
     """Minimise ``fitness`` over chromosomes of ``encoding`` with the PBGA.
 
@@ -367,6 +428,9 @@ def evolve(
         :attr:`Generation.detail` (e.g. the best path). Only used when recording.
     initial : array_like, shape (k, n_genes), optional
         Gene values seeding the first ``k`` bacteria (the rest are random).
+    bounded : bool
+        ``fitness`` also takes ``bound=`` in bacterial mutation (:func:`bacterial_mutation`):
+        the same result, sooner. Default False.
 
     Returns
     -------
@@ -428,7 +492,7 @@ def evolve(
         bits = np.concatenate([elite_bits, children])
         fit = np.concatenate([elite_fit, child_fit])
         bits, fit, k = bacterial_mutation(
-            bits, fit, fitness, encoding, s.clones, s.mutation_rate, rng
+            bits, fit, fitness, encoding, s.clones, s.mutation_rate, rng, bounded
         )
         n_eval += k
         keep(g)

@@ -37,12 +37,13 @@ from .field import FieldParams
 from .optimal import OptimalPath, optimal_path
 from .pbga import Encoding, Evolution, Gene, Generation, PBGASettings, evolve
 from .rollout import (
+    CODE_ABOVE_BOUND,
     CODE_REACHED,
     Outcome,
     PathResult,
     RolloutSettings,
+    batch_function,
     rollout,
-    rollout_batch,
     warm_up,
 )
 from .workspace import Workspace, check_mission
@@ -250,16 +251,21 @@ def fitness_function(workspace: Workspace, start_m, goal_m, settings: PBPFSettin
     """The planner's batch fitness: genes ``(m, n)`` -> penalised path lengths ``(m,)``.
 
     Reached: the length (eq. 11). Failed: ``rollout.max_length_m`` plus the distance left
-    to the goal.
+    to the goal. With ``bound=`` (:func:`pbpf_lab.pbga.bacterial_mutation`), a row whose
+    bound is a reached length gets ``inf`` as soon as its path is sure to end longer.
     """
     penalty = settings.rollout.max_length_m
+    paths = batch_function(workspace, start_m, goal_m, settings.rollout)
 
-    def fitness(genes: np.ndarray) -> np.ndarray:
+    def fitness(genes: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         ka, kr, rho0, via = _split(genes, settings)
-        length, code, remaining = rollout_batch(
-            workspace, start_m, goal_m, ka, kr, rho0, via, settings.rollout
-        )
-        return np.where(code == CODE_REACHED, length, penalty + remaining)
+        if bound is not None:
+            # Only a reached length bounds a path: a failed path's penalty can come in under
+            # a failed bound, so there the path is stepped to its end.
+            bound = np.where(bound < penalty, bound, np.inf)
+        length, code, remaining = paths(ka, kr, rho0, via, bound)
+        value = np.where(code == CODE_REACHED, length, penalty + remaining)
+        return np.where(code == CODE_ABOVE_BOUND, np.inf, value)
 
     return fitness
 
@@ -336,7 +342,7 @@ def plan(
         return path_of(workspace, start, goal, genes, settings)
 
     evo: Evolution = evolve(
-        fitness, encoding, settings.ga, rng=rng, record=record, describe=describe
+        fitness, encoding, settings.ga, rng=rng, record=record, describe=describe, bounded=True
     )
     best = path_of(workspace, start, goal, evo.best_genes, settings)
     ka, kr, rho0, via = _split(evo.best_genes, settings)

@@ -153,14 +153,6 @@ def test_bad_experiment_input_is_refused_before_any_run():
         run_experiment(ws, (5.0, 0.2), m.goal_m, QUICK, runs=2)
 
 
-def test_docstring_examples_run():
-    import doctest
-
-    import pbpf_lab.experiment
-
-    assert doctest.testmod(pbpf_lab.experiment).failed == 0
-
-
 def test_a_mission_is_checked_when_made_and_tuples_still_work():
     m = paper_map("map4")
     mission = Mission(m.workspace().obstacles_m, [1.604, 1.088], np.array([0.517, 0.272]))

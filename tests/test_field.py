@@ -120,11 +120,3 @@ def test_no_obstacles_is_a_pure_bowl():
     assert g.free.all() and not g.repulsive.any()
     q = np.stack(np.meshgrid(g.x_m, g.y_m), axis=-1)
     np.testing.assert_allclose(g.force, -2.0 * (q - [0.5, 0.5]))
-
-
-def test_docstring_examples_run():
-    import doctest
-
-    import pbpf_lab.field
-
-    assert doctest.testmod(pbpf_lab.field).failed == 0

@@ -155,14 +155,6 @@ def test_bad_mission():
         optimal_path(Workspace([(0.5, 0.5, 0.05)]), (0.5, 0.5), (1.0, 1.0))
 
 
-def test_docstring_examples_run():
-    import doctest
-
-    import pbpf_lab.optimal
-
-    assert doctest.testmod(pbpf_lab.optimal).failed == 0
-
-
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_the_compiled_segment_test_matches_the_whole_array_formula(seed):

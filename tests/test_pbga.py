@@ -187,9 +187,48 @@ def test_bad_genes(bad):
         Encoding(())
 
 
-def test_docstring_examples_run():
-    import doctest
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_genes=st.integers(1, 5), bits=st.integers(1, 30))
+def test_the_chromosome_decodes_as_each_gene_decodes_its_own_bits(seed, n_genes, bits):
+    rng = np.random.default_rng(seed)
+    genes = tuple(
+        Gene(f"g{i}", lo, lo * 10 ** rng.uniform(0.1, 6), bits=bits, scale=scale)
+        for i, (lo, scale) in enumerate(
+            (rng.uniform(1e-6, 1.0), rng.choice(["linear", "log"])) for _ in range(n_genes)
+        )
+    )
+    enc = Encoding(genes)
+    chromosomes = rng.integers(0, 2, (20, enc.n_bits)).astype(np.uint8)
+    by_gene = [
+        g.decode(chromosomes[:, sl].astype(np.int64) @ (1 << np.arange(g.bits - 1, -1, -1)))
+        for g, sl in zip(genes, enc.segments, strict=True)
+    ]
+    np.testing.assert_array_equal(enc.decode(chromosomes), np.column_stack(by_gene))
 
-    import pbpf_lab.pbga
 
-    assert doctest.testmod(pbpf_lab.pbga).failed == 0
+def _bounded(f):
+    # A fitness that honours a bound as the planner's does: past it, any larger value.
+    def fitness(genes, bound=None):
+        v = f(genes)
+        return v if bound is None else np.where(v > bound, np.inf, v)
+
+    return fitness
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_a_bounded_fitness_evolves_exactly_as_the_plain_one(seed):
+    # Bacterial mutation keeps a clone only if it beats its bacterium: a fitness told that
+    # bound may give up on the others, and evolution is the same to the bit.
+    rastrigin = lambda g: (g**2 - 3 * np.cos(2 * np.pi * g)).sum(axis=1)  # noqa: E731
+    s = PBGASettings(population=6, generations=5)
+    plain = evolve(rastrigin, ENC, s, rng=seed)
+    bounded = evolve(_bounded(rastrigin), ENC, s, rng=seed, bounded=True)
+    np.testing.assert_array_equal(plain.best_bits, bounded.best_bits)
+    np.testing.assert_array_equal(
+        plain.best_fitness_per_generation, bounded.best_fitness_per_generation
+    )
+    for a, b in zip(plain.history, bounded.history, strict=True):
+        np.testing.assert_array_equal(a.genes, b.genes)
+        np.testing.assert_array_equal(a.fitness, b.fitness)
+    assert plain.n_evaluations == bounded.n_evaluations

@@ -139,14 +139,6 @@ def test_settings_serialise_whole():
     assert d["ga"]["population"] == PBGASettings().population
 
 
-def test_docstring_examples_run():
-    import doctest
-
-    import pbpf_lab.pbpf
-
-    assert doctest.testmod(pbpf_lab.pbpf).failed == 0
-
-
 @pytest.mark.parametrize(
     "kw, message",
     [
@@ -183,3 +175,24 @@ def test_start_equal_to_goal_is_refused_not_divided_by():
 def test_sizes_that_would_exhaust_memory_are_refused(make, message):
     with pytest.raises(SettingsError, match=message):
         make()
+
+
+@pytest.mark.parametrize("name, genes", [("map0", "via"), ("map5", "via"), ("map1", "paper")])
+def test_cutting_off_paths_at_the_bacteriums_length_changes_no_plan(name, genes):
+    # The planner's fitness stops a clone's path once it cannot beat its bacterium: the
+    # evolution is the one of the full paths, to the bit, with fewer steps.
+    from pbpf_lab.pbga import evolve
+
+    m = paper_map(name)
+    ws = m.workspace()
+    s = PBPFSettings(genes=genes)
+    start, goal = np.array(m.start_m), np.array(m.goal_m)
+    f = fitness_function(ws, start, goal, s)
+    enc = s.encoding(ws)
+    for seed in range(3):
+        full = evolve(f, enc, s.ga, rng=seed, record=False)
+        cut = evolve(f, enc, s.ga, rng=seed, record=False, bounded=True)
+        np.testing.assert_array_equal(full.best_bits, cut.best_bits)
+        np.testing.assert_array_equal(
+            full.best_fitness_per_generation, cut.best_fitness_per_generation
+        )

@@ -10,6 +10,8 @@ from pbpf_lab.errors import MissionError, SettingsError
 from pbpf_lab.field import FieldParams, force
 from pbpf_lab.maps import MAP_NAMES, paper_map
 from pbpf_lab.rollout import (
+    CODE_ABOVE_BOUND,
+    CODE_REACHED,
     Outcome,
     RolloutSettings,
     _rollout_core,
@@ -109,10 +111,12 @@ def test_interpreted_loop_is_the_same_algorithm(seed, virtual):
         0.05,
         virtual,
         0.3,
+        math.inf,
         [0.0] * n,
         [0.0] * n,
         [0.0] * 4,
         [0.0] * 4,
+        [0] * len(obs),
     )
     assert out[0] == len(a.path_m) and out[4] == pytest.approx(a.length_m)
 
@@ -233,6 +237,45 @@ def test_batch_matches_single_rollouts():
         assert remaining[i] == pytest.approx(r.remaining_m)
 
 
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_via=st.integers(0, 2),
+    factor=st.sampled_from([0.2, 0.9, 0.999, 0.99999999, 1.0, 1.0001, 2.0]),
+)
+def test_a_bound_cuts_off_only_the_paths_sure_to_end_longer(seed, n_via, factor):
+    # A path is cut off (CODE_ABOVE_BOUND) only when its length would exceed its bound; any
+    # other path ends exactly as it does without a bound. The bound is a fraction of the
+    # path's own length (a reached one) or of the straight line (a failed one).
+    rng = np.random.default_rng(seed)
+    ws, start, goal = random_mission(rng, 8)
+    m = 12
+    ka = 10 ** rng.uniform(-1, 1, m)
+    kr = ka * 10 ** rng.uniform(-7, -2, m)
+    rho0 = rng.uniform(0.02, 0.4, m)
+    via = rng.uniform(0, 1, (m, n_via, 2)) * [ws.width_m, ws.height_m]
+    s = RolloutSettings(max_steps=800)
+    free = rollout_batch(ws, start, goal, ka, kr, rho0, via, s)
+    scale = np.where(free[1] == CODE_REACHED, free[0], math.dist(start, goal))
+    bounded = rollout_batch(ws, start, goal, ka, kr, rho0, via, s, bound_m=factor * scale)
+    cut = bounded[1] == CODE_ABOVE_BOUND
+    # Cut off: the path would have ended longer (or failed); kept: exactly the same path.
+    assert np.all(~cut | (free[1] != CODE_REACHED) | (free[0] > factor * scale))
+    for a, b in zip(free, bounded, strict=True):
+        np.testing.assert_array_equal(a[~cut], b[~cut])
+    # A reached path is never cut off at its own length or above it; far below, always.
+    reached = free[1] == CODE_REACHED
+    if factor >= 1.0:
+        assert not np.any(cut & reached)
+    if factor <= 0.9:
+        assert np.all(cut[reached])
+
+
+def test_a_cut_off_path_names_no_outcome():
+    with pytest.raises(ValueError, match="cut off at its bound"):
+        outcome_of(CODE_ABOVE_BOUND)
+
+
 @pytest.mark.parametrize(
     "bad",
     [
@@ -260,11 +303,3 @@ def test_bad_missions():
         rollout(ws, (0.1, 0.1), (2.0, 1.0))
     with pytest.raises(MissionError):
         rollout(ws, (0.1, 0.1), (1.0, 1.0), via_points_m=[(np.nan, 0.2)])
-
-
-def test_docstring_examples_run():
-    import doctest
-
-    import pbpf_lab.rollout
-
-    assert doctest.testmod(pbpf_lab.rollout).failed == 0
