@@ -26,6 +26,9 @@ One generation (docs/method.md §7, paper section 3.2)
 The run lasts a fixed number of generations, as in the paper. Every generation is recorded
 (population genes, fitness, the best) so evolution can be replayed.
 
+The mutation's bit flips and the choice of each bacterium's best clone are small loops
+compiled by numba (:mod:`pbpf_lab._jit`); the rest is numpy.
+
 Fitness functions work on batches: ``fitness(genes) -> values`` with ``genes`` of shape
 ``(m, n_genes)`` (decoded values) and values of shape ``(m,)``; lower is better.
 """
@@ -39,7 +42,7 @@ from functools import cached_property
 
 import numpy as np
 
-from . import checks
+from . import _jit, checks
 from .errors import SettingsError
 
 #: A batch fitness: ``fitness(genes)``, or ``fitness(genes, bound=b)`` when bounded.
@@ -121,30 +124,29 @@ class _Layout:
 
     @classmethod
     def of(cls, genes: tuple[Gene, ...]) -> _Layout:
-        sizes = np.array([g.bits for g in genes])
-        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)
-        n_bits = int(sizes.sum())
+        sizes = [g.bits for g in genes]
+        starts = [sum(sizes[:j]) for j in range(len(genes))]
         # Powers of two below 2^30 in float64: the product with 0/1 bits is exact, and a float
         # product is a BLAS call where an integer one is a slow loop.
-        weights = np.zeros((n_bits, len(genes)))
-        for j, (g, a) in enumerate(zip(genes, starts, strict=True)):
-            weights[a : a + g.bits, j] = 2.0 ** np.arange(g.bits - 1, -1, -1)
-        is_log = np.array([g.scale == "log" for g in genes])
-        lo = np.array([g.lo for g in genes])
-        hi = np.array([g.hi for g in genes])
+        weights = np.zeros((sum(sizes), len(genes)))
+        for j, (a, b) in enumerate(zip(starts, sizes, strict=True)):
+            weights[a : a + b, j] = [2.0 ** (b - 1 - i) for i in range(b)]
+        is_log = [g.scale == "log" for g in genes]
         return cls(
             names=tuple(g.name for g in genes),
-            n_bits=n_bits,
-            segments=tuple(slice(int(a), int(a + b)) for a, b in zip(starts, sizes, strict=True)),
-            starts=starts,
-            sizes=sizes,
+            n_bits=sum(sizes),
+            segments=tuple(slice(a, a + b) for a, b in zip(starts, sizes, strict=True)),
+            starts=np.array(starts),
+            sizes=np.array(sizes),
             weights=weights,
-            levels=np.array([2**g.bits - 1 for g in genes], dtype=float),
-            lo=lo,
-            span=hi - lo,
-            ratio=np.where(is_log, hi / np.where(is_log, lo, 1.0), 1.0),
-            linear=np.flatnonzero(~is_log),
-            log=np.flatnonzero(is_log),
+            levels=np.array([2.0**g.bits - 1 for g in genes]),
+            lo=np.array([g.lo for g in genes]),
+            span=np.array([g.hi - g.lo for g in genes]),
+            ratio=np.array(
+                [g.hi / g.lo if log else 1.0 for g, log in zip(genes, is_log, strict=True)]
+            ),
+            linear=np.array([j for j, log in enumerate(is_log) if not log], dtype=int),
+            log=np.array([j for j, log in enumerate(is_log) if log], dtype=int),
         )
 
 
@@ -311,16 +313,32 @@ def _mutate_segments(
 ) -> None:
     # In place: row i gets each bit of its segment seg_of[i] flipped with probability
     # `rate`, and at least one (a clone identical to its parent would be a wasted test).
-    starts, sizes = encoding._layout.starts, encoding._layout.sizes
-    col = np.arange(bits.shape[1])[None, :]
-    lo, size = starts[seg_of][:, None], sizes[seg_of][:, None]
-    in_seg = (col >= lo) & (col < lo + size)
-    flips = (rng.random(bits.shape) < rate) & in_seg
-    none = np.flatnonzero(~flips.any(axis=1))
-    if len(none):
-        pick = starts[seg_of[none]] + (rng.random(len(none)) * sizes[seg_of[none]]).astype(int)
-        flips[none, pick] = True
-    bits ^= flips.astype(np.uint8)
+    lay = encoding._layout
+    unflipped = np.empty(len(bits), dtype=np.int64)
+    k = _flip_segments(bits, seg_of, lay.starts, lay.sizes, rate, rng.random(bits.shape), unflipped)
+    if k:
+        rows = unflipped[:k]
+        pick = lay.starts[seg_of[rows]] + (rng.random(k) * lay.sizes[seg_of[rows]]).astype(int)
+        bits[rows, pick] ^= 1
+
+
+@_jit.njit
+def _flip_segments(bits, seg_of, starts, sizes, rate, u, unflipped):
+    # Flip bit j of row i's segment where u[i, j] < rate (u is drawn for every bit, so the
+    # random stream does not depend on the layout); list the rows left unflipped in
+    # `unflipped`, return how many. A loop: a dozen numpy calls per mutation step otherwise.
+    k = 0
+    for i in range(bits.shape[0]):
+        a = starts[seg_of[i]]
+        flipped = False
+        for j in range(a, a + sizes[seg_of[i]]):
+            if u[i, j] < rate:
+                bits[i, j] ^= 1
+                flipped = True
+        if not flipped:
+            unflipped[k] = i
+            k += 1
+    return k
 
 
 def bacterial_mutation(
@@ -367,7 +385,7 @@ def bacterial_mutation(
     rng = checks.generator(rng)
     bits = np.array(bits, dtype=np.uint8)
     fit = np.array(fitness_values, dtype=float)
-    m, n_bits = bits.shape
+    m = bits.shape[0]
     segments = encoding.segments
     order = np.argsort(rng.random((m, len(segments))), axis=1)
     n_eval = 0
@@ -377,15 +395,24 @@ def bacterial_mutation(
         _mutate_segments(trial, np.repeat(order[:, step], clones - 1), encoding, mutation_rate, rng)
         genes = encoding.decode(trial)
         values = fitness(genes, bound=np.repeat(fit, clones - 1)) if bounded else fitness(genes)
-        values = np.asarray(values, dtype=float).reshape(-1)
+        values = np.asarray(values, dtype=float).reshape(m * (clones - 1))
         n_eval += len(values)
-        values = values.reshape(m, clones - 1)
-        best = values.argmin(axis=1)
-        better = values[np.arange(m), best] < fit
-        idx = np.flatnonzero(better)
-        bits[idx] = trial.reshape(m, clones - 1, n_bits)[idx, best[idx]]
-        fit[idx] = values[idx, best[idx]]
+        _keep_best_clones(bits, fit, trial, values, clones - 1)
     return bits, fit, n_eval
+
+
+@_jit.njit
+def _keep_best_clones(bits, fit, trial, values, per):
+    # Bacterium i's clones are trial rows i*per .. i*per + per - 1: its best clone (the first
+    # of equals) replaces it if strictly better. A loop: a dozen numpy calls otherwise.
+    for i in range(bits.shape[0]):
+        best = i * per
+        for r in range(i * per + 1, (i + 1) * per):
+            if values[r] < values[best]:
+                best = r
+        if values[best] < fit[i]:
+            bits[i, :] = trial[best, :]
+            fit[i] = values[best]
 
 
 def crossover(

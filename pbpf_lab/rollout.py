@@ -383,15 +383,16 @@ def _rollout_batch(
     max_virtual,
     vrho0,
     bound,
+    lengths,
+    outcomes,
+    remaining,
 ):
     # One call for a whole batch of gene vectors: the GA's fitness, without Python overhead
-    # per path. via has shape (m, k, 2), bound (m,). Returns length, outcome code, distance
-    # left to goal.
+    # per path. via has shape (m, k, 2), bound (m,). Writes each path's length, outcome code
+    # and distance left to the goal into the last three arrays (given, not returned: numba
+    # boxes a returned array at a cost comparable to a short batch).
     m = ka.shape[0]
     k = via.shape[1]
-    lengths = np.empty(m)
-    outcomes = np.empty(m, dtype=np.int64)
-    remaining = np.empty(m)
     px = np.empty(max_steps + k + 2)
     py = np.empty(max_steps + k + 2)
     vx = np.empty(max(max_virtual, 1))
@@ -439,7 +440,6 @@ def _rollout_batch(
         ex = px[n - 1] - gx
         ey = py[n - 1] - gy
         remaining[i] = math.sqrt(ex * ex + ey * ey)
-    return lengths, outcomes, remaining
 
 
 @dataclass(frozen=True, eq=False)
@@ -735,7 +735,9 @@ def batch_function(
             else np.array(via_points_m, dtype=float).reshape(m, -1, 2)
         )
         bound = np.full(m, math.inf) if bound_m is None else np.array(bound_m, dtype=float)
-        return _rollout_batch(*geometry, ka, kr, rho0, via, *stepping, bound.reshape(m))
+        out = np.empty(m), np.empty(m, dtype=np.int64), np.empty(m)
+        _rollout_batch(*geometry, ka, kr, rho0, via, *stepping, bound.reshape(m), *out)
+        return out
 
     return run
 
@@ -753,7 +755,7 @@ def warm_up() -> None:
     Once both kernels are in the process (each dispatcher holds its compiled signature) this
     returns at once: the planner calls it before every plan.
     """
-    if _rollout_core_jit.signatures and _rollout_batch.signatures:
+    if all(getattr(k, "signatures", None) for k in (_rollout_core_jit, _rollout_batch)):
         return
     ws = Workspace([(0.5, 0.5, 0.05)], 1.0, 1.0)
     rollout(ws, (0.1, 0.1), (0.9, 0.9), settings=RolloutSettings(max_steps=10))
