@@ -147,7 +147,7 @@ def main() -> int:
             first_s = [r["first_s"] for r in rows[key]]
             imports = statistics.median(r["imports_s"] for r in rows[key])
             ratio = statistics.median(
-                a["first_s"] / b["first_s"] for a, b in zip(rows[key], rows[cold])
+                a["first_s"] / b["first_s"] for a, b in zip(rows[key], rows[cold], strict=True)
             )
             med = statistics.median(first_s)
             verdict = "" if target is None else "PASS" if med <= target else "FAIL"
@@ -155,7 +155,7 @@ def main() -> int:
             print(
                 f"| {name} | {imports:.2f} | {med:.3f} | {min(first_s):.3f}-"
                 f"{max(first_s):.3f} | {ratio:.2f} | "
-                f"{'' if target is None else '<= %g s' % target} | {verdict} |"
+                f"{'' if target is None else f'<= {target:g} s'} | {verdict} |"
             )
         return 0 if ok else 1
     finally:

@@ -160,13 +160,13 @@ def main() -> int:
             base = felt["echo"]
             for _, label, mark, target in sliders:
                 med = statistics.median(felt[mark])
-                ratio = statistics.median(a / b for a, b in zip(felt[mark], base))
+                ratio = statistics.median(a / b for a, b in zip(felt[mark], base, strict=True))
                 kmed = statistics.median(kernel[mark]) if kernel[mark] else float("nan")
                 verdict = "" if target is None else "PASS" if med <= target else "FAIL"
                 ok &= target is None or med <= target
                 print(
                     f"| {label} | {med:.0f} | {min(felt[mark]):.0f}-{max(felt[mark]):.0f} | "
-                    f"{ratio:.2f} | {kmed:.0f} | {'' if target is None else '<= %d' % target}"
+                    f"{ratio:.2f} | {kmed:.0f} | {'' if target is None else f'<= {target:d}'}"
                     f" | {verdict} |"
                 )
             browser.close()

@@ -169,13 +169,15 @@ def kernel_side(rounds: int = 3) -> None:
     print(
         f"| meshcat's live server (surface set_object + the same moving parts) | "
         f"{statistics.median(server):.2f} | {server_bytes} | "
-        f"{statistics.median(b / a for a, b in zip(widget, server)):.2f} |\n"
+        f"{statistics.median(b / a for a, b in zip(widget, server, strict=True)):.2f} |\n"
     )
 
 
 def row(label, felt, base, target):
     med = statistics.median(felt)
-    ratio = f"{statistics.median(a / b for a, b in zip(felt, base)):.2f}" if base else ""
+    ratio = (
+        f"{statistics.median(a / b for a, b in zip(felt, base, strict=True)):.2f}" if base else ""
+    )
     if target is None:  # a figure beside the targets, not one of them
         print(f"| {label} | {med:.0f} | {min(felt):.0f}-{max(felt):.0f} | {ratio} | | |")
         return True
@@ -266,7 +268,7 @@ def main() -> int:
             ok &= row("kr, 3D view open: the updated 3D scene", felt3, base, 300)
             print(
                 f"\n2D picture with the 3D view open / closed (median of per-round ratios): "
-                f"{statistics.median(a / b for a, b in zip(felt2, closed)):.2f}"
+                f"{statistics.median(a / b for a, b in zip(felt2, closed, strict=True)):.2f}"
             )
 
             # 3. The browser camera, in the same page (the walk-through's DetectionExplorer).

@@ -51,7 +51,9 @@ def bench_plan_speed(repeats):
         opt = optimal_path(ws, m.start_m, m.goal_m)
         seeds = iter(range(10**6))
         t = timed(
-            lambda: plan(ws, m.start_m, m.goal_m, rng=next(seeds), record=False, optimal=opt),
+            lambda ws=ws, m=m, seeds=seeds, opt=opt: plan(
+                ws, m.start_m, m.goal_m, rng=next(seeds), record=False, optimal=opt
+            ),
             repeats,
         )
         n = PBPFSettings().ga.evaluations(len(PBPFSettings().encoding().genes))
@@ -93,10 +95,12 @@ def kernel_args(ws, start, goal, genes, settings, as_lists):
         ro.capture_m,
         ro.max_virtual,
         ro.virtual_rho0_m,
+        math.inf,  # no bound: every path to its end
         conv(np.zeros(n)),
         conv(np.zeros(n)),
         conv(np.zeros(max(ro.max_virtual, 1))),
         conv(np.zeros(max(ro.max_virtual, 1))),
+        [0] * len(obs) if as_lists else np.zeros(len(obs), dtype=np.int64),
     )
 
 
@@ -125,12 +129,12 @@ def bench_rollout_speed(n_paths):
         # Same paths: same point counts, outcomes and lengths.
         assert all(
             a[:2] == b[:2] and math.isclose(a[4], b[4], rel_tol=1e-9, abs_tol=1e-12)
-            for a, b in zip(out_fast, out_slow)
+            for a, b in zip(out_fast, out_slow, strict=True)
         )
         steps = statistics.mean(o[0] - 1 for o in out_fast)
-        t_jit = timed(lambda: [_rollout_core_jit(*a) for a in fast], 5) / len(fast)
-        t_py = timed(lambda: [_rollout_core(*a) for a in lists], 3) / len(fast)
-        t_np = timed(lambda: [_rollout_core(*a) for a in fast], 1) / len(fast)
+        t_jit = timed(lambda fast=fast: [_rollout_core_jit(*a) for a in fast], 5) / len(fast)
+        t_py = timed(lambda lists=lists: [_rollout_core(*a) for a in lists], 3) / len(fast)
+        t_np = timed(lambda fast=fast: [_rollout_core(*a) for a in fast], 1) / len(fast)
         ratios.append(t_py / t_jit)
         print(
             f"| {m.name} | {steps:.0f} | {1e6 * t_jit:.1f} | {1e6 * t_py:.0f} | "

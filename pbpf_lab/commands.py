@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import checks
 from .errors import SettingsError
@@ -69,6 +70,7 @@ class Command:
         return "deg" if self.op == "rotate" else "m"
 
     def to_dict(self) -> dict:
+        """JSON-ready form: ``op``, ``value`` and its ``unit``."""
         return {"op": self.op, "value": self.value, "unit": self.unit}
 
 
@@ -140,6 +142,7 @@ class Commands:
 
     @property
     def initial_heading_deg(self) -> float:
+        """The heading the robot starts with, degrees (``settings.initial_heading_deg``)."""
         return self.settings.initial_heading_deg
 
     @property
@@ -180,7 +183,7 @@ class Commands:
 
 
 def path_to_commands(
-    path_m: Sequence[Sequence[float]],
+    path_m: ArrayLike,
     settings: CommandSettings = CommandSettings(),
     workspace=None,
     robot_radius_m: float = 0.03,
@@ -228,7 +231,7 @@ def path_to_commands(
         vertices = simplify_path(path, settings.merge_tol_m)
     out: list[Command] = []
     heading = settings.initial_heading_deg
-    for p, q in zip(vertices[:-1], vertices[1:]):
+    for p, q in zip(vertices[:-1], vertices[1:], strict=True):
         h = heading_deg(p, q)
         turn = wrap_deg(h - heading)
         if abs(turn) >= settings.min_rotation_deg and abs(turn) > 0.0:

@@ -54,14 +54,17 @@ class RunResult:
 
     @property
     def ka(self) -> float:
+        """The attractive gain of the run's best field."""
         return self.genes["ka"]
 
     @property
     def kr(self) -> float:
+        """The repulsive gain of the run's best field."""
         return self.genes["kr"]
 
     @property
     def reached(self) -> bool:
+        """Whether the run's best path reached the goal."""
         return self.outcome is Outcome.REACHED
 
     def to_dict(self) -> dict:
@@ -92,6 +95,7 @@ class Stats:
 
     @classmethod
     def of(cls, runs: Sequence[RunResult]) -> Stats:
+        """The statistics of ``runs``' reached lengths (``nan`` when none reached)."""
         ok = np.array([r.length_m for r in runs if r.reached])
         nan = float("nan")
         return cls(

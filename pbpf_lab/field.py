@@ -263,7 +263,7 @@ def field_grid(
     if isinstance(obstacles, Workspace):
         width_m = obstacles.width_m if width_m is None else width_m
         height_m = obstacles.height_m if height_m is None else height_m
-    ref = Workspace([])
+    ref = Workspace(np.zeros((0, 3)))
     width_m = ref.width_m if width_m is None else checks.positive("width_m", width_m)
     height_m = ref.height_m if height_m is None else checks.positive("height_m", height_m)
     ny = checks.integer("grid rows", shape[0], lo=1)

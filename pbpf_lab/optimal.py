@@ -478,7 +478,7 @@ def optimal_path(
         v = u
     chain.reverse()
     pts = [s]
-    pieces = []
+    pieces: list[tuple] = []
     for u, v, geom in chain:
         if geom[0] == "line":
             _, a, pa, pb = geom

@@ -305,7 +305,7 @@ class Evolution:
 
     def best_dict(self) -> dict[str, float]:
         """The best bacterium's genes by name."""
-        return {n: float(v) for n, v in zip(self.names, self.best_genes)}
+        return {n: float(v) for n, v in zip(self.names, self.best_genes, strict=True)}
 
 
 def _mutate_segments(

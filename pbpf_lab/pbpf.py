@@ -130,7 +130,7 @@ class PBPFSettings:
 
     def encoding(self, workspace: Workspace | None = None) -> Encoding:
         """The chromosome layout; via-points span ``workspace``'s bounds (default the paper's)."""
-        ws = workspace if workspace is not None else Workspace([])
+        ws = workspace if workspace is not None else Workspace(np.zeros((0, 3)))
         genes = [
             Gene("ka", *self.ka_range, bits=self.bits, scale="log"),
             Gene("kr", *self.kr_range, bits=self.bits, scale="log"),
@@ -217,14 +217,17 @@ class Plan:
 
     @property
     def path_m(self) -> np.ndarray:
+        """The best path's points, m, shape ``(n, 2)``."""
         return self.path.path_m
 
     @property
     def length_m(self) -> float:
+        """The best path's length ``S`` (eq. 11), m."""
         return self.path.length_m
 
     @property
     def reached(self) -> bool:
+        """Whether the best path reached the goal."""
         return self.outcome is Outcome.REACHED
 
     @property

@@ -83,6 +83,7 @@ class PipelineSettings:
                 raise SettingsError(f"{name} must be a {kind.__name__}")
 
     def to_dict(self) -> dict:
+        """JSON-ready form (every field, nested settings included)."""
         return {
             "detection": dataclasses.asdict(self.detection),
             "planner": self.planner.to_dict(),
@@ -134,6 +135,7 @@ class PipelineResult:
 
     @property
     def reached(self) -> bool:
+        """Whether the planned path reached the goal."""
         return self.outcome == "reached"
 
     @functools.cached_property  # the report and report.json ask for it several times

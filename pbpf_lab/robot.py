@@ -114,6 +114,7 @@ class Trajectory:
 
     @property
     def duration_s(self) -> float:
+        """How long the execution took, s."""
         return float(self.t_s[-1])
 
     def clearance_m(self, workspace, robot_radius_m: float = 0.03) -> float:
@@ -131,6 +132,7 @@ class Trajectory:
         return workspace.path_clearance_m(self.poses[:, :2], robot_radius_m)
 
     def to_dict(self, samples: bool = True) -> dict:
+        """JSON-ready summary; with ``samples``, the poses and times too."""
         d = {
             "duration_s": self.duration_s,
             "final_error_m": self.final_error_m,

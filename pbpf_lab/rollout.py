@@ -163,7 +163,9 @@ class RolloutSettings:
         return (self.max_steps + 1) * self.step_m
 
 
-def _rollout_core(
+# Complexity 30 (C901): the stepping loop of docs/method.md §6 in one compiled function, read
+# top to bottom; split, each step's state would travel through a dozen arguments per call.
+def _rollout_core(  # noqa: C901
     ox,
     oy,
     orad,
@@ -757,7 +759,7 @@ def warm_up() -> None:
     """
     if all(getattr(k, "signatures", None) for k in (_rollout_core_jit, _rollout_batch)):
         return
-    ws = Workspace([(0.5, 0.5, 0.05)], 1.0, 1.0)
+    ws = Workspace(np.array([(0.5, 0.5, 0.05)]), 1.0, 1.0)
     rollout(ws, (0.1, 0.1), (0.9, 0.9), settings=RolloutSettings(max_steps=10))
     rollout_batch(
         ws,

@@ -16,16 +16,16 @@ Positions are in the image frame, metres (origin top-left, x right, y down).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import checks
 from .errors import InputError, MissionError
 from .optimal import optimal_path
 
 
-def simplify_path(path_m: Sequence[Sequence[float]], tol_m: float) -> np.ndarray:
+def simplify_path(path_m: ArrayLike, tol_m: float) -> np.ndarray:
     """Drop vertices that lie within ``tol_m`` of the chord joining their neighbours' anchors.
 
     Greedy and sequential: from an anchor, the chord is extended vertex by vertex for as long as
@@ -105,7 +105,7 @@ def _insert_tight_points(
     # segment's point nearest that obstacle as a vertex, so it can be pushed out.
     o = workspace.obstacles_m
     out = [p[0]]
-    for a, b in zip(p[:-1], p[1:]):
+    for a, b in zip(p[:-1], p[1:], strict=True):
         d = b - a
         dd = max(float(d @ d), 1e-300)
         t = np.clip(((o[:, :2] - a) @ d) / dd, 0.0, 1.0)
@@ -155,7 +155,7 @@ def _push_out(
                 margin_m,
             )
             best, best_clear = None, clear[k]
-            for c, pc in zip(cands, new_pt):
+            for c, pc in zip(cands, new_pt, strict=True):
                 if pc <= best_clear:
                     continue
                 new_seg = workspace.segment_clearances_m(
@@ -262,7 +262,7 @@ def _taut_in_the_paths_class(
 
 
 def shortcut_path(
-    path_m: Sequence[Sequence[float]],
+    path_m: ArrayLike,
     workspace,
     robot_radius_m: float = 0.03,
     margin_m: float = 0.007,

@@ -115,7 +115,7 @@ def reproduce_table2(
             jobs.append(Mission(ws, m.start_m, m.goal_m, VARIANTS[v]))
             keys.append((m, v))
     results = run_experiments(jobs, runs, seed, executor, progress, workers)
-    return [Row(m.name, v, r, m.paper) for (m, v), r in zip(keys, results)]
+    return [Row(m.name, v, r, m.paper) for (m, v), r in zip(keys, results, strict=True)]
 
 
 def _f(x, digits=3) -> str:
@@ -168,14 +168,14 @@ def to_markdown(rows: list[Row], main: str = "via") -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, vs in by_map.items():
-        v = vs[main]
+        row = vs[main]
         lines.append(
-            f"| {name} | {v['success_rate']:.0%} | {_f(v['best_m'])} | {_f(v['mean_m'])} | "
-            f"{_f(v['worst_m'])} | {_f(v['std_m'])} | {_f(v['paper_best_m'])} | "
-            f"{_f(v['paper_mean_m'])} | {_f(v['paper_worst_m'])} | {_f(v['paper_std_m'])} | "
-            f"{_f(v['optimal_m'])} | {_f(v['best_over_optimal'])} | "
-            f"{_f(v['mean_over_optimal'])} | {_f(v['best_over_paper'])} | "
-            f"{_f(v['mean_over_paper'])} |"
+            f"| {name} | {row['success_rate']:.0%} | {_f(row['best_m'])} | {_f(row['mean_m'])} | "
+            f"{_f(row['worst_m'])} | {_f(row['std_m'])} | {_f(row['paper_best_m'])} | "
+            f"{_f(row['paper_mean_m'])} | {_f(row['paper_worst_m'])} | "
+            f"{_f(row['paper_std_m'])} | {_f(row['optimal_m'])} | "
+            f"{_f(row['best_over_optimal'])} | {_f(row['mean_over_optimal'])} | "
+            f"{_f(row['best_over_paper'])} | {_f(row['mean_over_paper'])} |"
         )
     lines += [
         "",

@@ -17,10 +17,10 @@ from pbpf_lab.pbpf import PBPFSettings, plan
 def main(out="docs/planning_traps.png"):
     fig = Figure(figsize=(13, 10), layout="constrained")
     axes = fig.subplots(2, 2)
-    for row, name in zip(axes, ("map0", "map5")):
+    for row, name in zip(axes, ("map0", "map5"), strict=True):
         m = paper_map(name)
         ws = m.workspace()
-        for ax, genes in zip(row, ("paper", "via")):
+        for ax, genes in zip(row, ("paper", "via"), strict=True):
             p = plan(ws, m.start_m, m.goal_m, PBPFSettings(genes=genes), rng=0, record=False)
             p.plot(ax=ax)
             ax.set_title(

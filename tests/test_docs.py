@@ -77,3 +77,43 @@ def test_the_project_cites_its_own_method_page_not_a_file_it_does_not_ship():
     assert cited and cited <= sections, cited - sections
     for eq in range(1, 15):  # every equation of the paper is stated
         assert f"({eq})" in method or f"eq. {eq}" in method, eq
+
+
+def _sync_results():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "sync_results", ROOT / "scripts" / "sync_results.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_figure_the_docs_quote_is_the_one_its_benchmark_wrote():
+    problems = _sync_results().stale()
+    assert not problems, (
+        "\n".join(problems) + "\nrun the benchmark, then `python scripts/sync_results.py`"
+    )
+
+
+def test_a_stale_quote_is_found_and_rewritten(tmp_path):
+    sync = _sync_results()
+    (tmp_path / "results").mkdir()
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "results" / "bench_x.md").write_text(
+        "<!-- begin t -->1.5 s<!-- end t -->\n<!-- begin rows -->\n| a |\n| b |\n<!-- end rows -->"
+    )
+    readme = tmp_path / "README.md"
+    readme.write_text(
+        "takes <!-- from bench_x.md#t -->9 s<!-- /from --> here;\n"
+        "<!-- from bench_x.md#rows -->\n| old |\n<!-- /from -->\n"
+        "and <!-- from bench_x.md#gone -->?<!-- /from -->"
+    )
+    problems = sync.stale(tmp_path, tmp_path / "results")
+    assert "README.md: quotes bench_x.md#gone, which no results file holds" in problems
+    assert "README.md: 2 quote(s) differ from benchmarks/results" in problems
+    new, missing = sync.synced(readme.read_text(), sync.fragments(tmp_path / "results"))
+    assert missing == ["bench_x.md#gone"]
+    assert "takes <!-- from bench_x.md#t -->1.5 s<!-- /from --> here" in new
+    assert "<!-- from bench_x.md#rows -->\n| a |\n| b |\n<!-- /from -->" in new

@@ -83,7 +83,7 @@ def test_a_process_pool_gives_the_same_runs_as_one_process():
     ]
     pooled = run_experiments(missions, runs=3, seed=4, workers=2)
     serial = run_experiments(missions, runs=3, seed=4, workers=1)
-    for a, b in zip(pooled, serial):
+    for a, b in zip(pooled, serial, strict=True):
         assert [r.genes for r in a.runs] == [r.genes for r in b.runs]
         assert [r.length_m for r in a.runs] == [r.length_m for r in b.runs]
         assert a.stats == b.stats

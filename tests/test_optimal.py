@@ -64,7 +64,7 @@ def polygon_graph_length(ws, start, goal, robot_radius, n=48):
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
     rr = R / np.cos(np.pi / n) * (1 + 1e-9)
     pts = [np.array(start), np.array(goal)]
-    for (x, y, _), r in zip(obs, rr):
+    for (x, y, _), r in zip(obs, rr, strict=True):
         ring = np.column_stack([x + r * np.cos(a), y + r * np.sin(a)])
         d = np.hypot(ring[:, None, 0] - obs[:, 0], ring[:, None, 1] - obs[:, 1]) - R
         pts.extend(ring[d.min(axis=1) > 0])

@@ -130,14 +130,14 @@ def test_evolve_finds_the_minimum_and_records_every_generation():
     trace = np.array([g.best_fitness for g in ev.history])
     assert np.all(np.diff(trace) <= 0)
     np.testing.assert_array_equal(trace, ev.best_fitness_per_generation)
-    assert ev.best_dict() == {n: float(v) for n, v in zip("xyz", ev.best_genes)}
+    assert ev.best_dict() == {n: float(v) for n, v in zip("xyz", ev.best_genes, strict=True)}
 
 
 def test_same_seed_same_result_and_describe_detail():
     a = evolve(sphere, ENC, PBGASettings(generations=4), rng=11, describe=lambda g: g.sum())
     b = evolve(sphere, ENC, PBGASettings(generations=4), rng=np.random.default_rng(11))
     np.testing.assert_array_equal(a.best_bits, b.best_bits)
-    for ga, gb in zip(a.history, b.history):
+    for ga, gb in zip(a.history, b.history, strict=True):
         np.testing.assert_array_equal(ga.genes, gb.genes)
     assert a.history[2].detail == pytest.approx(a.history[2].best_genes.sum())
     assert b.history[2].detail is None

@@ -14,7 +14,7 @@ NOTEBOOK_DPI = 110
 
 
 class LabFigure(Figure):
-    """A matplotlib :class:`~matplotlib.figure.Figure` that shows itself as a PNG in a notebook.
+    r"""A matplotlib :class:`~matplotlib.figure.Figure` that shows itself as a PNG in a notebook.
 
     Without pyplot (which the library never imports, to leave no global figure state behind),
     IPython has no image formatter for a bare ``Figure`` and shows ``<Figure size ...>`` text.

@@ -284,7 +284,7 @@ def contour_lines(x, y, z: np.ndarray, levels: int, step: int = 1) -> list[np.nd
     gen = contour_generator(
         np.asarray(x)[::k], np.asarray(y)[::k], z[::k, ::k], line_type=LineType.Separate
     )
-    return [line for v in values if lo < v < hi for line in gen.lines(v)]
+    return [np.asarray(line) for v in values if lo < v < hi for line in gen.lines(v)]
 
 
 def plot_field(
@@ -457,7 +457,7 @@ def plot_history(plan, fig=None):
     ax1.set_xlabel("generation")
     ax1.set_ylabel("path length of successful bacteria (m)")
     ax1.legend(fontsize=8)
-    for g, (ratio, rho0) in zip(plan.history, population_plane(plan)):
+    for g, (ratio, rho0) in zip(plan.history, population_plane(plan), strict=True):
         ax2.scatter(ratio, rho0, s=10, color=cmap(norm(g.index)))
     ax2.set_xscale("log")
     ax2.set_xlabel("kr / ka (only the ratio shapes the path)")

@@ -19,6 +19,7 @@ interfaces; it runs in its own session, so it survives its parent when that is k
 
 from __future__ import annotations
 
+import contextlib
 import os
 import selectors
 import signal
@@ -45,15 +46,18 @@ def _read_urls(proc: subprocess.Popen, timeout_s: float) -> tuple[str, str]:
     lines: list[str] = []
     buf = b""
     deadline = time.monotonic() + timeout_s
+    out = proc.stdout
+    if out is None:
+        raise ServerError("the meshcat server was started without a pipe for its output")
     with selectors.DefaultSelector() as sel:
-        sel.register(proc.stdout, selectors.EVENT_READ)
+        sel.register(out, selectors.EVENT_READ)
         while len(lines) < 2:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise ServerError(f"the meshcat server did not start within {timeout_s:g} s")
             if not sel.select(left):
                 continue
-            chunk = os.read(proc.stdout.fileno(), 4096)
+            chunk = os.read(out.fileno(), 4096)
             if not chunk:
                 raise ServerError("the meshcat server exited before it started")
             buf += chunk
@@ -69,7 +73,7 @@ def _stop(proc: subprocess.Popen, log, grace_s: float = 3.0) -> None:
     # Module-level, and given only what it needs, so weakref.finalize keeps no viewer alive.
     if proc.poll() is None:
         try:
-            proc.stdin.close()  # the server stops by itself on EOF ...
+            _close(proc.stdin)  # the server stops by itself on EOF ...
             proc.wait(timeout=grace_s)
         except (OSError, subprocess.TimeoutExpired):
             pass
@@ -88,10 +92,13 @@ def _stop(proc: subprocess.Popen, log, grace_s: float = 3.0) -> None:
         except subprocess.TimeoutExpired:
             pass
     for f in (proc.stdin, proc.stdout, log):
-        try:
+        _close(f)
+
+
+def _close(f) -> None:
+    if f is not None:
+        with contextlib.suppress(OSError):
             f.close()
-        except (OSError, AttributeError):
-            pass
 
 
 class _Window(ViewerWindow):

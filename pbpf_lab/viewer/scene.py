@@ -85,7 +85,7 @@ def robot_animation(
     """
     anim = meshcat.animation.Animation(default_framerate=fps)
     robot = vis[ROOT]["robot"]
-    for t, m in zip(scene.key_times_s, scene.key_poses):
+    for t, m in zip(scene.key_times_s, scene.key_poses, strict=True):
         with anim.at_frame(robot, float(t) * fps) as frame:
             frame.set_transform(np.array(m, dtype=np.float64))
     return anim
@@ -250,6 +250,7 @@ class CommandList:
         self.commands: list[bytes] = []
 
     def send(self, command) -> None:
+        """Keep ``command`` as the bytes a live viewer would have been sent."""
         self.commands.append(umsgpack.packb(command.lower()))
 
 
@@ -309,5 +310,5 @@ def viewer_js() -> str:
 
 def static_page(commands: list[bytes]) -> str:
     """A standalone HTML page that replays meshcat ``commands`` (msgpack bytes)."""
-    encoded = ",\n".join('"%s"' % base64.b64encode(c).decode("ascii") for c in commands)
+    encoded = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)
     return _PAGE.format(viewer_js=viewer_js(), commands=encoded)

@@ -15,7 +15,7 @@ import time
 
 import meshcat
 
-from ..errors import InputError, SettingsError
+from ..errors import InputError, ServerError, SettingsError
 from ..field import FieldParams
 from .geometry import SceneData, ViewerSettings, build_scene
 from .live import LiveServer
@@ -80,7 +80,7 @@ class PotentialViewer:
             settings = dataclasses.replace(settings, **changes)
         self.plan, self.trajectory, self.settings = plan, trajectory, settings
         self._live: LiveServer | None = None
-        self.params = None
+        self.params: FieldParams | None = None
         self._build(None)
 
     def _build(self, params: FieldParams | None) -> None:
@@ -136,6 +136,7 @@ class PotentialViewer:
 
     @property
     def url(self) -> str | None:
+        """The live viewer's address while it serves, else None."""
         return self._live.url if self._live is not None and self._live.running else None
 
     def serve(self, timeout_s: float = 10.0) -> str:
@@ -158,7 +159,10 @@ class PotentialViewer:
             except BaseException:
                 self.close()
                 raise
-        return self._live.url
+        url = self.url
+        if url is None:
+            raise ServerError("the meshcat server stopped as soon as it started")
+        return url
 
     def close(self) -> None:
         """Stop the live server, if any (its whole process group); safe to call twice."""

@@ -48,12 +48,12 @@ def viewer_script() -> bytes:
 
 
 def pack_commands(commands: list[bytes]) -> bytes:
-    """Meshcat commands as one buffer: each prefixed by its length (uint32, little-endian).
+    r"""Meshcat commands as one buffer: each prefixed by its length (uint32, little-endian).
 
     Examples
     --------
     >>> pack_commands([b"ab", b"c"])
-    b'\\x02\\x00\\x00\\x00ab\\x01\\x00\\x00\\x00c'
+    b'\x02\x00\x00\x00ab\x01\x00\x00\x00c'
     """
     return b"".join(struct.pack("<I", len(c)) + c for c in commands)
 
@@ -69,7 +69,7 @@ def colormap_table(name: str) -> bytes:
 
 def _same_layout(a: SceneData, b: SceneData) -> bool:
     # What draw() sends and draw_moving() does not: equal, or the whole scene is sent again.
-    return (
+    return bool(
         a.surface.vertices.shape == b.surface.vertices.shape
         and np.array_equal(a.surface.vertices[:, :2], b.surface.vertices[:, :2])
         and np.array_equal(a.obstacles, b.obstacles)

@@ -48,6 +48,9 @@ class FigureWidget:
 
     #: Resolution of the shown picture: about 510 x 380 px for a 6.4 x 4.8 in figure.
     dpi = 80
+    #: The figure and its Agg canvas, made by :meth:`_new_figure` in the subclass's constructor.
+    figure: Figure
+    _canvas: FigureCanvasAgg
 
     def _new_figure(self, size: tuple[float, float]) -> Figure:
         import ipywidgets as w
@@ -55,7 +58,7 @@ class FigureWidget:
         # Drawn at the resolution shown, with a fixed layout: a layout engine costs ~10 ms a
         # frame, and drawing at a higher dpi to downsample would cost the rest.
         fig = Figure(figsize=size, dpi=self.dpi)
-        FigureCanvasAgg(fig)
+        self._canvas = FigureCanvasAgg(fig)
         self.picture = w.Image(format="jpeg")
         self.status = w.HTML()
         self._frame = self._background = None
@@ -87,7 +90,7 @@ class FigureWidget:
         :meth:`_invalidate`), the pictures over it (:meth:`_picture_artists`), the dynamic
         artists on top; each frame restores the deepest layer kept and draws the rest.
         """
-        canvas = self.figure.canvas
+        canvas = self._canvas
         dynamic = self._dynamic_artists()
         if dynamic is None:
             canvas.draw()

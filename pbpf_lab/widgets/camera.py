@@ -17,9 +17,11 @@ back by name and is said in one line; nothing is raised into the kernel's log.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import anywidget
+import numpy as np
 import traitlets
 
 from ..errors import PbpfLabError
@@ -109,9 +111,10 @@ class BrowserCamera(anywidget.AnyWidget):
 
     def __init__(self, description: str = "browser camera"):
         super().__init__(description=description)
-        self.image = None
+        self.image: np.ndarray | None = None
         self.problem: tuple[str, str] | None = None
-        self._on_frame, self._on_problem = [], []
+        self._on_frame: list[Callable[[np.ndarray], object]] = []
+        self._on_problem: list[Callable[[str, str], object]] = []
         self.on_msg(lambda widget, content, buffers: self.receive(content, buffers))
 
     def on_frame(self, callback) -> None:

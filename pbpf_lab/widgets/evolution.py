@@ -92,7 +92,7 @@ class EvolutionPlayer(FigureWidget):
 
         # The population: every generation faint, the one on screen in colour.
         penalty = plan.settings.rollout.max_length_m
-        self._ratio, self._rho0 = map(list, zip(*population_plane(plan)))
+        self._ratio, self._rho0 = map(list, zip(*population_plane(plan), strict=True))
         ax_pop.scatter(np.concatenate(self._ratio), np.concatenate(self._rho0), s=6, color="0.85")
         reached = np.concatenate([g.fitness[g.fitness < penalty] for g in plan.history])
         norm = (
