@@ -23,6 +23,7 @@ import math
 import os
 import time
 from dataclasses import dataclass, field, replace
+from enum import Enum
 
 import numpy as np
 
@@ -128,6 +129,16 @@ def _check_range(value) -> tuple[float, float]:
     if not 0 < r_min < r_max:
         raise SettingsError(f"radius range must have 0 < RMIN < RMAX, got {r_min:g}:{r_max:g}")
     return r_min, r_max
+
+
+class DetectionOutcome(str, Enum):
+    """Whether a detection found obstacles (a string enum, as every outcome of the package)."""
+
+    DETECTED = "detected"
+    NONE = "none"
+
+    def __str__(self) -> str:
+        return self.value
 
 
 @dataclass(frozen=True)
@@ -265,8 +276,8 @@ class Detection:
     image : ndarray
         The gray image that was searched (the caller's array itself when it was float32
         gray already: it is not copied).
-    outcome : str
-        ``"detected"`` or ``"none"``.
+    outcome : DetectionOutcome
+        ``DETECTED`` or ``NONE`` (a string enum: ``== "detected"`` holds too).
     reason : str
         A sentence saying why.
     seconds : float
@@ -292,7 +303,7 @@ class Detection:
     peaks: Peaks
     radii: Radii
     image: np.ndarray
-    outcome: str
+    outcome: DetectionOutcome
     reason: str
     seconds: float
     timings_s: dict = field(default_factory=dict)
@@ -352,7 +363,7 @@ class Detection:
             "obstacles": obs,
             "dc": None if not np.isfinite(self.dc) else float(self.dc),
             "seconds": float(self.seconds),
-            "outcome": self.outcome,
+            "outcome": self.outcome.value,
             "reason": self.reason,
             "template": {
                 "source": self.template.source,
@@ -596,13 +607,13 @@ def detect(
         scale = from_obstacle_diameter(obstacles[:, 2], obstacle_diameter_m)
     n_drop = int((~ok).sum())
     if len(obstacles):
-        outcome = "detected"
+        outcome = DetectionOutcome.DETECTED
         reason = (
             f"{len(obstacles)} correlation peak(s) above {settings.threshold:g} of a clean "
             f"obstacle's peak"
         )
     else:
-        outcome = "none"
+        outcome = DetectionOutcome.NONE
         best = float(plane.max()) if plane.size else 0.0
         reason = (
             f"no correlation peak above {settings.threshold:g} of a clean obstacle's peak "

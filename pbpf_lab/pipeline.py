@@ -37,6 +37,7 @@ from .experiment import MAX_RUNS, ExperimentResult, Progress, run_experiment
 from .metrics import Score, score
 from .pbpf import PBPFSettings, Plan
 from .robot import RobotSettings, Trajectory, simulate
+from .rollout import Outcome
 from .scale import ImageScale
 from .workspace import METRES_PER_PX, check_mission
 
@@ -100,9 +101,10 @@ class PipelineResult:
 
     Attributes
     ----------
-    outcome : str
-        ``"reached"`` when the best run reached the goal (commands were made and executed),
-        else the best run's failure (``"stuck"``, ``"unreachable"``, ...).
+    outcome : Outcome
+        ``REACHED`` when the best run reached the goal (commands were made and executed),
+        else the best run's failure (``STUCK``, ``UNREACHABLE``, ...): the planner's
+        :class:`~pbpf_lab.rollout.Outcome`, a string enum (``== "reached"`` holds too).
     reason : str
         A sentence saying what happened.
     detection : Detection
@@ -120,7 +122,7 @@ class PipelineResult:
         Those true obstacles ``(x_px, y_px, r_px)``.
     """
 
-    outcome: str
+    outcome: Outcome
     reason: str
     detection: Detection
     experiment: ExperimentResult
@@ -136,7 +138,7 @@ class PipelineResult:
     @property
     def reached(self) -> bool:
         """Whether the planned path reached the goal."""
-        return self.outcome == "reached"
+        return self.outcome is Outcome.REACHED
 
     @functools.cached_property  # the report and report.json ask for it several times
     def commanded_clearance_m(self) -> float:
@@ -171,7 +173,7 @@ class PipelineResult:
     def to_dict(self) -> dict:
         """The ``report.json`` content: each stage as its own command prints it, and more."""
         return {
-            "outcome": self.outcome,
+            "outcome": self.outcome.value,
             "reason": self.reason,
             "detect": self.detection.to_dict(),
             "score": None if self.score is None else self.score.to_dict(),
@@ -272,7 +274,7 @@ def run_pipeline(
     >>> m = paper_map("map4")
     >>> r = run_pipeline(m.image_path, m.start_m, m.goal_m,
     ...                  settings=PipelineSettings(runs=2), workers=1)
-    >>> r.outcome, r.detection.n_obstacles, bool(r.trajectory.final_error_m < 1e-9)
+    >>> r.outcome.value, r.detection.n_obstacles, bool(r.trajectory.final_error_m < 1e-9)
     ('reached', 12, True)
     """
     t0 = time.perf_counter()
@@ -348,7 +350,7 @@ def run_pipeline(
         )
     timings["track"] = time.perf_counter() - t2
     return PipelineResult(
-        outcome=best.outcome.value,
+        outcome=best.outcome,
         reason=reason,
         detection=detection,
         experiment=experiment,

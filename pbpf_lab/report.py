@@ -143,7 +143,7 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
     d, ex, plan = result.detection, result.experiment, result.plan
     st = ex.stats
     summary = [
-        ("outcome", result.outcome),
+        ("outcome", result.outcome.value),
         ("what happened", result.reason),
         (
             "image",

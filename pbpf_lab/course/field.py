@@ -305,7 +305,7 @@ def check_is_stuck(fn, hidden: bool = False) -> Report:
 class Walk:
     """A path stepped with the student's forces: its points and how it ended."""
 
-    outcome: str
+    outcome: Outcome
     path_m: np.ndarray
 
     @property
@@ -336,16 +336,16 @@ def walk(
     for _ in range(settings.max_steps):
         if math.hypot(*(goal - q)) <= step:
             path.append(goal)
-            return Walk("reached", np.array(path))
+            return Walk(Outcome.REACHED, np.array(path))
         f = np.asarray(attractive(q, goal, params.ka), dtype=float) + np.asarray(
             repulsive(q, obs, params.kr, params.rho0_m, settings.robot_radius_m), dtype=float
         )
         n = math.hypot(*f)
         if not 0 < n < math.inf:
-            return Walk("stuck", np.array(path))
+            return Walk(Outcome.STUCK, np.array(path))
         q = q + step * f / n
         if any(math.hypot(q[0] - x, q[1] - y) <= r + settings.robot_radius_m for x, y, r in obs):
-            return Walk("collided", np.array(path))
+            return Walk(Outcome.COLLIDED, np.array(path))
         path.append(q)
         if stuck(
             np.array(path),
@@ -353,8 +353,8 @@ def walk(
             min_progress=settings.trap_progress,
             step_m=step,
         ):
-            return Walk("stuck", np.array(path))
-    return Walk("out_of_steps", np.array(path))
+            return Walk(Outcome.STUCK, np.array(path))
+    return Walk(Outcome.OUT_OF_STEPS, np.array(path))
 
 
 # -------------------------------------------------------------------------------------------
