@@ -56,3 +56,36 @@ def save(name: str, markdown: str) -> Path:
         "(scripts/sync_results.py). -->\n\n" + markdown.strip() + "\n"
     )
     return write_text(RESULTS / f"{name}.md", text)
+
+
+class record:
+    """Tee what a benchmark prints into ``benchmarks/results/<name>.md`` (written on success).
+
+    ``with record("bench_x", save_it=not args.quick): print(...)``: the file is the printed
+    Markdown, under a line saying where and when it ran; a quick run saves nothing.
+    """
+
+    def __init__(self, name: str, save_it: bool = True):
+        self.name, self.save_it, self.parts = name, save_it, []
+
+    def __enter__(self) -> record:
+        import contextlib
+
+        self._stdout = sys.stdout
+        self._redirect = contextlib.redirect_stdout(self)
+        self._redirect.__enter__()
+        print(f"Run {machine()}.\n")
+        return self
+
+    def write(self, text: str) -> int:
+        self.parts.append(text)
+        return self._stdout.write(text)
+
+    def flush(self) -> None:
+        self._stdout.flush()
+
+    def __exit__(self, kind, value, tb) -> bool:
+        self._redirect.__exit__(kind, value, tb)
+        if kind is None and self.save_it:
+            save(self.name, "".join(self.parts))
+        return False

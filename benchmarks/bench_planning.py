@@ -3,6 +3,8 @@
     PYTHONPATH=. python benchmarks/bench_planning.py            # the full check (~1 min)
     PYTHONPATH=. python benchmarks/bench_planning.py --quick    # 5 runs per map, fewer repeats
 
+The full run writes benchmarks/results/bench_planning.md (the README and docs quote it).
+
 Targets (brief):
 1. One PBPF run with the default settings <= 0.5 s after warm-up (median per map).
 2. The compiled rollout >= 20x faster than the same loop interpreted by Python, on the same
@@ -24,6 +26,7 @@ import statistics
 import time
 
 import numpy as np
+from _results import fragment, record
 
 from pbpf_lab.maps import paper_maps
 from pbpf_lab.optimal import optimal_path
@@ -43,9 +46,8 @@ def timed(fn, repeats):
 
 def bench_plan_speed(repeats):
     print("## 1. One PBPF run, default settings (genes 'via'), after warm-up\n")
-    print("| map | median s | evaluations | s per 1000 paths |")
-    print("|---|---|---|---|")
-    worst = 0.0
+    table = ["| map | median s | evaluations | s per 1000 paths |", "|---|---|---|---|"]
+    worst, medians = 0.0, []
     for m in paper_maps():
         ws = m.workspace()
         opt = optimal_path(ws, m.start_m, m.goal_m)
@@ -58,7 +60,10 @@ def bench_plan_speed(repeats):
         )
         n = PBPFSettings().ga.evaluations(len(PBPFSettings().encoding().genes))
         worst = max(worst, t)
-        print(f"| {m.name} | {t:.3f} | {n} | {1000 * t / n:.3f} |")
+        medians.append(t)
+        table.append(f"| {m.name} | {t:.3f} | {n} | {1000 * t / n:.3f} |")
+    print(fragment("plan_speed_table", "\n".join(table)))
+    print(f"\none run: {fragment('plan_s', f'{min(medians):.2f}-{max(medians):.2f} s')}")
     print(
         f"\nslowest map median: {worst:.3f} s (target <= 0.5 s): "
         f"{'PASS' if worst <= 0.5 else 'FAIL'}\n"
@@ -111,11 +116,11 @@ def bench_rollout_speed(n_paths):
         f"({n_paths} per map), run by `_rollout_core` compiled and by its `.py_func`"
         " (the interpreted loop), on numpy arrays and on Python lists.\n"
     )
-    print(
+    table = [
         "| map | steps/path | numba us/path | python(lists) us/path | "
-        "python(numpy) us/path | speed-up vs lists | vs numpy |"
-    )
-    print("|---|---|---|---|---|---|---|")
+        "python(numpy) us/path | speed-up vs lists | vs numpy |",
+        "|---|---|---|---|---|---|---|",
+    ]
     settings = PBPFSettings()
     ratios = []
     for m in paper_maps():
@@ -136,10 +141,11 @@ def bench_rollout_speed(n_paths):
         t_py = timed(lambda lists=lists: [_rollout_core(*a) for a in lists], 3) / len(fast)
         t_np = timed(lambda fast=fast: [_rollout_core(*a) for a in fast], 1) / len(fast)
         ratios.append(t_py / t_jit)
-        print(
+        table.append(
             f"| {m.name} | {steps:.0f} | {1e6 * t_jit:.1f} | {1e6 * t_py:.0f} | "
             f"{1e6 * t_np:.0f} | {t_py / t_jit:.0f}x | {t_np / t_jit:.0f}x |"
         )
+    print(fragment("rollout_speed_table", "\n".join(table)))
     worst = min(ratios)
     print(
         f"\nsmallest speed-up (against the faster interpreted variant, lists): {worst:.0f}x "
@@ -154,17 +160,19 @@ def bench_reproduce(runs):
     rows = reproduce_table2(runs=runs)
     seconds = time.perf_counter() - t0
     ok_time = seconds <= 60
-    print(to_markdown(rows))
+    print(fragment("table2_full", to_markdown(rows)))
     print(
-        f"reproduce wall time: {seconds:.1f} s for {len(rows) * runs} runs "
+        f"reproduce wall time: {fragment('reproduce_s', f'{seconds:.1f} s')} for "
+        f"{fragment('reproduce_runs', str(len(rows) * runs))} runs "
         f"(target <= 60 s): {'PASS' if ok_time else 'FAIL'}\n"
     )
+    print(readme_summary(rows))
     print("Targets per map, default variant `via`:\n")
-    print(
+    table = [
         "| map | best reached | min clearance (m) | best <= paper best | "
-        "mean <= paper mean | best/optimal | mean/optimal |"
-    )
-    print("|---|---|---|---|---|---|---|")
+        "mean <= paper mean | best/optimal | mean/optimal |",
+        "|---|---|---|---|---|---|---|",
+    ]
     all_ok = ok_time
     for r in rows:
         if r.variant != "via":
@@ -179,14 +187,54 @@ def bench_reproduce(runs):
             v["mean_m"] <= v["paper_mean_m"],
         )
         all_ok &= all(checks)
-        print(
+        table.append(
             f"| {r.map} | {'yes' if checks[0] else 'NO'} | {clear:.4f} | "
             f"{'yes' if checks[2] else 'NO'} ({v['best_m']:.3f} vs {v['paper_best_m']:.3f}) |"
             f" {'yes' if checks[3] else 'NO'} ({v['mean_m']:.3f} vs {v['paper_mean_m']:.3f})"
             f" | {v['best_over_optimal']:.3f} | {v['mean_over_optimal']:.3f} |"
         )
-    print()
+    print(fragment("targets_table", "\n".join(table)) + "\n")
     return all_ok
+
+
+def readme_summary(rows) -> str:
+    """The README's Table 2 and its sentences, as fragments."""
+    via = [r.values() for r in rows if r.variant == "via"]
+    paper = {r.map: r.values() for r in rows if r.variant == "paper"}
+    table = [
+        "| map | reached | best | mean | worst | std | paper best | paper mean | optimal | "
+        "best / optimal |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for v in via:
+        table.append(
+            f"| {v['map']} | {v['success_rate']:.0%} | {v['best_m']:.3f} | {v['mean_m']:.3f} | "
+            f"{v['worst_m']:.3f} | {v['std_m']:.3f} | {v['paper_best_m']:.3f} | "
+            f"{v['paper_mean_m']:.3f} | {v['optimal_m']:.3f} | {v['best_over_optimal']:.3f} |"
+        )
+    # Percent over the optimum, to 0.1 % (+ 0.0: no "-0.0" where a sampled path rounds under).
+    best = [round(100 * (v["best_over_optimal"] - 1), 1) + 0.0 for v in via]
+    mean = [round(100 * (v["mean_over_optimal"] - 1), 1) + 0.0 for v in via]
+    beats = all(v["best_m"] <= v["paper_best_m"] and v["mean_m"] <= v["paper_mean_m"] for v in via)
+    trapped = [k for k, v in paper.items() if v["success_rate"] == 0]
+    reached = {k: v for k, v in paper.items() if v["success_rate"] > 0}
+    lengths = ", ".join(f"{v['best_m']:.3f}" for v in reached.values())
+    return "\n".join(
+        [
+            "### For the README\n",
+            fragment("table2", "\n".join(table)),
+            "",
+            f"Default planner: best and mean "
+            f"{fragment('beats_paper', 'shorter than' if beats else 'NOT all shorter than')} "
+            f"the paper's on all six maps, within "
+            f"{fragment('best_within', f'{min(best):.1f}-{max(best):.1f} %')} (best) and "
+            f"{fragment('mean_within', f'{min(mean):.1f}-{max(mean):.1f} %')} (mean) of the "
+            f"optimum. The paper's gene set: trapped on "
+            f"{fragment('paper_trapped', ' and '.join(trapped) or 'none')}; on "
+            f"{', '.join(reached)} its best paths are "
+            f"{fragment('paper_reached_m', lengths + ' m')}.\n",
+        ]
+    )
 
 
 def bench_slider(repeats):
@@ -223,13 +271,17 @@ def bench_slider(repeats):
             fn(p)
             times[k].append(time.perf_counter() - t0)
     base = np.array(times["field on every cell (baseline)"])
-    print("| step | ms (median) | / every-cell field (median of per-round ratios) |")
-    print("|---|---|---|")
+    table = [
+        "| step | ms (median) | / every-cell field (median of per-round ratios) |",
+        "|---|---|---|",
+    ]
     for k, v in times.items():
-        print(f"| {k} | {1e3 * np.median(v):.2f} | {np.median(np.array(v) / base):.2f} |")
+        table.append(f"| {k} | {1e3 * np.median(v):.2f} | {np.median(np.array(v) / base):.2f} |")
+    print(fragment("slider_table", "\n".join(table)))
     ms = 1e3 * float(np.median(times[list(variants)[-1]]))
     print(
-        f"\none slider frame: {ms:.1f} ms, {1000 / ms:.0f} frames/s (target <= 100 ms, "
+        f"\none slider frame: {fragment('slider_ms', f'{ms:.0f} ms')}, {1000 / ms:.0f} "
+        f"frames/s (target <= 100 ms, "
         f"the limit of a response that feels instant): {'PASS' if ms <= 100 else 'FAIL'}\n"
     )
     return ms <= 100
@@ -240,11 +292,12 @@ def main():
     ap.add_argument("--quick", action="store_true", help="5 runs per map, fewer repeats")
     args = ap.parse_args()
     warm_up()
-    ok = bench_plan_speed(repeats=3 if args.quick else 7)
-    ok &= bench_rollout_speed(n_paths=20 if args.quick else 60)
-    ok &= bench_reproduce(runs=5 if args.quick else 30)
-    ok &= bench_slider(repeats=20 if args.quick else 60)
-    print("ALL TARGETS MET" if ok else "SOME TARGETS MISSED")
+    with record("bench_planning", save_it=not args.quick):  # a quick run writes nothing
+        ok = bench_plan_speed(repeats=3 if args.quick else 7)
+        ok &= bench_rollout_speed(n_paths=20 if args.quick else 60)
+        ok &= bench_reproduce(runs=5 if args.quick else 30)
+        ok &= bench_slider(repeats=20 if args.quick else 60)
+        print("ALL TARGETS MET" if ok else "SOME TARGETS MISSED")
     return 0 if ok else 1
 
 

@@ -13,7 +13,8 @@ polyline's clearance from the inflated obstacles (mm); for each way of executing
 of the ``ROBOT_SEEDS`` trajectories touched an obstacle, and the smallest clearance of the
 median trajectory and of the worst (mm).
 
-Run: ``PYTHONPATH=. python benchmarks/bench_tracking.py`` (about a minute on 2 cores).
+Run: ``PYTHONPATH=. python benchmarks/bench_tracking.py`` (about a minute on 2 cores); it
+writes benchmarks/results/bench_tracking.md (the docs quote it).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+from _results import fragment, record
 
 from pbpf_lab.commands import CommandSettings, path_to_commands
 from pbpf_lab.experiment import run_experiment
@@ -44,6 +46,11 @@ def executed(cmds, ws, feedback: bool) -> tuple[int, float, float]:
 
 
 def main() -> int:
+    with record("bench_tracking"):
+        return table()
+
+
+def table() -> int:
     rows = []
     for name in MAP_NAMES:
         m = paper_map(name)
@@ -89,6 +96,27 @@ def main() -> int:
             f"| {name} | {no} | {to:.0f} | {nn} | {tn:.0f} | {topt:.0f} | {tn / topt:.2f} "
             f"| {lp:.3f} | {lc:.3f} | {cc:.1f} | {ex_(eo)} | {ex_(en)} | {ex_(ef)} |"
         )
+    docs = [
+        "| map | commands before | turning before | commands | turning | optimum's turning "
+        "| ratio | commanded clearance |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, no, to, nn, tn, topt, _, _, cc, *_ in rows:
+        docs.append(
+            f"| {name} | {no} | {to:.0f}° | {nn} | {tn:.0f}° | {topt:.0f}° | {tn / topt:.2f} "
+            f"| {cc:.1f} mm |"
+        )
+    print("\n" + fragment("commands_table", "\n".join(docs)))
+    name, no, to, nn, tn, topt = rows[0][:6]  # map0, the demo's map, for the README
+    touched = sum(r[11][0] for r in rows)
+    print(
+        f"\n{name}: {fragment('map0_commands', f'{nn} commands turning {tn:.0f}°')} "
+        f"(the optimum's turn {fragment('map0_optimum_turn', f'{topt:.0f}°')}; every merged "
+        f"vertex of the raw path: {fragment('map0_raw_commands', f'{no} commands and {to:.0f}°')}"
+        f"); with camera feedback "
+        f"{fragment('feedback_touched', f'{touched} of {len(rows) * n}')} noisy runs touched "
+        "an obstacle."
+    )
     ok = all(r[3] <= 20 and r[4] <= 1.3 * r[5] and r[11][0] == 0 for r in rows)
     print(
         f"\ntargets (<= 20 commands, turning <= 1.3 x the optimum's, no touch with camera "

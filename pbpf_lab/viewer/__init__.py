@@ -13,7 +13,9 @@
 The frame: scene ``(X, Y, Z) = (x, -y, height)`` from the image's ``(x, y)``, right-handed,
 z up, so the scene seen from above is the camera's image (:mod:`pbpf_lab.viewer.geometry`).
 
-The core never imports this package (nor meshcat); neither do the 2D widgets.
+The core never imports this package (nor meshcat). The 2D widgets import it only when a 3D
+view is first asked for (the field's *3D view*, the app's 3D tab), so a notebook that never
+shows one never loads meshcat.
 """
 
 import warnings

@@ -18,7 +18,7 @@
   best plan in 3D with the robot executing it (:mod:`pbpf_lab.viewer`).
 
 Each widget draws on a matplotlib Agg figure whose artists are updated in place and shows
-it as a PNG (an ``ipywidgets.Image``), so it works in JupyterLab, on Binder and under nbval
+it as a JPEG (an ``ipywidgets.Image``), so it works in JupyterLab, on Binder and under nbval
 without a matplotlib widget backend. Everything a widget shows is also an attribute (the
 current path, grid, generation), so it can be driven and checked from code.
 """

@@ -1,4 +1,4 @@
-"""What the widgets share: a figure shown as a PNG, and the line that says what happened."""
+"""What the widgets share: a figure shown as a JPEG, and the line that says what happened."""
 
 from __future__ import annotations
 

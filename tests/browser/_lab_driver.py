@@ -256,66 +256,176 @@ class Console:
             self.errors.append(msg.text)
 
 
+#: JupyterLab's modal dialogs (the kernel chooser, a kernel error, a save conflict ...).
+DIALOG = ".jp-Dialog"
+#: The one dialog a student answers by pressing its default button: "Select Kernel", with
+#: the notebook's own kernel offered (JupyterLab asks when a kernel was slow to start).
+KERNEL_CHOOSER = re.compile(r"Select Kernel", re.I)
+#: The open notebook's panel.
+PANEL = ".jp-NotebookPanel:not(.lm-mod-hidden) "
+
+
+class LabError(AssertionError):
+    """The page did not do what the test waited for; the message says what it shows."""
+
+
+def handle_dialog(page) -> bool:
+    """Deal with a JupyterLab dialog at once: the kernel chooser is accepted with the kernel
+    it offers, any other dialog fails with its text. True when there was one."""
+    dialog = page.query_selector(DIALOG)
+    if dialog is None:
+        return False
+    text = " ".join(dialog.inner_text().split())
+    offered = page.evaluate(
+        f"() => document.querySelector('{DIALOG} select')?.selectedOptions[0]?.text ?? ''"
+    )
+    if KERNEL_CHOOSER.search(text) and offered and "No Kernel" not in offered:
+        page.click(f"{DIALOG} .jp-mod-accept", timeout=10_000)
+        page.wait_for_selector(DIALOG, state="detached", timeout=10_000)
+        return True
+    raise LabError(f"JupyterLab showed a dialog: {text[:300]!r}")
+
+
+def state(page) -> str:
+    """What the open notebook shows: the kernel's status and its cells' prompts."""
+    return page.evaluate(
+        """panel => { const k = document.querySelector(panel + '.jp-Notebook-ExecutionIndicator');
+             const p = [...document.querySelectorAll(panel + '.jp-CodeCell .jp-InputPrompt')]
+                 .map(e => e.textContent.trim());
+             const running = [...document.querySelectorAll(panel + '.jp-CodeCell')]
+                 .find(c => /\\[\\*\\]/.test(c.querySelector('.jp-InputPrompt')?.textContent));
+             const src = running?.querySelector('.cm-content')?.innerText.split('\\n')[0] ?? '';
+             return `kernel: ${k ? (k.getAttribute('title') || '?') : 'no indicator'}; `
+                 + `${p.filter(t => /\\[\\d+\\]/.test(t)).length} of ${p.length} cells ran, `
+                 + `${p.filter(t => /\\[\\*\\]/.test(t)).length} queued or running`
+                 + (src ? ` (running: ${src.slice(0, 80)})` : ''); }""",
+        PANEL,
+    )
+
+
+def wait_until(page, predicate: str, arg=None, timeout_ms: float = 60_000, what: str = ""):
+    """Wait until the JavaScript ``predicate(arg)`` is truthy and return its value.
+
+    A JupyterLab dialog ends the wait at once (:func:`handle_dialog`: the kernel chooser is
+    answered and the wait goes on, any other fails); a timeout raises :class:`LabError`
+    saying what the notebook shows (:func:`state`), not only that time ran out."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    js = f"""([arg, dialog]) => {{ if (document.querySelector(dialog)) return {{dialog: 1}};
+              const v = ({predicate})(arg); return v ? {{value: v}} : false; }}"""
+    deadline = time.monotonic() + timeout_ms / 1000
+    while True:
+        left_ms = 1000 * (deadline - time.monotonic())
+        try:
+            if left_ms <= 0:
+                raise PlaywrightTimeout("")
+            got = page.wait_for_function(js, arg=[arg, DIALOG], timeout=left_ms).json_value()
+        except PlaywrightTimeout:
+            raise LabError(
+                f"{what or 'waited'}: not done after {timeout_ms / 1000:.0f} s; {state(page)}"
+            ) from None
+        if "dialog" in got:
+            handle_dialog(page)
+            continue
+        return got["value"]
+
+
 def open_notebook(page, lab: Lab, notebook: str, timeout_ms: float = 60_000) -> None:
     """Open ``notebook`` and wait until its kernel is idle."""
     page.goto(lab.url(notebook))
-    page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=timeout_ms)
+    wait_until(
+        page,
+        "() => !!document.querySelector('.jp-Notebook .jp-Cell')",
+        None,
+        timeout_ms,
+        f"open {notebook}",
+    )
     wait_kernel_idle(page, timeout_ms)
 
 
 def wait_kernel_idle(page, timeout_ms: float = 60_000) -> None:
     # The toolbar's kernel indicator names the state in its title ("Kernel status: Idle").
-    page.wait_for_function(
-        """() => { const el = document.querySelector(
-                '.jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook-ExecutionIndicator');
+    wait_until(
+        page,
+        """panel => { const el = document.querySelector(panel + '.jp-Notebook-ExecutionIndicator');
              return el && /Idle/i.test(el.getAttribute('title') || el.dataset.status || ''); }""",
-        timeout=timeout_ms,
+        PANEL,
+        timeout_ms,
+        "the kernel to be idle",
     )
 
 
-def run_all(page, timeout_ms: float = 300_000) -> float:
-    """Run all cells from the Run menu; return the seconds until every cell has run."""
+def _click(page, selector: str, timeout_ms: float = 15_000) -> None:
+    # A dialog over the page would hold a click until its timeout: deal with it first.
+    handle_dialog(page)
+    page.click(selector, timeout=timeout_ms)
+
+
+def run_all(page, timeout_ms: float = 600_000, stall_ms: float = 240_000) -> float:
+    """Run all cells from the Run menu; return the seconds until every cell has run.
+
+    Three tries to start it; then :class:`LabError` with what the page shows. Once started,
+    the run may take ``timeout_ms`` in all, but no cell may stay unfinished ``stall_ms``."""
     t0 = time.perf_counter()
     for attempt in range(3):
-        # The command acts on the current notebook: make it current, and wait until the
-        # menu item is enabled (it is disabled while JupyterLab has no current notebook).
-        page.click(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Cell .jp-InputPrompt >> nth=0")
-        page.click("div.lm-MenuBar-itemLabel:text-is('Run')")
-        page.click("li[data-command='runmenu:run-all']:not(.lm-mod-disabled)")
-        try:  # started: some cell is queued, running or done
-            page.wait_for_function(
-                r"""() => [...document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden)'
-                          + ' .jp-CodeCell .jp-InputPrompt')]
-                          .some(e => /\[(\*|\d+)\]/.test(e.textContent))""",
-                timeout=15_000,
+        try:
+            # The command acts on the current notebook: make it current, and wait until the
+            # menu item is enabled (disabled while JupyterLab has no current notebook).
+            _click(page, PANEL + ".jp-Cell .jp-InputPrompt >> nth=0")
+            _click(page, "div.lm-MenuBar-itemLabel:text-is('Run')")
+            _click(page, "li[data-command='runmenu:run-all']:not(.lm-mod-disabled)")
+            wait_until(  # started: some cell is queued, running or done
+                page,
+                r"""panel => [...document.querySelectorAll(panel + '.jp-CodeCell .jp-InputPrompt')]
+                              .some(e => /\[(\*|\d+)\]/.test(e.textContent))""",
+                PANEL,
+                15_000,
+                "Run All to start",
             )
             break
-        except Exception:
+        except Exception as exc:  # a try that failed: said below if it was the last
+            why = exc
             page.screenshot(path=f"/tmp/pbpf-lab-run-all-{attempt}.png")
-            page.keyboard.press("Escape")
-    wait_all_ran(page, timeout_ms)
+            page.keyboard.press("Escape")  # a menu left open
+    else:
+        raise LabError(f"Run All did not start in 3 tries ({why}); {state(page)}")
+    wait_all_ran(page, timeout_ms, stall_ms)
     return time.perf_counter() - t0
 
 
 ERROR_OUTPUT = ".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr']"
 
 
-def wait_all_ran(page, timeout_ms: float = 300_000) -> None:
+def wait_all_ran(page, timeout_ms: float = 600_000, stall_ms: float = 240_000) -> None:
     """Wait until every code cell of the open notebook shows an execution count, or the run
-    stopped at an error (raised, with the error's text)."""
-    state = page.wait_for_function(
-        r"""sel => { const panel = '.jp-NotebookPanel:not(.lm-mod-hidden) ';
-             const p = [...document.querySelectorAll(panel + '.jp-CodeCell .jp-InputPrompt')];
-             if (p.length > 0 && p.every(e => /\[\d+\]/.test(e.textContent))) return 'done';
-             const running = p.some(e => /\[\*\]/.test(e.textContent));
-             const err = [...document.querySelectorAll(panel + sel)]
-                 .find(e => /Traceback|Error/.test(e.textContent));
-             return !running && err ? err.textContent.slice(-400) : false; }""",
-        arg=ERROR_OUTPUT,
-        timeout=timeout_ms,
-    ).json_value()
-    if state != "done":
-        raise AssertionError(f"Run All stopped at an error: {state}")
+    stopped at an error (raised, with the error's text). A run that makes no progress for
+    ``stall_ms`` (no new cell done: a dead kernel, a lost message) fails then, not at the
+    end of ``timeout_ms``."""
+    deadline = time.monotonic() + timeout_ms / 1000
+    done = -1
+    while True:
+        left_ms = min(stall_ms, 1000 * (deadline - time.monotonic()))
+        got = wait_until(
+            page,
+            r"""([panel, sel, before]) => {
+                 const p = [...document.querySelectorAll(panel + '.jp-CodeCell .jp-InputPrompt')];
+                 const n = p.filter(e => /\[\d+\]/.test(e.textContent)).length;
+                 if (p.length > 0 && n === p.length) return 'done';
+                 const running = p.some(e => /\[\*\]/.test(e.textContent));
+                 const err = [...document.querySelectorAll(panel + sel)]
+                     .find(e => /Traceback|Error/.test(e.textContent));
+                 if (!running && err) return 'error: ' + err.textContent.slice(-400);
+                 return n !== before ? 'ran ' + n : false; }""",
+            [PANEL, ERROR_OUTPUT, done],
+            max(left_ms, 1),
+            "Run All to finish (no cell finished in the last "
+            f"{min(stall_ms, timeout_ms) / 1000:.0f} s)",
+        )
+        if got == "done":
+            return
+        if got.startswith("error: "):
+            raise LabError(f"Run All stopped at an error: {got[7:]}")
+        done = int(got.split()[1])
 
 
 def code_cells(page) -> list[dict]:
@@ -374,18 +484,36 @@ def screenshot_notebook(page, path, width: int = 1400, max_height: int = 16000) 
     page.set_viewport_size({"width": width, "height": min(int(height) + 160, max_height)})
     page.evaluate("""() => document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden) *')
                              .forEach(e => { if (e.scrollTop) e.scrollTop = 0; })""")
-    page.wait_for_timeout(800)  # re-layout, images and iframes re-painted
+    painted(page)
+    wait_until(
+        page,
+        "() => [...document.images].every(i => i.complete)",
+        None,
+        30_000,
+        "the notebook's pictures to load",
+    )
     page.screenshot(path=str(path))
     page.set_viewport_size(old)
 
 
-def canvas_picture(frame_locator, page) -> np.ndarray:
-    """The pixels of the 3D view's WebGL canvas as the page shows them."""
-    canvas = frame_locator.locator("canvas").first
-    canvas.wait_for(state="visible", timeout=60_000)
-    page.wait_for_timeout(1500)  # three.js draws on the next animation frames
-    png = canvas.screenshot()
-    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+def painted(page) -> None:
+    """Return once the page has painted twice since the call (a re-layout shown)."""
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+
+
+def canvas_picture(scope, page, until=None, timeout_ms: float = 60_000) -> np.ndarray:
+    """The pixels of the 3D view's WebGL canvas in ``scope`` (a frame or an element) as the
+    page shows them, once ``until(picture)`` holds (default :func:`is_a_scene`: three.js
+    draws over the next animation frames); after ``timeout_ms``, the last picture taken."""
+    until = is_a_scene if until is None else until
+    canvas = scope.locator("canvas").first
+    canvas.wait_for(state="visible", timeout=timeout_ms)
+    deadline = time.monotonic() + timeout_ms / 1000
+    while True:
+        painted(page)
+        img = cv2.imdecode(np.frombuffer(canvas.screenshot(), np.uint8), cv2.IMREAD_COLOR)
+        if until(img) or time.monotonic() > deadline:
+            return img
 
 
 def is_a_scene(img: np.ndarray) -> bool:

@@ -147,9 +147,7 @@ def test_the_field_explorers_3d_view_follows_its_slider(walkthrough, shots):
         "([el, f]) => el.dataset.frame !== f", arg=[view.element_handle(), frame]
     )
     view.scroll_into_view_if_needed()
-    page.wait_for_timeout(500)
-    png = view.locator("canvas").first.screenshot()
-    img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    img = canvas_picture(view, page)
     cv2.imwrite(str(shots / "walkthrough_field_3d.png"), img)
     assert is_a_scene(img)
 
