@@ -31,6 +31,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import fragment, record
+
 ROOT = Path(__file__).resolve().parents[1]
 
 FIRST = r"""
@@ -81,6 +83,11 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--keep", type=Path, default=None, help="build the environment here")
     args = ap.parse_args()
+    with record("bench_binder"):
+        return measure(args)
+
+
+def measure(args) -> int:
     tree = args.keep or Path(tempfile.mkdtemp(prefix="bench-binder-"))
     tree.mkdir(parents=True, exist_ok=True)
     try:
@@ -137,6 +144,7 @@ def main() -> int:
         )
         print("|---|---|---|---|---|---|---|")
         ok = True
+        quoted: dict[str, float] = {}
         for name, key, cold, target in (
             ("first detection, warmed by postBuild", "warm", "cold", 1.0),
             ("first detection, cache built for another CPU", "another CPU", "cold", None),
@@ -150,6 +158,7 @@ def main() -> int:
                 a["first_s"] / b["first_s"] for a, b in zip(rows[key], rows[cold], strict=True)
             )
             med = statistics.median(first_s)
+            quoted[key] = med
             verdict = "" if target is None else "PASS" if med <= target else "FAIL"
             ok &= target is None or med <= target
             print(
@@ -157,6 +166,14 @@ def main() -> int:
                 f"{max(first_s):.3f} | {ratio:.2f} | "
                 f"{'' if target is None else f'<= {target:g} s'} | {verdict} |"
             )
+        q = {k: f"{v:.2f} s" if "cold" not in k else f"{v:.1f} s" for k, v in quoted.items()}
+        print(
+            f"\nThe first detection in a fresh container: "
+            f"{fragment('first_detection_s', q['warm'])} warmed by postBuild, "
+            f"{fragment('cold_detection_s', q['cold'])} cold; the first plan "
+            f"{fragment('first_plan_s', q['warm plan'])} warmed, "
+            f"{fragment('cold_plan_s', q['cold plan'])} cold."
+        )
         return 0 if ok else 1
     finally:
         if args.keep is None:

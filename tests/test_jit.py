@@ -29,7 +29,9 @@ def _run(env, cwd=None):
         cwd=cwd,
         capture_output=True,
         text=True,
-        timeout=180,
+        # Every kernel compiled cold: about 15 s alone, ten times that on a loaded two-core
+        # machine; bounded, but not by a quiet machine's time.
+        timeout=900,
     )
     assert out.returncode == 0, out.stderr
     return out.stdout.split()

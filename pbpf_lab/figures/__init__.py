@@ -24,7 +24,7 @@ class LabFigure(Figure):
     Examples
     --------
     >>> fig = LabFigure(figsize=(2, 1))
-    >>> fig._repr_png_()[:8] == b"\\x89PNG\\r\\n\\x1a\\n"
+    >>> fig._repr_png_()[:8] == b"\x89PNG\r\n\x1a\n"
     True
     """
 
