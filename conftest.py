@@ -35,6 +35,7 @@ MARKS = {
     "tests/test_cli_lab.py::test_app_serves_the_lab_without_code_cells": "slow",
     "tests/test_cli_lab.py::test_lab_serves_the_walkthrough_on_loopback_behind_a_token": "slow",
     "tests/test_cli_optimized.py::test_a_plan_under_oo": "slow",
+    "tests/test_pbpf.py::test_warm_up_loads_every_kernel_a_plan_runs": "slow",
 }
 #: What a plain ``pytest`` leaves out.
 LEFT_OUT = ("browser", "course", "slow")

@@ -85,8 +85,11 @@ def twice(x):
 POSTBUILD = """
 from pbpf_lab.detection import detect
 from pbpf_lab.maps import BUNDLED_SEEDS, paper_map
-from pbpf_lab.rollout import warm_up
 import one_line
+try:  # what each tree's binder/postBuild warms: the whole planner, or the rollout alone
+    from pbpf_lab.pbpf import warm_up
+except ImportError:
+    from pbpf_lab.rollout import warm_up
 warm_up()
 m = paper_map("map0")
 detect(m.render(rng=BUNDLED_SEEDS[m.name]).image)

@@ -33,8 +33,8 @@ import numpy as np
 from . import checks
 from .errors import SettingsError
 from .optimal import OptimalPath, optimal_path
-from .pbpf import PBPFSettings, Plan, plan
-from .rollout import Outcome, warm_up
+from .pbpf import PBPFSettings, Plan, plan, warm_up
+from .rollout import Outcome
 from .workspace import Workspace, check_mission
 
 

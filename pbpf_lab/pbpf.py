@@ -44,8 +44,8 @@ from .rollout import (
     RolloutSettings,
     batch_function,
     rollout,
-    warm_up,
 )
+from .rollout import warm_up as _warm_up_rollout
 from .workspace import Workspace, check_mission
 
 #: The gene sets :class:`PBPFSettings` accepts.
@@ -335,7 +335,7 @@ def plan(
     if not isinstance(workspace, Workspace):
         workspace = Workspace(workspace)
     start, goal = check_mission(workspace, start_m, goal_m, settings.robot_radius_m)
-    warm_up()
+    _warm_up_rollout()
     if optimal is None:
         optimal = optimal_path(workspace, start, goal, settings.robot_radius_m)
     encoding = settings.encoding(workspace)
@@ -378,3 +378,17 @@ def plan(
         start_m=start,
         goal_m=goal,
     )
+
+
+def warm_up() -> None:
+    """Load (or compile) every kernel a plan runs now, not in the first plan: the rollout's,
+    the PBGA's mutation and the optimum's segment test, by planning once on a tiny mission.
+
+    ``binder/postBuild`` calls it, so that the first plan in a fresh container loads the
+    kernels from the cache instead of compiling some of them; a process pool's workers
+    call it as they start (:func:`pbpf_lab.experiment.local_executor`).
+    """
+    _warm_up_rollout()
+    ws = Workspace(np.array([(0.5, 0.5, 0.1)]), 1.0, 1.0)
+    tiny = PBPFSettings(ga=PBGASettings(population=2, generations=1, clones=2))
+    plan(ws, (0.1, 0.5), (0.9, 0.5), tiny, rng=0, record=False)

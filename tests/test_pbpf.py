@@ -1,4 +1,8 @@
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -196,3 +200,41 @@ def test_cutting_off_paths_at_the_bacteriums_length_changes_no_plan(name, genes)
         np.testing.assert_array_equal(
             full.best_fitness_per_generation, cut.best_fitness_per_generation
         )
+
+
+def test_warm_up_loads_every_kernel_a_plan_runs():
+    # Binder's postBuild warms the planner with pbpf.warm_up: after it, a plan (recorded or
+    # not, on a bundled map) compiles nothing new, so a fresh container only loads caches.
+    code = """
+import sys
+from numba.core.registry import CPUDispatcher
+from pbpf_lab.maps import paper_map
+from pbpf_lab.pbpf import plan, warm_up
+import pbpf_lab.experiment  # every module a plan may touch, imported before counting
+def kernels():
+    return {f"{name}.{k}": len(v.signatures) for name, mod in list(sys.modules.items())
+            if name.startswith("pbpf_lab") for k, v in vars(mod).items()
+            if isinstance(v, CPUDispatcher)}
+warm_up()
+before = kernels()
+m = paper_map("map5")
+plan(m.workspace(), m.start_m, m.goal_m, rng=1, record=True)
+plan(m.workspace(), m.start_m, m.goal_m, rng=2, record=False)
+after = kernels()
+grew = sorted(k for k in after if after[k] > before.get(k, 0))
+print("grew:", grew)
+used = sorted(k for k in before if before[k])
+print("warmed:", used)
+"""
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
+    assert out.returncode == 0, out.stderr
+    assert "grew: []" in out.stdout, out.stdout
+    assert "pbpf_lab.rollout._rollout_batch" in out.stdout
+    assert "pbpf_lab.optimal._segments_free_kernel" in out.stdout
