@@ -119,7 +119,8 @@ def measure(args) -> int:
         post_s, post_out = run(["bash", "binder/postBuild"], tree, env, "postBuild")
         print(
             f"venv {venv_s:.1f} s; pip install -r binder/requirements.txt {pip_s:.1f} s "
-            f"(pip's cache warm); binder/postBuild {post_s:.1f} s: "
+            f"(pip's cache warm); binder/postBuild "
+            f"{fragment('postbuild_s', f'{post_s:.1f} s')}: "
             f"{post_out.strip().splitlines()[-1]}\n"
         )
 
@@ -138,11 +139,11 @@ def measure(args) -> int:
             run(["bash", "binder/postBuild"], tree, env, "postBuild")  # warm again
 
         print(f"First call in a fresh process, median of {args.runs} (each run a new process):\n")
-        print(
+        table = [
             "| what | imports, s | first call, s | min-max | / cold (median of per-run "
-            "ratios) | target | |"
-        )
-        print("|---|---|---|---|---|---|---|")
+            "ratios) | target | |",
+            "|---|---|---|---|---|---|---|",
+        ]
         ok = True
         quoted: dict[str, float] = {}
         for name, key, cold, target in (
@@ -161,11 +162,12 @@ def measure(args) -> int:
             quoted[key] = med
             verdict = "" if target is None else "PASS" if med <= target else "FAIL"
             ok &= target is None or med <= target
-            print(
+            table.append(
                 f"| {name} | {imports:.2f} | {med:.3f} | {min(first_s):.3f}-"
                 f"{max(first_s):.3f} | {ratio:.2f} | "
                 f"{'' if target is None else f'<= {target:g} s'} | {verdict} |"
             )
+        print(fragment("first_call_table", "\n".join(table)))
         q = {k: f"{v:.2f} s" if "cold" not in k else f"{v:.1f} s" for k, v in quoted.items()}
         print(
             f"\nThe first detection in a fresh container: "
