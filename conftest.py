@@ -20,6 +20,10 @@ import pytest
 
 os.environ.setdefault("PBPF_LAB_TEST_MODE", "1")
 
+#: The labs in notebooks/ are the student versions (their checks fail until written): nbval
+#: runs the instructor's, under instructor/ (tests/test_course.py checks the two agree).
+collect_ignore_glob = ["notebooks/0[2-6]_*.ipynb"]
+
 #: Node-id prefixes and the marker each test under them gets.
 MARKS = {
     "tests/browser/": "browser",
@@ -27,6 +31,7 @@ MARKS = {
     "tests/test_course.py": "course",
     "tests/test_notebooks.py": "course",
     "notebooks/": "course",
+    "instructor/pbpf_lab_instructor/notebooks/": "course",
     # Compile the kernels in fresh processes (cold caches): a minute or more each.
     "tests/test_jit.py::test_a_read_only_package_caches_in_the_user_cache_folder": "slow",
     "tests/test_jit.py::test_without_a_writable_cache_the_kernels_still_compile_and_run": "slow",

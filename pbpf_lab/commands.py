@@ -49,7 +49,7 @@ def heading_deg(p: Sequence[float], q: Sequence[float]) -> float:
 
 def wrap_deg(angle: float) -> float:
     """Wrap an angle to (-180, 180] degrees: the shorter way round."""
-    a = math.fmod(angle + 180.0, 360.0)
+    a = math.fmod(checks.finite("angle", angle, SettingsError) + 180.0, 360.0)
     if a <= 0:
         a += 360.0
     return a - 180.0
@@ -111,6 +111,7 @@ class CommandSettings:
     shortcut: bool = True
 
     def __post_init__(self) -> None:
+        """Check every setting's range."""
         checks.setting(self, "initial_heading_deg", checks.finite)
         checks.setting(self, "merge_tol_m", checks.non_negative)
         checks.setting(self, "min_rotation_deg", checks.non_negative)
@@ -142,7 +143,7 @@ class Commands:
 
     @property
     def initial_heading_deg(self) -> float:
-        """The heading the robot starts with, degrees (``settings.initial_heading_deg``)."""
+        """The robot's heading at the start, deg (the settings')."""
         return self.settings.initial_heading_deg
 
     @property
@@ -156,6 +157,7 @@ class Commands:
         return float(sum(abs(c.value) for c in self.commands if c.op == "rotate"))
 
     def __len__(self) -> int:
+        """The number of commands."""
         return len(self.commands)
 
     def to_dict(self) -> dict:
