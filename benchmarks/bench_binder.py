@@ -31,6 +31,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _results import fragment, record
+
 ROOT = Path(__file__).resolve().parents[1]
 
 FIRST = r"""
@@ -81,6 +83,11 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--keep", type=Path, default=None, help="build the environment here")
     args = ap.parse_args()
+    with record("bench_binder"):
+        return measure(args)
+
+
+def measure(args) -> int:
     tree = args.keep or Path(tempfile.mkdtemp(prefix="bench-binder-"))
     tree.mkdir(parents=True, exist_ok=True)
     try:
@@ -112,7 +119,8 @@ def main() -> int:
         post_s, post_out = run(["bash", "binder/postBuild"], tree, env, "postBuild")
         print(
             f"venv {venv_s:.1f} s; pip install -r binder/requirements.txt {pip_s:.1f} s "
-            f"(pip's cache warm); binder/postBuild {post_s:.1f} s: "
+            f"(pip's cache warm); binder/postBuild "
+            f"{fragment('postbuild_s', f'{post_s:.1f} s')}: "
             f"{post_out.strip().splitlines()[-1]}\n"
         )
 
@@ -131,12 +139,13 @@ def main() -> int:
             run(["bash", "binder/postBuild"], tree, env, "postBuild")  # warm again
 
         print(f"First call in a fresh process, median of {args.runs} (each run a new process):\n")
-        print(
+        table = [
             "| what | imports, s | first call, s | min-max | / cold (median of per-run "
-            "ratios) | target | |"
-        )
-        print("|---|---|---|---|---|---|---|")
+            "ratios) | target | |",
+            "|---|---|---|---|---|---|---|",
+        ]
         ok = True
+        quoted: dict[str, float] = {}
         for name, key, cold, target in (
             ("first detection, warmed by postBuild", "warm", "cold", 1.0),
             ("first detection, cache built for another CPU", "another CPU", "cold", None),
@@ -147,16 +156,26 @@ def main() -> int:
             first_s = [r["first_s"] for r in rows[key]]
             imports = statistics.median(r["imports_s"] for r in rows[key])
             ratio = statistics.median(
-                a["first_s"] / b["first_s"] for a, b in zip(rows[key], rows[cold])
+                a["first_s"] / b["first_s"] for a, b in zip(rows[key], rows[cold], strict=True)
             )
             med = statistics.median(first_s)
+            quoted[key] = med
             verdict = "" if target is None else "PASS" if med <= target else "FAIL"
             ok &= target is None or med <= target
-            print(
+            table.append(
                 f"| {name} | {imports:.2f} | {med:.3f} | {min(first_s):.3f}-"
                 f"{max(first_s):.3f} | {ratio:.2f} | "
-                f"{'' if target is None else '<= %g s' % target} | {verdict} |"
+                f"{'' if target is None else f'<= {target:g} s'} | {verdict} |"
             )
+        print(fragment("first_call_table", "\n".join(table)))
+        q = {k: f"{v:.2f} s" if "cold" not in k else f"{v:.1f} s" for k, v in quoted.items()}
+        print(
+            f"\nThe first detection in a fresh container: "
+            f"{fragment('first_detection_s', q['warm'])} warmed by postBuild, "
+            f"{fragment('cold_detection_s', q['cold'])} cold; the first plan "
+            f"{fragment('first_plan_s', q['warm plan'])} warmed, "
+            f"{fragment('cold_plan_s', q['cold plan'])} cold."
+        )
         return 0 if ok else 1
     finally:
         if args.keep is None:

@@ -44,8 +44,8 @@ import numpy as np
 from . import checks
 from .errors import SettingsError
 from .optimal import OptimalPath, optimal_path
-from .pbpf import PBPFSettings, Plan, plan
-from .rollout import Outcome, warm_up
+from .pbpf import PBPFSettings, Plan, plan, warm_up
+from .rollout import Outcome
 from .workspace import Workspace, check_mission
 
 
@@ -65,14 +65,17 @@ class RunResult:
 
     @property
     def ka(self) -> float:
+        """The attractive gain of the run's best field."""
         return self.genes["ka"]
 
     @property
     def kr(self) -> float:
+        """The repulsive gain of the run's best field."""
         return self.genes["kr"]
 
     @property
     def reached(self) -> bool:
+        """Whether the run's best path reached the goal."""
         return self.outcome is Outcome.REACHED
 
     def to_dict(self) -> dict:
@@ -103,6 +106,7 @@ class Stats:
 
     @classmethod
     def of(cls, runs: Sequence[RunResult]) -> Stats:
+        """The statistics of ``runs``' reached lengths (``nan`` when none reached)."""
         ok = np.array([r.length_m for r in runs if r.reached])
         nan = float("nan")
         return cls(

@@ -308,7 +308,7 @@ def _obstacle_mask(img: np.ndarray, sigma: float, settings: GMFSettings, contras
     # Where the image, smoothed, stands out from its median by a fraction of the template's
     # contrast, grown by the dilation and the blur's reach.
     f = max(1, int(sigma // MASK_FULL_SIGMA_PX))
-    small = img.astype(np.float32)
+    small: np.ndarray = img.astype(np.float32)
     if f > 1:
         size = (max(1, img.shape[1] // f), max(1, img.shape[0] // f))
         small = cv2.resize(small, size, interpolation=cv2.INTER_AREA)

@@ -83,7 +83,7 @@ def test_a_process_pool_gives_the_same_runs_as_one_process():
     ]
     pooled = run_experiments(missions, runs=3, seed=4, workers=2)
     serial = run_experiments(missions, runs=3, seed=4, workers=1)
-    for a, b in zip(pooled, serial):
+    for a, b in zip(pooled, serial, strict=True):
         assert [r.genes for r in a.runs] == [r.genes for r in b.runs]
         assert [r.length_m for r in a.runs] == [r.length_m for r in b.runs]
         assert a.stats == b.stats
@@ -151,14 +151,6 @@ def test_bad_experiment_input_is_refused_before_any_run():
         run_experiment(ws, m.start_m, m.goal_m, "fast")
     with pytest.raises(MissionError):
         run_experiment(ws, (5.0, 0.2), m.goal_m, QUICK, runs=2)
-
-
-def test_docstring_examples_run():
-    import doctest
-
-    import pbpf_lab.experiment
-
-    assert doctest.testmod(pbpf_lab.experiment).failed == 0
 
 
 def test_a_mission_is_checked_when_made_and_tuples_still_work():

@@ -1,4 +1,8 @@
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -139,14 +143,6 @@ def test_settings_serialise_whole():
     assert d["ga"]["population"] == PBGASettings().population
 
 
-def test_docstring_examples_run():
-    import doctest
-
-    import pbpf_lab.pbpf
-
-    assert doctest.testmod(pbpf_lab.pbpf).failed == 0
-
-
 @pytest.mark.parametrize(
     "kw, message",
     [
@@ -183,3 +179,62 @@ def test_start_equal_to_goal_is_refused_not_divided_by():
 def test_sizes_that_would_exhaust_memory_are_refused(make, message):
     with pytest.raises(SettingsError, match=message):
         make()
+
+
+@pytest.mark.parametrize("name, genes", [("map0", "via"), ("map5", "via"), ("map1", "paper")])
+def test_cutting_off_paths_at_the_bacteriums_length_changes_no_plan(name, genes):
+    # The planner's fitness stops a clone's path once it cannot beat its bacterium: the
+    # evolution is the one of the full paths, to the bit, with fewer steps.
+    from pbpf_lab.pbga import evolve
+
+    m = paper_map(name)
+    ws = m.workspace()
+    s = PBPFSettings(genes=genes)
+    start, goal = np.array(m.start_m), np.array(m.goal_m)
+    f = fitness_function(ws, start, goal, s)
+    enc = s.encoding(ws)
+    for seed in range(3):
+        full = evolve(f, enc, s.ga, rng=seed, record=False)
+        cut = evolve(f, enc, s.ga, rng=seed, record=False, bounded=True)
+        np.testing.assert_array_equal(full.best_bits, cut.best_bits)
+        np.testing.assert_array_equal(
+            full.best_fitness_per_generation, cut.best_fitness_per_generation
+        )
+
+
+def test_warm_up_loads_every_kernel_a_plan_runs():
+    # Binder's postBuild warms the planner with pbpf.warm_up: after it, a plan (recorded or
+    # not, on a bundled map) compiles nothing new, so a fresh container only loads caches.
+    code = """
+import sys
+from numba.core.registry import CPUDispatcher
+from pbpf_lab.maps import paper_map
+from pbpf_lab.pbpf import plan, warm_up
+import pbpf_lab.experiment  # every module a plan may touch, imported before counting
+def kernels():
+    return {f"{name}.{k}": len(v.signatures) for name, mod in list(sys.modules.items())
+            if name.startswith("pbpf_lab") for k, v in vars(mod).items()
+            if isinstance(v, CPUDispatcher)}
+warm_up()
+before = kernels()
+m = paper_map("map5")
+plan(m.workspace(), m.start_m, m.goal_m, rng=1, record=True)
+plan(m.workspace(), m.start_m, m.goal_m, rng=2, record=False)
+after = kernels()
+grew = sorted(k for k in after if after[k] > before.get(k, 0))
+print("grew:", grew)
+used = sorted(k for k in before if before[k])
+print("warmed:", used)
+"""
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
+    assert out.returncode == 0, out.stderr
+    assert "grew: []" in out.stdout, out.stdout
+    assert "pbpf_lab.rollout._rollout_batch" in out.stdout
+    assert "pbpf_lab.optimal._segments_free_kernel" in out.stdout

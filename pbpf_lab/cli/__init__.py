@@ -73,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, help_ in COMMANDS.items():
         module = importlib.import_module(f"{__name__}.{name}")
+        # Under ``python -OO`` docstrings are stripped: the one-line help stands in.
         doc = (module.__doc__ or help_).strip().splitlines()[0]
         p = sub.add_parser(name, help=help_, description=doc)
         module.add_arguments(p)
