@@ -381,53 +381,13 @@ def run_experiments(
     seed = checks.integer("seed", seed, lo=0)
     if workers is not None:
         workers = checks.integer("workers", workers, lo=1, hi=max_workers())
-    prepared = []
-    for m in missions:
-        m = m if isinstance(m, Mission) else Mission(*m)
-        prepared.append(
-            (
-                m.workspace,
-                m.start_m,
-                m.goal_m,
-                m.settings,
-                optimal_path(m.workspace, m.start_m, m.goal_m, m.settings.robot_radius_m),
-            )
-        )
+    prepared = [_prepared(m if isinstance(m, Mission) else Mission(*m)) for m in missions]
     t0 = time.perf_counter()
-    total = runs * len(prepared)
-    results: dict[tuple[int, int], RunResult] = {}
-    own = None
-    if executor is None and (total == 1 or workers == 1):
-        done = 0
-        for k, (ws, start, goal, settings, opt) in enumerate(prepared):
-            for i in range(runs):
-                r = _one_run(ws, start, goal, settings, seed + i, opt)
-                results[(k, i)] = r
-                done += 1
-                if progress is not None:
-                    progress(done, total, r)
+    jobs = [(k, i, p) for k, p in enumerate(prepared) for i in range(runs)]
+    if executor is None and (len(jobs) == 1 or workers == 1):
+        results = _run_here(jobs, seed, progress)
     else:
-        if executor is None:
-            own = executor = local_executor(min(workers or os.cpu_count() or 1, total))
-        try:
-            futures = {}
-            for k, (ws, start, goal, settings, opt) in enumerate(prepared):
-                for i in range(runs):
-                    f = executor.submit(_one_run, ws, start, goal, settings, seed + i, opt)
-                    futures[f] = (k, i)
-            for done, f in enumerate(as_completed(futures), start=1):
-                r = f.result()
-                results[futures[f]] = r
-                if progress is not None:
-                    progress(done, total, r)
-        except BaseException:
-            if own is not None:  # Ctrl-C, SIGTERM or an error: nobody waits for the rest
-                terminate_workers(own)
-                own = None
-            raise
-        finally:
-            if own is not None:
-                own.shutdown()
+        results = _run_pooled(jobs, seed, progress, executor, workers)
     seconds = time.perf_counter() - t0
     out = []
     for k, (ws, start, goal, settings, opt) in enumerate(prepared):
@@ -446,6 +406,47 @@ def run_experiments(
             )
         )
     return out
+
+
+def _prepared(m: Mission) -> tuple:
+    opt = optimal_path(m.workspace, m.start_m, m.goal_m, m.settings.robot_radius_m)
+    return (m.workspace, m.start_m, m.goal_m, m.settings, opt)
+
+
+def _run_here(jobs, seed: int, progress: Progress | None) -> dict[tuple[int, int], RunResult]:
+    results = {}
+    for done, (k, i, (ws, start, goal, settings, opt)) in enumerate(jobs, start=1):
+        r = results[(k, i)] = _one_run(ws, start, goal, settings, seed + i, opt)
+        if progress is not None:
+            progress(done, len(jobs), r)
+    return results
+
+
+def _run_pooled(
+    jobs, seed: int, progress: Progress | None, executor: Executor | None, workers: int | None
+) -> dict[tuple[int, int], RunResult]:
+    own = None
+    if executor is None:
+        own = executor = local_executor(min(workers or os.cpu_count() or 1, len(jobs)))
+    results = {}
+    try:
+        futures = {
+            executor.submit(_one_run, ws, start, goal, settings, seed + i, opt): (k, i)
+            for k, i, (ws, start, goal, settings, opt) in jobs
+        }
+        for done, f in enumerate(as_completed(futures), start=1):
+            r = results[futures[f]] = f.result()
+            if progress is not None:
+                progress(done, len(jobs), r)
+    except BaseException:
+        if own is not None:  # Ctrl-C, SIGTERM or an error: nobody waits for the rest
+            terminate_workers(own)
+            own = None
+        raise
+    finally:
+        if own is not None:
+            own.shutdown()
+    return results
 
 
 def run_experiment(

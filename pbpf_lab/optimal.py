@@ -90,6 +90,7 @@ class OptimalPath:
 
     @property
     def reached(self) -> bool:
+        """Whether a path to the goal was found."""
         return self.outcome is OptimalOutcome.REACHED
 
     def plot(self, workspace: Workspace | None = None, ax=None, **kwargs):
@@ -130,7 +131,7 @@ def _grid(circles, x0, y0, h, nx, ny):
 
 
 @_jit.njit
-def _segments_free_kernel(seg, circles, eps, x0, y0, h, nx, ny, start, items, out):
+def _segments_free_kernel(seg, circles, eps, x0, y0, h, nx, ny, start, items, out):  # noqa: C901 - one grid walk; a call per cell would cost more than the test
     # seg (m, 4) rows (ax, ay, bx, by); out[k] = no disk's interior (shrunk by eps) is
     # crossed by segment k. Each segment walks the grid cells it passes through, in order
     # (Amanatides and Woo, 1987), testing only their disks, and stops at the first that
@@ -227,7 +228,7 @@ def _covered_intervals(circles: np.ndarray) -> list[list[tuple[float, float]]]:
     d = np.hypot(x[None, :] - x[:, None], y[None, :] - y[:, None])
     # Only overlapping pairs cover anything (apart, or touching at one point: nothing).
     overlap = (d < r[:, None] + r[None, :]) & ~np.eye(len(circles), dtype=bool)
-    for i, j in zip(*np.nonzero(overlap)):
+    for i, j in zip(*np.nonzero(overlap), strict=True):
         dij, ri, rj = float(d[i, j]), float(r[i]), float(r[j])
         if dij + ri <= rj:  # circle i lies inside disk j: all of it is covered
             out[i].append((0.0, 2 * math.pi))
@@ -486,7 +487,7 @@ def optimal_path(
     chain.reverse()
     pts = [s]
     pieces: list[tuple] = []
-    for u, v, geom in chain:
+    for u, _v, geom in chain:
         if geom[0] == "line":
             _, a, pa, pb = geom
             p0, p1 = (np.array(pa), np.array(pb)) if a == u else (np.array(pb), np.array(pa))

@@ -4,6 +4,8 @@ itself in a notebook, :class:`pbpf_lab.figures.LabFigure`).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from matplotlib.patches import Circle
 
@@ -18,7 +20,7 @@ def plot_filter_comparison(comparison):
     n = len(comparison.results)
     fig = new_figure((4.2 * n, 3.6))
     axes = fig.subplots(1, n)
-    for ax, r in zip(np.atleast_1d(axes), comparison.results):
+    for ax, r in zip(np.atleast_1d(axes), comparison.results, strict=True):
         c = r.plane
         lim = max(float(np.abs(c).max()), 1e-9)
         im = ax.imshow(c, cmap="RdBu_r", vmin=-lim, vmax=lim)
@@ -61,7 +63,7 @@ def plot_templates(templates):
     fig = new_figure((1.8 * len(templates), 2.2))
     axes = np.atleast_1d(fig.subplots(1, len(templates)))
     vmax = max(float(t.image.max()) for t in templates)
-    for ax, t in zip(axes, templates):
+    for ax, t in zip(axes, templates, strict=True):
         ax.imshow(t.image, cmap="gray", vmin=0, vmax=vmax)
         ax.set_title(f"{len(t.angles_deg)} angle(s)", fontsize=8)
         ax.set_axis_off()
@@ -78,7 +80,7 @@ def plot_walks(workspace, robot_radius_m: float = 0.03, **paths):
     ax = fig.add_subplot()
     plot_workspace(workspace, robot_radius_m, ax=ax)
     styles = [("-", "tab:blue", 3.0), ("--", "tab:orange", 1.5), (":", "tab:green", 1.5)]
-    for (name, pts), (ls, colour, lw) in zip(paths.items(), styles):
+    for (name, pts), (ls, colour, lw) in zip(paths.items(), itertools.cycle(styles)):
         p = np.asarray(pts, dtype=float)
         ax.plot(p[:, 0], p[:, 1], ls, color=colour, lw=lw, label=name, zorder=4)
         ax.plot(*p[-1], "o", color=colour, mec="k", zorder=5)
@@ -113,7 +115,9 @@ def plot_executions(workspace, path_m, robot_radius_m: float = 0.03, **execution
     plot_workspace(workspace, robot_radius_m, ax=ax)
     p = np.asarray(path_m, dtype=float)
     ax.plot(p[:, 0], p[:, 1], "k--", lw=1.2, label="planned", zorder=4)
-    for (name, ex), colour in zip(executions.items(), ("tab:orange", "tab:green", "tab:red")):
+    for (name, ex), colour in zip(
+        executions.items(), itertools.cycle(("tab:orange", "tab:green", "tab:red"))
+    ):
         ax.plot(
             ex.poses[:, 0],
             ex.poses[:, 1],
@@ -135,7 +139,9 @@ def plot_errors(**errors_m):
     ax = fig.add_subplot()
     top = max(float(np.max(e)) for e in errors_m.values()) * 1000
     bins = np.linspace(0, top, 25)
-    for (name, e), colour in zip(errors_m.items(), ("tab:orange", "tab:green")):
+    for (name, e), colour in zip(
+        errors_m.items(), itertools.cycle(("tab:orange", "tab:green", "tab:red"))
+    ):
         ax.hist(
             np.asarray(e) * 1000,
             bins=bins,

@@ -126,6 +126,7 @@ def time_limit(seconds: float | None) -> Iterator[None]:
     if not usable:
         yield
         return
+    assert seconds is not None  # usable says so
     old_handler = signal.signal(signal.SIGALRM, _raise_over_time)
     old_left, _ = signal.getitimer(signal.ITIMER_REAL)
     t0 = time.monotonic()

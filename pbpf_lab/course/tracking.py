@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -33,13 +34,19 @@ from .limits import Limits, guarded
 
 def as_commands(pairs, start_m, initial_heading_deg: float = 0.0) -> Commands:
     """The library's :class:`~pbpf_lab.commands.Commands` from a list of ``(op, value)``."""
-    cmds = tuple(Command(str(op), float(v)) for op, v in pairs)
+    cmds = tuple(Command(_op(op), float(v)) for op, v in pairs)
     return Commands(
         cmds,
         (float(start_m[0]), float(start_m[1])),
         CommandSettings(initial_heading_deg=float(initial_heading_deg)),
         np.asarray([start_m], dtype=float),
     )
+
+
+def _op(op) -> Literal["rotate", "advance"]:
+    if op == "rotate" or op == "advance":
+        return op
+    raise InputError(f"a command is ('rotate', deg) or ('advance', m), not {op!r}")
 
 
 def _pairs(got):

@@ -322,9 +322,9 @@ def plane_diagnosis(got, expected) -> str | None:
             "image (f - its mean), not f"
         )
     spec = np.fft.irfft2(np.fft.rfft2(g) * np.conj(np.fft.rfft2(e)), s=e.shape)
-    dy, dx = np.unravel_index(int(np.argmax(spec)), e.shape)
-    dy = int(dy) if dy <= e.shape[0] // 2 else int(dy) - e.shape[0]
-    dx = int(dx) if dx <= e.shape[1] // 2 else int(dx) - e.shape[1]
+    iy, ix = (int(i) for i in np.unravel_index(int(np.argmax(spec)), e.shape))
+    dy = iy if iy <= e.shape[0] // 2 else iy - e.shape[0]
+    dx = ix if ix <= e.shape[1] // 2 else ix - e.shape[1]
     if (dx or dy) and fits(g - np.roll(e, (dy, dx), axis=(0, 1))):
         where = " and ".join(
             p
@@ -596,5 +596,4 @@ def compare_filters(scene_name: str, scene: Scene, matched_filter, dc) -> Filter
     for n, p in planes.items():
         with guarded("discrimination_capability", EXPERIMENT_LIMITS):
             results.append(_located(n, img, np.asarray(p, dtype=np.float32), truth, tpl, dc))
-    results = tuple(results)
-    return FilterComparison(scene_name, scene, results)
+    return FilterComparison(scene_name, scene, tuple(results))

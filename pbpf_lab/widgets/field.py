@@ -207,7 +207,7 @@ class FieldExplorer(FigureWidget):
             c.observe(self.update, names="value")
         self.show_3d.observe(self._toggle_3d, names="value")
         for c in (self.via_x, self.via_y):  # an unticked via-point changes nothing
-            c.observe(lambda change: self.via.value and self.update(), names="value")
+            c.observe(self._via_moved, names="value")
         if self.show_3d.value or self.scene3d is not None:
             self._place_3d()
         self.update()
@@ -245,6 +245,10 @@ class FieldExplorer(FigureWidget):
                 self.settings, max_virtual=max(self.settings.max_virtual, ESCAPE_VIRTUAL)
             )
         return self.settings
+
+    def _via_moved(self, change=None) -> None:
+        if self.via.value:
+            self.update()
 
     def update(self, change=None) -> None:
         """Recompute the field and the path for the current controls and redraw."""
