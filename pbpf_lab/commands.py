@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import checks
 from .errors import SettingsError
@@ -184,7 +185,7 @@ class Commands:
 
 
 def path_to_commands(
-    path_m: Sequence[Sequence[float]],
+    path_m: ArrayLike,
     settings: CommandSettings = CommandSettings(),
     workspace=None,
     robot_radius_m: float = 0.03,

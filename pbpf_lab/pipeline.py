@@ -40,6 +40,7 @@ from .metrics import Score, score
 from .pbpf import PBPFSettings, Plan
 from .pose import Sighting, detect_with_robot
 from .robot import RobotSettings, Trajectory, simulate
+from .rollout import Outcome
 from .scale import ImageScale
 from .workspace import METRES_PER_PX, check_mission
 
@@ -86,6 +87,7 @@ class PipelineSettings:
                 raise SettingsError(f"{name} must be a {kind.__name__}")
 
     def to_dict(self) -> dict:
+        """JSON-ready form (every field, nested settings included)."""
         return {
             "detection": dataclasses.asdict(self.detection),
             "planner": self.planner.to_dict(),
@@ -102,9 +104,10 @@ class PipelineResult:
 
     Attributes
     ----------
-    outcome : str
-        ``"reached"`` when the best run reached the goal (commands were made and executed),
-        else the best run's failure (``"stuck"``, ``"unreachable"``, ...).
+    outcome : Outcome
+        ``REACHED`` when the best run reached the goal (commands were made and executed),
+        else the best run's failure (``STUCK``, ``UNREACHABLE``, ...): the planner's
+        :class:`~pbpf_lab.rollout.Outcome`, a string enum (``== "reached"`` holds too).
     reason : str
         A sentence saying what happened.
     detection : Detection
@@ -128,7 +131,7 @@ class PipelineResult:
         obstacles; None when no marker was asked for.
     """
 
-    outcome: str
+    outcome: Outcome
     reason: str
     detection: Detection
     experiment: ExperimentResult
@@ -145,7 +148,8 @@ class PipelineResult:
 
     @property
     def reached(self) -> bool:
-        return self.outcome == "reached"
+        """Whether the planned path reached the goal."""
+        return self.outcome is Outcome.REACHED
 
     @functools.cached_property  # the report and report.json ask for it several times
     def commanded_clearance_m(self) -> float:
@@ -180,7 +184,7 @@ class PipelineResult:
     def to_dict(self) -> dict:
         """The ``report.json`` content: each stage as its own command prints it, and more."""
         return {
-            "outcome": self.outcome,
+            "outcome": self.outcome.value,
             "reason": self.reason,
             "detect": self.detection.to_dict() if self.floor is None else self.floor.to_dict(),
             "score": None if self.score is None else self.score.to_dict(),
@@ -295,7 +299,7 @@ def run_pipeline(
     >>> m = paper_map("map4")
     >>> r = run_pipeline(m.image_path, m.start_m, m.goal_m,
     ...                  settings=PipelineSettings(runs=2), workers=1)
-    >>> r.outcome, r.detection.n_obstacles, bool(r.trajectory.final_error_m < 1e-9)
+    >>> r.outcome.value, r.detection.n_obstacles, bool(r.trajectory.final_error_m < 1e-9)
     ('reached', 12, True)
     """
     t0 = time.perf_counter()
@@ -386,7 +390,7 @@ def run_pipeline(
         )
     timings["track"] = time.perf_counter() - t2
     return PipelineResult(
-        outcome=best.outcome.value,
+        outcome=best.outcome,
         reason=reason,
         detection=detection,
         experiment=experiment,

@@ -145,7 +145,7 @@ def pipeline_sections(result, paper=None, progress=None) -> tuple[list, list[Sec
     calibrated = located is not None and located.calibrated
     st = ex.stats
     summary = [
-        ("outcome", result.outcome),
+        ("outcome", result.outcome.value),
         ("what happened", result.reason),
         (
             "image",
