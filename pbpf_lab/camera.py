@@ -186,7 +186,8 @@ class CameraModel:
                 cv2.CV_16SC2,
             )
             object.__setattr__(self, "_undistort_maps", maps)
-        return cv2.remap(img, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        map1, map2 = maps
+        return cv2.remap(img, map1, map2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     def for_image_size(self, size: tuple[int, int]) -> CameraModel:
         """The same camera at another resolution of the same field of view, ``(width,
@@ -293,7 +294,7 @@ class CameraModel:
         """Write the camera file (JSON), whole or not at all."""
         from .output import write_json
 
-        return write_json(path, self.to_dict())
+        return write_json(os.fspath(path), self.to_dict())
 
 
 def _nan_if_none(value):
@@ -562,7 +563,10 @@ def calibrate_lens(
             os.fsdecode(p) if isinstance(p, (str, os.PathLike)) else f"photo {k + 1}"
             for k, p in enumerate(photos)
         ]
-    used, rejected, corners, size = [], [], [], None
+    used: list[str] = []
+    rejected: list[tuple[str, str]] = []
+    corners: list[np.ndarray] = []
+    size: tuple[int, int] | None = None
     for photo, name in zip(photos, names, strict=True):
         img = _photo(photo, name)
         h, w = img.shape[:2]
@@ -582,6 +586,7 @@ def calibrate_lens(
             f"{len(used)} of {len(photos)} photos show the {pattern[0]}x{pattern[1]} board, "
             f"and a calibration needs at least {MIN_PHOTOS} ({refused})"
         )
+    assert size is not None  # MIN_PHOTOS or more were used, each of this size
     rms, k, d, rvecs, tvecs = cv2.calibrateCamera([objp] * len(corners), corners, size, None, None)
     per_photo = np.array(
         [

@@ -230,7 +230,7 @@ class FloorControls:
         the rectangle is known.
         """
         rows = self.rows()
-        xy = ("?", "?")
+        xy: tuple[str, ...] = ("?", "?")
         size = self._size()
         if size is not None and len(rows) < 4:
             xy = tuple(_fmt(c) for c in _corners(size)[len(rows)])
