@@ -50,6 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _camera_scenes as cs  # noqa: E402
 from _peers import hough, ncc  # noqa: E402
+from _results import fragment, record  # noqa: E402
 
 from pbpf_lab.camera import calibrate_lens  # noqa: E402
 from pbpf_lab.detection import detect  # noqa: E402
@@ -200,60 +201,116 @@ def run_condition(tilt, k1, scenes, lens_file, timing) -> dict:
     return tallies
 
 
+def _table(head: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def _radius_cell(t: Tally) -> str:
+    if not t.r:
+        return "–"
+    return f"{1000 * np.mean(t.r):.2f} / {1000 * np.max(t.r):.2f} ({t.missed}/{t.false})"
+
+
+def _worst_cm(results, methods, labels=None) -> float:
+    return 100 * max(
+        np.max(t[m].xy)
+        for label, t in results
+        if labels is None or label in labels
+        for m in methods
+    )
+
+
+def report(results, files, timing, n: int, t_start: float) -> None:
+    """The tables, each a fragment docs/camera.md quotes, and the targets' sentence."""
+    true_f = cs.focal_px()
+    rms = [v[0].camera.reprojection_error_px for v in files.values()]
+    df = max(abs(v[0].camera.camera_matrix[0, 0] - true_f) for v in files.values())
+    dk = max(abs(v[0].camera.dist_coeffs[0] - k1) for k1, v in files.items())
+    print(
+        "\nThe lens from the 10 board photos: "
+        + fragment(
+            "lens",
+            f"RMS reprojection error {min(rms):.3f}-{max(rms):.3f} px, f within {df:.1f} px "
+            f"of the true {true_f:.1f} px, k1 within {dk:.3f} of the true one",
+        )
+    )
+    head = ["condition", *METHODS]
+    floor = [[label, *(t[m].cell_floor() for m in METHODS)] for label, t in results]
+    print(f"\n### Floor position error, cm (mean / max over {n} obstacles per condition)\n")
+    print(fragment("floor_table", _table(head, floor)))
+    radius = [[label, *(_radius_cell(t[m]) for m in METHODS)] for label, t in results]
+    print("\n### Radius on the floor, error in mm (mean / max), and missed / false\n")
+    print(fragment("radius_table", _table(head, radius)))
+    pixels = []
+    for label, t in results:
+        lo, hi = min(r[0] for r in t["ranges"]), max(r[1] for r in t["ranges"])
+        pixels.append(
+            [
+                label,
+                f"{lo:.1f}-{hi:.1f}",
+                *(t[k].cell_pixels() for k in ("default", "range", "hough", "ncc")),
+            ]
+        )
+    print(f"\n### Detection in pixels: missed/false, LE px ({n} obstacles per condition)\n")
+    ph = [
+        "condition",
+        "radius range implied, px",
+        "pbpf_lab, default bank",
+        "pbpf_lab, implied range",
+        "HoughCircles, implied range",
+        "match_template",
+    ]
+    print(fragment("pixel_table", _table(ph, pixels)))
+    pts, aru = ("points + lens",), ("ArUco + lens",)
+    board = ("checkerboard + points", "checkerboard + ArUco")
+    print(
+        "\nTargets: "
+        + fragment(
+            "targets",
+            f"at 15° of tilt every obstacle is within {_worst_cm(results, pts, ['tilt 15°']):.2f}"
+            f" cm (points) and {_worst_cm(results, aru, ['tilt 15°']):.2f} cm (markers), at "
+            f"k1 = -0.3 within {_worst_cm(results, pts, ['k1 -0.3']):.2f} cm and "
+            f"{_worst_cm(results, aru, ['k1 -0.3']):.2f} cm, both at once within "
+            f"{_worst_cm(results, pts, ['tilt 15°, k1 -0.3']):.2f} cm and "
+            f"{_worst_cm(results, aru, ['tilt 15°, k1 -0.3']):.2f} cm (the target was "
+            f"0.5 cm); with a camera file from 10 checkerboard photos instead of the true "
+            f"lens, within {_worst_cm(results, board[:1]):.2f} cm (points) and "
+            f"{_worst_cm(results, board[1:]):.2f} cm (markers) at worst over every "
+            "condition (the target was 1 cm)",
+        )
+    )
+    print(
+        "\nPer frame, median: "
+        + fragment(
+            "timing",
+            f"a whole `detect_on_floor` (markers found, lens undone, a filter bank designed "
+            f"for the range, detection, placement) took a median "
+            f"{1e3 * statistics.median(timing['detect_on_floor']):.0f} ms on this shared 2-core "
+            f"machine; a frame's markers alone "
+            f"{1e3 * statistics.median(timing['markers']):.0f} ms; "
+            f"the lens from 10 photos "
+            f"{1e3 * statistics.median(v[1] for v in files.values()):.0f} ms",
+        )
+        + f"; whole benchmark {time.perf_counter() - t_start:.0f} s"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=3, help="layouts per condition (default 3)")
     args = ap.parse_args()
-    t_start = time.perf_counter()
-    files = lens_files(k1 for _, _, k1 in CONDITIONS)
-    timing = {"markers": [], "detect_on_floor": []}
-    results = []
-    for label, tilt, k1 in CONDITIONS:
-        results.append((label, run_condition(tilt, k1, args.scenes, files[k1][0].camera, timing)))
-        print(f"  {label}: done", file=sys.stderr)
-
-    n = 10 * args.scenes
-    print(f"\n### Floor position error, cm (mean / max over {n} obstacles per condition)\n")
-    print("| condition | " + " | ".join(METHODS) + " |")
-    print("|---" * (len(METHODS) + 1) + "|")
-    for label, t in results:
-        print(f"| {label} | " + " | ".join(t[m].cell_floor() for m in METHODS) + " |")
-
-    print("\n### Radius on the floor, error in mm (mean / max), and missed / false\n")
-    print("| condition | " + " | ".join(METHODS) + " |")
-    print("|---" * (len(METHODS) + 1) + "|")
-    for label, t in results:
-        cells = [
-            f"{1000 * np.mean(t[m].r):.2f} / {1000 * np.max(t[m].r):.2f} "
-            f"({t[m].missed}/{t[m].false})"
-            if t[m].r
-            else "–"
-            for m in METHODS
-        ]
-        print(f"| {label} | " + " | ".join(cells) + " |")
-
-    print(f"\n### Detection in pixels: missed/false, LE px ({n} obstacles per condition)\n")
-    print(
-        "| condition | radius range implied, px | pbpf_lab, default bank | "
-        "pbpf_lab, implied range | HoughCircles, implied range | match_template |"
-    )
-    print("|---|---|---|---|---|---|")
-    for label, t in results:
-        lo = min(r[0] for r in t["ranges"])
-        hi = max(r[1] for r in t["ranges"])
-        print(
-            f"| {label} | {lo:.1f}-{hi:.1f} | {t['default'].cell_pixels()} | "
-            f"{t['range'].cell_pixels()} | {t['hough'].cell_pixels()} | "
-            f"{t['ncc'].cell_pixels()} |"
-        )
-    print(
-        f"\nper frame, median: markers found and the floor fitted "
-        f"{1e3 * statistics.median(timing['markers']):.1f} ms; a whole detect_on_floor "
-        f"(markers, lens undone, filter designed, detection, floor) "
-        f"{1e3 * statistics.median(timing['detect_on_floor']):.0f} ms; lens calibration "
-        f"from 10 photos {1e3 * statistics.median(v[1] for v in files.values()):.0f} ms; "
-        f"whole benchmark {time.perf_counter() - t_start:.0f} s"
-    )
+    # The docs quote the default run's tables; a run of other size saves nothing.
+    with record("bench_calibration", save_it=args.scenes == 3):
+        t_start = time.perf_counter()
+        files = lens_files(k1 for _, _, k1 in CONDITIONS)
+        timing: dict[str, list] = {"markers": [], "detect_on_floor": []}
+        results = []
+        for label, tilt, k1 in CONDITIONS:
+            cam = files[k1][0].camera
+            results.append((label, run_condition(tilt, k1, args.scenes, cam, timing)))
+            print(f"  {label}: done", file=sys.stderr)
+        report(results, files, timing, 10 * args.scenes, t_start)
     return 0
 
 
