@@ -16,10 +16,10 @@ from pbpf_lab.driver import SimulatedRobot
 from pbpf_lab.errors import InputError
 from pbpf_lab.floor import FloorMap
 from pbpf_lab.maps import BUNDLED_SEEDS, paper_map
-from pbpf_lab.markers import MarkerLayout
+from pbpf_lab.markers import MarkerLayout, paint_marker
 from pbpf_lab.pose import find_robot
 from pbpf_lab.robot import RobotSettings
-from pbpf_lab.robot_scene import FrameRenderer
+from pbpf_lab.robot_scene import FrameRenderer, paint_robot
 from pbpf_lab.workspace import METRES_PER_PX as S
 from pbpf_lab.workspace import Workspace
 
@@ -36,16 +36,28 @@ def view(shape):
 
 
 class TiltedRenderer:
-    """The simulated world's frames as a tilted camera sees them."""
+    """The simulated world's frames as a tilted camera sees them (printed floor markers on
+    the floor, under the robot, when a layout is given).
+    """
 
-    def __init__(self, renderer):
-        self.renderer = renderer
+    def __init__(self, renderer, markers=None):
+        self.renderer, self.markers = renderer, markers
         self.view = view(renderer.shape)
+
+    def reflectance(self, pose):
+        if self.markers is None:
+            return self.renderer.reflectance(pose)
+        refl = self.renderer.reflectance(None)
+        for i in self.markers.centres_m:
+            paint_marker(refl, self.markers, i, S)
+        if pose is not None:
+            paint_robot(refl, (pose[0] / S, pose[1] / S, pose[2]), self.renderer.look, 1 / S)
+        return refl
 
     def render(self, pose, rng=None):
         h, w = self.renderer.shape
         refl = cv2.warpPerspective(
-            self.renderer.reflectance(pose),
+            self.reflectance(pose),
             self.view,
             (w, h),
             flags=cv2.INTER_LINEAR,
@@ -90,33 +102,47 @@ def test_drive_on_a_tilted_camera_measures_the_truth_on_the_floor_map():
     assert pos.max() < 0.005 and head.max() < 2.0
 
 
+#: Floor markers inside map4's corners, ids the robot's marker (0) is not among.
+FLOOR_MARKERS = MarkerLayout(
+    {10: (0.07, 0.07), 11: (1.67, 0.07), 12: (1.67, 1.235), 13: (0.07, 1.235)}, side_m=0.08
+)
+
+
 @pytest.fixture
 def tilted_world(monkeypatch):
-    """``pbpf-lab drive`` simulated on map4 as a tilted camera sees it."""
+    """``pbpf-lab drive`` simulated on map4 as a tilted camera sees it; ``markers`` (the
+    last item, a dict) puts ``FLOOR_MARKERS`` on its floor.
+    """
     m = paper_map("map4")
-    calls = []
+    calls: list = []
+    floor = {"markers": None}
 
     def open_world(args):
         calls.append(args)
-        renderer = TiltedRenderer(FrameRenderer(m.truth_px, seed=BUNDLED_SEEDS["map4"]))
+        base = FrameRenderer(m.truth_px, seed=BUNDLED_SEEDS["map4"])
+        renderer = TiltedRenderer(base, floor["markers"])
         bot = SimulatedRobot((*m.start_m, 0.0), RobotSettings(wheel_noise=0.02), rng=0)
         return SimulatedCamera(renderer, bot, rng=1), bot, m.goal_m
 
     monkeypatch.setattr("pbpf_lab.cli.drive.open_world", open_world)
-    return m, calls
+    return m, calls, floor
 
 
-def test_drive_command_on_the_calibrated_floor(tmp_path, capsys, tilted_world):
-    m, _ = tilted_world
-    pts = tmp_path / "points.json"
-    pts.write_text(json.dumps(floor_points((480, 640)).tolist()))
+@pytest.mark.parametrize("how", ["floor points", "markers"])
+def test_drive_command_on_the_calibrated_floor(tmp_path, capsys, tilted_world, how):
+    m, _, floor = tilted_world
     out = tmp_path / "d"
     args = ["drive", "--runs", "2", "--workers", "1", "--out", str(out)]
-    code = main([*args, "--floor-points", str(pts), "--floor-bounds", "1.74,1.305"])
+    if how == "floor points":
+        calibration = ["--floor-points", _points(tmp_path)]
+    else:  # printed markers on the floor, found in the first frame
+        floor["markers"] = FLOOR_MARKERS
+        calibration = ["--floor-markers", _layout(tmp_path, FLOOR_MARKERS)]
+    code = main([*args, *calibration, "--floor-bounds", "1.74,1.305"])
     assert code == 0, capsys.readouterr().err
     rep = json.loads((out / "report.json").read_text())
     cal = rep["detect"]["calibration"]
-    assert cal["source"] == "floor points" and "floor points" in cal["summary"]
+    assert cal["source"] == how and how in cal["summary"]
     # Every obstacle found, each where it stands on the floor.
     got = np.array([(o["x_m"], o["y_m"]) for o in rep["detect"]["obstacles"]])
     true = m.workspace().obstacles_m[:, :2]
@@ -128,7 +154,7 @@ def test_drive_command_on_the_calibrated_floor(tmp_path, capsys, tilted_world):
     assert rep["drive"]["outcome"] == "reached"
     assert rep["drive"]["measured_vs_true"]["max_position_m"] < 0.005
     assert rep["drive"]["true_final_error_m"] < 0.006
-    assert "floor points" in (out / "report.html").read_text()
+    assert how in (out / "report.html").read_text()
 
 
 @pytest.mark.parametrize(
@@ -150,7 +176,7 @@ def test_drive_command_on_the_calibrated_floor(tmp_path, capsys, tilted_world):
 def test_drive_refuses_a_bad_calibration_before_anything(
     tmp_path, capsys, tilted_world, extra, message
 ):
-    _, calls = tilted_world
+    _, calls, _ = tilted_world
     out = tmp_path / "d"
     assert main(["drive", "--out", str(out), *extra(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -158,9 +184,10 @@ def test_drive_refuses_a_bad_calibration_before_anything(
     assert not calls and not out.exists()  # no camera opened, no robot connected
 
 
-def _layout(tmp_path):
+def _layout(tmp_path, layout=None):
     p = tmp_path / "layout.json"
-    p.write_text(json.dumps(MarkerLayout.at_corners(1.74, 1.305).to_dict()))
+    layout = MarkerLayout.at_corners(1.74, 1.305) if layout is None else layout
+    p.write_text(json.dumps(layout.to_dict()))
     return str(p)
 
 
