@@ -274,18 +274,27 @@ class LabError(AssertionError):
 def handle_dialog(page) -> bool:
     """Deal with a JupyterLab dialog at once: the kernel chooser is accepted with the kernel
     it offers, any other dialog fails with its text. True when there was one."""
-    dialog = page.query_selector(DIALOG)
-    if dialog is None:
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    if page.query_selector(DIALOG) is None:
         return False
-    text = " ".join(dialog.inner_text().split())
-    offered = page.evaluate(
-        f"() => document.querySelector('{DIALOG} select')?.selectedOptions[0]?.text ?? ''"
-    )
-    if KERNEL_CHOOSER.search(text) and offered and "No Kernel" not in offered:
+    for _ in range(3):  # on a loaded machine the chooser may come back once more
+        dialog = page.query_selector(DIALOG)
+        if dialog is None:
+            return True
+        text = " ".join(dialog.inner_text().split())
+        offered = page.evaluate(
+            f"() => document.querySelector('{DIALOG} select')?.selectedOptions[0]?.text ?? ''"
+        )
+        if not (KERNEL_CHOOSER.search(text) and offered and "No Kernel" not in offered):
+            raise LabError(f"JupyterLab showed a dialog: {text[:300]!r}")
         page.click(f"{DIALOG} .jp-mod-accept", timeout=10_000)
-        page.wait_for_selector(DIALOG, state="detached", timeout=10_000)
-        return True
-    raise LabError(f"JupyterLab showed a dialog: {text[:300]!r}")
+        try:
+            page.wait_for_selector(DIALOG, state="detached", timeout=20_000)
+            return True
+        except PlaywrightTimeout:
+            continue
+    raise LabError(f"a dialog stayed after three answers: {text[:300]!r}")
 
 
 def state(page) -> str:
@@ -389,6 +398,8 @@ def run_all(page, timeout_ms: float = 600_000, stall_ms: float = 240_000) -> flo
             why = exc
             page.screenshot(path=f"/tmp/pbpf-lab-run-all-{attempt}.png")
             page.keyboard.press("Escape")  # a menu left open
+            if isinstance(exc, LabError) and "dialog" in str(exc):
+                raise  # what the page shows is said; another click would queue the run again
     else:
         raise LabError(f"Run All did not start in 3 tries ({why}); {state(page)}")
     wait_all_ran(page, timeout_ms, stall_ms)

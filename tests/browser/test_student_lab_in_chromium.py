@@ -11,7 +11,15 @@ from pathlib import Path
 
 import pytest
 
-from ._lab_driver import Console, Lab, code_cells, open_notebook, run_all, screenshot_notebook
+from ._lab_driver import (
+    Console,
+    Lab,
+    code_cells,
+    open_notebook,
+    run_all,
+    screenshot_notebook,
+    wait_until,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -27,7 +35,13 @@ def test_run_all_on_a_fresh_lab_stops_at_the_first_check_and_says_why(student_la
     page = browser.new_page(viewport={"width": 1400, "height": 1000})
     console = Console(page)
     open_notebook(page, student_lab, "03_lab_field.ipynb")
-    intro = page.locator(".jp-MarkdownCell").first.inner_text()
+    intro = wait_until(  # a markdown cell is rendered after the notebook opens
+        page,
+        """() => document.querySelector('.jp-MarkdownCell .jp-RenderedMarkdown')?.innerText""",
+        None,
+        60_000,
+        "the first markdown cell to render",
+    )
     assert "Run All runs the notebook down to the first check that fails" in " ".join(intro.split())
     with pytest.raises(AssertionError, match="not written yet"):
         run_all(page, timeout_ms=120_000)

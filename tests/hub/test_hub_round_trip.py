@@ -21,8 +21,12 @@ BROWSER = 1
 
 
 @pytest.fixture(scope="module")
-def result(tmp_path_factory):
-    root = tmp_path_factory.mktemp("hub")
+def root(tmp_path_factory):
+    return tmp_path_factory.mktemp("hub")
+
+
+@pytest.fixture(scope="module")
+def result(root):
     r = round_trip(root, STUDENTS, BROWSER, per_student_autograde=False)
     print(summary(r))
     return r
@@ -105,10 +109,12 @@ def test_a_tampered_submission_scores_nothing_and_is_flagged(result):
     assert not any(t.flagged for t in result.students if t is not s)
 
 
-def test_nothing_of_the_round_trip_runs_after_it(result, tmp_path_factory):
+def test_nothing_of_the_round_trip_runs_after_it(result, root):
     import os
 
-    mine = str(tmp_path_factory.getbasetemp())
+    # The round trip's own folder: other suites' servers (the browser suite's lab, kept for
+    # the session) live under the same base folder and are not the round trip's.
+    mine = str(root)
     leftovers = []
     for proc in Path("/proc").glob("[0-9]*"):
         pid = int(proc.name)
