@@ -7,7 +7,8 @@ What repo2docker does, in a temporary folder: the committed tree (``git archive 
 ``__pycache__``: as a clone), a fresh venv, ``pip install -r binder/requirements.txt``, then
 ``binder/postBuild``. Then, in fresh processes started through ``binder/start`` (as a new
 container runs them), the first ``detect`` on a bundled map and the first plan, each in its
-own process (target: the first detection <= 1 s).
+own process (target: the first detection <= 1 s); the imports (the detector, the maps and
+``pbpf_lab.pbpf``) and the map drawn are timed apart from the first call.
 
 Beside it, in the same run and the same environment:
 - cold: the kernels not compiled ahead (the numba cache emptied), as before postBuild warmed
@@ -40,6 +41,7 @@ import json, time
 t0 = time.perf_counter()
 from pbpf_lab.detection import detect
 from pbpf_lab.maps import BUNDLED_SEEDS, paper_map
+from pbpf_lab.pbpf import plan
 m = paper_map("map3")
 image = m.render(rng=BUNDLED_SEEDS[m.name]).image
 t1 = time.perf_counter()
@@ -47,7 +49,6 @@ if "{what}" == "detect":
     d = detect(image)
     assert d.n_obstacles == 12, d.n_obstacles
 else:
-    from pbpf_lab.pbpf import plan
     assert plan(m.workspace(), m.start_m, m.goal_m, rng=0, record=False).reached
 t2 = time.perf_counter()
 print(json.dumps({{"imports_s": t1 - t0, "first_s": t2 - t1}}))

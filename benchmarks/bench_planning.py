@@ -106,6 +106,8 @@ def kernel_args(ws, start, goal, genes, settings, as_lists):
         conv(np.zeros(max(ro.max_virtual, 1))),
         conv(np.zeros(max(ro.max_virtual, 1))),
         [0] * len(obs) if as_lists else np.zeros(len(obs), dtype=np.int64),
+        [0.0] * len(obs) if as_lists else np.zeros(len(obs)),
+        [0.0] * len(obs) if as_lists else np.zeros(len(obs)),
     )
 
 

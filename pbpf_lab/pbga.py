@@ -27,7 +27,8 @@ The run lasts a fixed number of generations, as in the paper. Every generation i
 (population genes, fitness, the best) so evolution can be replayed.
 
 The mutation's bit flips and the choice of each bacterium's best clone are small loops
-compiled by numba (:mod:`pbpf_lab._jit`); the rest is numpy.
+compiled by numba (:mod:`pbpf_lab._jit`); the rest is numpy. The planner runs this same
+evolution in one compiled call (:mod:`pbpf_lab._pbpf_evolution`, the same result to the bit).
 
 Fitness functions work on batches: ``fitness(genes) -> values`` with ``genes`` of shape
 ``(m, n_genes)`` (decoded values) and values of shape ``(m,)``; lower is better.
@@ -309,18 +310,27 @@ class Evolution:
         return {n: float(v) for n, v in zip(self.names, self.best_genes, strict=True)}
 
 
-def _mutate_segments(
-    bits: np.ndarray, seg_of: np.ndarray, encoding: Encoding, rate: float, rng: np.random.Generator
-) -> None:
-    # In place: row i gets each bit of its segment seg_of[i] flipped with probability
-    # `rate`, and at least one (a clone identical to its parent would be a wasted test).
+def _mutation_masks(
+    m: int, encoding: Encoding, clones: int, rate: float, rng: np.random.Generator
+) -> np.ndarray:
+    # The random part of one bacterial mutation of m bacteria, drawn in its order: the bits
+    # each segment step's clones flip, shape (n_segments, m * (clones - 1), n_bits), 1 where
+    # clone row r flips. Each clone flips each bit of its segment with probability `rate`,
+    # and at least one (a clone identical to its parent would be a wasted test). The draws
+    # never depend on fitness, so a whole run's can be drawn before it (_draw_run).
     lay = encoding._layout
-    unflipped = np.empty(len(bits), dtype=np.int64)
-    k = _flip_segments(bits, seg_of, lay.starts, lay.sizes, rate, rng.random(bits.shape), unflipped)
-    if k:
-        rows = unflipped[:k]
-        pick = lay.starts[seg_of[rows]] + (rng.random(k) * lay.sizes[seg_of[rows]]).astype(int)
-        bits[rows, pick] ^= 1
+    order = np.argsort(rng.random((m, len(lay.segments))), axis=1)
+    masks = np.zeros((len(lay.segments), m * (clones - 1), lay.n_bits), dtype=np.uint8)
+    unflipped = np.empty(m * (clones - 1), dtype=np.int64)
+    for step, mask in enumerate(masks):
+        seg_of = np.repeat(order[:, step], clones - 1)
+        u = rng.random(mask.shape)
+        k = _flip_segments(mask, seg_of, lay.starts, lay.sizes, rate, u, unflipped)
+        if k:
+            rows = unflipped[:k]
+            pick = lay.starts[seg_of[rows]] + (rng.random(k) * lay.sizes[seg_of[rows]]).astype(int)
+            mask[rows, pick] ^= 1
+    return masks
 
 
 @_jit.njit
@@ -360,11 +370,14 @@ def bacterial_mutation(
     returned fitness is never above the input's. All bacteria are mutated at once, one
     segment step at a time, so each step is a single batch call of ``fitness``.
 
-    A clone matters only if it beats its bacterium. With ``bounded=True`` the fitness is
-    called as ``fitness(genes, bound=b)``, ``b`` each clone's bacterium's fitness, and may
-    stop evaluating a clone as soon as it knows the value exceeds its bound, returning any
-    value above it (``inf``): the result is the same as without bounds, for less work (the
-    planner cuts a path off once it can no longer come in shorter).
+    A clone matters only if it beats its bacterium and the clones before it. With
+    ``bounded=True`` the fitness is called as ``fitness(genes, bound=b)``, ``b`` of shape
+    ``(m, clones - 1)`` (row ``i * (clones - 1) + c`` of ``genes`` is bacterium ``i``'s
+    clone ``c``, bounded by its bacterium's fitness), and may stop evaluating a clone as soon
+    as it knows the value exceeds its bound or the value of an earlier clone of its
+    bacterium, returning any value above it (``inf``): the result is the same as without
+    bounds, for less work (the planner cuts a path off once it can no longer come in
+    shorter).
 
     Returns
     -------
@@ -388,14 +401,16 @@ def bacterial_mutation(
     fit = np.array(fitness_values, dtype=float)
     m = bits.shape[0]
     segments = encoding.segments
-    order = np.argsort(rng.random((m, len(segments))), axis=1)
+    masks = _mutation_masks(m, encoding, clones, mutation_rate, rng)
     n_eval = 0
     for step in range(len(segments)):
         # clones-1 mutated copies of every bacterium, mutated on its step-th segment.
-        trial = np.repeat(bits, clones - 1, axis=0)
-        _mutate_segments(trial, np.repeat(order[:, step], clones - 1), encoding, mutation_rate, rng)
+        trial = np.repeat(bits, clones - 1, axis=0) ^ masks[step]
         genes = encoding.decode(trial)
-        values = fitness(genes, bound=np.repeat(fit, clones - 1)) if bounded else fitness(genes)
+        if bounded:  # row i * (clones - 1) + c: bacterium i's clone c
+            values = fitness(genes, bound=np.repeat(fit[:, None], clones - 1, axis=1))
+        else:
+            values = fitness(genes)
         values = np.asarray(values, dtype=float).reshape(m * (clones - 1))
         n_eval += len(values)
         _keep_best_clones(bits, fit, trial, values, clones - 1)
@@ -421,12 +436,65 @@ def crossover(
 ) -> np.ndarray:
     """One-point crossover of random parent pairs: ``n_children`` chromosomes."""
     p, n_bits = parents.shape
-    a = parents[rng.integers(0, p, n_children)]
-    b = parents[rng.integers(0, p, n_children)]
+    a, b, take_b = _crossover_draws(p, n_bits, n_children, rate, rng)
+    return np.where(take_b, parents[b], parents[a]).astype(np.uint8)
+
+
+def _crossover_draws(
+    p: int, n_bits: int, n_children: int, rate: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    # The random part of a crossover of p parents: each child's parents a and b (indices)
+    # and where it takes b's bits, shape (n_children, n_bits), bool.
+    a = rng.integers(0, p, n_children)
+    b = rng.integers(0, p, n_children)
     cut = rng.integers(1, n_bits, n_children) if n_bits > 1 else np.ones(n_children, int)
     cross = rng.random(n_children) < rate
-    take_b = (np.arange(n_bits)[None, :] >= cut[:, None]) & cross[:, None]
-    return np.where(take_b, b, a).astype(np.uint8)
+    return a, b, (np.arange(n_bits)[None, :] >= cut[:, None]) & cross[:, None]
+
+
+@dataclass(frozen=True, eq=False)
+class _Draws:
+    # Every random number one run of evolve() uses, drawn in evolve's order (the draws never
+    # depend on fitness): the initial population, and per generation g the crossover's
+    # parents (a[g], b[g]) and bits taken from b, and the mutation's flips
+    # (_mutation_masks). A compiled evolution replays them (pbpf_lab._pbpf_evolution).
+    initial: np.ndarray  # (population, n_bits), uint8
+    a: np.ndarray  # (generations, population - elite), int64
+    b: np.ndarray
+    take_b: np.ndarray  # (generations, population - elite, n_bits), bool
+    masks: np.ndarray  # (generations, n_segments, population * (clones - 1), n_bits), uint8
+
+
+def _draw_run(
+    encoding: Encoding, settings: PBGASettings, rng: np.random.Generator, initial=None
+) -> _Draws:
+    s = settings
+    bits = _initial_bits(encoding, s, rng, initial)
+    n_parents = max(1, math.ceil(s.selection * s.population))
+    n_children = s.population - s.elite
+    a, b, take_b, masks = [], [], [], []
+    for _ in range(s.generations):
+        ga, gb, gt = _crossover_draws(n_parents, encoding.n_bits, n_children, s.crossover_rate, rng)
+        a.append(ga)
+        b.append(gb)
+        take_b.append(gt)
+        masks.append(_mutation_masks(s.population, encoding, s.clones, s.mutation_rate, rng))
+    n_seg, rows = len(encoding.segments), s.population * (s.clones - 1)
+    return _Draws(
+        initial=bits,
+        a=np.array(a, dtype=np.int64).reshape(s.generations, n_children),
+        b=np.array(b, dtype=np.int64).reshape(s.generations, n_children),
+        take_b=np.array(take_b, dtype=bool).reshape(s.generations, n_children, encoding.n_bits),
+        masks=np.array(masks, dtype=np.uint8).reshape(s.generations, n_seg, rows, encoding.n_bits),
+    )
+
+
+def _initial_bits(encoding: Encoding, s: PBGASettings, rng: np.random.Generator, initial=None):
+    bits = rng.integers(0, 2, (s.population, encoding.n_bits)).astype(np.uint8)
+    if initial is not None:
+        seed = encoding.encode(np.asarray(initial, dtype=float))[: s.population]
+        bits[: len(seed)] = seed
+    return bits
 
 
 def evolve(
@@ -483,10 +551,7 @@ def evolve(
     if not isinstance(settings, PBGASettings):
         raise SettingsError("settings must be a PBGASettings")
     s = settings
-    bits = rng.integers(0, 2, (s.population, encoding.n_bits)).astype(np.uint8)
-    if initial is not None:
-        seed = encoding.encode(np.asarray(initial, dtype=float))[: s.population]
-        bits[: len(seed)] = seed
+    bits = _initial_bits(encoding, s, rng, initial)
     fit = np.asarray(fitness(encoding.decode(bits)), dtype=float).reshape(-1)
     n_eval = len(fit)
     history: list[Generation] = []

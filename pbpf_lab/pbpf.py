@@ -20,22 +20,25 @@ Gene sets (:attr:`PBPFSettings.genes`):
 Trap escape by virtual obstacles is a rollout option (``RolloutSettings.max_virtual``),
 usable with every gene set.
 
-The optimal reference path (:mod:`pbpf_lab.optimal`) is computed with every plan, so each
-result states its ratio to the optimum.
+The optimal reference path (:mod:`pbpf_lab.optimal`) comes with every plan (computed once
+per mission), so each result states its ratio to the optimum. The evolution runs in one
+compiled call (:mod:`pbpf_lab._pbpf_evolution`): :func:`pbpf_lab.pbga.evolve` with
+:func:`fitness_function`, to the bit.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
-from . import checks
+from . import _pbpf_evolution, checks
 from .errors import SettingsError
 from .field import FieldParams
 from .optimal import OptimalPath, optimal_path
-from .pbga import Encoding, Evolution, Gene, Generation, PBGASettings, evolve
+from .pbga import Encoding, Gene, Generation, PBGASettings, evolve
 from .rollout import (
     CODE_ABOVE_BOUND,
     CODE_REACHED,
@@ -257,7 +260,8 @@ def fitness_function(workspace: Workspace, start_m, goal_m, settings: PBPFSettin
 
     Reached: the length (eq. 11). Failed: ``rollout.max_length_m`` plus the distance left
     to the goal. With ``bound=`` (:func:`pbpf_lab.pbga.bacterial_mutation`), a row whose
-    bound is a reached length gets ``inf`` as soon as its path is sure to end longer.
+    bound is a reached length gets ``inf`` as soon as its path is sure to end longer (than
+    its bound, or than an earlier clone of its group: :func:`pbpf_lab.rollout.rollout_batch`).
     """
     penalty = settings.rollout.max_length_m
     paths = batch_function(workspace, start_m, goal_m, settings.rollout)
@@ -273,6 +277,31 @@ def fitness_function(workspace: Workspace, start_m, goal_m, settings: PBPFSettin
         return np.where(code == CODE_ABOVE_BOUND, np.inf, value)
 
     return fitness
+
+
+def _optimal(workspace: Workspace, start_m, goal_m, robot_radius_m: float) -> OptimalPath:
+    # The optimum depends on the mission alone: a plan run after run on one mission (a
+    # 30-run plan, the app's slider) computes it once. Keyed by the values, not the objects.
+    obs = workspace.obstacles_m
+    key = (
+        obs.tobytes(),
+        obs.shape,
+        float(workspace.width_m),
+        float(workspace.height_m),
+        (float(start_m[0]), float(start_m[1])),
+        (float(goal_m[0]), float(goal_m[1])),
+        float(robot_radius_m),
+    )
+    return _optimal_of(key)
+
+
+@lru_cache(maxsize=16)
+def _optimal_of(key: tuple) -> OptimalPath:
+    obs, shape, width_m, height_m, start_m, goal_m, robot_radius_m = key
+    ws = Workspace(np.frombuffer(obs).reshape(shape), width_m, height_m)
+    optimal = optimal_path(ws, start_m, goal_m, robot_radius_m)
+    optimal.path_m.setflags(write=False)  # shared by every plan of the mission
+    return optimal
 
 
 def path_of(workspace: Workspace, start_m, goal_m, genes, settings: PBPFSettings) -> PathResult:
@@ -337,18 +366,36 @@ def plan(
     if not isinstance(workspace, Workspace):
         workspace = Workspace(workspace)
     start, goal = check_mission(workspace, start_m, goal_m, settings.robot_radius_m)
-    _warm_up_rollout()
     if optimal is None:
-        optimal = optimal_path(workspace, start, goal, settings.robot_radius_m)
+        optimal = _optimal(workspace, start, goal, settings.robot_radius_m)
     encoding = settings.encoding(workspace)
-    fitness = fitness_function(workspace, start, goal, settings)
 
     def describe(genes):
         return path_of(workspace, start, goal, genes, settings)
 
-    evo: Evolution = evolve(
-        fitness, encoding, settings.ga, rng=rng, record=record, describe=describe, bounded=True
-    )
+    if _pbpf_evolution.compiled(encoding):  # the same evolution, in one compiled call
+        evo = _pbpf_evolution.evolve_paths(
+            workspace,
+            start,
+            goal,
+            encoding,
+            settings.rho0_m if settings.genes == "paper" else None,
+            settings.rollout,
+            settings.ga,
+            rng,
+            record=record,
+            describe=describe,
+        )
+    else:
+        evo = evolve(
+            fitness_function(workspace, start, goal, settings),
+            encoding,
+            settings.ga,
+            rng=rng,
+            record=record,
+            describe=describe,
+            bounded=True,
+        )
     best = path_of(workspace, start, goal, evo.best_genes, settings)
     ka, kr, rho0, via = _split(evo.best_genes, settings)
     outcome = best.outcome

@@ -35,8 +35,8 @@ A batch (:func:`rollout_batch`) may give each path a bound: the path is cut off 
 it is sure to end longer than its bound (its length so far plus the straight way still to go,
 through the via-points not yet passed, exceeds it), with the code :data:`CODE_ABOVE_BOUND`
 rather than an outcome. The planner's bacterial mutation bounds each clone by its
-bacterium's length, which a longer clone cannot replace: the plans are the same, for about
-40 % fewer steps.
+bacterium's length and by the shortest of its earlier clones, which a longer clone cannot
+replace: the plans are the same, for about 40 % fewer steps.
 
 The loop is plain Python compiled by numba (:func:`pbpf_lab._jit.njit`): :data:`kernel`.
 ``kernel.py_func`` is the same code interpreted, kept for teaching and as the speed
@@ -193,12 +193,14 @@ def _rollout_core(  # noqa: C901
     vx,
     vy,
     close,
+    near2,
+    reach2,
 ):
     """Step from (sx, sy) through the field; write the path into px, py.
 
     ox, oy, orad: obstacle centres and *inflated* radii. tx, ty: the targets, via-points
     first and the goal last. vx, vy: room for the virtual obstacles; close: for n_obs
-    obstacle indices (integers). bound: give up
+    obstacle indices (integers); near2, reach2: for n_obs squared distances. bound: give up
     (:data:`CODE_ABOVE_BOUND`) as soon as the path's length is sure to exceed it (``inf``:
     never). Returns (n_points, outcome code, n_virtual, obstacle hit or -1, path length).
     """
@@ -215,6 +217,11 @@ def _rollout_core(  # noqa: C901
     tail = -1.0  # the shortest way on from target k to the goal; < 0: not yet computed
     inv_rho0 = 1.0 / rho0
     inv_vrho0 = 1.0 / vrho0
+    for j in range(n_obs):  # the squared reach of each obstacle's tests, once per path
+        near = orad[j] + step
+        near2[j] = near * near
+        reach = orad[j] + rho0
+        reach2[j] = reach * reach
     while True:
         gx = tx[k]
         gy = ty[k]
@@ -255,8 +262,7 @@ def _rollout_core(  # noqa: C901
             for j in range(n_obs):
                 cx = ox[j] - x
                 cy = oy[j] - y
-                near = orad[j] + step
-                if cx * cx + cy * cy < near * near:
+                if cx * cx + cy * cy < near2[j]:
                     close[nc] = j
                     nc += 1
         else:
@@ -268,12 +274,10 @@ def _rollout_core(  # noqa: C901
                 dx = x - ox[j]
                 dy = y - oy[j]
                 d2 = dx * dx + dy * dy
-                near = orad[j] + step
-                if d2 < near * near:
+                if d2 < near2[j]:
                     close[nc] = j
                     nc += 1
-                reach = orad[j] + rho0
-                if d2 >= reach * reach:
+                if d2 >= reach2[j]:
                     continue  # out of range: skip the square root
                 d = math.sqrt(d2)
                 rho = d - orad[j]
@@ -385,6 +389,7 @@ def _rollout_batch(
     max_virtual,
     vrho0,
     bound,
+    group,
     lengths,
     outcomes,
     remaining,
@@ -392,7 +397,9 @@ def _rollout_batch(
     # One call for a whole batch of gene vectors: the GA's fitness, without Python overhead
     # per path. via has shape (m, k, 2), bound (m,). Writes each path's length, outcome code
     # and distance left to the goal into the last three arrays (given, not returned: numba
-    # boxes a returned array at a cost comparable to a short batch).
+    # boxes a returned array at a cost comparable to a short batch). Rows come in groups of
+    # `group` (a bacterium's clones): a row is also bounded by the shortest reached length of
+    # the earlier rows of its group, which only a shorter path could beat.
     m = ka.shape[0]
     k = via.shape[1]
     px = np.empty(max_steps + k + 2)
@@ -400,11 +407,16 @@ def _rollout_batch(
     vx = np.empty(max(max_virtual, 1))
     vy = np.empty(max(max_virtual, 1))
     close = np.empty(ox.shape[0], dtype=np.int64)
+    near2 = np.empty(ox.shape[0])
+    reach2 = np.empty(ox.shape[0])
     tx = np.empty(k + 1)
     ty = np.empty(k + 1)
     tx[k] = gx
     ty[k] = gy
+    shortest = math.inf  # the shortest reached length in the row's group so far
     for i in range(m):
+        if i % group == 0:
+            shortest = math.inf
         for j in range(k):
             tx[j] = via[i, j, 0]
             ty[j] = via[i, j, 1]
@@ -430,15 +442,19 @@ def _rollout_batch(
             capture,
             max_virtual,
             vrho0,
-            bound[i],
+            min(bound[i], shortest),
             px,
             py,
             vx,
             vy,
             close,
+            near2,
+            reach2,
         )
         lengths[i] = length
         outcomes[i] = code
+        if code == CODE_REACHED and length < shortest:
+            shortest = length
         ex = px[n - 1] - gx
         ey = py[n - 1] - gy
         remaining[i] = math.sqrt(ex * ex + ey * ey)
@@ -628,6 +644,8 @@ def rollout(
         vx,
         vy,
         np.empty(len(ox), dtype=np.int64),
+        np.empty(len(ox)),
+        np.empty(len(ox)),
     )
     outcome = _CODES[code]
     path = np.column_stack([px[:n], py[:n]])
@@ -668,9 +686,12 @@ def rollout_batch(
         One field per row.
     via_points_m : array_like, shape (m, k, 2), optional
         Via-points of each row.
-    bound_m : array_like, shape (m,), optional
+    bound_m : array_like, shape (m,) or (g, c) with g * c = m, optional
         Each row's bound, m: a path sure to end longer stops there, with the code
-        :data:`CODE_ABOVE_BOUND` (no outcome). Default: no bound.
+        :data:`CODE_ABOVE_BOUND` (no outcome). Default: no bound. Given as ``(g, c)``, the
+        rows come in ``g`` groups of ``c`` (a bacterium's clones), of which only the first
+        shortest path matters: a row is also bounded by the shortest reached length of the
+        earlier rows of its group.
 
     Returns
     -------
@@ -737,8 +758,9 @@ def batch_function(
             else np.array(via_points_m, dtype=float).reshape(m, -1, 2)
         )
         bound = np.full(m, math.inf) if bound_m is None else np.array(bound_m, dtype=float)
+        group = bound.shape[1] if bound.ndim == 2 else 1
         out = np.empty(m), np.empty(m, dtype=np.int64), np.empty(m)
-        _rollout_batch(*geometry, ka, kr, rho0, via, *stepping, bound.reshape(m), *out)
+        _rollout_batch(*geometry, ka, kr, rho0, via, *stepping, bound.reshape(m), group, *out)
         return out
 
     return run

@@ -210,7 +210,7 @@ def _bounded(f):
     # A fitness that honours a bound as the planner's does: past it, any larger value.
     def fitness(genes, bound=None):
         v = f(genes)
-        return v if bound is None else np.where(v > bound, np.inf, v)
+        return v if bound is None else np.where(v > bound.reshape(-1), np.inf, v)
 
     return fitness
 

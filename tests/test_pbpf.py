@@ -202,6 +202,77 @@ def test_cutting_off_paths_at_the_bacteriums_length_changes_no_plan(name, genes)
         )
 
 
+@pytest.mark.parametrize(
+    "name, settings",
+    [
+        ("map0", PBPFSettings()),
+        ("map5", PBPFSettings(n_via=2, bits=9)),
+        ("map1", PBPFSettings(genes="paper")),
+        ("map3", PBPFSettings(genes="rho", ga=PBGASettings(population=7, clones=3, elite=2))),
+        ("map2", PBPFSettings(ga=PBGASettings(population=5, generations=3, elite=0))),
+    ],
+)
+def test_the_compiled_evolution_is_pbga_evolve_to_the_bit(name, settings):
+    # A plan evolves in one compiled call (pbpf_lab._pbpf_evolution); pbga.evolve with the
+    # planner's fitness is the algorithm as written: every generation the same, to the bit.
+    from pbpf_lab import _pbpf_evolution
+    from pbpf_lab.pbga import evolve
+
+    m = paper_map(name)
+    ws = m.workspace()
+    start, goal = np.array(m.start_m), np.array(m.goal_m)
+    enc = settings.encoding(ws)
+    rho0 = settings.rho0_m if settings.genes == "paper" else None
+    assert _pbpf_evolution.compiled(enc)
+    for seed in range(3):
+        f = fitness_function(ws, start, goal, settings)
+        ref = evolve(f, enc, settings.ga, rng=seed, record=True, bounded=True)
+        got = _pbpf_evolution.evolve_paths(
+            ws, start, goal, enc, rho0, settings.rollout, settings.ga,
+            np.random.default_rng(seed), record=True,
+        )  # fmt: skip
+        np.testing.assert_array_equal(ref.best_bits, got.best_bits)
+        assert ref.best_fitness == got.best_fitness
+        assert ref.n_evaluations == got.n_evaluations
+        np.testing.assert_array_equal(
+            ref.best_fitness_per_generation, got.best_fitness_per_generation
+        )
+        for a, b in zip(ref.history, got.history, strict=True):
+            np.testing.assert_array_equal(a.genes, b.genes)
+            np.testing.assert_array_equal(a.fitness, b.fitness)
+
+
+def test_a_genes_wider_than_the_tables_evolve_in_python_the_same_way():
+    # 17-bit genes are not tabled: the plan runs pbga.evolve itself, with the same result.
+    from pbpf_lab import _pbpf_evolution
+    from pbpf_lab.pbga import evolve
+
+    m = paper_map("map3")
+    ws = m.workspace()
+    s = PBPFSettings(bits=17, ga=PBGASettings(population=4, generations=2))
+    assert not _pbpf_evolution.compiled(s.encoding(ws))
+    p = plan(ws, m.start_m, m.goal_m, s, rng=4, record=False)
+    f = fitness_function(ws, np.array(m.start_m), np.array(m.goal_m), s)
+    ref = evolve(f, s.encoding(ws), s.ga, rng=4, record=False, bounded=True)
+    np.testing.assert_array_equal(p.fitness_per_generation, ref.best_fitness_per_generation)
+
+
+def test_the_optimum_is_computed_once_per_mission():
+    # Plans of one mission share its optimum (the value, whatever the Workspace object).
+    from pbpf_lab.optimal import optimal_path
+
+    m = paper_map("map2")
+    a = plan(m.workspace(), m.start_m, m.goal_m, rng=0, record=False)
+    b = plan(m.workspace(), m.start_m, m.goal_m, rng=1, record=False)
+    assert a.optimal is b.optimal
+    fresh = optimal_path(m.workspace(), m.start_m, m.goal_m, 0.03)
+    assert fresh.length_m == a.optimal.length_m
+    np.testing.assert_array_equal(fresh.path_m, a.optimal.path_m)
+    assert not a.optimal.path_m.flags.writeable
+    other = plan(m.workspace(), m.start_m, (m.goal_m[0], m.goal_m[1] + 0.01), rng=0)
+    assert other.optimal is not a.optimal
+
+
 def test_warm_up_loads_every_kernel_a_plan_runs():
     # Binder's postBuild warms the planner with pbpf.warm_up: after it, a plan (recorded or
     # not, on a bundled map) compiles nothing new, so a fresh container only loads caches.

@@ -117,6 +117,8 @@ def test_interpreted_loop_is_the_same_algorithm(seed, virtual):
         [0.0] * 4,
         [0.0] * 4,
         [0] * len(obs),
+        [0.0] * len(obs),
+        [0.0] * len(obs),
     )
     assert out[0] == len(a.path_m) and out[4] == pytest.approx(a.length_m)
 
@@ -269,6 +271,39 @@ def test_a_bound_cuts_off_only_the_paths_sure_to_end_longer(seed, n_via, factor)
         assert not np.any(cut & reached)
     if factor <= 0.9:
         assert np.all(cut[reached])
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), per=st.integers(2, 4))
+def test_a_group_cuts_off_only_rows_no_shorter_than_an_earlier_row(seed, per):
+    # Rows in groups (a bacterium's clones, bound_m of shape (groups, per)): a row is also
+    # bounded by the shortest reached length before it in its group. The first shortest of
+    # each group comes out the same, and every row not cut off is the same path.
+    rng = np.random.default_rng(seed)
+    ws, start, goal = random_mission(rng, 6)
+    g = 4
+    m = g * per
+    ka = 10 ** rng.uniform(-1, 1, m)
+    kr = ka * 10 ** rng.uniform(-6, -3, m)
+    rho0 = rng.uniform(0.05, 0.3, m)
+    s = RolloutSettings(max_steps=800)
+    free = rollout_batch(ws, start, goal, ka, kr, rho0, None, s)
+    bound = np.where(rng.random((g, per)) < 0.5, np.inf, 3.0)
+    grouped = rollout_batch(ws, start, goal, ka, kr, rho0, None, s, bound_m=bound)
+    cut = grouped[1] == CODE_ABOVE_BOUND
+    for a, b in zip(free, grouped, strict=True):
+        np.testing.assert_array_equal(a[~cut], b[~cut])
+    value = lambda out: np.where(out[1] == CODE_REACHED, out[0], np.inf)  # noqa: E731
+    for i in range(g):
+        rows = slice(i * per, (i + 1) * per)
+        before = np.minimum.accumulate(np.r_[np.inf, value(free)[rows][:-1]])
+        # Cut off: would have ended no shorter than its bound or an earlier row of its group.
+        lim = np.minimum(bound[i], before)
+        assert np.all(~cut[rows] | (free[1][rows] != CODE_REACHED) | (free[0][rows] >= lim))
+        # The group's first shortest path, when under its bound, is kept and still first.
+        best = int(np.argmin(value(free)[rows]))
+        if value(free)[rows][best] < bound[i, best]:
+            assert int(np.argmin(value(grouped)[rows])) == best
 
 
 def test_a_cut_off_path_names_no_outcome():

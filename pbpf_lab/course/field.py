@@ -26,7 +26,7 @@ import numpy as np
 
 from ..field import FieldParams
 from ..maps import paper_map
-from ..rollout import RolloutSettings, rollout
+from ..rollout import Outcome, RolloutSettings, rollout
 from . import shown_values
 from .grading import Call, Case, Report, Spec, close, equal, run_check
 from .limits import Limits, guarded
