@@ -19,8 +19,21 @@ from functools import lru_cache
 import numpy as np
 
 from . import _jit
-from .pbga import Encoding, Evolution, Generation, PBGASettings, _draw_run, _keep_best_clones
-from .rollout import CODE_ABOVE_BOUND, CODE_REACHED, RolloutSettings, _rollout_batch
+from .pbga import (
+    Encoding,
+    Evolution,
+    PBGASettings,
+    _draw_run,
+    _generation,
+    _keep_best_clones,
+)
+from .rollout import (
+    CODE_ABOVE_BOUND,
+    CODE_REACHED,
+    RolloutSettings,
+    _batch_arguments,
+    _rollout_batch,
+)
 from .workspace import Workspace
 
 #: Genes of at most this many bits are decoded through a table of their levels.
@@ -68,27 +81,7 @@ def evolve_paths(
     """
     draws = _draw_run(encoding, ga, rng)
     lay = encoding._layout
-    obs = workspace.obstacles_m
-    geometry = (
-        np.array(obs[:, 0], dtype=float),
-        np.array(obs[:, 1], dtype=float),
-        np.array(obs[:, 2] + rollout.robot_radius_m, dtype=float),
-        float(start_m[0]),
-        float(start_m[1]),
-        float(goal_m[0]),
-        float(goal_m[1]),
-    )
-    stepping = (
-        rollout.step_m,
-        rollout.max_steps,
-        float(workspace.width_m),
-        float(workspace.height_m),
-        rollout.trap_window,
-        rollout.trap_progress,
-        rollout.capture_m,
-        rollout.max_virtual,
-        rollout.virtual_rho0_m,
-    )
+    geometry, stepping = _batch_arguments(workspace, start_m, goal_m, rollout)
     n_gen = ga.generations + 1
     hist_bits = np.empty((n_gen, ga.population, lay.n_bits), dtype=np.uint8)
     hist_fit = np.empty((n_gen, ga.population))
@@ -119,18 +112,7 @@ def _evolution(encoding, ga, hist_bits, hist_fit, record, describe) -> Evolution
     history = []
     if record:
         for index, (bits, fit) in enumerate(zip(hist_bits, hist_fit, strict=True)):
-            genes = encoding.decode(bits)
-            b = int(np.argmin(fit))
-            history.append(
-                Generation(
-                    index=index,
-                    genes=genes,
-                    fitness=fit.copy(),
-                    best_genes=genes[b].copy(),
-                    best_fitness=float(fit[b]),
-                    detail=None if describe is None else describe(genes[b].copy()),
-                )
-            )
+            history.append(_generation(index, encoding, bits, fit, describe))
     bits, fit = hist_bits[-1], hist_fit[-1]
     b = int(np.argmin(fit))
     return Evolution(

@@ -310,6 +310,20 @@ class Evolution:
         return {n: float(v) for n, v in zip(self.names, self.best_genes, strict=True)}
 
 
+def _generation(index: int, encoding: Encoding, bits, fit, describe) -> Generation:
+    # A recorded generation of population `bits` with fitness `fit`.
+    genes = encoding.decode(bits)
+    b = int(np.argmin(fit))
+    return Generation(
+        index=index,
+        genes=genes,
+        fitness=fit.copy(),
+        best_genes=genes[b].copy(),
+        best_fitness=float(fit[b]),
+        detail=None if describe is None else describe(genes[b].copy()),
+    )
+
+
 def _mutation_masks(
     m: int, encoding: Encoding, clones: int, rate: float, rng: np.random.Generator
 ) -> np.ndarray:
@@ -561,17 +575,7 @@ def evolve(
         b = int(np.argmin(fit))
         best_trace.append(float(fit[b]))
         if record:
-            genes = encoding.decode(bits)
-            history.append(
-                Generation(
-                    index=index,
-                    genes=genes,
-                    fitness=fit.copy(),
-                    best_genes=genes[b].copy(),
-                    best_fitness=float(fit[b]),
-                    detail=None if describe is None else describe(genes[b].copy()),
-                )
-            )
+            history.append(_generation(index, encoding, bits, fit, describe))
 
     keep(0)
     n_parents = max(1, math.ceil(s.selection * s.population))

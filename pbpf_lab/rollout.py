@@ -724,8 +724,32 @@ def batch_function(
     >>> code.tolist() == [CODE_REACHED, CODE_ABOVE_BOUND], bool(length[0] > 1.0)
     (True, True)
     """
+    geometry, stepping = _batch_arguments(workspace, start_m, goal_m, settings)
+
+    def run(ka, kr, rho0_m, via_points_m=None, bound_m=None):
+        ka = np.array(ka, dtype=float).reshape(-1)
+        kr = np.array(kr, dtype=float).reshape(-1)
+        rho0 = np.array(rho0_m, dtype=float).reshape(-1)
+        m = ka.shape[0]
+        via = (
+            np.zeros((m, 0, 2))
+            if via_points_m is None
+            else np.array(via_points_m, dtype=float).reshape(m, -1, 2)
+        )
+        bound = np.full(m, math.inf) if bound_m is None else np.array(bound_m, dtype=float)
+        group = bound.shape[1] if bound.ndim == 2 else 1
+        out = np.empty(m), np.empty(m, dtype=np.int64), np.empty(m)
+        _rollout_batch(*geometry, ka, kr, rho0, via, *stepping, bound.reshape(m), group, *out)
+        return out
+
+    return run
+
+
+def _batch_arguments(workspace: Workspace, start_m, goal_m, settings: RolloutSettings):
+    # The batch kernel's mission arguments: (ox, oy, inflated radii, start, goal) and the
+    # stepping settings, in _rollout_batch's order. Fresh float64 arrays (writable,
+    # contiguous): the kernel is compiled for that one type.
     obs = workspace.obstacles_m
-    # Fresh float64 arrays (writable, contiguous): the kernel is compiled for that one type.
     geometry = (
         np.array(obs[:, 0], dtype=float),
         np.array(obs[:, 1], dtype=float),
@@ -746,24 +770,7 @@ def batch_function(
         settings.max_virtual,
         settings.virtual_rho0_m,
     )
-
-    def run(ka, kr, rho0_m, via_points_m=None, bound_m=None):
-        ka = np.array(ka, dtype=float).reshape(-1)
-        kr = np.array(kr, dtype=float).reshape(-1)
-        rho0 = np.array(rho0_m, dtype=float).reshape(-1)
-        m = ka.shape[0]
-        via = (
-            np.zeros((m, 0, 2))
-            if via_points_m is None
-            else np.array(via_points_m, dtype=float).reshape(m, -1, 2)
-        )
-        bound = np.full(m, math.inf) if bound_m is None else np.array(bound_m, dtype=float)
-        group = bound.shape[1] if bound.ndim == 2 else 1
-        out = np.empty(m), np.empty(m, dtype=np.int64), np.empty(m)
-        _rollout_batch(*geometry, ka, kr, rho0, via, *stepping, bound.reshape(m), group, *out)
-        return out
-
-    return run
+    return geometry, stepping
 
 
 def outcome_of(code: int) -> Outcome:
