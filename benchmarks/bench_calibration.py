@@ -10,7 +10,7 @@ through a barrel lens of k1 = -0.1, -0.2, -0.3; each condition is ``--scenes`` l
 obstacles in a 1.5 x 1.05 m workspace. Frames for the ArUco rows carry four printed markers
 (8 cm, ids 0-3 of DICT_4X4_50) inside the workspace's corners; the others none.
 
-Calibrations, each placing the detections on the floor (:func:`pbpf_lab.floor.locate`):
+Calibrations, each placing the detections on the floor (:func:`pbpf_lab.floor_detection.locate`):
 
 - **one scale**: today's single scale for the frame, with its origin, fitted (least squares) to
   the same four floor points the calibrations get: the best one scale can do with them;
@@ -22,7 +22,7 @@ Calibrations, each placing the detections on the floor (:func:`pbpf_lab.floor.lo
   same lens (:func:`pbpf_lab.camera.calibrate_lens`: rendered at 0.45-0.75 m, turned up to
   35°, blurred and noisy as the frames), then points or ArUco.
 
-Each calibrated row runs the library's path, :func:`pbpf_lab.floor.detect_on_floor`: the
+Each calibrated row runs the library's path, :func:`pbpf_lab.floor_detection.detect_on_floor`: the
 markers found, a known lens undone in the frame, the detector searching the radius range the
 calibration implies over the workspace (:meth:`pbpf_lab.floor.FloorMap.radius_range_px`), the
 circles placed on the floor; "one scale" places the "points, no lens" detections by its scale.
@@ -54,7 +54,8 @@ from _results import fragment, record  # noqa: E402
 
 from pbpf_lab.camera import calibrate_lens  # noqa: E402
 from pbpf_lab.detection import detect  # noqa: E402
-from pbpf_lab.floor import FloorCalibration, FloorMap, detect_on_floor, locate  # noqa: E402
+from pbpf_lab.floor import FloorMap, locate  # noqa: E402
+from pbpf_lab.floor_detection import FloorCalibration, detect_on_floor
 from pbpf_lab.markers import floor_from_markers  # noqa: E402
 from pbpf_lab.metrics import match_obstacles, score  # noqa: E402
 from pbpf_lab.template import bundled_template  # noqa: E402

@@ -2,7 +2,7 @@
 
 1. **Obstacle detection** (:func:`pbpf_lab.detection.detect`): GMF correlation, peaks,
    radii (eq. 1-3, 7-10); the obstacles cross into metres once, on the floor the calibration
-   describes (:func:`pbpf_lab.floor.locate`; one scale without one), as a
+   describes (:func:`pbpf_lab.floor_detection.locate`; one scale without one), as a
    :class:`~pbpf_lab.workspace.Workspace`.
 2. **Path planning** (:func:`pbpf_lab.experiment.run_experiment`): the PBPF run ``runs``
    times with seeds ``seed, seed + 1, ...`` (eq. 4-6, 11), the shortest successful run kept
@@ -35,7 +35,8 @@ from .commands import Commands, CommandSettings, path_to_commands
 from .detection import Detection, DetectionSettings, detect
 from .errors import PbpfLabError, SettingsError
 from .experiment import MAX_RUNS, ExperimentResult, Progress, run_experiment
-from .floor import FloorCalibration, FloorDetection, FloorMap, detect_on_floor, locate
+from .floor import FloorMap
+from .floor_detection import FloorCalibration, FloorDetection, detect_on_floor, locate
 from .metrics import Score, score
 from .pbpf import PBPFSettings, Plan
 from .pose import Sighting, detect_with_robot

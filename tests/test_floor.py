@@ -10,14 +10,8 @@ import pytest
 from pbpf_lab.camera import CameraModel
 from pbpf_lab.detection import detect
 from pbpf_lab.errors import CalibrationError
-from pbpf_lab.floor import (
-    FloorCalibration,
-    FloorMap,
-    detect_on_floor,
-    locate,
-    parse_bounds,
-    read_floor_points,
-)
+from pbpf_lab.floor import FloorMap, parse_bounds, read_floor_points
+from pbpf_lab.floor_detection import FloorCalibration, detect_on_floor, locate
 from pbpf_lab.scene import synthesize_scene
 from pbpf_lab.workspace import Workspace
 

@@ -12,7 +12,7 @@ from matplotlib.colors import AsinhNorm
 from test_floor import tilted
 
 from pbpf_lab.camera import CameraModel
-from pbpf_lab.floor import bundled_obstacle_radius_m
+from pbpf_lab.floor_detection import bundled_obstacle_radius_m
 from pbpf_lab.maps import paper_map
 from pbpf_lab.markers import MarkerLayout, paint_marker
 from pbpf_lab.scene import SceneSettings, synthesize_scene

@@ -125,7 +125,7 @@ def add_calibration_options(parser: argparse.ArgumentParser) -> None:
 
 
 def calibration_from(args: argparse.Namespace):
-    """The :class:`~pbpf_lab.floor.FloorCalibration` the options give, or None."""
+    """The :class:`~pbpf_lab.floor_detection.FloorCalibration` the options give, or None."""
     if not any(
         getattr(args, k, None) is not None
         for k in ("camera_model", "floor_points", "floor_markers", "floor_bounds")
@@ -133,7 +133,8 @@ def calibration_from(args: argparse.Namespace):
         return None
     from ..camera import load_camera_model
     from ..errors import CalibrationError
-    from ..floor import FloorCalibration, read_floor_points
+    from ..floor import read_floor_points
+    from ..floor_detection import FloorCalibration
     from ..markers import read_marker_layout
 
     points = None if args.floor_points is None else read_floor_points(args.floor_points)
@@ -249,12 +250,13 @@ def _table(located) -> str:
 
 
 def detect_frame(args: argparse.Namespace, image, kwargs: dict):
-    """The detection placed on the floor (:class:`~pbpf_lab.floor.FloorDetection`: by the
+    """The detection placed on the floor (:class:`~pbpf_lab.floor_detection.FloorDetection`: by the
     calibration, or one scale without one) and, with ``--robot-marker``, the robot's
     :class:`~pbpf_lab.pose.Sighting` (None without it).
     """
     from ..detection import detect
-    from ..floor import FloorMap, detect_on_floor, locate
+    from ..floor import FloorMap
+    from ..floor_detection import detect_on_floor, locate
 
     kwargs = dict(kwargs)
     calibration = kwargs.pop("calibration", None)

@@ -216,11 +216,12 @@ def _locate(args, calibration, frame):
     ``to_floor`` for the frames to come (pixels of the frame as taken).
 
     With ``--camera-model`` / ``--floor-points`` / ``--floor-markers`` the floor is the
-    calibrated one (:func:`pbpf_lab.floor.detect_on_floor`: markers found in this frame,
+    calibrated one (:func:`pbpf_lab.floor_detection.detect_on_floor`: markers found in this frame,
     the lens undone, the radii the tilt implies); the camera stays where it is, so the floor
     found on the first frame maps every later one.
     """
-    from ..floor import FloorMap, detect_on_floor, locate
+    from ..floor import FloorMap
+    from ..floor_detection import detect_on_floor, locate
     from ..pose import detect_with_robot
     from ..scale import as_scale
 

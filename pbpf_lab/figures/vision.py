@@ -3,7 +3,7 @@ correlation plane with its peaks.
 
 Each function takes a result object (:class:`~pbpf_lab.scene.Scene`,
 :class:`~pbpf_lab.template.Template`, :class:`~pbpf_lab.detection.Detection`,
-:class:`~pbpf_lab.floor.FloorDetection`) and an optional
+:class:`~pbpf_lab.floor_detection.FloorDetection`) and an optional
 matplotlib ``ax``, and returns the ``Figure`` it drew on. Figures are made without pyplot
 (no global figure state) unless an ``ax`` is given.
 """
@@ -198,7 +198,7 @@ def _legend_below(ax) -> None:
 
 def plot_floor(located, ax=None, title=None):
     """The camera's view beside the floor seen from above: a
-    :class:`~pbpf_lab.floor.FloorDetection` (obstacles, workspace, floor points or markers).
+    :class:`~pbpf_lab.floor_detection.FloorDetection` (obstacles, workspace, floor points or markers).
 
     With ``ax`` only the rectified floor is drawn on it.
     """

@@ -43,13 +43,8 @@ from matplotlib.patches import Circle
 from ..detection import BANK_COVER, DetectionSettings, detect
 from ..errors import PbpfLabError
 from ..figures.vision import FOUND_STYLE, TRUE_STYLE, plain_plane_ticks, plane_norm
-from ..floor import (
-    FloorMap,
-    bundled_obstacle_radius_m,
-    floor_scale,
-    locate,
-    settings_for_floor,
-)
+from ..floor import FloorMap
+from ..floor_detection import bundled_obstacle_radius_m, floor_scale, locate, settings_for_floor
 from ..maps import BUNDLED_SEEDS, MAP_NAMES, paper_detection_metrics, paper_map
 from ..metrics import score
 from ..scale import ImageScale, from_points, parse_points

@@ -24,7 +24,8 @@ import numpy as np
 
 from ..camera import CameraModel
 from ..errors import CalibrationError
-from ..floor import FloorCalibration, parse_bounds, parse_floor_points
+from ..floor import parse_bounds, parse_floor_points
+from ..floor_detection import FloorCalibration
 from ..markers import DEFAULT_SIDE_M, MarkerLayout
 
 #: The floor modes, in the order of the toggle.
