@@ -40,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from pbpf_lab.detection import DetectionSettings, detect  # noqa: E402
+from pbpf_lab.detection import DetectionSettings, Detector, detect  # noqa: E402
 from pbpf_lab.maps import paper_detection_metrics, paper_maps  # noqa: E402
 from pbpf_lab.metrics import score  # noqa: E402
 from pbpf_lab.scene import SceneSettings, synthesize_scene  # noqa: E402
@@ -296,14 +296,16 @@ def speed(repeats: int):
         st = DetectionSettings(radius_range_px=(lo * r0, hi * r0))
         n = len(detect(img, tpl, settings=st).gmf.scales)
         variants[f"--radius-range {lo:g}x-{hi:g}x ({n} filters)"] = st
-    filters = {k: detect(img, tpl, settings=st).gmf for k, st in variants.items()}
+    detectors = {k: Detector(tpl, settings=st) for k, st in variants.items()}
+    for det in detectors.values():
+        det.detect(img)  # designs the filter: later frames reuse it
     baseline = {"matchTemplate": lambda: cv2.matchTemplate(img, tpl40, cv2.TM_CCORR_NORMED)}
     # Frames and syntheses in separate rounds: a synthesis churns through tens of MB of
     # temporaries, and a frame timed right after it would pay for the cold caches.
     parts = {k: {p: [] for p in ("load", "correlate", "peaks", "radii", "dc")} for k in variants}
 
     def one_frame(k, st):
-        d = detect(img, gmf=filters[k], settings=st)
+        d = detectors[k].detect(img)
         for p, v in parts[k].items():
             v.append(d.timings_s[p])
 

@@ -27,6 +27,7 @@ tapered to its mean over a band of :attr:`taper_px` pixels along its border (a r
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -35,6 +36,42 @@ import numpy as np
 from . import checks
 from ._jit import njit
 from .gmf import GMF, TAPER_PX, border_taper  # noqa: F401  (border_taper: re-exported)
+
+
+class Scratch:
+    """Reusable float32 arrays for correlating frames, kept per frame size and per thread: one
+    for the tapered frame and then its spectrum, one per extra plane of a bank, and the
+    border taper. A fresh 1.2 MB array costs page faults on every frame: reusing them makes a
+    frame about 1.5x faster. A :class:`~pbpf_lab.detection.Detector` keeps one; a frame
+    correlated without one gets fresh arrays.
+    """
+
+    def __init__(self) -> None:
+        self._local = threading.local()
+
+    def _store(self) -> dict:
+        store = getattr(self._local, "store", None)
+        if store is None:
+            store = self._local.store = {}
+        return store
+
+    def buffers(self, shape: tuple[int, int], n: int, role: str) -> tuple[np.ndarray, ...]:
+        """``n`` float32 arrays of ``shape`` for ``role`` (this thread's)."""
+        key = (role, tuple(shape), int(n))
+        store = self._store()
+        bufs = store.get(key)
+        if bufs is None:
+            bufs = store[key] = tuple(np.empty(shape, np.float32) for _ in range(n))
+        return bufs
+
+    def taper(self, shape: tuple[int, int], width_px: int) -> np.ndarray:
+        """:func:`border_taper` of ``shape`` and ``width_px``, made once per size."""
+        key = ("taper", tuple(shape), int(width_px))
+        store = self._store()
+        win = store.get(key)
+        if win is None:
+            win = store[key] = border_taper(shape, width_px)
+        return win
 
 
 def correlate(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) -> np.ndarray:
@@ -57,19 +94,19 @@ def correlate(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) -> np.nd
 
 
 def correlate_bank(
-    image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX
+    image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX, scratch: Scratch | None = None
 ) -> tuple[np.ndarray, list[np.ndarray]]:
     """The correlation plane and the bank's plane for each scale (see :func:`correlate`).
 
     One forward DFT of the tapered frame, then per filter one spectrum product and one
     inverse DFT, each in place. The plane returned is a fresh array. With a bank of two or
-    more filters the per-scale planes are the filter's scratch arrays
-    (:meth:`GMF.work_buffers`): read them before the next frame is correlated with the same
-    filter on the same thread. A frame's cost is mostly moving 1.2 MB arrays in and out of
-    the cache, so it touches as few as it can: a product and inverse DFT in place take 0.6x
-    the time of an inverse DFT into a second array.
+    more filters and a ``scratch``, the per-scale planes are its arrays: read them before
+    the next frame is correlated with the same scratch on the same thread. A frame's cost is
+    mostly moving 1.2 MB arrays in and out of the cache, so it touches as few as it can: a
+    product and inverse DFT in place take 0.6x the time of an inverse DFT into a second
+    array.
     """
-    c = correlate_frame(image, gmf, taper_px=taper_px)
+    c = correlate_frame(image, gmf, taper_px=taper_px, scratch=scratch)
     return c.plane, c.planes
 
 
@@ -82,7 +119,7 @@ class Correlation:
     plane : ndarray
         The correlation plane (the bank's maximum), float32, a fresh array.
     planes : list of ndarray
-        Each scale's plane (with a bank, the filter's scratch arrays: see
+        Each scale's plane (with a bank and a :class:`Scratch`, its arrays: see
         :func:`correlate_bank`).
     tile_absmax : ndarray, shape (ceil(h / TILE_PX), ceil(w / TILE_PX))
         The largest ``|c|`` of each :data:`TILE_PX` x :data:`TILE_PX` tile of the plane: DC's
@@ -99,12 +136,15 @@ class Correlation:
 TILE_PX = 8
 
 
-def correlate_frame(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) -> Correlation:
+def correlate_frame(
+    image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX, scratch: Scratch | None = None
+) -> Correlation:
     """The correlation plane, the bank's planes and the plane's tile maxima of ``|c|``.
 
     The tiles are taken as the plane is written (the bank's maximum and the tiles in one
     compiled pass), so that DC and the peaks need not read the 1.2 MB plane again, cold:
-    0.5-0.6 ms less per 640 x 480 frame.
+    0.5-0.6 ms less per 640 x 480 frame. A frame of another size than the filter's grid gets
+    the filter designed anew for it (:meth:`GMF.for_shape`: a design per call).
 
     Examples
     --------
@@ -116,10 +156,11 @@ def correlate_frame(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) ->
     (4, 5)
     """
     f = np.ascontiguousarray(image, dtype=np.float32)
-    bank = gmf.bank(f.shape)
-    (spectrum,) = gmf.work_buffers(f.shape)
+    bank = gmf.for_shape(f.shape).bank()
+    scratch = scratch or Scratch()
+    (spectrum,) = scratch.buffers(f.shape, 1, "spectrum")
     if taper_px > 0:
-        _taper(f, gmf.border_window(f.shape, taper_px), taper_px, out=spectrum)
+        _taper(f, scratch.taper(f.shape, taper_px), taper_px, out=spectrum)
         cv2.dft(spectrum, spectrum)  # in place, as the inverse DFTs below
     else:
         cv2.dft(f, dst=spectrum)
@@ -131,7 +172,7 @@ def correlate_frame(image: np.ndarray, gmf: GMF, *, taper_px: int = TAPER_PX) ->
         return Correlation(plane, [plane], tiles)
     # The last filter's product and inverse DFT go into the spectrum's own array: one
     # array fewer through the cache.
-    outs = gmf.work_buffers(f.shape, planes=len(bank) - 1) + (spectrum,)
+    outs = scratch.buffers(f.shape, len(bank) - 1, "planes") + (spectrum,)
     planes = [_filtered(spectrum, sp, out) for sp, out in zip(bank, outs)]
     plane = np.empty_like(f)
     first = planes[0]
@@ -247,10 +288,10 @@ def _parabolic(m1, c0, p1):
 
 
 @njit
-def _suppress(c, cand, d2, subpixel):
+def _suppress(c, cand, d2, subpixel, sign):
     """Greedy suppression of the candidates (flat indices, strongest first): a peak closer
-    than ``sqrt(d2)`` to a kept one is dropped; then the parabolas. Returns the kept rows,
-    columns and sub-pixel x, y.
+    than ``sqrt(d2)`` to a kept one is dropped; then the parabolas (through ``sign · c``).
+    Returns the kept rows, columns and sub-pixel x, y.
     """
     h, w = c.shape
     rows = np.empty(cand.shape[0], np.int64)
@@ -272,26 +313,27 @@ def _suppress(c, cand, d2, subpixel):
         for k in range(kept):
             r, q = rows[k], cols[k]
             if 0 < r < h - 1 and 0 < q < w - 1:
-                x[k] += _parabolic(c[r, q - 1], c[r, q], c[r, q + 1])
-                y[k] += _parabolic(c[r - 1, q], c[r, q], c[r + 1, q])
+                x[k] += _parabolic(sign * c[r, q - 1], sign * c[r, q], sign * c[r, q + 1])
+                y[k] += _parabolic(sign * c[r - 1, q], sign * c[r, q], sign * c[r + 1, q])
     return rows, cols, x, y
 
 
 @njit
-def _local_maxima(c, over):
+def _local_maxima(c, over, sign):
     """Of the pixels over the threshold (``over``, ``(x, y)`` rows in raster order), the flat
-    indices of those no lower than any of their (up to) eight neighbours.
+    indices of those where ``sign · c`` is no lower than at any of their (up to) eight
+    neighbours.
     """
     h, w = c.shape
     cand = np.empty(over.shape[0], np.int64)
     n = 0
     for k in range(over.shape[0]):
         q, r = over[k, 0], over[k, 1]
-        v = c[r, q]
+        v = sign * c[r, q]
         is_max = True
         for rr in range(max(r - 1, 0), min(r + 2, h)):
             for qq in range(max(q - 1, 0), min(q + 2, w)):
-                if not v >= c[rr, qq]:
+                if not v >= sign * c[rr, qq]:
                     is_max = False
         if is_max:
             cand[n] = r * w + q
@@ -300,9 +342,9 @@ def _local_maxima(c, over):
 
 
 @njit
-def _local_maxima_in_tiles(c, threshold, tiles, t):
-    """:func:`_local_maxima` of the pixels over ``threshold``, found in the tiles whose
-    largest ``|c|`` exceeds it (no other tile can hold one), in raster order.
+def _local_maxima_in_tiles(c, threshold, tiles, t, sign):
+    """:func:`_local_maxima` of the pixels where ``sign · c`` is over ``threshold``, found in
+    the tiles whose largest ``|c|`` exceeds it (no other tile can hold one), in raster order.
     """
     h, w = c.shape
     hot = tiles > threshold
@@ -318,10 +360,10 @@ def _local_maxima_in_tiles(c, threshold, tiles, t):
         for tc in range(row.shape[0]):
             if row[tc]:
                 for q in range(tc * t, min(tc * t + t, w)):
-                    if c[r, q] > threshold:
+                    if sign * c[r, q] > threshold:
                         over[n, 0], over[n, 1] = q, r
                         n += 1
-    return _local_maxima(c, over[:n])
+    return _local_maxima(c, over[:n], sign)
 
 
 def find_peaks(
@@ -333,6 +375,7 @@ def find_peaks(
     max_peaks: int = 1000,
     tile_absmax: np.ndarray | None = None,
     tile_px: int = TILE_PX,
+    negative: bool = False,
 ) -> Peaks:
     """Peaks of the correlation plane (eq. 8).
 
@@ -354,6 +397,9 @@ def find_peaks(
         over the threshold are searched. The same peaks.
     tile_px : int
         The tiles' side, px.
+    negative : bool
+        Find the troughs below ``-threshold`` instead (where objects of the other polarity
+        answer); their :attr:`Peaks.values` are ``c`` there, negative.
 
     Examples
     --------
@@ -362,19 +408,26 @@ def find_peaks(
     [[5, 5], [15, 12]]
     """
     c = np.ascontiguousarray(plane, dtype=np.float32)
+    sign = np.float32(-1.0 if negative else 1.0)
     if tile_absmax is not None:
         tiles = checks.plane_tiles(tile_absmax, c.shape, tile_px)
         # OpenCV's compare below takes the threshold as float32: so does this search.
-        cand = _local_maxima_in_tiles(c, float(np.float32(threshold)), tiles, int(tile_px))
+        thr = float(np.float32(threshold))
+        cand = _local_maxima_in_tiles(c, thr, tiles, int(tile_px), sign)
     else:
         # The pixels over the threshold (few) by OpenCV's vectorised compare and scan, then
         # which of them are 3x3 local maxima (compiled: a loop over them).
-        over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))
-        cand = _local_maxima(c, over.reshape(-1, 2)) if over is not None else np.zeros(0, np.int64)
+        if negative:
+            over = cv2.findNonZero(cv2.compare(c, -float(threshold), cv2.CMP_LT))
+        else:
+            over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))
+        none = np.zeros(0, np.int64)
+        cand = none if over is None else _local_maxima(c, over.reshape(-1, 2), sign)
     if len(cand) == 0:
         empty = np.zeros((0, 2))
         return Peaks(empty, empty.astype(int), np.zeros(0), float(threshold))
-    order = np.argsort(-c.ravel()[cand], kind="stable")[:max_peaks]  # ties: raster order
-    rows, cols, x, y = _suppress(c, cand[order], float(min_distance_px) ** 2, bool(subpixel))
+    order = np.argsort(-sign * c.ravel()[cand], kind="stable")[:max_peaks]  # ties: raster
+    d2 = float(min_distance_px) ** 2
+    rows, cols, x, y = _suppress(c, cand[order], d2, bool(subpixel), sign)
     vals = c[rows, cols].astype(np.float64)
     return Peaks(np.column_stack([x, y]), np.column_stack([rows, cols]), vals, float(threshold))

@@ -1,45 +1,64 @@
 """Obstacle detection: GMF correlation, peaks, radii, quality (paper eq. 3, 7-12).
 
-:func:`detect` runs the whole vision stage; each step is also callable on its own:
+A :class:`Detector` is the designed filter a caller keeps: built from a template (the bundled
+one by default), it designs its bank of filters for a frame's size on the first frame it
+sees and reuses it for every later frame of that size (:meth:`Detector.detect`).
+:func:`detect` is the one call: a detector for one frame. The steps, each also callable on
+its own:
 
 1. :func:`pbpf_lab.template.make_template` (or :func:`~pbpf_lab.template.disk_template`,
    :func:`~pbpf_lab.template.bundled_template`): the rotation-averaged template.
-2. :func:`pbpf_lab.gmf.floor_statistics` and :func:`pbpf_lab.gmf.design_gmf`: the GMF (eq. 3).
+2. :func:`pbpf_lab.gmf.floor_statistics` and :func:`pbpf_lab.gmf.design_gmf`: the GMF (eq. 3),
+   for the frame's scale, exposure, polarity and blur (:class:`Design` says what was used).
 3. :func:`pbpf_lab.correlation.correlate`: the correlation plane (eq. 7).
 4. :func:`pbpf_lab.correlation.find_peaks`: obstacle centres (eq. 8).
 5. :func:`pbpf_lab.radius.estimate_radii`: radii from the binarised support,
    ``r = sqrt(A / π)`` (eq. 9-10, with the erratum of docs/method.md §4; the paper prints
    ``sqrt(A·π)``), or by default at each obstacle's edge along 64 rays; a peak whose edge is
-   no circle is dropped.
+   no circle, or whose radius the bank was not designed for, is dropped.
 6. :func:`pbpf_lab.metrics.discrimination_capability`: DC (eq. 12).
 
 Radii of touching obstacles are split between their peaks by the power diagram: see
 :mod:`pbpf_lab.radius`.
+
+**Scale.** A template that knows its scale (the bundled one: ``template.json``) is scaled to
+the frame's: given ``metres_per_px`` of the frame, the obstacles are looked for at the
+template's size times the ratio of the scales; given nothing, the frame is taken to span the
+template camera's field of view (1.74 m across its width) and the obstacles' size is checked
+against the frame itself (:mod:`pbpf_lab.probe`). Obstacles larger than the template's own
+size are correlated on the frame reduced to the template's scale (a 1280 x 960 frame at half
+its size), and measured on the frame itself.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
+import cv2
 import numpy as np
 
 from . import checks
 from ._jit import njit
-from .correlation import TAPER_PX, TILE_PX, Peaks, correlate_frame, find_peaks
+from .correlation import TAPER_PX, TILE_PX, Peaks, Scratch, correlate_frame, find_peaks
 from .errors import SettingsError, TemplateError
-from .gmf import GMF, GMFSettings, design_gmf, floor_statistics
+from .gmf import GMF, FloorStatistics, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
 from .output import printable
+from .probe import Probe, probe_frame
 from .radius import RADIUS_METHODS, Radii, cap_area, estimate_radii  # noqa: F401
 from .scale import ImageScale, as_scale, from_obstacle_diameter
 from .scene import Scene, load_image
 from .template import Template, bundled_template, disk_template, make_template
-from .workspace import METRES_PER_PX, Workspace
+from .workspace import Workspace
 
-_REFINE = ("parabolic", "centroid", "none")
+_REFINE = ("auto", "edges", "parabolic", "centroid", "none")
+#: What :attr:`DetectionSettings.polarity` may say the obstacles are against their floor.
+POLARITIES = ("template", "dark", "bright")
 #: The filter bank :func:`detect` uses: the template at 92 % and 100 % of its size, designed
 #: for 1.0 px more blur than the template's (:attr:`GMFSettings.design_blur_px`). Measured on
 #: the bundled maps (table radii 17.8-19.8 px, a 19.8 px template) and the blur, noise and
@@ -145,10 +164,20 @@ class DetectionSettings:
         touching obstacles meet is one radius from each and, in a wall, answers up to 0.56 of
         a clean obstacle (measured on the sweep without an illumination gradient); with one
         radius it survived as a false obstacle.
-    refine : {"parabolic", "centroid", "none"}
-        Sub-pixel centre: a parabola through the correlation peak, the centroid of the
-        obstacle's (split) support, or the peak pixel. Default "parabolic" (measured more
-        accurate next to touching neighbours, whose split support biases a centroid).
+    refine : {"auto", "edges", "parabolic", "centroid", "none"}
+        Sub-pixel centre: the centre of the circle through the obstacle's edge points
+        (``"edges"``, where its floor is clean; elsewhere the parabola), a parabola through
+        the correlation peak, the centroid of the obstacle's (split) support, or the peak
+        pixel. ``"auto"`` (the default) is ``"edges"`` where the filter is designed for a
+        camera blurrier than the template's (there the peak is broad: 15 px of motion put it
+        up to 2.3 px off, the edges 0.72 px) and the parabola elsewhere. Measured, the edges
+        are nearer everywhere the floor is clean (the bundled maps' worst LE 0.059 px against
+        the parabola's 0.083; 0.07-0.08 against 0.09-0.29 on the photographed floors at a
+        contrast of 0.06) but they leave the correlation peak's own location aside, which
+        the course's lab on the template's rotations measures; on a grainy floor (the
+        photos' own contrast) the grains spoil the edge and the parabola is nearer. The
+        parabola is more accurate than the centroid next to touching neighbours, whose split
+        support biases a centroid.
     smooth_sigma_px : float
         Gaussian smoothing before binarising the support, px. Default 1.0.
     window_frac : float
@@ -177,10 +206,11 @@ class DetectionSettings:
     taper_px : int
         Border taper before the DFT (see :mod:`pbpf_lab.correlation`), px. Default 8.
     radius_range_px : (float, float) or None
-        Obstacles' radii to look for, ``(r_min, r_max)`` px: the bank becomes
+        Obstacles' radii to look for, ``(r_min, r_max)`` frame px: the bank becomes
         :func:`bank_for_range` of it (as many filters as the range needs), replacing
         ``gmf.scales``; the radius is still measured from the support. None: ``gmf.scales``
-        (the default bank covers 90-102 % of the template's radius). Default None.
+        times the obstacles' expected size in the frame (the default bank covers 90-102 %
+        of it). Default None.
     max_overlap : float
         Rigid obstacles do not sink into each other: two obstacles' centres are at least
         ``(1 - max_overlap)`` times the sum of their radii apart (each radius the larger of
@@ -190,6 +220,30 @@ class DetectionSettings:
         points of large obstacles that the suppression distance, set by the bank's smallest
         radius, does not reach. The bundled maps' obstacles overlap by at most 4.3 %.
         Default 0.2.
+    polarity : {"template", "dark", "bright"}
+        Whether the obstacles are darker or brighter than their floor: as the template shows
+        (``"template"``), or said (``"dark"``, ``"bright"``: the template's contrast turned
+        round where it shows the other). ``pbpf-lab detect --bright-obstacles`` sets
+        ``"bright"``; the detection widget's bright/dark toggle binds here. A frame whose
+        obstacles answer the other way round gives none found and says so. Default
+        ``"template"``.
+    scene_blur_px : float or None
+        The camera's blur (a Gaussian's sigma, frame px), for a filter designed for it; None:
+        measured on the frame's obstacles' edges when the filter is designed
+        (:mod:`pbpf_lab.probe`). Default None.
+    radius_tolerance : float
+        A peak whose measured radius (at its edge, or from its support's area) lies outside
+        the bank's radii (each filter covers :data:`BANK_COVER` of its own) by more than
+        this fraction is dropped: tape crossings and small marks answer at other sizes, a
+        robot's or a printed sheet's support is larger. Default 0.15 (true obstacles:
+        within 0.1 on the photographed floors).
+    max_edge_residual : float
+        With ``radius_method="edges"``: a peak whose edge points lie farther from the circle
+        through them than this fraction of its radius (their median distance; the quarter
+        farthest left out, so a tape or a grain spoils only the rays it crosses) is
+        dropped: a box's corners are no circle. Halved on a clean floor (see
+        :data:`RESIDUAL_PER_BLUR_PX`). Default 0.04 (true obstacles on the photographed floors
+        at their own contrast: at most 0.034).
     gmf : GMFSettings
         The filter's design. Default: the defaults with the bank :data:`BANK_SCALES`, designed
         for :data:`DESIGN_BLUR_PX` of extra blur.
@@ -197,7 +251,7 @@ class DetectionSettings:
 
     threshold: float = 0.5
     min_separation: float = 1.5
-    refine: str = "parabolic"
+    refine: str = "auto"
     smooth_sigma_px: float = 1.0
     window_frac: float = 1.6
     give_back_overlap: bool = True
@@ -207,6 +261,10 @@ class DetectionSettings:
     taper_px: int = TAPER_PX
     radius_range_px: tuple | None = None
     max_overlap: float = 0.2
+    polarity: str = "template"
+    scene_blur_px: float | None = None
+    radius_tolerance: float = 0.15
+    max_edge_residual: float = 0.04
     gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
     def __post_init__(self) -> None:
@@ -221,6 +279,11 @@ class DetectionSettings:
         checks.setting(self, "max_edge_spread", checks.in_range, 0.0, 100.0)
         checks.setting(self, "taper_px", checks.integer, lo=0, hi=1000)
         checks.setting(self, "max_overlap", checks.in_range, 0.0, 1.0)
+        checks.setting(self, "polarity", checks.one_of, POLARITIES)
+        if self.scene_blur_px is not None:
+            checks.setting(self, "scene_blur_px", checks.in_range, 0.0, 20.0)
+        checks.setting(self, "radius_tolerance", checks.in_range, 0.0, 10.0)
+        checks.setting(self, "max_edge_residual", checks.in_range, 0.0, 100.0)
         if self.radius_range_px is not None:
             object.__setattr__(self, "radius_range_px", _check_range(self.radius_range_px))
         if not isinstance(self.gmf, GMFSettings):
@@ -228,13 +291,113 @@ class DetectionSettings:
 
 
 # --------------------------------------------------------------------------------------------
-# The whole stage
+# What was designed, and what was found
 # --------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, eq=False)
+class Design:
+    """How a :class:`Detector`'s filter was designed for frames of one size: what it looks
+    for, and what it took from the first frame.
+
+    Attributes
+    ----------
+    gmf : GMF
+        The bank of filters, at the working resolution.
+    frame_shape : (int, int)
+        ``(height, width)`` of the frames it is for, px.
+    working_shape : (int, int)
+        ``(height, width)`` the correlation runs at: the frame reduced by :attr:`factor`.
+    factor : float
+        Working px per frame px (1: the frame itself).
+    radius_px : float
+        The obstacles' expected radius, frame px (the bank's largest filter is designed
+        for it: the default bank covers 90-102 % of it).
+    radius_source : str
+        Where it came from: a sentence.
+    bank_radii_px : tuple of float
+        Each filter's radius, frame px.
+    blur_cov_px2 : ndarray, shape (2, 2)
+        The blur the filter was designed for beyond the template's own (x then y, frame
+        px²): the camera's defocus and motion relative to the template's camera, measured on
+        the first frame's obstacles or given (zero: none).
+    blur_source : str
+        How it was had: a sentence.
+    polarity : {"dark", "bright"}
+        What the filter looks for against the floor.
+    gain : float
+        The frame's floor level over the template's: the template's contrast is carried to
+        the frame's exposure by it.
+    scale : ImageScale
+        The frame's metres per pixel as the design took it (given, or the default: the
+        template camera's field of view, or from the obstacles' size).
+    seconds : float
+        Time to design it, s.
+    template : Template
+        The template as given (:attr:`gmf`'s is it scaled, carried to the frame's exposure
+        and polarity, and blurred).
+    """
+
+    gmf: GMF
+    frame_shape: tuple
+    working_shape: tuple
+    factor: float
+    radius_px: float
+    radius_source: str
+    bank_radii_px: tuple
+    blur_cov_px2: np.ndarray
+    blur_source: str
+    polarity: str
+    gain: float
+    scale: ImageScale
+    seconds: float
+    template: Template
+
+    @property
+    def radius_range_px(self) -> tuple[float, float]:
+        """The radii the bank covers, frame px (each filter :data:`BANK_COVER` of its own)."""
+        return (BANK_COVER[0] * min(self.bank_radii_px), BANK_COVER[1] * max(self.bank_radii_px))
+
+    @property
+    def blur_px(self) -> float:
+        """The designed-for blur as one number: the sigma of its larger axis, frame px."""
+        return float(np.sqrt(max(np.linalg.eigvalsh(self.blur_cov_px2).max(), 0.0)))
+
+    def summary(self) -> str:
+        """One sentence: the size, scale, blur, polarity and exposure the filter is for."""
+        lo, hi = self.radius_range_px
+        work = (
+            ""
+            if self.factor == 1
+            else f", correlated at {self.working_shape[1]} x {self.working_shape[0]} px"
+        )
+        return (
+            f"{self.polarity} obstacles of {lo:.1f}-{hi:.1f} px radius ({self.radius_source})"
+            f"{work}; blur {self.blur_px:.2f} px beyond the template's ({self.blur_source}); "
+            f"exposure x{self.gain:.2f} of the template's"
+        )
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (``report.json``'s and ``pbpf-lab detect --json``'s ``design``)."""
+        return {
+            "frame_size_px": [int(self.frame_shape[1]), int(self.frame_shape[0])],
+            "working_size_px": [int(self.working_shape[1]), int(self.working_shape[0])],
+            "radius_px": float(self.radius_px),
+            "radius_range_px": [float(v) for v in self.radius_range_px],
+            "radius_source": self.radius_source,
+            "bank_radii_px": [float(v) for v in self.bank_radii_px],
+            "blur_cov_px2": np.asarray(self.blur_cov_px2, float).round(4).tolist(),
+            "blur_px": self.blur_px,
+            "blur_source": self.blur_source,
+            "polarity": self.polarity,
+            "exposure_gain": float(self.gain),
+            "seconds": float(self.seconds),
+        }
+
+
+@dataclass(frozen=True, eq=False)
 class Detection:
-    """What :func:`detect` found, and how.
+    """What a :class:`Detector` (or :func:`detect`) found, and how.
 
     Attributes
     ----------
@@ -251,14 +414,20 @@ class Detection:
     peak_values : ndarray, shape (n,)
         Correlation peak of each obstacle, as a fraction of a clean obstacle's peak.
     scales : ndarray, shape (n,)
-        The bank's template scale that answered best at each obstacle.
-    plane : ndarray
-        The correlation plane ``c`` (eq. 7).
-    gmf : GMF
-        The filter, with its template and rotations (``gmf.template``).
+        The bank's template scale that answered best at each obstacle (at the working
+        resolution: the filter's radius is ``scales * template.radius_px / design.factor``
+        frame px).
+    working_plane : ndarray
+        The correlation plane ``c`` (eq. 7) at the working resolution (:attr:`plane` is it
+        at the frame's).
+    design : Design
+        The filter and what it was designed for.
+    detector : Detector
+        The detector that found them: ``detection.detector.detect(next_frame)`` goes on
+        with the same filter.
     peaks : Peaks
-        The peaks over the threshold the radii were measured for: those the overlap test or
-        the circle test (``max_edge_spread``) dropped are not among them; those without a
+        The peaks over the threshold the radii were measured for (frame px): those the
+        overlap test or the circle tests dropped are not among them; those without a
         support (NaN radius) are.
     radii : Radii
         The radius step's details (areas, local levels).
@@ -287,8 +456,9 @@ class Detection:
     dc: float
     peak_values: np.ndarray
     scales: np.ndarray
-    plane: np.ndarray
-    gmf: GMF
+    working_plane: np.ndarray
+    design: Design
+    detector: Detector
     peaks: Peaks
     radii: Radii
     image: np.ndarray
@@ -309,9 +479,26 @@ class Detection:
         return len(self.obstacles_px)
 
     @property
+    def gmf(self) -> GMF:
+        """The bank of filters (:attr:`design`'s), with its template and floor statistics."""
+        return self.design.gmf
+
+    @property
     def template(self) -> Template:
-        """The rotation-averaged template the filter was built from."""
-        return self.gmf.template
+        """The rotation-averaged template the filter was built from (as given, before it was
+        scaled to the frame).
+        """
+        return self.design.template
+
+    @cached_property
+    def plane(self) -> np.ndarray:
+        """The correlation plane at the frame's resolution (the working plane itself, or it
+        enlarged bilinearly to the frame's size).
+        """
+        if self.design.factor == 1:
+            return self.working_plane
+        h, w = self.image_shape
+        return cv2.resize(self.working_plane, (w, h), interpolation=cv2.INTER_LINEAR)
 
     @property
     def obstacles_m(self) -> np.ndarray:
@@ -341,6 +528,7 @@ class Detection:
             }
             for (x, y, r), dc in zip(self.obstacles_px, self.dc_per_obstacle)
         ]
+        tpl = self.template
         return {
             "image": {
                 "path": None if self.image_path is None else printable(self.image_path),
@@ -355,15 +543,16 @@ class Detection:
             "outcome": self.outcome,
             "reason": self.reason,
             "template": {
-                "source": self.template.source,
-                "radius_px": self.template.radius_px,
-                "rotations_deg": list(self.template.angles_deg),
+                "source": tpl.source,
+                "radius_px": tpl.radius_px,
+                "rotations_deg": list(tpl.angles_deg),
             },
             "floor": {
                 "source": self.gmf.floor.source,
                 "mean": self.gmf.floor.mean,
                 "noise_sigma": self.gmf.floor.noise_sigma,
             },
+            "design": self.design.to_dict(),
             "timings_s": {k: float(v) for k, v in self.timings_s.items()},
         }
 
@@ -393,42 +582,21 @@ def estimate_levels(image: np.ndarray) -> tuple[float, float]:
     return floor, floor * t.obstacle_level / t.floor_level
 
 
-def _resolve_template(image: np.ndarray, template, radius_px) -> Template:
-    if template is not None and radius_px is not None:
-        raise SettingsError("give a template or a radius, not both")
-    if isinstance(template, Template):
-        return template
-    if template is not None:
-        return make_template(template)
-    if radius_px is not None:
-        r = checks.positive("radius_px", radius_px, SettingsError)
-        side = 2 * (math.ceil(r) + 2) + 1  # disk_template's size: refused before it is built
-        if side > min(image.shape):
-            raise TemplateError(
-                f"a disk of radius {r:g} px ({side} x {side} px) is larger "
-                f"than the {image.shape[1]} x {image.shape[0]} px image"
-            )
-        floor, body = estimate_levels(image)
-        if abs(body - floor) < 1e-3:
-            body = floor - 0.1
-        return disk_template(r, obstacle_level=body, floor_level=floor)
-    return bundled_template()
-
-
-def _gmf_settings(settings: DetectionSettings, template: Template, shape) -> GMFSettings:
-    """The filter's settings, with the bank for :attr:`DetectionSettings.radius_range_px`."""
-    if settings.radius_range_px is None:
-        return settings.gmf
-    r_min, r_max = settings.radius_range_px
-    if 2 * r_max > min(shape):
-        raise SettingsError(
-            f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
-            f"is larger than the {shape[1]} x {shape[0]} px image"
+def _disk_for(image: np.ndarray, radius_px) -> Template:
+    r = checks.positive("radius_px", radius_px, SettingsError)
+    side = 2 * (math.ceil(r) + 2) + 1  # disk_template's size: refused before it is built
+    if side > min(image.shape):
+        raise TemplateError(
+            f"a disk of radius {r:g} px ({side} x {side} px) is larger "
+            f"than the {image.shape[1]} x {image.shape[0]} px image"
         )
-    return replace(settings.gmf, scales=bank_for_range((r_min, r_max), template.radius_px))
+    floor, body = estimate_levels(image)
+    if abs(body - floor) < 1e-3:
+        body = floor - 0.1
+    return disk_template(r, obstacle_level=body, floor_level=floor)
 
 
-def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
+def _measure(img, xy, prior, settings: DetectionSettings, blur=None) -> Radii:
     return estimate_radii(
         img,
         xy,
@@ -438,6 +606,7 @@ def _measure(img, xy, prior, settings: DetectionSettings) -> Radii:
         give_back_overlap=settings.give_back_overlap,
         opening_frac=settings.opening_frac,
         method=settings.radius_method,
+        blur_cov_px2=blur,
     )
 
 
@@ -464,18 +633,674 @@ def _apart_kernel(x, y, r, factor):
     return keep
 
 
+# --------------------------------------------------------------------------------------------
+# The detector
+# --------------------------------------------------------------------------------------------
+
+#: The settings a filter's design depends on; the others (threshold, radii, tests) act on a
+#: frame's correlation plane, and a change of them reuses the filter.
+DESIGN_FIELDS = ("gmf", "radius_range_px", "polarity", "scene_blur_px")
+
+
+def _smooth(n: int) -> bool:
+    """Whether ``n`` has no prime factor above 5 (a fast DFT length)."""
+    for p in (2, 3, 5):
+        while n % p == 0 and n > 1:
+            n //= p
+    return n == 1
+
+
+def working_shape(shape: tuple[int, int], k: float) -> tuple[int, int]:
+    """The frame ``shape`` reduced by about ``k`` (at most 1), to a size whose sides have no
+    prime factor above 5 (a DFT of 487 rows costs several times one of 486): the factor
+    nearest ``k`` within 0.95-1.03 of it for which both sides are such numbers, else ``k``.
+
+    Examples
+    --------
+    >>> working_shape((1080, 1920), 0.4455)  # 481 rows would be 13 x 37
+    (486, 864)
+    >>> working_shape((480, 640), 1.0)
+    (480, 640)
+    """
+    h, w = (int(v) for v in shape)
+    if k >= 0.999:
+        return h, w
+    best = None
+    for ww in range(max(int(w * k * 0.95), 8), int(w * k * 1.03) + 2):
+        wh = round(h * ww / w)
+        if _smooth(ww) and _smooth(wh) and wh >= 8:
+            cost = abs(ww / w - k)
+            if best is None or cost < best[0]:
+                best = (cost, (wh, ww))
+    return best[1] if best else (max(round(h * k), 1), max(round(w * k), 1))
+
+
+def _to_frame(xy_work: np.ndarray, kx: float, ky: float) -> np.ndarray:
+    """Working-resolution positions to frame positions (pixel centres at integers)."""
+    return np.column_stack([(xy_work[:, 0] + 0.5) / kx - 0.5, (xy_work[:, 1] + 0.5) / ky - 0.5])
+
+
+def _to_work(xy: np.ndarray, kx: float, ky: float) -> np.ndarray:
+    return np.column_stack([(xy[:, 0] + 0.5) * kx - 0.5, (xy[:, 1] + 0.5) * ky - 0.5])
+
+
+class Detector:
+    """The vision stage as a thing to keep: a template and settings, and the filter designed
+    for each frame size it meets.
+
+    The first frame of a size designs the filter for it: its scale (from the template's and
+    the frame's metres per pixel), the floor's statistics (from ``background`` or that
+    frame), its exposure, polarity and blur. Later frames of that size reuse it: one forward
+    and a few inverse DFTs a frame. A change of the settings that shape the filter
+    (:data:`DESIGN_FIELDS`, or another ``metres_per_px``) designs another, kept beside it.
+
+    Parameters
+    ----------
+    template : path, array or Template, optional
+        An image of one obstacle (see :func:`~pbpf_lab.template.make_template`) or a built
+        template. With neither ``template`` nor ``radius_px``: the bundled template.
+    radius_px : float, optional
+        Use a uniform disk of this radius as the template (levels from the first frame).
+    background : path or array, optional
+        An image of the empty workspace: the floor statistics come from it instead of the
+        frame (its fixed markings, tape or print, masked out).
+    metres_per_px : float or ImageScale, optional
+        The frames' scale, m/px: the filter follows it when the template knows its own
+        scale (the bundled one does). None: the paper's camera's field of view, 1.74 m
+        across the frame's width, with the obstacles' size checked on the frame.
+    settings : DetectionSettings
+        Every knob.
+
+    Examples
+    --------
+    >>> from pbpf_lab.maps import paper_map
+    >>> det = Detector()
+    >>> frames = [paper_map("map0").image_path, paper_map("map1").image_path]
+    >>> [det.detect(f).n_obstacles for f in frames]  # one filter, designed on the first
+    [9, 9]
+    """
+
+    def __init__(
+        self,
+        template=None,
+        *,
+        radius_px: float | None = None,
+        background=None,
+        metres_per_px: float | ImageScale | None = None,
+        settings: DetectionSettings = DetectionSettings(),
+    ) -> None:
+        self.settings = _checked_settings(settings)
+        if template is not None and radius_px is not None:
+            raise SettingsError("give a template or a radius, not both")
+        self._radius_px = (
+            None if radius_px is None else checks.positive("radius_px", radius_px, SettingsError)
+        )
+        if radius_px is not None:
+            self.template: Template | None = None
+        elif isinstance(template, Template):
+            self.template = template
+        elif template is not None:
+            self.template = make_template(template)
+        else:
+            self.template = bundled_template()
+        self.background = None if background is None else load_image(background)
+        self.scale = None if metres_per_px is None else as_scale(metres_per_px)
+        self._designs: dict = {}
+        self._lock = threading.Lock()
+        self._scratch = Scratch()
+
+    def __repr__(self) -> str:
+        what = self.template.source if self.template else f"disk r={self._radius_px:g} px"
+        return f"Detector({what}, {len(self._designs)} design(s))"
+
+    # -- the filter ---------------------------------------------------------------------------
+
+    def design(
+        self, image, *, settings: DetectionSettings | None = None, metres_per_px=None
+    ) -> Design:
+        """The filter for frames of ``image``'s size: the one designed already, or one
+        designed now from ``image``.
+        """
+        settings = _checked_settings(settings or self.settings)
+        scale = self.scale if metres_per_px is None else as_scale(metres_per_px)
+        return self._design_for(_read(image)[1], settings, scale)[0]
+
+    def _design_for(self, img: np.ndarray, settings, scale) -> tuple[Design, bool]:
+        key = (
+            img.shape,
+            tuple(getattr(settings, f) for f in DESIGN_FIELDS),
+            None if scale is None else (scale.metres_per_px, scale.source),
+        )
+        with self._lock:
+            got = self._designs.get(key)
+        if got is not None:
+            return got, False
+        design = self._new_design(img, settings, scale)
+        with self._lock:
+            self._designs.setdefault(key, design)
+        return design, True
+
+    def _new_design(self, img: np.ndarray, settings: DetectionSettings, scale) -> Design:
+        t0 = time.perf_counter()
+        tpl = self.template or _disk_for(img, self._radius_px)
+        given = scale if scale is not None and scale.source != "default" else None
+        flip = _flips(tpl, settings.polarity)
+        size = _expected_size(img, tpl, settings, given, dark=(tpl.contrast < 0) != flip)
+        h, w = img.shape
+        # Reduced so that the bank's largest filter is at most the template's own size, or
+        # its smallest at least the default bank's: a 1280 x 960 frame of the template's
+        # obstacles is correlated at 640 x 480, a wide range at the frame's own size.
+        k = max(BANK_SCALES[0] / min(size.bank), 1.0 / max(size.bank))
+        work_shape = working_shape((h, w), min(1.0, k))
+        kx, ky = work_shape[1] / w, work_shape[0] / h
+        k = math.sqrt(kx * ky)
+        work_bank = tuple(round(z * k, 6) for z in size.bank)
+        work = _resized(img, work_shape)
+        bg = None if self.background is None else _resized(self.background, work_shape)
+        floor = _floor(work, bg, tpl.scaled(max(work_bank)), settings.gmf)
+        gain = floor.mean / tpl.floor_level if tpl.floor_level > 0 else 1.0
+        adapted = tpl.on_floor(floor.mean, gain, flip)
+        cov, blur_source = _blur_for(settings, size.probe, tpl, k, max(work_bank))
+        gmf = design_gmf(
+            adapted,
+            floor,
+            work_shape,
+            replace(settings.gmf, scales=work_bank),
+            blur_cov_px2=None if not cov.any() else cov * k * k,
+        )
+        return Design(
+            gmf=gmf,
+            frame_shape=(h, w),
+            working_shape=work_shape,
+            factor=1.0 if work_shape == (h, w) else k,
+            radius_px=size.radius_px,
+            radius_source=size.source,
+            bank_radii_px=tuple(tpl.radius_px * z for z in size.bank),
+            blur_cov_px2=cov,
+            blur_source=blur_source,
+            polarity="bright" if (tpl.contrast > 0) != flip else "dark",
+            gain=float(gain),
+            scale=size.frame_scale,
+            seconds=time.perf_counter() - t0,
+            template=tpl,
+        )
+
+    # -- a frame ------------------------------------------------------------------------------
+
+    def detect(
+        self,
+        image,
+        *,
+        settings: DetectionSettings | None = None,
+        metres_per_px: float | ImageScale | None = None,
+        obstacle_diameter_m: float | None = None,
+    ) -> Detection:
+        """Find the circular obstacles in a frame (the paper's vision stage).
+
+        Parameters
+        ----------
+        image : path, array or Scene
+            The frame: a file (PNG, JPEG, TIFF, BMP; 8/16-bit; gray/colour) or an array.
+        settings : DetectionSettings, optional
+            Other settings for this frame (default the detector's): those of
+            :data:`DESIGN_FIELDS` shape the filter, and a change of them designs another.
+        metres_per_px : float or ImageScale, optional
+            This frame's scale, instead of the detector's.
+        obstacle_diameter_m : float, optional
+            The obstacles' known diameter, m: the scale is then measured from the picture
+            (:func:`~pbpf_lab.scale.from_obstacle_diameter` of the detected radii).
+
+        Returns
+        -------
+        Detection
+            Obstacles in px and m, DC, the correlation plane, the filter and timings. A
+            frame without obstacles gives an empty detection (``outcome == "none"``), not an
+            error.
+
+        Raises
+        ------
+        ImageError, TemplateError, SettingsError
+            Unreadable or invalid image or settings; a scale from the obstacles' diameter
+            when none was detected.
+        """
+        t_start = time.perf_counter()
+        timings: dict[str, float] = {}
+        settings = _checked_settings(settings or self.settings)
+        scale = self.scale if metres_per_px is None else as_scale(metres_per_px)
+        if obstacle_diameter_m is not None:
+            checks.positive("obstacle diameter (m)", obstacle_diameter_m)
+        path, img = _read(image)
+        timings["load"] = time.perf_counter() - t_start
+        t0 = time.perf_counter()
+        design, fresh = self._design_for(img, settings, scale)
+        if fresh:
+            timings["design"] = time.perf_counter() - t0
+        found = self._find(img, design, settings, timings)
+        if obstacle_diameter_m is not None:
+            frame_scale = from_obstacle_diameter(found.obstacles[:, 2], obstacle_diameter_m)
+        elif scale is not None and scale.source != "default":
+            frame_scale = scale
+        else:
+            frame_scale = design.scale
+        return Detection(
+            obstacles_px=found.obstacles,
+            metres_per_px=frame_scale.metres_per_px,
+            image_shape=img.shape,
+            dc_per_obstacle=found.dc_per,
+            dc=found.dc,
+            peak_values=found.peak_values,
+            scales=found.scales,
+            working_plane=found.plane,
+            design=design,
+            detector=self,
+            peaks=found.peaks,
+            radii=found.radii,
+            image=img,
+            outcome="detected" if len(found.obstacles) else "none",
+            reason=found.reason,
+            seconds=time.perf_counter() - t_start,
+            timings_s=timings,
+            image_path=path,
+            scale=frame_scale,
+        )
+
+    def _find(self, img, design: Design, settings: DetectionSettings, timings) -> _Found:
+        t0 = time.perf_counter()
+        work = _resized(img, design.working_shape)
+        corr = correlate_frame(work, design.gmf, taper_px=settings.taper_px, scratch=self._scratch)
+        timings["correlate"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        peaks, scales = _peaks(corr, design, settings)
+        timings["peaks"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        kept = _measured(img, peaks, scales, design, settings)
+        timings["radii"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        obstacles = kept.obstacles
+        wrong_way = _wrong_polarity(corr, design, settings, len(obstacles))
+        if wrong_way:
+            obstacles = np.zeros((0, 3))
+            obstacles.setflags(write=False)
+        kx, ky = design.working_shape[1] / img.shape[1], design.working_shape[0] / img.shape[0]
+        in_work = np.column_stack([_to_work(obstacles[:, :2], kx, ky), obstacles[:, 2] * kx])
+        dc_per, dc = discrimination_capability(
+            corr.plane, in_work, tile_absmax=corr.tile_absmax, tile_px=TILE_PX
+        )
+        timings["dc"] = time.perf_counter() - t0
+        reason = _reason(corr, design, settings, kept, len(obstacles), wrong_way)
+        ok = kept.ok if not wrong_way else np.zeros(len(kept.ok), bool)
+        return _Found(
+            obstacles,
+            dc_per,
+            dc,
+            kept.peaks.values[ok],
+            kept.scales[ok],
+            corr.plane,
+            kept.peaks,
+            kept.radii,
+            reason,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class _Found:
+    obstacles: np.ndarray
+    dc_per: np.ndarray
+    dc: float
+    peak_values: np.ndarray
+    scales: np.ndarray
+    plane: np.ndarray
+    peaks: Peaks
+    radii: Radii
+    reason: str
+
+
+@dataclass(frozen=True, eq=False)
+class _Kept:
+    """The peaks that passed the tests, their radii, and how many each test dropped."""
+
+    obstacles: np.ndarray
+    peaks: Peaks
+    scales: np.ndarray
+    radii: Radii
+    ok: np.ndarray
+    not_round: int
+    off_size: int
+
+
+def _checked_settings(settings) -> DetectionSettings:
+    if not isinstance(settings, DetectionSettings):
+        raise SettingsError("settings must be a DetectionSettings")
+    return settings
+
+
+def _read(image) -> tuple[str | None, np.ndarray]:
+    path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
+    img = image.image if isinstance(image, Scene) else load_image(image, copy=False)
+    return path, img
+
+
+def _resized(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``img`` reduced to ``shape`` by area averaging (``img`` itself at its own size)."""
+    if img.shape == tuple(shape):
+        return img
+    return cv2.resize(img, (shape[1], shape[0]), interpolation=cv2.INTER_AREA)
+
+
+def _flips(tpl: Template, polarity: str) -> bool:
+    """Whether the template's contrast is turned round for ``polarity``."""
+    if polarity == "template":
+        return False
+    return (tpl.contrast > 0) != (polarity == "bright")
+
+
+def _floor(work, background, tpl_for_mask: Template, gmf_settings) -> FloorStatistics:
+    if background is not None:
+        return floor_statistics(background, empty=True, settings=gmf_settings)
+    return floor_statistics(work, tpl_for_mask, settings=gmf_settings)
+
+
+#: A relative blur (the frame's beyond the template's, working px²) whose larger axis is
+#: below this is taken for none: the probe's own scatter on the template's camera (the
+#: bundled maps measure 0.3-1.0 px² against the template photo's 1.0 px²).
+BLUR_SNAP_PX2 = 1.0
+#: The obstacles' size is taken from the frame only when at least this many disks agree on
+#: it, and it lies outside this range of the template's size (the default bank's reach).
+MIN_DISKS = 3
+SIZE_AGREES = (0.87, 1.06)
+
+
+@dataclass(frozen=True, eq=False)
+class _Size:
+    bank: tuple
+    radius_px: float
+    source: str
+    frame_scale: ImageScale
+    probe: Probe | None
+
+
+def _blur_for(settings: DetectionSettings, probe, tpl: Template, k: float, z_work: float):
+    """The blur the filter is designed for beyond the template's own, frame px², and how it
+    was had: given, or the probe's measurement less the template's (both in working px),
+    or none.
+    """
+    if settings.scene_blur_px is not None:
+        s = float(settings.scene_blur_px)
+        return np.eye(2) * s * s, f"given: {s:g} px"
+    if probe is None or probe.blur_cov_px2 is None:
+        return np.zeros((2, 2)), "no obstacle edge to measure: the template's"
+    own = np.zeros((2, 2)) if tpl.blur_cov_px2 is None else tpl.blur_cov_px2 * z_work**2
+    rel = k * k * probe.blur_cov_px2 - own
+    w, u = np.linalg.eigh(0.5 * (rel + rel.T))
+    w = np.maximum(w, 0.0)
+    how = f"measured on {probe.n_disks} obstacles' edges, {probe.n_rays} rays"
+    if w.max() < BLUR_SNAP_PX2:
+        return np.zeros((2, 2)), how + ": as the template's"
+    return (u * w) @ u.T / (k * k), how
+
+
+def _probe(img, r_e: float, span: tuple, dark: bool, tpl: Template) -> Probe:
+    """:func:`~pbpf_lab.probe.probe_frame` for obstacles of about ``r_e`` px (``span``
+    times it), blobs at least 0.3 of a clean one's expected strength.
+    """
+    gain = float(np.median(img[::4, ::4])) / tpl.floor_level if tpl.floor_level > 0 else 1.0
+    strength = 0.3 * 0.74 * abs(tpl.contrast) * max(gain, 0.05)
+    lo = max(span[0] * r_e, 3.0)
+    hi = min(span[1] * r_e, 0.45 * min(img.shape))
+    return probe_frame(img, (lo, max(hi, lo * 1.3)), dark, strength)
+
+
+def _expected_size(img, tpl: Template, settings, given: ImageScale | None, dark: bool) -> _Size:
+    """The bank (template scales, frame px), the expected radius, where it came from, the
+    frame's scale as the design takes it, and what the probe saw of the frame.
+    """
+    r_t = tpl.radius_px
+    frame_scale = given or as_scale(None)
+    if settings.radius_range_px is not None:
+        r_min, r_max = settings.radius_range_px
+        if 2 * r_max > min(img.shape):
+            raise SettingsError(
+                f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
+                f"is larger than the {img.shape[1]} x {img.shape[0]} px image"
+            )
+        bank = bank_for_range((r_min, r_max), r_t)
+        probe = _probe(img, 0.5 * (r_min + r_max), (0.7, 1.4), dark, tpl)
+        return _Size(
+            bank,
+            r_max / BANK_COVER[1],
+            f"the radius range {r_min:g}:{r_max:g} px",
+            frame_scale,
+            probe,
+        )
+    if tpl.metres_per_px is None:
+        z, source = 1.0, "the template's own size: it does not say its scale"
+    elif given is not None:
+        z = tpl.metres_per_px / given.metres_per_px
+        source = (
+            f"the template's {r_t:.1f} px at {tpl.metres_per_px:.4g} m/px, the frame's "
+            f"{given.metres_per_px:.4g} m/px ({given.source})"
+        )
+    else:
+        return _size_from_frame(img, tpl, settings, dark)
+    bank = _bank_at(settings, z, r_t, frame_scale)
+    probe = _probe(img, r_t * z * 0.96, (0.75, 1.35), dark, tpl)
+    return _Size(bank, r_t * max(bank), source, frame_scale, probe)
+
+
+def _bank_at(settings, z: float, r_t: float, frame_scale: ImageScale) -> tuple:
+    bank = tuple(s * z for s in settings.gmf.scales)
+    for s in bank:
+        if not 0.05 <= s <= 40:
+            raise SettingsError(
+                f"at {frame_scale.metres_per_px:.4g} m/px the template's obstacles would be "
+                f"{r_t * s:.3g} px in radius: check metres_per_px"
+            )
+    return bank
+
+
+def _size_from_frame(img, tpl: Template, settings, dark: bool) -> _Size:
+    """No scale given: the template's size, unless the frame's disks agree on another (then
+    the frame's scale follows from the template's obstacles' size in metres).
+    """
+    r_t = tpl.radius_px
+    probe = _probe(img, r_t, (0.4, 4.0), dark, tpl)
+    r = probe.radius_px
+    top = r_t * max(settings.gmf.scales)
+    if probe.n_disks < MIN_DISKS or SIZE_AGREES[0] * top <= r <= SIZE_AGREES[1] * top:
+        why = (
+            f"the template's {r_t:.1f} px at its {tpl.metres_per_px:.4g} m/px, the frame "
+            "taken at the same scale"
+        )
+        if probe.n_disks >= MIN_DISKS:
+            why += f" (its {probe.n_disks} disks agree: {r:.1f} px)"
+        bank = _bank_at(settings, 1.0, r_t, as_scale(None))
+        return _Size(bank, top, why, as_scale(None), probe)
+    z = r / (0.96 * top)  # the disks' median at 96 % of the bank's largest filter
+    metres = tpl.metres_per_px * r_t / r  # the frame's obstacles taken as the template's
+    d_m = 2 * r_t * tpl.metres_per_px
+    scale = ImageScale(
+        metres,
+        "obstacle diameter",
+        f"from the template's obstacles' size ({d_m:.4g} m across, template's scale) and "
+        f"their median radius in the frame, {r:.2f} px ({probe.n_disks} disks, estimated)",
+    )
+    source = f"estimated from the frame: {probe.n_disks} disks of median radius {r:.1f} px"
+    bank = _bank_at(settings, z, r_t, scale)
+    return _Size(bank, r_t * max(bank), source, scale, probe)
+
+
+def _peaks(corr, design: Design, settings: DetectionSettings) -> tuple[Peaks, np.ndarray]:
+    """The plane's peaks in frame px, and the bank's scale that answered best at each."""
+    gmf = design.gmf
+    r0 = gmf.template.radius_px
+    peaks = find_peaks(
+        corr.plane,
+        settings.threshold,
+        settings.min_separation * r0 * min(gmf.scales),
+        subpixel=settings.refine in ("auto", "edges", "parabolic"),
+        tile_absmax=corr.tile_absmax,
+    )
+    i, j = peaks.ij[:, 0], peaks.ij[:, 1]
+    best = np.argmax([p[i, j] for p in corr.planes], axis=0) if len(peaks) else np.zeros(0, int)
+    scales = np.asarray(gmf.scales)[best]
+    if design.factor != 1:
+        h, w = design.frame_shape
+        kx, ky = design.working_shape[1] / w, design.working_shape[0] / h
+        xy = _to_frame(peaks.xy_px, kx, ky)
+        ij = np.column_stack([np.rint(xy[:, 1]), np.rint(xy[:, 0])]).astype(int)
+        peaks = Peaks(xy, ij, peaks.values, peaks.threshold)
+    return peaks, scales
+
+
+def _measured(img, peaks: Peaks, scales, design: Design, settings: DetectionSettings) -> _Kept:
+    """Radii of the peaks, and the peaks that pass the tests: round, of the bank's size, not
+    sunk into a stronger obstacle; measured again without the ones dropped.
+    """
+    r0 = design.gmf.template.radius_px / design.factor
+    prior = r0 * scales
+    blur = design.blur_cov_px2 if design.blur_cov_px2.any() else None
+    radii = _measure(img, peaks.xy_px, prior, settings, blur)
+    round_ = _round(radii, design, settings)
+    lo, hi = design.radius_range_px
+    lo, hi = lo * (1 - settings.radius_tolerance), hi * (1 + settings.radius_tolerance)
+    with np.errstate(invalid="ignore"):
+        # Both the edge's radius and the area's: a robot's or a sheet's edge rays can find a
+        # radius of the bank's, its support is larger.
+        sized = ~((radii.radius_px < lo) | (radii.radius_px > hi))
+        sized &= ~((radii.area_radius_px < lo) | (radii.area_radius_px > hi))
+    keep = round_ & sized
+    keep[keep] = _apart(
+        peaks.xy_px[keep], np.fmax(radii.radius_px, prior)[keep], settings.max_overlap
+    )
+    if not keep.all():  # the dropped peaks took part in the split: measure again without
+        peaks = Peaks(peaks.xy_px[keep], peaks.ij[keep], peaks.values[keep], peaks.threshold)
+        scales, prior = scales[keep], prior[keep]
+        radii = _measure(img, peaks.xy_px, prior, settings, blur)
+    ok = np.isfinite(radii.radius_px)
+    refine = settings.refine
+    if refine == "auto":
+        refine = "edges" if design.blur_cov_px2.any() else "parabolic"
+    xy = _centres(peaks, radii, refine)
+    obstacles = np.column_stack([xy[ok], radii.radius_px[ok]]) if ok.any() else np.zeros((0, 3))
+    obstacles.setflags(write=False)
+    return _Kept(
+        obstacles, peaks, scales, radii, ok, int((~round_).sum()), int((round_ & ~sized).sum())
+    )
+
+
+#: On a clean floor (no grain around an obstacle, :data:`~pbpf_lab.radius.GRAIN_FRACTION`)
+#: an obstacle's edge is a circle to a few hundredths of its radius: there its edge points
+#: may lie at most half :attr:`DetectionSettings.max_edge_residual` off the circle through
+#: them, plus this much per px of the camera's blur (its larger sigma). Measured: true
+#: obstacles on clean floors lie within 0.01 of their radius (0.015 at a defocus of 3 px,
+#: 0.027 in 15 px of motion), a square box of an obstacle's size 0.03-0.05 (its corners).
+RESIDUAL_PER_BLUR_PX = 0.003
+
+
+def _centres(peaks: Peaks, radii: Radii, refine: str) -> np.ndarray:
+    """The obstacles' centres: the supports' centroids, the peaks' (parabolic), or the
+    centre of the circle through each obstacle's edge points where its floor is clean (no
+    grain: there its edge is exact; on a grainy floor the peak is nearer).
+    """
+    from .radius import GRAIN_FRACTION
+
+    if refine == "centroid":
+        return radii.centroid_xy
+    xy = peaks.xy_px.copy()
+    if refine == "edges":
+        use = np.isfinite(radii.edge_fit[:, 0]) & (radii.floor_grain < GRAIN_FRACTION)
+        xy[use] = radii.edge_fit[use, :2]
+    return xy
+
+
+def _round(radii: Radii, design: Design, settings: DetectionSettings) -> np.ndarray:
+    """Which peaks' edges are circles: their rays' radii agree (interquartile range about
+    the peak, at most :attr:`DetectionSettings.max_edge_spread` of the radius) and their edge
+    points lie on the circle through them (median residual, the limit tighter on a clean
+    floor: see :data:`RESIDUAL_PER_BLUR_PX`).
+    """
+    from .radius import GRAIN_FRACTION
+
+    grainy = radii.floor_grain >= GRAIN_FRACTION
+    residual_max = np.where(
+        grainy,
+        settings.max_edge_residual,
+        0.5 * settings.max_edge_residual + RESIDUAL_PER_BLUR_PX * design.blur_px,
+    )
+    with np.errstate(invalid="ignore"):
+        spread = radii.edge_spread_px > settings.max_edge_spread * radii.radius_px
+        off = radii.edge_fit[:, 3] > residual_max * radii.edge_fit[:, 2]
+    return ~(spread | off)
+
+
+def _wrong_polarity(corr, design: Design, settings: DetectionSettings, n_found: int) -> int:
+    """How many obstacle-like answers of the other polarity the plane holds, when they
+    outnumber the obstacles found (then the template's polarity is the frame's opposite);
+    else 0.
+    """
+    gmf = design.gmf
+    neg = find_peaks(
+        corr.plane,
+        settings.threshold,
+        settings.min_separation * gmf.template.radius_px * min(gmf.scales),
+        subpixel=False,
+        tile_absmax=corr.tile_absmax,
+        negative=True,
+    )
+    return len(neg) if len(neg) >= 2 and len(neg) > n_found else 0
+
+
+def _reason(corr, design: Design, settings, kept: _Kept, n_found: int, wrong_way: int) -> str:
+    thr = settings.threshold
+    if wrong_way:
+        other = "bright" if design.polarity == "dark" else "dark"
+        return (
+            f"none found: {wrong_way} obstacle-sized spots answer the filter the other way "
+            f"round (they are {other}er than the floor, the filter looks for "
+            f"{design.polarity} obstacles), more than the {n_found} it would have found; "
+            f'for {other} obstacles pass polarity="{other}" (pbpf-lab --{other}-obstacles'
+            f"{'' if other == 'bright' else ' is the default of a dark template'})"
+        )
+    if n_found:
+        reason = f"{n_found} correlation peak(s) above {thr:g} of a clean obstacle's peak"
+    else:
+        best = float(corr.plane.max()) if corr.plane.size else 0.0
+        lo, hi = design.radius_range_px
+        reason = (
+            f"no correlation peak above {thr:g} of a clean obstacle's peak (the strongest "
+            f"reaches {best:.2f}); looked for {design.polarity} obstacles of {lo:.1f}-{hi:.1f} "
+            f"px radius ({design.radius_source}); if they are another size, pass the frame's "
+            "metres_per_px (--metres-per-px) or radius_range_px (--radius-range RMIN:RMAX)"
+        )
+    n_drop = int((~kept.ok).sum())
+    if n_drop:
+        reason += f"; {n_drop} peak(s) dropped: no support stands out from the floor there"
+    if kept.not_round:
+        reason += (
+            f"; {kept.not_round} peak(s) dropped: their edge is no circle (its radius "
+            f"varies by more than {settings.max_edge_spread:g} of it around them)"
+        )
+    if kept.off_size:
+        lo, hi = design.radius_range_px
+        reason += (
+            f"; {kept.off_size} peak(s) dropped: their radius is not of the bank's "
+            f"{lo:.1f}-{hi:.1f} px"
+        )
+    return reason
+
+
 def detect(
     image,
     template=None,
     *,
     radius_px: float | None = None,
     background=None,
-    metres_per_px: float | ImageScale = METRES_PER_PX,
+    metres_per_px: float | ImageScale | None = None,
     obstacle_diameter_m: float | None = None,
     settings: DetectionSettings = DetectionSettings(),
-    gmf: GMF | None = None,
 ) -> Detection:
-    """Find the circular obstacles in an overhead image (the paper's vision stage).
+    """Find the circular obstacles in an overhead image (the paper's vision stage): a
+    :class:`Detector` for one frame (keep one for a stream of frames).
 
     Parameters
     ----------
@@ -489,18 +1314,17 @@ def detect(
     background : path or array, optional
         An image of the empty workspace: the floor statistics come from it instead of the
         scene.
-    metres_per_px : float or ImageScale
-        Scale for the metre columns, m/px, or an :class:`~pbpf_lab.scale.ImageScale` (e.g.
-        :func:`~pbpf_lab.scale.from_points`). Default: the paper's 1.74 m / 640 px.
+    metres_per_px : float or ImageScale, optional
+        The frame's scale, m/px, or an :class:`~pbpf_lab.scale.ImageScale` (e.g.
+        :func:`~pbpf_lab.scale.from_points`): the filter follows it. Default: the paper's
+        camera's field of view, 1.74 m across the frame's width (1.74 m / 640 px for the
+        bundled maps).
     obstacle_diameter_m : float, optional
         The obstacles' known diameter, m: the scale is then measured from the picture
         (:func:`~pbpf_lab.scale.from_obstacle_diameter` of the detected radii), replacing
-        ``metres_per_px``.
+        ``metres_per_px`` for the metre columns.
     settings : DetectionSettings
         Every knob.
-    gmf : GMF, optional
-        A filter designed earlier (:func:`~pbpf_lab.gmf.design_gmf`); a stream of frames
-        passes the first frame's ``detection.gmf`` so each frame costs one DFT pair.
 
     Returns
     -------
@@ -521,117 +1345,10 @@ def detect(
     >>> d.n_obstacles, d.dc > 0.9
     (9, True)
     """
-    t_start = time.perf_counter()
-    timings: dict[str, float] = {}
-    if not isinstance(settings, DetectionSettings):
-        raise SettingsError("settings must be a DetectionSettings")
-    scale = as_scale(metres_per_px)
-    if obstacle_diameter_m is not None:
-        checks.positive("obstacle diameter (m)", obstacle_diameter_m)
-    path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
-    img = image.image if isinstance(image, Scene) else load_image(image, copy=False)
-    timings["load"] = time.perf_counter() - t_start
-
-    t0 = time.perf_counter()
-    if gmf is None:
-        tpl = _resolve_template(img, template, radius_px)
-        if background is not None:
-            floor = floor_statistics(load_image(background), empty=True, settings=settings.gmf)
-        else:
-            floor = floor_statistics(img, tpl, settings=settings.gmf)
-        gmf = design_gmf(tpl, floor, img.shape, _gmf_settings(settings, tpl, img.shape))
-        timings["design"] = time.perf_counter() - t0
-    elif template is not None or radius_px is not None or background is not None:
-        raise SettingsError("gmf already fixes the template and floor: pass it alone")
-    elif not isinstance(gmf, GMF):
-        raise TemplateError(f"gmf must be a GMF, got {type(gmf).__name__}")
-
-    t0 = time.perf_counter()
-    corr = correlate_frame(img, gmf, taper_px=settings.taper_px)
-    plane, planes = corr.plane, corr.planes
-    timings["correlate"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    r0 = gmf.template.radius_px
-    peaks = find_peaks(
-        plane,
-        settings.threshold,
-        settings.min_separation * r0 * min(gmf.scales),
-        subpixel=settings.refine == "parabolic",
-        tile_absmax=corr.tile_absmax,
-    )
-    i, j = peaks.ij[:, 0], peaks.ij[:, 1]
-    best = np.argmax([p[i, j] for p in planes], axis=0) if len(peaks) else np.zeros(0, int)
-    scales = np.asarray(gmf.scales)[best]
-    timings["peaks"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    prior = r0 * scales
-    radii = _measure(img, peaks.xy_px, prior, settings)
-    # A disk's edge is one radius from its centre every way: a blob of the floor is not.
-    with np.errstate(invalid="ignore"):
-        round_ = ~(radii.edge_spread_px > settings.max_edge_spread * radii.radius_px)
-    n_not_round = int((~round_).sum())
-    keep = round_.copy()
-    keep[keep] = _apart(
-        peaks.xy_px[keep], np.fmax(radii.radius_px, prior)[keep], settings.max_overlap
-    )
-    if not keep.all():  # the dropped peaks took part in the split: measure again without
-        peaks = Peaks(peaks.xy_px[keep], peaks.ij[keep], peaks.values[keep], peaks.threshold)
-        scales, prior = scales[keep], prior[keep]
-        radii = _measure(img, peaks.xy_px, prior, settings)
-    ok = np.isfinite(radii.radius_px)
-    xy = radii.centroid_xy if settings.refine == "centroid" else peaks.xy_px
-    obstacles = np.column_stack([xy[ok], radii.radius_px[ok]]) if ok.any() else np.zeros((0, 3))
-    obstacles.setflags(write=False)
-    timings["radii"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    dc_per, dc = discrimination_capability(
-        plane, obstacles, tile_absmax=corr.tile_absmax, tile_px=TILE_PX
-    )
-    timings["dc"] = time.perf_counter() - t0
-
-    if obstacle_diameter_m is not None:
-        scale = from_obstacle_diameter(obstacles[:, 2], obstacle_diameter_m)
-    n_drop = int((~ok).sum())
-    if len(obstacles):
-        outcome = "detected"
-        reason = (
-            f"{len(obstacles)} correlation peak(s) above {settings.threshold:g} of a clean "
-            f"obstacle's peak"
-        )
-    else:
-        outcome = "none"
-        best = float(plane.max()) if plane.size else 0.0
-        reason = (
-            f"no correlation peak above {settings.threshold:g} of a clean obstacle's peak "
-            f"(the strongest reaches {best:.2f})"
-        )
-    if n_drop:
-        reason += f"; {n_drop} peak(s) dropped: no support stands out from the floor there"
-    if n_not_round:
-        reason += (
-            f"; {n_not_round} peak(s) dropped: their edge is no circle (its radius "
-            f"varies by more than {settings.max_edge_spread:g} of it around them)"
-        )
-    return Detection(
-        obstacles_px=obstacles,
-        metres_per_px=scale.metres_per_px,
-        image_shape=img.shape,
-        dc_per_obstacle=dc_per,
-        dc=dc,
-        peak_values=peaks.values[ok],
-        scales=scales[ok],
-        plane=plane,
-        gmf=gmf,
-        peaks=peaks,
-        radii=radii,
-        image=img,
-        outcome=outcome,
-        reason=reason,
-        seconds=time.perf_counter() - t_start,
-        timings_s=timings,
-        image_path=path,
-        scale=scale,
-    )
+    return Detector(
+        template,
+        radius_px=radius_px,
+        background=background,
+        metres_per_px=metres_per_px,
+        settings=settings,
+    ).detect(image, obstacle_diameter_m=obstacle_diameter_m)

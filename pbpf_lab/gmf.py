@@ -37,7 +37,6 @@ packed (CCS) layout, so a stream of frames costs one forward and one inverse rea
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass, field
 
@@ -281,7 +280,12 @@ def floor_statistics(
         sigma = max(2.0, settings.mask_smooth_frac * template.radius_px)
         smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
         med = float(np.median(smooth[::2, ::2]))  # a quarter of the pixels: the same median
-        far = np.abs(smooth - med) > settings.mask_fraction * abs(template.contrast)
+        # The obstacles' contrast at this image's exposure: the template's times the ratio of
+        # this floor's level to the template's (a room half as bright halves every contrast).
+        contrast = abs(template.contrast)
+        if template.floor_level > 0 and med > 0:
+            contrast *= med / template.floor_level
+        far = np.abs(smooth - med) > settings.mask_fraction * contrast
         grow = settings.mask_dilation_px + int(np.ceil(sigma))
         if grow:
             k = 2 * grow + 1
@@ -437,47 +441,162 @@ def _embed(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.roll(out, (-k, -k), axis=(0, 1))
 
 
-@dataclass(frozen=True)
-class _Spectrum:
-    scale: float  # the template's magnification for this filter
-    packed: np.ndarray | None  # H / (P · expected_peak), OpenCV CCS layout, float32 ...
-    gain: np.ndarray | None  # ... or, when H is real, the same as a gain per CCS slot
-    half: np.ndarray  # H on the rfft half-grid, complex128 (for teaching and tests)
-    denominator: np.ndarray  # D_b + N + regulariser on the half-grid
-    expected_peak: float  # raw c at a clean obstacle's centre (template on the mean floor)
-    seconds: float  # time to synthesise it
+# --------------------------------------------------------------------------------------------
+# Spectra in OpenCV's packed (CCS) layout
+# --------------------------------------------------------------------------------------------
+
+
+def _ccs_im_slots(shape: tuple[int, int]) -> tuple[tuple, tuple]:
+    """Index expressions of the imaginary slots of a CCS spectrum, each with the real slot
+    before it: the interior columns' pairs ``(2k-1, 2k)`` and, in the first column (and the
+    last, for even width), the row pairs ``(2j-1, 2j)``.
+    """
+    m, n = shape
+    kmax, jmax = (n - 1) // 2, (m - 1) // 2
+    cols = [0] + ([n - 1] if n % 2 == 0 else [])
+    interior = ((slice(None), slice(2, 2 * kmax + 1, 2)), (slice(None), slice(1, 2 * kmax, 2)))
+    edges = tuple(
+        ((slice(2, 2 * jmax + 1, 2), c), (slice(1, 2 * jmax, 2), c)) for c in cols if jmax > 0
+    )
+    return (interior,) if kmax > 0 else (), edges
+
+
+def _as_gain(spectrum: np.ndarray) -> np.ndarray:
+    """A real spectrum in CCS (its imaginary slots 0) laid out as a gain per slot: each
+    imaginary slot takes its real slot's value (:func:`ccs_real_gain` from a CCS array).
+    """
+    g = spectrum.copy()
+    interior, edges = _ccs_im_slots(spectrum.shape)
+    for im, re in interior + edges:
+        g[im] = g[re]
+    return g
+
+
+def _im_part(spectrum: np.ndarray) -> np.ndarray:
+    """The values of a CCS spectrum's imaginary slots, flattened."""
+    interior, edges = _ccs_im_slots(spectrum.shape)
+    parts = [spectrum[im].ravel() for im, _ in interior + edges]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _conj(spectrum: np.ndarray) -> np.ndarray:
+    """The complex conjugate of a CCS spectrum (its imaginary slots negated)."""
+    out = spectrum.copy()
+    interior, edges = _ccs_im_slots(spectrum.shape)
+    for im, _ in interior + edges:
+        out[im] = -out[im]
+    return out
+
+
+def _ccs_weights(shape: tuple[int, int]) -> np.ndarray:
+    """Each CCS slot's multiplicity in the full spectrum: a sum of ``w · |slot|²`` over the
+    slots is ``Σ |X|²`` over every frequency (Parseval on a packed spectrum).
+    """
+    m, n = shape
+    w = np.full(shape, 2.0)
+    for c in [0] + ([n - 1] if n % 2 == 0 else []):
+        w[0, c] = 1.0  # DC (or the Nyquist column's first row)
+        if m % 2 == 0:
+            w[m - 1, c] = 1.0  # the Nyquist row
+    return w
+
+
+def _ccs_to_half(spectrum: np.ndarray) -> np.ndarray:
+    """A CCS spectrum as the rfft half-grid, complex128 (for teaching and tests)."""
+    m, n = spectrum.shape
+    s = spectrum.astype(np.float64)
+    half = np.zeros((m, n // 2 + 1), complex)
+    k = np.arange(1, (n + 1) // 2)
+    half[:, k] = s[:, 2 * k - 1] + 1j * s[:, 2 * k]
+    j = np.arange(1, (m + 1) // 2)
+    for col, freq in [(0, 0)] + ([(n - 1, n // 2)] if n % 2 == 0 else []):
+        half[0, freq] = s[0, col]
+        half[j, freq] = s[2 * j - 1, col] + 1j * s[2 * j, col]
+        half[m - j, freq] = np.conj(half[j, freq])
+        if m % 2 == 0:
+            half[m // 2, freq] = s[m - 1, col]
+    return half
+
+
+@dataclass(frozen=True, eq=False)
+class Filter:
+    """One filter of a bank: the template at ``scale``, designed for one DFT grid.
+
+    Attributes
+    ----------
+    scale : float
+        The template's magnification.
+    packed : ndarray or None
+        ``H / (P · expected_peak)`` in OpenCV's packed (CCS) layout, float32 (a template
+        without point symmetry) ...
+    gain : ndarray or None
+        ... or, when ``H`` is real (zero-phase), the same as a gain per CCS slot.
+    expected_peak : float
+        The raw correlation at a clean obstacle's centre (the template on the mean floor).
+    template : Template
+        The template as the filter was designed for it (scaled and blurred).
+    """
+
+    scale: float
+    packed: np.ndarray | None
+    gain: np.ndarray | None
+    expected_peak: float
+    template: Template
+    _numerator: np.ndarray = field(repr=False)
+    _denominator: np.ndarray = field(repr=False)
+
+    @property
+    def half(self) -> np.ndarray:
+        """``H = conj(T + m_b W̄) / (D_b + N)`` on the rfft half-grid, complex128 (unscaled)."""
+        return np.conj(_ccs_to_half(self._numerator)) / self.denominator
+
+    @property
+    def denominator(self) -> np.ndarray:
+        """``D_b + N`` plus the regulariser, on the rfft half-grid, float64."""
+        return _ccs_to_half(self._denominator).real
 
 
 @dataclass(frozen=True, eq=False)
 class GMF:
-    """A designed GMF (or a bank of them, one per template scale): its template, floor
-    statistics and settings, with the spectra cached per image size. Build it with
-    :func:`design_gmf`.
+    """A designed GMF (or a bank of them, one per template scale) for one DFT grid: its
+    template, floor statistics and settings, and one :class:`Filter` per scale. Immutable;
+    :func:`design_gmf` builds it, :meth:`for_shape` designs the same filter for another grid.
     """
 
     template: Template
     floor: FloorStatistics
-    settings: GMFSettings = GMFSettings()
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
-    _scratch: dict = field(default_factory=dict, repr=False, compare=False)
+    settings: GMFSettings
+    shape: tuple
+    filters: tuple
+    seconds: float = 0.0
+    blur_cov_px2: tuple | None = None
 
     @property
     def scales(self) -> tuple[float, ...]:
         """The template magnifications of the bank (``settings.scales``)."""
         return self.settings.scales
 
-    def spectrum(self, shape: tuple[int, int], scale: float = 1.0) -> _Spectrum:
-        """The filter of the template at ``scale`` on the DFT grid of ``shape`` (cached)."""
-        key = (int(shape[0]), int(shape[1]), float(scale))
-        if key not in self._cache:
-            self._cache[key] = self._synthesise(key[:2], key[2])
-        return self._cache[key]
+    def _check(self, shape) -> None:
+        if shape is not None and tuple(int(v) for v in shape) != self.shape:
+            raise TemplateError(
+                f"this filter is designed for {self.shape[1]} x {self.shape[0]} px frames, "
+                f"not {shape[1]} x {shape[0]} px: design one for that size (GMF.for_shape)"
+            )
 
-    def bank(self, shape: tuple[int, int]) -> tuple[_Spectrum, ...]:
-        """One spectrum per scale of :attr:`scales`."""
-        return tuple(self.spectrum(shape, z) for z in self.scales)
+    def spectrum(self, shape: tuple[int, int] | None = None, scale: float = 1.0) -> Filter:
+        """The filter of the template at ``scale`` (``shape``, if given, must be the grid's)."""
+        self._check(shape)
+        for f in self.filters:
+            if abs(f.scale - float(scale)) < 1e-9:
+                return f
+        raise TemplateError(f"no filter at scale {scale:g} in the bank {self.scales}")
 
-    def expected_peak(self, shape: tuple[int, int], scale: float = 1.0) -> float:
+    def bank(self, shape: tuple[int, int] | None = None) -> tuple[Filter, ...]:
+        """One :class:`Filter` per scale of :attr:`scales`."""
+        self._check(shape)
+        return self.filters
+
+    def expected_peak(self, shape: tuple[int, int] | None = None, scale: float = 1.0) -> float:
         """The raw correlation value at the centre of a clean obstacle (the template itself on
         the mean floor, no noise): ``(1/P) Σ |T_c|² / (D_b + N)``. The plane that
         :func:`~pbpf_lab.correlation.correlate` returns is divided by it, so there a clean
@@ -485,84 +604,80 @@ class GMF:
         """
         return self.spectrum(shape, scale).expected_peak
 
-    def kernel(self, shape: tuple[int, int], scale: float = 1.0) -> np.ndarray:
+    def kernel(self, shape: tuple[int, int] | None = None, scale: float = 1.0) -> np.ndarray:
         """The filter's impulse response ``h = IDFT(H)`` on the grid (lag 0 at ``[0, 0]``)."""
-        return sfft.irfft2(self.spectrum(shape, scale).half, s=shape)
+        return sfft.irfft2(self.spectrum(shape, scale).half, s=self.shape)
 
-    def seconds(self, shape: tuple[int, int]) -> float:
-        """Time it took to synthesise the bank for ``shape``, s."""
-        return sum(sp.seconds for sp in self.bank(shape))
+    def for_shape(self, shape: tuple[int, int]) -> GMF:
+        """The same design (template, floor, settings, blur) on the DFT grid of ``shape``."""
+        if tuple(int(v) for v in shape) == self.shape:
+            return self
+        cov = None if self.blur_cov_px2 is None else np.array(self.blur_cov_px2).reshape(2, 2)
+        return design_gmf(self.template, self.floor, shape, self.settings, blur_cov_px2=cov)
 
-    def _synthesise(self, shape: tuple[int, int], scale: float) -> _Spectrum:
-        t0 = time.perf_counter()
-        t = self.template.scaled(scale).blurred(self.settings.design_blur_px)
-        if t.size_px > shape[0] or t.size_px > shape[1]:
-            raise TemplateError(
-                f"template ({t.size_px} x {t.size_px} px) is larger than the "
-                f"image ({shape[1]} x {shape[0]} px)"
-            )
-        npix = shape[0] * shape[1]
-        m_b = self.floor.mean
-        contrast = _embed(t.image - m_b * t.support, shape)  # t̄ - m_b w̄: T + m_b W̄ off DC
-        tc = sfft.rfft2(contrast)
-        c_b = self._lagged_autocov(shape)
-        d_b = sfft.rfft2(c_b * _window_autocorrelation(t.support, shape)).real
-        np.maximum(d_b, 0.0, out=d_b)  # an expected power is >= 0
-        sigma_n = max(self.floor.noise_sigma, self.settings.min_noise_sigma)
-        denom = d_b + npix * sigma_n**2
-        denom += self.settings.regularisation * float(d_b.mean()) + 1e-30
-        half = np.conj(tc) / denom
-        if self.settings.zero_dc:
-            half[0, 0] = 0.0
-        wts = _rfft_weights(shape[1])
-        expected = float((np.abs(tc) ** 2 / denom * (half != 0) * wts).sum() / npix)
-        if not expected > 0:
-            raise TemplateError("the template has no contrast against this floor")
-        # Fold the inverse DFT's 1/P and the normalisation into the filter, so a frame needs an
-        # unscaled inverse DFT and nothing else. A template averaged over rotations that
-        # include 180° is point-symmetric, so T and H are real (a zero-phase filter): the
-        # product with a frame's spectrum is then one elementwise multiply by a gain instead
-        # of a complex product, several times cheaper (and H needs no transform of its own).
-        packed = gain = None
-        if np.abs(half.imag).max() <= 1e-5 * np.abs(half).max():
-            gain = ccs_real_gain(half.real / (npix * expected), shape)
-        else:
-            h = sfft.irfft2(half, s=shape) / (npix * expected)
-            packed = cv2.dft(h.astype(np.float32))  # CCS layout of the same H
-        return _Spectrum(
-            float(scale), packed, gain, half, denom, expected, time.perf_counter() - t0
+
+def _design_filter(
+    template: Template,
+    floor: FloorStatistics,
+    shape: tuple[int, int],
+    settings: GMFSettings,
+    c_b: np.ndarray,
+    scale: float,
+    blur_cov: np.ndarray | None,
+) -> Filter:
+    """One filter of eq. (3), in CCS: ``H = conj(T_c) / (D_b + N + ε mean(D_b))``."""
+    t = template.scaled(scale)
+    cov = np.eye(2) * settings.design_blur_px**2
+    if blur_cov is not None:
+        cov = cov + blur_cov
+    t = t.blurred(float(np.sqrt(cov[0, 0])) if _isotropic(cov) else cov)
+    if t.size_px > shape[0] or t.size_px > shape[1]:
+        raise TemplateError(
+            f"template ({t.size_px} x {t.size_px} px) is larger than the "
+            f"image ({shape[1]} x {shape[0]} px)"
         )
+    npix = shape[0] * shape[1]
+    m_b = floor.mean
+    tc = cv2.dft(_embed(t.image - m_b * t.support, shape))  # t̄ - m_b w̄: T + m_b W̄ off DC
+    r_win = _window_autocorrelation(t.support, shape)
+    d_b = cv2.dft(c_b * r_win)
+    d_b = _as_gain(np.maximum(d_b, 0.0))  # an expected power is >= 0 (real slots)
+    sigma_n = max(floor.noise_sigma, settings.min_noise_sigma)
+    # ε · mean(D_b): the mean of a spectrum over the whole grid is its lag-0 value.
+    extra = npix * sigma_n**2 + settings.regularisation * float(c_b[0, 0] * r_win[0, 0]) + 1e-30
+    denom = d_b + extra
+    if settings.zero_dc:
+        tc_used = tc.copy()
+        tc_used[0, 0] = 0.0
+    else:
+        tc_used = tc
+    expected = float((_ccs_weights(shape) * tc_used * tc_used / denom).sum() / npix)
+    if not expected > 0:
+        raise TemplateError("the template has no contrast against this floor")
+    h = _conj(tc_used) / denom  # H = conj(T_c) / D, in CCS
+    h /= npix * expected  # the inverse DFT's 1/P and the normalisation folded in
+    # A template averaged over rotations that include 180° is point-symmetric, so T and H
+    # are real (a zero-phase filter): the product with a frame's spectrum is then one
+    # elementwise multiply by a gain instead of a complex product.
+    im = _im_part(h)
+    packed = gain = None
+    if not im.size or np.abs(im).max() <= 1e-5 * np.abs(h).max():
+        gain = _as_gain(h).astype(np.float32)
+    else:
+        packed = h.astype(np.float32)
+    return Filter(float(scale), packed, gain, expected, t, tc_used, denom)
 
-    def work_buffers(self, shape: tuple[int, int], planes: int = 0) -> tuple[np.ndarray, ...]:
-        """Scratch float32 arrays of ``shape`` for a frame's correlation, kept per size and
-        per thread: one for the tapered frame and then its spectrum, or with ``planes=n`` the
-        bank's ``n`` per-scale planes. A fresh 1.2 MB array costs page faults on every frame:
-        reusing them makes a frame about 1.5x faster.
-        """
-        key = ("work", tuple(shape), int(planes), threading.get_ident())
-        bufs = self._scratch.get(key)
-        if bufs is None:
-            bufs = self._scratch[key] = tuple(
-                np.empty(shape, np.float32) for _ in range(planes or 1)
-            )
-        return bufs
 
-    def border_window(self, shape: tuple[int, int], width_px: int) -> np.ndarray:
-        """:func:`border_taper` of ``shape`` and ``width_px``, made once per size."""
-        key = ("taper", tuple(shape), int(width_px))
-        win = self._scratch.get(key)
-        if win is None:
-            win = self._scratch[key] = border_taper(shape, width_px)
-        return win
+def _isotropic(cov: np.ndarray) -> bool:
+    return abs(cov[0, 1]) < 1e-12 and abs(cov[0, 0] - cov[1, 1]) < 1e-12
 
-    def _lagged_autocov(self, shape: tuple[int, int]) -> np.ndarray:
-        key = ("autocov", shape)
-        if key not in self._cache:
-            c_b = self.floor.on_grid(shape)
-            if self.settings.max_lag_px > 0:
-                c_b = c_b * _lag_window(shape, self.settings.max_lag_px, self.settings.lag_window)
-            self._cache[key] = c_b
-        return self._cache[key]
+
+def lagged_autocov(floor: FloorStatistics, shape: tuple[int, int], settings: GMFSettings):
+    """``C_b`` on the grid of ``shape`` times the lag window (:attr:`GMFSettings.max_lag_px`)."""
+    c_b = floor.on_grid(shape)
+    if settings.max_lag_px > 0:
+        c_b = c_b * _lag_window(shape, settings.max_lag_px, settings.lag_window)
+    return np.ascontiguousarray(c_b, dtype=np.float64)
 
 
 def design_gmf(
@@ -570,23 +685,56 @@ def design_gmf(
     floor: FloorStatistics,
     shape: tuple[int, int] | None = None,
     settings: GMFSettings = GMFSettings(),
+    *,
+    blur_cov_px2: np.ndarray | None = None,
 ) -> GMF:
     """Design the GMF of eq. (3) for ``template`` on a floor with statistics ``floor``.
 
-    ``shape`` (``(height, width)``, default the floor statistics' grid) is synthesised at once;
-    other sizes are synthesised on first use and cached.
+    Parameters
+    ----------
+    template : Template
+        The obstacle's template.
+    floor : FloorStatistics
+        The floor's mean, autocovariance and noise.
+    shape : (int, int), optional
+        ``(height, width)`` of the frames (the DFT grid); default the floor statistics' grid.
+    settings : GMFSettings
+        The bank's scales, the design blur, the regulariser and the lag window.
+    blur_cov_px2 : ndarray, shape (2, 2), optional
+        Blur to give the template before the design, on top of
+        :attr:`GMFSettings.design_blur_px`: the covariance of a Gaussian, px² (a camera's
+        defocus, or the motion during its exposure, relative to the template's own).
 
     Examples
     --------
     >>> from pbpf_lab.template import disk_template
     >>> g = design_gmf(disk_template(5.0), FloorStatistics.white(0.6, 0.05, 0.01, (64, 64)))
-    >>> g.spectrum((64, 64)).gain.shape  # a real (zero-phase) filter: a gain per CCS slot
+    >>> g.spectrum().gain.shape  # a real (zero-phase) filter: a gain per CCS slot
     (64, 64)
     """
     if not isinstance(template, Template):
         raise TemplateError(f"template must be a Template, got {type(template).__name__}")
     if not isinstance(floor, FloorStatistics):
         raise SettingsError(f"floor must be FloorStatistics, got {type(floor).__name__}")
-    g = GMF(template, floor, settings)
-    g.bank(shape or floor.autocov.shape)
-    return g
+    if not isinstance(settings, GMFSettings):
+        raise SettingsError(f"settings must be a GMFSettings, got {type(settings).__name__}")
+    shape = tuple(int(v) for v in (shape or floor.autocov.shape))
+    cov = None
+    if blur_cov_px2 is not None:
+        cov = np.asarray(blur_cov_px2, dtype=float).reshape(2, 2)
+        if not np.all(np.isfinite(cov)) or np.linalg.eigvalsh(0.5 * (cov + cov.T)).min() < -1e-9:
+            raise SettingsError("blur_cov_px2 must be a finite positive semi-definite 2 x 2 matrix")
+    t0 = time.perf_counter()
+    c_b = lagged_autocov(floor, shape, settings)
+    filters = tuple(
+        _design_filter(template, floor, shape, settings, c_b, z, cov) for z in settings.scales
+    )
+    return GMF(
+        template,
+        floor,
+        settings,
+        shape,
+        filters,
+        time.perf_counter() - t0,
+        None if cov is None else tuple(cov.ravel()),
+    )

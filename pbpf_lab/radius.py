@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from . import checks
 from ._jit import njit
 from .errors import SettingsError
 
@@ -82,6 +83,14 @@ class Radii:
     edge_spread_px : ndarray, shape (n,)
         The interquartile range of those rays' radii, px (NaN where too few found an edge):
         a disk's edge is at one radius from its centre in every direction.
+    edge_fit : ndarray, shape (n, 4)
+        The circle through the rays' edge points ``(x, y, r)`` (least squares, the points 3
+        robust spreads off left out) and the median distance of the edge points from it,
+        px: a disk's edge is that circle (a few tenths of a px off), a box's corners are
+        not. NaN where fewer than half the rays found an edge.
+    floor_grain : ndarray, shape (n,)
+        The fraction of the floor's pixels around each obstacle (away from every peak) that
+        its threshold takes for obstacle: 0 on a clean floor, a few % on a grainy one.
     """
 
     radius_px: np.ndarray
@@ -92,6 +101,16 @@ class Radii:
     area_radius_px: np.ndarray
     edge_rays: np.ndarray
     edge_spread_px: np.ndarray
+    edge_fit: np.ndarray = None
+    floor_grain: np.ndarray = None
+
+    def __post_init__(self) -> None:
+        """NaN edge fits and no grain when none were given."""
+        n = len(self.radius_px)
+        if self.edge_fit is None:
+            object.__setattr__(self, "edge_fit", np.full((n, 4), np.nan))
+        if self.floor_grain is None:
+            object.__setattr__(self, "floor_grain", np.zeros(n))
 
 
 @njit
@@ -196,139 +215,210 @@ def _lower_median(values, n):
 
 
 @njit
-def _binarise_supports(s, near, cx, cy, prior, window_frac, floor_lv, body_lv):
-    """Per obstacle: its local levels, its neighbours and its binarised support (holes
-    filled) in a box of 1.25 prior radii; returns the masks, each box's origin and size, the
-    neighbour lists, and the fraction of the window's floor pixels (away from every peak)
-    that the threshold takes for obstacle (the floor's grain).
+def _neighbours(cx, cy, prior):
+    """For each obstacle, the others that can reach into its support box (1.25 prior radii
+    and 2 px from its centre): those closer than 1.5 box half-sides plus their own prior
+    radius. Returns the lists (rows of indices) and their lengths.
     """
     n = cx.shape[0]
-    h, w = s.shape
-    # Every support box (below) must fit in a mask of this side, whatever window_frac is:
-    # numba does not check bounds, so a box larger than its mask would write past it.
-    hw_max = 0
-    for j in range(n):
-        hw_max = max(hw_max, int(math.ceil(max(window_frac, 1.25) * prior[j])) + 2)
-    side = 2 * hw_max + 1
-    masks = np.zeros((n, side, side), np.bool_)
-    origin = np.full((n, 4), -1, np.int64)  # y0, x0, rows, cols of each window
     neigh = np.zeros((n, n), np.int64)
     n_neigh = np.zeros(n, np.int64)
-    stack = np.zeros(2 * side * side + 2, np.int64)
-    floor_buf = np.empty(side * side, np.bool_)
-    lab_buf = np.empty(side * side, np.int32)
-    buf_a = np.empty(side * side, np.float32)
-    buf_c = np.empty(side * side, np.float32)
-    borrowed = np.full(n, np.nan)
-    grain = np.zeros(n)
-    # Pass 0: per obstacle, its window and local levels.
     for j in range(n):
-        hw = int(math.ceil(window_frac * prior[j])) + 2
-        xr, yr = int(round(cx[j])), int(round(cy[j]))
-        x0, x1 = max(xr - hw, 0), min(xr + hw + 1, w)
-        y0, y1 = max(yr - hw, 0), min(yr + hw + 1, h)
-        # The support is measured in a smaller box (an obstacle up to 25 % larger than its
-        # prior fits); only obstacles that can reach into the box compete for its pixels.
-        hb = int(math.ceil(1.25 * prior[j])) + 2
+        box_half = int(math.ceil(1.25 * prior[j])) + 2
         for k in range(n):
-            if k != j and math.hypot(cx[k] - cx[j], cy[k] - cy[j]) < hb * 1.5 + prior[k]:
+            if k != j and math.hypot(cx[k] - cx[j], cy[k] - cy[j]) < box_half * 1.5 + prior[k]:
                 neigh[j, n_neigh[j]] = k
                 n_neigh[j] += 1
+    return neigh, n_neigh
+
+
+@njit
+def _clipped_box(x, y, half, h, w):
+    """The rows ``y0:y1`` and columns ``x0:x1`` within ``half`` px of the pixel nearest
+    ``(x, y)``, clipped to an ``h`` x ``w`` image.
+    """
+    xr, yr = int(round(x)), int(round(y))
+    return max(yr - half, 0), min(yr + half + 1, h), max(xr - half, 0), min(xr + half + 1, w)
+
+
+@njit
+def _local_levels(smooth, near, cx, cy, prior, window_frac, floor_lv, body_lv):
+    """Per obstacle, in its window (``window_frac`` prior radii and 2 px): the obstacle's
+    level, the median within 0.7 prior radii of its centre, and the floor's, the median of
+    the window's pixels away from every peak (``near`` false) on a checkerboard (the
+    texture is correlated over pixels: half the samples give the same median at half the
+    cost; at least 8 of them, else NaN).
+    """
+    h, w = smooth.shape
+    most = 0
+    for j in range(cx.shape[0]):
+        most = max(most, (2 * (int(math.ceil(window_frac * prior[j])) + 2) + 1) ** 2)
+    floor_px = np.empty(most, np.float32)
+    core_px = np.empty(most, np.float32)
+    for j in range(cx.shape[0]):
+        half = int(math.ceil(window_frac * prior[j])) + 2
+        y0, y1, x0, x1 = _clipped_box(cx[j], cy[j], half, h, w)
         if x1 - x0 < 3 or y1 - y0 < 3:
             continue
-        # Levels: the obstacle's near its centre; the floor's in the window away from every
-        # peak, on a checkerboard (the texture is correlated over pixels: half the samples
-        # give the same median at half the cost).
-        na = nc = 0
+        n_floor = n_core = 0
         core2 = (0.7 * prior[j]) ** 2
         for yy in range(y0, y1):
             dy2 = (yy - cy[j]) * (yy - cy[j])
             for xx in range(x0, x1):
                 if dy2 + (xx - cx[j]) * (xx - cx[j]) <= core2:
-                    buf_c[nc] = s[yy, xx]
-                    nc += 1
+                    core_px[n_core] = smooth[yy, xx]
+                    n_core += 1
                 elif (xx + yy) % 2 == 0 and not near[yy, xx]:
-                    buf_a[na] = s[yy, xx]
-                    na += 1
-        if nc == 0:
+                    floor_px[n_floor] = smooth[yy, xx]
+                    n_floor += 1
+        if n_core == 0:
             continue
-        body_lv[j] = _lower_median(buf_c, nc)
-        if na >= 8:
-            floor_lv[j] = _lower_median(buf_a, na)
-    # An obstacle walled in by its neighbours (the middle of a block) has no floor in its
-    # window: it takes its neighbours' floor level (their mean), else every obstacle's.
+        body_lv[j] = _lower_median(core_px, n_core)
+        if n_floor >= 8:
+            floor_lv[j] = _lower_median(floor_px, n_floor)
+
+
+@njit
+def _borrow_floor(floor_lv, body_lv, neigh, n_neigh):
+    """An obstacle walled in by its neighbours (the middle of a block) has no floor in its
+    window: it takes its neighbours' floor level (their mean), else every obstacle's.
+    """
+    n = floor_lv.shape[0]
+    borrowed = np.full(n, np.nan)
     for j in range(n):
-        if math.isnan(floor_lv[j]) and not math.isnan(body_lv[j]):
-            tot, cnt = 0.0, 0
-            for m in range(n_neigh[j]):
-                if not math.isnan(floor_lv[neigh[j, m]]):
-                    tot += floor_lv[neigh[j, m]]
-                    cnt += 1
-            if cnt == 0:
-                for k in range(n):
-                    if not math.isnan(floor_lv[k]):
-                        tot += floor_lv[k]
-                        cnt += 1
-            if cnt:
-                borrowed[j] = tot / cnt
+        if not math.isnan(floor_lv[j]) or math.isnan(body_lv[j]):
+            continue
+        total, count = 0.0, 0
+        for m in range(n_neigh[j]):
+            if not math.isnan(floor_lv[neigh[j, m]]):
+                total += floor_lv[neigh[j, m]]
+                count += 1
+        if count == 0:
+            for k in range(n):
+                if not math.isnan(floor_lv[k]):
+                    total += floor_lv[k]
+                    count += 1
+        if count:
+            borrowed[j] = total / count
     for j in range(n):
         if not math.isnan(borrowed[j]):
             floor_lv[j] = borrowed[j]
-    # Binarised support with holes filled.
-    for j in range(n):
-        fl, bd = floor_lv[j], body_lv[j]
-        if math.isnan(fl) or math.isnan(bd) or abs(bd - fl) < 1e-6:
+
+
+@njit
+def _on_support(v, mid, dark_on_light):
+    """Whether a pixel of value ``v`` is on the obstacle's side of the threshold ``mid``."""
+    return v < mid if dark_on_light else v > mid
+
+
+@njit
+def _floor_grain(smooth, near, cx, cy, prior, window_frac, floor_lv, body_lv, grain):
+    """Per obstacle, the fraction of its window's floor pixels (away from every peak) that
+    its threshold takes for obstacle: the floor's grain (0 on the bundled carpet).
+    """
+    h, w = smooth.shape
+    for j in range(cx.shape[0]):
+        floor, body = floor_lv[j], body_lv[j]
+        if math.isnan(floor) or math.isnan(body) or abs(body - floor) < 1e-6:
             continue
-        mid = 0.5 * (fl + bd)
-        xr, yr = int(round(cx[j])), int(round(cy[j]))
-        hw = int(math.ceil(window_frac * prior[j])) + 2
+        mid, dark = 0.5 * (floor + body), body < floor
+        half = int(math.ceil(window_frac * prior[j])) + 2
+        y0, y1, x0, x1 = _clipped_box(cx[j], cy[j], half, h, w)
         n_floor = n_cross = 0
-        for yy in range(max(yr - hw, 0), min(yr + hw + 1, h)):
-            for xx in range(max(xr - hw, 0), min(xr + hw + 1, w)):
+        for yy in range(y0, y1):
+            for xx in range(x0, x1):
                 if not near[yy, xx]:
                     n_floor += 1
-                    v = s[yy, xx]
-                    if (v > mid) if bd > fl else (v < mid):
-                        n_cross += 1
+                    n_cross += _on_support(smooth[yy, xx], mid, dark)
         grain[j] = n_cross / n_floor if n_floor else 0.0
-        hb = int(math.ceil(1.25 * prior[j])) + 2
-        x0, x1 = max(xr - hb, 0), min(xr + hb + 1, w)
-        y0, y1 = max(yr - hb, 0), min(yr + hb + 1, h)
+
+
+@njit
+def _threshold_boxes(smooth, cx, cy, prior, floor_lv, body_lv, masks, origin, holes):
+    """Per obstacle with both levels, its support box (1.25 prior radii and 2 px: an
+    obstacle up to 25 % larger than its prior fits) thresholded at mid-contrast into
+    ``masks[j]``; ``origin[j]`` = (y0, x0, rows, cols) of the box, and ``holes[j]`` whether
+    some row holds two runs of the support (only then can it enclose a hole).
+    """
+    h, w = smooth.shape
+    for j in range(cx.shape[0]):
+        floor, body = floor_lv[j], body_lv[j]
+        if math.isnan(floor) or math.isnan(body) or abs(body - floor) < 1e-6:
+            continue
+        mid, dark = 0.5 * (floor + body), body < floor
+        box_half = int(math.ceil(1.25 * prior[j])) + 2
+        y0, y1, x0, x1 = _clipped_box(cx[j], cy[j], box_half, h, w)
         if x1 - x0 < 3 or y1 - y0 < 3:
             continue
         rows, cols = y1 - y0, x1 - x0
-        mask = masks[j, :rows, :cols]
-        holes = False  # a floor pixel between two of the support's in its row
         for r in range(rows):
             runs, prev = 0, False
             for c in range(cols):
-                v = s[y0 + r, x0 + c]
-                on = v > mid if bd > fl else v < mid
-                mask[r, c] = on
+                on = _on_support(smooth[y0 + r, x0 + c], mid, dark)
+                masks[j, r, c] = on
                 if on and not prev:
                     runs += 1
                 prev = on
-            holes |= runs > 1
-        # Fill holes (the marking): floor pieces, 4-connected, that do not reach the border.
-        # Where every row holds at most one run of the support, each floor pixel reaches the
-        # box's side along its row: there is none.
-        if holes:
-            floor = floor_buf[: rows * cols].reshape((rows, cols))
-            lab = lab_buf[: rows * cols].reshape((rows, cols))
-            for r in range(rows):
-                for c in range(cols):
-                    floor[r, c] = not mask[r, c]
-                    lab[r, c] = 0
-            for r in range(rows):
-                step = 1 if r == 0 or r == rows - 1 else cols - 1  # the border's pixels only
-                for c in range(0, cols, step):
-                    if floor[r, c] and lab[r, c] == 0:
-                        _flood(floor, lab, r, c, 1, stack)
-            for r in range(rows):
-                for c in range(cols):
-                    if lab[r, c] == 0:
-                        mask[r, c] = True
+            holes[j] |= runs > 1
         origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3] = y0, x0, rows, cols
+
+
+@njit
+def _fill_holes(mask, floor, label, stack):
+    """Fill the holes of ``mask`` in place (the marking): its floor pieces, 4-connected,
+    that do not reach the border. ``floor`` and ``label`` are scratch of ``mask``'s shape.
+    """
+    rows, cols = mask.shape
+    for r in range(rows):
+        for c in range(cols):
+            floor[r, c] = not mask[r, c]
+            label[r, c] = 0
+    for r in range(rows):
+        step = 1 if r == 0 or r == rows - 1 else cols - 1  # the border's pixels only
+        for c in range(0, cols, step):
+            if floor[r, c] and label[r, c] == 0:
+                _flood(floor, label, r, c, 1, stack)
+    for r in range(rows):
+        for c in range(cols):
+            if label[r, c] == 0:
+                mask[r, c] = True
+
+
+def _binarise_supports(smooth, near, cx, cy, prior, window_frac, floor_lv, body_lv):
+    """Per obstacle: its local levels, its neighbours and its binarised support (holes
+    filled) in a box of 1.25 prior radii; returns the masks, each box's origin and size, the
+    neighbour lists, and the fraction of the window's floor pixels (away from every peak)
+    that the threshold takes for obstacle (the floor's grain). ``floor_lv`` and
+    ``body_lv`` are filled in.
+    """
+    n = len(cx)
+    # Every support box must fit in a mask of this side, whatever window_frac is: numba does
+    # not check bounds, so a box larger than its mask would write past it.
+    half = int(np.ceil(max(window_frac, 1.25) * prior.max())) + 2 if n else 0
+    side = 2 * half + 1
+    masks = np.zeros((n, side, side), np.bool_)
+    origin = np.full((n, 4), -1, np.int64)  # y0, x0, rows, cols of each box
+    grain = np.zeros(n)
+    holes = np.zeros(n, np.bool_)
+    neigh, n_neigh = _neighbours(cx, cy, prior)
+    _local_levels(smooth, near, cx, cy, prior, window_frac, floor_lv, body_lv)
+    _borrow_floor(floor_lv, body_lv, neigh, n_neigh)
+    _floor_grain(smooth, near, cx, cy, prior, window_frac, floor_lv, body_lv, grain)
+    _threshold_boxes(smooth, cx, cy, prior, floor_lv, body_lv, masks, origin, holes)
+    if holes.any():
+        # The flood reads its arrays through flat views: they must be C-contiguous.
+        floor = np.empty(side * side, np.bool_)
+        label = np.empty(side * side, np.int32)
+        stack = np.zeros(2 * side * side + 2, np.int64)
+        for j in np.flatnonzero(holes):
+            rows, cols = origin[j, 2], origin[j, 3]
+            shape = (rows, cols)
+            _fill_holes(
+                masks[j, :rows, :cols],
+                floor[: rows * cols].reshape(shape),
+                label[: rows * cols].reshape(shape),
+                stack,
+            )
     return masks, origin, neigh, n_neigh, grain
 
 
@@ -439,73 +529,153 @@ def _bilinear(s, x, y):
 
 
 @njit
+def _walk_out(j, cx, cy, radii, masks, origin, neigh, n_neigh, dx, dy):
+    """How far a ray from obstacle j's centre walks through its share of the support (from
+    half its radius, 0.5 px at a time) before it leaves the support: an edge. -1 where it
+    runs into a neighbour's share (the radical line, no edge) or out of the box.
+    """
+    y0, x0, rows, cols = origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3]
+    t = 0.5 * radii[j]
+    while True:
+        ic = int(round(cx[j] + t * dx)) - x0
+        ir = int(round(cy[j] + t * dy)) - y0
+        if ir < 0 or ic < 0 or ir >= rows or ic >= cols:
+            return -1.0
+        if not masks[j, ir, ic]:
+            return t
+        if not _owns(j, ic + x0, ir + y0, cx, cy, radii, neigh[j], n_neigh[j]):
+            return -1.0
+        t += 0.5
+
+
+@njit
+def _steepest(prof, n):
+    """The steepest rise of ``prof[:n]`` (samples 0.25 px apart), sub-sample by a parabola
+    through the derivative; -1 where it lies at the profile's start.
+    """
+    best, bi = 0.0, -1
+    for m in range(1, n - 2):
+        d = prof[m + 1] - prof[m - 1]
+        if d > best:
+            best, bi = d, m
+    if bi < 2:
+        return -1.0
+    dm, dp = prof[bi] - prof[bi - 2], prof[bi + 2] - prof[bi]
+    den = dm - 2.0 * best + dp
+    off = 0.5 * (dm - dp) / den if den < 0 else 0.0
+    return bi + min(max(off, -0.5), 0.5)
+
+
+@njit
+def _middle_of_rise(prof, n):
+    """The middle of ``prof[:n]``'s rise: the centroid of its derivative over the stretch
+    around its peak where it is above half the peak (a blurred edge's derivative is the
+    camera's blur across it: the middle of a motion's plateau, where the steepest point
+    would wander); -1 where the rise touches the profile's ends.
+    """
+    best, bi = 0.0, -1
+    for m in range(1, n - 1):
+        d = prof[m + 1] - prof[m - 1]
+        if d > best:
+            best, bi = d, m
+    if bi < 0:
+        return -1.0
+    lo = hi = bi
+    while lo > 1 and prof[lo] - prof[lo - 2] > 0.5 * best:
+        lo -= 1
+    while hi < n - 2 and prof[hi + 2] - prof[hi] > 0.5 * best:
+        hi += 1
+    if lo <= 1 or hi >= n - 2:
+        return -1.0
+    w = s = 0.0
+    for m in range(lo, hi + 1):
+        d = prof[m + 1] - prof[m - 1]
+        w += d
+        s += d * m
+    return s / w
+
+
+@njit
+def _trimmed(rs, nv, trim):
+    """The mean of ``rs[:nv]`` between its ``trim`` and ``1 - trim`` quantiles, and their
+    interquartile range (sorted in place by insertion: a few dozen values; np.sort takes
+    numba seconds to compile).
+    """
+    for a in range(1, nv):
+        v, b = rs[a], a - 1
+        while b >= 0 and rs[b] > v:
+            rs[b + 1] = rs[b]
+            b -= 1
+        rs[b + 1] = v
+    lo = int(trim * nv)
+    return rs[lo : nv - lo].mean(), rs[(3 * nv) // 4] - rs[nv // 4]
+
+
+@njit
 def _edge_radii(
-    s, masks, origin, neigh, n_neigh, cx, cy, radii, floor_lv, body_lv, n_rays, min_fraction, trim
+    smooth,
+    masks,
+    origin,
+    neigh,
+    n_neigh,
+    cx,
+    cy,
+    radii,
+    floor_lv,
+    body_lv,
+    n_rays,
+    min_fraction,
+    trim,
+    blur,
+    ray_radius,
 ):
     """Per obstacle, the trimmed mean of its rays' edge radii (NaN where too few rays found
-    an edge), the number that did and the interquartile range of their radii; see the
-    module docstring.
+    an edge), the number that did and the interquartile range of their radii; each ray's
+    radius into ``ray_radius`` (NaN: none). ``blur`` (xx, xy, yy, frame px²) is the camera's
+    blur beyond the template's: zero, each ray's edge is its steepest point within 2.5 px
+    inside to 2 px outside where it leaves the support; else the window grows by twice the
+    blur across the edge and the edge is the middle of its rise. See the module docstring.
     """
     n = cx.shape[0]
     out = np.full(n, np.nan)
     spread = np.full(n, np.nan)
     found = np.zeros(n, np.int64)
     rs = np.empty(n_rays)
-    prof = np.empty(19)
+    blurred = blur[0] > 0 or blur[2] > 0
+    widest = math.sqrt(max(blur[0], blur[2]) + abs(blur[1]))
+    prof = np.empty(19 + int(16 * widest) + 2)
     for j in range(n):
+        ray_radius[j, :] = np.nan
         fl, bd = floor_lv[j], body_lv[j]
         if origin[j, 0] < 0 or math.isnan(radii[j]) or math.isnan(fl) or math.isnan(bd):
             continue
         sign = 1.0 if fl > bd else -1.0  # the profile rises from the obstacle to the floor
-        y0, x0, rows, cols = origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3]
         nv = 0
         for k in range(n_rays):
             a = 2.0 * math.pi * (k + 0.5) / n_rays
             dx, dy = math.cos(a), math.sin(a)
-            t = 0.5 * radii[j]
-            leaves = False  # out of the support (an edge), not into a neighbour or the box
-            while True:
-                ic = int(round(cx[j] + t * dx)) - x0
-                ir = int(round(cy[j] + t * dy)) - y0
-                if ir < 0 or ic < 0 or ir >= rows or ic >= cols:
-                    break
-                if not masks[j, ir, ic]:
-                    leaves = True
-                    break
-                if not _owns(j, ic + x0, ir + y0, cx, cy, radii, neigh[j], n_neigh[j]):
-                    break  # into a neighbour's share
-                t += 0.5
-            if not leaves:
+            t = _walk_out(j, cx, cy, radii, masks, origin, neigh, n_neigh, dx, dy)
+            if t < 0:
                 continue
-            # The profile from 2.5 px inside to 2 px outside, every 0.25 px; its steepest rise.
-            t0 = max(t - 2.5, 0.0)
-            for m in range(19):
-                prof[m] = sign * _bilinear(
-                    s, cx[j] + (t0 + 0.25 * m) * dx, cy[j] + (t0 + 0.25 * m) * dy
+            across = math.sqrt(
+                max(blur[0] * dx * dx + 2 * blur[1] * dx * dy + blur[2] * dy * dy, 0)
+            )
+            inside, outside = 2.5 + 2.0 * across, 2.0 + 2.0 * across
+            t0 = max(t - inside, 0.0)
+            m = int((inside + outside) / 0.25 + 0.5) + 1
+            for q in range(m):
+                prof[q] = sign * _bilinear(
+                    smooth, cx[j] + (t0 + 0.25 * q) * dx, cy[j] + (t0 + 0.25 * q) * dy
                 )
-            best, bi = 0.0, -1
-            for m in range(1, 17):
-                d = prof[m + 1] - prof[m - 1]
-                if d > best:
-                    best, bi = d, m
-            if bi < 2:
+            at = _middle_of_rise(prof, m) if blurred else _steepest(prof, m)
+            if at < 0:
                 continue
-            dm, dp = prof[bi] - prof[bi - 2], prof[bi + 2] - prof[bi]
-            den = dm - 2.0 * best + dp
-            off = 0.5 * (dm - dp) / den if den < 0 else 0.0
-            rs[nv] = t0 + 0.25 * (bi + min(max(off, -0.5), 0.5))
+            rs[nv] = t0 + 0.25 * at
+            ray_radius[j, k] = rs[nv]
             nv += 1
         found[j] = nv
         if nv >= max(int(min_fraction * n_rays), 3):
-            for a in range(1, nv):  # insertion sort: a few dozen values (np.sort takes
-                v, b = rs[a], a - 1  # numba seconds to compile)
-                while b >= 0 and rs[b] > v:
-                    rs[b + 1] = rs[b]
-                    b -= 1
-                rs[b + 1] = v
-            lo = int(trim * nv)
-            out[j] = rs[lo : nv - lo].mean()
-            spread[j] = rs[(3 * nv) // 4] - rs[nv // 4]
+            out[j], spread[j] = _trimmed(rs, nv, trim)
     return out, found, spread
 
 
@@ -561,6 +731,7 @@ def estimate_radii(
     iterations: int = 2,
     opening_frac: float = 0.5,
     method: str = "edges",
+    blur_cov_px2=None,
 ) -> Radii:
     """Radius of each obstacle from its binarised support (eq. 9-10), split between touching
     neighbours by the power diagram, and by default measured at its edge along rays (see the
@@ -596,6 +767,10 @@ def estimate_radii(
         against 0.05-0.68 px by area, on walls 0.15 against 0.17 px; on the bundled maps
         it rises from 0.057 to 0.088 px (the edges sit 0.09 px inside the table's radii
         there).
+    blur_cov_px2 : array_like, shape (2, 2), optional
+        The camera's blur beyond the template's (frame px², x then y): with it each ray's
+        edge is looked for in a window grown by twice the blur across it, and is the middle
+        of its rise (a motion's plateau has no steepest point). None: none.
 
     Examples
     --------
@@ -605,94 +780,158 @@ def estimate_radii(
     array([12., 12.])
     """
     img = np.asarray(image, dtype=np.float32)
-    if not (math.isfinite(window_frac) and window_frac > 0):
-        raise SettingsError(f"window_frac must be finite and > 0, got {window_frac!r}")
-    if not (math.isfinite(smooth_sigma_px) and smooth_sigma_px >= 0):
-        raise SettingsError(f"smooth_sigma_px must be finite and >= 0, got {smooth_sigma_px!r}")
-    if not (math.isfinite(opening_frac) and 0 <= opening_frac <= 1):
-        raise SettingsError(f"opening_frac must be in [0, 1], got {opening_frac!r}")
-    if method not in RADIUS_METHODS:
-        raise SettingsError(f"method must be one of {RADIUS_METHODS}, got {method!r}")
+    window_frac = checks.positive("window_frac", window_frac, SettingsError)
+    smooth_sigma_px = checks.non_negative("smooth_sigma_px", smooth_sigma_px, SettingsError)
+    opening_frac = checks.in_range("opening_frac", opening_frac, 0.0, 1.0, SettingsError)
+    checks.one_of("method", method, RADIUS_METHODS, SettingsError)
+    blur = _blur_terms(blur_cov_px2)
     c = np.asarray(centres_xy, dtype=float).reshape(-1, 2)
     n = len(c)
     prior = np.broadcast_to(np.asarray(prior_radius_px, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(prior) & (prior > 0)):
         raise SettingsError("prior radii must be finite and > 0")
+    crop, (x0, y0) = _crop(img, c, prior, window_frac, smooth_sigma_px)
+    if n == 0 or crop.size == 0:  # nothing to measure, or every centre far outside the image
+        nan = np.full(n, np.nan)
+        return Radii(nan, nan, np.column_stack([nan, nan]), nan, nan, nan, np.zeros(n, int), nan)
+    s = cv2.GaussianBlur(crop, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else crop
+    s = np.ascontiguousarray(s)
+    cx, cy = c[:, 0] - x0, c[:, 1] - y0
+    floor_lv, body_lv = np.full(n, np.nan), np.full(n, np.nan)
+    masks, origin, neigh, n_neigh, grain = _binarise_supports(
+        s, _near_peaks(s.shape, cx, cy, prior), cx, cy, prior, window_frac, floor_lv, body_lv
+    )
+    if opening_frac > 0:
+        _open_supports(masks, origin, prior, opening_frac, grain)
     radius, area = np.full(n, np.nan), np.full(n, np.nan)
     cen_x, cen_y = np.full(n, np.nan), np.full(n, np.nan)
-    floor_lv, body_lv = np.full(n, np.nan), np.full(n, np.nan)
-    by_area, rays, spread = np.full(n, np.nan), np.zeros(n, np.int64), np.full(n, np.nan)
-    if n:
-        # Only the part of the image the windows cover is smoothed (with a margin the
-        # Gaussian needs, so the result equals smoothing the whole image).
-        reach = window_frac * prior + 3
-        margin = int(np.ceil(4 * smooth_sigma_px)) + 1
-        h, w = img.shape
-        x0 = max(int(np.floor((c[:, 0] - reach).min())) - margin, 0)
-        y0 = max(int(np.floor((c[:, 1] - reach).min())) - margin, 0)
-        x1 = min(int(np.ceil((c[:, 0] + reach).max())) + margin + 1, w)
-        y1 = min(int(np.ceil((c[:, 1] + reach).max())) + margin + 1, h)
-        crop = img[y0:y1, x0:x1]
-        if crop.size == 0:  # every centre far outside the image
-            return Radii(
-                radius,
-                area,
-                np.column_stack([cen_x, cen_y]),
-                floor_lv,
-                body_lv,
-                by_area,
-                rays,
-                spread,
-            )
-        s = cv2.GaussianBlur(crop, (0, 0), smooth_sigma_px) if smooth_sigma_px > 0 else crop
-        s = np.ascontiguousarray(s)
-        cx, cy = c[:, 0] - x0, c[:, 1] - y0
-        # "Away from every peak" (the local floor) is drawn once for the whole crop.
-        near = np.zeros(s.shape, np.uint8)
-        for x, y, r in zip(cx.tolist(), cy.tolist(), prior.tolist()):
-            cv2.circle(
-                near, (round(x * 16), round(y * 16)), round(1.4 * r * 16), 1, thickness=-1, shift=4
-            )
-        masks, origin, neigh, n_neigh, grain = _binarise_supports(
-            s, near, cx, cy, prior, float(window_frac), floor_lv, body_lv
-        )
-        if opening_frac > 0:
-            _open_supports(masks, origin, prior, opening_frac, grain)
-        _split_supports(
+    _split_supports(
+        masks,
+        origin,
+        neigh,
+        n_neigh,
+        cx,
+        cy,
+        prior,
+        bool(give_back_overlap),
+        int(iterations),
+        radius,
+        area,
+        cen_x,
+        cen_y,
+    )
+    by_area = radius.copy()
+    rays, spread, fit = np.zeros(n, np.int64), np.full(n, np.nan), np.full((n, 4), np.nan)
+    if method == "edges":
+        ray_radius = np.full((n, EDGE_RAYS), np.nan)
+        edges, rays, spread = _edge_radii(
+            s,
             masks,
             origin,
             neigh,
             n_neigh,
             cx,
             cy,
-            prior,
-            bool(give_back_overlap),
-            int(iterations),
-            radius,
-            area,
-            cen_x,
-            cen_y,
+            by_area,
+            floor_lv,
+            body_lv,
+            EDGE_RAYS,
+            MIN_EDGE_FRACTION,
+            EDGE_TRIM,
+            blur,
+            ray_radius,
         )
-        by_area = radius.copy()
-        if method == "edges":
-            edges, rays, spread = _edge_radii(
-                s,
-                masks,
-                origin,
-                neigh,
-                n_neigh,
-                cx,
-                cy,
-                by_area,
-                floor_lv,
-                body_lv,
-                EDGE_RAYS,
-                MIN_EDGE_FRACTION,
-                EDGE_TRIM,
-            )
-            radius = np.where(np.isfinite(edges) & np.isfinite(by_area), edges, by_area)
-        cen_x += x0
-        cen_y += y0
-    return Radii(
-        radius, area, np.column_stack([cen_x, cen_y]), floor_lv, body_lv, by_area, rays, spread
-    )
+        radius = np.where(np.isfinite(edges) & np.isfinite(by_area), edges, by_area)
+        fit = edge_circles(cx, cy, ray_radius)
+        fit[:, 0] += x0
+        fit[:, 1] += y0
+    centroid = np.column_stack([cen_x + x0, cen_y + y0])
+    return Radii(radius, area, centroid, floor_lv, body_lv, by_area, rays, spread, fit, grain)
+
+
+def _blur_terms(cov) -> np.ndarray:
+    """``(xx, xy, yy)`` of a blur covariance (zeros for None), checked."""
+    if cov is None:
+        return np.zeros(3)
+    c = np.asarray(cov, dtype=float).reshape(2, 2)
+    if not np.all(np.isfinite(c)) or c[0, 0] < 0 or c[1, 1] < 0:
+        raise SettingsError("blur_cov_px2 must be a finite 2 x 2 covariance")
+    return np.array([c[0, 0], 0.5 * (c[0, 1] + c[1, 0]), c[1, 1]])
+
+
+def _crop(img, c, prior, window_frac, smooth_sigma_px):
+    """The part of the image the windows cover, with the margin the smoothing needs (so the
+    result equals smoothing the whole image), and its corner.
+    """
+    if not len(c):
+        return img[:0, :0], (0, 0)
+    reach = window_frac * prior + 3
+    margin = int(np.ceil(4 * smooth_sigma_px)) + 1
+    h, w = img.shape
+    x0 = max(int(np.floor((c[:, 0] - reach).min())) - margin, 0)
+    y0 = max(int(np.floor((c[:, 1] - reach).min())) - margin, 0)
+    x1 = min(int(np.ceil((c[:, 0] + reach).max())) + margin + 1, w)
+    y1 = min(int(np.ceil((c[:, 1] + reach).max())) + margin + 1, h)
+    return img[max(y0, 0) : max(y1, 0), max(x0, 0) : max(x1, 0)], (x0, y0)
+
+
+def _near_peaks(shape, cx, cy, prior) -> np.ndarray:
+    """ "Away from every peak" (the local floor), drawn once for the whole crop: 1 within
+    1.4 prior radii of a peak.
+    """
+    near = np.zeros(shape, np.uint8)
+    for x, y, r in zip(cx.tolist(), cy.tolist(), prior.tolist(), strict=True):
+        cv2.circle(
+            near, (round(x * 16), round(y * 16)), round(1.4 * r * 16), 1, thickness=-1, shift=4
+        )
+    return near
+
+
+def edge_circles(cx, cy, ray_radius) -> np.ndarray:
+    """The circle through each obstacle's rays' edge points (rays at the angles of
+    :func:`_edge_radii`, from centres ``(cx, cy)``): rows ``(x, y, r, median residual)``,
+    NaN where fewer than half the rays found an edge (see :attr:`Radii.edge_fit`).
+    """
+    n_rays = ray_radius.shape[1]
+    angle = 2 * np.pi * (np.arange(n_rays) + 0.5) / n_rays
+    out = np.full((len(cx), 4), np.nan)
+    for j in range(len(cx)):
+        ok = np.isfinite(ray_radius[j])
+        if ok.sum() < n_rays // 2:
+            continue
+        px = cx[j] + ray_radius[j, ok] * np.cos(angle[ok])
+        py = cy[j] + ray_radius[j, ok] * np.sin(angle[ok])
+        out[j] = robust_circle(px, py)
+    return out
+
+
+#: The edge circle is fitted to this fraction of its points, those nearest it (refitted
+#: three times): a tape or a neighbour's shadow spoils the rays it crosses, not the rest.
+CIRCLE_KEEP = 0.75
+
+
+def robust_circle(px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    """The least-squares circle through points (Kåsa's algebraic fit), refitted three times
+    to the :data:`CIRCLE_KEEP` of them nearest it: ``(x, y, r, the median distance of those
+    points from it)``.
+
+    Examples
+    --------
+    >>> a = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    >>> np.round(robust_circle(3 + 5 * np.cos(a), -1 + 5 * np.sin(a)), 6).tolist()
+    [3.0, -1.0, 5.0, 0.0]
+    """
+    px, py = np.asarray(px, float), np.asarray(py, float)
+    keep = np.ones(len(px), bool)
+    fit = np.full(4, np.nan)
+    for _ in range(4):
+        if keep.sum() < 3:
+            break
+        a = np.column_stack([px[keep], py[keep], np.ones(keep.sum())])
+        sol, *_ = np.linalg.lstsq(a, -(px[keep] ** 2 + py[keep] ** 2), rcond=None)
+        x, y = -sol[0] / 2, -sol[1] / 2
+        r = math.sqrt(max(x * x + y * y - sol[2], 0.0))
+        res = np.abs(np.hypot(px - x, py - y) - r)
+        fit = np.array([x, y, r, float(np.median(res[keep]))])
+        keep = res <= np.quantile(res, CIRCLE_KEEP)
+    return fit

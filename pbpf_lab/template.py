@@ -49,6 +49,16 @@ class Template:
         The obstacle's typical (median) intensity on its support.
     source : str
         Where it came from (a path, ``"array"``, ``"disk r=..."``).
+    metres_per_px : float or None
+        The scale it was photographed at, m/px (the bundled template's from its
+        ``template.json``): a frame of another scale gets a filter scaled to it. None: the
+        template is in the frame's pixels (a crop of the same camera's frame, a disk of a
+        radius in px).
+    blur_cov_px2 : ndarray, shape (2, 2), or None
+        The blur of the camera that photographed it (x then y, px²), measured on the photo
+        along rays from the obstacle's centre as :mod:`pbpf_lab.probe` measures a frame's
+        obstacles, so the two compare (a filter is designed for the blur a frame has beyond
+        this). None: not measured (taken as none).
     """
 
     image: np.ndarray
@@ -58,8 +68,20 @@ class Template:
     floor_level: float
     obstacle_level: float
     source: str = "array"
+    metres_per_px: float | None = None
+    blur_cov_px2: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.blur_cov_px2 is not None:
+            cov = np.array(self.blur_cov_px2, dtype=np.float64).reshape(2, 2)
+            cov.setflags(write=False)
+            object.__setattr__(self, "blur_cov_px2", cov)
+        if self.metres_per_px is not None:
+            object.__setattr__(
+                self,
+                "metres_per_px",
+                checks.positive("template metres_per_px", self.metres_per_px, TemplateError),
+            )
         for name in ("image", "support", "rotations"):
             a = np.ascontiguousarray(getattr(self, name), dtype=np.float32)
             a.setflags(write=False)
@@ -120,24 +142,35 @@ class Template:
             floor_level=self.floor_level,
             obstacle_level=self.obstacle_level,
             source=f"{self.source} x{z:g}",
+            metres_per_px=None if self.metres_per_px is None else self.metres_per_px / z,
+            blur_cov_px2=None if self.blur_cov_px2 is None else self.blur_cov_px2 * z * z,
         )
 
-    def blurred(self, sigma_px: float) -> Template:
-        """The same template seen through extra optical blur (a Gaussian of ``sigma_px``),
-        grown by a margin so the blur is not cut off.
+    def blurred(self, sigma_px) -> Template:
+        """The same template seen through extra optical blur, grown by a margin so the blur
+        is not cut off: a Gaussian of ``sigma_px`` (px), or of a 2 x 2 covariance (px², an
+        anisotropic blur such as a camera's motion during its exposure).
         """
-        sigma = checks.non_negative("sigma_px", sigma_px, TemplateError)
-        if sigma == 0.0:
-            return self
-        pad = int(np.ceil(3 * sigma))
+        cov = None
+        if np.ndim(sigma_px) == 0:
+            sigma = checks.non_negative("sigma_px", sigma_px, TemplateError)
+            if sigma == 0.0:
+                return self
+            reach, what = sigma, f"blur {sigma:g} px"
+        else:
+            cov = _blur_covariance(sigma_px)
+            if not cov.any():
+                return self
+            reach = float(np.sqrt(np.linalg.eigvalsh(cov).max()))
+            what = f"blur {cov[0, 0]:.3g}/{cov[0, 1]:.3g}/{cov[1, 1]:.3g} px²"
+        pad = int(np.ceil(3 * reach))
+        kernel = None if cov is None else _gaussian_kernel(cov, pad)
 
         def blur(a):
-            return cv2.GaussianBlur(
-                np.pad(np.asarray(a, np.float32), pad),
-                (0, 0),
-                sigma,
-                borderType=cv2.BORDER_CONSTANT,
-            )
+            a = np.pad(np.asarray(a, np.float32), pad)
+            if kernel is None:
+                return cv2.GaussianBlur(a, (0, 0), reach, borderType=cv2.BORDER_CONSTANT)
+            return cv2.filter2D(a, -1, kernel, borderType=cv2.BORDER_CONSTANT)
 
         return Template(
             image=blur(self.image),
@@ -146,7 +179,47 @@ class Template:
             angles_deg=self.angles_deg,
             floor_level=self.floor_level,
             obstacle_level=self.obstacle_level,
-            source=f"{self.source} blur {sigma:g} px",
+            source=f"{self.source} {what}",
+            metres_per_px=self.metres_per_px,
+            blur_cov_px2=self.blur_cov_px2,
+        )
+
+    def on_floor(self, floor_level: float, gain: float = 1.0, flip: bool = False) -> Template:
+        """The template's contrast against its own floor, carried to a floor of
+        ``floor_level`` seen at ``gain`` times the template's exposure (and turned round
+        with ``flip``: dark obstacles become bright ones):
+        ``t' = m_b w̄ + s (t̄ - f_t w̄)``, ``s = ±gain``, ``f_t`` the template's floor level.
+
+        A filter designed from ``t'`` on a floor of mean ``m_b`` has the numerator
+        ``t' - m_b w̄ = s (t̄ - f_t w̄)``: the obstacle's own contrast, not its absolute grey
+        levels, so a darker or brighter room gives the same filter.
+
+        Examples
+        --------
+        >>> t = disk_template(5.0, obstacle_level=0.25, floor_level=0.62)
+        >>> d = t.on_floor(0.31, gain=0.5)
+        >>> round(d.obstacle_level, 3), round(d.contrast / t.contrast, 3)
+        (0.125, 0.5)
+        """
+        fl = checks.finite("floor_level", floor_level, TemplateError)
+        g = checks.positive("gain", gain, TemplateError)
+        if not flip and g == 1.0 and fl == self.floor_level:
+            return self
+        s = -g if flip else g
+
+        def carry(a):
+            return fl * self.support + s * (np.asarray(a) - self.floor_level * self.support)
+
+        return Template(
+            image=carry(self.image),
+            support=self.support,
+            rotations=np.stack([carry(r) for r in self.rotations]),
+            angles_deg=self.angles_deg,
+            floor_level=fl,
+            obstacle_level=fl + s * (self.obstacle_level - self.floor_level),
+            source=f"{self.source} on a floor of {fl:.3g} x{s:.3g}",
+            metres_per_px=self.metres_per_px,
+            blur_cov_px2=self.blur_cov_px2,
         )
 
     def plot(self, ax=None, **kwargs):
@@ -154,6 +227,28 @@ class Template:
         from .figures import vision
 
         return vision.plot_template(self, ax=ax, **kwargs)
+
+
+def _blur_covariance(cov) -> np.ndarray:
+    c = np.asarray(cov, dtype=np.float64)
+    if c.shape != (2, 2) or not np.all(np.isfinite(c)):
+        raise TemplateError(f"a blur covariance must be a finite 2 x 2 matrix, got {cov!r}")
+    c = 0.5 * (c + c.T)
+    if np.linalg.eigvalsh(c).min() < -1e-9:
+        raise TemplateError("a blur covariance must be positive semi-definite")
+    return c
+
+
+def _gaussian_kernel(cov: np.ndarray, reach: int) -> np.ndarray:
+    """A Gaussian of covariance ``cov`` (px², x then y) sampled on ``[-reach, reach]²``,
+    summing to 1; point-symmetric, so a point-symmetric template stays so.
+    """
+    k = np.arange(-reach, reach + 1, dtype=np.float64)
+    x, y = np.meshgrid(k, k)
+    inv = np.linalg.inv(cov + 1e-9 * np.eye(2))
+    q = inv[0, 0] * x * x + 2 * inv[0, 1] * x * y + inv[1, 1] * y * y
+    g = np.exp(-0.5 * q)
+    return (g / g.sum()).astype(np.float32)
 
 
 def rotation_average(
@@ -255,7 +350,7 @@ def _support_of_one_obstacle(img: np.ndarray) -> tuple[np.ndarray, float, float]
     return mask, floor, body
 
 
-def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
+def make_template(image, angles_deg=ROTATIONS_DEG, *, metres_per_px=None) -> Template:
     """Build a rotation-averaged template from an image of one obstacle on its floor.
 
     The floor level is the median of the image's 2-px border; the obstacle is what stands out
@@ -269,6 +364,8 @@ def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
         One obstacle, roughly centred, with floor all around it.
     angles_deg : sequence of float
         Rotations to average over. Default: the paper's 0°, 20°, ..., 340°.
+    metres_per_px : float, optional
+        The scale the obstacle was photographed at, m/px (see :attr:`Template.metres_per_px`).
 
     Raises
     ------
@@ -295,7 +392,7 @@ def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
         raise TemplateError("angles_deg must hold at least one angle")
     mask, floor, body = _support_of_one_obstacle(img)
     cy, cx = ndimage.center_of_mass(mask)
-    return rotation_average(
+    t = rotation_average(
         img,
         mask.astype(np.float32),
         (cx, cy),
@@ -304,6 +401,14 @@ def make_template(image, angles_deg=ROTATIONS_DEG) -> Template:
         obstacle_level=body,
         source=source,
     )
+    return replace(t, metres_per_px=metres_per_px, blur_cov_px2=_photo_blur(img, cx, cy, t))
+
+
+def _photo_blur(img: np.ndarray, cx: float, cy: float, t: Template) -> np.ndarray | None:
+    """The blur across the obstacle's edge in the photo (:func:`pbpf_lab.probe.edge_blur`)."""
+    from .probe import edge_blur
+
+    return edge_blur(img, (cx, cy, t.radius_px), dark=t.contrast < 0)
 
 
 def disk_template(
@@ -338,7 +443,7 @@ def disk_template(
     sub = (np.arange(size * supersample) + 0.5) / supersample - 0.5 - k
     inside = (sub[None, :] ** 2 + sub[:, None] ** 2) <= r * r
     cov = inside.reshape(size, supersample, size, supersample).mean(axis=(1, 3))
-    return rotation_average(
+    t = rotation_average(
         np.full((size, size), obstacle_level, np.float32),
         cov,
         (k, k),
@@ -347,6 +452,8 @@ def disk_template(
         obstacle_level=obstacle_level,
         source=f"disk r={r:g} px",
     )
+    photo = t.image + floor_level * (1.0 - t.support)
+    return replace(t, blur_cov_px2=_photo_blur(photo, k, k, t))
 
 
 @lru_cache(maxsize=1)
@@ -354,6 +461,10 @@ def bundled_template() -> Template:
     """The template shipped with the package: ``data/template.png``, one obstacle of the
     bundled maps photographed by the same synthetic camera (same floor and lighting).
     """
+    import json
+
     from .maps import data_path
 
-    return replace(make_template(data_path("template.png")), source="bundled template.png")
+    scale = float(json.loads(data_path("template.json").read_text())["metres_per_px"])
+    t = make_template(data_path("template.png"), metres_per_px=scale)
+    return replace(t, source="bundled template.png")

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pbpf_lab.detection import Detection, DetectionSettings, detect
+from pbpf_lab.detection import Detection, DetectionSettings, Detector, detect
 from pbpf_lab.errors import ImageError, SettingsError, TemplateError
 from pbpf_lab.maps import data_path, paper_map
 from pbpf_lab.metrics import score
@@ -78,9 +78,10 @@ def test_background_radius_and_template_variants_agree():
     ):
         s = score(d.obstacles_px, m.truth_px)
         assert (s.missed, s.false) == (0, 0) and s.le_px < 0.5 and s.re_px < 0.5
-    again = detect(base.image, gmf=base.gmf)  # a stream: filter reused
+    again = base.detector.detect(base.image)  # a stream: the detector keeps its filter
     np.testing.assert_allclose(again.obstacles_px, base.obstacles_px)
-    assert "design" not in again.timings_s
+    assert "design" in base.timings_s and "design" not in again.timings_s
+    assert again.design is base.design
 
 
 def _block(gap_px, r=19.8):
@@ -133,13 +134,46 @@ def test_empty_scene_gives_an_empty_detection():
 
 
 def test_to_dict_reads_back_as_a_workspace():
-    d = detect(paper_map("map1").image_path, metres_per_px=0.002)
+    # A template that does not say its scale: metres_per_px sets the metre columns only.
+    from pbpf_lab.template import make_template
+
+    d = detect(
+        paper_map("map1").image_path, make_template(data_path("template.png")), metres_per_px=0.002
+    )
     out = d.to_dict()
+    assert out["design"]["radius_px"] == pytest.approx(d.template.radius_px)
     assert set(out) >= {"image", "metres_per_px", "obstacles", "dc", "seconds"}
     assert set(out["obstacles"][0]) >= {"x_px", "y_px", "r_px", "x_m", "y_m", "r_m", "dc"}
     ws = Workspace.from_mapping(out)
     np.testing.assert_allclose(ws.obstacles_m, d.obstacles_px * 0.002)
     assert (ws.width_m, ws.height_m) == pytest.approx((1.28, 0.96))
+
+
+def test_the_filter_follows_the_frames_scale():
+    """The bundled template knows its scale (template.json): given a frame's metres per
+    pixel, obstacles are looked for at the template's size times the ratio of the scales.
+    The same floor at twice the resolution finds the same obstacles; at a wrong scale none,
+    and the reason says what was looked for and what to pass."""
+    import cv2
+
+    m = paper_map("map3")
+    img = m.scene().image
+    big = cv2.resize(img, (1280, 960), interpolation=cv2.INTER_CUBIC)
+    truth = m.truth_px * [2, 2, 2] + [0.5, 0.5, 0]  # pixel centres at integers
+    d = detect(big, metres_per_px=1.74 / 1280)
+    s = score(d.obstacles_px, truth)
+    assert (s.missed, s.false) == (0, 0) and s.le_px < 0.3
+    assert d.design.factor == 0.5 and d.design.working_shape == (480, 640)
+    assert d.design.radius_range_px[1] == pytest.approx(2 * 1.02 * d.template.radius_px)
+    assert d.metres_per_px == pytest.approx(1.74 / 1280)
+    wrong = detect(img, metres_per_px=0.001)  # the template's obstacles would be 54 px
+    assert wrong.n_obstacles == 0 and "looked for dark obstacles of" in wrong.reason
+    assert "--metres-per-px" in wrong.reason and "--radius-range" in wrong.reason
+    # Given nothing, the size comes from the frame itself: its disks are twice the template's.
+    free = detect(big)
+    assert score(free.obstacles_px, truth).missed == 0 and free.design.factor < 0.55
+    assert free.scale.source == "obstacle diameter"
+    assert free.metres_per_px == pytest.approx(1.74 / 1280, rel=0.03)
 
 
 def test_centroid_refinement_is_available():
@@ -172,9 +206,29 @@ def test_bad_images_and_settings():
         DetectionSettings(threshold=-1)
     with pytest.raises(SettingsError):
         DetectionSettings(refine="magic")
-    d = detect(paper_map("map0").image_path)
-    with pytest.raises(SettingsError, match="alone"):
-        detect(d.image, radius_px=10, gmf=d.gmf)
+    with pytest.raises(SettingsError):
+        DetectionSettings(polarity="grey")
+    with pytest.raises(SettingsError, match="not both"):
+        Detector(data_path("template.png"), radius_px=10)
+    with pytest.raises(SettingsError):
+        Detector().detect(paper_map("map0").image_path, settings="fast")
+
+
+def test_a_detector_keeps_one_filter_per_frame_size_and_design():
+    """A threshold, a radius method or the scale's sentence leave the filter as it is; a
+    new polarity, bank or frame size designs another, kept beside the first."""
+    det = Detector()
+    img = paper_map("map0").scene().image
+    first = det.detect(img)
+    lower = det.detect(img, settings=DetectionSettings(threshold=0.4, radius_method="area"))
+    assert lower.design is first.design and "design" not in lower.timings_s
+    assert lower.n_obstacles == first.n_obstacles == 9
+    bright = det.detect(img, settings=DetectionSettings(polarity="bright"))
+    assert bright.design is not first.design and bright.design.polarity == "bright"
+    crop = det.detect(img[:240, :320])
+    assert crop.design.frame_shape == (240, 320) and crop.design is not first.design
+    assert det.detect(img).design is first.design  # all three kept
+    np.testing.assert_array_equal(det.detect(img).obstacles_px, first.obstacles_px)
 
 
 def _layouts():
@@ -386,10 +440,12 @@ def test_a_peak_whose_edge_is_no_circle_is_dropped():
     d = detect(img)
     assert d.n_obstacles == 1 and abs(d.obstacles_px[0, 0] - 80) < 0.3
     assert "1 peak(s) dropped: their edge is no circle" in d.reason
-    loose = detect(img, settings=DetectionSettings(max_edge_spread=100))
+    loose = detect(img, settings=DetectionSettings(max_edge_spread=100, max_edge_residual=100))
     assert loose.n_obstacles == 2 and loose.peak_values[1] > 0.5
     spread = loose.radii.edge_spread_px / loose.radii.radius_px
     assert spread[0] < 0.02 and spread[1] > 0.35
+    off = loose.radii.edge_fit[:, 3] / loose.radii.edge_fit[:, 2]
+    assert off[0] < 0.01 and off[1] > 0.04  # the disk's edge is its circle, the ellipse's not
     assert detect(img, settings=DetectionSettings(radius_method="area")).n_obstacles == 2
     with pytest.raises(SettingsError):
         DetectionSettings(max_edge_spread=-1)

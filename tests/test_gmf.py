@@ -15,7 +15,6 @@ from pbpf_lab.correlation import (
 )
 from pbpf_lab.errors import InputError, SettingsError, TemplateError
 from pbpf_lab.gmf import (
-    GMF,
     FloorStatistics,
     GMFSettings,
     _embed,
@@ -142,15 +141,22 @@ def test_scene_floor_estimate_masks_the_obstacles():
         floor_statistics(img)
 
 
-def test_spectra_are_cached_per_size_and_scale():
+def test_a_gmf_is_designed_for_one_grid_and_redesigned_for_another():
     t = disk_template(4.0)
     g = design_gmf(
         t, FloorStatistics.white(0.6, 0.05, 0.02, SHAPE), SHAPE, GMFSettings(scales=(0.9, 1.0))
     )
-    assert g.spectrum(SHAPE, 0.9) is g.spectrum(SHAPE, 0.9)
-    assert len(g.bank(SHAPE)) == 2 and g.spectrum((30, 40)).gain.shape == (30, 40)
+    assert g.spectrum(SHAPE, 0.9) is g.spectrum(scale=0.9) and len(g.bank()) == 2
+    with pytest.raises(TemplateError, match="designed for 30 x 24 px"):
+        g.spectrum((30, 40))
+    other = g.for_shape((30, 40))
+    assert other.shape == (30, 40) and other.spectrum().gain.shape == (30, 40)
+    assert g.for_shape(SHAPE) is g
     plane, planes = correlate_bank(np.random.default_rng(0).uniform(size=SHAPE), g)
     np.testing.assert_allclose(plane, np.maximum(planes[0], planes[1]))
+    # A frame of another size is correlated with the filter designed anew for it.
+    f = np.random.default_rng(1).uniform(size=(30, 40)).astype(np.float32)
+    np.testing.assert_allclose(correlate(f, g), correlate(f, other), atol=1e-6)
 
 
 def test_bank_planes_are_the_tapered_frame_through_each_filter():
@@ -203,9 +209,8 @@ def test_frame_tiles_are_the_planes_largest_magnitude_per_tile(scales):
 
 
 def test_template_larger_than_image_and_bad_settings():
-    g = GMF(disk_template(20.0), FloorStatistics.white(0.6, 0.05, 0.02, (30, 30)))
     with pytest.raises(TemplateError, match="larger than the image"):
-        g.spectrum((30, 30))
+        design_gmf(disk_template(20.0), FloorStatistics.white(0.6, 0.05, 0.02, (30, 30)))
     for bad in (
         dict(regularisation=-1),
         dict(scales=()),
@@ -289,7 +294,14 @@ def test_rotation_averaged_filters_are_zero_phase_and_a_one_angle_template_is_no
     sym = design_gmf(bundled_template(), fl)
     assert sym.spectrum((64, 64)).gain is not None
     one = make_template(paper_map("map0").scene().image[150:200, 240:290], angles_deg=(0,))
-    assert design_gmf(one, fl).spectrum((64, 64)).gain is None  # the marking breaks symmetry
+    lone = design_gmf(one, fl)
+    assert lone.spectrum((64, 64)).gain is None  # the marking breaks symmetry
+    # Its packed spectrum is the product's: H = conj(T_c) / D, checked against the half-grid.
+    f = np.random.default_rng(2).uniform(size=(64, 64)).astype(np.float32)
+    ref = sfft.irfft2(sfft.rfft2(f - f.mean()) * lone.spectrum().half, s=(64, 64))
+    ref /= lone.expected_peak()
+    got = correlate(f, lone, taper_px=0)
+    np.testing.assert_allclose(got, ref, atol=2e-5 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("shape, lag", [((480, 640), 30.0), ((100, 70), 12.5)])
@@ -389,24 +401,26 @@ def test_a_filter_from_an_empty_periodic_floor_does_not_ring(lag_window, max_lag
     assert (np.abs(plane[far]).max() > 0.35) == rings
 
 
-def test_the_gmf_owns_its_scratch_per_thread_and_frames_do_not_share_planes():
+def test_scratch_is_kept_per_thread_and_frames_do_not_share_planes():
     import threading
 
+    from pbpf_lab.correlation import Scratch
+
     g = design_gmf(disk_template(4.0), FloorStatistics.white(0.6, 0.05, 0.02, SHAPE), SHAPE)
-    spectra = set(g._cache)
+    scratch = Scratch()
     rng = np.random.default_rng(0)
     a, b = (rng.uniform(size=SHAPE).astype(np.float32) for _ in range(2))
-    pa = correlate(a, g)
-    pb = correlate(b, g)
-    assert set(g._cache) == spectra  # correlation adds nothing to the spectra
+    pa = correlate_bank(a, g, scratch=scratch)[0]
+    pb = correlate_bank(b, g, scratch=scratch)[0]
     assert not np.shares_memory(pa, pb) and not np.array_equal(pa, pb)
     np.testing.assert_array_equal(pa, correlate(a, g))  # the reused scratch leaves no trace
-    mine = g.work_buffers(SHAPE)
-    assert g.work_buffers(SHAPE) is mine
+    mine = scratch.buffers(SHAPE, 1, "spectrum")
+    assert scratch.buffers(SHAPE, 1, "spectrum") is mine
+    assert not np.shares_memory(scratch.buffers(SHAPE, 1, "planes")[0], mine[0])
     other = []
-    t = threading.Thread(target=lambda: other.append(g.work_buffers(SHAPE)))
+    t = threading.Thread(target=lambda: other.append(scratch.buffers(SHAPE, 1, "spectrum")))
     t.start()
     t.join()
     assert other[0] is not mine and not np.shares_memory(other[0][0], mine[0])
-    assert g.border_window(SHAPE, 5) is g.border_window(SHAPE, 5)
-    np.testing.assert_array_equal(g.border_window(SHAPE, 5), border_taper(SHAPE, 5))
+    assert scratch.taper(SHAPE, 5) is scratch.taper(SHAPE, 5)
+    np.testing.assert_array_equal(scratch.taper(SHAPE, 5), border_taper(SHAPE, 5))

@@ -120,7 +120,12 @@ def test_detection_explorer_at_the_defaults_sees_the_bundled_image():
 
     x = DetectionExplorer("map4")
     alone = detect(paper_map("map4").image_path)  # the bundled PNG of the same render
-    np.testing.assert_allclose(x.detection.obstacles_px, alone.obstacles_px, atol=0.05)
+
+    # Row by row in x order: two peaks of one strength may come in either order.
+    def rows(d):
+        return d.obstacles_px[np.argsort(d.obstacles_px[:, 0])]
+
+    np.testing.assert_allclose(rows(x.detection), rows(alone), atol=0.05)
     assert (x.scored.missed, x.scored.false) == (0, 0)
     np.testing.assert_array_equal(x._plane_im.get_array(), x.detection.plane)
     assert len(x._patches) == 2 * 12  # true (dashed) and found (solid)

@@ -53,6 +53,12 @@ def add_detector_options(parser: argparse.ArgumentParser) -> None:
         "(default; robust to a floor's grain) or from its support's area "
         "as the paper does (eq. 10)",
     )
+    parser.add_argument(
+        "--bright-obstacles",
+        action="store_true",
+        help="the obstacles are brighter than the floor (the bundled template's are darker): "
+        "the filter looks for the template's contrast turned round",
+    )
     scale = parser.add_mutually_exclusive_group()
     scale.add_argument(
         "--metres-per-px",
@@ -121,7 +127,11 @@ def detector_kwargs(args: argparse.Namespace) -> dict:
         background=args.background,
         metres_per_px=scale,
         obstacle_diameter_m=args.obstacle_diameter_m,
-        settings=DetectionSettings(radius_range_px=radius_range, radius_method=args.radius_method),
+        settings=DetectionSettings(
+            radius_range_px=radius_range,
+            radius_method=args.radius_method,
+            polarity="bright" if args.bright_obstacles else "template",
+        ),
     )
 
 
@@ -138,6 +148,7 @@ def _table(d) -> str:
         f"{d.image_shape[0]} px, "
         f"{d.metres_per_px:.6g} m/px ({d.scale.detail}), template {d.template.source} "
         f"(r = {d.template.radius_px:.2f} px), floor from the {d.gmf.floor.source}",
+        f"filter: {d.design.summary()}",
         f"{d.n_obstacles} obstacle(s); {d.reason}",
     ]
     if d.n_obstacles:

@@ -348,12 +348,21 @@ class DetectionExplorer(FigureWidget):
         return self._detect(images=True, template=self.template)
 
     def _detect(
-        self, images: bool, headline: str = "cannot detect with these settings", **kwargs
+        self,
+        images: bool,
+        headline: str = "cannot detect with these settings",
+        detector=None,
+        **kwargs,
     ) -> bool:
         try:
-            self.detection = detect(
-                self.image, settings=self.detector_settings(), **self.scale_kwargs(), **kwargs
-            )
+            if detector is not None:  # the last detection's filter, kept by its detector
+                self.detection = detector.detect(
+                    self.image, settings=self.detector_settings(), **self.scale_kwargs()
+                )
+            else:
+                self.detection = detect(
+                    self.image, settings=self.detector_settings(), **self.scale_kwargs(), **kwargs
+                )
         except PbpfLabError as exc:  # a bad scale, range or picture: say so, keep the last
             self._say(False, headline, str(exc))
             return False
@@ -388,7 +397,7 @@ class DetectionExplorer(FigureWidget):
 
     def _new_threshold(self, change=None) -> None:
         # The filter is the scene's: reuse it, only the peaks (or the scale) change.
-        self._detect(images=False, gmf=self.detection.gmf)
+        self._detect(images=False, detector=self.detection.detector)
 
     def _uploaded(self, change) -> None:
         files = change["new"]

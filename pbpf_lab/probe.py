@@ -1,0 +1,469 @@
+"""The frame probe: how large the obstacles look and how blurred, before the filter is designed.
+
+A filter designed for the template's size misses obstacles a camera sees larger or smaller,
+and one designed for the template's sharp edge misses a defocused or shaken camera's. So
+before the filter is designed, the first frame is looked at twice:
+
+1. **Blobs** (Lindeberg's scale-normalised Laplacian of Gaussian): ``σ² ∇²(G_σ * f)`` at the
+   centre of a disk of radius ``r`` and contrast ``C`` peaks at ``σ = r / √2``, where it is
+   about ``0.74 |C|``, whatever ``r``. The frame is searched over radii from ``r_lo`` to
+   ``r_hi`` (a factor :data:`RADIUS_STEP` apart, each on a copy reduced so the blob is
+   :data:`BLOB_PX` px across), for blobs of the obstacles' polarity, strongest first.
+2. **Edges along rays**: each blob is looked at along :data:`RAYS` rays from its centre,
+   on the frame smoothed by :data:`SMOOTH_PX`. Across an edge a profile rises by the step;
+   its derivative is the camera's blur (the point spread function, projected on the ray)
+   times the step. So the derivative's mean is the edge's distance from the centre and its
+   variance the blur across the edge in the ray's direction ``n``: ``nᵀ Σ n`` for a blur of
+   covariance ``Σ``, for any point-symmetric blur (a defocus, the motion of a shaken
+   camera). ``nᵀ Σ n = a + b cos 2θ + c sin 2θ`` is linear in ``(a, b, c)``: a least-squares
+   fit over every ray of every disk gives ``Σ = [[a + b, c], [c, a - b]]``, less the
+   smoothing's ``SMOOTH_PX²``.
+
+A blob is a disk when most of its rays find one edge, at radii that agree (their
+interquartile range at most :data:`MAX_DISK_SPREAD` of the radius): a box's corners, a letter,
+a tape crossing are not. The disks' median radius is the obstacles' size; their rays' fit the
+blur. Measured on the template the same way, the template's own blur is taken off, so the
+filter is designed for the blur the frame has beyond the template's.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ._jit import njit
+
+#: Radii of the blob search, a factor apart.
+RADIUS_STEP = 1.25
+#: A blob is searched on the frame reduced so that its radius is at most this many px.
+BLOB_PX = 4.5
+#: Rays per disk, and the frame's smoothing before they are sampled (px).
+RAYS = 48
+SMOOTH_PX = 1.0
+#: A disk's rays' radii agree within this fraction of its radius (interquartile range).
+MAX_DISK_SPREAD = 0.08
+#: ... and at least this fraction of its rays find the edge (touching neighbours take some).
+MIN_DISK_RAYS = 0.4
+#: At most this many blobs, strongest first, are looked at along rays: the strongest
+#: :data:`PER_RADIUS` of each radius searched, so that many small strong marks (print, tape)
+#: do not crowd out the obstacles at their own size.
+MAX_BLOBS = 64
+PER_RADIUS = 16
+
+
+@dataclass(frozen=True, eq=False)
+class Probe:
+    """What the probe saw.
+
+    Attributes
+    ----------
+    disks : ndarray, shape (n, 3)
+        The blobs that are disks: centre and edge radius ``(x, y, r)``, frame px.
+    radius_px : float
+        Their median radius (NaN without a disk).
+    blur_cov_px2 : ndarray, shape (2, 2) or None
+        The blur across their edges (covariance, x then y, px²), None with too few rays.
+    n_rays : int
+        The rays the blur was fitted to.
+    n_blobs : int
+        The blobs looked at.
+    """
+
+    disks: np.ndarray
+    radius_px: float
+    blur_cov_px2: np.ndarray | None
+    n_rays: int
+    n_blobs: int
+
+    @property
+    def n_disks(self) -> int:
+        """How many disks were found."""
+        return len(self.disks)
+
+
+def blobs(
+    image: np.ndarray,
+    radius_range_px: tuple[float, float],
+    dark: bool,
+    min_strength: float,
+) -> np.ndarray:
+    """Blobs of ``image`` (dark or bright) with radii in ``radius_range_px``: rows
+    ``(x, y, r, strength)``, strongest first, none within 1.2 times the larger radius of a
+    stronger one; ``strength`` is the scale-normalised Laplacian, at least ``min_strength``.
+
+    Examples
+    --------
+    >>> img = np.full((80, 80), 0.6, np.float32)
+    >>> _ = cv2.circle(img, (40, 30), 12, 0.2, -1)
+    >>> b = blobs(img, (6, 30), dark=True, min_strength=0.05)
+    >>> len(b), bool(np.hypot(b[0, 0] - 40, b[0, 1] - 30) < 1.5), bool(9 < b[0, 2] < 16)
+    (1, True, True)
+    """
+    f = np.asarray(image, np.float32)
+    h, w = f.shape
+    r_lo, r_hi = radius_range_px
+    n = max(1, int(math.ceil(math.log(r_hi / r_lo) / math.log(RADIUS_STEP))) + 1)
+    rows = []
+    small = f
+    for r in r_lo * RADIUS_STEP ** np.arange(n):
+        q = min(1.0, BLOB_PX / r)
+        size = (max(int(round(w * q)), 3), max(int(round(h * q)), 3))
+        if size != (small.shape[1], small.shape[0]):  # each copy from the last, smaller one
+            small = cv2.resize(small, size, interpolation=cv2.INTER_AREA)
+        qx, qy = small.shape[1] / w, small.shape[0] / h
+        sigma = r * qx / math.sqrt(2)
+        lap = cv2.Laplacian(cv2.GaussianBlur(small, (0, 0), sigma), cv2.CV_32F)
+        lap *= sigma * sigma if dark else -sigma * sigma
+        peak = (lap >= cv2.dilate(lap, np.ones((3, 3), np.uint8))) & (lap > min_strength)
+        ys, xs = np.nonzero(peak)
+        v = lap[ys, xs]
+        top = np.argsort(-v)[:PER_RADIUS]
+        rows.append(
+            np.column_stack(
+                [
+                    (xs[top] + 0.5) / qx - 0.5,
+                    (ys[top] + 0.5) / qy - 0.5,
+                    np.full(len(top), r),
+                    v[top],
+                ]
+            )
+        )
+    found = np.concatenate(rows) if rows else np.zeros((0, 4))
+    found = found[np.argsort(-found[:, 3], kind="stable")]
+    return found[_apart(found, 1.2, MAX_BLOBS)]
+
+
+@njit
+def _apart(found, factor, most):
+    """Which of the blobs (strongest first) are no closer than ``factor`` times the larger
+    radius to a stronger one kept; at most ``most``.
+    """
+    keep = np.zeros(found.shape[0], np.bool_)
+    kept = 0
+    for j in range(found.shape[0]):
+        ok = True
+        for i in range(j):
+            if keep[i]:
+                d = math.hypot(found[i, 0] - found[j, 0], found[i, 1] - found[j, 1])
+                if d < factor * max(found[i, 2], found[j, 2]):
+                    ok = False
+                    break
+        if ok:
+            keep[j] = True
+            kept += 1
+            if kept >= most:
+                break
+    return keep
+
+
+@njit
+def _bilinear(s, x, y):
+    h, w = s.shape
+    x = min(max(x, 0.0), w - 1.001)
+    y = min(max(y, 0.0), h - 1.001)
+    i, j = int(y), int(x)
+    fy, fx = y - i, x - j
+    return (1 - fy) * ((1 - fx) * s[i, j] + fx * s[i, j + 1]) + fy * (
+        (1 - fx) * s[i + 1, j] + fx * s[i + 1, j + 1]
+    )
+
+
+@njit
+def _ray_profile(s, cx, cy, dx, dy, t0, step, prof, sign):
+    """``sign ·`` the image along a ray, from ``t0`` every ``step`` px, into ``prof``."""
+    for m in range(prof.shape[0]):
+        t = t0 + step * m
+        prof[m] = sign * _bilinear(s, cx + t * dx, cy + t * dy)
+
+
+@njit
+def _edge_moments(prof, g):
+    """The rise of a profile: where its derivative is highest (see below), then the
+    derivative's second moment about it on the outer side (the floor's: an obstacle's
+    marking lies inside), in a window of 3 widths (the width from the half-maximum, then
+    from the moment, twice). Returns (step, edge index, variance in index², ok).
+    """
+    n = prof.shape[0]
+    for m in range(1, n - 1):
+        g[m] = 0.5 * (prof[m + 1] - prof[m - 1])
+    g[0] = 0.0
+    g[n - 1] = 0.0
+    best, bi = 0.0, -1
+    for m in range(2, n - 2):
+        if g[m] > best:
+            best, bi = g[m], m
+    if bi < 0:
+        return 0.0, 0.0, 0.0, False
+    # The edge is the middle of the derivative's top (above half its peak): the peak of a
+    # Gaussian blur's, the middle of a motion's plateau, where the argmax would wander.
+    lo = bi
+    while lo > 1 and g[lo - 1] > 0.5 * best:
+        lo -= 1
+    hi = bi
+    while hi < n - 2 and g[hi + 1] > 0.5 * best:
+        hi += 1
+    w = mu = 0.0
+    for m in range(lo, hi + 1):
+        w += g[m]
+        mu += g[m] * m
+    mu /= w
+    hi += 1
+    sd = max((hi - 0.5 - mu) / 1.1774, 1.0)
+    var = sd * sd
+    tot = 0.0
+    for _ in range(3):
+        b = int(mu + 3.0 * sd) + 1
+        if b >= n - 1:
+            return 0.0, 0.0, 0.0, False  # the edge runs past the ray's end
+        tot = s2 = 0.0
+        for m in range(int(mu) + 1, b):
+            tot += g[m]
+            s2 += g[m] * (m - mu) ** 2
+        if tot <= 0:
+            return 0.0, 0.0, 0.0, False
+        var = max(s2 / tot, 0.0)
+        sd = max(math.sqrt(var), 1.0)
+    return 2.0 * tot, mu, var, True
+
+
+@njit
+def _ray_edges(s, cx, cy, r_guess, sign, n_rays, step, radius, var, contrast, angle):
+    """Per blob and ray: the edge's distance (``radius``), its variance across (``var``),
+    the step (``contrast``) and the ray's angle; NaN where no edge was found.
+    """
+    n = cx.shape[0]
+    for j in range(n):
+        t0 = 0.35 * r_guess[j]
+        m = int((2.3 * r_guess[j] - t0) / step) + 1
+        prof = np.empty(m)
+        g = np.empty(m)
+        for k in range(n_rays):
+            a = 2.0 * math.pi * (k + 0.5) / n_rays
+            dx, dy = math.cos(a), math.sin(a)
+            _ray_profile(s, cx[j], cy[j], dx, dy, t0, step, prof, sign)
+            tot, mean, v, ok = _edge_moments(prof, g)
+            angle[j, k] = a
+            if ok:
+                radius[j, k] = t0 + step * mean
+                var[j, k] = v * step * step
+                contrast[j, k] = tot
+            else:
+                radius[j, k] = np.nan
+                var[j, k] = np.nan
+                contrast[j, k] = np.nan
+
+
+def smoothed(image: np.ndarray) -> np.ndarray:
+    """The image as the rays sample it: smoothed by :data:`SMOOTH_PX`."""
+    return cv2.GaussianBlur(np.asarray(image, np.float32), (0, 0), SMOOTH_PX)
+
+
+def ray_edges(
+    image: np.ndarray, blobs_xyr: np.ndarray, dark: bool, *, rays: int = RAYS, smooth=None
+):
+    """The edges of ``blobs_xyr`` (rows ``(x, y, r_guess)``) along ``rays`` rays: arrays
+    ``(n, rays)`` of the edge's distance, its variance across (px², the smoothing's taken
+    off), the step and the ray's angle (NaN where a ray found no edge). ``smooth``: the
+    image smoothed already (:func:`smoothed`).
+    """
+    s = smoothed(image) if smooth is None else smooth
+    b = np.asarray(blobs_xyr, float).reshape(-1, 3)
+    shape = (len(b), rays)
+    radius, var, step, angle = (np.empty(shape) for _ in range(4))
+    _ray_edges(
+        s,
+        np.ascontiguousarray(b[:, 0]),
+        np.ascontiguousarray(b[:, 1]),
+        np.ascontiguousarray(b[:, 2]),
+        1.0 if dark else -1.0,  # the profile rises from the obstacle to the floor
+        rays,
+        0.5,
+        radius,
+        var,
+        step,
+        angle,
+    )
+    return radius, var - SMOOTH_PX**2, step, angle
+
+
+@njit
+def _circle_through(px, py, keep):
+    """The least-squares circle ``x² + y² + D x + E y + F = 0`` through the kept points
+    (Kåsa's fit, the 3 x 3 normal equations by Cramer's rule): (x, y, r), r NaN if none.
+    """
+    sxx = sxy = syy = sx = sy = n = 0.0
+    bx = by = b1 = 0.0
+    for k in range(px.shape[0]):
+        if not keep[k]:
+            continue
+        x, y = px[k], py[k]
+        z = -(x * x + y * y)
+        sxx += x * x
+        sxy += x * y
+        syy += y * y
+        sx += x
+        sy += y
+        n += 1.0
+        bx += x * z
+        by += y * z
+        b1 += z
+    det = sxx * (syy * n - sy * sy) - sxy * (sxy * n - sy * sx) + sx * (sxy * sy - syy * sx)
+    if n < 3 or abs(det) < 1e-12:
+        return np.nan, np.nan, np.nan
+    d = (bx * (syy * n - sy * sy) - sxy * (by * n - sy * b1) + sx * (by * sy - syy * b1)) / det
+    e = (sxx * (by * n - b1 * sy) - bx * (sxy * n - sy * sx) + sx * (sxy * b1 - by * sx)) / det
+    f = (sxx * (syy * b1 - by * sy) - sxy * (sxy * b1 - by * sx) + bx * (sxy * sy - syy * sx)) / det
+    cx, cy = -d / 2, -e / 2
+    return cx, cy, math.sqrt(max(cx * cx + cy * cy - f, 1e-9))
+
+
+@njit
+def _fit_circles(circles, radius, angle):
+    """:func:`fit_circles` in place."""
+    for j in range(circles.shape[0]):
+        nr = radius.shape[1]
+        px = np.empty(nr)
+        py = np.empty(nr)
+        keep = np.zeros(nr, np.bool_)
+        cnt = 0
+        for k in range(nr):
+            if not math.isnan(radius[j, k]):
+                px[k] = circles[j, 0] + radius[j, k] * math.cos(angle[j, k])
+                py[k] = circles[j, 1] + radius[j, k] * math.sin(angle[j, k])
+                keep[k] = True
+                cnt += 1
+        if cnt < 8:
+            continue
+        cx, cy, r = _circle_through(px, py, keep)
+        res = np.empty(nr)
+        for _ in range(2):  # again without the points 3 robust spreads off
+            m = 0
+            for k in range(nr):
+                if keep[k]:
+                    res[m] = abs(math.hypot(px[k] - cx, py[k] - cy) - r)
+                    m += 1
+            mad = 1.4826 * np.median(res[:m]) + 1e-6
+            cnt = 0
+            for k in range(nr):
+                ok = not math.isnan(radius[j, k])
+                keep[k] = ok and abs(math.hypot(px[k] - cx, py[k] - cy) - r) <= max(3 * mad, 0.5)
+                cnt += keep[k]
+            if cnt < 8:
+                break
+            cx, cy, r = _circle_through(px, py, keep)
+        if not math.isnan(r):
+            circles[j, 0], circles[j, 1], circles[j, 2] = cx, cy, r
+
+
+def fit_circles(blobs_xyr: np.ndarray, radius: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Circles through each blob's edge points (least squares, algebraic; again without the
+    points 3 robust spreads off): rows ``(x, y, r)``, the blob's own where fewer than 8
+    rays found an edge.
+    """
+    out = np.array(blobs_xyr, float).reshape(-1, 3).copy()
+    _fit_circles(out, np.ascontiguousarray(radius), np.ascontiguousarray(angle))
+    return out
+
+
+def disks_among(radius: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """Which blobs are disks: most rays found an edge, at agreeing radii (see the module
+    docstring), with a step like the other disks'.
+    """
+    if not radius.size:
+        return np.zeros(len(radius), bool)
+    ok = np.isfinite(radius)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # rows without an edge: NaN
+        q1, med, q3 = np.nanpercentile(radius, [25, 50, 75], axis=1)
+        disk = (ok.mean(axis=1) >= MIN_DISK_RAYS) & (ok.sum(axis=1) >= 8)
+        disk &= (q3 - q1) <= MAX_DISK_SPREAD * med
+        if disk.sum() >= 3:  # a blob far fainter than the other disks is not one of them
+            steps = np.nanmedian(step, axis=1)
+            disk &= steps >= 0.4 * np.median(steps[disk])
+    return disk
+
+
+#: The rays' directions are binned (modulo 180°) for the blur's fit.
+ANGLE_BINS = 12
+
+
+def fit_blur(var: np.ndarray, angle: np.ndarray) -> tuple[np.ndarray | None, int]:
+    """The covariance ``Σ`` with ``nᵀ Σ n = var`` along each ray's direction ``n``: the
+    median of the rays' variances in each of :data:`ANGLE_BINS` directions (modulo 180°;
+    a ray's variance is noisy and skewed by the floor's grain beside the edge, their median
+    is not), then least squares through the bins. Returns it and the number of rays it
+    rests on; None with fewer than 24 rays or 6 directions.
+    """
+    v, a = var.ravel(), angle.ravel()
+    ok = np.isfinite(v)
+    v, a = v[ok], np.mod(a[ok], np.pi)
+    if len(v) < 24:
+        return None, len(v)
+    k = np.minimum((a / np.pi * ANGLE_BINS).astype(int), ANGLE_BINS - 1)
+    centre, med = [], []
+    for b in range(ANGLE_BINS):
+        vb = v[k == b]
+        if len(vb) >= 2:
+            centre.append(np.pi * (b + 0.5) / ANGLE_BINS)
+            med.append(np.median(vb))
+    if len(med) < 6:
+        return None, len(v)
+    th = np.array(centre)
+    m = np.column_stack([np.ones_like(th), np.cos(2 * th), np.sin(2 * th)])
+    (a0, b0, c0), *_ = np.linalg.lstsq(m, np.array(med), rcond=None)
+    cov = np.array([[a0 + b0, c0], [c0, a0 - b0]])
+    w, u = np.linalg.eigh(cov)
+    return (u * np.maximum(w, 0.0)) @ u.T, len(v)
+
+
+def probe_frame(
+    image: np.ndarray,
+    radius_range_px: tuple[float, float],
+    dark: bool,
+    min_strength: float,
+) -> Probe:
+    """Blobs of the obstacles' polarity with radii in ``radius_range_px``, which of them are
+    disks, their median radius and the blur across their edges (see the module docstring).
+
+    Examples
+    --------
+    >>> from pbpf_lab.scene import SceneSettings, synthesize_scene
+    >>> obs = [(40 + 60 * i, 50 + 70 * j, 15) for i in range(4) for j in range(2)]
+    >>> s = synthesize_scene(obs, (200, 280), settings=SceneSettings(blur_sigma_px=2.0), rng=0)
+    >>> p = probe_frame(s.image, (8, 40), dark=True, min_strength=0.05)
+    >>> p.n_disks, round(p.radius_px), round(float(np.sqrt(np.trace(p.blur_cov_px2) / 2)), 1)
+    (8, 15, 2.0)
+    """
+    b = blobs(image, radius_range_px, dark, min_strength)
+    if not len(b):
+        return Probe(np.zeros((0, 3)), float("nan"), None, 0, 0)
+    # A blob's centre is only roughly the obstacle's (a marking pulls it): the rays are cast
+    # again from the circle through the first rays' edges.
+    s = smoothed(image)
+    c = b[:, :3]
+    for _ in range(2):
+        radius, _, _, angle = ray_edges(image, c, dark, smooth=s, rays=RAYS // 2)
+        c = fit_circles(c, radius, angle)
+    radius, var, step, angle = ray_edges(image, c, dark, smooth=s)
+    disk = disks_among(radius, step)
+    r = np.array([np.median(radius[j][np.isfinite(radius[j])]) for j in np.flatnonzero(disk)])
+    disks = np.column_stack([c[disk, :2], r]) if disk.any() else np.zeros((0, 3))
+    cov, n_rays = fit_blur(var[disk], angle[disk]) if disk.sum() >= 2 else (None, 0)
+    return Probe(disks, float(np.median(r)) if len(r) else float("nan"), cov, n_rays, len(b))
+
+
+def edge_blur(image: np.ndarray, circle_xyr, dark: bool) -> np.ndarray | None:
+    """The blur across the edge of one obstacle ``circle_xyr = (x, y, r)`` of ``image``, as
+    :func:`probe_frame` measures a frame's (:data:`RAYS` x 4 rays, their median variance,
+    isotropic): what a template's photo is measured by, so that a frame's blur and the
+    template's compare.
+    """
+    c = np.array([circle_xyr], dtype=float)
+    _, var, _, _ = ray_edges(image, c, dark, rays=4 * RAYS)
+    v = var[np.isfinite(var)]
+    # One obstacle's rays share its floor's grain: too few for a direction, so isotropic.
+    return np.eye(2) * max(float(np.median(v)), 0.0) if len(v) >= 24 else None
