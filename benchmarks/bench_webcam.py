@@ -167,7 +167,7 @@ def rows() -> list[Row]:
             hi,
             kinds=("tape", "boxes", "text", "robots"),
         ),
-        Row("colour: orange on beige, luma (no options)", colour, paint=orange),
+        Row("colour: orange on beige, the bundled (gray) template", colour, paint=orange),
         Row("colour: orange on beige, a colour template", colour, paint=orange, call="colour"),
         Row(
             "bright obstacles on a dark floor, the bundled (dark) template",

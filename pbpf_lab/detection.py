@@ -45,12 +45,20 @@ import numpy as np
 from . import checks
 from ._jit import njit
 from .correlation import TAPER_PX, TILE_PX, Peaks, Scratch, correlate_frame, find_peaks
-from .errors import SettingsError, TemplateError
+from .errors import ImageError, SettingsError, TemplateError
 from .gmf import GMF, FloorStatistics, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
 from .output import printable
+from .colour import Projection, frame_projection
 from .probe import Probe, probe_frame
-from .radius import RADIUS_METHODS, Radii, cap_area, estimate_radii  # noqa: F401
+from .radius import (  # noqa: F401  (cap_area: re-exported)
+    EDGE_RAYS,
+    MIN_EDGE_FRACTION,
+    RADIUS_METHODS,
+    Radii,
+    cap_area,
+    estimate_radii,
+)
 from .scale import ImageScale, as_scale, from_obstacle_diameter
 from .scene import Scene, load_image
 from .template import Template, bundled_template, disk_template, make_template
@@ -244,6 +252,11 @@ class DetectionSettings:
         dropped: a box's corners are no circle. Halved on a clean floor (see
         :data:`RESIDUAL_PER_BLUR_PX`). Default 0.04 (true obstacles on the photographed floors
         at their own contrast: at most 0.034).
+    colour : {"auto", "luma"}
+        How a colour frame becomes the one channel the filter sees: through the template's
+        colour projection (a template photographed in colour, :mod:`pbpf_lab.colour`), or,
+        for a gray template, one the first frame separates its obstacles from its floor
+        with better than with luma (``"auto"``); or always luma. Default ``"auto"``.
     gmf : GMFSettings
         The filter's design. Default: the defaults with the bank :data:`BANK_SCALES`, designed
         for :data:`DESIGN_BLUR_PX` of extra blur.
@@ -265,6 +278,7 @@ class DetectionSettings:
     scene_blur_px: float | None = None
     radius_tolerance: float = 0.15
     max_edge_residual: float = 0.04
+    colour: str = "auto"
     gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
     def __post_init__(self) -> None:
@@ -284,6 +298,7 @@ class DetectionSettings:
             checks.setting(self, "scene_blur_px", checks.in_range, 0.0, 20.0)
         checks.setting(self, "radius_tolerance", checks.in_range, 0.0, 10.0)
         checks.setting(self, "max_edge_residual", checks.in_range, 0.0, 100.0)
+        checks.setting(self, "colour", checks.one_of, ("auto", "luma"))
         if self.radius_range_px is not None:
             object.__setattr__(self, "radius_range_px", _check_range(self.radius_range_px))
         if not isinstance(self.gmf, GMFSettings):
@@ -336,6 +351,12 @@ class Design:
     template : Template
         The template as given (:attr:`gmf`'s is it scaled, carried to the frame's exposure
         and polarity, and blurred).
+    projection : Projection or None
+        How a colour frame is seen (:mod:`pbpf_lab.colour`): the template's own projection,
+        or one the first colour frame separated its obstacles from its floor better with
+        than with luma; None: luma (or a gray frame as it is).
+    needs_colour : bool
+        Whether the template tells its obstacle by colour (a gray frame is refused).
     """
 
     gmf: GMF
@@ -352,6 +373,13 @@ class Design:
     scale: ImageScale
     seconds: float
     template: Template
+    projection: Projection | None = None
+    needs_colour: bool = False
+
+    def gray(self, frame: np.ndarray) -> np.ndarray:
+        """A frame (gray, or RGB) as the filter sees it: through :attr:`projection` (a colour
+        frame's RGB projected so the obstacles stand out best), or luma."""
+        return _gray(frame, self.projection, self.needs_colour)
 
     @property
     def radius_range_px(self) -> tuple[float, float]:
@@ -375,6 +403,7 @@ class Design:
             f"{self.polarity} obstacles of {lo:.1f}-{hi:.1f} px radius ({self.radius_source})"
             f"{work}; blur {self.blur_px:.2f} px beyond the template's ({self.blur_source}); "
             f"exposure x{self.gain:.2f} of the template's"
+            + ("" if self.projection is None else f"; {self.projection.summary()}")
         )
 
     def to_dict(self) -> dict:
@@ -391,6 +420,9 @@ class Design:
             "blur_source": self.blur_source,
             "polarity": self.polarity,
             "exposure_gain": float(self.gain),
+            "colour_projection": None
+            if self.projection is None
+            else {"rgb_weights": list(self.projection.weights), "offset": self.projection.offset},
             "seconds": float(self.seconds),
         }
 
@@ -639,7 +671,7 @@ def _apart_kernel(x, y, r, factor):
 
 #: The settings a filter's design depends on; the others (threshold, radii, tests) act on a
 #: frame's correlation plane, and a change of them reuses the filter.
-DESIGN_FIELDS = ("gmf", "radius_range_px", "polarity", "scene_blur_px")
+DESIGN_FIELDS = ("gmf", "radius_range_px", "polarity", "scene_blur_px", "colour")
 
 
 def _smooth(n: int) -> bool:
@@ -743,7 +775,7 @@ class Detector:
             self.template = make_template(template)
         else:
             self.template = bundled_template()
-        self.background = None if background is None else load_image(background)
+        self.background = None if background is None else _read(background)[1]
         self.scale = None if metres_per_px is None else as_scale(metres_per_px)
         self._designs: dict = {}
         self._lock = threading.Lock()
@@ -780,8 +812,14 @@ class Detector:
             self._designs.setdefault(key, design)
         return design, True
 
-    def _new_design(self, img: np.ndarray, settings: DetectionSettings, scale) -> Design:
+    def _new_design(self, frame: np.ndarray, settings: DetectionSettings, scale) -> Design:
         t0 = time.perf_counter()
+        projection = None if self.template is None else self.template.projection
+        needs_colour = projection is not None
+        if frame.ndim == 3 and projection is None and settings.colour == "auto":
+            dark = self.template is None or self.template.contrast < 0
+            projection = frame_projection(frame, dark != (settings.polarity == "bright"))
+        img = _gray(frame, projection, needs_colour)
         tpl = self.template or _disk_for(img, self._radius_px)
         given = scale if scale is not None and scale.source != "default" else None
         flip = _flips(tpl, settings.polarity)
@@ -796,7 +834,9 @@ class Detector:
         k = math.sqrt(kx * ky)
         work_bank = tuple(round(z * k, 6) for z in size.bank)
         work = _resized(img, work_shape)
-        bg = None if self.background is None else _resized(self.background, work_shape)
+        bg = None
+        if self.background is not None:
+            bg = _resized(_gray(self.background, projection, needs_colour), work_shape)
         floor = _floor(work, bg, tpl.scaled(max(work_bank)), settings.gmf)
         gain = floor.mean / tpl.floor_level if tpl.floor_level > 0 else 1.0
         adapted = tpl.on_floor(floor.mean, gain, flip)
@@ -823,6 +863,8 @@ class Detector:
             scale=size.frame_scale,
             seconds=time.perf_counter() - t0,
             template=tpl,
+            projection=projection,
+            needs_colour=needs_colour,
         )
 
     # -- a frame ------------------------------------------------------------------------------
@@ -869,12 +911,13 @@ class Detector:
         scale = self.scale if metres_per_px is None else as_scale(metres_per_px)
         if obstacle_diameter_m is not None:
             checks.positive("obstacle diameter (m)", obstacle_diameter_m)
-        path, img = _read(image)
+        path, frame = _read(image)
         timings["load"] = time.perf_counter() - t_start
         t0 = time.perf_counter()
-        design, fresh = self._design_for(img, settings, scale)
+        design, fresh = self._design_for(frame, settings, scale)
         if fresh:
             timings["design"] = time.perf_counter() - t0
+        img = design.gray(frame)
         found = self._find(img, design, settings, timings)
         if obstacle_diameter_m is not None:
             frame_scale = from_obstacle_diameter(found.obstacles[:, 2], obstacle_diameter_m)
@@ -917,7 +960,7 @@ class Detector:
         timings["radii"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         obstacles = kept.obstacles
-        wrong_way = _wrong_polarity(corr, design, settings, len(obstacles))
+        wrong_way = _wrong_polarity(img, corr, design, settings, len(obstacles))
         if wrong_way:
             obstacles = np.zeros((0, 3))
             obstacles.setflags(write=False)
@@ -975,9 +1018,27 @@ def _checked_settings(settings) -> DetectionSettings:
 
 
 def _read(image) -> tuple[str | None, np.ndarray]:
+    """The frame's path (or None) and the frame: float32 gray ``(h, w)`` or RGB
+    ``(h, w, 3)``."""
     path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
-    img = image.image if isinstance(image, Scene) else load_image(image, copy=False)
-    return path, img
+    if isinstance(image, Scene):
+        return path, image.image
+    return path, load_image(image, copy=False, colour=True)
+
+
+def _gray(frame: np.ndarray, projection, needs_colour: bool) -> np.ndarray:
+    """A frame as the filter sees it: a colour one through ``projection`` (or as luma), a
+    gray one as it is (refused when the template tells its obstacle by colour)."""
+    if frame.ndim == 2:
+        if needs_colour:
+            raise ImageError(
+                "the template tells its obstacle from the floor by colour: give a colour "
+                "frame (or a template photographed in gray)"
+            )
+        return frame
+    if projection is not None:
+        return projection.apply(frame)
+    return cv2.cvtColor(np.ascontiguousarray(frame), cv2.COLOR_RGB2GRAY)
 
 
 def _resized(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -1044,10 +1105,10 @@ def _probe(img, r_e: float, span: tuple, dark: bool, tpl: Template) -> Probe:
     times it), blobs at least 0.3 of a clean one's expected strength.
     """
     gain = float(np.median(img[::4, ::4])) / tpl.floor_level if tpl.floor_level > 0 else 1.0
-    strength = 0.3 * 0.74 * abs(tpl.contrast) * max(gain, 0.05)
+    clean = 0.74 * abs(tpl.contrast) * max(gain, 0.05)  # a clean obstacle's blob strength
     lo = max(span[0] * r_e, 3.0)
     hi = min(span[1] * r_e, 0.45 * min(img.shape))
-    return probe_frame(img, (lo, max(hi, lo * 1.3)), dark, strength)
+    return probe_frame(img, (lo, max(hi, lo * 1.3)), dark, 0.3 * clean, 1.8 * clean)
 
 
 def _expected_size(img, tpl: Template, settings, given: ImageScale | None, dark: bool) -> _Size:
@@ -1154,28 +1215,29 @@ def _peaks(corr, design: Design, settings: DetectionSettings) -> tuple[Peaks, np
 
 def _measured(img, peaks: Peaks, scales, design: Design, settings: DetectionSettings) -> _Kept:
     """Radii of the peaks, and the peaks that pass the tests: round, of the bank's size, not
-    sunk into a stronger obstacle; measured again without the ones dropped.
+    sunk into a stronger obstacle. The dropped peaks took part in the split of the supports:
+    the others are measured again without them, and tested again (at most three rounds).
     """
     r0 = design.gmf.template.radius_px / design.factor
-    prior = r0 * scales
     blur = design.blur_cov_px2 if design.blur_cov_px2.any() else None
-    radii = _measure(img, peaks.xy_px, prior, settings, blur)
-    round_ = _round(radii, design, settings)
-    lo, hi = design.radius_range_px
-    lo, hi = lo * (1 - settings.radius_tolerance), hi * (1 + settings.radius_tolerance)
-    with np.errstate(invalid="ignore"):
-        # Both the edge's radius and the area's: a robot's or a sheet's edge rays can find a
-        # radius of the bank's, its support is larger.
-        sized = ~((radii.radius_px < lo) | (radii.radius_px > hi))
-        sized &= ~((radii.area_radius_px < lo) | (radii.area_radius_px > hi))
-    keep = round_ & sized
-    keep[keep] = _apart(
-        peaks.xy_px[keep], np.fmax(radii.radius_px, prior)[keep], settings.max_overlap
-    )
-    if not keep.all():  # the dropped peaks took part in the split: measure again without
-        peaks = Peaks(peaks.xy_px[keep], peaks.ij[keep], peaks.values[keep], peaks.threshold)
-        scales, prior = scales[keep], prior[keep]
+    not_round = off_size = 0
+    for _ in range(3):
+        prior = r0 * scales
         radii = _measure(img, peaks.xy_px, prior, settings, blur)
+        round_ = _round(radii, design, settings)
+        sized = _sized(radii, design, settings)
+        keep = round_ & sized
+        keep[keep] = _apart(
+            peaks.xy_px[keep], np.fmax(radii.radius_px, prior)[keep], settings.max_overlap
+        )
+        not_round += int((~round_).sum())
+        off_size += int((round_ & ~sized).sum())
+        if keep.all():
+            break
+        peaks = Peaks(peaks.xy_px[keep], peaks.ij[keep], peaks.values[keep], peaks.threshold)
+        scales = scales[keep]
+    else:
+        radii = _measure(img, peaks.xy_px, r0 * scales, settings, blur)
     ok = np.isfinite(radii.radius_px)
     refine = settings.refine
     if refine == "auto":
@@ -1183,17 +1245,31 @@ def _measured(img, peaks: Peaks, scales, design: Design, settings: DetectionSett
     xy = _centres(peaks, radii, refine)
     obstacles = np.column_stack([xy[ok], radii.radius_px[ok]]) if ok.any() else np.zeros((0, 3))
     obstacles.setflags(write=False)
-    return _Kept(
-        obstacles, peaks, scales, radii, ok, int((~round_).sum()), int((round_ & ~sized).sum())
-    )
+    return _Kept(obstacles, peaks, scales, radii, ok, not_round, off_size)
+
+
+def _sized(radii: Radii, design: Design, settings: DetectionSettings) -> np.ndarray:
+    """Which peaks' radii are of the bank's (within :attr:`DetectionSettings.\
+radius_tolerance`): both the edge's and the area's, as a robot's or a sheet's rays can find
+    a radius of the bank's while its support is larger. NaN (no support) passes."""
+    lo, hi = design.radius_range_px
+    lo, hi = lo * (1 - settings.radius_tolerance), hi * (1 + settings.radius_tolerance)
+    with np.errstate(invalid="ignore"):
+        out = ~((radii.radius_px < lo) | (radii.radius_px > hi))
+        out &= ~((radii.area_radius_px < lo) | (radii.area_radius_px > hi))
+    return out
 
 
 #: On a clean floor (no grain around an obstacle, :data:`~pbpf_lab.radius.GRAIN_FRACTION`)
 #: an obstacle's edge is a circle to a few hundredths of its radius: there its edge points
 #: may lie at most half :attr:`DetectionSettings.max_edge_residual` off the circle through
-#: them, plus this much per px of the camera's blur (its larger sigma). Measured: true
-#: obstacles on clean floors lie within 0.01 of their radius (0.015 at a defocus of 3 px,
-#: 0.027 in 15 px of motion), a square box of an obstacle's size 0.03-0.05 (its corners).
+#: them, the whole of it where :data:`GRAINY` of the floor around it takes its grain for
+#: obstacle (linearly between), plus :data:`RESIDUAL_PER_BLUR_PX` of the radius per px of
+#: the camera's blur beyond the template's (its larger sigma). Measured: true obstacles on
+#: clean floors lie within 0.01 of their radius (0.015 at a defocus of 3 px, 0.027 in 15 px
+#: of motion), on the photographed floors at their own contrast within 0.034 (grain 0.03 or
+#: more); a square box of an obstacle's size 0.03-0.05 off (its corners).
+GRAINY = 0.15
 RESIDUAL_PER_BLUR_PX = 0.003
 
 
@@ -1221,23 +1297,25 @@ def _round(radii: Radii, design: Design, settings: DetectionSettings) -> np.ndar
     """
     from .radius import GRAIN_FRACTION
 
-    grainy = radii.floor_grain >= GRAIN_FRACTION
-    residual_max = np.where(
-        grainy,
-        settings.max_edge_residual,
-        0.5 * settings.max_edge_residual + RESIDUAL_PER_BLUR_PX * design.blur_px,
-    )
+    grain = np.where(radii.floor_grain >= GRAIN_FRACTION, radii.floor_grain, 0.0)
+    residual_max = settings.max_edge_residual * (0.5 + 0.5 * np.minimum(grain / GRAINY, 1.0))
+    residual_max += RESIDUAL_PER_BLUR_PX * design.blur_px
     with np.errstate(invalid="ignore"):
         spread = radii.edge_spread_px > settings.max_edge_spread * radii.radius_px
         off = radii.edge_fit[:, 3] > residual_max * radii.edge_fit[:, 2]
-    return ~(spread | off)
+    # Too few rays on an edge to judge, and not because neighbours wall it in: most of its
+    # rays ran out of the support's box (a robot, a sheet) or found no rise.
+    n = EDGE_RAYS if settings.radius_method == "edges" else 0
+    unseen = n - radii.edge_rays
+    lone = (radii.edge_rays < MIN_EDGE_FRACTION * n) & (radii.edge_blocked < 0.5 * unseen)
+    return ~(spread | off | lone)
 
 
-def _wrong_polarity(corr, design: Design, settings: DetectionSettings, n_found: int) -> int:
-    """How many obstacle-like answers of the other polarity the plane holds, when they
+def _wrong_polarity(img, corr, design: Design, settings: DetectionSettings, n_found: int) -> int:
+    """How many obstacles of the other polarity the frame holds (troughs of the plane below
+    ``-threshold`` that pass the obstacles' tests: round, of the bank's size), when they
     outnumber the obstacles found (then the template's polarity is the frame's opposite);
-    else 0.
-    """
+    else 0."""
     gmf = design.gmf
     neg = find_peaks(
         corr.plane,
@@ -1247,7 +1325,18 @@ def _wrong_polarity(corr, design: Design, settings: DetectionSettings, n_found: 
         tile_absmax=corr.tile_absmax,
         negative=True,
     )
-    return len(neg) if len(neg) >= 2 and len(neg) > n_found else 0
+    if len(neg) < 2 or len(neg) <= n_found:
+        return 0
+    h, w = design.frame_shape
+    kx, ky = design.working_shape[1] / w, design.working_shape[0] / h
+    prior = np.full(len(neg), gmf.template.radius_px * max(gmf.scales) / design.factor)
+    blur = design.blur_cov_px2 if design.blur_cov_px2.any() else None
+    radii = _measure(img, _to_frame(neg.xy_px, kx, ky), prior, settings, blur)
+    with np.errstate(invalid="ignore"):
+        like = _round(radii, design, settings) & _sized(radii, design, settings)
+        like &= np.isfinite(radii.radius_px)
+    n = int(like.sum())
+    return n if n >= 2 and n > n_found else 0
 
 
 def _reason(corr, design: Design, settings, kept: _Kept, n_found: int, wrong_way: int) -> str:

@@ -127,9 +127,15 @@ def check_declared(data: bytes, name: str = "image") -> _image_headers.Declared:
 
 
 def as_gray(
-    image: np.ndarray, what: str = "image", colour_order: str = "RGB", *, copy: bool = True
+    image: np.ndarray,
+    what: str = "image",
+    colour_order: str = "RGB",
+    *,
+    copy: bool = True,
+    colour: bool = False,
 ) -> np.ndarray:
-    """Validate an image array and return it as float32 gray.
+    """Validate an image array and return it as float32 gray (``colour=True``: a colour
+    image as float32 RGB ``(h, w, 3)``, alpha dropped; a gray one stays 2-D).
 
     Integer arrays are scaled by their type's maximum (``uint8`` by 255, ``uint16`` by
     65535); float arrays are taken as intensities already and must be finite. Colour
@@ -171,6 +177,9 @@ def as_gray(
         # is: far cheaper than a full boolean mask on every frame.
         if not all(np.isfinite(cv2.sumElems(out))):
             raise ImageError(f"{what} contains NaN or infinite values")
+    if out.ndim == 3 and colour:
+        rgb = out[..., :3] if colour_order == "RGB" else out[..., 2::-1]
+        return np.ascontiguousarray(rgb)
     if out.ndim == 3:
         code = {
             ("RGB", 3): cv2.COLOR_RGB2GRAY,
@@ -182,8 +191,11 @@ def as_gray(
     return np.ascontiguousarray(out)
 
 
-def load_image(image: str | os.PathLike | np.ndarray, *, copy: bool = True) -> np.ndarray:
-    """Read an image (file or array) as float32 gray with intensities in [0, 1].
+def load_image(
+    image: str | os.PathLike | np.ndarray, *, copy: bool = True, colour: bool = False
+) -> np.ndarray:
+    """Read an image (file or array) as float32 gray with intensities in [0, 1]
+    (``colour=True``: a colour image as float32 RGB ``(h, w, 3)``).
 
     Files: whatever OpenCV decodes (PNG, JPEG, TIFF, BMP, WebP, JPEG 2000, ...; see
     :mod:`pbpf_lab._image_headers`), gray, RGB or RGBA, 8- or 16-bit or float. Arrays: see
@@ -203,14 +215,14 @@ def load_image(image: str | os.PathLike | np.ndarray, *, copy: bool = True) -> n
     [[0.0, 1.0]]
     """
     if not isinstance(image, (str, os.PathLike)):
-        return as_gray(image, copy=copy)
+        return as_gray(image, copy=copy, colour=colour)
     data = checks.read_regular_file(image, MAX_FILE_BYTES, ImageError, "image file")
     if not data:
         raise ImageError(f"image file is empty: {os.fsdecode(image)}")
-    return decode_image(data, os.fsdecode(image))
+    return decode_image(data, os.fsdecode(image), colour=colour)
 
 
-def decode_image(data: bytes, name: str = "image") -> np.ndarray:
+def decode_image(data: bytes, name: str = "image", *, colour: bool = False) -> np.ndarray:
     """Decode the bytes of an image file (an upload, a download) as :func:`load_image` reads
     a file: float32 gray in [0, 1], what the header declares checked before decoding.
 
@@ -238,7 +250,7 @@ def decode_image(data: bytes, name: str = "image") -> np.ndarray:
         why = f" ({said[-1].strip()[:120]})" if said else ""
         raise ImageError(f"cannot decode {name}: not an image, or corrupt or truncated{why}")
     _check_pixels(arr.shape[1], arr.shape[0], f"image {name}")
-    return as_gray(arr, what=f"image {name}", colour_order="BGR")
+    return as_gray(arr, what=f"image {name}", colour_order="BGR", colour=colour)
 
 
 # The child decoder: the only code that runs under the memory limit. It reads the file's

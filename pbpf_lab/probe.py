@@ -48,11 +48,12 @@ SMOOTH_PX = 1.0
 MAX_DISK_SPREAD = 0.08
 #: ... and at least this fraction of its rays find the edge (touching neighbours take some).
 MIN_DISK_RAYS = 0.4
-#: At most this many blobs, strongest first, are looked at along rays: the strongest
-#: :data:`PER_RADIUS` of each radius searched, so that many small strong marks (print, tape)
-#: do not crowd out the obstacles at their own size.
-MAX_BLOBS = 64
-PER_RADIUS = 16
+#: A frame wider than this is probed reduced to it, px.
+PROBE_WIDTH_PX = 640
+#: The strongest this many blobs of each radius searched are looked at along rays: each
+#: radius on its own, so that many small strong marks (print, tape) do not crowd out the
+#: obstacles at their own size.
+PER_RADIUS = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,18 +91,21 @@ def blobs(
     radius_range_px: tuple[float, float],
     dark: bool,
     min_strength: float,
+    max_strength: float = np.inf,
 ) -> np.ndarray:
     """Blobs of ``image`` (dark or bright) with radii in ``radius_range_px``: rows
-    ``(x, y, r, strength)``, strongest first, none within 1.2 times the larger radius of a
-    stronger one; ``strength`` is the scale-normalised Laplacian, at least ``min_strength``.
+    ``(x, y, r, strength)``, strongest first, each radius's own: at most :data:`PER_RADIUS`
+    of each, none within 1.2 radii of a stronger one of its radius; ``strength`` is the
+    scale-normalised Laplacian, at least ``min_strength`` and at most ``max_strength``
+    (print, black on white, answers far stronger than an obstacle can).
 
     Examples
     --------
     >>> img = np.full((80, 80), 0.6, np.float32)
     >>> _ = cv2.circle(img, (40, 30), 12, 0.2, -1)
     >>> b = blobs(img, (6, 30), dark=True, min_strength=0.05)
-    >>> len(b), bool(np.hypot(b[0, 0] - 40, b[0, 1] - 30) < 1.5), bool(9 < b[0, 2] < 16)
-    (1, True, True)
+    >>> bool(np.hypot(b[0, 0] - 40, b[0, 1] - 30) < 1.5), bool(9 < b[0, 2] < 16)  # strongest
+    (True, True)
     """
     f = np.asarray(image, np.float32)
     h, w = f.shape
@@ -116,12 +120,14 @@ def blobs(
             small = cv2.resize(small, size, interpolation=cv2.INTER_AREA)
         qx, qy = small.shape[1] / w, small.shape[0] / h
         sigma = r * qx / math.sqrt(2)
-        lap = cv2.Laplacian(cv2.GaussianBlur(small, (0, 0), sigma), cv2.CV_32F)
+        g = cv2.GaussianBlur(small, (0, 0), sigma)
+        lap = cv2.Laplacian(g, cv2.CV_32F)
         lap *= sigma * sigma if dark else -sigma * sigma
         peak = (lap >= cv2.dilate(lap, np.ones((3, 3), np.uint8))) & (lap > min_strength)
         ys, xs = np.nonzero(peak)
+        ys, xs = _not_ridges(g, ys, xs)
         v = lap[ys, xs]
-        top = np.argsort(-v)[:PER_RADIUS]
+        top = np.argsort(-v)[: 2 * PER_RADIUS]
         rows.append(
             np.column_stack(
                 [
@@ -129,34 +135,56 @@ def blobs(
                     (ys[top] + 0.5) / qy - 0.5,
                     np.full(len(top), r),
                     v[top],
+                    np.arange(len(top)),
                 ]
             )
         )
-    found = np.concatenate(rows) if rows else np.zeros((0, 4))
+    found = np.concatenate(rows) if rows else np.zeros((0, 5))
+    found = found[found[:, 3] <= max_strength]
     found = found[np.argsort(-found[:, 3], kind="stable")]
-    return found[_apart(found, 1.2, MAX_BLOBS)]
+    found = found[_apart(found, 1.2)]
+    per = np.zeros(len(found), int)
+    for r in np.unique(found[:, 2]):
+        at = found[:, 2] == r
+        per[at] = np.arange(at.sum())
+    return found[per < PER_RADIUS, :4]
+
+
+#: A blob whose Hessian's larger curvature is more than this many times its smaller one is a
+#: ridge (a tape line, a stroke), not a blob (Lowe's edge test, SIFT).
+MAX_CURVATURE_RATIO = 3.0
+
+
+def _not_ridges(g: np.ndarray, ys: np.ndarray, xs: np.ndarray):
+    """The points of ``(ys, xs)`` where the smoothed image ``g`` curves alike both ways:
+    ``tr(H)² / det(H) < (k + 1)² / k``, ``k`` = :data:`MAX_CURVATURE_RATIO`."""
+    h, w = g.shape
+    ok = (ys > 0) & (ys < h - 1) & (xs > 0) & (xs < w - 1)
+    ys, xs = ys[ok], xs[ok]
+    dxx = g[ys, xs + 1] + g[ys, xs - 1] - 2 * g[ys, xs]
+    dyy = g[ys + 1, xs] + g[ys - 1, xs] - 2 * g[ys, xs]
+    dxy = 0.25 * (g[ys + 1, xs + 1] + g[ys - 1, xs - 1] - g[ys + 1, xs - 1] - g[ys - 1, xs + 1])
+    tr, det = dxx + dyy, dxx * dyy - dxy * dxy
+    k = MAX_CURVATURE_RATIO
+    blob = (det > 0) & (tr * tr < (k + 1) ** 2 / k * det)
+    return ys[blob], xs[blob]
 
 
 @njit
-def _apart(found, factor, most):
-    """Which of the blobs (strongest first) are no closer than ``factor`` times the larger
-    radius to a stronger one kept; at most ``most``.
-    """
+def _apart(found, factor):
+    """Which of the blobs (strongest first) are no closer than ``factor`` times their radius
+    to a stronger one of the same radius kept (each radius searched on its own: a cluster's
+    blob at a larger radius does not hide its members, nor print at a smaller one)."""
     keep = np.zeros(found.shape[0], np.bool_)
-    kept = 0
     for j in range(found.shape[0]):
         ok = True
         for i in range(j):
-            if keep[i]:
+            if keep[i] and found[i, 2] == found[j, 2]:
                 d = math.hypot(found[i, 0] - found[j, 0], found[i, 1] - found[j, 1])
-                if d < factor * max(found[i, 2], found[j, 2]):
+                if d < factor * found[j, 2]:
                     ok = False
                     break
-        if ok:
-            keep[j] = True
-            kept += 1
-            if kept >= most:
-                break
+        keep[j] = ok
     return keep
 
 
@@ -263,17 +291,22 @@ def smoothed(image: np.ndarray) -> np.ndarray:
 
 
 def ray_edges(
-    image: np.ndarray, blobs_xyr: np.ndarray, dark: bool, *, rays: int = RAYS, smooth=None
+    image: np.ndarray,
+    blobs_xyr: np.ndarray,
+    dark: bool,
+    *,
+    rays: int = RAYS,
+    smooth=None,
+    step: float = 0.5,
 ):
-    """The edges of ``blobs_xyr`` (rows ``(x, y, r_guess)``) along ``rays`` rays: arrays
-    ``(n, rays)`` of the edge's distance, its variance across (px², the smoothing's taken
-    off), the step and the ray's angle (NaN where a ray found no edge). ``smooth``: the
-    image smoothed already (:func:`smoothed`).
-    """
+    """The edges of ``blobs_xyr`` (rows ``(x, y, r_guess)``) along ``rays`` rays sampled
+    every ``step`` px: arrays ``(n, rays)`` of the edge's distance, its variance across
+    (px², the smoothing's taken off), the step and the ray's angle (NaN where a ray found
+    no edge). ``smooth``: the image smoothed already (:func:`smoothed`)."""
     s = smoothed(image) if smooth is None else smooth
     b = np.asarray(blobs_xyr, float).reshape(-1, 3)
     shape = (len(b), rays)
-    radius, var, step, angle = (np.empty(shape) for _ in range(4))
+    radius, var, rise, angle = (np.empty(shape) for _ in range(4))
     _ray_edges(
         s,
         np.ascontiguousarray(b[:, 0]),
@@ -281,13 +314,13 @@ def ray_edges(
         np.ascontiguousarray(b[:, 2]),
         1.0 if dark else -1.0,  # the profile rises from the obstacle to the floor
         rays,
-        0.5,
+        float(step),
         radius,
         var,
-        step,
+        rise,
         angle,
     )
-    return radius, var - SMOOTH_PX**2, step, angle
+    return radius, var - SMOOTH_PX**2, rise, angle
 
 
 @njit
@@ -336,7 +369,7 @@ def _fit_circles(circles, radius, angle):
                 py[k] = circles[j, 1] + radius[j, k] * math.sin(angle[j, k])
                 keep[k] = True
                 cnt += 1
-        if cnt < 8:
+        if cnt < 6:
             continue
         cx, cy, r = _circle_through(px, py, keep)
         res = np.empty(nr)
@@ -352,7 +385,7 @@ def _fit_circles(circles, radius, angle):
                 ok = not math.isnan(radius[j, k])
                 keep[k] = ok and abs(math.hypot(px[k] - cx, py[k] - cy) - r) <= max(3 * mad, 0.5)
                 cnt += keep[k]
-            if cnt < 8:
+            if cnt < 6:
                 break
             cx, cy, r = _circle_through(px, py, keep)
         if not math.isnan(r):
@@ -369,9 +402,21 @@ def fit_circles(blobs_xyr: np.ndarray, radius: np.ndarray, angle: np.ndarray) ->
     return out
 
 
-def disks_among(radius: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """Which blobs are disks: most rays found an edge, at agreeing radii (see the module
-    docstring), with a step like the other disks'.
+def _first_of_each(circles: np.ndarray) -> np.ndarray:
+    """Which circles are the first to land on their place: blobs of several radii at one
+    obstacle converge on one circle (centres within half its radius)."""
+    first = np.ones(len(circles), bool)
+    for j in range(1, len(circles)):
+        d = np.hypot(circles[:j, 0] - circles[j, 0], circles[:j, 1] - circles[j, 1])
+        first[j] = not np.any(first[:j] & (d < 0.5 * circles[j, 2]))
+    return first
+
+
+def disks_among(
+    radius: np.ndarray, step: np.ndarray, spread: float = MAX_DISK_SPREAD
+) -> np.ndarray:
+    """Which blobs are disks: most rays found an edge, at radii that agree (interquartile
+    range at most ``spread`` of their median), with a step like the other disks'.
     """
     if not radius.size:
         return np.zeros(len(radius), bool)
@@ -379,8 +424,8 @@ def disks_among(radius: np.ndarray, step: np.ndarray) -> np.ndarray:
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # rows without an edge: NaN
         q1, med, q3 = np.nanpercentile(radius, [25, 50, 75], axis=1)
-        disk = (ok.mean(axis=1) >= MIN_DISK_RAYS) & (ok.sum(axis=1) >= 8)
-        disk &= (q3 - q1) <= MAX_DISK_SPREAD * med
+        disk = (ok.mean(axis=1) >= MIN_DISK_RAYS) & (ok.sum(axis=1) >= 6)
+        disk &= (q3 - q1) <= spread * med
         if disk.sum() >= 3:  # a blob far fainter than the other disks is not one of them
             steps = np.nanmedian(step, axis=1)
             disk &= steps >= 0.4 * np.median(steps[disk])
@@ -425,9 +470,11 @@ def probe_frame(
     radius_range_px: tuple[float, float],
     dark: bool,
     min_strength: float,
+    max_strength: float = np.inf,
 ) -> Probe:
-    """Blobs of the obstacles' polarity with radii in ``radius_range_px``, which of them are
-    disks, their median radius and the blur across their edges (see the module docstring).
+    """Blobs of the obstacles' polarity with radii in ``radius_range_px`` and strengths from
+    ``min_strength`` to ``max_strength`` (:func:`blobs`), which of them are disks, their
+    median radius and the blur across their edges (see the module docstring).
 
     Examples
     --------
@@ -438,20 +485,35 @@ def probe_frame(
     >>> p.n_disks, round(p.radius_px), round(float(np.sqrt(np.trace(p.blur_cov_px2) / 2)), 1)
     (8, 15, 2.0)
     """
-    b = blobs(image, radius_range_px, dark, min_strength)
+    frame = image
+    q = min(1.0, PROBE_WIDTH_PX / image.shape[1])
+    if q < 1:  # a large frame is looked for blobs reduced (its obstacles are large too)
+        size = (PROBE_WIDTH_PX, max(int(round(image.shape[0] * q)), 8))
+        image = cv2.resize(np.asarray(image, np.float32), size, interpolation=cv2.INTER_AREA)
+        radius_range_px = (radius_range_px[0] * q, radius_range_px[1] * q)
+    b = blobs(image, radius_range_px, dark, min_strength, max_strength)
     if not len(b):
         return Probe(np.zeros((0, 3)), float("nan"), None, 0, 0)
-    # A blob's centre is only roughly the obstacle's (a marking pulls it): the rays are cast
-    # again from the circle through the first rays' edges.
+    # A blob's centre is only roughly the obstacle's (a marking pulls it): a few rays, a
+    # circle through their edges, again from it; then the blobs that look like disks and
+    # are not the same one twice get the full rays, on the frame itself.
     s = smoothed(image)
     c = b[:, :3]
     for _ in range(2):
-        radius, _, _, angle = ray_edges(image, c, dark, smooth=s, rays=RAYS // 2)
+        radius, _, step, angle = ray_edges(image, c, dark, smooth=s, rays=16, step=1.0)
         c = fit_circles(c, radius, angle)
-    radius, var, step, angle = ray_edges(image, c, dark, smooth=s)
-    disk = disks_among(radius, step)
-    r = np.array([np.median(radius[j][np.isfinite(radius[j])]) for j in np.flatnonzero(disk)])
-    disks = np.column_stack([c[disk, :2], r]) if disk.any() else np.zeros((0, 3))
+    near = disks_among(radius, step, spread=3 * MAX_DISK_SPREAD) & _first_of_each(c)
+    c = c[near] / q
+    radius, var, step, angle = ray_edges(frame, c, dark, smooth=s if q == 1 else None)
+    # The disk test on the edge points' distances from the circle through them: the rays'
+    # own centre is a few tenths of a px off, which a radius's spread would count too.
+    fit = fit_circles(c, radius, angle)
+    px = c[:, :1] + radius * np.cos(angle) - fit[:, :1]
+    py = c[:, 1:2] + radius * np.sin(angle) - fit[:, 1:2]
+    dist = np.hypot(px, py)
+    disk = disks_among(dist, step)
+    r = np.array([np.median(dist[j][np.isfinite(dist[j])]) for j in np.flatnonzero(disk)])
+    disks = np.column_stack([fit[disk, :2], r]) if disk.any() else np.zeros((0, 3))
     cov, n_rays = fit_blur(var[disk], angle[disk]) if disk.sum() >= 2 else (None, 0)
     return Probe(disks, float(np.median(r)) if len(r) else float("nan"), cov, n_rays, len(b))
 

@@ -91,6 +91,10 @@ class Radii:
     floor_grain : ndarray, shape (n,)
         The fraction of the floor's pixels around each obstacle (away from every peak) that
         its threshold takes for obstacle: 0 on a clean floor, a few % on a grainy one.
+    edge_blocked : ndarray, shape (n,)
+        How many of the rays a neighbour's share or the image's border stopped before an
+        edge (walled-in obstacles: most); the others that found no edge ran out of the
+        support's box, or found no rise there.
     """
 
     radius_px: np.ndarray
@@ -103,14 +107,17 @@ class Radii:
     edge_spread_px: np.ndarray
     edge_fit: np.ndarray = None
     floor_grain: np.ndarray = None
+    edge_blocked: np.ndarray = None
 
     def __post_init__(self) -> None:
-        """NaN edge fits and no grain when none were given."""
+        """NaN edge fits, no grain and no blocked rays when none were given."""
         n = len(self.radius_px)
         if self.edge_fit is None:
             object.__setattr__(self, "edge_fit", np.full((n, 4), np.nan))
         if self.floor_grain is None:
             object.__setattr__(self, "floor_grain", np.zeros(n))
+        if self.edge_blocked is None:
+            object.__setattr__(self, "edge_blocked", np.zeros(n, np.int64))
 
 
 @njit
@@ -306,9 +313,14 @@ def _borrow_floor(floor_lv, body_lv, neigh, n_neigh):
 
 
 @njit
-def _on_support(v, mid, dark_on_light):
-    """Whether a pixel of value ``v`` is on the obstacle's side of the threshold ``mid``."""
-    return v < mid if dark_on_light else v > mid
+def _on_support(v, mid, body):
+    """Whether a pixel of value ``v`` looks like the obstacle: past the threshold ``mid`` on
+    the obstacle's side, but not more than half as far again beyond the obstacle's own level
+    ``body`` (a quarter of the contrast): a black tape under a grey obstacle is no obstacle,
+    and a ray leaving the obstacle into it finds no edge of the obstacle's there."""
+    if body < mid:
+        return 2.0 * body - 0.5 * mid - 0.5 * body < v < mid
+    return mid < v < 2.0 * body - 0.5 * mid - 0.5 * body
 
 
 @njit
@@ -321,7 +333,7 @@ def _floor_grain(smooth, near, cx, cy, prior, window_frac, floor_lv, body_lv, gr
         floor, body = floor_lv[j], body_lv[j]
         if math.isnan(floor) or math.isnan(body) or abs(body - floor) < 1e-6:
             continue
-        mid, dark = 0.5 * (floor + body), body < floor
+        mid = 0.5 * (floor + body)
         half = int(math.ceil(window_frac * prior[j])) + 2
         y0, y1, x0, x1 = _clipped_box(cx[j], cy[j], half, h, w)
         n_floor = n_cross = 0
@@ -329,7 +341,7 @@ def _floor_grain(smooth, near, cx, cy, prior, window_frac, floor_lv, body_lv, gr
             for xx in range(x0, x1):
                 if not near[yy, xx]:
                     n_floor += 1
-                    n_cross += _on_support(smooth[yy, xx], mid, dark)
+                    n_cross += _on_support(smooth[yy, xx], mid, body)
         grain[j] = n_cross / n_floor if n_floor else 0.0
 
 
@@ -345,7 +357,7 @@ def _threshold_boxes(smooth, cx, cy, prior, floor_lv, body_lv, masks, origin, ho
         floor, body = floor_lv[j], body_lv[j]
         if math.isnan(floor) or math.isnan(body) or abs(body - floor) < 1e-6:
             continue
-        mid, dark = 0.5 * (floor + body), body < floor
+        mid = 0.5 * (floor + body)
         box_half = int(math.ceil(1.25 * prior[j])) + 2
         y0, y1, x0, x1 = _clipped_box(cx[j], cy[j], box_half, h, w)
         if x1 - x0 < 3 or y1 - y0 < 3:
@@ -354,7 +366,7 @@ def _threshold_boxes(smooth, cx, cy, prior, floor_lv, body_lv, masks, origin, ho
         for r in range(rows):
             runs, prev = 0, False
             for c in range(cols):
-                on = _on_support(smooth[y0 + r, x0 + c], mid, dark)
+                on = _on_support(smooth[y0 + r, x0 + c], mid, body)
                 masks[j, r, c] = on
                 if on and not prev:
                     runs += 1
@@ -529,10 +541,11 @@ def _bilinear(s, x, y):
 
 
 @njit
-def _walk_out(j, cx, cy, radii, masks, origin, neigh, n_neigh, dx, dy):
+def _walk_out(j, cx, cy, radii, masks, origin, neigh, n_neigh, dx, dy, h, w):
     """How far a ray from obstacle j's centre walks through its share of the support (from
     half its radius, 0.5 px at a time) before it leaves the support: an edge. -1 where it
-    runs into a neighbour's share (the radical line, no edge) or out of the box.
+    runs into a neighbour's share (the radical line, no edge) or off the image, -2 where it
+    runs out of the support's box (the shape is larger than the obstacle there).
     """
     y0, x0, rows, cols = origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3]
     t = 0.5 * radii[j]
@@ -540,7 +553,8 @@ def _walk_out(j, cx, cy, radii, masks, origin, neigh, n_neigh, dx, dy):
         ic = int(round(cx[j] + t * dx)) - x0
         ir = int(round(cy[j] + t * dy)) - y0
         if ir < 0 or ic < 0 or ir >= rows or ic >= cols:
-            return -1.0
+            at_border = min(ir + y0, ic + x0) < 0 or ir + y0 >= h or ic + x0 >= w
+            return -1.0 if at_border else -2.0
         if not masks[j, ir, ic]:
             return t
         if not _owns(j, ic + x0, ir + y0, cx, cy, radii, neigh[j], n_neigh[j]):
@@ -628,10 +642,12 @@ def _edge_radii(
     trim,
     blur,
     ray_radius,
+    blocked,
 ):
     """Per obstacle, the trimmed mean of its rays' edge radii (NaN where too few rays found
     an edge), the number that did and the interquartile range of their radii; each ray's
-    radius into ``ray_radius`` (NaN: none). ``blur`` (xx, xy, yy, frame px²) is the camera's
+    radius into ``ray_radius`` (NaN: none), and into ``blocked`` how many rays a neighbour's
+    share (or the image's border) stopped. ``blur`` (xx, xy, yy, frame px²) is the camera's
     blur beyond the template's: zero, each ray's edge is its steepest point within 2.5 px
     inside to 2 px outside where it leaves the support; else the window grows by twice the
     blur across the edge and the edge is the middle of its rise. See the module docstring.
@@ -654,8 +670,22 @@ def _edge_radii(
         for k in range(n_rays):
             a = 2.0 * math.pi * (k + 0.5) / n_rays
             dx, dy = math.cos(a), math.sin(a)
-            t = _walk_out(j, cx, cy, radii, masks, origin, neigh, n_neigh, dx, dy)
+            t = _walk_out(
+                j,
+                cx,
+                cy,
+                radii,
+                masks,
+                origin,
+                neigh,
+                n_neigh,
+                dx,
+                dy,
+                smooth.shape[0],
+                smooth.shape[1],
+            )
             if t < 0:
+                blocked[j] += t == -1.0
                 continue
             across = math.sqrt(
                 max(blur[0] * dx * dx + 2 * blur[1] * dx * dy + blur[2] * dy * dy, 0)
@@ -822,6 +852,7 @@ def estimate_radii(
     )
     by_area = radius.copy()
     rays, spread, fit = np.zeros(n, np.int64), np.full(n, np.nan), np.full((n, 4), np.nan)
+    blocked = np.zeros(n, np.int64)
     if method == "edges":
         ray_radius = np.full((n, EDGE_RAYS), np.nan)
         edges, rays, spread = _edge_radii(
@@ -840,13 +871,16 @@ def estimate_radii(
             EDGE_TRIM,
             blur,
             ray_radius,
+            blocked,
         )
         radius = np.where(np.isfinite(edges) & np.isfinite(by_area), edges, by_area)
         fit = edge_circles(cx, cy, ray_radius)
         fit[:, 0] += x0
         fit[:, 1] += y0
     centroid = np.column_stack([cen_x + x0, cen_y + y0])
-    return Radii(radius, area, centroid, floor_lv, body_lv, by_area, rays, spread, fit, grain)
+    return Radii(
+        radius, area, centroid, floor_lv, body_lv, by_area, rays, spread, fit, grain, blocked
+    )
 
 
 def _blur_terms(cov) -> np.ndarray:

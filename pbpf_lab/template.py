@@ -59,6 +59,10 @@ class Template:
         along rays from the obstacle's centre as :mod:`pbpf_lab.probe` measures a frame's
         obstacles, so the two compare (a filter is designed for the blur a frame has beyond
         this). None: not measured (taken as none).
+    projection : Projection or None
+        For a template photographed in colour, the projection of RGB that best separates
+        its obstacle from its floor (:mod:`pbpf_lab.colour`): its arrays are the photo seen
+        through it, and so must a frame be. None: gray (luma).
     """
 
     image: np.ndarray
@@ -70,6 +74,7 @@ class Template:
     source: str = "array"
     metres_per_px: float | None = None
     blur_cov_px2: np.ndarray | None = None
+    projection: object | None = None
 
     def __post_init__(self) -> None:
         if self.blur_cov_px2 is not None:
@@ -144,6 +149,7 @@ class Template:
             source=f"{self.source} x{z:g}",
             metres_per_px=None if self.metres_per_px is None else self.metres_per_px / z,
             blur_cov_px2=None if self.blur_cov_px2 is None else self.blur_cov_px2 * z * z,
+            projection=self.projection,
         )
 
     def blurred(self, sigma_px) -> Template:
@@ -182,6 +188,7 @@ class Template:
             source=f"{self.source} {what}",
             metres_per_px=self.metres_per_px,
             blur_cov_px2=self.blur_cov_px2,
+            projection=self.projection,
         )
 
     def on_floor(self, floor_level: float, gain: float = 1.0, flip: bool = False) -> Template:
@@ -220,6 +227,7 @@ class Template:
             source=f"{self.source} on a floor of {fl:.3g} x{s:.3g}",
             metres_per_px=self.metres_per_px,
             blur_cov_px2=self.blur_cov_px2,
+            projection=self.projection,
         )
 
     def plot(self, ax=None, **kwargs):
@@ -361,7 +369,9 @@ def make_template(image, angles_deg=ROTATIONS_DEG, *, metres_per_px=None) -> Tem
     Parameters
     ----------
     image : path or array_like
-        One obstacle, roughly centred, with floor all around it.
+        One obstacle, roughly centred, with floor all around it; in colour, it is seen
+        through the projection of RGB that best separates it from its floor, when that
+        separates better than luma (:mod:`pbpf_lab.colour`).
     angles_deg : sequence of float
         Rotations to average over. Default: the paper's 0°, 20°, ..., 340°.
     metres_per_px : float, optional
@@ -385,9 +395,15 @@ def make_template(image, angles_deg=ROTATIONS_DEG, *, metres_per_px=None) -> Tem
 
     source = os.fspath(image) if isinstance(image, (str, os.PathLike)) else "array"
     try:
-        img = load_image(image).astype(np.float64)
+        img = load_image(image, colour=True).astype(np.float64)
     except ImageError as exc:
         raise TemplateError(f"template: {exc}") from None
+    projection = None
+    if img.ndim == 3:  # a colour photo: seen through the projection that separates best
+        from .colour import LUMA, separating_projection
+
+        projection = separating_projection(img)
+        img = projection.apply(img).astype(np.float64) if projection else img @ LUMA
     if len(angles_deg) == 0:
         raise TemplateError("angles_deg must hold at least one angle")
     mask, floor, body = _support_of_one_obstacle(img)
@@ -401,7 +417,8 @@ def make_template(image, angles_deg=ROTATIONS_DEG, *, metres_per_px=None) -> Tem
         obstacle_level=body,
         source=source,
     )
-    return replace(t, metres_per_px=metres_per_px, blur_cov_px2=_photo_blur(img, cx, cy, t))
+    blur = _photo_blur(img, cx, cy, t)
+    return replace(t, metres_per_px=metres_per_px, blur_cov_px2=blur, projection=projection)
 
 
 def _photo_blur(img: np.ndarray, cx: float, cy: float, t: Template) -> np.ndarray | None:
