@@ -960,7 +960,7 @@ class Detector:
         timings["radii"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         obstacles = kept.obstacles
-        wrong_way = _wrong_polarity(img, corr, design, settings, len(obstacles))
+        wrong_way = _wrong_polarity(img, corr, design, settings, kept.peaks.values[kept.ok])
         if wrong_way:
             obstacles = np.zeros((0, 3))
             obstacles.setflags(write=False)
@@ -1056,8 +1056,8 @@ def _flips(tpl: Template, polarity: str) -> bool:
 
 
 def _floor(work, background, tpl_for_mask: Template, gmf_settings) -> FloorStatistics:
-    if background is not None:
-        return floor_statistics(background, empty=True, settings=gmf_settings)
+    if background is not None:  # its fixed markings left out
+        return floor_statistics(background, tpl_for_mask, empty=True, settings=gmf_settings)
     return floor_statistics(work, tpl_for_mask, settings=gmf_settings)
 
 
@@ -1065,9 +1065,13 @@ def _floor(work, background, tpl_for_mask: Template, gmf_settings) -> FloorStati
 #: below this is taken for none: the probe's own scatter on the template's camera (the
 #: bundled maps measure 0.3-1.0 px² against the template photo's 1.0 px²).
 BLUR_SNAP_PX2 = 1.0
-#: The obstacles' size is taken from the frame only when at least this many disks agree on
-#: it, and it lies outside this range of the template's size (the default bank's reach).
-MIN_DISKS = 3
+#: Given no scale, the frame is searched for obstacles from half to three times the
+#: template's radius (a camera twice as high, or three times as near: a 16:9 webcam at
+#: 1920 x 1080 sees them 2.2 times larger); their size is taken from the frame only when
+#: at least this many disks agree on it, and it lies outside this range of the template's
+#: size (the default bank's reach).
+SIZE_SEARCH = (0.5, 3.0)
+MIN_DISKS = 4
 SIZE_AGREES = (0.87, 1.06)
 
 
@@ -1164,16 +1168,20 @@ def _size_from_frame(img, tpl: Template, settings, dark: bool) -> _Size:
     the frame's scale follows from the template's obstacles' size in metres).
     """
     r_t = tpl.radius_px
-    probe = _probe(img, r_t, (0.4, 4.0), dark, tpl)
-    r = probe.radius_px
+    probe = _probe(img, r_t, SIZE_SEARCH, dark, tpl)
+    # Only disks of about the obstacles' contrast (the template's at the frame's exposure)
+    # speak for their size: a grainy floor's own dark spots are disks too, fainter.
+    gain = float(np.median(img[::4, ::4])) / tpl.floor_level if tpl.floor_level > 0 else 1.0
+    strong = probe.disks[probe.disks[:, 3] >= 0.5 * abs(tpl.contrast) * gain]
+    r = float(np.median(strong[:, 2])) if len(strong) else float("nan")
     top = r_t * max(settings.gmf.scales)
-    if probe.n_disks < MIN_DISKS or SIZE_AGREES[0] * top <= r <= SIZE_AGREES[1] * top:
+    if len(strong) < MIN_DISKS or SIZE_AGREES[0] * top <= r <= SIZE_AGREES[1] * top:
         why = (
             f"the template's {r_t:.1f} px at its {tpl.metres_per_px:.4g} m/px, the frame "
             "taken at the same scale"
         )
-        if probe.n_disks >= MIN_DISKS:
-            why += f" (its {probe.n_disks} disks agree: {r:.1f} px)"
+        if len(strong) >= MIN_DISKS:
+            why += f" (its {len(strong)} disks agree: {r:.1f} px)"
         bank = _bank_at(settings, 1.0, r_t, as_scale(None))
         return _Size(bank, top, why, as_scale(None), probe)
     z = r / (0.96 * top)  # the disks' median at 96 % of the bank's largest filter
@@ -1183,9 +1191,9 @@ def _size_from_frame(img, tpl: Template, settings, dark: bool) -> _Size:
         metres,
         "obstacle diameter",
         f"from the template's obstacles' size ({d_m:.4g} m across, template's scale) and "
-        f"their median radius in the frame, {r:.2f} px ({probe.n_disks} disks, estimated)",
+        f"their median radius in the frame, {r:.2f} px ({len(strong)} disks, estimated)",
     )
-    source = f"estimated from the frame: {probe.n_disks} disks of median radius {r:.1f} px"
+    source = f"estimated from the frame: {len(strong)} disks of median radius {r:.1f} px"
     bank = _bank_at(settings, z, r_t, scale)
     return _Size(bank, r_t * max(bank), source, scale, probe)
 
@@ -1311,11 +1319,15 @@ def _round(radii: Radii, design: Design, settings: DetectionSettings) -> np.ndar
     return ~(spread | off | lone)
 
 
-def _wrong_polarity(img, corr, design: Design, settings: DetectionSettings, n_found: int) -> int:
+def _wrong_polarity(img, corr, design: Design, settings: DetectionSettings, found) -> int:
     """How many obstacles of the other polarity the frame holds (troughs of the plane below
-    ``-threshold`` that pass the obstacles' tests: round, of the bank's size), when they
-    outnumber the obstacles found (then the template's polarity is the frame's opposite);
-    else 0."""
+    ``-threshold``, as deep as the obstacles found are high, that pass the obstacles' tests:
+    round, of the bank's size), when they outnumber the obstacles found (then the template's
+    polarity is the frame's opposite); else 0. ``found``: the found ones' peak values.
+
+    A grainy floor's bright patches answer just past ``-threshold`` (grass at its photo's
+    contrast: 31 of them beside 9 obstacles answering 1): not as deep as the obstacles."""
+    n_found = len(found)
     gmf = design.gmf
     neg = find_peaks(
         corr.plane,
@@ -1325,6 +1337,8 @@ def _wrong_polarity(img, corr, design: Design, settings: DetectionSettings, n_fo
         tile_absmax=corr.tile_absmax,
         negative=True,
     )
+    deep = -neg.values >= (float(np.median(found)) if n_found else settings.threshold)
+    neg = Peaks(neg.xy_px[deep], neg.ij[deep], neg.values[deep], neg.threshold)
     if len(neg) < 2 or len(neg) <= n_found:
         return 0
     h, w = design.frame_shape

@@ -250,10 +250,13 @@ def floor_statistics(
     Parameters
     ----------
     image : ndarray
-        An empty-floor image (``empty=True``: every pixel is floor), or the scene itself
-        (obstacles are masked out; ``template`` gives the contrast that tells them apart).
+        An empty-floor image (``empty=True``: every pixel is floor, but for its fixed
+        markings when ``template`` is given), or the scene itself (obstacles are masked
+        out; ``template`` gives the contrast that tells them apart).
     template : Template, optional
-        Required when ``empty`` is false.
+        Required when ``empty`` is false. With ``empty``, an empty floor's markings (tape,
+        print) standing out from it by more than half the obstacles' contrast and
+        :data:`MARKING_SPREADS` of its robust spread are left out of its statistics.
     empty : bool
         Whether ``image`` shows the empty workspace.
     settings : GMFSettings
@@ -271,7 +274,7 @@ def floor_statistics(
         raise ImageError("floor image must be a finite 2-D gray array")
     sigma_n = noise_sigma(img)
     if empty:
-        keep = np.ones(img.shape, bool)
+        keep = np.ones(img.shape, bool) if template is None else _markings_kept(img, template)
     else:
         if template is None:
             raise TemplateError("estimating the floor from the scene needs the template's contrast")
@@ -306,6 +309,30 @@ def floor_statistics(
     c = sfft.irfft2(p, s=img.shape) / (img.size * frac)
     c[0, 0] = max(c[0, 0] - sigma_n**2, 0.0)
     return FloorStatistics(m_b, c, sigma_n, frac, "background" if empty else "scene")
+
+
+#: An empty floor's fixed markings (tape, print) are left out of its statistics: pixels, on
+#: a copy smoothed by this much (px), farther from the floor's median than the obstacles'
+#: half contrast and than this many of the floor's robust spreads, grown by 2 px.
+MARKING_SMOOTH_PX = 1.5
+MARKING_SPREADS = 5.0
+
+
+def _markings_kept(img: np.ndarray, template: Template) -> np.ndarray:
+    """Which pixels of an empty floor are its floor, not a fixed marking on it (see
+    :data:`MARKING_SPREADS`); all of them where the markings would be most of the image."""
+    smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), MARKING_SMOOTH_PX)
+    sample = smooth[::2, ::2]
+    med = float(np.median(sample))
+    spread = 1.4826 * float(np.median(np.abs(sample - med)))
+    contrast = abs(template.contrast)
+    if template.floor_level > 0 and med > 0:
+        contrast *= med / template.floor_level
+    far = np.abs(smooth - med) > max(0.5 * contrast, MARKING_SPREADS * spread)
+    if not far.any():
+        return ~far
+    far = cv2.dilate(far.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    return ~far if far.mean() < 0.5 else np.ones(img.shape, bool)
 
 
 def _plane_fit(values: np.ndarray, keep: np.ndarray) -> np.ndarray:

@@ -36,6 +36,7 @@ import cv2
 import numpy as np
 
 from ._jit import njit
+from .radius import CIRCLE_KEEP, _bilinear, _circles_from_rays
 
 #: Radii of the blob search, a factor apart.
 RADIUS_STEP = 1.25
@@ -62,8 +63,9 @@ class Probe:
 
     Attributes
     ----------
-    disks : ndarray, shape (n, 3)
-        The blobs that are disks: centre and edge radius ``(x, y, r)``, frame px.
+    disks : ndarray, shape (n, 4)
+        The blobs that are disks: centre and edge radius ``(x, y, r)``, frame px, and the
+        step across their edge (the contrast with the floor, in the image's units).
     radius_px : float
         Their median radius (NaN without a disk).
     blur_cov_px2 : ndarray, shape (2, 2) or None
@@ -189,18 +191,6 @@ def _apart(found, factor):
 
 
 @njit
-def _bilinear(s, x, y):
-    h, w = s.shape
-    x = min(max(x, 0.0), w - 1.001)
-    y = min(max(y, 0.0), h - 1.001)
-    i, j = int(y), int(x)
-    fy, fx = y - i, x - j
-    return (1 - fy) * ((1 - fx) * s[i, j] + fx * s[i, j + 1]) + fy * (
-        (1 - fx) * s[i + 1, j] + fx * s[i + 1, j + 1]
-    )
-
-
-@njit
 def _ray_profile(s, cx, cy, dx, dy, t0, step, prof, sign):
     """``sign ·`` the image along a ray, from ``t0`` every ``step`` px, into ``prof``."""
     for m in range(prof.shape[0]):
@@ -323,93 +313,40 @@ def ray_edges(
     return radius, var - SMOOTH_PX**2, rise, angle
 
 
-@njit
-def _circle_through(px, py, keep):
-    """The least-squares circle ``x² + y² + D x + E y + F = 0`` through the kept points
-    (Kåsa's fit, the 3 x 3 normal equations by Cramer's rule): (x, y, r), r NaN if none.
-    """
-    sxx = sxy = syy = sx = sy = n = 0.0
-    bx = by = b1 = 0.0
-    for k in range(px.shape[0]):
-        if not keep[k]:
-            continue
-        x, y = px[k], py[k]
-        z = -(x * x + y * y)
-        sxx += x * x
-        sxy += x * y
-        syy += y * y
-        sx += x
-        sy += y
-        n += 1.0
-        bx += x * z
-        by += y * z
-        b1 += z
-    det = sxx * (syy * n - sy * sy) - sxy * (sxy * n - sy * sx) + sx * (sxy * sy - syy * sx)
-    if n < 3 or abs(det) < 1e-12:
-        return np.nan, np.nan, np.nan
-    d = (bx * (syy * n - sy * sy) - sxy * (by * n - sy * b1) + sx * (by * sy - syy * b1)) / det
-    e = (sxx * (by * n - b1 * sy) - bx * (sxy * n - sy * sx) + sx * (sxy * b1 - by * sx)) / det
-    f = (sxx * (syy * b1 - by * sy) - sxy * (sxy * b1 - by * sx) + bx * (sxy * sy - syy * sx)) / det
-    cx, cy = -d / 2, -e / 2
-    return cx, cy, math.sqrt(max(cx * cx + cy * cy - f, 1e-9))
-
-
-@njit
-def _fit_circles(circles, radius, angle):
-    """:func:`fit_circles` in place."""
-    for j in range(circles.shape[0]):
-        nr = radius.shape[1]
-        px = np.empty(nr)
-        py = np.empty(nr)
-        keep = np.zeros(nr, np.bool_)
-        cnt = 0
-        for k in range(nr):
-            if not math.isnan(radius[j, k]):
-                px[k] = circles[j, 0] + radius[j, k] * math.cos(angle[j, k])
-                py[k] = circles[j, 1] + radius[j, k] * math.sin(angle[j, k])
-                keep[k] = True
-                cnt += 1
-        if cnt < 6:
-            continue
-        cx, cy, r = _circle_through(px, py, keep)
-        res = np.empty(nr)
-        for _ in range(2):  # again without the points 3 robust spreads off
-            m = 0
-            for k in range(nr):
-                if keep[k]:
-                    res[m] = abs(math.hypot(px[k] - cx, py[k] - cy) - r)
-                    m += 1
-            mad = 1.4826 * np.median(res[:m]) + 1e-6
-            cnt = 0
-            for k in range(nr):
-                ok = not math.isnan(radius[j, k])
-                keep[k] = ok and abs(math.hypot(px[k] - cx, py[k] - cy) - r) <= max(3 * mad, 0.5)
-                cnt += keep[k]
-            if cnt < 6:
-                break
-            cx, cy, r = _circle_through(px, py, keep)
-        if not math.isnan(r):
-            circles[j, 0], circles[j, 1], circles[j, 2] = cx, cy, r
-
-
 def fit_circles(blobs_xyr: np.ndarray, radius: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Circles through each blob's edge points (least squares, algebraic; again without the
-    points 3 robust spreads off): rows ``(x, y, r)``, the blob's own where fewer than 8
-    rays found an edge.
-    """
+    """Circles through each blob's edge points (:func:`pbpf_lab.radius.robust_circle`):
+    rows ``(x, y, r)``, the blob's own where fewer than 6 rays found an edge."""
     out = np.array(blobs_xyr, float).reshape(-1, 3).copy()
-    _fit_circles(out, np.ascontiguousarray(radius), np.ascontiguousarray(angle))
+    fit = np.full((len(out), 4), np.nan)
+    _circles_from_rays(
+        out[:, 0].copy(),
+        out[:, 1].copy(),
+        np.ascontiguousarray(radius, dtype=float),
+        np.ascontiguousarray(angle, dtype=float),
+        6,
+        CIRCLE_KEEP,
+        fit,
+    )
+    ok = np.isfinite(fit[:, 2])
+    out[ok] = fit[ok, :3]
     return out
 
 
 def _first_of_each(circles: np.ndarray) -> np.ndarray:
-    """Which circles are the first to land on their place: blobs of several radii at one
-    obstacle converge on one circle (centres within half its radius)."""
-    first = np.ones(len(circles), bool)
-    for j in range(1, len(circles)):
-        d = np.hypot(circles[:j, 0] - circles[j, 0], circles[:j, 1] - circles[j, 1])
-        first[j] = not np.any(first[:j] & (d < 0.5 * circles[j, 2]))
-    return first
+    """Which circles stand for an obstacle of their own: blobs of several radii at one
+    obstacle converge on one circle, or on one inside it (around its marking): of two
+    circles whose centres lie within half the larger radius, or one inside the other, the
+    larger is kept."""
+    n = len(circles)
+    keep = np.ones(n, bool)
+    order = np.argsort(-circles[:, 2], kind="stable") if n else np.zeros(0, int)
+    for a, j in enumerate(order):
+        for i in order[:a]:
+            d = np.hypot(circles[i, 0] - circles[j, 0], circles[i, 1] - circles[j, 1])
+            if keep[i] and (d < 0.5 * circles[i, 2] or d + circles[j, 2] < 1.1 * circles[i, 2]):
+                keep[j] = False
+                break
+    return keep
 
 
 def disks_among(
@@ -493,7 +430,7 @@ def probe_frame(
         radius_range_px = (radius_range_px[0] * q, radius_range_px[1] * q)
     b = blobs(image, radius_range_px, dark, min_strength, max_strength)
     if not len(b):
-        return Probe(np.zeros((0, 3)), float("nan"), None, 0, 0)
+        return Probe(np.zeros((0, 4)), float("nan"), None, 0, 0)
     # A blob's centre is only roughly the obstacle's (a marking pulls it): a few rays, a
     # circle through their edges, again from it; then the blobs that look like disks and
     # are not the same one twice get the full rays, on the frame itself.
@@ -512,8 +449,10 @@ def probe_frame(
     py = c[:, 1:2] + radius * np.sin(angle) - fit[:, 1:2]
     dist = np.hypot(px, py)
     disk = disks_among(dist, step)
+    disk[disk] = _first_of_each(fit[disk])  # two blobs of one obstacle: one disk
     r = np.array([np.median(dist[j][np.isfinite(dist[j])]) for j in np.flatnonzero(disk)])
-    disks = np.column_stack([fit[disk, :2], r]) if disk.any() else np.zeros((0, 3))
+    rise = np.array([np.median(step[j][np.isfinite(step[j])]) for j in np.flatnonzero(disk)])
+    disks = np.column_stack([fit[disk, :2], r, rise]) if disk.any() else np.zeros((0, 4))
     cov, n_rays = fit_blur(var[disk], angle[disk]) if disk.sum() >= 2 else (None, 0)
     return Probe(disks, float(np.median(r)) if len(r) else float("nan"), cov, n_rays, len(b))
 

@@ -927,21 +927,121 @@ def edge_circles(cx, cy, ray_radius) -> np.ndarray:
     NaN where fewer than half the rays found an edge (see :attr:`Radii.edge_fit`).
     """
     n_rays = ray_radius.shape[1]
-    angle = 2 * np.pi * (np.arange(n_rays) + 0.5) / n_rays
+    angle = np.broadcast_to(2 * np.pi * (np.arange(n_rays) + 0.5) / n_rays, ray_radius.shape)
     out = np.full((len(cx), 4), np.nan)
-    for j in range(len(cx)):
-        ok = np.isfinite(ray_radius[j])
-        if ok.sum() < n_rays // 2:
-            continue
-        px = cx[j] + ray_radius[j, ok] * np.cos(angle[ok])
-        py = cy[j] + ray_radius[j, ok] * np.sin(angle[ok])
-        out[j] = robust_circle(px, py)
+    _circles_from_rays(
+        np.asarray(cx, float),
+        np.asarray(cy, float),
+        np.ascontiguousarray(ray_radius, dtype=float),
+        np.ascontiguousarray(angle),
+        n_rays // 2,
+        CIRCLE_KEEP,
+        out,
+    )
     return out
 
 
 #: The edge circle is fitted to this fraction of its points, those nearest it (refitted
 #: three times): a tape or a neighbour's shadow spoils the rays it crosses, not the rest.
 CIRCLE_KEEP = 0.75
+
+
+@njit
+def _kasa(px, py, keep):
+    """The least-squares circle ``x² + y² + D x + E y + F = 0`` through the kept points
+    (Kåsa's fit, the 3 x 3 normal equations by Cramer's rule): (x, y, r), NaN if none."""
+    sxx = sxy = syy = sx = sy = n = bx = by = b1 = 0.0
+    for k in range(px.shape[0]):
+        if keep[k]:
+            x, y = px[k], py[k]
+            z = -(x * x + y * y)
+            sxx += x * x
+            sxy += x * y
+            syy += y * y
+            sx += x
+            sy += y
+            n += 1.0
+            bx += x * z
+            by += y * z
+            b1 += z
+    det = sxx * (syy * n - sy * sy) - sxy * (sxy * n - sy * sx) + sx * (sxy * sy - syy * sx)
+    if n < 3 or abs(det) < 1e-12:
+        return np.nan, np.nan, np.nan
+    d = (bx * (syy * n - sy * sy) - sxy * (by * n - sy * b1) + sx * (by * sy - syy * b1)) / det
+    e = (sxx * (by * n - b1 * sy) - bx * (sxy * n - sy * sx) + sx * (sxy * b1 - by * sx)) / det
+    f = sxx * (syy * b1 - by * sy) - sxy * (sxy * b1 - by * sx) + bx * (sxy * sy - syy * sx)
+    cx, cy = -d / 2, -e / 2
+    return cx, cy, math.sqrt(max(cx * cx + cy * cy - f / det, 0.0))
+
+
+@njit
+def _sorted_quantile(values, n, q):
+    """The ``q`` quantile of ``values[:n]`` (linear interpolation, as numpy's), sorting
+    them in place."""
+    for a in range(1, n):
+        v, b = values[a], a - 1
+        while b >= 0 and values[b] > v:
+            values[b + 1] = values[b]
+            b -= 1
+        values[b + 1] = v
+    at = q * (n - 1)
+    lo = int(at)
+    hi = min(lo + 1, n - 1)
+    return values[lo] + (at - lo) * (values[hi] - values[lo])
+
+
+@njit
+def _trimmed_circle(px, py, keep_frac):
+    """:func:`robust_circle` compiled: (x, y, r, median residual of the points kept)."""
+    n = px.shape[0]
+    keep = np.ones(n, np.bool_)
+    res = np.empty(n)
+    work = np.empty(n)
+    x = y = r = med = np.nan
+    for _ in range(4):
+        kept = 0
+        for k in range(n):
+            kept += keep[k]
+        if kept < 3:
+            break
+        x, y, r = _kasa(px, py, keep)
+        if math.isnan(r):
+            break
+        m = 0
+        for k in range(n):
+            res[k] = abs(math.hypot(px[k] - x, py[k] - y) - r)
+            if keep[k]:
+                work[m] = res[k]
+                m += 1
+        med = _sorted_quantile(work, m, 0.5)
+        for k in range(n):
+            work[k] = res[k]
+        q = _sorted_quantile(work, n, keep_frac)
+        for k in range(n):
+            keep[k] = res[k] <= q
+    return x, y, r, med
+
+
+@njit
+def _circles_from_rays(cx, cy, ray_radius, angle, min_rays, keep_frac, out):
+    """Per obstacle, :func:`_trimmed_circle` through its rays' edge points (``ray_radius``
+    along ``angle`` from ``(cx, cy)``) into ``out``'s row, where at least ``min_rays``
+    found an edge."""
+    for j in range(cx.shape[0]):
+        n = 0
+        for k in range(ray_radius.shape[1]):
+            n += not math.isnan(ray_radius[j, k])
+        if n < max(min_rays, 3):
+            continue
+        px = np.empty(n)
+        py = np.empty(n)
+        m = 0
+        for k in range(ray_radius.shape[1]):
+            if not math.isnan(ray_radius[j, k]):
+                px[m] = cx[j] + ray_radius[j, k] * math.cos(angle[j, k])
+                py[m] = cy[j] + ray_radius[j, k] * math.sin(angle[j, k])
+                m += 1
+        out[j, 0], out[j, 1], out[j, 2], out[j, 3] = _trimmed_circle(px, py, keep_frac)
 
 
 def robust_circle(px: np.ndarray, py: np.ndarray) -> np.ndarray:
@@ -955,17 +1055,6 @@ def robust_circle(px: np.ndarray, py: np.ndarray) -> np.ndarray:
     >>> np.round(robust_circle(3 + 5 * np.cos(a), -1 + 5 * np.sin(a)), 6).tolist()
     [3.0, -1.0, 5.0, 0.0]
     """
-    px, py = np.asarray(px, float), np.asarray(py, float)
-    keep = np.ones(len(px), bool)
-    fit = np.full(4, np.nan)
-    for _ in range(4):
-        if keep.sum() < 3:
-            break
-        a = np.column_stack([px[keep], py[keep], np.ones(keep.sum())])
-        sol, *_ = np.linalg.lstsq(a, -(px[keep] ** 2 + py[keep] ** 2), rcond=None)
-        x, y = -sol[0] / 2, -sol[1] / 2
-        r = math.sqrt(max(x * x + y * y - sol[2], 0.0))
-        res = np.abs(np.hypot(px - x, py - y) - r)
-        fit = np.array([x, y, r, float(np.median(res[keep]))])
-        keep = res <= np.quantile(res, CIRCLE_KEEP)
-    return fit
+    px = np.ascontiguousarray(px, dtype=float)
+    py = np.ascontiguousarray(py, dtype=float)
+    return np.array(_trimmed_circle(px, py, CIRCLE_KEEP))
