@@ -386,7 +386,7 @@ class Design:
         """The radii the bank covers, frame px (each filter :data:`BANK_COVER` of its own)."""
         return (BANK_COVER[0] * min(self.bank_radii_px), BANK_COVER[1] * max(self.bank_radii_px))
 
-    @property
+    @cached_property
     def blur_px(self) -> float:
         """The designed-for blur as one number: the sigma of its larger axis, frame px."""
         return float(np.sqrt(max(np.linalg.eigvalsh(self.blur_cov_px2).max(), 0.0)))

@@ -37,6 +37,7 @@ packed (CCS) layout, so a stream of frames costs one forward and one inverse rea
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -304,9 +305,11 @@ def floor_statistics(
     resid = img - m_b
     if settings.detrend:
         resid = resid - _plane_fit(resid, keep)
-    x = np.where(keep, resid, 0.0)
-    p = np.abs(sfft.rfft2(x)) ** 2
-    c = sfft.irfft2(p, s=img.shape) / (img.size * frac)
+    x = np.where(keep, resid, 0.0).astype(np.float32)
+    spec = cv2.dft(x)
+    power = cv2.mulSpectrums(spec, spec, 0, conjB=True)  # |X|², in CCS
+    c = cv2.idft(power, flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT).astype(np.float64)
+    c /= img.size * frac
     c[0, 0] = max(c[0, 0] - sigma_n**2, 0.0)
     return FloorStatistics(m_b, c, sigma_n, frac, "background" if empty else "scene")
 
@@ -381,6 +384,12 @@ def _window_autocorrelation(support: np.ndarray, shape: tuple[int, int]) -> np.n
 def _lag_window(
     shape: tuple[int, int], max_lag: float, kind: str = "hann-autocorrelation"
 ) -> np.ndarray:
+    """See :func:`_lag_window_of` (made once per grid, lag and kind: a read-only array)."""
+    return _lag_window_of(tuple(int(v) for v in shape), float(max_lag), str(kind))
+
+
+@functools.lru_cache(maxsize=16)
+def _lag_window_of(shape: tuple[int, int], max_lag: float, kind: str) -> np.ndarray:
     """Lag window on the circular lags of ``shape``: 1 at lag 0, 0 from ``max_lag`` on.
 
     ``"hann-autocorrelation"`` (the default) is the autocorrelation of a radial Hann window
@@ -412,7 +421,9 @@ def _lag_window(
     block[dist >= max_lag] = 0.0
     out = np.zeros(shape)
     np.add.at(out, (lags[:, None] % shape[0], lags[None, :] % shape[1]), block)
-    return out / out[0, 0]  # 1 at lag 0 also when lags wrapped onto it
+    out /= out[0, 0]  # 1 at lag 0 also when lags wrapped onto it
+    out.setflags(write=False)
+    return out
 
 
 def border_taper(shape: tuple[int, int], width_px: int = TAPER_PX) -> np.ndarray:
@@ -460,12 +471,15 @@ def ccs_real_gain(half: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 
 def _embed(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Place a centred odd-sized array on a DFT grid with its centre at index [0, 0]."""
-    out = np.zeros(shape)
+    """Place a centred odd-sized array on a DFT grid with its centre at index [0, 0]
+    (float32): its four quarters at the grid's corners."""
+    out = np.zeros(shape, np.float32)
     s = small.shape[0]
     k = s // 2
-    out[:s, :s] = small
-    return np.roll(out, (-k, -k), axis=(0, 1))
+    rows = np.arange(-k, s - k) % shape[0]
+    cols = np.arange(-k, s - k) % shape[1]
+    out[np.ix_(rows, cols)] += small  # (+=: on a grid smaller than it, lags wrap onto one)
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -652,7 +666,9 @@ def _design_filter(
     scale: float,
     blur_cov: np.ndarray | None,
 ) -> Filter:
-    """One filter of eq. (3), in CCS: ``H = conj(T_c) / (D_b + N + ε mean(D_b))``."""
+    """One filter of eq. (3), in CCS: ``H = conj(T_c) / (D_b + N + ε mean(D_b))``. Its
+    spectra are float32 (a filter needs no more), each full-size array made once and then
+    worked on in place."""
     t = template.scaled(scale)
     cov = np.eye(2) * settings.design_blur_px**2
     if blur_cov is not None:
@@ -667,32 +683,57 @@ def _design_filter(
     m_b = floor.mean
     tc = cv2.dft(_embed(t.image - m_b * t.support, shape))  # t̄ - m_b w̄: T + m_b W̄ off DC
     r_win = _window_autocorrelation(t.support, shape)
-    d_b = cv2.dft(c_b * r_win)
-    d_b = _as_gain(np.maximum(d_b, 0.0))  # an expected power is >= 0 (real slots)
+    denom = cv2.dft((c_b * r_win).astype(np.float32))
+    np.maximum(denom, 0.0, out=denom)  # an expected power is >= 0 (real slots)
+    _to_gain(denom)
     sigma_n = max(floor.noise_sigma, settings.min_noise_sigma)
     # ε · mean(D_b): the mean of a spectrum over the whole grid is its lag-0 value.
-    extra = npix * sigma_n**2 + settings.regularisation * float(c_b[0, 0] * r_win[0, 0]) + 1e-30
-    denom = d_b + extra
+    denom += npix * sigma_n**2 + settings.regularisation * float(c_b[0, 0] * r_win[0, 0]) + 1e-30
     if settings.zero_dc:
-        tc_used = tc.copy()
-        tc_used[0, 0] = 0.0
-    else:
-        tc_used = tc
-    expected = float((_ccs_weights(shape) * tc_used * tc_used / denom).sum() / npix)
+        tc[0, 0] = 0.0
+    expected = _parseval(tc * tc / denom) / npix
     if not expected > 0:
         raise TemplateError("the template has no contrast against this floor")
-    h = _conj(tc_used) / denom  # H = conj(T_c) / D, in CCS
-    h /= npix * expected  # the inverse DFT's 1/P and the normalisation folded in
+    h = tc / denom
+    _negate_im(h)  # H = conj(T_c) / D, in CCS
+    h *= np.float32(1.0 / (npix * expected))  # the inverse DFT's 1/P and the normalisation
     # A template averaged over rotations that include 180° is point-symmetric, so T and H
     # are real (a zero-phase filter): the product with a frame's spectrum is then one
     # elementwise multiply by a gain instead of a complex product.
     im = _im_part(h)
     packed = gain = None
     if not im.size or np.abs(im).max() <= 1e-5 * np.abs(h).max():
-        gain = _as_gain(h).astype(np.float32)
+        gain = _to_gain(h)
     else:
-        packed = h.astype(np.float32)
-    return Filter(float(scale), packed, gain, expected, t, tc_used, denom)
+        packed = h
+    return Filter(float(scale), packed, gain, expected, t, tc, denom)
+
+
+def _parseval(spectrum: np.ndarray) -> float:
+    """``Σ_ccs w · spectrum``, ``w`` :func:`_ccs_weights` (the few slots of weight 1 taken
+    off twice the sum), accumulated in float64."""
+    m, n = spectrum.shape
+    total = 2.0 * float(spectrum.sum(dtype=np.float64))
+    for c in [0] + ([n - 1] if n % 2 == 0 else []):
+        total -= float(spectrum[0, c])
+        if m % 2 == 0:
+            total -= float(spectrum[m - 1, c])
+    return total
+
+
+def _to_gain(spectrum: np.ndarray) -> np.ndarray:
+    """:func:`_as_gain` in place (returns ``spectrum``)."""
+    interior, edges = _ccs_im_slots(spectrum.shape)
+    for im, re in interior + edges:
+        spectrum[im] = spectrum[re]
+    return spectrum
+
+
+def _negate_im(spectrum: np.ndarray) -> None:
+    """:func:`_conj` in place."""
+    interior, edges = _ccs_im_slots(spectrum.shape)
+    for im, _ in interior + edges:
+        spectrum[im] *= -1
 
 
 def _isotropic(cov: np.ndarray) -> bool:

@@ -89,7 +89,7 @@ def test_d_b_is_the_expected_periodogram_of_the_windowed_floor():
     t = disk_template(4.0)
     g = design_gmf(t, fs, shape, GMFSettings(max_lag_px=0, regularisation=0, min_noise_sigma=0))
     d_b = g.spectrum(shape).denominator - 1e-30
-    win = 1 - _embed(t.support, shape)
+    win = 1.0 - _embed(t.support, shape).astype(np.float64)
     n = 4000
     white = rng.standard_normal((n, *shape)) * sigma
     floors = np.real(sfft.ifft2(sfft.fft2(white, axes=(1, 2)) * gauss, axes=(1, 2)))
@@ -101,7 +101,7 @@ def test_d_b_is_the_expected_periodogram_of_the_windowed_floor():
 def test_window_autocorrelation_shortcut_is_exact():
     t = disk_template(6.0)
     for shape in [(40, 50), (20, 22)]:
-        win = 1 - _embed(t.support, shape)
+        win = 1.0 - _embed(t.support, shape).astype(np.float64)
         ref = sfft.irfft2(np.abs(sfft.rfft2(win)) ** 2, s=shape)
         np.testing.assert_allclose(_window_autocorrelation(t.support, shape), ref, atol=1e-8)
 
@@ -111,9 +111,9 @@ def test_white_floor_denominator_is_constant():
     fs = FloorStatistics.white(0.6, 0.05, 0.02, SHAPE)
     g = design_gmf(t, fs, SHAPE, GMFSettings(regularisation=0.1))
     den = g.spectrum(SHAPE).denominator
-    d_b = 0.05**2 * ((1 - _embed(t.support, SHAPE)) ** 2).sum()
+    d_b = 0.05**2 * ((1.0 - _embed(t.support, SHAPE).astype(np.float64)) ** 2).sum()
     expected = d_b + SHAPE[0] * SHAPE[1] * 0.02**2 + 0.1 * d_b
-    np.testing.assert_allclose(den, expected, rtol=1e-9)
+    np.testing.assert_allclose(den, expected, rtol=1e-6)  # the spectra are float32
 
 
 def test_floor_statistics_and_noise_estimate():
