@@ -1279,6 +1279,11 @@ radius_tolerance`): both the edge's and the area's, as a robot's or a sheet's ra
 #: more); a square box of an obstacle's size 0.03-0.05 off (its corners).
 GRAINY = 0.15
 RESIDUAL_PER_BLUR_PX = 0.003
+#: The radius from a peak's support's area over the one at its edge: a disk's are one (true
+#: obstacles measured 0.88-1.11 on the photographed floors and through the webcam model,
+#: touching ones and ones standing on tape among them); a robot's or a printed sheet's
+#: support is larger than its edge's circle (1.2-1.3).
+AREA_TO_EDGE = (0.85, 1.15)
 
 
 def _centres(peaks: Peaks, radii: Radii, refine: str) -> np.ndarray:
@@ -1311,6 +1316,9 @@ def _round(radii: Radii, design: Design, settings: DetectionSettings) -> np.ndar
     with np.errstate(invalid="ignore"):
         spread = radii.edge_spread_px > settings.max_edge_spread * radii.radius_px
         off = radii.edge_fit[:, 3] > residual_max * radii.edge_fit[:, 2]
+        # A disk's support is its edge's circle: a robot's, a sheet's is larger.
+        ratio = radii.area_radius_px / radii.radius_px
+        off |= (ratio > AREA_TO_EDGE[1]) | (ratio < AREA_TO_EDGE[0])
     # Too few rays on an edge to judge, and not because neighbours wall it in: most of its
     # rays ran out of the support's box (a robot, a sheet) or found no rise.
     n = EDGE_RAYS if settings.radius_method == "edges" else 0
