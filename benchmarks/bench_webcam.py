@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -303,36 +302,46 @@ def interleaved_ms(fns: dict, repeats: int) -> dict:
 def speed(repeats: int) -> None:
     from pbpf_lab.detection import Detector, detect
 
-    print(f"## Speed (median of {repeats} rounds, each alternated with the baseline)\n")
-    print("| frame | step | ms (median) | / matchTemplate (median of per-round ratios) |")
+    print(
+        f"## Speed (median of {repeats} rounds, each detector step alternated with the "
+        "baseline in rounds of its own; the ratio is the median of the per-round ratios)\n"
+    )
+    print("| frame | step | ms (median) | / matchTemplate |")
     print("|---|---|---|---|")
     for size in ((640, 480), (1280, 960)):
         cond = dataclasses.replace(W.WebcamConditions(), size_px=size)
         frame = W.render(floor_scene(3), cond, rng=3)
         img = frame.image.astype(np.float32) / 255
-        r = R_M / frame.metres_per_px
-        k = int(round(r))
+        k = int(round(R_M / frame.metres_per_px))  # the obstacle's radius at this resolution
         (x, y, _), *_ = frame.truth_px
         tpl = np.ascontiguousarray(img[int(y) - k : int(y) + k, int(x) - k : int(x) + k])
         det = Detector()
         det.detect(img)
-        base = {
-            "matchTemplate": lambda img=img, tpl=tpl: cv2.matchTemplate(
-                img, tpl, cv2.TM_CCORR_NORMED
-            )
-        }
-        per = interleaved_ms({**base, "frame": lambda det=det, img=img: det.detect(img)}, repeats)
-        one = interleaved_ms({**base, "design": lambda img=img: detect(img)}, max(5, repeats // 4))
+        parts = {p: [] for p in ("load", "correlate", "peaks", "radii", "dc")}
+
+        def one_frame(det=det, img=img, parts=parts):
+            d = det.detect(img)
+            for p, v in parts.items():
+                v.append(d.timings_s[p])
+
+        def baseline(img=img, tpl=tpl):
+            cv2.matchTemplate(img, tpl, cv2.TM_CCORR_NORMED)
+
+        per = interleaved_ms({"matchTemplate": baseline, "frame": one_frame}, repeats)
+        one = interleaved_ms(
+            {"matchTemplate": baseline, "design": lambda img=img: detect(img)},
+            max(5, repeats // 4),
+        )
         w, h = size
-        print(
-            f"| {w} x {h} | cv2.matchTemplate TM_CCORR_NORMED {2 * k}x{2 * k} (baseline) | {per['matchTemplate']:.2f} | 1.00 |"
-        )
-        print(
-            f"| {w} x {h} | pbpf_lab per frame, filter kept (`Detector.detect`) | {per['frame']:.2f} | {per['frame', 'ratio']:.2f} |"
-        )
-        print(
-            f"| {w} x {h} | pbpf_lab one call that designs its filter (`detect`) | {one['design']:.1f} | {one['design', 'ratio']:.1f} |"
-        )
+        rows = [
+            (f"cv2.matchTemplate TM_CCORR_NORMED {2 * k}x{2 * k} (baseline)", per, "matchTemplate"),
+            ("pbpf_lab per frame, filter kept (`Detector.detect`)", per, "frame"),
+            ("pbpf_lab one call that designs its filter (`detect`)", one, "design"),
+        ]
+        for name, res, key in rows:
+            print(f"| {w} x {h} | {name} | {res[key]:.2f} | {res[key, 'ratio']:.2f} |")
+        split = ", ".join(f"{p} {1e3 * np.median(v):.2f}" for p, v in parts.items())
+        print(f"| {w} x {h} | &nbsp;&nbsp;of which {split} | | |")
     print()
 
 

@@ -173,7 +173,7 @@ def correlate_frame(
     # The last filter's product and inverse DFT go into the spectrum's own array: one
     # array fewer through the cache.
     outs = scratch.buffers(f.shape, len(bank) - 1, "planes") + (spectrum,)
-    planes = [_filtered(spectrum, sp, out) for sp, out in zip(bank, outs)]
+    planes = [_filtered(spectrum, sp, out) for sp, out in zip(bank, outs, strict=True)]
     plane = np.empty_like(f)
     first = planes[0]
     if len(planes) > 2:
@@ -277,6 +277,7 @@ class Peaks:
     threshold: float
 
     def __len__(self) -> int:
+        """The number of peaks."""
         return len(self.values)
 
 

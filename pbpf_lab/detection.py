@@ -44,12 +44,12 @@ import numpy as np
 
 from . import checks
 from ._jit import njit
+from .colour import Projection, frame_projection
 from .correlation import TAPER_PX, TILE_PX, Peaks, Scratch, correlate_frame, find_peaks
 from .errors import ImageError, SettingsError, TemplateError
 from .gmf import GMF, FloorStatistics, GMFSettings, design_gmf, floor_statistics
 from .metrics import discrimination_capability
 from .output import printable
-from .colour import Projection, frame_projection
 from .probe import Probe, probe_frame
 from .radius import (  # noqa: F401  (cap_area: re-exported)
     EDGE_RAYS,
@@ -282,6 +282,7 @@ class DetectionSettings:
     gmf: GMFSettings = GMFSettings(scales=BANK_SCALES, design_blur_px=DESIGN_BLUR_PX)
 
     def __post_init__(self) -> None:
+        """Check every setting (:class:`~pbpf_lab.errors.SettingsError`)."""
         checks.setting(self, "threshold", checks.in_range, 0.01, 10)
         checks.setting(self, "min_separation", checks.in_range, 0.05, 10)
         checks.setting(self, "refine", checks.one_of, _REFINE)
@@ -378,7 +379,8 @@ class Design:
 
     def gray(self, frame: np.ndarray) -> np.ndarray:
         """A frame (gray, or RGB) as the filter sees it: through :attr:`projection` (a colour
-        frame's RGB projected so the obstacles stand out best), or luma."""
+        frame's RGB projected so the obstacles stand out best), or luma.
+        """
         return _gray(frame, self.projection, self.needs_colour)
 
     @property
@@ -502,6 +504,7 @@ class Detection:
     scale: ImageScale | None = None
 
     def __post_init__(self) -> None:
+        """The scale as an :class:`~pbpf_lab.scale.ImageScale` when only a number was given."""
         if self.scale is None:
             object.__setattr__(self, "scale", as_scale(self.metres_per_px))
 
@@ -558,7 +561,7 @@ class Detection:
                 "r_m": float(r * s),
                 "dc": float(dc),
             }
-            for (x, y, r), dc in zip(self.obstacles_px, self.dc_per_obstacle)
+            for (x, y, r), dc in zip(self.obstacles_px, self.dc_per_obstacle, strict=True)
         ]
         tpl = self.template
         return {
@@ -782,6 +785,7 @@ class Detector:
         self._scratch = Scratch()
 
     def __repr__(self) -> str:
+        """Its template and how many designs it keeps."""
         what = self.template.source if self.template else f"disk r={self._radius_px:g} px"
         return f"Detector({what}, {len(self._designs)} design(s))"
 
@@ -1019,7 +1023,8 @@ def _checked_settings(settings) -> DetectionSettings:
 
 def _read(image) -> tuple[str | None, np.ndarray]:
     """The frame's path (or None) and the frame: float32 gray ``(h, w)`` or RGB
-    ``(h, w, 3)``."""
+    ``(h, w, 3)``.
+    """
     path = os.fspath(image) if isinstance(image, (str, os.PathLike)) else None
     if isinstance(image, Scene):
         return path, image.image
@@ -1028,7 +1033,8 @@ def _read(image) -> tuple[str | None, np.ndarray]:
 
 def _gray(frame: np.ndarray, projection, needs_colour: bool) -> np.ndarray:
     """A frame as the filter sees it: a colour one through ``projection`` (or as luma), a
-    gray one as it is (refused when the template tells its obstacle by colour)."""
+    gray one as it is (refused when the template tells its obstacle by colour).
+    """
     if frame.ndim == 2:
         if needs_colour:
             raise ImageError(
@@ -1259,7 +1265,8 @@ def _measured(img, peaks: Peaks, scales, design: Design, settings: DetectionSett
 def _sized(radii: Radii, design: Design, settings: DetectionSettings) -> np.ndarray:
     """Which peaks' radii are of the bank's (within :attr:`DetectionSettings.\
 radius_tolerance`): both the edge's and the area's, as a robot's or a sheet's rays can find
-    a radius of the bank's while its support is larger. NaN (no support) passes."""
+    a radius of the bank's while its support is larger. NaN (no support) passes.
+    """
     lo, hi = design.radius_range_px
     lo, hi = lo * (1 - settings.radius_tolerance), hi * (1 + settings.radius_tolerance)
     with np.errstate(invalid="ignore"):
@@ -1334,7 +1341,8 @@ def _wrong_polarity(img, corr, design: Design, settings: DetectionSettings, foun
     polarity is the frame's opposite); else 0. ``found``: the found ones' peak values.
 
     A grainy floor's bright patches answer just past ``-threshold`` (grass at its photo's
-    contrast: 31 of them beside 9 obstacles answering 1): not as deep as the obstacles."""
+    contrast: 31 of them beside 9 obstacles answering 1): not as deep as the obstacles.
+    """
     n_found = len(found)
     gmf = design.gmf
     neg = find_peaks(

@@ -144,6 +144,7 @@ class GMFSettings:
     design_blur_px: float = 0.0
 
     def __post_init__(self) -> None:
+        """Check every setting (:class:`~pbpf_lab.errors.SettingsError`)."""
         checks.setting(self, "regularisation", checks.non_negative)
         checks.setting(self, "min_noise_sigma", checks.non_negative)
         checks.setting(self, "zero_dc", checks.boolean)
@@ -206,6 +207,7 @@ class FloorStatistics:
     source: str = "model"
 
     def __post_init__(self) -> None:
+        """Keep ``C_b`` as a read-only float64 array."""
         a = np.ascontiguousarray(self.autocov, dtype=np.float64)
         a.setflags(write=False)
         object.__setattr__(self, "autocov", a)
@@ -323,7 +325,8 @@ MARKING_SPREADS = 5.0
 
 def _markings_kept(img: np.ndarray, template: Template) -> np.ndarray:
     """Which pixels of an empty floor are its floor, not a fixed marking on it (see
-    :data:`MARKING_SPREADS`); all of them where the markings would be most of the image."""
+    :data:`MARKING_SPREADS`); all of them where the markings would be most of the image.
+    """
     smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), MARKING_SMOOTH_PX)
     sample = smooth[::2, ::2]
     med = float(np.median(sample))
@@ -472,7 +475,8 @@ def ccs_real_gain(half: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 
 def _embed(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Place a centred odd-sized array on a DFT grid with its centre at index [0, 0]
-    (float32): its four quarters at the grid's corners."""
+    (float32): its four quarters at the grid's corners.
+    """
     out = np.zeros(shape, np.float32)
     s = small.shape[0]
     k = s // 2
@@ -668,7 +672,8 @@ def _design_filter(
 ) -> Filter:
     """One filter of eq. (3), in CCS: ``H = conj(T_c) / (D_b + N + ε mean(D_b))``. Its
     spectra are float32 (a filter needs no more), each full-size array made once and then
-    worked on in place."""
+    worked on in place.
+    """
     t = template.scaled(scale)
     cov = np.eye(2) * settings.design_blur_px**2
     if blur_cov is not None:
@@ -711,7 +716,8 @@ def _design_filter(
 
 def _parseval(spectrum: np.ndarray) -> float:
     """``Σ_ccs w · spectrum``, ``w`` :func:`_ccs_weights` (the few slots of weight 1 taken
-    off twice the sum), accumulated in float64."""
+    off twice the sum), accumulated in float64.
+    """
     m, n = spectrum.shape
     total = 2.0 * float(spectrum.sum(dtype=np.float64))
     for c in [0] + ([n - 1] if n % 2 == 0 else []):

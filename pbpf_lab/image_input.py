@@ -177,6 +177,11 @@ def as_gray(
         # is: far cheaper than a full boolean mask on every frame.
         if not all(np.isfinite(cv2.sumElems(out))):
             raise ImageError(f"{what} contains NaN or infinite values")
+    return _channels(out, colour_order, colour)
+
+
+def _channels(out: np.ndarray, colour_order: str, colour: bool) -> np.ndarray:
+    """A checked float32 image as gray, or (``colour``) a colour one as RGB ``(h, w, 3)``."""
     if out.ndim == 3 and colour:
         rgb = out[..., :3] if colour_order == "RGB" else out[..., 2::-1]
         return np.ascontiguousarray(rgb)

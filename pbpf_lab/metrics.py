@@ -83,6 +83,24 @@ def _background_max(c, t, y0, y1, x0, x1, cb, covered):
 
 
 @njit
+def _tiles_touched(t, h, w, tiles_shape, tile):
+    """Which tiles a disk of ``t`` reaches (its bounding box, a pixel wider each way than
+    the spans can reach; a NaN radius, no support, reaches none, as in the plain scan).
+    """
+    touched = np.zeros(tiles_shape, np.bool_)
+    for k in range(t.shape[0]):
+        x, y, r = t[k, 0], t[k, 1], t[k, 2]
+        if not r >= 0:
+            continue
+        r0, r1 = max(int(math.floor(y - r)) - 1, 0), min(int(math.ceil(y + r)) + 1, h - 1)
+        c0, c1 = max(int(math.floor(x - r)) - 1, 0), min(int(math.ceil(x + r)) + 1, w - 1)
+        for tr in range(r0 // tile, r1 // tile + 1):
+            for tc in range(c0 // tile, c1 // tile + 1):
+                touched[tr, tc] = True
+    return touched
+
+
+@njit
 def _background_max_tiled(c, t, tiles, tile):
     """:func:`_background_max` of the whole plane from its tiles' largest ``|c|``: a tile
     that no disk reaches gives its maximum as it is; the others are scanned pixel by pixel,
@@ -90,17 +108,7 @@ def _background_max_tiled(c, t, tiles, tile):
     """
     h, w = c.shape
     th, tw = tiles.shape
-    touched = np.zeros((th, tw), np.bool_)
-    for k in range(t.shape[0]):
-        x, y, r = t[k, 0], t[k, 1], t[k, 2]
-        if not r >= 0:  # NaN: no support, as in the plain scan
-            continue
-        # The disk's bounding box, a pixel wider each way than the spans can reach.
-        r0, r1 = max(int(math.floor(y - r)) - 1, 0), min(int(math.ceil(y + r)) + 1, h - 1)
-        c0, c1 = max(int(math.floor(x - r)) - 1, 0), min(int(math.ceil(x + r)) + 1, w - 1)
-        for tr in range(r0 // tile, r1 // tile + 1):
-            for tc in range(c0 // tile, c1 // tile + 1):
-                touched[tr, tc] = True
+    touched = _tiles_touched(t, h, w, tiles.shape, tile)
     cb = 0.0
     for tr in range(th):
         for tc in range(tw):

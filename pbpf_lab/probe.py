@@ -159,7 +159,8 @@ MAX_CURVATURE_RATIO = 3.0
 
 def _not_ridges(g: np.ndarray, ys: np.ndarray, xs: np.ndarray):
     """The points of ``(ys, xs)`` where the smoothed image ``g`` curves alike both ways:
-    ``tr(H)² / det(H) < (k + 1)² / k``, ``k`` = :data:`MAX_CURVATURE_RATIO`."""
+    ``tr(H)² / det(H) < (k + 1)² / k``, ``k`` = :data:`MAX_CURVATURE_RATIO`.
+    """
     h, w = g.shape
     ok = (ys > 0) & (ys < h - 1) & (xs > 0) & (xs < w - 1)
     ys, xs = ys[ok], xs[ok]
@@ -176,7 +177,8 @@ def _not_ridges(g: np.ndarray, ys: np.ndarray, xs: np.ndarray):
 def _apart(found, factor):
     """Which of the blobs (strongest first) are no closer than ``factor`` times their radius
     to a stronger one of the same radius kept (each radius searched on its own: a cluster's
-    blob at a larger radius does not hide its members, nor print at a smaller one)."""
+    blob at a larger radius does not hide its members, nor print at a smaller one).
+    """
     keep = np.zeros(found.shape[0], np.bool_)
     for j in range(found.shape[0]):
         ok = True
@@ -199,11 +201,9 @@ def _ray_profile(s, cx, cy, dx, dy, t0, step, prof, sign):
 
 
 @njit
-def _edge_moments(prof, g):
-    """The rise of a profile: where its derivative is highest (see below), then the
-    derivative's second moment about it on the outer side (the floor's: an obstacle's
-    marking lies inside), in a window of 3 widths (the width from the half-maximum, then
-    from the moment, twice). Returns (step, edge index, variance in index², ok).
+def _rise_peak(prof, g):
+    """The profile's derivative (central differences) into ``g``, and its peak: (value,
+    index); index -1 where it never rises.
     """
     n = prof.shape[0]
     for m in range(1, n - 1):
@@ -214,25 +214,42 @@ def _edge_moments(prof, g):
     for m in range(2, n - 2):
         if g[m] > best:
             best, bi = g[m], m
-    if bi < 0:
-        return 0.0, 0.0, 0.0, False
-    # The edge is the middle of the derivative's top (above half its peak): the peak of a
-    # Gaussian blur's, the middle of a motion's plateau, where the argmax would wander.
-    lo = bi
+    return best, bi
+
+
+@njit
+def _top_middle(g, best, bi):
+    """The middle of the derivative's top, the stretch around its peak above half of it
+    (the peak of a Gaussian blur's, the middle of a motion's plateau, where the argmax
+    would wander), and the first index past that stretch.
+    """
+    n = g.shape[0]
+    lo = hi = bi
     while lo > 1 and g[lo - 1] > 0.5 * best:
         lo -= 1
-    hi = bi
     while hi < n - 2 and g[hi + 1] > 0.5 * best:
         hi += 1
     w = mu = 0.0
     for m in range(lo, hi + 1):
         w += g[m]
         mu += g[m] * m
-    mu /= w
-    hi += 1
+    return mu / w, hi + 1
+
+
+@njit
+def _edge_moments(prof, g):
+    """The rise of a profile: the middle of its derivative's top, then the derivative's
+    second moment about it on the outer side (the floor's: an obstacle's marking lies
+    inside), in a window of 3 widths (the width from the half-maximum, then from the
+    moment, three times). Returns (step, edge index, variance in index², ok).
+    """
+    n = prof.shape[0]
+    best, bi = _rise_peak(prof, g)
+    if bi < 0:
+        return 0.0, 0.0, 0.0, False
+    mu, hi = _top_middle(g, best, bi)
     sd = max((hi - 0.5 - mu) / 1.1774, 1.0)
-    var = sd * sd
-    tot = 0.0
+    var = tot = 0.0
     for _ in range(3):
         b = int(mu + 3.0 * sd) + 1
         if b >= n - 1:
@@ -292,7 +309,8 @@ def ray_edges(
     """The edges of ``blobs_xyr`` (rows ``(x, y, r_guess)``) along ``rays`` rays sampled
     every ``step`` px: arrays ``(n, rays)`` of the edge's distance, its variance across
     (px², the smoothing's taken off), the step and the ray's angle (NaN where a ray found
-    no edge). ``smooth``: the image smoothed already (:func:`smoothed`)."""
+    no edge). ``smooth``: the image smoothed already (:func:`smoothed`).
+    """
     s = smoothed(image) if smooth is None else smooth
     b = np.asarray(blobs_xyr, float).reshape(-1, 3)
     shape = (len(b), rays)
@@ -315,7 +333,8 @@ def ray_edges(
 
 def fit_circles(blobs_xyr: np.ndarray, radius: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Circles through each blob's edge points (:func:`pbpf_lab.radius.robust_circle`):
-    rows ``(x, y, r)``, the blob's own where fewer than 6 rays found an edge."""
+    rows ``(x, y, r)``, the blob's own where fewer than 6 rays found an edge.
+    """
     out = np.array(blobs_xyr, float).reshape(-1, 3).copy()
     fit = np.full((len(out), 4), np.nan)
     _circles_from_rays(
@@ -336,7 +355,8 @@ def _first_of_each(circles: np.ndarray) -> np.ndarray:
     """Which circles stand for an obstacle of their own: blobs of several radii at one
     obstacle converge on one circle, or on one inside it (around its marking): of two
     circles whose centres lie within half the larger radius, or one inside the other, the
-    larger is kept."""
+    larger is kept.
+    """
     n = len(circles)
     keep = np.ones(n, bool)
     order = np.argsort(-circles[:, 2], kind="stable") if n else np.zeros(0, int)

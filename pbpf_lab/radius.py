@@ -286,25 +286,31 @@ def _local_levels(smooth, near, cx, cy, prior, window_frac, floor_lv, body_lv):
 
 
 @njit
+def _mean_floor(floor_lv, idx, count):
+    """The mean of ``floor_lv[idx[:count]]`` that are known (their sum and number)."""
+    total, known = 0.0, 0
+    for m in range(count):
+        v = floor_lv[idx[m]]
+        if not math.isnan(v):
+            total += v
+            known += 1
+    return total, known
+
+
+@njit
 def _borrow_floor(floor_lv, body_lv, neigh, n_neigh):
     """An obstacle walled in by its neighbours (the middle of a block) has no floor in its
     window: it takes its neighbours' floor level (their mean), else every obstacle's.
     """
     n = floor_lv.shape[0]
     borrowed = np.full(n, np.nan)
+    everyone = np.arange(n)
     for j in range(n):
         if not math.isnan(floor_lv[j]) or math.isnan(body_lv[j]):
             continue
-        total, count = 0.0, 0
-        for m in range(n_neigh[j]):
-            if not math.isnan(floor_lv[neigh[j, m]]):
-                total += floor_lv[neigh[j, m]]
-                count += 1
+        total, count = _mean_floor(floor_lv, neigh[j], n_neigh[j])
         if count == 0:
-            for k in range(n):
-                if not math.isnan(floor_lv[k]):
-                    total += floor_lv[k]
-                    count += 1
+            total, count = _mean_floor(floor_lv, everyone, n)
         if count:
             borrowed[j] = total / count
     for j in range(n):
@@ -317,7 +323,8 @@ def _on_support(v, mid, body):
     """Whether a pixel of value ``v`` looks like the obstacle: past the threshold ``mid`` on
     the obstacle's side, but not more than half as far again beyond the obstacle's own level
     ``body`` (a quarter of the contrast): a black tape under a grey obstacle is no obstacle,
-    and a ray leaving the obstacle into it finds no edge of the obstacle's there."""
+    and a ray leaving the obstacle into it finds no edge of the obstacle's there.
+    """
     if body < mid:
         return 2.0 * body - 0.5 * mid - 0.5 * body < v < mid
     return mid < v < 2.0 * body - 0.5 * mid - 0.5 * body
@@ -450,6 +457,58 @@ def _owns(j, px, py, cx, cy, radii, neigh_j, n_neigh_j):
 
 
 @njit
+def _own_share(j, masks, origin, neigh, n_neigh, cx, cy, radii, own):
+    """Obstacle j's share of its support by the power diagram into ``own`` (its box); its
+    pixel count, the sums of its rows and columns, and whether it is one 4-connected piece
+    as far as its runs tell (every row one run, the rows consecutive, each run overlapping
+    the last: a disk cut by straight lines always is, and needs no flood).
+    """
+    y0, x0, rows, cols = origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3]
+    cnt, sr, sc = 0, 0.0, 0.0
+    one_piece, last_row, last_a, last_b = True, -2, 0, 0
+    for r in range(rows):
+        a, b, runs, prev = -1, -1, 0, False
+        for c in range(cols):
+            o = masks[j, r, c] and _owns(j, x0 + c, y0 + r, cx, cy, radii, neigh[j], n_neigh[j])
+            own[r, c] = o
+            if o:
+                cnt += 1
+                sr += r
+                sc += c
+                if not prev:
+                    runs += 1
+                    a = c
+                b = c
+            prev = o
+        if runs == 0:
+            continue
+        if runs > 1 or (last_row >= 0 and (last_row != r - 1 or a > last_b or b < last_a)):
+            one_piece = False
+        last_row, last_a, last_b = r, a, b
+    return cnt, sr, sc, one_piece
+
+
+@njit
+def _central_piece(own, ir, ic, stack):
+    """The 4-connected piece of ``own`` holding pixel (ir, ic), or the largest one where
+    that pixel is not on it: its pixel count and the sums of its rows and columns.
+    """
+    rows, cols = own.shape
+    lab = np.zeros((rows, cols), np.int32)
+    if own[ir, ic]:
+        return _flood(own, lab, ir, ic, 1, stack)
+    cnt, sr, sc, nxt = 0, 0.0, 0.0, 1
+    for r in range(rows):
+        for c in range(cols):
+            if own[r, c] and lab[r, c] == 0:
+                m, a, b = _flood(own, lab, r, c, nxt, stack)
+                nxt += 1
+                if m > cnt:
+                    cnt, sr, sc = m, a, b
+    return cnt, sr, sc
+
+
+@njit
 def _split_supports(
     masks, origin, neigh, n_neigh, cx, cy, prior, give_back, iterations, radius, area, cen_x, cen_y
 ):
@@ -466,49 +525,15 @@ def _split_supports(
                 continue
             y0, x0, rows, cols = origin[j, 0], origin[j, 1], origin[j, 2], origin[j, 3]
             own = np.zeros((rows, cols), np.bool_)
-            # Counted as it is found; while every row holds one run of it, the rows are
-            # consecutive and each run overlaps the last, it is one 4-connected piece and
-            # needs no flood (a disk cut by straight lines always is).
-            cnt, sr, sc = 0, 0.0, 0.0
-            one_piece, last_row, last_a, last_b = True, -2, 0, 0
-            for r in range(rows):
-                a, b, runs, prev = -1, -1, 0, False
-                for c in range(cols):
-                    o = masks[j, r, c] and _owns(
-                        j, x0 + c, y0 + r, cx, cy, radii, neigh[j], n_neigh[j]
-                    )
-                    own[r, c] = o
-                    if o:
-                        cnt += 1
-                        sr += r
-                        sc += c
-                        if not prev:
-                            runs += 1
-                            a = c
-                        b = c
-                    prev = o
-                if runs == 0:
-                    continue
-                if runs > 1 or (last_row >= 0 and (last_row != r - 1 or a > last_b or b < last_a)):
-                    one_piece = False
-                last_row, last_a, last_b = r, a, b
+            cnt, sr, sc, one_piece = _own_share(
+                j, masks, origin, neigh, n_neigh, cx, cy, radii, own
+            )
             if cnt == 0:
                 continue
             if not one_piece:
-                lab = np.zeros((rows, cols), np.int32)
                 ir = min(max(int(round(cy[j])) - y0, 0), rows - 1)
                 ic = min(max(int(round(cx[j])) - x0, 0), cols - 1)
-                if own[ir, ic]:
-                    cnt, sr, sc = _flood(own, lab, ir, ic, 1, stack)
-                else:  # the centre pixel is not on the support: take the largest piece
-                    cnt, sr, sc, nxt = 0, 0.0, 0.0, 1
-                    for r in range(rows):
-                        for c in range(cols):
-                            if own[r, c] and lab[r, c] == 0:
-                                m_, a_, b_ = _flood(own, lab, r, c, nxt, stack)
-                                nxt += 1
-                                if m_ > cnt:
-                                    cnt, sr, sc = m_, a_, b_
+                cnt, sr, sc = _central_piece(own, ir, ic, stack)
             area[j] = cnt
             cen_x[j] = x0 + sc / cnt
             cen_y[j] = y0 + sr / cnt
@@ -910,8 +935,8 @@ def _crop(img, c, prior, window_frac, smooth_sigma_px):
 
 
 def _near_peaks(shape, cx, cy, prior) -> np.ndarray:
-    """ "Away from every peak" (the local floor), drawn once for the whole crop: 1 within
-    1.4 prior radii of a peak.
+    """Pixels "away from every peak" (the local floor) are 0, drawn once for the whole
+    crop: 1 within 1.4 prior radii of a peak.
     """
     near = np.zeros(shape, np.uint8)
     for x, y, r in zip(cx.tolist(), cy.tolist(), prior.tolist(), strict=True):
@@ -949,7 +974,8 @@ CIRCLE_KEEP = 0.75
 @njit
 def _kasa(px, py, keep):
     """The least-squares circle ``x² + y² + D x + E y + F = 0`` through the kept points
-    (Kåsa's fit, the 3 x 3 normal equations by Cramer's rule): (x, y, r), NaN if none."""
+    (Kåsa's fit, the 3 x 3 normal equations by Cramer's rule): (x, y, r), NaN if none.
+    """
     sxx = sxy = syy = sx = sy = n = bx = by = b1 = 0.0
     for k in range(px.shape[0]):
         if keep[k]:
@@ -977,7 +1003,8 @@ def _kasa(px, py, keep):
 @njit
 def _sorted_quantile(values, n, q):
     """The ``q`` quantile of ``values[:n]`` (linear interpolation, as numpy's), sorting
-    them in place."""
+    them in place.
+    """
     for a in range(1, n):
         v, b = values[a], a - 1
         while b >= 0 and values[b] > v:
@@ -1026,7 +1053,8 @@ def _trimmed_circle(px, py, keep_frac):
 def _circles_from_rays(cx, cy, ray_radius, angle, min_rays, keep_frac, out):
     """Per obstacle, :func:`_trimmed_circle` through its rays' edge points (``ray_radius``
     along ``angle`` from ``(cx, cy)``) into ``out``'s row, where at least ``min_rays``
-    found an edge."""
+    found an edge.
+    """
     for j in range(cx.shape[0]):
         n = 0
         for k in range(ray_radius.shape[1]):

@@ -74,6 +74,7 @@ class Scene:
     seed: int | None = None
 
     def __post_init__(self) -> None:
+        """Keep the image as a read-only float32 gray array and check the truth."""
         img = as_gray(self.image)
         img.setflags(write=False)
         object.__setattr__(self, "image", img)
@@ -180,6 +181,7 @@ class SceneSettings:
     supersample: int = 4
 
     def __post_init__(self) -> None:
+        """Check every setting (:class:`~pbpf_lab.errors.SettingsError`)."""
         for name in ("floor_level", "obstacle_level", "marking_level"):
             checks.setting(self, name, checks.in_range, 0, 1)
         checks.setting(self, "texture_amplitude", checks.non_negative)
@@ -334,7 +336,7 @@ def synthesize_scene(
         refl = np.array(as_gray(floor, "floor"), dtype=np.float64)
         if refl.shape != (h, w):
             raise SettingsError(f"floor must have the scene's shape {(h, w)}, got {refl.shape}")
-    for (x, y, r), a in zip(obs, angles):
+    for (x, y, r), a in zip(obs, angles, strict=True):
         _paint_obstacle(refl, x, y, r, a, settings)
     img = (refl * illumination((h, w), settings)).astype(np.float32)
     if settings.blur_sigma_px > 0:

@@ -77,6 +77,7 @@ class Template:
     projection: object | None = None
 
     def __post_init__(self) -> None:
+        """Keep the arrays read-only float32 and check the scale and the blur."""
         if self.blur_cov_px2 is not None:
             cov = np.array(self.blur_cov_px2, dtype=np.float64).reshape(2, 2)
             cov.setflags(write=False)

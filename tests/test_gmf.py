@@ -175,7 +175,7 @@ def test_bank_planes_are_the_tapered_frame_through_each_filter():
     f = np.random.default_rng(3).uniform(size=shape).astype(np.float32)
     plane, planes = correlate_bank(f, g, taper_px=30)
     tapered = (f - f.mean()) * border_taper(shape, 30)
-    for p, sp in zip(planes, g.bank(shape)):
+    for p, sp in zip(planes, g.bank(shape), strict=True):
         ref = sfft.irfft2(sfft.rfft2(tapered) * sp.half, s=shape) / sp.expected_peak
         np.testing.assert_allclose(p, ref, atol=2e-5 * np.abs(ref).max())
     np.testing.assert_array_equal(plane, np.maximum(*planes))
@@ -249,7 +249,7 @@ def test_find_peaks_in_the_planes_tiles_finds_the_same_peaks():
     those of the whole plane, in the same order: random smooth planes with flat tops (ties)
     and negative dips, thresholds of either sign, tiles that do not divide the plane."""
     rng = np.random.default_rng(8)
-    for trial in range(60):
+    for _ in range(60):
         h, w = rng.integers(6, 80, size=2)
         c = cv2.GaussianBlur(rng.normal(size=(h, w)).astype(np.float32), (0, 0), 2.0)
         c = np.round(c * 40) / 40  # plateaus: ties broken in raster order
