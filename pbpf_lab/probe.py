@@ -470,6 +470,11 @@ def probe_frame(
     dist = np.hypot(px, py)
     disk = disks_among(dist, step)
     disk[disk] = _first_of_each(fit[disk])  # two blobs of one obstacle: one disk
+    # A blob of a searched radius can be a smaller disk's (a marking inside an obstacle):
+    # the disks are those of the radii searched.
+    r_lo, r_hi = radius_range_px[0] / q, radius_range_px[1] / q
+    med = np.array([np.nanmedian(d) if np.isfinite(d).any() else np.nan for d in dist])
+    disk &= (med >= 0.8 * r_lo) & (med <= 1.25 * r_hi)
     r = np.array([np.median(dist[j][np.isfinite(dist[j])]) for j in np.flatnonzero(disk)])
     rise = np.array([np.median(step[j][np.isfinite(step[j])]) for j in np.flatnonzero(disk)])
     disks = np.column_stack([fit[disk, :2], r, rise]) if disk.any() else np.zeros((0, 4))
