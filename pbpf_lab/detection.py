@@ -1071,6 +1071,12 @@ def _floor(work, background, tpl_for_mask: Template, gmf_settings) -> FloorStati
 #: below this is taken for none: the probe's own scatter on the template's camera (the
 #: bundled maps measure 0.3-1.0 px² against the template photo's 1.0 px²).
 BLUR_SNAP_PX2 = 1.0
+#: The filter is designed for this many times the variance of the blur measured beyond the
+#: template's. The probe measures 15 px of motion short (its variance by a third to a half,
+#: the direction by up to 20°): designed for what it measured, one layout of six lost 8 of
+#: its 11 obstacles; for twice it, none, and a defocus of 2-3 px or 9 px of motion gave the
+#: same obstacles and LE.
+BLUR_DESIGN_FACTOR = 2.0
 #: Given no scale, the frame is searched for obstacles from half to three times the
 #: template's radius (a camera twice as high, or three times as near: a 16:9 webcam at
 #: 1920 x 1080 sees them 2.2 times larger); their size is taken from the frame only when
@@ -1107,7 +1113,10 @@ def _blur_for(settings: DetectionSettings, probe, tpl: Template, k: float, z_wor
     how = f"measured on {probe.n_disks} obstacles' edges, {probe.n_rays} rays"
     if w.max() < BLUR_SNAP_PX2:
         return np.zeros((2, 2)), how + ": as the template's"
-    return (u * w) @ u.T / (k * k), how
+    # Designed for a blurrier camera than measured: a filter matched to a blurrier edge
+    # still answers a sharper one, not the converse (the measure falls short in motion).
+    how += f", designed for {BLUR_DESIGN_FACTOR:g}x its variance"
+    return BLUR_DESIGN_FACTOR * (u * w) @ u.T / (k * k), how
 
 
 def _probe(img, r_e: float, span: tuple, dark: bool, tpl: Template) -> Probe:

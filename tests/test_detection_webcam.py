@@ -69,8 +69,9 @@ def test_a_defocused_camera_is_measured_and_the_filter_designed_for_it(blur):
     missed, false, le = found(d)
     assert (missed, false) == (0, 0) and le < 0.6
     rel = np.sqrt(max(blur**2 - 0.7**2, 0))  # the template's camera had 0.7 px
-    assert d.design.blur_px == pytest.approx(rel, abs=0.6)
-    assert "measured on" in d.design.blur_source
+    # Designed for twice the variance measured beyond the template's (BLUR_DESIGN_FACTOR).
+    assert d.design.blur_px == pytest.approx(np.sqrt(2) * rel, abs=0.8)
+    assert "measured on" in d.design.blur_source and "2x its variance" in d.design.blur_source
 
 
 def test_motion_blur_is_measured_with_its_direction():
