@@ -48,6 +48,7 @@ from .colour import Projection, frame_projection
 from .correlation import TAPER_PX, TILE_PX, Peaks, Scratch, correlate_frame, find_peaks
 from .errors import ImageError, SettingsError, TemplateError
 from .gmf import GMF, FloorStatistics, GMFSettings, design_gmf, floor_statistics
+from .image_input import MAX_IMAGE_PIXELS
 from .metrics import discrimination_capability
 from .output import printable
 from .probe import Probe, probe_frame
@@ -82,6 +83,16 @@ DESIGN_BLUR_PX = 1.0
 #: :data:`BANK_SCALES`.
 BANK_STEP = 0.92
 BANK_COVER = (0.94, 1.02)
+#: Widest template, as a fraction of the image's shorter side, checked before the template is
+#: built. The filter's design and the floor's masks cost the image's pixels times the
+#: template's: a disk of radius 990 px on a 6 MP frame ran past a minute, a line template
+#: 19 kB long, averaged over rotations, ran out of memory before it was refused.
+MAX_TEMPLATE_FRACTION = 0.5
+#: Most filters times image pixels a radius range may ask, checked before the bank is made:
+#: each filter costs about a second per 6 MP to design and to correlate (a range of 20:45 px,
+#: ten filters, took 30 s on 6 MP). Four filters at the largest image; a bank of
+#: :data:`BANK_SCALES`' size is always allowed.
+MAX_BANK_PIXELS = 4 * MAX_IMAGE_PIXELS
 
 
 def bank_for_range(
@@ -104,7 +115,8 @@ def bank_for_range(
     >>> len(bank_for_range((0.8 * 19.8, 1.6 * 19.8), 19.8))
     9
     """
-    r_min, r_max = (float(v) for v in radius_range_px)
+    r_min, r_max = _check_range(radius_range_px)
+    template_radius_px = checks.positive("template_radius_px", template_radius_px)
     z = r_max / (BANK_COVER[1] * template_radius_px)
     scales = [z]
     while BANK_COVER[0] * scales[-1] > r_min / template_radius_px * (1 + 1e-9):
@@ -149,7 +161,7 @@ def _check_range(value) -> tuple[float, float]:
         r_min, r_max = value
     except (TypeError, ValueError):
         raise SettingsError(
-            f"radius_range_px must be (r_min, r_max) in px, got {value!r}"
+            f"radius_range_px must be (r_min, r_max) in px, got {checks.describe(value)}"
         ) from None
     r_min, r_max = (checks.finite("radius range", v) for v in (r_min, r_max))
     if not 0 < r_min < r_max:
@@ -617,18 +629,55 @@ def estimate_levels(image: np.ndarray) -> tuple[float, float]:
     return floor, floor * t.obstacle_level / t.floor_level
 
 
+def _widest_template_px(shape) -> int:
+    return max(1, int(min(shape[:2]) * MAX_TEMPLATE_FRACTION))
+
+
+def _check_template_side(side: float, shape) -> None:
+    cap = _widest_template_px(shape)
+    if side > cap:
+        raise TemplateError(
+            f"template ({side:.0f} x {side:.0f} px) is larger than the image allows "
+            f"({shape[1]} x {shape[0]} px: at most {MAX_TEMPLATE_FRACTION:g} of its shorter "
+            f"side, {cap} px)"
+        )
+
+
 def _disk_for(image: np.ndarray, radius_px) -> Template:
     r = checks.positive("radius_px", radius_px, SettingsError)
     side = 2 * (math.ceil(r) + 2) + 1  # disk_template's size: refused before it is built
-    if side > min(image.shape):
+    cap = _widest_template_px(image.shape)
+    if side > cap:
         raise TemplateError(
-            f"a disk of radius {r:g} px ({side} x {side} px) is larger "
-            f"than the {image.shape[1]} x {image.shape[0]} px image"
+            f"a disk of radius {r:g} px ({side} x {side} px) is larger than the "
+            f"{image.shape[1]} x {image.shape[0]} px image allows (at most "
+            f"{MAX_TEMPLATE_FRACTION:g} of its shorter side, {cap} px)"
         )
     floor, body = estimate_levels(image)
     if abs(body - floor) < 1e-3:
         body = floor - 0.1
     return disk_template(r, obstacle_level=body, floor_level=floor)
+
+
+def _range_bank(radius_range_px, r_t: float, shape) -> tuple:
+    """The bank for a radius range, refused before any work when an obstacle of its largest
+    radius is wider than the image allows, or its filters over :data:`MAX_BANK_PIXELS`.
+    """
+    r_min, r_max = radius_range_px
+    if 2 * (math.ceil(r_max) + 2) + 1 > _widest_template_px(shape):
+        raise SettingsError(
+            f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
+            f"is larger than the {shape[1]} x {shape[0]} px image"
+        )
+    scales = bank_for_range((r_min, r_max), r_t)
+    if len(scales) > len(BANK_SCALES) and len(scales) * shape[0] * shape[1] > MAX_BANK_PIXELS:
+        raise SettingsError(
+            f"radius range {r_min:g}:{r_max:g} px needs {len(scales)} filters on a "
+            f"{shape[1]} x {shape[0]} px image, over the budget of {MAX_BANK_PIXELS / 1e6:g} "
+            "MP of filters (pbpf_lab.detection.MAX_BANK_PIXELS): narrow the range, or scale "
+            "the image down"
+        )
+    return scales
 
 
 def _measure(img, xy, prior, settings: DetectionSettings, blur=None) -> Radii:
@@ -828,6 +877,8 @@ class Detector:
         given = scale if scale is not None and scale.source != "default" else None
         flip = _flips(tpl, settings.polarity)
         size = _expected_size(img, tpl, settings, given, dark=(tpl.contrast < 0) != flip)
+        if settings.radius_range_px is None:  # a range's widest filter is checked with it
+            _check_template_side(tpl.size_px * max(size.bank), img.shape)
         h, w = img.shape
         # Reduced so that the bank's largest filter is at most the template's own size, or
         # its smallest at least the default bank's: a 1280 x 960 frame of the template's
@@ -910,13 +961,17 @@ class Detector:
             when none was detected.
         """
         t_start = time.perf_counter()
-        timings: dict[str, float] = {}
         settings = _checked_settings(settings or self.settings)
         scale = self.scale if metres_per_px is None else as_scale(metres_per_px)
         if obstacle_diameter_m is not None:
             checks.positive("obstacle diameter (m)", obstacle_diameter_m)
         path, frame = _read(image)
-        timings["load"] = time.perf_counter() - t_start
+        return self._detect_frame(path, frame, settings, scale, obstacle_diameter_m, t_start)
+
+    def _detect_frame(
+        self, path, frame, settings: DetectionSettings, scale, obstacle_diameter_m, t_start
+    ) -> Detection:
+        timings: dict[str, float] = {"load": time.perf_counter() - t_start}
         t0 = time.perf_counter()
         design, fresh = self._design_for(frame, settings, scale)
         if fresh:
@@ -1138,12 +1193,7 @@ def _expected_size(img, tpl: Template, settings, given: ImageScale | None, dark:
     frame_scale = given or as_scale(None)
     if settings.radius_range_px is not None:
         r_min, r_max = settings.radius_range_px
-        if 2 * r_max > min(img.shape):
-            raise SettingsError(
-                f"radius range {r_min:g}:{r_max:g} px: an obstacle of {r_max:g} px "
-                f"is larger than the {img.shape[1]} x {img.shape[0]} px image"
-            )
-        bank = bank_for_range((r_min, r_max), r_t)
+        bank = _range_bank((r_min, r_max), r_t, img.shape)
         probe = _probe(img, 0.5 * (r_min + r_max), (0.7, 1.4), dark, tpl)
         return _Size(
             bank,
@@ -1473,10 +1523,19 @@ def detect(
     >>> d.n_obstacles, d.dc > 0.9
     (9, True)
     """
-    return Detector(
+    t_start = time.perf_counter()
+    settings = _checked_settings(settings)
+    if obstacle_diameter_m is not None:
+        checks.positive("obstacle diameter (m)", obstacle_diameter_m)
+    path, frame = _read(image)
+    if template is not None and radius_px is None and not isinstance(template, Template):
+        # The rotated template's size is known from its support: refused before averaging.
+        template = make_template(template, max_side_px=_widest_template_px(frame.shape))
+    det = Detector(
         template,
         radius_px=radius_px,
         background=background,
         metres_per_px=metres_per_px,
         settings=settings,
-    ).detect(image, obstacle_diameter_m=obstacle_diameter_m)
+    )
+    return det._detect_frame(path, frame, settings, det.scale, obstacle_diameter_m, t_start)

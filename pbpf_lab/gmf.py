@@ -157,9 +157,9 @@ class GMFSettings:
         checks.setting(self, "detrend", checks.boolean)
         try:
             scales = tuple(float(z) for z in self.scales)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise SettingsError(
-                f"scales must be a sequence of numbers, got {self.scales!r}"
+                f"scales must be a sequence of numbers, got {checks.describe(self.scales)}"
             ) from None
         if not scales or len(scales) > 16:
             raise SettingsError("scales must hold between 1 and 16 magnifications")
@@ -284,19 +284,7 @@ def floor_statistics(
         # Decide on a smoothed copy: obstacles are large, and neither sensor noise nor the
         # floor's own grain must push floor pixels past the mask's threshold.
         sigma = max(2.0, settings.mask_smooth_frac * template.radius_px)
-        smooth = cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
-        med = float(np.median(smooth[::2, ::2]))  # a quarter of the pixels: the same median
-        # The obstacles' contrast at this image's exposure: the template's times the ratio of
-        # this floor's level to the template's (a room half as bright halves every contrast).
-        contrast = abs(template.contrast)
-        if template.floor_level > 0 and med > 0:
-            contrast *= med / template.floor_level
-        far = np.abs(smooth - med) > settings.mask_fraction * contrast
-        grow = settings.mask_dilation_px + int(np.ceil(sigma))
-        if grow:
-            k = 2 * grow + 1
-            far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
-        keep = ~far
+        keep = ~_obstacle_mask(img, sigma, settings, template)
         if keep.mean() < 0.05:
             raise ImageError(
                 "too little floor is visible to estimate its statistics "
@@ -339,6 +327,40 @@ def _markings_kept(img: np.ndarray, template: Template) -> np.ndarray:
         return ~far
     far = cv2.dilate(far.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
     return ~far if far.mean() < 0.5 else np.ones(img.shape, bool)
+
+
+#: Widest Gaussian (sigma, px) the obstacle mask is smoothed with at full resolution. A blur
+#: and a dilation cost the image's pixels times their width: for a wider one (a template of
+#: radius 990 px asked sigma 396 and four minutes on 6 MP) the mask is made on the image
+#: scaled down so that the blur is this wide there, then scaled back.
+MASK_FULL_SIGMA_PX = 16.0
+
+
+def _obstacle_mask(img: np.ndarray, sigma: float, settings: GMFSettings, template: Template):
+    # Where the image, smoothed, stands out from its median by a fraction of the obstacles'
+    # contrast, grown by the dilation and the blur's reach.
+    f = max(1, int(sigma // MASK_FULL_SIGMA_PX))
+    small = img.astype(np.float32)
+    if f > 1:
+        size = (max(1, img.shape[1] // f), max(1, img.shape[0] // f))
+        small = cv2.resize(small, size, interpolation=cv2.INTER_AREA)
+    smooth = cv2.GaussianBlur(small, (0, 0), sigma / f)
+    step = 2 if f == 1 else 1  # a quarter of the pixels: the same median
+    med = float(np.median(smooth[::step, ::step]))
+    # The obstacles' contrast at this image's exposure: the template's times the ratio of
+    # this floor's level to the template's (a room half as bright halves every contrast).
+    contrast = abs(template.contrast)
+    if template.floor_level > 0 and med > 0:
+        contrast *= med / template.floor_level
+    far = np.abs(smooth - med) > settings.mask_fraction * contrast
+    grow = -(-(settings.mask_dilation_px + int(np.ceil(sigma))) // f)
+    if grow:
+        k = 2 * grow + 1
+        far = cv2.dilate(far.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+    if f > 1:
+        far = cv2.resize(far.astype(np.uint8), img.shape[::-1], interpolation=cv2.INTER_NEAREST)
+        far = far > 0
+    return far
 
 
 def _plane_fit(values: np.ndarray, keep: np.ndarray) -> np.ndarray:
@@ -434,6 +456,7 @@ def border_taper(shape: tuple[int, int], width_px: int = TAPER_PX) -> np.ndarray
     ``width_px`` pixels (float32).
     """
     h, w = shape
+    width_px = checks.integer("width_px", width_px, lo=0)
 
     def ramp(n: int) -> np.ndarray:
         r = np.ones(n, np.float32)

@@ -8,7 +8,6 @@ right, y down, one scale for both axes (square pixels), by default 1.74 m / 640 
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 
 from . import checks
 from .errors import MissionError, WorkspaceError
+from .output import printable
 
 #: Default scale of the paper's camera: 1.74 m across 640 px (paper §4), in m/px.
 METRES_PER_PX = 1.74 / 640
@@ -31,6 +31,8 @@ MAX_OBSTACLES = 1000
 MAX_EXTENT_M = 1e8
 #: The range of scales accepted, m/px: from a micron to a metre per pixel.
 SCALE_RANGE_M_PER_PX = (1e-6, 1.0)
+#: Largest image side an obstacles file may give, px (a C int, as OpenCV's).
+MAX_IMAGE_SIDE_PX = 2**31 - 1
 #: Start and goal closer than this are one point, m.
 MIN_MISSION_M = 1e-6
 #: Largest obstacles file read, bytes (1000 obstacles as ``detect --json`` prints them take
@@ -131,10 +133,10 @@ class Workspace:
         raw = checks.read_regular_file(
             path, MAX_OBSTACLES_FILE_BYTES, WorkspaceError, "obstacles file"
         )
-        shown = os.fsdecode(path)
+        shown = printable(path)
         try:
             data = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except ValueError as exc:  # not UTF-8, not JSON, an integer of over 4300 digits
             raise WorkspaceError(f"cannot read obstacles file {shown}: {exc}") from None
         except RecursionError:  # [[[[...]]]] nested 100000 deep
             raise WorkspaceError(f"cannot read obstacles file {shown}: nested too deep") from None
@@ -163,6 +165,7 @@ class Workspace:
                             f"{source}: image {side}",
                             data["image"][side],
                             lo=1,
+                            hi=MAX_IMAGE_SIDE_PX,
                             error=WorkspaceError,
                         )
                         * s
@@ -267,12 +270,17 @@ def check_mission(
         obstacle inflated by the robot's radius, or if they are the same point (closer than
         :data:`MIN_MISSION_M`).
     """
+    robot_radius_m = checks.in_range(
+        "robot_radius_m", robot_radius_m, 0.0, MAX_EXTENT_M, MissionError
+    )
     out = []
     for what, p in (("start", start_m), ("goal", goal_m)):
         try:
             x, y = p
         except (TypeError, ValueError):
-            raise MissionError(f"{what} must be a pair (x, y) in metres, got {p!r}") from None
+            raise MissionError(
+                f"{what} must be a pair (x, y) in metres, got {checks.describe(p)}"
+            ) from None
         x = checks.finite(f"{what} x", x, MissionError)
         y = checks.finite(f"{what} y", y, MissionError)
         if not workspace.contains((x, y)):
