@@ -177,7 +177,10 @@ class DetectionSettings:
     ----------
     threshold : float
         A peak must exceed this fraction of the peak a clean obstacle gives (the correlation
-        plane is normalised so that this peak is 1). Default 0.5.
+        plane is normalised so that this peak is 1). Default 0.4: an obstacle standing
+        across two black tape lanes answers 0.46 (its floor is darker than it on two
+        sides); what else passes is left to the tests on its radius and edge (tape, boxes,
+        print, robots and the photographed floors give no false obstacle at 0.4).
     min_separation : float
         Non-maximum suppression distance, as a fraction of the template's radius. Default 1.5:
         two rigid obstacles' centres are at least two radii apart, while the point where two
@@ -274,7 +277,7 @@ class DetectionSettings:
         for :data:`DESIGN_BLUR_PX` of extra blur.
     """
 
-    threshold: float = 0.5
+    threshold: float = 0.4
     min_separation: float = 1.5
     refine: str = "auto"
     smooth_sigma_px: float = 1.0
