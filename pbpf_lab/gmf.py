@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -602,7 +602,8 @@ class Filter:
     expected_peak : float
         The raw correlation at a clean obstacle's centre (the template on the mean floor).
     template : Template
-        The template as the filter was designed for it (scaled and blurred).
+        The template as the filter was designed for it (scaled and blurred; its
+        ``rotations`` hold the average alone).
     """
 
     scale: float
@@ -697,7 +698,9 @@ def _design_filter(
     spectra are float32 (a filter needs no more), each full-size array made once and then
     worked on in place.
     """
-    t = template.scaled(scale)
+    # The design reads the average and its support only: the rotations (for display) are
+    # not scaled and blurred with them (18 warps and blurs, a third of a design's time).
+    t = replace(template, rotations=template.image[None]).scaled(scale)
     cov = np.eye(2) * settings.design_blur_px**2
     if blur_cov is not None:
         cov = cov + blur_cov
