@@ -360,13 +360,33 @@ def _first_of_each(circles: np.ndarray) -> np.ndarray:
     n = len(circles)
     keep = np.ones(n, bool)
     order = np.argsort(-circles[:, 2], kind="stable") if n else np.zeros(0, int)
-    for a, j in enumerate(order):
-        for i in order[:a]:
-            d = np.hypot(circles[i, 0] - circles[j, 0], circles[i, 1] - circles[j, 1])
-            if keep[i] and (d < 0.5 * circles[i, 2] or d + circles[j, 2] < 1.1 * circles[i, 2]):
-                keep[j] = False
-                break
+    c = circles[order]
+    kept = np.zeros(n, bool)  # in the order of decreasing radius
+    for a in range(n):
+        # Against every larger circle kept so far (a circle dropped covers none).
+        x, y, r = c[:a, 0][kept[:a]], c[:a, 1][kept[:a]], c[:a, 2][kept[:a]]
+        d = np.hypot(x - c[a, 0], y - c[a, 1])
+        kept[a] = not np.any((d < 0.5 * r) | (d + c[a, 2] < 1.1 * r))
+    keep[order] = kept
     return keep
+
+
+def _row_percentiles(a: np.ndarray, qs) -> list[np.ndarray]:
+    """``np.nanpercentile(a, q, axis=1)`` (linear) for each ``q`` in ``qs``, NaN for rows
+    without a finite value, in a few array passes (numpy's loops over the rows).
+    """
+    s = np.sort(a, axis=1)  # NaN last
+    n = np.isfinite(a).sum(axis=1)
+    rows = np.arange(len(a))
+    out = []
+    for q in qs:
+        pos = q / 100.0 * np.maximum(n - 1, 0)
+        lo = np.floor(pos).astype(int)
+        hi = np.minimum(lo + 1, np.maximum(n - 1, 0))
+        frac = pos - lo
+        v = s[rows, lo] + frac * (s[rows, hi] - s[rows, lo]) if a.shape[1] else np.zeros(len(a))
+        out.append(np.where(n > 0, v, np.nan))
+    return out
 
 
 def disks_among(
@@ -380,11 +400,11 @@ def disks_among(
     ok = np.isfinite(radius)
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # rows without an edge: NaN
-        q1, med, q3 = np.nanpercentile(radius, [25, 50, 75], axis=1)
+        q1, med, q3 = _row_percentiles(radius, (25, 50, 75))
         disk = (ok.mean(axis=1) >= MIN_DISK_RAYS) & (ok.sum(axis=1) >= 6)
         disk &= (q3 - q1) <= spread * med
         if disk.sum() >= 3:  # a blob far fainter than the other disks is not one of them
-            steps = np.nanmedian(step, axis=1)
+            (steps,) = _row_percentiles(step, (50,))
             disk &= steps >= 0.4 * np.median(steps[disk])
     return disk
 
