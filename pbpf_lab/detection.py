@@ -1355,6 +1355,15 @@ RESIDUAL_PER_BLUR_PX = 0.003
 AREA_TO_EDGE = (0.85, 1.15)
 
 
+#: An obstacle with at least this many of its edge rays leaving it into a darker marking
+#: (:data:`~pbpf_lab.radius.RISE_FRACTION`) stands against one (black tape).
+MIN_DARKER_RAYS = 8
+#: ... and is then centred on the circle through its other rays where their edge points lie
+#: within this fraction of the radius of it (median; measured 0.002-0.004 against tape,
+#: 0.01-0.03 where a grainy floor's joints spoil the rays).
+PULLED_RESIDUAL = 0.006
+
+
 def _centres(peaks: Peaks, radii: Radii, refine: str) -> np.ndarray:
     """The obstacles' centres: the supports' centroids, the peaks' (parabolic), or the
     centre of the circle through each obstacle's edge points where its floor is clean (no
@@ -1368,6 +1377,16 @@ def _centres(peaks: Peaks, radii: Radii, refine: str) -> np.ndarray:
     if refine == "edges":
         use = np.isfinite(radii.edge_fit[:, 0]) & (radii.floor_grain < GRAIN_FRACTION)
         xy[use] = radii.edge_fit[use, :2]
+    if refine in ("edges", "parabolic"):
+        # A darker marking against the obstacle (black tape) pulls its peak towards it:
+        # there the centre is the circle through the rays that rise to the floor.
+        # Only where that circle is exact: on a grainy floor (flagstones' joints) rays
+        # without a rise are common, and the circle through the others no nearer.
+        fit = radii.rising_fit
+        with np.errstate(invalid="ignore"):
+            pulled = radii.edge_darker >= MIN_DARKER_RAYS
+            pulled &= fit[:, 3] <= PULLED_RESIDUAL * fit[:, 2]
+        xy[pulled] = fit[pulled, :2]
     return xy
 
 

@@ -95,6 +95,13 @@ class Radii:
         How many of the rays a neighbour's share or the image's border stopped before an
         edge (walled-in obstacles: most); the others that found no edge ran out of the
         support's box, or found no rise there.
+    rising_fit : ndarray, shape (n, 4)
+        As :attr:`edge_fit`, through the edge points of the rays that rise to the floor only
+        (those into a darker marking left out), where a quarter of the rays do and some do
+        not (NaN elsewhere).
+    edge_darker : ndarray, shape (n,)
+        How many rays left the obstacle's support without a rise to the floor
+        (:data:`RISE_FRACTION`): into a darker marking.
     """
 
     radius_px: np.ndarray
@@ -108,12 +115,17 @@ class Radii:
     edge_fit: np.ndarray = None
     floor_grain: np.ndarray = None
     edge_blocked: np.ndarray = None
+    rising_fit: np.ndarray = None
+    edge_darker: np.ndarray = None
 
     def __post_init__(self) -> None:
         """NaN edge fits, no grain and no blocked rays when none were given."""
         n = len(self.radius_px)
-        if self.edge_fit is None:
-            object.__setattr__(self, "edge_fit", np.full((n, 4), np.nan))
+        for name in ("edge_fit", "rising_fit"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full((n, 4), np.nan))
+        if self.edge_darker is None:
+            object.__setattr__(self, "edge_darker", np.zeros(n, np.int64))
         if self.floor_grain is None:
             object.__setattr__(self, "floor_grain", np.zeros(n))
         if self.edge_blocked is None:
@@ -548,6 +560,10 @@ def _split_supports(
 #: Rays per obstacle for its edge radius, and the fraction of them that must find an edge.
 EDGE_RAYS = 64
 MIN_EDGE_FRACTION = 0.25
+#: A ray's edge rises to the floor by at least this fraction of the obstacle's contrast;
+#: one that does not leaves the obstacle into a darker marking (black tape), and its
+#: steepest point is noise.
+RISE_FRACTION = 0.5
 #: The edge radius is the mean of the rays' radii between these quantiles (the middle fifth:
 #: as robust as the median, a little less noisy).
 EDGE_TRIM = 0.4
@@ -668,11 +684,15 @@ def _edge_radii(
     blur,
     ray_radius,
     blocked,
+    darker,
 ):
     """Per obstacle, the trimmed mean of its rays' edge radii (NaN where too few rays found
     an edge), the number that did and the interquartile range of their radii; each ray's
     radius into ``ray_radius`` (NaN: none), and into ``blocked`` how many rays a neighbour's
-    share (or the image's border) stopped. ``blur`` (xx, xy, yy, frame px²) is the camera's
+    share (or the image's border) stopped; into ``darker`` 1 where a ray left the support
+    without a rise to the floor by :data:`RISE_FRACTION` of the contrast (it leaves the
+    obstacle into a darker marking), NaN elsewhere. ``blur`` (xx, xy, yy, frame px²) is
+    the camera's
     blur beyond the template's: zero, each ray's edge is its steepest point within 2.5 px
     inside to 2 px outside where it leaves the support; else the window grows by twice the
     blur across the edge and the edge is the middle of its rise. See the module docstring.
@@ -723,6 +743,8 @@ def _edge_radii(
                     smooth, cx[j] + (t0 + 0.25 * q) * dx, cy[j] + (t0 + 0.25 * q) * dy
                 )
             at = _middle_of_rise(prof, m) if blurred else _steepest(prof, m)
+            if at < 0 or prof[m - 1] - prof[0] < RISE_FRACTION * abs(fl - bd):
+                darker[j, k] = 1.0
             if at < 0:
                 continue
             rs[nv] = t0 + 0.25 * at
@@ -878,8 +900,10 @@ def estimate_radii(
     by_area = radius.copy()
     rays, spread, fit = np.zeros(n, np.int64), np.full(n, np.nan), np.full((n, 4), np.nan)
     blocked = np.zeros(n, np.int64)
+    centre, n_darker = np.full((n, 4), np.nan), np.zeros(n, np.int64)
     if method == "edges":
         ray_radius = np.full((n, EDGE_RAYS), np.nan)
+        darker = np.full((n, EDGE_RAYS), np.nan)
         edges, rays, spread = _edge_radii(
             s,
             masks,
@@ -897,14 +921,31 @@ def estimate_radii(
             blur,
             ray_radius,
             blocked,
+            darker,
         )
         radius = np.where(np.isfinite(edges) & np.isfinite(by_area), edges, by_area)
         fit = edge_circles(cx, cy, ray_radius)
-        fit[:, 0] += x0
-        fit[:, 1] += y0
+        n_darker = np.isfinite(darker).sum(axis=1)
+        if n_darker.any():
+            rising = np.where(np.isfinite(darker), np.nan, ray_radius)
+            centre = edge_circles(cx, cy, rising, EDGE_RAYS // 4)
+        fit[:, :2] += (x0, y0)
+        centre[:, :2] += (x0, y0)
     centroid = np.column_stack([cen_x + x0, cen_y + y0])
     return Radii(
-        radius, area, centroid, floor_lv, body_lv, by_area, rays, spread, fit, grain, blocked
+        radius,
+        area,
+        centroid,
+        floor_lv,
+        body_lv,
+        by_area,
+        rays,
+        spread,
+        fit,
+        grain,
+        blocked,
+        centre,
+        n_darker,
     )
 
 
@@ -946,10 +987,11 @@ def _near_peaks(shape, cx, cy, prior) -> np.ndarray:
     return near
 
 
-def edge_circles(cx, cy, ray_radius) -> np.ndarray:
+def edge_circles(cx, cy, ray_radius, min_rays: int | None = None) -> np.ndarray:
     """The circle through each obstacle's rays' edge points (rays at the angles of
     :func:`_edge_radii`, from centres ``(cx, cy)``): rows ``(x, y, r, median residual)``,
-    NaN where fewer than half the rays found an edge (see :attr:`Radii.edge_fit`).
+    NaN where fewer than ``min_rays`` (default half the rays) found an edge (see
+    :attr:`Radii.edge_fit`).
     """
     n_rays = ray_radius.shape[1]
     angle = np.broadcast_to(2 * np.pi * (np.arange(n_rays) + 0.5) / n_rays, ray_radius.shape)
@@ -959,7 +1001,7 @@ def edge_circles(cx, cy, ray_radius) -> np.ndarray:
         np.asarray(cy, float),
         np.ascontiguousarray(ray_radius, dtype=float),
         np.ascontiguousarray(angle),
-        n_rays // 2,
+        n_rays // 2 if min_rays is None else int(min_rays),
         CIRCLE_KEEP,
         out,
     )

@@ -105,6 +105,29 @@ def test_square_boxes_robots_and_tape_are_no_obstacles():
     assert "dropped" in d.reason and floor > body
 
 
+def test_an_obstacle_against_black_tape_is_centred_by_the_edge_that_rises_to_the_floor():
+    """A black tape lane along an obstacle's top: the tape, darker than the obstacle, pulls
+    the correlation peak towards it (0.9 px here, 1.5-6 px in the benchmark's busiest row);
+    the rays into the tape find no rise to the floor, and the circle through the others is
+    the obstacle's edge."""
+    from pbpf_lab.detection import MIN_DARKER_RAYS
+
+    img = scene(rng=6).image.copy()
+    yy, xx = np.mgrid[: img.shape[0], : img.shape[1]]
+    x0, y0, r0 = OBS[2]
+    img[(np.abs(yy - (y0 - r0 - 1)) < 8) & (np.hypot(xx - x0, yy - y0) > r0 + 0.5)] = 0.05
+    d = detect(cv2.GaussianBlur(img, (0, 0), 0.7))
+    missed, false, _ = found(d)
+    assert (missed, false) == (0, 0)
+    j = int(np.argmin(np.hypot(*(d.obstacles_px[:, :2] - (x0, y0)).T)))
+    peak = d.peaks.xy_px[j]
+    assert np.hypot(*(peak - (x0, y0))) > 0.6  # pulled by the tape
+    assert np.hypot(*(d.obstacles_px[j, :2] - (x0, y0))) < 0.2
+    assert d.radii.edge_darker[j] >= MIN_DARKER_RAYS
+    others = np.arange(len(OBS)) != j
+    assert (d.radii.edge_darker[others] < MIN_DARKER_RAYS).all()  # a clean floor's none
+
+
 def test_an_empty_floors_markings_are_left_out_of_its_statistics():
     """Tape on the empty floor, given as the background: its pixels are not floor grain, and
     the floor's variance is the carpet's, not the tape's."""
