@@ -6,8 +6,13 @@
    same frames, from ``cv2.aruco``'s corners as it gives them (no refinement, and its own
    sub-pixel and contour refinements): centre as the mean of the corners, heading from the
    bottom edge's middle to the top edge's. Then the same on a tilted camera (the floor seen
-   in perspective, the far side at 75 % of the near side's width), mapped to the floor by
-   the homography a calibration gives (here the true one). Errors in mm and deg: median,
+   in perspective, the far side at 85 % of the near side's width), mapped to the floor by
+   the true homography, then by a floor calibrated from what the tilted frame shows: four
+   tape marks 5 cm inside the workspace's corners, read off the frame to 0.5 px and
+   measured to 1 mm (``FloorMap.from_points``), or four printed ArUco markers (ids 10-13,
+   8 cm, 3 cm inside the corners, on the floor in every frame) found in a frame of the empty
+   floor (``floor_from_markers``); each calibration's own error against the true
+   homography over the frame is printed under its table. Errors in mm and deg: median,
    95th percentile and worst; the time per frame, median, with raw ``detectMarkers`` as the
    baseline in the same run.
 2. **Closed loop** (``--loop``, or the whole script): the six Table 2 missions (best of 30
@@ -17,8 +22,14 @@
    camera would see). Columns: runs that touched an obstacle, executed clearance (median and
    worst, mm), final error (median and worst, mm); for frames also the measured pose's
    error against the true one (RMS, mm).
+3. **Closed loop from the tilted camera** (``--tilted-loop``): the same missions,
+   ``TILTED_SEEDS`` runs each, driven from the tilted camera's frames with the pose on the
+   true homography and on the floor calibrated from four points; *start decoded* counts the
+   runs where one of 30 frames at the start decoded the marker (as ``pbpf-lab drive`` needs
+   before it plans); in the others the drive tracks from the start 3 mm and 3 deg off.
 
-Run: ``PYTHONPATH=. python benchmarks/bench_robot.py [--pose | --loop] [--poses N]``.
+Run: ``PYTHONPATH=. python benchmarks/bench_robot.py [--pose | --loop | --tilted-loop]
+[--poses N]``.
 """
 
 from __future__ import annotations
@@ -35,10 +46,12 @@ from pbpf_lab.commands import CommandSettings, path_to_commands
 from pbpf_lab.drive import SimulatedCamera, drive
 from pbpf_lab.driver import SimulatedRobot
 from pbpf_lab.experiment import run_experiment
+from pbpf_lab.floor import FloorMap
 from pbpf_lab.maps import MAP_NAMES, paper_map
+from pbpf_lab.markers import MarkerLayout, floor_from_markers, paint_marker
 from pbpf_lab.pose import PoseSettings, find_robot, marker_corners_m, pose_from_corners
 from pbpf_lab.robot import RobotSettings, simulate
-from pbpf_lab.robot_scene import ARUCO_DICTIONARY, FrameRenderer, RobotLook
+from pbpf_lab.robot_scene import ARUCO_DICTIONARY, FrameRenderer, RobotLook, paint_robot
 from pbpf_lab.workspace import METRES_PER_PX
 
 POSES = 200
@@ -119,15 +132,66 @@ def _peers(frame8, pose, to_floor, res) -> None:
             res["errs"][name].append(_err(_raw_pose(q, to_floor), pose))
 
 
-def pose_section(n: int, tilted: bool) -> dict:
+#: The floor markers of the "ArUco" calibration: ids the robot's marker (0) is not among.
+FLOOR_MARKERS = MarkerLayout(
+    {10: (0.07, 0.07), 11: (1.67, 0.07), 12: (1.67, 1.235), 13: (0.07, 1.235)}, side_m=0.08
+)
+CLICK_SIGMA_PX, TAPE_SIGMA_M = 0.5, 0.001  # as benchmarks/bench_calibration.py's points
+
+
+def _paint_floor_markers(refl: np.ndarray) -> np.ndarray:
+    for i in FLOOR_MARKERS.centres_m:
+        paint_marker(refl, FLOOR_MARKERS, i, METRES_PER_PX)
+    return refl
+
+
+def _calibrated(floor: str, cam: FrameRenderer, H: np.ndarray, rng) -> FloorMap:
+    """The tilted camera's floor calibrated as a lab would, from what its frame shows:
+    four tape marks 5 cm inside the workspace's corners, read off the frame to
+    ``CLICK_SIGMA_PX`` and measured to ``TAPE_SIGMA_M`` (``FloorMap.from_points``), or the
+    four printed markers found in a frame of the empty floor (``floor_from_markers``).
+    """
+    s, (w, h) = METRES_PER_PX, (640, 480)
+    if floor == "points":
+        ws_w, ws_h = w * s, h * s
+        xy = np.array(
+            [[0.05, 0.05], [ws_w - 0.05, 0.05], [ws_w - 0.05, ws_h - 0.05], [0.05, ws_h - 0.05]]
+        )
+        px = cv2.perspectiveTransform((xy / s)[None], H)[0]
+        px = px + rng.normal(0, CLICK_SIGMA_PX, px.shape)
+        return FloorMap.from_points(
+            np.column_stack([px, xy + rng.normal(0, TAPE_SIGMA_M, xy.shape)]), (w, h)
+        )
+    refl = _paint_floor_markers(cam.reflectance(None))
+    frame = cam.finish(cv2.warpPerspective(refl, H, (w, h), flags=cv2.INTER_LINEAR), rng)
+    return floor_from_markers(frame, FLOOR_MARKERS)
+
+
+def _map_error_mm(fm: FloorMap, Hinv: np.ndarray) -> tuple[float, float]:
+    # The calibrated map against the true one over the workspace seen: mean, max mm.
+    g = np.stack(np.meshgrid(np.linspace(40, 600, 15), np.linspace(40, 460, 12)), -1).reshape(-1, 2)
+    true = cv2.perspectiveTransform(g[None], Hinv)[0] * METRES_PER_PX
+    d = 1000 * np.hypot(*(fm.to_floor(g) - true).T)
+    return float(d.mean()), float(d.max())
+
+
+def pose_section(n: int, floor: str | None) -> dict:
+    """Poses on the overhead camera (``floor`` None) or the tilted one, mapped by the true
+    homography (``"true"``) or by a floor calibrated from the frame (``"points"``,
+    ``"markers"``).
+    """
     m = paper_map("map0")
     look = RobotLook()
     cam = FrameRenderer(m.truth_px, metres_per_px=METRES_PER_PX, look=look, seed=100)
     rng = np.random.default_rng(1)
     s = METRES_PER_PX
+    tilted = floor is not None
     H, Hinv = _tilt()
+    fm = None if floor in (None, "true") else _calibrated(floor, cam, H, rng)
 
     def to_floor(p):
+        if fm is not None:
+            return fm.to_floor(np.asarray(p, dtype=np.float64).reshape(-1, 2))
         p = np.asarray(p, dtype=np.float64).reshape(-1, 1, 2)
         if tilted:
             p = cv2.perspectiveTransform(p, Hinv)
@@ -139,9 +203,16 @@ def pose_section(n: int, tilted: bool) -> dict:
         "found": dict.fromkeys(names, 0),
         "n": n,
         "times": {REFINED: [], "cv2.aruco raw corners": []},
+        "map_error_mm": None if fm is None else _map_error_mm(fm, Hinv),
     }
     for pose in _random_poses(rng, n, m.workspace(), look):
-        refl = cam.reflectance(pose)
+        if floor == "markers":  # the markers stay on the floor, the robot over them
+            refl = _paint_floor_markers(cam.reflectance(None))
+            paint_robot(
+                refl, (pose[0] / s, pose[1] / s, pose[2]), look, 1 / s, cam.settings.supersample
+            )
+        else:
+            refl = cam.reflectance(pose)
         if tilted:
             refl = cv2.warpPerspective(refl, H, (640, 480), flags=cv2.INTER_LINEAR)
         frame = cam.finish(refl, rng)
@@ -175,6 +246,12 @@ def print_pose(res: dict, title: str) -> None:
             f"{np.median(a[:, 1]):.2f} / {np.percentile(a[:, 1], 95):.2f} / "
             f"{a[:, 1].max():.2f} |"
         )
+    if res.get("map_error_mm") is not None:
+        mean, worst = res["map_error_mm"]
+        print(
+            f"\nthe calibrated floor against the true homography over the frame: {mean:.2f} mm "
+            f"mean, {worst:.2f} mm at worst"
+        )
     t_ref = np.median(res["times"][REFINED])
     t_raw = np.median(res["times"]["cv2.aruco raw corners"])
     print(
@@ -184,6 +261,7 @@ def print_pose(res: dict, title: str) -> None:
 
 
 ROBOT_SEEDS = 20
+TILTED_SEEDS = 5  # runs per mission from the tilted camera
 WHEEL_NOISE = 0.02
 RELOCALIZE_EVERY_M = 0.03  # pbpf_lab.cli.run.RELOCALIZE_EVERY_M
 
@@ -239,25 +317,122 @@ def loop_section(seeds: int) -> None:
     print(f"\ntarget (every mission from frames: {seeds}/{seeds} reached, none touched): {ok}")
 
 
+class _TiltedRenderer:
+    """The simulated world's frames as the tilted camera sees them."""
+
+    def __init__(self, renderer: FrameRenderer, H: np.ndarray):
+        self.renderer, self.H = renderer, H
+
+    def render(self, pose, rng=None) -> np.ndarray:
+        refl = cv2.warpPerspective(
+            self.renderer.reflectance(pose), self.H, (640, 480), flags=cv2.INTER_LINEAR
+        )
+        return self.renderer.finish(refl, rng)
+
+
+def _start(cam: SimulatedCamera, to_floor, H: np.ndarray):
+    """The robot's start as ``pbpf-lab drive`` measures it before driving: frames until one
+    decodes the marker (up to 1 s of them), else the marker where the commands start, 3 mm
+    and 3 deg off (as the pose section's tracked estimate) for the drive to track from.
+    """
+    for _ in range(30):
+        s = find_robot(cam.grab(), 0, to_floor=to_floor)
+        if s.found:
+            return s.pose, True
+    x, y, h = cam.robot.pose_m
+    q = marker_corners_m((x + 0.003, y - 0.003, h + 3), RobotLook().marker_side_m) / METRES_PER_PX
+    return pose_from_corners(cv2.perspectiveTransform(q[None], H)[0], 0, to_floor), False
+
+
+def tilted_loop_section(seeds: int) -> None:
+    """The missions driven from the tilted camera's frames, the pose on the floor calibrated
+    from four points read off the frame (as the pose section's), beside the true homography.
+    """
+    H, Hinv = _tilt()
+    print(
+        f"\nClosed loop from the tilted camera's frames (far side {100 * TILT_FAR_WIDTH:g} % "
+        f"wide), {seeds} runs each, {100 * WHEEL_NOISE:g} % wheel noise; mm\n"
+    )
+    print(
+        "| map | floor | start decoded | reached | touched | clearance median / worst | final "
+        "error median / worst | measured vs true, worst |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for name in MAP_NAMES:
+        m = paper_map(name)
+        ws = m.workspace()
+        ex = run_experiment(ws, m.start_m, m.goal_m, runs=30, seed=0, workers=1)
+        cmds = path_to_commands(ex.best_run.path_m, CommandSettings(), ws, 0.03)
+        base = FrameRenderer(m.truth_px, seed=100)
+        renderer = _TiltedRenderer(base, H)
+        points = _calibrated("points", base, H, np.random.default_rng(1))
+        for label, to_floor in (
+            (
+                "true homography",
+                lambda p: (
+                    cv2.perspectiveTransform(
+                        np.asarray(p, dtype=np.float64).reshape(-1, 1, 2), Hinv
+                    ).reshape(-1, 2)
+                    * METRES_PER_PX
+                ),
+            ),
+            ("four points", points),
+        ):
+            rows, worst, decoded = [], [], 0
+            for k in range(seeds):
+                bot = SimulatedRobot(
+                    (*cmds.start_m, cmds.initial_heading_deg),
+                    RobotSettings(wheel_noise=WHEEL_NOISE),
+                    rng=k,
+                )
+                cam = SimulatedCamera(renderer, bot, rng=1000 + k)
+                start, was_decoded = _start(cam, to_floor, H)
+                decoded += was_decoded
+                r = drive(cmds, cam, bot, ws, to_floor=to_floor, start_pose=start)
+                rows.append((r.clearance_m(ws, 0.03), r.true_final_error_m, r.reached))
+                e = r.measurement_errors()
+                worst.append(float(e[0].max()) if e is not None and len(e[0]) else np.nan)
+            a = np.array(rows, dtype=float)
+            print(
+                f"| {name} | {label} | {decoded}/{seeds} | {int(a[:, 2].sum())}/{seeds} | "
+                f"{int((a[:, 0] < 0).sum())}/{seeds} | "
+                f"{1000 * np.median(a[:, 0]):.1f} / {1000 * np.nanmin(a[:, 0]):.1f} | "
+                f"{1000 * np.median(a[:, 1]):.1f} / {1000 * np.nanmax(a[:, 1]):.1f} | "
+                f"{1000 * np.nanmax(worst):.2f} |"
+            )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--pose", action="store_true", help="only the pose section")
     ap.add_argument("--loop", action="store_true", help="only the closed-loop section")
+    ap.add_argument(
+        "--tilted-loop",
+        action="store_true",
+        help="only the closed loop from the tilted camera on its calibrated floor",
+    )
     ap.add_argument("--poses", type=int, default=POSES)
     ap.add_argument("--seeds", type=int, default=ROBOT_SEEDS)
+    ap.add_argument("--tilted-seeds", type=int, default=TILTED_SEEDS)
     args = ap.parse_args()
-    both = not (args.pose or args.loop)
+    both = not (args.pose or args.loop or args.tilted_loop)
     if args.pose or both:
-        flat = pose_section(args.poses, tilted=False)
-        print_pose(flat, "Overhead camera (the image's scale)")
-        tilt = pose_section(args.poses, tilted=True)
-        print_pose(
-            tilt,
-            f"Tilted camera (far side {100 * TILT_FAR_WIDTH:g} % wide), "
-            "mapped by its floor homography",
-        )
+        print_pose(pose_section(args.poses, None), "Overhead camera (the image's scale)")
+        tilt = f"Tilted camera (far side {100 * TILT_FAR_WIDTH:g} % wide)"
+        for floor, how in (
+            ("true", "mapped by its true floor homography"),
+            (
+                "points",
+                "the floor calibrated from four points read off the frame "
+                f"({CLICK_SIGMA_PX:g} px, {1000 * TAPE_SIGMA_M:g} mm)",
+            ),
+            ("markers", "the floor calibrated from four ArUco markers found in the frame"),
+        ):
+            print_pose(pose_section(args.poses, floor), f"{tilt}, {how}")
     if args.loop or both:
         loop_section(args.seeds)
+    if args.tilted_loop or both:
+        tilted_loop_section(args.tilted_seeds)
     return 0
 
 

@@ -37,6 +37,7 @@ import os
 import threading
 import time
 from dataclasses import dataclass, field, replace
+from enum import Enum
 from functools import cached_property
 
 import cv2
@@ -167,6 +168,16 @@ def _check_range(value) -> tuple[float, float]:
     if not 0 < r_min < r_max:
         raise SettingsError(f"radius range must have 0 < RMIN < RMAX, got {r_min:g}:{r_max:g}")
     return r_min, r_max
+
+
+class DetectionOutcome(str, Enum):
+    """Whether a detection found obstacles (a string enum, as every outcome of the package)."""
+
+    DETECTED = "detected"
+    NONE = "none"
+
+    def __str__(self) -> str:
+        return self.value
 
 
 @dataclass(frozen=True)
@@ -483,8 +494,8 @@ class Detection:
     image : ndarray
         The gray image that was searched (the caller's array itself when it was float32
         gray already: it is not copied).
-    outcome : str
-        ``"detected"`` or ``"none"``.
+    outcome : DetectionOutcome
+        ``DETECTED`` or ``NONE`` (a string enum: ``== "detected"`` holds too).
     reason : str
         A sentence saying why.
     seconds : float
@@ -511,7 +522,7 @@ class Detection:
     peaks: Peaks
     radii: Radii
     image: np.ndarray
-    outcome: str
+    outcome: DetectionOutcome
     reason: str
     seconds: float
     timings_s: dict = field(default_factory=dict)
@@ -590,7 +601,7 @@ class Detection:
             "obstacles": obs,
             "dc": None if not np.isfinite(self.dc) else float(self.dc),
             "seconds": float(self.seconds),
-            "outcome": self.outcome,
+            "outcome": self.outcome.value,
             "reason": self.reason,
             "template": {
                 "source": tpl.source,
@@ -983,7 +994,9 @@ class Detector:
         found = self._find(img, design, settings, timings)
         if obstacle_diameter_m is not None:
             frame_scale = from_obstacle_diameter(found.obstacles[:, 2], obstacle_diameter_m)
-        elif scale is not None and scale.source != "default":
+        elif scale is not None and (scale.source != "default" or design.scale.source == "default"):
+            # A default given (a field of view across this frame's width) stands unless the
+            # design measured the frame's scale from its obstacles.
             frame_scale = scale
         else:
             frame_scale = design.scale
@@ -1001,7 +1014,7 @@ class Detector:
             peaks=found.peaks,
             radii=found.radii,
             image=img,
-            outcome="detected" if len(found.obstacles) else "none",
+            outcome=DetectionOutcome.DETECTED if len(found.obstacles) else DetectionOutcome.NONE,
             reason=found.reason,
             seconds=time.perf_counter() - t_start,
             timings_s=timings,

@@ -340,7 +340,7 @@ def _obstacle_mask(img: np.ndarray, sigma: float, settings: GMFSettings, templat
     # Where the image, smoothed, stands out from its median by a fraction of the obstacles'
     # contrast, grown by the dilation and the blur's reach.
     f = max(1, int(sigma // MASK_FULL_SIGMA_PX))
-    small = img.astype(np.float32)
+    small: np.ndarray = img.astype(np.float32)
     if f > 1:
         size = (max(1, img.shape[1] // f), max(1, img.shape[0] // f))
         small = cv2.resize(small, size, interpolation=cv2.INTER_AREA)
@@ -818,7 +818,10 @@ def design_gmf(
         raise SettingsError(f"floor must be FloorStatistics, got {type(floor).__name__}")
     if not isinstance(settings, GMFSettings):
         raise SettingsError(f"settings must be a GMFSettings, got {type(settings).__name__}")
-    shape = tuple(int(v) for v in (shape or floor.autocov.shape))
+    grid = tuple(int(v) for v in (shape or floor.autocov.shape))
+    if len(grid) != 2:
+        raise SettingsError(f"shape must be (rows, cols), got {grid}")
+    shape = (grid[0], grid[1])
     cov = None
     if blur_cov_px2 is not None:
         cov = np.asarray(blur_cov_px2, dtype=float).reshape(2, 2)

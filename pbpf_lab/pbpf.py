@@ -37,14 +37,15 @@ from .field import FieldParams
 from .optimal import OptimalPath, optimal_path
 from .pbga import Encoding, Evolution, Gene, Generation, PBGASettings, evolve
 from .rollout import (
+    CODE_ABOVE_BOUND,
     CODE_REACHED,
     Outcome,
     PathResult,
     RolloutSettings,
+    batch_function,
     rollout,
-    rollout_batch,
-    warm_up,
 )
+from .rollout import warm_up as _warm_up_rollout
 from .workspace import Workspace, check_mission
 
 #: The gene sets :class:`PBPFSettings` accepts.
@@ -131,7 +132,7 @@ class PBPFSettings:
 
     def encoding(self, workspace: Workspace | None = None) -> Encoding:
         """The chromosome layout; via-points span ``workspace``'s bounds (default the paper's)."""
-        ws = workspace if workspace is not None else Workspace([])
+        ws = workspace if workspace is not None else Workspace(np.zeros((0, 3)))
         genes = [
             Gene("ka", *self.ka_range, bits=self.bits, scale="log"),
             Gene("kr", *self.kr_range, bits=self.bits, scale="log"),
@@ -218,14 +219,17 @@ class Plan:
 
     @property
     def path_m(self) -> np.ndarray:
+        """The best path's points, m, shape ``(n, 2)``."""
         return self.path.path_m
 
     @property
     def length_m(self) -> float:
+        """The best path's length ``S`` (eq. 11), m."""
         return self.path.length_m
 
     @property
     def reached(self) -> bool:
+        """Whether the best path reached the goal."""
         return self.outcome is Outcome.REACHED
 
     @property
@@ -252,16 +256,21 @@ def fitness_function(workspace: Workspace, start_m, goal_m, settings: PBPFSettin
     """The planner's batch fitness: genes ``(m, n)`` -> penalised path lengths ``(m,)``.
 
     Reached: the length (eq. 11). Failed: ``rollout.max_length_m`` plus the distance left
-    to the goal.
+    to the goal. With ``bound=`` (:func:`pbpf_lab.pbga.bacterial_mutation`), a row whose
+    bound is a reached length gets ``inf`` as soon as its path is sure to end longer.
     """
     penalty = settings.rollout.max_length_m
+    paths = batch_function(workspace, start_m, goal_m, settings.rollout)
 
-    def fitness(genes: np.ndarray) -> np.ndarray:
+    def fitness(genes: np.ndarray, bound: np.ndarray | None = None) -> np.ndarray:
         ka, kr, rho0, via = _split(genes, settings)
-        length, code, remaining = rollout_batch(
-            workspace, start_m, goal_m, ka, kr, rho0, via, settings.rollout
-        )
-        return np.where(code == CODE_REACHED, length, penalty + remaining)
+        if bound is not None:
+            # Only a reached length bounds a path: a failed path's penalty can come in under
+            # a failed bound, so there the path is stepped to its end.
+            bound = np.where(bound < penalty, bound, np.inf)
+        length, code, remaining = paths(ka, kr, rho0, via, bound)
+        value = np.where(code == CODE_REACHED, length, penalty + remaining)
+        return np.where(code == CODE_ABOVE_BOUND, np.inf, value)
 
     return fitness
 
@@ -328,7 +337,7 @@ def plan(
     if not isinstance(workspace, Workspace):
         workspace = Workspace(workspace)
     start, goal = check_mission(workspace, start_m, goal_m, settings.robot_radius_m)
-    warm_up()
+    _warm_up_rollout()
     if optimal is None:
         optimal = optimal_path(workspace, start, goal, settings.robot_radius_m)
     encoding = settings.encoding(workspace)
@@ -338,7 +347,7 @@ def plan(
         return path_of(workspace, start, goal, genes, settings)
 
     evo: Evolution = evolve(
-        fitness, encoding, settings.ga, rng=rng, record=record, describe=describe
+        fitness, encoding, settings.ga, rng=rng, record=record, describe=describe, bounded=True
     )
     best = path_of(workspace, start, goal, evo.best_genes, settings)
     ka, kr, rho0, via = _split(evo.best_genes, settings)
@@ -371,3 +380,17 @@ def plan(
         start_m=start,
         goal_m=goal,
     )
+
+
+def warm_up() -> None:
+    """Load (or compile) every kernel a plan runs now, not in the first plan: the rollout's,
+    the PBGA's mutation and the optimum's segment test, by planning once on a tiny mission.
+
+    ``binder/postBuild`` calls it, so that the first plan in a fresh container loads the
+    kernels from the cache instead of compiling some of them; a process pool's workers
+    call it as they start (:func:`pbpf_lab.experiment.local_executor`).
+    """
+    _warm_up_rollout()
+    ws = Workspace(np.array([(0.5, 0.5, 0.1)]), 1.0, 1.0)
+    tiny = PBPFSettings(ga=PBGASettings(population=2, generations=1, clones=2))
+    plan(ws, (0.1, 0.5), (0.9, 0.5), tiny, rng=0, record=False)

@@ -114,7 +114,7 @@ def blobs(
     r_lo, r_hi = radius_range_px
     n = max(1, int(math.ceil(math.log(r_hi / r_lo) / math.log(RADIUS_STEP))) + 1)
     rows = []
-    small = f
+    small: np.ndarray = f
     for r in r_lo * RADIUS_STEP ** np.arange(n):
         q = min(1.0, BLOB_PX / r)
         size = (max(int(round(w * q)), 3), max(int(round(h * q)), 3))

@@ -112,11 +112,12 @@ class Radii:
     area_radius_px: np.ndarray
     edge_rays: np.ndarray
     edge_spread_px: np.ndarray
-    edge_fit: np.ndarray = None
-    floor_grain: np.ndarray = None
-    edge_blocked: np.ndarray = None
-    rising_fit: np.ndarray = None
-    edge_darker: np.ndarray = None
+    # None: filled in by __post_init__ (NaN fits, no grain, no blocked or darker rays).
+    edge_fit: np.ndarray = None  # type: ignore[assignment]
+    floor_grain: np.ndarray = None  # type: ignore[assignment]
+    edge_blocked: np.ndarray = None  # type: ignore[assignment]
+    rising_fit: np.ndarray = None  # type: ignore[assignment]
+    edge_darker: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         """NaN edge fits, no grain and no blocked rays when none were given."""

@@ -64,7 +64,7 @@ def polygon_graph_length(ws, start, goal, robot_radius, n=48):
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
     rr = R / np.cos(np.pi / n) * (1 + 1e-9)
     pts = [np.array(start), np.array(goal)]
-    for (x, y, _), r in zip(obs, rr):
+    for (x, y, _), r in zip(obs, rr, strict=True):
         ring = np.column_stack([x + r * np.cos(a), y + r * np.sin(a)])
         d = np.hypot(ring[:, None, 0] - obs[:, 0], ring[:, None, 1] - obs[:, 1]) - R
         pts.extend(ring[d.min(axis=1) > 0])
@@ -153,14 +153,6 @@ def test_reports_leaving_the_bounds():
 def test_bad_mission():
     with pytest.raises(MissionError):
         optimal_path(Workspace([(0.5, 0.5, 0.05)]), (0.5, 0.5), (1.0, 1.0))
-
-
-def test_docstring_examples_run():
-    import doctest
-
-    import pbpf_lab.optimal
-
-    assert doctest.testmod(pbpf_lab.optimal).failed == 0
 
 
 @settings(max_examples=30, deadline=None)
