@@ -18,9 +18,11 @@ Cells: missed/false, mean LE px (worst layout's). The targets: 0 missed and 0 fa
 and a smaller LE). The row of bright obstacles with the bundled (dark) template must find
 none and say why (its hint is shown).
 
-``--speed-only`` times the default per frame (the designed filter kept) and one call that
-designs its filter, against ``cv2.matchTemplate`` (TM_CCORR_NORMED, a template of the
-obstacle's size at that resolution) at 640 x 480 and 1280 x 960, alternated in rounds.
+A whole run (every row, six layouts, the speed) writes its tables to
+``benchmarks/results/bench_webcam.md``. ``--speed-only`` times the default per frame (the
+designed filter kept) and one call that designs its filter, against ``cv2.matchTemplate``
+(TM_CCORR_NORMED, a template of the obstacle's size at that resolution) at 640 x 480 and
+1280 x 960, alternated in rounds.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _webcam as W  # noqa: E402
 import cv2  # noqa: E402
+from _results import record  # noqa: E402
 
 from pbpf_lab.metrics import score  # noqa: E402
 from pbpf_lab.template import bundled_template, make_template  # noqa: E402
@@ -353,14 +356,17 @@ def main() -> int:
     ap.add_argument("--speed-only", action="store_true")
     ap.add_argument("--skip-speed", action="store_true")
     args = ap.parse_args()
-    if not args.speed_only:
-        sel = rows()
-        if args.rows:
-            keys = [k.strip() for k in args.rows.split(",")]
-            sel = [r for r in sel if any(k in r.name for k in keys)]
-        run_rows(sel, args.layouts)
-    if not args.skip_speed:
-        speed(args.repeats)
+    # Only a whole run (every row, six layouts, the speed) is written to benchmarks/results.
+    whole = args.layouts == 6 and not args.rows and not (args.speed_only or args.skip_speed)
+    with record("bench_webcam", save_it=whole):
+        if not args.speed_only:
+            sel = rows()
+            if args.rows:
+                keys = [k.strip() for k in args.rows.split(",")]
+                sel = [r for r in sel if any(k in r.name for k in keys)]
+            run_rows(sel, args.layouts)
+        if not args.skip_speed:
+            speed(args.repeats)
     return 0
 
 
