@@ -251,7 +251,7 @@ def sizes(layouts: int = 20):
         img = synthesize_scene(obs, (480, 640), rng=seed).image
         found = [detect(img).obstacles_px, detect(img, settings=wide).obstacles_px]
         found += [fn(img, rr) for fn in peers.values()]
-        for n, f in zip(rows, found):
+        for n, f in zip(rows, found, strict=True):
             s = score(f, obs)
             rows[n].append((s.missed, s.false, s.le_px, s.re_px))
     for n, r in rows.items():
@@ -346,7 +346,7 @@ def speed(repeats: int):
         f"| cv2.matchTemplate TM_CCORR_NORMED 40x40 (baseline; {min(base_ms):.2f}-"
         f"{max(base_ms):.2f} ms over the variants' rounds) | {t['matchTemplate']:.2f} | 1.00 |"
     )
-    for k, st in variants.items():
+    for k in variants:
         syn, frame = f"{k}: synthesis", f"{k}: frame"
         print(f"| {k}: filter synthesis + first detection | {t[syn]:.1f} | {t[syn, 'ratio']:.1f} |")
         print(

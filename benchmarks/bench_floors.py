@@ -136,7 +136,7 @@ def cell(rows) -> str:
     return f"{int(r[:, 0].sum())}/{int(r[:, 1].sum())}, {le:.2f}/{re:.2f}"
 
 
-def main() -> int:
+def main() -> int:  # noqa: C901 - one table per floor, its rows and the peers side by side
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--patterns", type=Path, default=GIMP, help="GIMP's patterns folder (Debian's gimp-data)"
@@ -160,7 +160,7 @@ def main() -> int:
         for contrast in ("std 0.06", "photo"):
             fl = floor_reflectance(gray, contrast)
             cases = []
-            for k, (lname, obs) in enumerate(layouts()):
+            for k, (_, obs) in enumerate(layouts()):
                 scene = synthesize_scene(obs, SHAPE, rng=700 + k, floor=fl)
                 empty = synthesize_scene([], SHAPE, rng=800 + k, floor=fl).image
                 cases.append((obs, scene.image, empty))

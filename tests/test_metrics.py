@@ -69,14 +69,14 @@ def test_dc_against_its_definition_on_random_planes():
         )
         yy, xx = np.mgrid[:h, :w]
         d2 = [(xx - x) ** 2 + (yy - y) ** 2 for x, y, _ in t]
-        outside = np.all([d > r * r for d, r in zip(d2, t[:, 2])], axis=0)
+        outside = np.all([d > r * r for d, r in zip(d2, t[:, 2], strict=True)], axis=0)
         cb = float(np.abs(c[outside]).max()) if outside.any() else 0.0
         ct = np.array(
             [
                 c[d <= max(0.5 * r, 1.0) ** 2].max()
                 if (d <= max(0.5 * r, 1.0) ** 2).any()
                 else np.nan
-                for d, r in zip(d2, t[:, 2])
+                for d, r in zip(d2, t[:, 2], strict=True)
             ],
             dtype=float,
         )
