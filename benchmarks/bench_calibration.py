@@ -54,8 +54,8 @@ from _results import fragment, record  # noqa: E402
 
 from pbpf_lab.camera import calibrate_lens  # noqa: E402
 from pbpf_lab.detection import detect  # noqa: E402
-from pbpf_lab.floor import FloorMap, locate  # noqa: E402
-from pbpf_lab.floor_detection import FloorCalibration, detect_on_floor
+from pbpf_lab.floor import FloorMap  # noqa: E402
+from pbpf_lab.floor_detection import FloorCalibration, detect_on_floor, locate  # noqa: E402
 from pbpf_lab.markers import floor_from_markers  # noqa: E402
 from pbpf_lab.metrics import match_obstacles, score  # noqa: E402
 from pbpf_lab.template import bundled_template  # noqa: E402

@@ -285,7 +285,6 @@ def detect_on_floor(
     metres_per_px=None,
     obstacle_diameter_m: float | None = None,
     settings=None,
-    gmf=None,
     robot_marker: int | None = None,
     pose_settings=None,
 ) -> FloorDetection:
@@ -311,7 +310,7 @@ def detect_on_floor(
         The frame.
     calibration : FloorCalibration
         The lens, the floor points or markers, the bounds.
-    template, radius_px, background, metres_per_px, obstacle_diameter_m, gmf
+    template, radius_px, background, metres_per_px, obstacle_diameter_m
         As for :func:`~pbpf_lab.detection.detect`.
     settings : DetectionSettings, optional
         The detector's settings (default: its defaults).
@@ -350,9 +349,7 @@ def detect_on_floor(
         ps = PoseSettings() if pose_settings is None else pose_settings
         sight = find_robot(frame, robot_marker, to_floor=1.0, settings=ps)
         frame = without_robot(frame, sight.pose, ps)
-    kw = dict(
-        template=template, radius_px=radius_px, background=background, gmf=gmf, settings=settings
-    )
+    kw = dict(template=template, radius_px=radius_px, background=background, settings=settings)
     if calibration.calibrates_floor:
         d, taken = _detect_on_plane(frame, calibration, metres_per_px, obstacle_diameter_m, kw)
     else:
@@ -408,9 +405,8 @@ def _detect_on_plane(frame, calibration, metres_per_px, obstacle_diameter_m, kw)
     seen, fm = (
         (frame, taken) if lens is None else (lens.undistort_image(frame), taken.undistorted())
     )
-    if kw["gmf"] is None:  # a filter given has its radii
-        bounds = calibration.bounds_m or fm.bounds_m()
-        kw = {**kw, "settings": settings_for_floor(fm, kw["settings"], radius_m, bounds)}
+    bounds = calibration.bounds_m or fm.bounds_m()
+    kw = {**kw, "settings": settings_for_floor(fm, kw["settings"], radius_m, bounds)}
     return detect(seen, metres_per_px=floor_scale(fm), **kw), taken
 
 
@@ -438,13 +434,21 @@ def settings_for_floor(floor: FloorMap, settings, radius_m: float | None, bounds
     """``settings`` (a :class:`~pbpf_lab.detection.DetectionSettings`) searching the radii at
     which ``floor``'s camera sees obstacles of ``radius_m`` over the workspace
     (:meth:`FloorMap.radius_range_px`), unless they already name a range or the radius is
-    not known.
+    not known; and an obstacle whose peak lies off its edge's circle centred on that circle
+    (:data:`RECENTRE_OFF_CIRCLE_PX`: at a tilt an obstacle's image is an ellipse).
     """
     import dataclasses
 
+    if settings.recentre_off_circle_px is None:  # tilted obstacles are ellipses
+        settings = dataclasses.replace(settings, recentre_off_circle_px=RECENTRE_OFF_CIRCLE_PX)
     if radius_m is None or settings.radius_range_px is not None:
         return settings
     return dataclasses.replace(settings, radius_range_px=floor.radius_range_px(radius_m, bounds_m))
+
+
+#: :attr:`~pbpf_lab.detection.DetectionSettings.recentre_off_circle_px` on a calibrated
+#: floor, px.
+RECENTRE_OFF_CIRCLE_PX = 1.5
 
 
 def floor_scale(floor: FloorMap):

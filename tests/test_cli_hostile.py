@@ -999,8 +999,9 @@ def test_the_floor_mask_of_a_large_template_is_made_on_a_smaller_image(monkeypat
     monkeypatch.setattr(gmf.cv2, "GaussianBlur", recorded)
     img = np.full((600, 800), 0.6) + np.random.default_rng(0).normal(0, 0.01, (600, 800))
     for radius, scaled in ((10.0, False), (150.0, True)):
+        tpl = disk_template(radius)  # made first: it measures its own edge's blur
         sizes.clear()
-        gmf.floor_statistics(img, disk_template(radius))
+        gmf.floor_statistics(img, tpl)
         (shape, sigma), *_ = sizes
         assert (shape[0] < 600) == scaled and sigma <= gmf.MASK_FULL_SIGMA_PX * 2
 

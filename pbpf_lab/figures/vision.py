@@ -198,7 +198,8 @@ def _legend_below(ax) -> None:
 
 def plot_floor(located, ax=None, title=None):
     """The camera's view beside the floor seen from above: a
-    :class:`~pbpf_lab.floor_detection.FloorDetection` (obstacles, workspace, floor points or markers).
+    :class:`~pbpf_lab.floor_detection.FloorDetection` (obstacles, workspace, floor points or
+    markers).
 
     With ``ax`` only the rectified floor is drawn on it.
     """

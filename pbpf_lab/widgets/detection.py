@@ -488,14 +488,14 @@ class DetectionExplorer(FigureWidget):
             self._floor_map_key = key
         return cal, self._floor_map
 
-    def _calibrated_kwargs(self, fm, kwargs: dict) -> tuple[DetectionSettings, dict]:
+    def _calibrated_kwargs(self, fm, kept: bool) -> tuple[DetectionSettings, dict]:
         if fm is None and getattr(self, "_range_from_floor", False):
             self._show_range(self._default_range)  # the floor's range leaves with the floor
             self._range_from_floor = False
         settings = self.detector_settings()
         if fm is None:
             return settings, self.scale_kwargs()
-        if "gmf" not in kwargs:  # a new filter: for the radii the floor implies
+        if not kept:  # a new filter: for the radii the floor implies
             settings = settings_for_floor(
                 fm,
                 dataclasses.replace(settings, radius_range_px=None),
@@ -518,7 +518,11 @@ class DetectionExplorer(FigureWidget):
             self.radius_range.observe(self._redetect, names="value")
 
     def _detect(
-        self, images: bool, headline: str = "cannot detect with these settings", **kwargs
+        self,
+        images: bool,
+        headline: str = "cannot detect with these settings",
+        detector=None,
+        **kwargs,
     ) -> bool:
         self._notes = []
         try:
@@ -530,8 +534,11 @@ class DetectionExplorer(FigureWidget):
             frame, lens = self._frame_seen(cal)
             if fm is not None and lens is not None:
                 fm = fm.undistorted()
-            settings, scale = self._calibrated_kwargs(fm, kwargs)
-            d = detect(frame, settings=settings, **scale, **kwargs)
+            settings, scale = self._calibrated_kwargs(fm, kept=detector is not None)
+            if detector is not None:  # the last detection's filter, kept by its detector
+                d = detector.detect(frame, settings=settings, **scale)
+            else:
+                d = detect(frame, settings=settings, **scale, **kwargs)
             h, w = d.image_shape
             floor = fm or FloorMap.from_scale(d.metres_per_px, (w, h), lens).undistorted()
             located = locate(d, floor)
@@ -606,7 +613,7 @@ class DetectionExplorer(FigureWidget):
 
     def _new_threshold(self, change=None) -> None:
         # The filter is the scene's: reuse it, only the peaks (or the scale) change.
-        self._detect(images=False, gmf=self.detection.gmf)
+        self._detect(images=False, detector=self.detection.detector)
 
     def _uploaded(self, change) -> None:
         files = change["new"]
