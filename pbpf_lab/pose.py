@@ -56,6 +56,16 @@ _MAX_SHIFT_CELLS = 1.0
 #: match: the frames of benchmarks/bench_robot.py reach 0.98; another marker of the
 #: dictionary in its place 0.72, its black border matching).
 _TRACK_CORRELATION = 0.9
+#: The smallest undecoded quad matched by its pattern, px a side (4/3 px a cell): smaller
+#: quads of blurred texture reach the correlation above without being a marker (measured
+#: on the frames of benchmarks/bench_robot.py: up to 0.89 at 6 px, 0.85 from 8 px).
+_MATCH_MIN_SIDE_PX = 8.0
+#: Template pixels per marker cell where undecoded quads are compared with the pattern.
+_COARSE_CELL_PX = 3
+#: Undecoded quads aligned by their pattern, best correlated first.
+_MATCH_TRIES = 3
+#: The decoder's quad against the marker's black square on blurred frames (0.91-0.94).
+_CONTOUR_GROWTH = 1.0 / 0.92
 
 
 class SightingOutcome(str, Enum):
@@ -73,6 +83,10 @@ class PoseSettings:
     ----------
     refine : bool
         Refine the corners by aligning the marker's pattern with the frame. Default True.
+    match_undecoded : bool
+        Where the decoder finds the marker's square but cannot read its bits, identify it
+        by its whole pattern (:func:`match_candidates`) before searching upsampled.
+        Default True.
     upsample : int
         Where the marker is not found at full resolution, search again with the frame (or
         the region round ``hint_px``) upsampled this many times; 1 for never. Default 3.
@@ -90,6 +104,7 @@ class PoseSettings:
     """
 
     refine: bool = True
+    match_undecoded: bool = True
     upsample: int = 3
     blur_px: float = 1.0
     marker_side_m: float = 0.036
@@ -99,6 +114,7 @@ class PoseSettings:
     def __post_init__(self) -> None:
         """Check every setting's range."""
         checks.setting(self, "refine", checks.boolean)
+        checks.setting(self, "match_undecoded", checks.boolean)
         checks.setting(self, "upsample", checks.integer, lo=1, hi=4)
         checks.setting(self, "blur_px", checks.in_range, 0.1, 5.0)
         checks.setting(self, "marker_side_m", checks.in_range, 0.005, 1.0)
@@ -225,13 +241,89 @@ def _detector() -> cv2.aruco.ArucoDetector:
 
 
 def _aruco(gray8: np.ndarray) -> dict[int, np.ndarray]:
-    corners, ids, _ = _detector().detectMarkers(gray8)
-    if ids is None:
-        return {}
+    return _aruco_and_candidates(gray8)[0]
+
+
+def _aruco_and_candidates(gray8: np.ndarray) -> tuple[dict[int, np.ndarray], list[np.ndarray]]:
+    # The decoded markers, and the quads the decoder found but could not read.
+    corners, ids, rejected = _detector().detectMarkers(gray8)
     out: dict[int, np.ndarray] = {}
-    for c, i in zip(corners, ids.ravel(), strict=True):
-        out.setdefault(int(i), np.asarray(c, dtype=np.float64).reshape(4, 2))
-    return out
+    if ids is not None:
+        for c, i in zip(corners, ids.ravel(), strict=True):
+            out.setdefault(int(i), np.asarray(c, dtype=np.float64).reshape(4, 2))
+    return out, [np.asarray(c, dtype=np.float64).reshape(4, 2) for c in rejected]
+
+
+def match_candidates(
+    image: np.ndarray,
+    candidates_px,
+    marker_id: int,
+    blur_px: float = 1.0,
+    tries: int = _MATCH_TRIES,
+) -> np.ndarray | None:
+    """The marker among quads the decoder found but could not read, by its whole pattern.
+
+    Each quad of at least ``_MATCH_MIN_SIDE_PX`` a side is sampled in the marker's frame and
+    correlated with the marker's (blurred) pattern in its four rotations; the ``tries`` best
+    are aligned with the frame (:func:`refine_corners`) and the first to reach the tracking's
+    correlation is the marker: its corners, top-left first as printed. None where none does.
+    A blur the bits cannot be thresholded through (a frame resampled in perspective, or a
+    softer lens) leaves the pattern's correlation high: 0.97 for this marker against at most
+    0.85 for any other quad of the frames of ``benchmarks/bench_robot.py``.
+    """
+    img = np.asarray(image, dtype=np.float32)
+    if img.max() > 1.5:  # 8-bit
+        img = (img / 255.0).astype(np.float32)
+    scored = []
+    for q in candidates_px:
+        q = np.asarray(q, dtype=np.float64).reshape(4, 2)
+        side = float(np.mean(np.hypot(*(q - np.roll(q, -1, axis=0)).T)))
+        if side < _MATCH_MIN_SIDE_PX:
+            continue
+        # The quad traced by the decoder lies inside the blurred border: grown to its edge.
+        c = q.mean(axis=0)
+        q = c + (q - c) * _CONTOUR_GROWTH
+        turns, src = _coarse_templates(marker_id, round(blur_px * MARKER_CELLS / side, 1))
+        patch = cv2.warpPerspective(
+            img,
+            cv2.getPerspectiveTransform(src, q.astype(np.float32)),
+            turns.shape[1:][::-1],
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+        )
+        patch = patch - patch.mean()
+        norm = float(np.sqrt((patch * patch).sum()))
+        if norm == 0:
+            continue
+        rho = turns.reshape(4, -1) @ patch.ravel() / norm
+        # The printed top-left at q[r]: the patch shows the pattern turned r quarters
+        # clockwise.
+        scored += [(float(rho[r]), np.roll(q, -r, axis=0)) for r in range(4)]
+    scored.sort(key=lambda a: -a[0])
+    for _, q in scored[:tries]:
+        out = refine_corners(img, q, marker_id, blur_px, _TRACK_CORRELATION)
+        if out is not None:
+            return out
+    return None
+
+
+@lru_cache(maxsize=256)
+def _coarse_templates(marker_id: int, blur_cells: float) -> tuple[np.ndarray, np.ndarray]:
+    # The marker's pattern at _COARSE_CELL_PX a cell (enough to tell markers apart), zero
+    # mean and unit norm, turned 0-3 quarters clockwise; and its corners (as _template's).
+    cells = np.pad(marker_cells(marker_id), 1, constant_values=1.0)
+    t = np.kron(cells, np.ones((_COARSE_CELL_PX, _COARSE_CELL_PX))).astype(np.float32)
+    t = np.asarray(cv2.GaussianBlur(t, (0, 0), max(blur_cells, 0.05) * _COARSE_CELL_PX))
+    t -= t.mean()
+    t /= np.sqrt((t * t).sum())
+    turns = np.stack([np.rot90(t, -r) for r in range(4)])
+    turns.setflags(write=False)
+    a, b = _COARSE_CELL_PX - 0.5, (MARKER_CELLS + 1) * _COARSE_CELL_PX - 0.5
+    return turns, np.array([[a, a], [b, a], [b, b], [a, b]], dtype=np.float32)
+
+
+def _uint8(image) -> np.ndarray:
+    img = np.asarray(image)
+    return img if img.dtype == np.uint8 else np.rint(np.clip(img, 0, 1) * 255).astype(np.uint8)
 
 
 def detect_markers(
@@ -248,8 +340,7 @@ def detect_markers(
     """
     upsample = checks.integer("upsample", upsample, lo=1, hi=8)
     roi_px = checks.positive("roi_px", roi_px)
-    img = np.asarray(image)
-    gray8 = img if img.dtype == np.uint8 else np.rint(np.clip(img, 0, 1) * 255).astype(np.uint8)
+    gray8 = _uint8(image)
     if upsample <= 1:
         return _aruco(gray8)
     x0 = y0 = 0
@@ -497,7 +588,7 @@ def find_robot(
             pose = pose_from_corners(tracked, marker_id, to_floor, guess, True, "tracked")
             return _found(pose, ())
         hint = tuple(_centre(guess))
-    found = _search(gray, marker_id, settings.upsample, hint)
+    found = _search(gray, marker_id, settings, hint)
     others = tuple(sorted(i for i in found if i != marker_id))
     if marker_id not in found:
         seen = ""
@@ -514,17 +605,20 @@ def find_robot(
     return _found(_measure(gray, found[marker_id], marker_id, to_floor, settings), others)
 
 
-def _search(gray, marker_id: int, upsample: int, hint) -> dict[int, np.ndarray]:
-    # Near the prediction first (a small region upsampled: fast), then the whole frame,
-    # then the whole frame upsampled.
-    found: dict[int, np.ndarray] = {}
-    tries = [(upsample, hint)] if hint is not None else []
-    tries += [(1, None), (upsample, None)]
-    for k, where in tries:
-        if marker_id in found:
-            break
-        if k > 1 or where is None:
-            found = {**detect_markers(gray, k, where), **found}
+def _search(gray, marker_id: int, settings: PoseSettings, hint) -> dict[int, np.ndarray]:
+    # Near the prediction first (a small region upsampled: fast), then the whole frame, its
+    # undecoded quads matched by the marker's pattern, then the whole frame upsampled.
+    k = settings.upsample
+    found = detect_markers(gray, k, hint) if hint is not None and k > 1 else {}
+    if marker_id not in found:
+        decoded, undecoded = _aruco_and_candidates(_uint8(gray))
+        found = {**decoded, **found}
+        if marker_id not in found and settings.match_undecoded:
+            q = match_candidates(gray, undecoded, marker_id, settings.blur_px)
+            if q is not None:
+                found[marker_id] = q
+    if marker_id not in found and k > 1:
+        found = {**detect_markers(gray, k), **found}
     return found
 
 
