@@ -2,6 +2,7 @@
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -97,7 +98,8 @@ def test_tracked_through_blur_the_decoder_cannot_read(map0_camera):
     rng = np.random.default_rng(2)
     for pose in free_poses(m.workspace(), rng, 4):
         frame = cam.render(pose, rng)
-        assert not find_robot(frame, 0, settings=PoseSettings(upsample=1)).found
+        decoder = PoseSettings(upsample=1, match_undecoded=False)
+        assert not find_robot(frame, 0, settings=decoder).found
         off = (pose[0] + 0.003, pose[1] - 0.003, pose[2] + 3)
         prior = pose_from_corners(corners_px(off), 0, S)
         s = find_robot(frame, 0, prior=prior)
@@ -174,3 +176,54 @@ def test_same_seed_same_frame():
     a, b = cam.render((0.3, 0.2, 5.0), rng=3), cam.render((0.3, 0.2, 5.0), rng=3)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, cam.render((0.3, 0.2, 5.0), rng=4))
+
+
+def tilt_view(far_width=0.85, shape=(480, 640)):
+    """Floor px (the overhead frame) -> a tilted camera's px: the far (top) side narrower."""
+    h, w = shape
+    m = (1 - far_width) / 2 * w
+    src = np.float32([[0, 0], [w, 0], [w, h], [0, h]])
+    dst = np.float32([[m, 24], [w - m, 24], [w, h], [0, h]])
+    return cv2.getPerspectiveTransform(src, dst)
+
+
+def tilted_frame(cam, pose, view, rng):
+    """The frame a tilted camera takes: the floor resampled in perspective, then the lens's
+    blur and the noise.
+    """
+    refl = cv2.warpPerspective(cam.reflectance(pose), view, (640, 480), flags=cv2.INTER_LINEAR)
+    return cam.finish(refl, rng)
+
+
+def test_tilted_marker_found_by_its_pattern_where_its_bits_are_unreadable(map0_camera):
+    m, cam = map0_camera
+    view = tilt_view()
+    inverse = np.linalg.inv(view)
+
+    def to_floor(p):
+        p = np.asarray(p, dtype=np.float64).reshape(-1, 1, 2)
+        return cv2.perspectiveTransform(p, inverse).reshape(-1, 2) * S
+
+    rng = np.random.default_rng(5)
+    unread = 0
+    for pose in free_poses(m.workspace(), rng, 6):
+        frame = tilted_frame(cam, pose, view, rng)
+        old = find_robot(frame, 0, to_floor=to_floor, settings=PoseSettings(match_undecoded=False))
+        unread += not old.found
+        s = find_robot(frame, 0, to_floor=to_floor)
+        assert s.found and s.pose.source == "detected" and s.pose.refined
+        assert math.hypot(s.pose.x_m - pose[0], s.pose.y_m - pose[1]) < 0.005
+        assert angle_err(s.pose.heading_deg, pose[2]) < 2
+    assert unread >= 3  # the decoder alone reads few of these markers
+
+
+def test_pattern_match_refuses_another_marker_on_a_tilted_frame(map0_camera):
+    m = map0_camera[0]
+    view = tilt_view()
+    rng = np.random.default_rng(6)
+    for marker in (1, 7, 23):
+        cam = FrameRenderer(m.truth_px, seed=100, look=RobotLook(marker_id=marker))
+        for pose in free_poses(m.workspace(), rng, 2):
+            frame = tilted_frame(cam, pose, view, rng)
+            assert not find_robot(frame, 0, settings=PoseSettings(upsample=1)).found
+            assert find_robot(frame, marker, settings=PoseSettings(upsample=1)).found
