@@ -17,7 +17,7 @@ from pbpf_lab.errors import InputError
 from pbpf_lab.floor import FloorMap
 from pbpf_lab.maps import BUNDLED_SEEDS, paper_map
 from pbpf_lab.markers import MarkerLayout, paint_marker
-from pbpf_lab.pose import find_robot
+from pbpf_lab.pose import PoseSettings, find_robot
 from pbpf_lab.robot import RobotSettings
 from pbpf_lab.robot_scene import FrameRenderer, paint_robot
 from pbpf_lab.workspace import METRES_PER_PX as S
@@ -210,11 +210,15 @@ def test_drive_tracks_from_the_start_pose_it_is_given():
         cam = SimulatedCamera(renderer, bot, rng=1)
         return drive(cmds, cam, bot, ws, to_floor=floor, **kw), cam, bot
 
-    # Decoded afresh, this seed's first tilted frame loses the marker; tracked from the
-    # start pose, it does not.
-    assert "lost" in {e.event for e in run()[0].log}
-    r, cam, bot = run(start_pose=seen)
+    # Read by the decoder alone, this seed's first tilted frame loses the marker; tracked
+    # from the start pose, it does not; and the marker's pattern finds it afresh too.
+    decoder = PoseSettings(match_undecoded=False)
+    assert "lost" in {e.event for e in run(pose_settings=decoder)[0].log}
+    r, cam, bot = run(start_pose=seen, pose_settings=decoder)
     assert r.reached and r.measurement_errors()[0].max() < 0.005
     assert "lost" not in {e.event for e in r.log}
+    fresh = run()[0]
+    assert fresh.reached and "lost" not in {e.event for e in fresh.log}
+    assert fresh.measurement_errors()[0].max() < 0.005
     with pytest.raises(InputError, match="start_pose must be a RobotPose"):
         drive(cmds, cam, bot, ws, to_floor=floor, start_pose=start)
