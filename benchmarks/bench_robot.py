@@ -14,7 +14,8 @@
    floor (``floor_from_markers``); each calibration's own error against the true
    homography over the frame is printed under its table. Errors in mm and deg: median,
    95th percentile and worst; the time per frame, median, with raw ``detectMarkers`` as the
-   baseline in the same run.
+   baseline in the same run; *bits decoded only* is ``find_robot`` without identifying the
+   undecoded squares by the marker's pattern (``PoseSettings(match_undecoded=False)``).
 2. **Closed loop** (``--loop``, or the whole script): the six Table 2 missions (best of 30
    PBPF runs), ``ROBOT_SEEDS`` runs each with 2 % wheel noise, executed open loop, with the
    pose fed from the simulator (1 mm, 1 deg of noise: ``RobotSettings.relocalize_every_m``),
@@ -25,8 +26,10 @@
 3. **Closed loop from the tilted camera** (``--tilted-loop``): the same missions,
    ``TILTED_SEEDS`` runs each, driven from the tilted camera's frames with the pose on the
    true homography and on the floor calibrated from four points; *start decoded* counts the
-   runs where one of 30 frames at the start decoded the marker (as ``pbpf-lab drive`` needs
-   before it plans); in the others the drive tracks from the start 3 mm and 3 deg off.
+   runs where ``find_robot`` found the marker afresh (its bits decoded, or its pattern
+   matched among the decoder's squares) on one of 30 frames at the start (as
+   ``pbpf-lab drive`` needs before it plans); in the others the drive tracks from the start
+   3 mm and 3 deg off.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_robot.py [--pose | --loop | --tilted-loop]
 [--poses N]``.
@@ -105,16 +108,20 @@ def _err(est, true) -> tuple[float, float]:
 
 
 REFINED = "pbpf_lab.pose (ECC refined)"
+DECODER_ONLY = "pbpf_lab.pose, bits decoded only (match_undecoded=False)"
 
 
 def _ours(frame, pose, to_floor, prior, res) -> None:
-    t0 = time.perf_counter()
-    sight = find_robot(frame, 0, to_floor=to_floor, settings=PoseSettings())
-    res["times"][REFINED].append(time.perf_counter() - t0)
-    for name, s in (
-        (REFINED, sight),
-        (TRACKED, find_robot(frame, 0, to_floor=to_floor, prior=prior)),
+    sights = {}
+    for name, settings in (
+        (REFINED, PoseSettings()),
+        (DECODER_ONLY, PoseSettings(match_undecoded=False)),
     ):
+        t0 = time.perf_counter()
+        sights[name] = find_robot(frame, 0, to_floor=to_floor, settings=settings)
+        res["times"][name].append(time.perf_counter() - t0)
+    sights[TRACKED] = find_robot(frame, 0, to_floor=to_floor, prior=prior)
+    for name, s in sights.items():
         if s.found:
             res["found"][name] += 1
             res["errs"][name].append(_err(s.pose.pose_m, pose))
@@ -197,12 +204,12 @@ def pose_section(n: int, floor: str | None) -> dict:
             p = cv2.perspectiveTransform(p, Hinv)
         return p.reshape(-1, 2) * s
 
-    names = (REFINED, TRACKED, *PEERS)
+    names = (REFINED, DECODER_ONLY, TRACKED, *PEERS)
     res = {
         "errs": {k: [] for k in names},
         "found": dict.fromkeys(names, 0),
         "n": n,
-        "times": {REFINED: [], "cv2.aruco raw corners": []},
+        "times": {REFINED: [], DECODER_ONLY: [], "cv2.aruco raw corners": []},
         "map_error_mm": None if fm is None else _map_error_mm(fm, Hinv),
     }
     for pose in _random_poses(rng, n, m.workspace(), look):
@@ -253,10 +260,12 @@ def print_pose(res: dict, title: str) -> None:
             f"mean, {worst:.2f} mm at worst"
         )
     t_ref = np.median(res["times"][REFINED])
+    t_dec = np.median(res["times"][DECODER_ONLY])
     t_raw = np.median(res["times"]["cv2.aruco raw corners"])
     print(
-        f"\ntime per frame, median: find_robot {1000 * t_ref:.1f} ms, cv2.aruco "
-        f"detectMarkers {1000 * t_raw:.1f} ms ({t_ref / t_raw:.2f}x)"
+        f"\ntime per frame, median: find_robot {1000 * t_ref:.1f} ms, its bits decoded only "
+        f"{1000 * t_dec:.1f} ms ({t_ref / t_dec:.2f}x), cv2.aruco detectMarkers "
+        f"{1000 * t_raw:.1f} ms ({t_ref / t_raw:.2f}x)"
     )
 
 
