@@ -5,9 +5,14 @@ heading (docs/robot.md). :func:`find_robot` finds it and measures the pose:
 
 1. **Detection**: OpenCV's ArUco detector (``cv2.aruco.ArucoDetector``) gives the marker's
    four corners to about half a pixel. A marker of two pixels per cell (13 px at the
-   paper's scale) is missed in one frame in four at full resolution, so where it is not
-   found the frame is searched again upsampled (``upsample``); with a little more blur
-   (1 px) the decoder misses nearly all of them.
+   paper's scale) is missed in one frame in four at full resolution; with a little more
+   blur (1 px, or a frame resampled in perspective: a tilted camera's) the decoder misses
+   nearly all of them. It still finds the marker's black square, though, and cannot read
+   its bits: so the squares it could not read are compared with the marker's whole
+   pattern, blurred as the frame is, in its four rotations (:func:`match_candidates`), and
+   the best aligned with the frame as in step 3; one that reaches the tracking's
+   correlation is the marker. Only where that fails too is the frame searched again
+   upsampled (``upsample``).
 2. **Tracking**: while the robot drives, its last pose and the motion since predict where
    the marker is (``prior``, ``expected_m``); its pattern is aligned with the frame from
    there (step 3) without decoding its bits, and accepted where it matches (correlation
