@@ -567,8 +567,7 @@ def drive(
     start_pose : RobotPose, optional
         The robot's pose measured before the drive (on the frame the plan was made on, with
         the same ``to_floor``): the first frames track the marker from it instead of
-        decoding it afresh, which a tilted camera's frames often do not allow
-        (docs/robot.md).
+        finding it afresh, which works through more blur (docs/robot.md).
 
     Returns
     -------

@@ -241,8 +241,8 @@ def _locate(args, calibration, frame):
 
 def _first_frame(args, camera, robot):
     """A frame the robot's marker is decoded on, grabbing frames for up to
-    ``--marker-lost-s`` (on the driver's clock), as the drive waits for a lost marker: on a
-    tilted camera one frame in four decodes it (docs/robot.md). The last frame when none did.
+    ``--marker-lost-s`` (on the driver's clock), as the drive waits for a lost marker: a
+    frame can miss it (blur, glare, a hand over it). The last frame when none did.
     """
     from ..pose import find_robot
 
