@@ -227,3 +227,16 @@ def test_pattern_match_refuses_another_marker_on_a_tilted_frame(map0_camera):
             frame = tilted_frame(cam, pose, view, rng)
             assert not find_robot(frame, 0, settings=PoseSettings(upsample=1)).found
             assert find_robot(frame, marker, settings=PoseSettings(upsample=1)).found
+
+
+@pytest.mark.parametrize("name", ["map1", "map3", "map5"])
+def test_no_robot_no_pattern_match_among_the_obstacles(name):
+    # Every square the decoder leaves unread among a map's textured obstacles, overhead and
+    # tilted, is refused by the pattern: no robot where there is none.
+    m = paper_map(name)
+    cam = FrameRenderer(m.truth_px, seed=100)
+    rng = np.random.default_rng(7)
+    for view in (np.eye(3), tilt_view()):
+        frame = tilted_frame(cam, None, view, rng)
+        for marker in (0, 1, 2):
+            assert not find_robot(frame, marker, settings=PoseSettings(upsample=1)).found
