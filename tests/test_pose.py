@@ -137,15 +137,17 @@ def test_chassis_is_never_an_obstacle(map0_camera):
     m, cam = map0_camera
     pose = (0.25, 1.0, 30.0)  # free floor on map0
     assert m.workspace().clearance_m(pose[:2], 0.03) > 0.02
-    # A dark chassis of an obstacle's size: the detector takes it for one ...
+    # A dark chassis of an obstacle's size, a marker on it: no obstacle to the detector,
+    # which takes no robot for one (docs/vision.md) ...
     dark = FrameRenderer(
         m.truth_px,
         seed=100,
         look=RobotLook(chassis_radius_m=0.05, chassis_level=0.25, marker_side_m=0.05),
     )
     frame = dark.render(pose, rng=1)
-    assert detect(frame).n_obstacles == len(m.truth_px) + 1
-    # ... until its disk is filled from the floor round it.
+    assert detect(frame).n_obstacles == len(m.truth_px)
+    # ... and the robot's pose takes it out of the frame all the same: its disk filled from
+    # the floor round it, the obstacles found where the empty floor's are.
     settings = PoseSettings(chassis_radius_m=0.05, marker_side_m=0.05)
     s = find_robot(frame, 0, settings=settings)
     assert s.found
