@@ -52,7 +52,7 @@ def _is_bool(value: Any) -> bool:
     return isinstance(value, (bool, np.bool_))
 
 
-def finite(name: str, value: float, error: type[InputError] = SettingsError) -> float:
+def finite(name: str, value: object, error: type[InputError] = SettingsError) -> float:
     """Return ``value`` as a float, or raise ``error`` if it is not a finite number.
 
     A number is a real scalar (an int, a float, a numpy scalar or 0-d array, or text such
@@ -61,7 +61,7 @@ def finite(name: str, value: float, error: type[InputError] = SettingsError) -> 
     if _is_bool(value) or (isinstance(value, np.ndarray) and value.ndim > 0):
         raise error(f"{name} must be a number, got {describe(value)}")
     try:
-        x = float(value)
+        x = float(value)  # type: ignore[arg-type]  # whatever float() refuses is said below
     except (TypeError, ValueError):
         raise error(f"{name} must be a number, got {describe(value)}") from None
     except OverflowError:  # an integer beyond a float's range

@@ -243,7 +243,7 @@ def _taper(f: np.ndarray, win: np.ndarray, taper_px: int, *, out: np.ndarray) ->
     """``out = (f - mean(f)) · win``, the window applied only on its border band (inside it
     the window is 1): one pass over the frame instead of two.
     """
-    cv2.subtract(f, cv2.mean(f)[0], dst=out)
+    cv2.subtract(f, cv2.mean(f)[0], dst=out)  # type: ignore[call-overload]  # OpenCV takes a scalar
     h, w = f.shape
     kh, kw = min(int(taper_px), h // 2), min(int(taper_px), w // 2)  # as border_taper
     for rows, cols in (
@@ -422,9 +422,9 @@ def find_peaks(
         # The pixels over the threshold (few) by OpenCV's vectorised compare and scan, then
         # which of them are 3x3 local maxima (compiled: a loop over them).
         if negative:
-            over = cv2.findNonZero(cv2.compare(c, -float(threshold), cv2.CMP_LT))
+            over = cv2.findNonZero(cv2.compare(c, -float(threshold), cv2.CMP_LT))  # type: ignore[call-overload]
         else:
-            over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))
+            over = cv2.findNonZero(cv2.compare(c, float(threshold), cv2.CMP_GT))  # type: ignore[call-overload]
         none = np.zeros(0, np.int64)
         cand = none if over is None else _local_maxima(c, over.reshape(-1, 2), sign)
     if len(cand) == 0:

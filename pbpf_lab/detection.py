@@ -128,14 +128,14 @@ def bank_for_range(
                 f"filters for a template of {template_radius_px:.1f} px; "
                 "narrow it, or use a template nearer its middle"
             )
-    scales = tuple(round(v, 4) for v in reversed(scales))
-    if scales[0] < 0.25 or scales[-1] > 4.0:
+    bank = tuple(round(v, 4) for v in reversed(scales))
+    if bank[0] < 0.25 or bank[-1] > 4.0:
         raise SettingsError(
             f"radius range {r_min:g}:{r_max:g} px needs filters from "
-            f"{scales[0]:.2g}x to {scales[-1]:.2g}x the template's "
+            f"{bank[0]:.2g}x to {bank[-1]:.2g}x the template's "
             f"{template_radius_px:.1f} px radius; at most 0.25x-4x"
         )
-    return scales
+    return bank
 
 
 def parse_radius_range(text: str) -> tuple[float, float]:
@@ -607,7 +607,7 @@ class Detection:
                 "height": int(h),
             },
             "metres_per_px": float(s),
-            "scale": self.scale.to_dict(),
+            "scale": None if self.scale is None else self.scale.to_dict(),
             "obstacles": obs,
             "dc": None if not np.isfinite(self.dc) else float(self.dc),
             "seconds": float(self.seconds),
@@ -1258,6 +1258,7 @@ def _size_from_frame(img, tpl: Template, settings, dark: bool) -> _Size:
     """No scale given: the template's size, unless the frame's disks agree on another (then
     the frame's scale follows from the template's obstacles' size in metres).
     """
+    assert tpl.metres_per_px is not None  # the caller measures a template of known scale
     r_t = tpl.radius_px
     probe = _probe(img, r_t, SIZE_SEARCH, dark, tpl)
     # Only disks of about the obstacles' contrast (the template's at the frame's exposure)

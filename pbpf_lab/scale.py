@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import checks
 from .errors import SettingsError
@@ -120,7 +121,7 @@ def from_points(p1_px: Sequence[float], p2_px: Sequence[float], distance_m: floa
     )
 
 
-def from_obstacle_diameter(radii_px: Sequence[float], diameter_m: float) -> ImageScale:
+def from_obstacle_diameter(radii_px: ArrayLike, diameter_m: float) -> ImageScale:
     """The scale from obstacles of a known diameter: ``diameter_m / (2 · median radius)``.
 
     Raises

@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -24,6 +25,9 @@ from scipy import ndimage
 
 from . import checks
 from .errors import ImageError, TemplateError
+
+if TYPE_CHECKING:
+    from .colour import Projection
 
 #: The paper's rotations: 0°, 20°, ..., 340° (18 angles).
 ROTATIONS_DEG = tuple(range(0, 360, 20))
@@ -74,7 +78,7 @@ class Template:
     source: str = "array"
     metres_per_px: float | None = None
     blur_cov_px2: np.ndarray | None = None
-    projection: object | None = None
+    projection: Projection | None = None
 
     def __post_init__(self) -> None:
         """Keep the arrays read-only float32 and check the scale and the blur."""
@@ -294,7 +298,7 @@ def rotation_average(
     rots, sups = [], []
     for a in angles_deg:
         m = cv2.getRotationMatrix2D((float(cx), float(cy)), float(a), 1.0)
-        m[:, 2] += (k - cx, k - cy)
+        m[:, 2] += np.array([k - cx, k - cy])
         rots.append(
             cv2.warpAffine(
                 masked,
@@ -315,11 +319,11 @@ def rotation_average(
                 borderValue=0,
             )
         )
-    rots = np.stack(rots)
+    stack = np.stack(rots)
     return Template(
-        image=rots.mean(axis=0),
+        image=stack.mean(axis=0),
         support=np.clip(np.stack(sups).mean(axis=0), 0, 1),
-        rotations=rots,
+        rotations=stack,
         angles_deg=tuple(float(a) for a in angles_deg),
         floor_level=float(floor_level),
         obstacle_level=float(obstacle_level),

@@ -17,6 +17,7 @@ never passes for the current one.
 from __future__ import annotations
 
 import html
+from typing import TYPE_CHECKING
 
 from ..errors import PbpfLabError
 from ..maps import MAP_NAMES, paper_map
@@ -25,6 +26,12 @@ from ..workspace import parse_point
 from .detection import DetectionExplorer
 from .evolution import EvolutionPlayer
 from .field import FieldExplorer
+
+if TYPE_CHECKING:
+    from ..pbpf import Plan
+    from ..robot import Trajectory
+    from ..viewer import PotentialViewer
+    from .drive import DriveView
 
 TABS = ("1 · obstacles", "2 · field", "3 · evolution", "4 · robot in 3D", "5 · drive")
 
@@ -107,10 +114,13 @@ class LabApp:
         self.message = w.HTML()
         self.field: FieldExplorer | None = None
         self.player: EvolutionPlayer | None = None
-        self.plan = self.trajectory = self.viewer3d = None
-        self._planned_for = None
+        self.plan: Plan | None = None
+        self.trajectory: Trajectory | None = None
+        self.viewer3d: PotentialViewer | None = None
+        self._planned_for: tuple | None = None
         self._field_box, self._player_box, self._view3d_box = w.VBox(), w.VBox(), w.VBox()
-        self.drive, self._drive_box = None, w.VBox()  # the robot driven from the camera
+        self.drive: DriveView | None = None  # the robot driven from the camera
+        self._drive_box = w.VBox()
         # The field's 3D view sits in a box of its own, kept: a field rebuilt for a new mission
         # or detection replaces the 2D panel only, so the page keeps the same 3D view (its
         # WebGL context, its camera) and gets a frame, not a new scene.
@@ -143,7 +153,9 @@ class LabApp:
         self.widget = w.VBox(
             [w.HBox([self.start, self.goal, self.plan_button]), self.message, self.tabs]
         )
-        self._built_for, self._quiet = None, False
+        self._built_for: tuple | None = None
+        self._quiet = False
+        self._drive_key: tuple | None = None
         self.tabs.observe(self._opened, names="selected_index")
         for c in (self.start, self.goal):
             c.observe(self._mission_changed, names="value")
@@ -168,7 +180,7 @@ class LabApp:
 
     def _check_stale(self) -> None:
         note = ""
-        if self.stale:
+        if self.stale and self._planned_for is not None:
             d, start, goal = self._planned_for
             what = [
                 w
@@ -309,6 +321,7 @@ class LabApp:
         from ..viewer import PotentialViewer  # meshcat: imported when first needed
 
         self.trajectory = None
+        assert self.plan is not None  # shown only after a plan
         ws = self.plan.workspace
         if self.plan.reached:
             # The commands of the path pulled tight within its clearance, executed as the demo
@@ -318,7 +331,7 @@ class LabApp:
             )
             robot = RobotSettings(wheel_noise=WHEEL_NOISE, relocalize_every_m=RELOCALIZE_EVERY_M)
             self.trajectory = simulate(commands, robot, rng=seed)
-        self.viewer3d = PotentialViewer(self.plan, self.trajectory)
+        self.viewer3d = viewer = PotentialViewer(self.plan, self.trajectory)
         if self.trajectory is not None:
             t = self.trajectory
             gap = t.clearance_m(ws, self.plan.settings.robot_radius_m)
@@ -336,7 +349,7 @@ class LabApp:
             )
         else:
             note = "no path reached the goal: the trapped path is shown, and no robot runs"
-        self._view3d_box.children = [w.HTML(self.viewer3d._repr_html_()), w.HTML(note)]
+        self._view3d_box.children = [w.HTML(viewer._repr_html_()), w.HTML(note)]
         self._check_stale()
 
     def _repr_mimebundle_(self, **kwargs):

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -51,6 +52,9 @@ from ..scale import ImageScale, from_points, parse_points
 from ..scene import SceneSettings, capture_frame, decode_image, load_image
 from ..template import Template, bundled_template, make_template
 from ..workspace import IMAGE_SIZE_PX, METRES_PER_PX, SCALE_RANGE_M_PER_PX
+
+if TYPE_CHECKING:
+    from ..camera import CameraModel
 from ._base import FigureWidget
 from .camera import BrowserCamera
 from .floor_panel import FloorControls
@@ -162,7 +166,8 @@ class DetectionExplorer(FigureWidget):
         self.picture = Picture(format="jpeg")  # the figure, its clicks back to the kernel
         self.picture.on_click(self._clicked)
         self.floor_picture = w.Image(format="png", layout=w.Layout(display="none"))
-        self._floor_key = self._floor_map_key = self._floor_map = None
+        self._floor_key: tuple | None = None
+        self._floor_map_key = self._floor_map = None
         self._notes: list[str] = []
         self.widget = self._layout()
         self._observe()
@@ -280,7 +285,7 @@ class DetectionExplorer(FigureWidget):
         self._colorbar = self.figure.colorbar(
             self._plane_im, ax=self._ax_plane, shrink=0.85, label="c (clean obstacle = 1)"
         )
-        self._frame_key = None
+        self._frame_key: tuple | None = None
         (self._peaks,) = self._ax_plane.plot([], [], "k+", ms=6)
         (self._clicks,) = self._ax_scene.plot([], [], "x", color="#ff7f0e", ms=8, mew=2, zorder=5)
         self._threshold_mark = self._colorbar.ax.axhline(0.5, color="k", lw=2)
@@ -449,7 +454,7 @@ class DetectionExplorer(FigureWidget):
             c.disabled = True  # the synthetic camera's settings: not a picture's
 
     def _show_source(self, image, label: str, truth_px) -> bool:
-        last = (
+        last: tuple = (
             getattr(self, "image", None),
             getattr(self, "label", None),
             getattr(self, "truth_px", None),
@@ -552,7 +557,7 @@ class DetectionExplorer(FigureWidget):
         self._draw(images=images)
         return True
 
-    def _frame_seen(self, cal) -> tuple[np.ndarray, object]:
+    def _frame_seen(self, cal) -> tuple[np.ndarray, CameraModel | None]:
         """The picture the detector sees: the lens undone when a camera file says it has
         distortion (cached per picture), and that lens (None when nothing was undone).
         """
