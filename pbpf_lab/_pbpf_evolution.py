@@ -137,7 +137,8 @@ def _fitness(bits, starts, sizes, tables, rho0_fixed, penalty, geometry, steppin
         for j in range(n_genes):
             level = 0
             for t in range(starts[j], starts[j] + sizes[j]):
-                level = 2 * level + bits[i, t]
+                # int(): in plain Python (NUMBA_DISABLE_JIT) a uint8 sum wraps at 256
+                level = 2 * level + int(bits[i, t])
             genes[i, j] = tables[j, level]
     first_via = 2 if rho0_fixed >= 0.0 else 3
     rho0 = np.full(m, rho0_fixed) if rho0_fixed >= 0.0 else genes[:, 2].copy()

@@ -1,5 +1,6 @@
 """The compiled kernels (rollout and radius) work however the package is installed."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -58,3 +59,18 @@ def test_a_read_only_package_caches_in_the_user_cache_folder(tmp_path):
     assert where.startswith(str(tmp_path / "cache" / "numba"))
     names = {p.name.split(".")[0] for p in Path(where).iterdir() if p.suffix == ".nbc"}
     assert {"rollout", "radius"} <= names
+
+
+def test_plans_interpreted_are_the_compiled_plans():
+    # NUMBA_DISABLE_JIT runs the kernels as plain Python, where numpy's scalar types keep
+    # their width: a 12-bit gene summed from uint8 bits wrapped at 256, and every plan
+    # differed from the compiled one (map4's first run stuck instead of reaching the goal).
+    argv = [sys.executable, "-m", "pbpf_lab", "plan", "--map", "map4", "--runs", "2"]
+    argv += ["--population", "4", "--generations", "2", "--json"]
+    lengths = []
+    for disable in ("0", "1"):
+        env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_DISABLE_JIT=disable)
+        out = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=900)
+        assert out.returncode in (0, 1), out.stderr
+        lengths.append([(r["outcome"], r["length_m"]) for r in json.loads(out.stdout)["runs"]])
+    assert lengths[0] == lengths[1]
