@@ -534,3 +534,17 @@ def is_a_scene(img: np.ndarray) -> bool:
     flat = img.reshape(-1, 3)
     colours, counts = np.unique(flat // 8, axis=0, return_counts=True)
     return len(colours) > 50 and counts.max() < 0.9 * len(flat)
+
+
+def skip_or_fail(items, folder: str, suite: str, why: str | None) -> None:
+    """A suite that cannot run: its tests skipped on a developer's machine, a usage error in
+    CI (``CI`` set), where a missing piece is a broken CI, not a reason to pass."""
+    import pytest
+
+    if why is None:
+        return
+    if os.environ.get("CI"):
+        raise pytest.UsageError(f"{suite} cannot run in CI: {why}")
+    for item in items:
+        if folder in str(item.fspath):
+            item.add_marker(pytest.mark.skip(reason=why))

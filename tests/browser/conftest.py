@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from ._lab_driver import Lab, chromium_path, launch
+from ._lab_driver import Lab, chromium_path, launch, skip_or_fail
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -30,14 +30,7 @@ def _missing() -> str | None:
 
 
 def pytest_collection_modifyitems(config, items):
-    why = _missing()
-    if why is None:
-        return
-    if os.environ.get("CI"):
-        raise pytest.UsageError(f"the browser suite cannot run in CI: {why}")
-    for item in items:
-        if "tests/browser" in str(item.fspath):
-            item.add_marker(pytest.mark.skip(reason=why))
+    skip_or_fail(items, "tests/browser", "the browser suite", _missing())
 
 
 @pytest.fixture(scope="session")

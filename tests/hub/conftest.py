@@ -10,11 +10,9 @@ import sys
 from importlib.util import find_spec
 from pathlib import Path
 
-import pytest
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: browser, course_planted
 
-from browser._lab_driver import chromium_path  # noqa: E402
+from browser._lab_driver import chromium_path, skip_or_fail  # noqa: E402
 
 from ._hub import proxy_command  # noqa: E402
 
@@ -32,11 +30,4 @@ def _missing() -> str | None:
 
 
 def pytest_collection_modifyitems(config, items):
-    why = _missing()
-    if why is None:
-        return
-    if os.environ.get("CI"):
-        raise pytest.UsageError(f"the Hub suite cannot run in CI: {why}")
-    for item in items:
-        if "tests/hub" in str(item.fspath):
-            item.add_marker(pytest.mark.skip(reason=why))
+    skip_or_fail(items, "tests/hub", "the Hub suite", _missing())
